@@ -1,0 +1,11 @@
+#pragma once
+// Each subcommand registers itself on the root CLI11 app; its callback throws rgbdslam::Error on bad input.
+#include <CLI/CLI.hpp>
+
+namespace rgbdslam::app {
+
+void registerRunCommand(CLI::App& root);
+void registerEvalCommand(CLI::App& root);
+void registerSynthCommand(CLI::App& root);
+
+}  // namespace rgbdslam::app

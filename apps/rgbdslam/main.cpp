@@ -1,0 +1,29 @@
+// rgbdslam: RGB-D camera tracking and dense reconstruction. See README.md for the subcommands.
+#include <spdlog/spdlog.h>
+
+#include <CLI/CLI.hpp>
+#include <exception>
+
+#include "commands.h"
+#include "rgbdslam/core/error.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"rgbdslam " RGBDSLAM_VERSION ": RGB-D odometry, SLAM and evaluation"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("rgbdslam ") + RGBDSLAM_VERSION);
+  rgbdslam::app::registerRunCommand(app);
+  rgbdslam::app::registerEvalCommand(app);
+  rgbdslam::app::registerSynthCommand(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const rgbdslam::Error& e) {
+    spdlog::error("{}", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    spdlog::error("unexpected failure: {}", e.what());
+    return 3;
+  }
+  return 0;
+}

@@ -1,0 +1,11 @@
+# rgbdslam_add_module(NAME SOURCES a.cpp ... DEPS other_targets ...)
+# Builds one static library rgbdslam_<NAME> from src/<NAME>, with the public headers in include/.
+function(rgbdslam_add_module name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  set(target rgbdslam_${name})
+  add_library(${target} STATIC ${ARG_SOURCES})
+  add_library(rgbdslam::${name} ALIAS ${target})
+  target_include_directories(${target} PUBLIC ${PROJECT_SOURCE_DIR}/include)
+  target_link_libraries(${target} PUBLIC ${ARG_DEPS})
+  rgbdslam_set_warnings(${target})
+endfunction()

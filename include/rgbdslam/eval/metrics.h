@@ -1,0 +1,63 @@
+#pragma once
+// The TUM RGB-D benchmark metrics, reproducing evaluate_ate.py and evaluate_rpe.py exactly
+// (Sturm et al., IROS 2012).
+#include <Eigen/Geometry>
+#include <nlohmann/json_fwd.hpp>
+#include <string>
+#include <vector>
+
+#include "rgbdslam/io/trajectory.h"
+
+namespace rgbdslam {
+
+/// rmse, mean, median, std (population, as numpy.std), min, max of a list of errors.
+struct ErrorStats {
+  double rmse = 0, mean = 0, median = 0, std = 0, min = 0, max = 0;
+  static ErrorStats of(const std::vector<double>& errors);
+};
+
+struct AteOptions {
+  double offset = 0.0;          ///< added to estimate stamps (evaluate_ate.py --offset)
+  double max_difference = 0.02;  ///< association window in seconds (--max_difference)
+  double scale = 1.0;            ///< applied to estimate positions (--scale)
+};
+
+struct AteResult {
+  std::size_t pairs = 0;
+  ErrorStats error;                  ///< metres
+  Eigen::Isometry3d T_gt_est;        ///< Horn alignment applied to the estimate
+  std::vector<double> stamps;        ///< ground-truth stamp of each pair
+  std::vector<double> errors;        ///< per pair, metres
+  std::vector<Eigen::Vector3d> gt_positions, est_aligned_positions;
+};
+/// Throws Error if fewer than 3 stamps associate (Horn's alignment needs 3).
+AteResult computeAte(const Trajectory& gt, const Trajectory& est, const AteOptions& options = {});
+
+enum class DeltaUnit { Seconds, Frames };
+struct RpeOptions {
+  double delta = 1.0;
+  DeltaUnit unit = DeltaUnit::Seconds;
+  double offset = 0.0;
+  double scale = 1.0;
+};
+struct RpeResult {
+  std::size_t pairs = 0;
+  ErrorStats trans;    ///< metres per delta
+  ErrorStats rot_deg;  ///< degrees per delta
+  std::vector<double> stamps;  ///< estimate stamp i of each pair
+  std::vector<double> trans_errors, rot_errors_deg;
+};
+/// Fixed-delta RPE over all pairs (evaluate_rpe.py --fixed_delta with no random subsampling).
+/// Throws Error if fewer than 2 stamps overlap.
+RpeResult computeRpe(const Trajectory& gt, const Trajectory& est, const RpeOptions& options = {});
+
+/// JSON with keys ate.{pairs,rmse,mean,median,std,min,max}, rpe.pairs, rpe.trans.{...}, rpe.rot_deg.{...}.
+nlohmann::json toJson(const AteResult& ate, const RpeResult& rpe);
+/// Human-readable report, one metric per line.
+std::string formatReport(const AteResult& ate, const RpeResult& rpe);
+
+/// SVG plots: top view (x-y of gt and aligned estimate) and error over time. Atomic writes.
+void writeTrajectoryPlotSvg(const std::string& path, const AteResult& ate);
+void writeErrorPlotSvg(const std::string& path, const AteResult& ate, const RpeResult& rpe);
+
+}  // namespace rgbdslam

@@ -1,0 +1,19 @@
+#pragma once
+// Image files <-> rgbdslam images, through OpenCV's codecs. Every failure is an Error naming the file.
+#include <string>
+
+#include "rgbdslam/core/camera.h"
+#include "rgbdslam/core/image.h"
+
+namespace rgbdslam {
+
+/// Reads a 16-bit single-channel PNG and converts to metres (invalid raw values -> 0).
+/// Errors: missing file, undecodable/truncated file, not 16-bit, not single-channel.
+DepthImage readDepth(const std::string& path, const DepthEncoding& encoding);
+/// Reads an 8-bit colour image (PNG/JPEG; grey is expanded to RGB). Errors as above.
+ColourImage readColour(const std::string& path);
+/// Writes depth as 16-bit PNG: round(metres * scale), 0 for invalid or out-of-range.
+void writeDepth(const std::string& path, const DepthImage& depth, double scale);
+void writeColour(const std::string& path, const ColourImage& colour);
+
+}  // namespace rgbdslam

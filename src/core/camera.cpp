@@ -1,0 +1,159 @@
+#include "rgbdslam/core/camera.h"
+
+#include <Eigen/LU>
+#include <cmath>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/core/parallel.h"
+
+namespace rgbdslam {
+
+Eigen::Vector2d Distortion::distort(const Eigen::Vector2d& x) const {
+  const double r2 = x.squaredNorm();
+  const double radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+  const double xy = x.x() * x.y();
+  return {x.x() * radial + 2.0 * p1 * xy + p2 * (r2 + 2.0 * x.x() * x.x()),
+          x.y() * radial + p1 * (r2 + 2.0 * x.y() * x.y()) + 2.0 * p2 * xy};
+}
+
+Eigen::Vector2d Distortion::undistort(const Eigen::Vector2d& xd, int iterations) const {
+  // Fixed-point iteration (OpenCV's scheme) gets close; Newton steps on distort(x) = xd polish it,
+  // since the fixed point converges slowly in the corners of strongly distorted lenses.
+  Eigen::Vector2d x = xd;
+  for (int i = 0; i < iterations; ++i) {
+    const double r2 = x.squaredNorm();
+    const double radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+    const double xy = x.x() * x.y();
+    const Eigen::Vector2d tangential(2.0 * p1 * xy + p2 * (r2 + 2.0 * x.x() * x.x()),
+                                     p1 * (r2 + 2.0 * x.y() * x.y()) + 2.0 * p2 * xy);
+    x = (xd - tangential) / radial;
+  }
+  for (int i = 0; i < 3; ++i) {
+    constexpr double h = 1e-7;
+    Eigen::Matrix2d J;
+    J.col(0) = (distort(x + Eigen::Vector2d(h, 0)) - distort(x - Eigen::Vector2d(h, 0))) / (2 * h);
+    J.col(1) = (distort(x + Eigen::Vector2d(0, h)) - distort(x - Eigen::Vector2d(0, h))) / (2 * h);
+    if (std::abs(J.determinant()) < 1e-12) break;
+    x -= J.inverse() * (distort(x) - xd);
+  }
+  return x;
+}
+
+Eigen::Vector2d PinholeCamera::projectDistorted(const Eigen::Vector3d& p) const {
+  const Eigen::Vector2d xd = distortion.distort({p.x() / p.z(), p.y() / p.z()});
+  return {fx * xd.x() + cx, fy * xd.y() + cy};
+}
+
+Eigen::Vector2d PinholeCamera::undistortPixel(const Eigen::Vector2d& uv) const {
+  const Eigen::Vector2d x = distortion.undistort({(uv.x() - cx) / fx, (uv.y() - cy) / fy});
+  return {fx * x.x() + cx, fy * x.y() + cy};
+}
+
+PinholeCamera PinholeCamera::scaled(double s) const {
+  PinholeCamera c = *this;
+  c.width = static_cast<int>(std::lround(width * s));
+  c.height = static_cast<int>(std::lround(height * s));
+  c.fx = fx * s;
+  c.fy = fy * s;
+  // Pixel centres: u' + 0.5 = (u + 0.5) * s.
+  c.cx = (cx + 0.5) * s - 0.5;
+  c.cy = (cy + 0.5) * s - 0.5;
+  return c;
+}
+
+Eigen::Matrix3d PinholeCamera::K() const {
+  Eigen::Matrix3d k;
+  k << fx, 0, cx, 0, fy, cy, 0, 0, 1;
+  return k;
+}
+
+namespace {
+SensorConfig make(const char* name, double fx, double fy, double cx, double cy, Distortion d, double scale,
+                  std::vector<std::uint16_t> invalid) {
+  SensorConfig s;
+  s.name = name;
+  s.camera = {640, 480, fx, fy, cx, cy, d};
+  s.depth.scale = scale;
+  s.depth.invalid = std::move(invalid);
+  return s;
+}
+}  // namespace
+
+SensorConfig sensorPreset(std::string_view name) {
+  // TUM values: https://cvg.cit.tum.de/data/datasets/rgbd-dataset/file_formats (colour camera calibration).
+  if (name == "tum_fr1")
+    return make("tum_fr1", 517.306408, 516.469215, 318.643040, 255.313989,
+                {0.262383, -0.953104, -0.005358, 0.002628, 1.163314}, 5000.0, {0});
+  if (name == "tum_fr2")
+    return make("tum_fr2", 520.908620, 521.007327, 325.141442, 249.701764,
+                {0.231222, -0.784899, -0.003257, -0.000105, 0.917205}, 5000.0, {0});
+  if (name == "tum_fr3")  // fr3 images are already undistorted by TUM.
+    return make("tum_fr3", 535.4, 539.2, 320.1, 247.6, {}, 5000.0, {0});
+  if (name == "7scenes") {
+    auto s = make("7scenes", 585.0, 585.0, 320.0, 240.0, {}, 1000.0, {0, 65535});
+    s.colour_registered = false;
+    return s;
+  }
+  if (name == "icl_nuim")  // ICL-NUIM renders: f = 481.2, -480 (we use the conventional positive fy).
+    return make("icl_nuim", 481.20, 480.00, 319.50, 239.50, {}, 5000.0, {0});
+  fail("unknown camera preset '{}' (known: tum_fr1, tum_fr2, tum_fr3, 7scenes, icl_nuim)", name);
+}
+
+std::vector<std::string> sensorPresetNames() { return {"tum_fr1", "tum_fr2", "tum_fr3", "7scenes", "icl_nuim"}; }
+
+UndistortMap makeUndistortMap(const PinholeCamera& camera) {
+  UndistortMap m;
+  m.width = camera.width;
+  m.height = camera.height;
+  m.map_u.resize(static_cast<std::size_t>(camera.width) * camera.height);
+  m.map_v.resize(m.map_u.size());
+  parallelFor(0, camera.height, [&](int v) {
+    for (int u = 0; u < camera.width; ++u) {
+      const Eigen::Vector2d raw = camera.projectDistorted(camera.backproject(u, v, 1.0));
+      const std::size_t i = static_cast<std::size_t>(v) * camera.width + u;
+      m.map_u[i] = static_cast<float>(raw.x());
+      m.map_v[i] = static_cast<float>(raw.y());
+    }
+  });
+  return m;
+}
+
+DepthImage undistortDepth(const DepthImage& raw, const UndistortMap& map) {
+  if (raw.width() != map.width || raw.height() != map.height)
+    fail("undistortDepth: image is {}x{}, map is {}x{}", raw.width(), raw.height(), map.width, map.height);
+  DepthImage out(map.width, map.height, 0.0f);
+  parallelFor(0, map.height, [&](int v) {
+    for (int u = 0; u < map.width; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * map.width + u;
+      const int su = static_cast<int>(std::lround(map.map_u[i]));
+      const int sv = static_cast<int>(std::lround(map.map_v[i]));
+      if (raw.inside(su, sv)) out(u, v) = raw(su, sv);
+    }
+  });
+  return out;
+}
+
+ColourImage undistortColour(const ColourImage& raw, const UndistortMap& map) {
+  if (raw.width() != map.width || raw.height() != map.height)
+    fail("undistortColour: image is {}x{}, map is {}x{}", raw.width(), raw.height(), map.width, map.height);
+  ColourImage out(map.width, map.height);
+  parallelFor(0, map.height, [&](int v) {
+    for (int u = 0; u < map.width; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * map.width + u;
+      const float x = map.map_u[i], y = map.map_v[i];
+      const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+      if (x0 < 0 || y0 < 0 || x0 + 1 >= raw.width() || y0 + 1 >= raw.height()) continue;
+      const float ax = x - x0, ay = y - y0;
+      auto mix = [&](auto channel) {
+        const float top = (1 - ax) * channel(raw(x0, y0)) + ax * channel(raw(x0 + 1, y0));
+        const float bottom = (1 - ax) * channel(raw(x0, y0 + 1)) + ax * channel(raw(x0 + 1, y0 + 1));
+        return static_cast<std::uint8_t>(std::lround((1 - ay) * top + ay * bottom));
+      };
+      out(u, v) = {mix([](const Rgb8& c) { return float(c.r); }), mix([](const Rgb8& c) { return float(c.g); }),
+                   mix([](const Rgb8& c) { return float(c.b); })};
+    }
+  });
+  return out;
+}
+
+}  // namespace rgbdslam

@@ -1,0 +1,25 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Tests find real data in ../shared/data relative to the source tree (GTEST_SKIP when absent).
+set(RGBDSLAM_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "Real RGB-D sequences for tests")
+
+# rgbdslam_add_test(NAME SOURCES ... DEPS ...)
+function(rgbdslam_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE
+    RGBDSLAM_DATA_DIR="${RGBDSLAM_DATA_DIR}"
+    RGBDSLAM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+  rgbdslam_set_warnings(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+rgbdslam_add_test(test_core SOURCES test_se3.cpp test_camera.cpp DEPS rgbdslam::core)
+foreach(t io eval synth odometry pipeline cli)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${t}.cmake)
+    include(${CMAKE_CURRENT_SOURCE_DIR}/${t}.cmake)
+  endif()
+endforeach()

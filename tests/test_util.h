@@ -1,0 +1,33 @@
+#pragma once
+// Shared helpers for the test suite.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <string>
+
+namespace rgbdslam::test {
+
+/// Path of a folder in ../shared/data, or empty when it is not there.
+inline std::string dataPath(const std::string& name) {
+  const std::filesystem::path p = std::filesystem::path(RGBDSLAM_DATA_DIR) / name;
+  return std::filesystem::exists(p) ? p.string() : std::string();
+}
+
+/// A fresh, empty temporary folder unique to the running test.
+inline std::filesystem::path tempDir(const std::string& tag = "") {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  std::string name = std::string(info->test_suite_name()) + "_" + info->name() + tag;
+  for (auto& c : name)
+    if (c == '/') c = '_';
+  const auto dir = std::filesystem::temp_directory_path() / "rgbdslam_tests" / name;
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+}  // namespace rgbdslam::test
+
+/// Skips the test with a reason when a data folder is absent.
+#define RGBDSLAM_REQUIRE_DATA(var, name)                                                      \
+  const std::string var = ::rgbdslam::test::dataPath(name);                                 \
+  if (var.empty()) GTEST_SKIP() << "dataset " << name << " not found under " RGBDSLAM_DATA_DIR
