@@ -1,9 +1,80 @@
-// Placeholder until the 'run' command lands; replaced by its implementation.
+// `rgbdslam run`: track a sequence and write trajectory.txt, run.json and plots.
+#include <spdlog/spdlog.h>
+
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <sstream>
+
 #include "commands.h"
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/pipeline/odometry_pipeline.h"
 
 namespace rgbdslam::app {
-void registerRunCommand(CLI::App& root) {
-  root.add_subcommand("run", "(not built yet)")->callback([] { fail("'run' is not implemented yet"); });
+namespace {
+
+struct RunFlags {
+  std::string config_file, dataset, out, tracker, camera, noise;
+  int max_frames = 0, synthetic_frames = 0;
+  bool skip_bad_frames = false, quiet = false, no_undistort = false, print_config = false;
+};
+
+std::string readFile(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) fail("configuration file {} not found or unreadable", path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
 }
+
+void execute(CLI::App& cmd, const RunFlags& flags) {
+  RunOptions options;
+  if (!flags.config_file.empty()) applyYamlConfig(readFile(flags.config_file), flags.config_file, options);
+  // Flags given on the command line override the file.
+  if (cmd.count("--dataset")) options.dataset = flags.dataset;
+  if (cmd.count("--out")) options.out = flags.out;
+  if (cmd.count("--tracker")) options.tracker.name = flags.tracker;
+  if (cmd.count("--camera")) options.camera = flags.camera;
+  if (cmd.count("--max-frames")) options.max_frames = flags.max_frames;
+  if (cmd.count("--synthetic-frames")) options.synthetic_frames = flags.synthetic_frames;
+  if (cmd.count("--synthetic-noise")) options.synthetic_noise = flags.noise;
+  if (flags.skip_bad_frames) options.skip_bad_frames = true;
+  if (flags.quiet) options.quiet = true;
+  if (flags.no_undistort) options.undistort = false;
+  if (flags.print_config) {
+    std::cout << configToYaml(options);
+    return;
+  }
+  if (options.quiet) spdlog::set_level(spdlog::level::warn);
+  const RunSummary summary = runOdometry(options);
+  std::cout << "frames " << summary.frames << ", tracking failures " << summary.tracking_failures
+            << ", skipped " << summary.skipped << ", median " << fmt::format("{:.2f}", summary.median_ms_per_frame)
+            << " ms/frame\n";
+  if (summary.ate_rmse)
+    std::cout << fmt::format("ATE rmse {:.6f} m, RPE trans rmse {:.6f} m, RPE rot rmse {:.4f} deg\n", *summary.ate_rmse,
+                             *summary.rpe_trans_rmse, *summary.rpe_rot_deg_rmse);
+  std::cout << "outputs in " << options.out << " (trajectory.txt, run.json)\n";
+}
+
+}  // namespace
+
+void registerRunCommand(CLI::App& root) {
+  auto flags = std::make_shared<RunFlags>();
+  CLI::App* cmd = root.add_subcommand("run", "Track an RGB-D sequence; writes trajectory.txt, run.json and plots");
+  cmd->add_option("--dataset", flags->dataset,
+                  "TUM-layout folder, or synthetic[:scene[:trajectory]] (default: synthetic = room, handheld)");
+  cmd->add_option("--out", flags->out, "Output folder (default: out)");
+  cmd->add_option("--config", flags->config_file, "YAML configuration (see --print-config); flags override it");
+  cmd->add_option("--tracker", flags->tracker, "Tracker name (default: icp-p2l-projective)");
+  cmd->add_option("--camera", flags->camera, "Camera preset (tum_fr1, tum_fr2, tum_fr3, 7scenes, icl_nuim) or camera.yaml");
+  cmd->add_option("--max-frames", flags->max_frames, "Process at most N frames (0 = all)");
+  cmd->add_option("--synthetic-frames", flags->synthetic_frames, "Frames to generate for a synthetic dataset (100)");
+  cmd->add_option("--synthetic-noise", flags->noise, "none | kinect, for a synthetic dataset (kinect)");
+  cmd->add_flag("--skip-bad-frames", flags->skip_bad_frames, "Log and skip unreadable frames instead of failing");
+  cmd->add_flag("--quiet", flags->quiet, "No progress output");
+  cmd->add_flag("--no-undistort", flags->no_undistort, "Use images as they are even if the camera has distortion");
+  cmd->add_flag("--print-config", flags->print_config, "Print the resolved configuration as YAML and exit");
+  cmd->callback([cmd, flags] { execute(*cmd, *flags); });
+}
+
 }  // namespace rgbdslam::app

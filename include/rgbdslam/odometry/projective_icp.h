@@ -1,0 +1,53 @@
+#pragma once
+// Coarse-to-fine projective point-to-plane ICP (KinectFusion, Newcombe et al. 2011, Sect. 3.5; Chen &
+// Medioni's point-to-plane metric as in seed 003 Sect. III): correspondences by projecting each source
+// point into the target's organised vertex/normal maps, rejection by distance and normal angle, and a
+// Gauss-Newton step on the linearised point-to-plane error per iteration.
+#include <Eigen/Geometry>
+#include <string>
+#include <vector>
+
+#include "rgbdslam/core/se3.h"
+#include "rgbdslam/preprocess/frame_pyramid.h"
+
+namespace rgbdslam {
+
+struct ProjectiveIcpOptions {
+  std::vector<int> iterations{10, 5, 4};  ///< per pyramid level, level 0 (finest) first; run coarse to fine
+  float max_distance = 0.10f;             ///< reject pairs further apart than this (m)
+  float max_normal_angle_deg = 30.0f;     ///< reject pairs whose normals differ more than this
+  double stop_translation = 1e-5;         ///< stop a level when the step is below 0.01 mm ...
+  double stop_rotation_deg = 1e-3;        ///< ... and 0.001 deg (seed 000 Sect. 4.1)
+  int min_inliers = 200;                  ///< fewer correspondences than this at a level: the level fails
+  double min_eigenvalue = 1e-6;           ///< smallest eigenvalue of J^T J / n below this: degenerate
+  float huber_delta = 0.0f;               ///< Huber kernel width in metres (0 = plain least squares)
+  int finest_level_stride = 1;            ///< use every n-th row/column at level 0 (1 = all pixels)
+};
+
+struct IcpResult {
+  Eigen::Isometry3d T_target_source = Eigen::Isometry3d::Identity();
+  bool valid = false;        ///< false when the problem was degenerate or had too few inliers
+  int iterations = 0;        ///< Gauss-Newton steps taken over all levels
+  int inliers = 0;           ///< correspondences in the last iteration at the finest level used
+  double inlier_ratio = 0;   ///< inliers / valid source points at that level
+  double rmse = 0;           ///< point-to-plane RMS residual of the inliers (m)
+  Matrix6d information = Matrix6d::Zero();  ///< J^T J / sigma^2 of the last iteration, twist order (rho, phi)
+  double min_eigenvalue = 0;  ///< of J^T J / inliers, a degeneracy indicator
+  std::string failure;        ///< why valid is false
+};
+
+/// Row of the point-to-plane Jacobian: d/d delta of n . (exp(delta) q - m) at delta = 0, for the source point q
+/// already moved into the target frame and the target normal n: [n^T, (q x n)^T] (twist order rho, phi).
+inline Eigen::Matrix<float, 1, 6> pointToPlaneJacobian(const Eigen::Vector3f& q, const Eigen::Vector3f& n) {
+  Eigen::Matrix<float, 1, 6> J;
+  J << n.transpose(), q.cross(n).transpose();
+  return J;
+}
+
+/// Aligns `source` onto `target` (both pyramids with the same number of levels or more than iterations has).
+/// T_target_source_init is the starting guess (e.g. the constant-velocity prediction).
+IcpResult alignProjectivePointToPlane(const FramePyramid& source, const FramePyramid& target,
+                                      const Eigen::Isometry3d& T_target_source_init,
+                                      const ProjectiveIcpOptions& options);
+
+}  // namespace rgbdslam

@@ -1,0 +1,52 @@
+#pragma once
+// The tracker interface every odometry method implements, and the factory that builds one by name.
+#include <Eigen/Geometry>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "rgbdslam/core/camera.h"
+#include "rgbdslam/core/se3.h"
+#include "rgbdslam/io/dataset.h"
+#include "rgbdslam/odometry/motion_model.h"
+#include "rgbdslam/odometry/projective_icp.h"
+#include "rgbdslam/preprocess/frame_pyramid.h"
+
+namespace rgbdslam {
+
+/// Every tracker option, with its default; parsed from YAML / flags only in the apps.
+struct TrackerConfig {
+  std::string name = "icp-p2l-projective";  ///< which tracker (see trackerNames())
+  PyramidOptions pyramid;                    ///< depth filtering, pyramid and normals
+  ProjectiveIcpOptions icp;                  ///< projective point-to-plane ICP
+  MotionModelKind motion_model = MotionModelKind::ConstantVelocity;  ///< initial guess for each frame
+  double min_inlier_ratio = 0.15;  ///< below this the frame is reported as a tracking failure
+};
+
+struct TrackingResult {
+  Eigen::Isometry3d T_world_cam = Eigen::Isometry3d::Identity();
+  bool tracked = true;      ///< false: registration failed and the pose is the motion model's prediction
+  double inlier_ratio = 0;  ///< of the registration
+  double rmse = 0;          ///< registration residual (m)
+  int iterations = 0;
+  Matrix6d information = Matrix6d::Zero();  ///< of the frame-to-reference motion, twist order (rho, phi)
+  std::string message;                      ///< why tracking failed, if it did
+  std::vector<std::pair<std::string, double>> stage_ms;  ///< per-stage time for this frame
+};
+
+class Tracker {
+ public:
+  virtual ~Tracker() = default;
+  virtual std::string name() const = 0;
+  /// Consumes the next frame (undistorted, metres) and returns its camera-to-world pose. The first frame
+  /// defines the world frame. Never returns a non-finite pose.
+  virtual TrackingResult track(const RgbdFrame& frame) = 0;
+};
+
+/// Builds the tracker `config.name` for images from `camera` (ideal pinhole; undistort first).
+/// Throws Error for an unknown name, listing the known ones.
+std::unique_ptr<Tracker> makeTracker(const TrackerConfig& config, const PinholeCamera& camera);
+std::vector<std::string> trackerNames();
+
+}  // namespace rgbdslam

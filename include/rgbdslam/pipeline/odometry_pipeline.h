@@ -1,0 +1,49 @@
+#pragma once
+// `rgbdslam run`: a dataset through a tracker, with outputs (trajectory, run.json, plots) and evaluation.
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "rgbdslam/io/trajectory.h"
+#include "rgbdslam/odometry/tracker.h"
+
+namespace rgbdslam {
+
+/// Everything `rgbdslam run` can be told, with defaults. YAML keys mirror the field names (see
+/// docs/configuration.md and `rgbdslam run --print-config`).
+struct RunOptions {
+  std::string dataset = "synthetic";  ///< a TUM-layout folder, or "synthetic[:scene[:trajectory]]"
+  std::string out = "out";             ///< output folder (created)
+  std::string camera;                  ///< preset or camera.yaml overriding the dataset's camera
+  int max_frames = 0;                  ///< 0 = all
+  int synthetic_frames = 100;          ///< frames generated for a synthetic dataset
+  std::string synthetic_noise = "kinect";  ///< none | kinect, for a synthetic dataset
+  bool skip_bad_frames = false;        ///< log and skip unreadable frames instead of failing
+  bool quiet = false;                  ///< no progress line
+  bool undistort = true;               ///< undistort depth and colour when the camera has distortion
+  double rpe_delta = 1.0;              ///< seconds, for the RPE in run.json
+  TrackerConfig tracker;
+};
+
+struct RunSummary {
+  std::size_t frames = 0;            ///< frames tracked (poses written)
+  std::size_t skipped = 0;           ///< unreadable frames skipped
+  std::size_t tracking_failures = 0;
+  double median_ms_per_frame = 0;    ///< front-end time, image reading excluded
+  std::optional<double> ate_rmse, rpe_trans_rmse, rpe_rot_deg_rmse;
+  Trajectory trajectory;
+  nlohmann::json report;             ///< what run.json holds
+};
+
+/// Runs the whole sequence. Throws Error for bad input (unless skip_bad_frames covers it); a tracking
+/// failure never aborts the run. On an error mid-run the poses so far are still written.
+RunSummary runOdometry(const RunOptions& options);
+
+/// Applies a YAML document (file contents) on top of `options`; unknown keys are an Error naming them.
+void applyYamlConfig(const std::string& yaml_text, const std::string& source_name, RunOptions& options);
+/// The configuration as JSON (for run.json) and as YAML (for --print-config).
+nlohmann::json configToJson(const RunOptions& options);
+std::string configToYaml(const RunOptions& options);
+
+}  // namespace rgbdslam

@@ -1,0 +1,60 @@
+#pragma once
+// Organised-depth preprocessing shared by the projective trackers (KinectFusion, Newcombe et al. 2011,
+// Sect. 3.2 "Surface measurement"): bilateral filtering, a depth pyramid, vertex and normal maps.
+#include <Eigen/Core>
+#include <vector>
+
+#include "rgbdslam/core/camera.h"
+#include "rgbdslam/core/image.h"
+
+namespace rgbdslam {
+
+using VertexMap = Image<Eigen::Vector3f>;  ///< camera-frame points; z == 0 marks "no point"
+using NormalMap = Image<Eigen::Vector3f>;  ///< unit normals facing the camera; zero marks "no normal"
+
+inline bool validVertex(const Eigen::Vector3f& v) { return v.z() > 0.0f; }
+inline bool validNormal(const Eigen::Vector3f& n) { return n.squaredNorm() > 0.5f; }
+
+struct BilateralOptions {
+  int radius = 2;              ///< window half-size in pixels (0 disables the filter)
+  float sigma_space = 2.0f;    ///< spatial sigma in pixels
+  float sigma_depth = 0.03f;   ///< range sigma in metres (KinectFusion uses ~3 cm)
+};
+
+/// Edge-preserving bilateral filter of a depth image; invalid pixels stay invalid and are never used.
+DepthImage bilateralFilterDepth(const DepthImage& depth, const BilateralOptions& options);
+
+/// Halves resolution: each output pixel averages the valid pixels of its 2x2 block whose depth lies within
+/// max_depth_jump of the block's first valid pixel, so depth edges are not blurred into phantom surfaces.
+DepthImage downsampleDepth(const DepthImage& depth, float max_depth_jump);
+
+/// Back-projects every valid pixel (ideal pinhole model: undistort the image first).
+VertexMap computeVertexMap(const DepthImage& depth, const PinholeCamera& camera);
+
+/// Normals from the cross product of central differences of the vertex map, oriented towards the camera.
+/// A normal is invalid where a neighbour is missing or further than max_depth_jump (m) in depth.
+NormalMap computeNormalMap(const VertexMap& vertices, float max_depth_jump);
+
+struct PyramidOptions {
+  int levels = 3;                 ///< level 0 is full resolution
+  float max_depth_jump = 0.05f;   ///< metres; used by downsampling and normals
+  BilateralOptions bilateral;     ///< applied to level 0 before anything else
+  float min_depth = 0.1f;         ///< depths outside [min_depth, max_depth] are discarded
+  float max_depth = 6.0f;
+};
+
+struct PyramidLevel {
+  PinholeCamera camera;
+  DepthImage depth;
+  VertexMap vertices;
+  NormalMap normals;
+};
+
+struct FramePyramid {
+  std::vector<PyramidLevel> levels;
+};
+
+/// Builds the pyramid from a depth image in metres (0 = invalid) and its ideal camera.
+FramePyramid buildFramePyramid(const DepthImage& depth, const PinholeCamera& camera, const PyramidOptions& options);
+
+}  // namespace rgbdslam

@@ -1,0 +1,3 @@
+rgbdslam_add_module(odometry
+  SOURCES motion_model.cpp projective_icp.cpp frame_to_frame_icp.cpp tracker_factory.cpp
+  DEPS rgbdslam_preprocess rgbdslam_io)

@@ -1,0 +1,163 @@
+#include "rgbdslam/odometry/projective_icp.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <array>
+#include <cmath>
+
+#include "rgbdslam/core/parallel.h"
+
+namespace rgbdslam {
+namespace {
+
+/// Normal equations of the point-to-plane error, upper triangle of J^T J packed (21) plus J^T r (6).
+struct NormalEquations {
+  std::array<double, 21> JtJ{};
+  std::array<double, 6> Jtr{};
+  double r2 = 0.0;  // sum of weighted squared residuals
+  int count = 0;
+
+  void add(const float J[6], float r, float w) {
+    int k = 0;
+    for (int i = 0; i < 6; ++i) {
+      const double wJi = double(w) * J[i];
+      for (int j = i; j < 6; ++j) JtJ[k++] += wJi * J[j];
+      Jtr[i] += wJi * r;
+    }
+    r2 += double(w) * r * r;
+    ++count;
+  }
+  NormalEquations& operator+=(const NormalEquations& o) {
+    for (int i = 0; i < 21; ++i) JtJ[i] += o.JtJ[i];
+    for (int i = 0; i < 6; ++i) Jtr[i] += o.Jtr[i];
+    r2 += o.r2;
+    count += o.count;
+    return *this;
+  }
+  Matrix6d hessian() const {
+    Matrix6d H;
+    int k = 0;
+    for (int i = 0; i < 6; ++i)
+      for (int j = i; j < 6; ++j) H(i, j) = H(j, i) = JtJ[k++];
+    return H;
+  }
+  Vector6d gradient() const { return Eigen::Map<const Vector6d>(Jtr.data()); }
+};
+
+NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, const Eigen::Isometry3d& T_dst_src,
+                           const ProjectiveIcpOptions& options, int stride, int* valid_source) {
+  const Eigen::Matrix3f R = T_dst_src.linear().cast<float>();
+  const Eigen::Vector3f t = T_dst_src.translation().cast<float>();
+  const float fx = float(dst.camera.fx), fy = float(dst.camera.fy);
+  const float cx = float(dst.camera.cx), cy = float(dst.camera.cy);
+  const int dw = dst.vertices.width(), dh = dst.vertices.height();
+  const float max_d2 = options.max_distance * options.max_distance;
+  const float min_cos = std::cos(options.max_normal_angle_deg * float(M_PI) / 180.0f);
+  const float huber = options.huber_delta;
+  const int rows = (src.vertices.height() + stride - 1) / stride;
+
+  struct Partial {
+    NormalEquations eq;
+    int valid = 0;
+  };
+  const Partial total = parallelReduce(
+      0, rows, Partial{},
+      [&](int row, Partial& acc) {
+        const int v = row * stride;
+        const Eigen::Vector3f* vrow = src.vertices.row(v);
+        const Eigen::Vector3f* nrow = src.normals.row(v);
+        for (int u = 0; u < src.vertices.width(); u += stride) {
+          const Eigen::Vector3f& p = vrow[u];
+          if (!validVertex(p) || !validNormal(nrow[u])) continue;
+          ++acc.valid;
+          const Eigen::Vector3f q = R * p + t;  // source point in the target camera
+          if (q.z() <= 0.0f) continue;
+          const int pu = int(std::lround(fx * q.x() / q.z() + cx));
+          const int pv = int(std::lround(fy * q.y() / q.z() + cy));
+          if (pu < 0 || pv < 0 || pu >= dw || pv >= dh) continue;
+          const Eigen::Vector3f& m = dst.vertices(pu, pv);
+          const Eigen::Vector3f& n = dst.normals(pu, pv);
+          if (!validVertex(m) || !validNormal(n)) continue;
+          const Eigen::Vector3f diff = q - m;
+          if (diff.squaredNorm() > max_d2) continue;
+          if ((R * nrow[u]).dot(n) < min_cos) continue;
+          const float r = n.dot(diff);
+          const Eigen::Matrix<float, 1, 6> J = pointToPlaneJacobian(q, n);
+          const float w = (huber > 0.0f && std::abs(r) > huber) ? huber / std::abs(r) : 1.0f;
+          acc.eq.add(J.data(), r, w);
+        }
+      },
+      [](Partial a, const Partial& b) {
+        a.eq += b.eq;
+        a.valid += b.valid;
+        return a;
+      });
+  *valid_source = total.valid;
+  return total.eq;
+}
+
+}  // namespace
+
+IcpResult alignProjectivePointToPlane(const FramePyramid& source, const FramePyramid& target,
+                                      const Eigen::Isometry3d& T_target_source_init,
+                                      const ProjectiveIcpOptions& options) {
+  IcpResult result;
+  result.T_target_source = T_target_source_init;
+  const int levels = std::min<int>({int(options.iterations.size()), int(source.levels.size()), int(target.levels.size())});
+  if (levels == 0) {
+    result.failure = "no pyramid levels";
+    return result;
+  }
+  Eigen::Isometry3d T = T_target_source_init;
+  bool any_level_ok = false;
+  for (int level = levels - 1; level >= 0; --level) {
+    const int stride = level == 0 ? std::max(1, options.finest_level_stride) : 1;
+    for (int it = 0; it < options.iterations[level]; ++it) {
+      int valid_source = 0;
+      const NormalEquations eq =
+          accumulate(source.levels[level], target.levels[level], T, options, stride, &valid_source);
+      result.inliers = eq.count;
+      result.inlier_ratio = valid_source > 0 ? double(eq.count) / valid_source : 0.0;
+      if (eq.count < options.min_inliers) {
+        result.failure = "too few correspondences (" + std::to_string(eq.count) + ") at level " + std::to_string(level);
+        break;
+      }
+      const Matrix6d H = eq.hessian();
+      const Vector6d g = eq.gradient();
+      const double lambda_min = Eigen::SelfAdjointEigenSolver<Matrix6d>(H / eq.count, Eigen::EigenvaluesOnly)
+                                    .eigenvalues()
+                                    .minCoeff();
+      result.min_eigenvalue = lambda_min;
+      if (!(lambda_min > options.min_eigenvalue)) {
+        result.failure = "degenerate geometry (min eigenvalue " + std::to_string(lambda_min) + ") at level " +
+                         std::to_string(level);
+        break;
+      }
+      const Vector6d delta = -H.ldlt().solve(g);
+      if (!delta.allFinite()) {
+        result.failure = "non-finite update";
+        break;
+      }
+      const double sigma2 = std::max(eq.r2 / eq.count, 1e-12);
+      result.rmse = std::sqrt(eq.r2 / eq.count);
+      result.information = H / sigma2;
+      result.failure.clear();
+      any_level_ok = true;
+      T = se3::exp(delta) * T;
+      ++result.iterations;
+      if (delta.head<3>().norm() < options.stop_translation &&
+          delta.tail<3>().norm() * 180.0 / M_PI < options.stop_rotation_deg)
+        break;
+    }
+    if (!result.failure.empty()) break;
+  }
+  result.valid = any_level_ok && result.failure.empty();
+  if (se3::isValid(T, 1e-3)) result.T_target_source = se3::orthonormalize(T);
+  else {
+    result.valid = false;
+    result.failure = "invalid pose";
+  }
+  return result;
+}
+
+}  // namespace rgbdslam

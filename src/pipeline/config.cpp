@@ -1,0 +1,175 @@
+// Configuration <-> JSON/YAML. One table of keys (toJson/fromJson below) serves run.json, --print-config
+// and the YAML reader, so documentation, defaults and parsing cannot drift apart.
+#include <yaml-cpp/yaml.h>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/pipeline/odometry_pipeline.h"
+
+namespace rgbdslam {
+namespace {
+
+using nlohmann::json;
+
+json toJson(const RunOptions& o) {
+  const auto& t = o.tracker;
+  const auto& p = t.pyramid;
+  const auto& i = t.icp;
+  return json{
+      {"dataset", o.dataset},
+      {"out", o.out},
+      {"camera", o.camera},
+      {"max_frames", o.max_frames},
+      {"skip_bad_frames", o.skip_bad_frames},
+      {"quiet", o.quiet},
+      {"undistort", o.undistort},
+      {"rpe_delta", o.rpe_delta},
+      {"synthetic", {{"frames", o.synthetic_frames}, {"noise", o.synthetic_noise}}},
+      {"tracker",
+       {{"name", t.name},
+        {"motion_model", toString(t.motion_model)},
+        {"min_inlier_ratio", t.min_inlier_ratio},
+        {"pyramid",
+         {{"levels", p.levels},
+          {"max_depth_jump", p.max_depth_jump},
+          {"min_depth", p.min_depth},
+          {"max_depth", p.max_depth},
+          {"bilateral",
+           {{"radius", p.bilateral.radius},
+            {"sigma_space", p.bilateral.sigma_space},
+            {"sigma_depth", p.bilateral.sigma_depth}}}}},
+        {"icp",
+         {{"iterations", i.iterations},
+          {"max_distance", i.max_distance},
+          {"max_normal_angle_deg", i.max_normal_angle_deg},
+          {"stop_translation", i.stop_translation},
+          {"stop_rotation_deg", i.stop_rotation_deg},
+          {"min_inliers", i.min_inliers},
+          {"min_eigenvalue", i.min_eigenvalue},
+          {"huber_delta", i.huber_delta},
+          {"finest_level_stride", i.finest_level_stride}}}}}};
+}
+
+void fromJson(const json& j, RunOptions& o) {
+  j.at("dataset").get_to(o.dataset);
+  j.at("out").get_to(o.out);
+  j.at("camera").get_to(o.camera);
+  j.at("max_frames").get_to(o.max_frames);
+  j.at("skip_bad_frames").get_to(o.skip_bad_frames);
+  j.at("quiet").get_to(o.quiet);
+  j.at("undistort").get_to(o.undistort);
+  j.at("rpe_delta").get_to(o.rpe_delta);
+  j.at("synthetic").at("frames").get_to(o.synthetic_frames);
+  j.at("synthetic").at("noise").get_to(o.synthetic_noise);
+  const json& t = j.at("tracker");
+  t.at("name").get_to(o.tracker.name);
+  o.tracker.motion_model = parseMotionModel(t.at("motion_model").get<std::string>());
+  t.at("min_inlier_ratio").get_to(o.tracker.min_inlier_ratio);
+  const json& p = t.at("pyramid");
+  auto& po = o.tracker.pyramid;
+  p.at("levels").get_to(po.levels);
+  p.at("max_depth_jump").get_to(po.max_depth_jump);
+  p.at("min_depth").get_to(po.min_depth);
+  p.at("max_depth").get_to(po.max_depth);
+  p.at("bilateral").at("radius").get_to(po.bilateral.radius);
+  p.at("bilateral").at("sigma_space").get_to(po.bilateral.sigma_space);
+  p.at("bilateral").at("sigma_depth").get_to(po.bilateral.sigma_depth);
+  const json& i = t.at("icp");
+  auto& io = o.tracker.icp;
+  i.at("iterations").get_to(io.iterations);
+  i.at("max_distance").get_to(io.max_distance);
+  i.at("max_normal_angle_deg").get_to(io.max_normal_angle_deg);
+  i.at("stop_translation").get_to(io.stop_translation);
+  i.at("stop_rotation_deg").get_to(io.stop_rotation_deg);
+  i.at("min_inliers").get_to(io.min_inliers);
+  i.at("min_eigenvalue").get_to(io.min_eigenvalue);
+  i.at("huber_delta").get_to(io.huber_delta);
+  i.at("finest_level_stride").get_to(io.finest_level_stride);
+  if (po.levels < 1 || po.levels > 6) fail("tracker.pyramid.levels must be in 1..6 (got {})", po.levels);
+  if (int(io.iterations.size()) < po.levels)
+    fail("tracker.icp.iterations needs one count per pyramid level ({} given, {} levels)", io.iterations.size(),
+         po.levels);
+  if (o.max_frames < 0) fail("max_frames must be >= 0 (got {})", o.max_frames);
+}
+
+/// YAML scalar/sequence/map -> JSON, with scalars typed like the default they replace.
+json yamlToJson(const YAML::Node& node, const json& like, const std::string& key_path, const std::string& source) {
+  try {
+    if (node.IsMap()) {
+      if (!like.is_object()) fail("{}: '{}' must be a value, not a map", source, key_path);
+      json out = like;
+      for (const auto& kv : node) {
+        const std::string key = kv.first.as<std::string>();
+        const std::string path = key_path.empty() ? key : key_path + "." + key;
+        if (!like.contains(key)) fail("{}: unknown configuration key '{}'", source, path);
+        out[key] = yamlToJson(kv.second, like.at(key), path, source);
+      }
+      return out;
+    }
+    if (node.IsSequence()) {
+      if (!like.is_array()) fail("{}: '{}' must not be a list", source, key_path);
+      json out = json::array();
+      for (const auto& item : node) out.push_back(item.as<int>());
+      return out;
+    }
+    if (node.IsNull()) return like;
+    if (like.is_boolean()) return node.as<bool>();
+    if (like.is_number_integer()) return node.as<int>();
+    if (like.is_number()) return node.as<double>();
+    if (like.is_string()) return node.as<std::string>();
+    fail("{}: '{}' must be a map or list", source, key_path);
+  } catch (const YAML::Exception& e) {
+    fail("{}: bad value for '{}': {}", source, key_path, e.what());
+  }
+}
+
+void emitYaml(YAML::Emitter& out, const json& j) {
+  if (j.is_object()) {
+    out << YAML::BeginMap;
+    for (const auto& [k, v] : j.items()) {
+      out << YAML::Key << k << YAML::Value;
+      emitYaml(out, v);
+    }
+    out << YAML::EndMap;
+  } else if (j.is_array()) {
+    out << YAML::Flow << YAML::BeginSeq;
+    for (const auto& v : j) emitYaml(out, v);
+    out << YAML::EndSeq;
+  } else if (j.is_boolean()) {
+    out << j.get<bool>();
+  } else if (j.is_number_integer()) {
+    out << j.get<long long>();
+  } else if (j.is_number()) {
+    out << j.get<double>();
+  } else {
+    out << YAML::DoubleQuoted << j.get<std::string>();
+  }
+}
+
+}  // namespace
+
+nlohmann::json configToJson(const RunOptions& options) { return toJson(options); }
+
+std::string configToYaml(const RunOptions& options) {
+  YAML::Emitter out;
+  emitYaml(out, toJson(options));
+  return std::string(out.c_str()) + "\n";
+}
+
+void applyYamlConfig(const std::string& yaml_text, const std::string& source_name, RunOptions& options) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml_text);
+  } catch (const YAML::Exception& e) {
+    fail("{}: not valid YAML: {}", source_name, e.what());
+  }
+  if (root.IsNull()) return;  // an empty file changes nothing
+  if (!root.IsMap()) fail("{}: the configuration must be a YAML map", source_name);
+  const json merged = yamlToJson(root, toJson(options), "", source_name);
+  try {
+    fromJson(merged, options);
+  } catch (const nlohmann::json::exception& e) {
+    fail("{}: {}", source_name, e.what());
+  }
+}
+
+}  // namespace rgbdslam

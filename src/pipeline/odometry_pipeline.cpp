@@ -1,0 +1,231 @@
+#include "rgbdslam/pipeline/odometry_pipeline.h"
+
+#include <spdlog/spdlog.h>
+#include <tbb/version.h>
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <opencv2/core/version.hpp>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/core/timer.h"
+#include "rgbdslam/eval/metrics.h"
+#include "rgbdslam/io/dataset.h"
+#include "rgbdslam/synth/generator.h"
+
+namespace fs = std::filesystem;
+
+namespace rgbdslam {
+namespace {
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+double mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? 0.0 : s / v.size();
+}
+
+/// Peak resident set size of this process in MiB (Linux /proc), 0 when unavailable.
+double peakRssMb() {
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line))
+    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  return 0.0;
+}
+
+nlohmann::json versions() {
+  return {{"rgbdslam", RGBDSLAM_VERSION_STRING},
+          {"compiler", __VERSION__},
+          {"eigen", fmt::format("{}.{}.{}", EIGEN_WORLD_VERSION, EIGEN_MAJOR_VERSION, EIGEN_MINOR_VERSION)},
+          {"opencv", CV_VERSION},
+          {"tbb", fmt::format("{}.{}", TBB_VERSION_MAJOR, TBB_VERSION_MINOR)}};
+}
+
+/// "synthetic[:scene[:trajectory]]" -> a generated sequence in out/dataset; anything else is a folder.
+std::string prepareDataset(const RunOptions& options, nlohmann::json& report) {
+  const std::string& spec = options.dataset;
+  if (spec != "synthetic" && spec.rfind("synthetic:", 0) != 0) return spec;
+  synth::SynthOptions so;
+  so.frames = options.synthetic_frames;
+  so.noise = options.synthetic_noise;
+  std::vector<std::string> parts;
+  for (std::size_t start = 0, end; start <= spec.size(); start = end + 1) {
+    end = spec.find(':', start);
+    if (end == std::string::npos) end = spec.size();
+    parts.push_back(spec.substr(start, end - start));
+  }
+  if (parts.size() > 1 && !parts[1].empty()) so.scene = parts[1];
+  if (parts.size() > 2 && !parts[2].empty()) so.trajectory = parts[2];
+  if (parts.size() > 3) fail("dataset '{}': expected synthetic[:scene[:trajectory]]", spec);
+  const std::string folder = (fs::path(options.out) / "dataset").string();
+  spdlog::info("generating synthetic sequence: scene {}, trajectory {}, {} frames, noise {} -> {}", so.scene,
+               so.trajectory, so.frames, so.noise, folder);
+  synth::writeSequence(so, folder);
+  report["synthetic"] = {{"scene", so.scene}, {"trajectory", so.trajectory}, {"frames", so.frames},
+                         {"noise", so.noise}, {"seed", so.seed}};
+  return folder;
+}
+
+void writeJsonAtomic(const std::string& path, const nlohmann::json& j) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp);
+    if (!f) fail("cannot write {}", path);
+    f << j.dump(2) << "\n";
+    if (!f) fail("failed writing {}", path);
+  }
+  fs::rename(tmp, path);
+}
+
+}  // namespace
+
+RunSummary runOdometry(const RunOptions& options) {
+  RunSummary summary;
+  nlohmann::json& report = summary.report;
+  report["status"] = "running";
+  report["versions"] = versions();
+  report["config"] = configToJson(options);
+
+  std::error_code ec;
+  fs::create_directories(options.out, ec);
+  if (ec) fail("cannot create output folder {}: {}", options.out, ec.message());
+
+  const std::string folder = prepareDataset(options, report);
+  DatasetOptions dataset_options;
+  dataset_options.camera = options.camera;
+  dataset_options.skip_bad_frames = options.skip_bad_frames;
+  const TumDataset dataset(folder, dataset_options);
+  const SensorConfig& sensor = dataset.sensor();
+  const bool undistort = options.undistort && !sensor.camera.distortion.isZero();
+  const UndistortMap undistort_map = undistort ? makeUndistortMap(sensor.camera) : UndistortMap{};
+  report["dataset"] = {{"folder", folder},
+                       {"frames_available", dataset.size()},
+                       {"camera_source", dataset.sensorSource()},
+                       {"camera",
+                        {{"name", sensor.name},
+                         {"width", sensor.camera.width},
+                         {"height", sensor.camera.height},
+                         {"fx", sensor.camera.fx},
+                         {"fy", sensor.camera.fy},
+                         {"cx", sensor.camera.cx},
+                         {"cy", sensor.camera.cy},
+                         {"undistorted", undistort},
+                         {"depth_scale", sensor.depth.scale}}}};
+
+  auto tracker = makeTracker(options.tracker, sensor.camera);
+  report["tracker"] = tracker->name();
+  const std::size_t n = options.max_frames > 0 ? std::min<std::size_t>(dataset.size(), options.max_frames)
+                                                 : dataset.size();
+  spdlog::info("{}: {} frames, camera {} ({}), tracker {}", folder, n, sensor.name, dataset.sensorSource(),
+               tracker->name());
+
+  std::map<std::string, std::vector<double>> stage_ms;
+  std::vector<double> frame_ms;
+  nlohmann::json skipped = nlohmann::json::array(), failures = nlohmann::json::array();
+  const std::string trajectory_path = (fs::path(options.out) / "trajectory.txt").string();
+  const std::string header = fmt::format("rgbdslam {} tracker {} on {}", RGBDSLAM_VERSION_STRING, tracker->name(),
+                                         folder);
+  Timer wall, progress_timer;
+  std::string error;
+  try {
+    for (std::size_t i = 0; i < n; ++i) {
+      Timer io_timer;
+      RgbdFrame frame;
+      try {
+        frame = dataset.load(i);
+      } catch (const Error& e) {
+        if (!options.skip_bad_frames) throw;
+        spdlog::warn("skipping frame {}: {}", i, e.what());
+        skipped.push_back({{"index", i}, {"reason", e.what()}});
+        ++summary.skipped;
+        continue;
+      }
+      stage_ms["io"].push_back(io_timer.elapsedMs());
+      Timer frame_timer;
+      if (undistort) {
+        Timer t;
+        frame.depth = undistortDepth(frame.depth, undistort_map);
+        if (!frame.colour.empty() && sensor.colour_registered)
+          frame.colour = undistortColour(frame.colour, undistort_map);
+        stage_ms["undistort"].push_back(t.elapsedMs());
+      }
+      const TrackingResult r = tracker->track(frame);
+      frame_ms.push_back(frame_timer.elapsedMs());
+      for (const auto& [stage, ms] : r.stage_ms) stage_ms[stage].push_back(ms);
+      if (!r.tracked) {
+        ++summary.tracking_failures;
+        failures.push_back({{"index", i}, {"timestamp", frame.timestamp}, {"reason", r.message}});
+        spdlog::warn("frame {} ({:.6f}): tracking failed ({}); continuing from the motion model", i, frame.timestamp,
+                     r.message);
+      }
+      summary.trajectory.push_back({frame.timestamp, r.T_world_cam});
+      if (!options.quiet && (progress_timer.elapsedMs() > 2000.0 || i + 1 == n)) {
+        progress_timer.reset();
+        const double fps = (i + 1) / (wall.elapsedMs() / 1000.0);
+        spdlog::info("frame {}/{}  {:.1f} frames/s  ETA {:.0f} s", i + 1, n, fps, (n - i - 1) / std::max(fps, 1e-9));
+      }
+    }
+  } catch (const Error& e) {
+    error = e.what();
+  }
+  summary.frames = summary.trajectory.size();
+  if (!summary.trajectory.empty()) writeTumTrajectory(trajectory_path, summary.trajectory, header);
+
+  summary.median_ms_per_frame = median(frame_ms);
+  report["frames"] = summary.frames;
+  report["frames_skipped"] = skipped;
+  report["tracking_failures"] = failures;
+  nlohmann::json stages;
+  for (const auto& [stage, v] : stage_ms) stages[stage] = {{"median_ms", median(v)}, {"mean_ms", mean(v)}};
+  report["timing"] = {{"median_ms_per_frame", summary.median_ms_per_frame},
+                      {"mean_ms_per_frame", mean(frame_ms)},
+                      {"wall_s", wall.elapsedMs() / 1000.0},
+                      {"note", "per-frame time excludes reading images from disk (stage 'io')"},
+                      {"stages", stages}};
+  report["memory"] = {{"peak_rss_mb", peakRssMb()}};
+  report["outputs"] = {{"trajectory", trajectory_path}};
+
+  if (error.empty() && dataset.groundTruth() && summary.trajectory.size() >= 3) {
+    try {
+      const AteResult ate = computeAte(*dataset.groundTruth(), summary.trajectory);
+      RpeOptions rpe_options;
+      rpe_options.delta = options.rpe_delta;
+      const RpeResult rpe = computeRpe(*dataset.groundTruth(), summary.trajectory, rpe_options);
+      const nlohmann::json metrics = toJson(ate, rpe);
+      report["ate"] = metrics.at("ate");
+      report["rpe"] = metrics.at("rpe");
+      report["rpe"]["delta_s"] = options.rpe_delta;
+      summary.ate_rmse = ate.error.rmse;
+      summary.rpe_trans_rmse = rpe.trans.rmse;
+      summary.rpe_rot_deg_rmse = rpe.rot_deg.rmse;
+      const std::string plot_traj = (fs::path(options.out) / "trajectory.svg").string();
+      const std::string plot_err = (fs::path(options.out) / "errors.svg").string();
+      writeTrajectoryPlotSvg(plot_traj, ate);
+      writeErrorPlotSvg(plot_err, ate, rpe);
+      report["outputs"]["plots"] = {plot_traj, plot_err};
+      spdlog::info("ATE rmse {:.4f} m over {} poses; RPE ({:g} s) {:.4f} m, {:.3f} deg; median {:.1f} ms/frame",
+                   ate.error.rmse, ate.pairs, options.rpe_delta, rpe.trans.rmse, rpe.rot_deg.rmse,
+                   summary.median_ms_per_frame);
+    } catch (const Error& e) {
+      spdlog::warn("evaluation against ground truth failed: {}", e.what());
+      report["evaluation_error"] = e.what();
+    }
+  }
+  report["status"] = error.empty() ? "completed" : "failed";
+  if (!error.empty()) report["error"] = error;
+  writeJsonAtomic((fs::path(options.out) / "run.json").string(), report);
+  if (!error.empty()) fail("{} (the {} poses before it are in {})", error, summary.frames, trajectory_path);
+  return summary;
+}
+
+}  // namespace rgbdslam

@@ -1,0 +1,128 @@
+#include "rgbdslam/preprocess/frame_pyramid.h"
+
+#include <cmath>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/core/parallel.h"
+
+namespace rgbdslam {
+
+DepthImage bilateralFilterDepth(const DepthImage& depth, const BilateralOptions& options) {
+  if (options.radius <= 0) return depth;
+  const int w = depth.width(), h = depth.height(), r = options.radius;
+  // Spatial weights are the same for every pixel: tabulate them once.
+  std::vector<float> spatial((2 * r + 1) * (2 * r + 1));
+  for (int dy = -r; dy <= r; ++dy)
+    for (int dx = -r; dx <= r; ++dx)
+      spatial[(dy + r) * (2 * r + 1) + dx + r] =
+          std::exp(-(dx * dx + dy * dy) / (2.0f * options.sigma_space * options.sigma_space));
+  const float inv_2sr2 = 1.0f / (2.0f * options.sigma_depth * options.sigma_depth);
+  DepthImage out(w, h, 0.0f);
+  parallelFor(0, h, [&](int v) {
+    for (int u = 0; u < w; ++u) {
+      const float d0 = depth(u, v);
+      if (!validDepth(d0)) continue;
+      float sum = 0.0f, weight = 0.0f;
+      for (int dy = std::max(-r, -v); dy <= std::min(r, h - 1 - v); ++dy) {
+        const float* row = depth.row(v + dy);
+        const float* sw = &spatial[(dy + r) * (2 * r + 1) + r];
+        for (int dx = std::max(-r, -u); dx <= std::min(r, w - 1 - u); ++dx) {
+          const float d = row[u + dx];
+          if (!validDepth(d)) continue;
+          const float diff = d - d0;
+          const float wgt = sw[dx] * std::exp(-diff * diff * inv_2sr2);
+          sum += wgt * d;
+          weight += wgt;
+        }
+      }
+      out(u, v) = sum / weight;  // weight >= 1 from the centre pixel itself
+    }
+  });
+  return out;
+}
+
+DepthImage downsampleDepth(const DepthImage& depth, float max_depth_jump) {
+  const int w = depth.width() / 2, h = depth.height() / 2;
+  DepthImage out(w, h, 0.0f);
+  parallelFor(0, h, [&](int v) {
+    for (int u = 0; u < w; ++u) {
+      float ref = 0.0f, sum = 0.0f;
+      int count = 0;
+      for (int k = 0; k < 4; ++k) {
+        const float d = depth(2 * u + (k & 1), 2 * v + (k >> 1));
+        if (!validDepth(d)) continue;
+        if (count == 0) ref = d;
+        if (std::abs(d - ref) > max_depth_jump) continue;
+        sum += d;
+        ++count;
+      }
+      if (count > 0) out(u, v) = sum / count;
+    }
+  });
+  return out;
+}
+
+VertexMap computeVertexMap(const DepthImage& depth, const PinholeCamera& camera) {
+  VertexMap vertices(depth.width(), depth.height(), Eigen::Vector3f::Zero());
+  const float fx_inv = 1.0f / float(camera.fx), fy_inv = 1.0f / float(camera.fy);
+  const float cx = float(camera.cx), cy = float(camera.cy);
+  parallelFor(0, depth.height(), [&](int v) {
+    for (int u = 0; u < depth.width(); ++u) {
+      const float z = depth(u, v);
+      if (validDepth(z)) vertices(u, v) = {(u - cx) * fx_inv * z, (v - cy) * fy_inv * z, z};
+    }
+  });
+  return vertices;
+}
+
+NormalMap computeNormalMap(const VertexMap& vertices, float max_depth_jump) {
+  const int w = vertices.width(), h = vertices.height();
+  NormalMap normals(w, h, Eigen::Vector3f::Zero());
+  parallelFor(1, h - 1, [&](int v) {
+    for (int u = 1; u < w - 1; ++u) {
+      const Eigen::Vector3f& c = vertices(u, v);
+      if (!validVertex(c)) continue;
+      const Eigen::Vector3f &l = vertices(u - 1, v), &r = vertices(u + 1, v);
+      const Eigen::Vector3f &t = vertices(u, v - 1), &b = vertices(u, v + 1);
+      if (!validVertex(l) || !validVertex(r) || !validVertex(t) || !validVertex(b)) continue;
+      if (std::abs(l.z() - c.z()) > max_depth_jump || std::abs(r.z() - c.z()) > max_depth_jump ||
+          std::abs(t.z() - c.z()) > max_depth_jump || std::abs(b.z() - c.z()) > max_depth_jump)
+        continue;
+      Eigen::Vector3f n = (r - l).cross(b - t);
+      const float norm = n.norm();
+      if (!(norm > 0.0f)) continue;
+      n /= norm;
+      if (n.dot(c) > 0.0f) n = -n;  // face the camera
+      normals(u, v) = n;
+    }
+  });
+  return normals;
+}
+
+FramePyramid buildFramePyramid(const DepthImage& depth, const PinholeCamera& camera, const PyramidOptions& options) {
+  if (options.levels < 1) fail("pyramid needs at least one level (got {})", options.levels);
+  if (depth.width() != camera.width || depth.height() != camera.height)
+    fail("depth image is {}x{} but the camera is {}x{}", depth.width(), depth.height(), camera.width, camera.height);
+  DepthImage clipped = depth;
+  for (std::size_t i = 0; i < clipped.size(); ++i)
+    if (clipped[i] < options.min_depth || clipped[i] > options.max_depth || !std::isfinite(clipped[i])) clipped[i] = 0;
+
+  FramePyramid pyramid;
+  pyramid.levels.resize(options.levels);
+  pyramid.levels[0].camera = camera.ideal();
+  pyramid.levels[0].depth = bilateralFilterDepth(clipped, options.bilateral);
+  for (int l = 1; l < options.levels; ++l) {
+    pyramid.levels[l].depth = downsampleDepth(pyramid.levels[l - 1].depth, options.max_depth_jump);
+    pyramid.levels[l].camera = pyramid.levels[l - 1].camera.scaled(0.5);
+    // scaled() rounds; the image size is what the data really has.
+    pyramid.levels[l].camera.width = pyramid.levels[l].depth.width();
+    pyramid.levels[l].camera.height = pyramid.levels[l].depth.height();
+  }
+  for (auto& level : pyramid.levels) {
+    level.vertices = computeVertexMap(level.depth, level.camera);
+    level.normals = computeNormalMap(level.vertices, options.max_depth_jump);
+  }
+  return pyramid;
+}
+
+}  // namespace rgbdslam

@@ -1,0 +1,91 @@
+// Depth preprocessing: bilateral filter keeps edges and removes noise, pyramid and normals are exact on planes.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "rgbdslam/preprocess/frame_pyramid.h"
+#include "scene_fixture.h"
+
+using namespace rgbdslam;
+
+namespace {
+// Left half at 1 m, right half at 2 m.
+DepthImage stepImage(int w, int h) {
+  DepthImage d(w, h);
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w; ++u) d(u, v) = u < w / 2 ? 1.0f : 2.0f;
+  return d;
+}
+}  // namespace
+
+TEST(Bilateral, KeepsDepthEdges) {
+  const DepthImage step = stepImage(64, 32);
+  const DepthImage f = bilateralFilterDepth(step, {3, 3.0f, 0.03f});
+  for (int v = 0; v < 32; ++v) {
+    EXPECT_NEAR(f(31, v), 1.0f, 1e-4f);
+    EXPECT_NEAR(f(32, v), 2.0f, 1e-4f);
+  }
+}
+
+TEST(Bilateral, ReducesNoiseAndKeepsHoles) {
+  std::mt19937 rng(1);
+  std::normal_distribution<float> noise(0.0f, 0.005f);
+  DepthImage d(64, 64);
+  for (std::size_t i = 0; i < d.size(); ++i) d[i] = 1.5f + noise(rng);
+  d(10, 10) = 0.0f;
+  const DepthImage f = bilateralFilterDepth(d, {2, 2.0f, 0.03f});
+  auto stddev = [](const DepthImage& img) {
+    double s = 0, s2 = 0;
+    int n = 0;
+    for (int v = 5; v < 59; ++v)
+      for (int u = 5; u < 59; ++u)
+        if (img(u, v) > 0) {
+          s += img(u, v);
+          s2 += img(u, v) * img(u, v);
+          ++n;
+        }
+    return std::sqrt(s2 / n - (s / n) * (s / n));
+  };
+  EXPECT_LT(stddev(f), 0.5 * stddev(d));
+  EXPECT_EQ(f(10, 10), 0.0f);  // a hole stays a hole
+}
+
+TEST(Pyramid, DownsampleDoesNotBlendAcrossEdges) {
+  DepthImage d(4, 2);
+  d(0, 0) = 1.0f, d(1, 0) = 1.0f, d(0, 1) = 3.0f, d(1, 1) = 1.0f;  // one far outlier in the block
+  d(2, 0) = 0.0f, d(3, 0) = 0.0f, d(2, 1) = 0.0f, d(3, 1) = 2.0f;  // one valid pixel
+  const DepthImage h = downsampleDepth(d, 0.05f);
+  ASSERT_EQ(h.width(), 2);
+  EXPECT_FLOAT_EQ(h(0, 0), 1.0f);
+  EXPECT_FLOAT_EQ(h(1, 0), 2.0f);
+}
+
+TEST(Pyramid, VerticesAndNormalsOfATiltedPlane) {
+  const PinholeCamera cam = test::testCamera();
+  const Eigen::Vector3d n = Eigen::Vector3d(0.3, -0.2, -1.0).normalized();  // facing the camera
+  const test::Plane plane{n, n.dot(Eigen::Vector3d(0, 0, 2.0))};
+  const DepthImage depth = test::renderPlanes(cam, Eigen::Isometry3d::Identity(), {plane});
+  PyramidOptions options;
+  options.bilateral.radius = 0;
+  const FramePyramid pyr = buildFramePyramid(depth, cam, options);
+  ASSERT_EQ(pyr.levels.size(), 3u);
+  for (const auto& level : pyr.levels) {
+    int checked = 0;
+    for (int v = 2; v < level.depth.height() - 2; v += 7)
+      for (int u = 2; u < level.depth.width() - 2; u += 7) {
+        const Eigen::Vector3f& p = level.vertices(u, v);
+        ASSERT_TRUE(validVertex(p));
+        EXPECT_NEAR(n.cast<float>().dot(p), plane.d, 2e-4);  // on the plane
+        ASSERT_TRUE(validNormal(level.normals(u, v)));
+        EXPECT_GT(level.normals(u, v).dot(n.cast<float>()), 0.99999f);
+        ++checked;
+      }
+    EXPECT_GT(checked, 50);
+  }
+  EXPECT_EQ(pyr.levels[2].camera.width, 80);
+}
+
+TEST(Pyramid, RejectsMismatchedCamera) {
+  const PinholeCamera cam = test::testCamera();
+  EXPECT_THROW(buildFramePyramid(DepthImage(100, 100, 1.0f), cam, {}), Error);
+}
