@@ -1,1 +1,169 @@
-// (implementation pending)
+#include "rgbdslam/io/image_io.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "rgbdslam/core/error.h"
+
+namespace rgbdslam {
+namespace {
+
+namespace fs = std::filesystem;
+
+bool startsWith(const std::string& bytes, std::string_view prefix) {
+  return bytes.size() >= prefix.size() && std::string_view(bytes).substr(0, prefix.size()) == prefix;
+}
+
+const std::string_view kPngSignature("\x89PNG\r\n\x1a\n", 8);
+
+// libpng and libjpeg decode a truncated file partially (with only a warning), so imdecode alone
+// would hand back an image whose lower part is garbage. The end markers tell complete files apart.
+bool looksComplete(const std::string& bytes) {
+  if (startsWith(bytes, kPngSignature)) {
+    // The IEND chunk: zero length, type "IEND", and its fixed CRC.
+    static const std::string_view iend("\0\0\0\0IEND\xae\x42\x60\x82", 12);
+    return std::string_view(bytes).rfind(iend) != std::string_view::npos;
+  }
+  if (startsWith(bytes, "\xff\xd8")) {
+    // The last start-of-scan (FFDA) must be followed by an end-of-image (FFD9). Searching after the
+    // last SOS skips the EOI of an embedded EXIF thumbnail; entropy-coded data never contains FFD9.
+    const std::size_t sos = bytes.rfind("\xff\xda");
+    return sos != std::string::npos && bytes.find("\xff\xd9", sos) != std::string::npos;
+  }
+  return true;  // other formats: rely on the decoder
+}
+
+std::string describeType(const cv::Mat& m) {
+  const int depth = m.depth();
+  const char* bits = depth == CV_8U ? "8-bit" : depth == CV_16U ? "16-bit" : depth == CV_32F ? "32-bit float" : "non-8/16-bit";
+  return fmt::format("{} {}-channel", bits, m.channels());
+}
+
+cv::Mat decode(const std::string& path, const std::string& bytes) {
+  if (bytes.empty()) fail("image '{}' is empty (0 bytes)", path);
+  if (!looksComplete(bytes)) fail("image '{}' is truncated (no end marker)", path);
+  cv::Mat image;
+  try {
+    image = cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data())),
+                         cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception& e) {
+    fail("image '{}' is corrupt or truncated: {}", path, e.what());
+  }
+  if (image.empty()) fail("image '{}' is corrupt or truncated (cannot be decoded)", path);
+  return image;
+}
+
+std::string encode(const std::string& path, const cv::Mat& image) {
+  std::vector<uchar> buffer;
+  bool ok = false;
+  try {
+    ok = cv::imencode(".png", image, buffer);
+  } catch (const cv::Exception& e) {
+    fail("cannot encode '{}' as PNG: {}", path, e.what());
+  }
+  if (!ok) fail("cannot encode '{}' as PNG", path);
+  return std::string(buffer.begin(), buffer.end());
+}
+
+}  // namespace
+
+std::string readFileBytes(const std::string& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) fail("file '{}' is missing", path);
+  if (fs::is_directory(path, ec)) fail("'{}' is a folder, not a file", path);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail("cannot open '{}' for reading", path);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) fail("error while reading '{}'", path);
+  return bytes;
+}
+
+void writeFileAtomic(const std::string& path, std::string_view bytes) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) fail("cannot open '{}' for writing", tmp);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    out.close();
+    if (!out) {
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      fail("error while writing '{}' (disk full?)", tmp);
+    }
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    fail("cannot rename '{}' to '{}': {}", tmp, path, ec.message());
+  }
+}
+
+DepthImage readDepth(const std::string& path, const DepthEncoding& encoding) {
+  const std::string bytes = readFileBytes(path);
+  if (!bytes.empty() && !startsWith(bytes, kPngSignature))
+    fail("depth image '{}' is not a PNG (depth must be a 16-bit single-channel PNG)", path);
+  const cv::Mat raw = decode(path, bytes);
+  if (raw.type() != CV_16UC1)
+    fail("depth image '{}' is {}, expected 16-bit single-channel", path, describeType(raw));
+  if (!(encoding.scale > 0)) fail("depth scale {} for '{}' must be positive", encoding.scale, path);
+  DepthImage depth(raw.cols, raw.rows);
+  const float to_metres = static_cast<float>(1.0 / encoding.scale);
+  for (int v = 0; v < raw.rows; ++v) {
+    const auto* src = raw.ptr<std::uint16_t>(v);
+    float* dst = depth.row(v);
+    for (int u = 0; u < raw.cols; ++u) dst[u] = encoding.isInvalid(src[u]) ? 0.0f : src[u] * to_metres;
+  }
+  return depth;
+}
+
+ColourImage readColour(const std::string& path) {
+  const cv::Mat image = decode(path, readFileBytes(path));
+  if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3 && image.channels() != 4))
+    fail("colour image '{}' is {}, expected 8-bit grey, BGR or BGRA", path, describeType(image));
+  ColourImage colour(image.cols, image.rows);
+  const int channels = image.channels();
+  for (int v = 0; v < image.rows; ++v) {
+    const std::uint8_t* src = image.ptr<std::uint8_t>(v);
+    Rgb8* dst = colour.row(v);
+    for (int u = 0; u < image.cols; ++u, src += channels)
+      dst[u] = channels == 1 ? Rgb8{src[0], src[0], src[0]} : Rgb8{src[2], src[1], src[0]};  // OpenCV is BGR
+  }
+  return colour;
+}
+
+void writeDepth(const std::string& path, const DepthImage& depth, double scale) {
+  if (depth.empty()) fail("cannot write '{}': depth image is empty", path);
+  if (!(scale > 0)) fail("cannot write '{}': depth scale {} must be positive", path, scale);
+  cv::Mat raw(depth.height(), depth.width(), CV_16UC1);
+  for (int v = 0; v < depth.height(); ++v) {
+    const float* src = depth.row(v);
+    auto* dst = raw.ptr<std::uint16_t>(v);
+    for (int u = 0; u < depth.width(); ++u) {
+      const double value = std::round(static_cast<double>(src[u]) * scale);  // NaN fails both tests below
+      dst[u] = value >= 1.0 && value <= 65535.0 ? static_cast<std::uint16_t>(value) : 0;
+    }
+  }
+  writeFileAtomic(path, encode(path, raw));
+}
+
+void writeColour(const std::string& path, const ColourImage& colour) {
+  if (colour.empty()) fail("cannot write '{}': colour image is empty", path);
+  cv::Mat bgr(colour.height(), colour.width(), CV_8UC3);
+  for (int v = 0; v < colour.height(); ++v) {
+    const Rgb8* src = colour.row(v);
+    auto* dst = bgr.ptr<std::uint8_t>(v);
+    for (int u = 0; u < colour.width(); ++u) {
+      dst[3 * u + 0] = src[u].b;
+      dst[3 * u + 1] = src[u].g;
+      dst[3 * u + 2] = src[u].r;
+    }
+  }
+  writeFileAtomic(path, encode(path, bgr));
+}
+
+}  // namespace rgbdslam

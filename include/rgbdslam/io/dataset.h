@@ -43,19 +43,26 @@ struct RgbdFrame {
 struct DatasetOptions {
   std::string camera;           ///< preset name or camera.yaml path; empty = camera.yaml in folder, else detect
   double max_difference = 0.02;  ///< association window (s)
-  bool skip_bad_frames = false;  ///< log and skip unreadable frames instead of failing
+  bool skip_bad_frames = false;  ///< the pipeline logs and skips frames whose load() throws, instead of failing
 };
 
 /// A TUM-layout folder: rgb.txt + depth.txt (associated like associate.py) or associations.txt,
 /// optional groundtruth.txt and camera.yaml.
 class TumDataset {
  public:
-  /// Throws Error naming the folder/file for a missing folder or list, empty lists, no matches.
+  /// Uses associations.txt when present, else associates rgb.txt with depth.txt (associate.py, offset 0,
+  /// options.max_difference). Camera: options.camera, else camera.yaml in the folder, else the freiburg
+  /// camera named in a list header, else Error asking for --camera. Reads groundtruth.txt when present.
+  /// Throws Error naming the folder/file for a missing folder or list, empty or unsorted lists, malformed
+  /// lines, no matches.
   TumDataset(const std::string& folder, const DatasetOptions& options = {});
 
   std::size_t size() const { return frames_.size(); }
   const FramePair& entry(std::size_t i) const { return frames_.at(i); }
-  /// Loads frame i. Throws Error naming the file for a missing, corrupt or wrong-format image.
+  /// Loads frame i. Throws Error naming the file for a missing, corrupt, truncated or wrong-format image
+  /// (depth not 16-bit single-channel PNG) and for an image whose size differs from the camera's.
+  /// The reader never skips: with options().skip_bad_frames the pipeline catches the Error, logs it
+  /// with spdlog::warn and goes on with the next frame; without it the Error ends the run.
   RgbdFrame load(std::size_t i) const;
   const SensorConfig& sensor() const { return sensor_; }
   /// Where the camera came from: "camera.yaml", "preset tum_fr1 (from rgb.txt header)", "--camera ...".

@@ -1,6 +1,7 @@
 #pragma once
 // Image files <-> rgbdslam images, through OpenCV's codecs. Every failure is an Error naming the file.
 #include <string>
+#include <string_view>
 
 #include "rgbdslam/core/camera.h"
 #include "rgbdslam/core/image.h"
@@ -10,10 +11,15 @@ namespace rgbdslam {
 /// Reads a 16-bit single-channel PNG and converts to metres (invalid raw values -> 0).
 /// Errors: missing file, undecodable/truncated file, not 16-bit, not single-channel.
 DepthImage readDepth(const std::string& path, const DepthEncoding& encoding);
-/// Reads an 8-bit colour image (PNG/JPEG; grey is expanded to RGB). Errors as above.
+/// Reads an 8-bit colour image (PNG/JPEG; grey is expanded to RGB, alpha dropped). Errors as above.
 ColourImage readColour(const std::string& path);
 /// Writes depth as 16-bit PNG: round(metres * scale), 0 for invalid or out-of-range.
 void writeDepth(const std::string& path, const DepthImage& depth, double scale);
 void writeColour(const std::string& path, const ColourImage& colour);
+
+/// Whole file as bytes. Error "missing" / "cannot read" naming the file.
+std::string readFileBytes(const std::string& path);
+/// Writes "<path>.tmp" and renames it over path, so readers never see a half-written file.
+void writeFileAtomic(const std::string& path, std::string_view bytes);
 
 }  // namespace rgbdslam
