@@ -276,8 +276,8 @@ TEST_P(SharedDatasets, OpensWithoutOptionsAndLoadsPlausibleFirstFrame) {
 INSTANTIATE_TEST_SUITE_P(
     Io, SharedDatasets,
     ::testing::Values(SharedDataset{"tum_fr1_rpy_100", 100, 640, 480, 517.306408, 5000, true, true},
-                      // associations.txt lists 503 pairs; rgb/ holds only 500 images (see below).
-                      SharedDataset{"7scenes_500", 503, 640, 480, 585.0, 1000, false, true},
+                      // rgb.txt lists 500 frames (its associations.txt a stale 503, ignored).
+                      SharedDataset{"7scenes_500", 500, 640, 480, 585.0, 1000, false, true},
                       SharedDataset{"tum_fr3_cabinet_kf58", 58, 640, 480, 535.4, 5000, true, true},
                       SharedDataset{"tum_fr1_360_5f", 5, 640, 480, 517.306408, 5000, true, true},
                       SharedDataset{"tum_fr1_xyz_pair", 2, 640, 480, 517.306408, 5000, true, true},
@@ -295,18 +295,13 @@ TEST(TumDataset, AssociatesRgbWithDepthWhenNoAssociationsFile) {
   EXPECT_EQ(fs::path(dataset.entry(0).depth_path), fs::path(folder) / "depth/1305031229.528784.png");
 }
 
-TEST(TumDataset, ListedButMissingImagesAreReportedOnLoad) {
-  // 7scenes_500/associations.txt names frame-000500..502.color.jpg, which rgb/ does not hold. The
-  // reader keeps the list as written and reports the missing file when the frame is loaded.
+TEST(TumDataset, StaleAssociationsDoNotOverrideTheLists) {
+  // 7scenes_500/associations.txt names frame-000500..502.color.jpg, which neither rgb.txt nor rgb/ holds:
+  // the lists win, so every frame of the sequence is loadable.
   RGBDSLAM_REQUIRE_DATA(folder, "7scenes_500");
   const TumDataset dataset(folder);
-  std::size_t missing = 0;
-  for (std::size_t i = 0; i < dataset.size(); ++i) {
-    if (fs::exists(dataset.entry(i).rgb_path)) continue;
-    ++missing;
-    EXPECT_ERROR_MENTIONS(dataset.load(i), fs::path(dataset.entry(i).rgb_path).filename().string(), "missing");
-  }
-  EXPECT_LE(missing, 3u);
+  ASSERT_EQ(dataset.size(), 500u);
+  for (std::size_t i = 0; i < dataset.size(); ++i) EXPECT_TRUE(fs::exists(dataset.entry(i).rgb_path)) << i;
   EXPECT_NO_THROW(dataset.load(499));
 }
 
@@ -357,8 +352,11 @@ TEST(TumDataset, BadFoldersAndListsNameTheFile) {
   EXPECT_EQ(wide.entry(0).depth_timestamp, 1305031103.160407);
   writeText(dir / "depth.txt", depth_txt);
 
-  // associations.txt is preferred, and a malformed line is reported with its number.
+  // With both lists present associations.txt is ignored; without them it is used, and a malformed line
+  // is reported with its number.
   writeText(dir / "associations.txt", "1305031102.175304 rgb/1305031102.175304.png 1305031102.160407 depth/1305031102.160407.png\n");
+  EXPECT_EQ(TumDataset(dir.string()).size(), 2u);
+  fs::rename(dir / "rgb.txt", dir / "rgb.txt.aside");
   EXPECT_EQ(TumDataset(dir.string()).size(), 1u);
   writeText(dir / "associations.txt", "1305031102.175304 rgb/1305031102.175304.png 1305031102.160407 depth/1305031102.160407.png\n"
                                       "1305031102.275326 rgb/1305031102.275326.png 1305031102.262886\n");
@@ -366,6 +364,7 @@ TEST(TumDataset, BadFoldersAndListsNameTheFile) {
   writeText(dir / "associations.txt", "# nothing\n");
   EXPECT_ERROR_MENTIONS(TumDataset(dir.string()), "associations.txt", "no entries");
   fs::remove(dir / "associations.txt");
+  fs::rename(dir / "rgb.txt.aside", dir / "rgb.txt");
 
   writeText(dir / "camera.yaml", "width: 640\n");
   EXPECT_ERROR_MENTIONS(TumDataset(dir.string()), "camera.yaml");

@@ -145,7 +145,11 @@ TumDataset::TumDataset(const std::string& folder, const DatasetOptions& options)
   const std::string rgb_list = (dir / "rgb.txt").string(), depth_list = (dir / "depth.txt").string();
   const std::string associations = (dir / "associations.txt").string();
 
-  if (fs::exists(associations, ec)) {
+  // rgb.txt + depth.txt are the benchmark's primary lists and are associated exactly as associate.py does;
+  // associations.txt is only a fallback for folders without them (a stale associations.txt -- 7-Scenes'
+  // lists three pairs whose colour images are absent -- must not override the lists).
+  const bool have_lists = fs::exists(rgb_list, ec) && fs::exists(depth_list, ec);
+  if (!have_lists && fs::exists(associations, ec)) {
     frames_ = readAssociations(associations);
   } else {
     const auto rgb = readListFile(rgb_list);

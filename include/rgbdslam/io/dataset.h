@@ -50,8 +50,8 @@ struct DatasetOptions {
 /// optional groundtruth.txt and camera.yaml.
 class TumDataset {
  public:
-  /// Uses associations.txt when present, else associates rgb.txt with depth.txt (associate.py, offset 0,
-  /// options.max_difference). Camera: options.camera, else camera.yaml in the folder, else the freiburg
+  /// Associates rgb.txt with depth.txt (associate.py, offset 0, options.max_difference); a folder without
+  /// both lists uses its associations.txt instead. Camera: options.camera, else camera.yaml in the folder, else the freiburg
   /// camera named in a list header, else Error asking for --camera. Reads groundtruth.txt when present.
   /// Throws Error naming the folder/file for a missing folder or list, empty or unsorted lists, malformed
   /// lines, no matches.
