@@ -10,7 +10,7 @@
 
 namespace rgbdslam {
 
-/// rmse, mean, median, std (population, as numpy.std), min, max of a list of errors.
+/// rmse, mean, median, std (population, as numpy.std), min, max of a list of errors; all zero if empty.
 struct ErrorStats {
   double rmse = 0, mean = 0, median = 0, std = 0, min = 0, max = 0;
   static ErrorStats of(const std::vector<double>& errors);
@@ -25,11 +25,13 @@ struct AteOptions {
 struct AteResult {
   std::size_t pairs = 0;
   ErrorStats error;                  ///< metres
-  Eigen::Isometry3d T_gt_est;        ///< Horn alignment applied to the estimate
+  Eigen::Isometry3d T_gt_est;        ///< Horn alignment applied to the (scaled) estimate positions
   std::vector<double> stamps;        ///< ground-truth stamp of each pair
   std::vector<double> errors;        ///< per pair, metres
   std::vector<Eigen::Vector3d> gt_positions, est_aligned_positions;
 };
+/// Inputs may be unsorted; like the scripts' dicts, a later duplicate stamp replaces an earlier one.
+/// Association is associate.py's greedy rule (see tum_tools.h); only positions are used.
 /// Throws Error if fewer than 3 stamps associate (Horn's alignment needs 3).
 AteResult computeAte(const Trajectory& gt, const Trajectory& est, const AteOptions& options = {});
 
@@ -47,8 +49,13 @@ struct RpeResult {
   std::vector<double> stamps;  ///< estimate stamp i of each pair
   std::vector<double> trans_errors, rot_errors_deg;
 };
-/// Fixed-delta RPE over all pairs (evaluate_rpe.py --fixed_delta with no random subsampling).
-/// Throws Error if fewer than 2 stamps overlap.
+/// Fixed-delta RPE over all pairs (evaluate_rpe.py --fixed_delta with no random subsampling: the
+/// script samples 10000 pairs at random when there are more, which makes it irreproducible).
+/// Pair (i, j = closest(index_i + delta)) is dropped when j is the last estimate index, or when either
+/// estimate stamp (+ offset) is more than twice the median ground-truth interval from its closest
+/// ground-truth stamp. Rotation errors use the script's arccos((trace - 1) / 2), which resolves angles
+/// near zero only to ~1e-8 rad: per-pair rotation errors of near-identical motions are rounding noise
+/// of that size, in the script as here. Throws Error if fewer than 2 stamps overlap or fewer than 2 pairs remain.
 RpeResult computeRpe(const Trajectory& gt, const Trajectory& est, const RpeOptions& options = {});
 
 /// JSON with keys ate.{pairs,rmse,mean,median,std,min,max}, rpe.pairs, rpe.trans.{...}, rpe.rot_deg.{...}.

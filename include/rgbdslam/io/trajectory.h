@@ -17,6 +17,12 @@ using Trajectory = std::vector<StampedPose>;
 /// fewer than 8 numbers or non-numeric fields are an Error naming file and line. Quaternions are
 /// normalised. A later duplicate timestamp replaces the earlier one. The result is sorted by time.
 /// Throws Error when the file is missing or holds no pose.
+/// Details, as in the TUM scripts: a line is split on spaces after ',' and '\t' became spaces, each
+/// field stripped, empty fields dropped; a line with a single field is skipped (read_file_list keeps
+/// only lines with more than one); fields after the 8th are ignored. The rotation is built like
+/// evaluate_rpe.py's transform44, so a quaternion with squared norm < 4 eps becomes the identity
+/// (with a warning; evaluate_ate.py keeps such lines, evaluate_rpe.py drops exact zeros -- we keep them).
+/// Non-finite values (nan, inf) are an Error rather than the RPE script's skip-with-warning.
 Trajectory readTumTrajectory(const std::string& path);
 
 /// Writes atomically (temporary file + rename), so a crash never leaves a truncated trajectory.
