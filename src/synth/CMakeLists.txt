@@ -1,0 +1,3 @@
+rgbdslam_add_module(synth
+  SOURCES texture.cpp scene.cpp scenes.cpp kinect_noise.cpp generator.cpp sequence_writer.cpp
+  DEPS rgbdslam_io)
