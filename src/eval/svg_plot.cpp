@@ -150,20 +150,31 @@ void drawAxes(std::string& svg, const Axes& ax, double x_step, double y_step, co
 // Polyline(s) through the points, broken where consecutive samples are more than max_gap apart in time.
 void drawSeries(std::string& svg, const Axes& ax, const std::vector<double>& times, const std::vector<double>& xs,
                 const std::vector<double>& ys, double max_gap, const char* colour, double width) {
-  std::string points;
+  // Sparse series (keyframes) get a dot per sample; otherwise only isolated samples do, which a
+  // one-point polyline would leave invisible.
+  const bool dots = xs.size() <= 200;
+  std::string points, markers;
+  std::size_t run = 0;
   const auto flush = [&] {
-    if (!points.empty())
+    if (run > 1)
       svg += fmt::format(
           "<polyline fill=\"none\" stroke=\"{}\" stroke-width=\"{}\" stroke-linejoin=\"round\" "
           "stroke-linecap=\"round\" points=\"{}\"/>\n",
           colour, width, points);
     points.clear();
+    run = 0;
   };
   for (std::size_t i = 0; i < xs.size(); ++i) {
     if (i > 0 && times[i] - times[i - 1] > max_gap) flush();
-    points += fmt::format("{:.2f},{:.2f} ", ax.px(xs[i]), ax.py(ys[i]));
+    const double x = ax.px(xs[i]), y = ax.py(ys[i]);
+    points += fmt::format("{:.2f},{:.2f} ", x, y);
+    ++run;
+    const bool isolated = (i == 0 || times[i] - times[i - 1] > max_gap) &&
+                          (i + 1 == xs.size() || times[i + 1] - times[i] > max_gap);
+    if (dots || isolated) markers += fmt::format("<circle cx=\"{:.2f}\" cy=\"{:.2f}\" r=\"{}\"/>\n", x, y, width + 0.8);
   }
   flush();
+  if (!markers.empty()) svg += fmt::format("<g fill=\"{}\" stroke=\"none\">\n{}</g>\n", colour, markers);
 }
 
 // Twice the median sampling interval: the gap rule of the TUM scripts' plot_traj.
@@ -298,7 +309,8 @@ void writeErrorPlotSvg(const std::string& path, const AteResult& ate, const RpeR
       t1 = std::max(t1, stamps->back());
     }
   if (!std::isfinite(t0)) t0 = t1 = 0.0;
-  const Range time_range = usableRange(0.0, t1 - t0);
+  Range time_range = usableRange(0.0, t1 - t0);
+  time_range = {time_range.lo - 0.015 * time_range.span(), time_range.hi + 0.015 * time_range.span()};  // room for dots
   const double time_step = niceStep(time_range.span(), 10);
 
   std::string svg = svgHeader(canvas_w, canvas_h);
@@ -313,7 +325,9 @@ void writeErrorPlotSvg(const std::string& path, const AteResult& ate, const RpeR
     double hi = 0.0;
     for (std::size_t i = 0; i < n; ++i)
       if (std::isfinite(errors[i])) hi = std::max(hi, errors[i]);
-    Axes ax{left, top, canvas_w - left - right, panel_h, time_range, usableRange(0.0, hi * 1.08)};
+    Range y_range = usableRange(0.0, hi * 1.08);
+    y_range.lo -= 0.02 * y_range.span();
+    Axes ax{left, top, canvas_w - left - right, panel_h, time_range, y_range};
     const double y_step = niceStep(ax.y.span(), 5);
     drawAxes(svg, ax, time_step, y_step, fmt::format("time [s] since {:.3f}", t0), y_label);
     svg += fmt::format("<clipPath id=\"panel-{}\"><rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"{:.1f}\" height=\"{:.1f}\"/></clipPath>\n",
