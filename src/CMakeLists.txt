@@ -1,6 +1,4 @@
 # Modules, each depending only on those listed before it.
 foreach(module core io eval synth preprocess odometry pipeline)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
-    add_subdirectory(${module})
-  endif()
+  add_subdirectory(${module})
 endforeach()

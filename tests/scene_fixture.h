@@ -54,9 +54,15 @@ inline DepthImage renderPlanes(const PinholeCamera& cam, const Eigen::Isometry3d
   return depth;
 }
 
-/// A box room around the origin: walls at x = +-2, floor y = 1.2 (y down), back wall z = 4, ceiling y = -1.4.
+/// A box room around the origin: walls at x = +-1.5, floor y = 0.9 (y down), ceiling y = -1.1, back wall
+/// z = 3. Small enough that floor and walls are seen at moderate grazing angles, so all six degrees of
+/// freedom are constrained for projective association.
 inline std::vector<Plane> boxRoom() {
-  return {{{1, 0, 0}, 2.0}, {{1, 0, 0}, -2.0}, {{0, 1, 0}, 1.2}, {{0, 1, 0}, -1.4}, {{0, 0, 1}, 4.0}, {{0, 0, 1}, -3.0}};
+  return {{{1, 0, 0}, 1.5}, {{1, 0, 0}, -1.5}, {{0, 1, 0}, 0.9}, {{0, 1, 0}, -1.1}, {{0, 0, 1}, 3.0}, {{0, 0, 1}, -2.0}};
 }
+
+/// A cube standing in the room, its top face visible from the origin.
+inline const Eigen::Vector3d kCubeCentre{0.3, 0.5, 2.0};
+inline constexpr double kCubeHalf = 0.3;
 
 }  // namespace rgbdslam::test

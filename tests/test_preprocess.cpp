@@ -3,6 +3,7 @@
 
 #include <random>
 
+#include "rgbdslam/core/error.h"
 #include "rgbdslam/preprocess/frame_pyramid.h"
 #include "scene_fixture.h"
 

@@ -2,6 +2,8 @@
 // graceful failure on degenerate geometry, and a real TUM frame pair against ground truth.
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
+
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/odometry/projective_icp.h"
@@ -18,10 +20,12 @@ Eigen::Isometry3d motion(double tx, double ty, double tz, double rx, double ry, 
   return se3::exp(xi);
 }
 
-FramePyramid pyramidAt(const Eigen::Isometry3d& T_world_cam, double cube_half = 0.4) {
+FramePyramid pyramidAt(const Eigen::Isometry3d& T_world_cam, double cube_half = test::kCubeHalf) {
   const PinholeCamera cam = test::testCamera();
-  const DepthImage d = test::renderPlanes(cam, T_world_cam, test::boxRoom(), {0.3, 0.2, 2.6}, cube_half);
-  return buildFramePyramid(d, cam, {});
+  const DepthImage d = test::renderPlanes(cam, T_world_cam, test::boxRoom(), test::kCubeCentre, cube_half);
+  PyramidOptions options;
+  options.bilateral.radius = 0;  // exact data: smoothing would only bend the planes at the corners
+  return buildFramePyramid(d, cam, options);
 }
 
 }  // namespace

@@ -40,8 +40,13 @@ TrackingResult FrameToFrameIcpTracker::track(const RgbdFrame& frame) {
     }
   }
   motion_.update(frame.timestamp, result.T_world_cam);
-  reference_ = std::move(pyramid);
-  T_world_reference_ = result.T_world_cam;
+  // After a failure the last good frame stays the reference (a blank or corrupt frame must not poison the
+  // next registration), unless failures persist: then the scene has changed and the new frame takes over.
+  consecutive_failures_ = result.tracked ? 0 : consecutive_failures_ + 1;
+  if (result.tracked || consecutive_failures_ > kMaxKeptReferenceFailures) {
+    reference_ = std::move(pyramid);
+    T_world_reference_ = result.T_world_cam;
+  }
   return result;
 }
 

@@ -45,15 +45,20 @@ struct NormalEquations {
 };
 
 NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, const Eigen::Isometry3d& T_dst_src,
-                           const ProjectiveIcpOptions& options, int stride, int* valid_source) {
+                           const ProjectiveIcpOptions& options, int level, int stride, int* valid_source) {
   const Eigen::Matrix3f R = T_dst_src.linear().cast<float>();
   const Eigen::Vector3f t = T_dst_src.translation().cast<float>();
   const float fx = float(dst.camera.fx), fy = float(dst.camera.fy);
   const float cx = float(dst.camera.cx), cy = float(dst.camera.cy);
   const int dw = dst.vertices.width(), dh = dst.vertices.height();
-  const float max_d2 = options.max_distance * options.max_distance;
+  // A coarse pixel spans 2^level fine ones, so on slanted surfaces projective pairs lie further apart:
+  // the gate grows with the level, or coarse levels would lose exactly the grazing floor and walls that
+  // constrain the motion.
+  const float max_distance = options.max_distance * float(1 << level);
+  const float max_d2 = max_distance * max_distance;
   const float min_cos = std::cos(options.max_normal_angle_deg * float(M_PI) / 180.0f);
   const float huber = options.huber_delta;
+  const float depth_power = options.depth_weight_power;
   const int rows = (src.vertices.height() + stride - 1) / stride;
 
   struct Partial {
@@ -83,7 +88,9 @@ NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, con
           if ((R * nrow[u]).dot(n) < min_cos) continue;
           const float r = n.dot(diff);
           const Eigen::Matrix<float, 1, 6> J = pointToPlaneJacobian(q, n);
-          const float w = (huber > 0.0f && std::abs(r) > huber) ? huber / std::abs(r) : 1.0f;
+          float w = (huber > 0.0f && std::abs(r) > huber) ? huber / std::abs(r) : 1.0f;
+          // Structured-light depth noise grows as z^2 (Khoshelham & Elberink 2012): weight by z^-power.
+          if (depth_power != 0.0f) w *= std::pow(m.z(), -depth_power);
           acc.eq.add(J.data(), r, w);
         }
       },
@@ -115,7 +122,7 @@ IcpResult alignProjectivePointToPlane(const FramePyramid& source, const FramePyr
     for (int it = 0; it < options.iterations[level]; ++it) {
       int valid_source = 0;
       const NormalEquations eq =
-          accumulate(source.levels[level], target.levels[level], T, options, stride, &valid_source);
+          accumulate(source.levels[level], target.levels[level], T, options, level, stride, &valid_source);
       result.inliers = eq.count;
       result.inlier_ratio = valid_source > 0 ? double(eq.count) / valid_source : 0.0;
       if (eq.count < options.min_inliers) {

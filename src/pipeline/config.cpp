@@ -46,6 +46,7 @@ json toJson(const RunOptions& o) {
           {"min_inliers", i.min_inliers},
           {"min_eigenvalue", i.min_eigenvalue},
           {"huber_delta", i.huber_delta},
+          {"depth_weight_power", i.depth_weight_power},
           {"finest_level_stride", i.finest_level_stride}}}}}};
 }
 
@@ -83,6 +84,7 @@ void fromJson(const json& j, RunOptions& o) {
   i.at("min_inliers").get_to(io.min_inliers);
   i.at("min_eigenvalue").get_to(io.min_eigenvalue);
   i.at("huber_delta").get_to(io.huber_delta);
+  i.at("depth_weight_power").get_to(io.depth_weight_power);
   i.at("finest_level_stride").get_to(io.finest_level_stride);
   if (po.levels < 1 || po.levels > 6) fail("tracker.pyramid.levels must be in 1..6 (got {})", po.levels);
   if (int(io.iterations.size()) < po.levels)

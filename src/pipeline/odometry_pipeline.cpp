@@ -196,18 +196,24 @@ RunSummary runOdometry(const RunOptions& options) {
   report["outputs"] = {{"trajectory", trajectory_path}};
 
   if (error.empty() && dataset.groundTruth() && summary.trajectory.size() >= 3) {
+    // ATE and RPE are independent: a sequence shorter than the RPE interval still gets its ATE.
     try {
       const AteResult ate = computeAte(*dataset.groundTruth(), summary.trajectory);
-      RpeOptions rpe_options;
-      rpe_options.delta = options.rpe_delta;
-      const RpeResult rpe = computeRpe(*dataset.groundTruth(), summary.trajectory, rpe_options);
-      const nlohmann::json metrics = toJson(ate, rpe);
-      report["ate"] = metrics.at("ate");
-      report["rpe"] = metrics.at("rpe");
-      report["rpe"]["delta_s"] = options.rpe_delta;
+      report["ate"] = toJson(ate, RpeResult{}).at("ate");
       summary.ate_rmse = ate.error.rmse;
-      summary.rpe_trans_rmse = rpe.trans.rmse;
-      summary.rpe_rot_deg_rmse = rpe.rot_deg.rmse;
+      RpeResult rpe;
+      try {
+        RpeOptions rpe_options;
+        rpe_options.delta = options.rpe_delta;
+        rpe = computeRpe(*dataset.groundTruth(), summary.trajectory, rpe_options);
+        report["rpe"] = toJson(ate, rpe).at("rpe");
+        report["rpe"]["delta_s"] = options.rpe_delta;
+        summary.rpe_trans_rmse = rpe.trans.rmse;
+        summary.rpe_rot_deg_rmse = rpe.rot_deg.rmse;
+      } catch (const Error& e) {
+        spdlog::warn("no RPE: {}", e.what());
+        report["rpe_error"] = e.what();
+      }
       const std::string plot_traj = (fs::path(options.out) / "trajectory.svg").string();
       const std::string plot_err = (fs::path(options.out) / "errors.svg").string();
       writeTrajectoryPlotSvg(plot_traj, ate);

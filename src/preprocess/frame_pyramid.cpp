@@ -41,7 +41,7 @@ DepthImage bilateralFilterDepth(const DepthImage& depth, const BilateralOptions&
   return out;
 }
 
-DepthImage downsampleDepth(const DepthImage& depth, float max_depth_jump) {
+DepthImage downsampleDepth(const DepthImage& depth, float max_relative_jump) {
   const int w = depth.width() / 2, h = depth.height() / 2;
   DepthImage out(w, h, 0.0f);
   parallelFor(0, h, [&](int v) {
@@ -52,7 +52,7 @@ DepthImage downsampleDepth(const DepthImage& depth, float max_depth_jump) {
         const float d = depth(2 * u + (k & 1), 2 * v + (k >> 1));
         if (!validDepth(d)) continue;
         if (count == 0) ref = d;
-        if (std::abs(d - ref) > max_depth_jump) continue;
+        if (std::abs(d - ref) > max_relative_jump * ref) continue;
         sum += d;
         ++count;
       }
@@ -75,7 +75,7 @@ VertexMap computeVertexMap(const DepthImage& depth, const PinholeCamera& camera)
   return vertices;
 }
 
-NormalMap computeNormalMap(const VertexMap& vertices, float max_depth_jump) {
+NormalMap computeNormalMap(const VertexMap& vertices, float max_relative_jump) {
   const int w = vertices.width(), h = vertices.height();
   NormalMap normals(w, h, Eigen::Vector3f::Zero());
   parallelFor(1, h - 1, [&](int v) {
@@ -85,6 +85,7 @@ NormalMap computeNormalMap(const VertexMap& vertices, float max_depth_jump) {
       const Eigen::Vector3f &l = vertices(u - 1, v), &r = vertices(u + 1, v);
       const Eigen::Vector3f &t = vertices(u, v - 1), &b = vertices(u, v + 1);
       if (!validVertex(l) || !validVertex(r) || !validVertex(t) || !validVertex(b)) continue;
+      const float max_depth_jump = max_relative_jump * c.z();
       if (std::abs(l.z() - c.z()) > max_depth_jump || std::abs(r.z() - c.z()) > max_depth_jump ||
           std::abs(t.z() - c.z()) > max_depth_jump || std::abs(b.z() - c.z()) > max_depth_jump)
         continue;
@@ -112,15 +113,17 @@ FramePyramid buildFramePyramid(const DepthImage& depth, const PinholeCamera& cam
   pyramid.levels[0].camera = camera.ideal();
   pyramid.levels[0].depth = bilateralFilterDepth(clipped, options.bilateral);
   for (int l = 1; l < options.levels; ++l) {
-    pyramid.levels[l].depth = downsampleDepth(pyramid.levels[l - 1].depth, options.max_depth_jump);
+    // Coarser pixels see larger depth steps on the same slanted surface: the threshold doubles per level.
+    pyramid.levels[l].depth = downsampleDepth(pyramid.levels[l - 1].depth, options.max_depth_jump * float(1 << (l - 1)));
     pyramid.levels[l].camera = pyramid.levels[l - 1].camera.scaled(0.5);
     // scaled() rounds; the image size is what the data really has.
     pyramid.levels[l].camera.width = pyramid.levels[l].depth.width();
     pyramid.levels[l].camera.height = pyramid.levels[l].depth.height();
   }
-  for (auto& level : pyramid.levels) {
+  for (int l = 0; l < options.levels; ++l) {
+    auto& level = pyramid.levels[l];
     level.vertices = computeVertexMap(level.depth, level.camera);
-    level.normals = computeNormalMap(level.vertices, options.max_depth_jump);
+    level.normals = computeNormalMap(level.vertices, options.max_depth_jump * float(1 << l));
   }
   return pyramid;
 }

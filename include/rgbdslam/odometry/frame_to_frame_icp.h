@@ -19,6 +19,8 @@ class FrameToFrameIcpTracker final : public Tracker {
   MotionModel motion_;
   std::optional<FramePyramid> reference_;  ///< the previous frame
   Eigen::Isometry3d T_world_reference_ = Eigen::Isometry3d::Identity();
+  int consecutive_failures_ = 0;
+  static constexpr int kMaxKeptReferenceFailures = 5;
 };
 
 }  // namespace rgbdslam

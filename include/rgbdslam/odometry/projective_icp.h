@@ -14,13 +14,14 @@ namespace rgbdslam {
 
 struct ProjectiveIcpOptions {
   std::vector<int> iterations{10, 5, 4};  ///< per pyramid level, level 0 (finest) first; run coarse to fine
-  float max_distance = 0.10f;             ///< reject pairs further apart than this (m)
-  float max_normal_angle_deg = 30.0f;     ///< reject pairs whose normals differ more than this
+  float max_distance = 0.20f;             ///< reject pairs further apart than this (m) at level 0, x2 per level
+  float max_normal_angle_deg = 45.0f;     ///< reject pairs whose normals differ more than this
   double stop_translation = 1e-5;         ///< stop a level when the step is below 0.01 mm ...
   double stop_rotation_deg = 1e-3;        ///< ... and 0.001 deg (seed 000 Sect. 4.1)
   int min_inliers = 200;                  ///< fewer correspondences than this at a level: the level fails
   double min_eigenvalue = 1e-6;           ///< smallest eigenvalue of J^T J / n below this: degenerate
-  float huber_delta = 0.0f;               ///< Huber kernel width in metres (0 = plain least squares)
+  float huber_delta = 0.01f;              ///< Huber kernel width in metres (0 = plain least squares)
+  float depth_weight_power = 2.0f;        ///< weight each pair by z^-power of its target depth (0 = off)
   int finest_level_stride = 1;            ///< use every n-th row/column at level 0 (1 = all pixels)
 };
 

@@ -2,6 +2,7 @@
 // Organised-depth preprocessing shared by the projective trackers (KinectFusion, Newcombe et al. 2011,
 // Sect. 3.2 "Surface measurement"): bilateral filtering, a depth pyramid, vertex and normal maps.
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <vector>
 
 #include "rgbdslam/core/camera.h"
@@ -25,22 +26,24 @@ struct BilateralOptions {
 DepthImage bilateralFilterDepth(const DepthImage& depth, const BilateralOptions& options);
 
 /// Halves resolution: each output pixel averages the valid pixels of its 2x2 block whose depth lies within
-/// max_depth_jump of the block's first valid pixel, so depth edges are not blurred into phantom surfaces.
-DepthImage downsampleDepth(const DepthImage& depth, float max_depth_jump);
+/// max_relative_jump x depth of the block's first valid pixel, so depth edges are not blurred into
+/// phantom surfaces.
+DepthImage downsampleDepth(const DepthImage& depth, float max_relative_jump);
 
 /// Back-projects every valid pixel (ideal pinhole model: undistort the image first).
 VertexMap computeVertexMap(const DepthImage& depth, const PinholeCamera& camera);
 
 /// Normals from the cross product of central differences of the vertex map, oriented towards the camera.
-/// A normal is invalid where a neighbour is missing or further than max_depth_jump (m) in depth.
-NormalMap computeNormalMap(const VertexMap& vertices, float max_depth_jump);
+/// A normal is invalid where a neighbour is missing or differs by more than max_relative_jump x depth
+/// (relative, because the depth step between pixels on a slanted surface grows with distance).
+NormalMap computeNormalMap(const VertexMap& vertices, float max_relative_jump);
 
 struct PyramidOptions {
   int levels = 3;                 ///< level 0 is full resolution
-  float max_depth_jump = 0.05f;   ///< metres; used by downsampling and normals
+  float max_depth_jump = 0.05f;   ///< relative depth step treated as a discontinuity at level 0 (x2 per level)
   BilateralOptions bilateral;     ///< applied to level 0 before anything else
   float min_depth = 0.1f;         ///< depths outside [min_depth, max_depth] are discarded
-  float max_depth = 6.0f;
+  float max_depth = 4.0f;
 };
 
 struct PyramidLevel {

@@ -1,0 +1,6 @@
+find_package(benchmark REQUIRED)
+add_executable(bench_odometry bench_odometry.cpp)
+target_link_libraries(bench_odometry PRIVATE rgbdslam_odometry rgbdslam_io benchmark::benchmark)
+target_include_directories(bench_odometry PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+target_compile_definitions(bench_odometry PRIVATE RGBDSLAM_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+rgbdslam_set_warnings(bench_odometry)

@@ -1,0 +1,69 @@
+// Kernel benchmarks of the projective tracker on a real VGA frame pair (TUM fr1/xyz) when ../shared/data is
+// present, else on the analytic test scene. Run with --benchmark_repetitions=5 for medians; the
+// "_stride2" variant is the in-process baseline ratio for subsampling the finest level.
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+
+#include "rgbdslam/io/dataset.h"
+#include "rgbdslam/odometry/projective_icp.h"
+#include "scene_fixture.h"
+
+using namespace rgbdslam;
+
+namespace {
+
+struct Pair {
+  PinholeCamera camera;
+  DepthImage depth0, depth1;
+};
+
+const Pair& framePair() {
+  static const Pair pair = [] {
+    Pair p;
+    const std::string folder = std::string(RGBDSLAM_DATA_DIR) + "/tum_fr1_xyz_pair";
+    if (std::filesystem::exists(folder)) {
+      const TumDataset dataset(folder);
+      const UndistortMap map = makeUndistortMap(dataset.sensor().camera);
+      p.camera = dataset.sensor().camera.ideal();
+      p.depth0 = undistortDepth(dataset.load(0).depth, map);
+      p.depth1 = undistortDepth(dataset.load(1).depth, map);
+    } else {
+      p.camera = test::testCamera().scaled(2.0);
+      p.depth0 = test::renderPlanes(p.camera, Eigen::Isometry3d::Identity(), test::boxRoom(), test::kCubeCentre, test::kCubeHalf);
+      Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+      T.translation() << 0.02, 0.0, 0.01;
+      p.depth1 = test::renderPlanes(p.camera, T, test::boxRoom(), test::kCubeCentre, test::kCubeHalf);
+    }
+    return p;
+  }();
+  return pair;
+}
+
+void BM_BuildFramePyramid(benchmark::State& state) {
+  const Pair& p = framePair();
+  PyramidOptions options;
+  options.bilateral.radius = int(state.range(0));
+  for (auto _ : state) benchmark::DoNotOptimize(buildFramePyramid(p.depth0, p.camera, options));
+}
+BENCHMARK(BM_BuildFramePyramid)->Arg(0)->Arg(2)->Unit(benchmark::kMillisecond);
+
+void BM_ProjectiveIcp(benchmark::State& state) {
+  const Pair& p = framePair();
+  const FramePyramid ref = buildFramePyramid(p.depth0, p.camera, {});
+  const FramePyramid cur = buildFramePyramid(p.depth1, p.camera, {});
+  ProjectiveIcpOptions options;
+  options.finest_level_stride = int(state.range(0));
+  int iterations = 0;
+  for (auto _ : state) {
+    const IcpResult r = alignProjectivePointToPlane(cur, ref, Eigen::Isometry3d::Identity(), options);
+    iterations += r.iterations;
+    benchmark::DoNotOptimize(r);
+  }
+  state.counters["gn_steps"] = benchmark::Counter(iterations, benchmark::Counter::kAvgIterations);
+}
+BENCHMARK(BM_ProjectiveIcp)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
