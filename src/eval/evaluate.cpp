@@ -1,4 +1,5 @@
 #include "rgbdslam/eval/evaluate.h"
+#include "rgbdslam/io/file_io.h"
 
 #include <filesystem>
 #include <fstream>
@@ -9,29 +10,6 @@
 
 namespace rgbdslam {
 namespace {
-
-void writeTextAtomically(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) fail("cannot write '{}': cannot create '{}'", path, tmp);
-    out << text;
-    out.flush();
-    if (!out) {
-      out.close();
-      std::error_code ignored;
-      std::filesystem::remove(tmp, ignored);
-      fail("cannot write '{}': write to '{}' failed", path, tmp);
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::error_code ignored;
-    std::filesystem::remove(tmp, ignored);
-    fail("cannot write '{}': rename from '{}' failed: {}", path, tmp, ec.message());
-  }
-}
 
 }  // namespace
 
@@ -52,7 +30,7 @@ EvaluateFilesResult evaluateFiles(const EvaluateFilesOptions& options) {
 
   namespace fs = std::filesystem;
   if (!options.json_path.empty()) {
-    writeTextAtomically(options.json_path, toJson(result.ate, result.rpe).dump(2) + "\n");
+    writeFileAtomic(options.json_path, toJson(result.ate, result.rpe).dump(2) + "\n");
     result.written_files.push_back(options.json_path);
   }
   fs::path plot_dir;

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/io/file_io.h"
 #include "rgbdslam/eval/metrics.h"
 #include "rgbdslam/eval/tum_tools.h"
 
@@ -23,29 +24,6 @@ constexpr const char* kEstColour = "#1f77b4";
 constexpr const char* kDiffColour = "#d62728";
 constexpr const char* kRpeColour = "#ff7f0e";
 constexpr const char* kFont = "font-family=\"DejaVu Sans, Helvetica, Arial, sans-serif\"";
-
-void writeAtomically(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) fail("cannot write plot '{}': cannot create '{}'", path, tmp);
-    out << text;
-    out.flush();
-    if (!out) {
-      out.close();
-      std::error_code ignored;
-      std::filesystem::remove(tmp, ignored);
-      fail("cannot write plot '{}': write to '{}' failed", path, tmp);
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::error_code ignored;
-    std::filesystem::remove(tmp, ignored);
-    fail("cannot write plot '{}': rename from '{}' failed: {}", path, tmp, ec.message());
-  }
-}
 
 std::string escapeXml(const std::string& s) {
   std::string out;
@@ -296,7 +274,7 @@ void writeTrajectoryPlotSvg(const std::string& path, const AteResult& ate) {
   drawLegend(svg, ax.left + ax.width, ax.top,
              {{"ground truth", kGtColour}, {"estimate (aligned)", kEstColour}, {"difference", kDiffColour}});
   svg += "</svg>\n";
-  writeAtomically(path, svg);
+  writeFileAtomic(path, svg);
 }
 
 void writeErrorPlotSvg(const std::string& path, const AteResult& ate, const RpeResult& rpe) {
@@ -353,7 +331,7 @@ void writeErrorPlotSvg(const std::string& path, const AteResult& ate, const RpeR
   panel(70 + panel_h + 80, rpe.stamps, rpe.trans_errors, rpe.trans.rmse, kRpeColour, "RPE trans. [m]",
         "RPE translational per pair", 1);
   svg += "</svg>\n";
-  writeAtomically(path, svg);
+  writeFileAtomic(path, svg);
 }
 
 }  // namespace rgbdslam

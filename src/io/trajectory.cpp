@@ -2,6 +2,8 @@
 // Sturm et al., IROS 2012) so that the evaluator sees exactly the poses the reference scripts see.
 #include "rgbdslam/io/trajectory.h"
 
+#include "rgbdslam/io/file_io.h"
+
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
@@ -155,26 +157,7 @@ void writeTumTrajectory(const std::string& path, const Trajectory& trajectory, c
                         t.z(), q.x(), q.y(), q.z(), q.w());
   }
 
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) fail("cannot write trajectory '{}': cannot create '{}'", path, tmp);
-    out << text;
-    out.flush();
-    if (!out) {
-      out.close();
-      std::error_code ignored;
-      std::filesystem::remove(tmp, ignored);
-      fail("cannot write trajectory '{}': write to '{}' failed", path, tmp);
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::error_code ignored;
-    std::filesystem::remove(tmp, ignored);
-    fail("cannot write trajectory '{}': rename from '{}' failed: {}", path, tmp, ec.message());
-  }
+  writeFileAtomic(path, text);
 }
 
 bool interpolatePose(const Trajectory& trajectory, double t, Eigen::Isometry3d& T_world_cam, double max_gap) {

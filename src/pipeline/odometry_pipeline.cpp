@@ -14,6 +14,7 @@
 #include "rgbdslam/core/timer.h"
 #include "rgbdslam/eval/metrics.h"
 #include "rgbdslam/io/dataset.h"
+#include "rgbdslam/io/file_io.h"
 #include "rgbdslam/synth/generator.h"
 
 namespace fs = std::filesystem;
@@ -74,17 +75,6 @@ std::string prepareDataset(const RunOptions& options, nlohmann::json& report) {
   report["synthetic"] = {{"scene", so.scene}, {"trajectory", so.trajectory}, {"frames", so.frames},
                          {"noise", so.noise}, {"seed", so.seed}};
   return folder;
-}
-
-void writeJsonAtomic(const std::string& path, const nlohmann::json& j) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp);
-    if (!f) fail("cannot write {}", path);
-    f << j.dump(2) << "\n";
-    if (!f) fail("failed writing {}", path);
-  }
-  fs::rename(tmp, path);
 }
 
 }  // namespace
@@ -229,7 +219,7 @@ RunSummary runOdometry(const RunOptions& options) {
   }
   report["status"] = error.empty() ? "completed" : "failed";
   if (!error.empty()) report["error"] = error;
-  writeJsonAtomic((fs::path(options.out) / "run.json").string(), report);
+  writeFileAtomic((fs::path(options.out) / "run.json").string(), report.dump(2) + "\n");
   if (!error.empty()) fail("{} (the {} poses before it are in {})", error, summary.frames, trajectory_path);
   return summary;
 }

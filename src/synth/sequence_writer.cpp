@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/io/file_io.h"
 #include "rgbdslam/core/parallel.h"
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/io/image_io.h"
@@ -16,20 +17,6 @@ namespace rgbdslam::synth {
 namespace {
 
 namespace fs = std::filesystem;
-
-void writeTextAtomically(const fs::path& path, const std::string& text) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) fail("synth: cannot write {}", tmp.string());
-    out << text;
-    out.flush();
-    if (!out) fail("synth: failed writing {}", tmp.string());
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) fail("synth: cannot rename {} to {}: {}", tmp.string(), path.string(), ec.message());
-}
 
 std::string stampName(double stamp) { return fmt::format("{:.6f}", stamp); }
 
@@ -64,9 +51,9 @@ void writeSequence(const SynthOptions& options, const std::string& out_dir) {
     depth += fmt::format("{} depth/{}.png\n", stamp, stamp);
     associations += fmt::format("{} rgb/{}.png {} depth/{}.png\n", stamp, stamp, stamp, stamp);
   }
-  writeTextAtomically(root / "rgb.txt", rgb);
-  writeTextAtomically(root / "depth.txt", depth);
-  writeTextAtomically(root / "associations.txt", associations);
+  writeFileAtomic((root / "rgb.txt").string(), rgb);
+  writeFileAtomic((root / "depth.txt").string(), depth);
+  writeFileAtomic((root / "associations.txt").string(), associations);
   writeTumTrajectory((root / "groundtruth.txt").string(), generator.groundTruth(), what);
   writeCameraYaml((root / "camera.yaml").string(), generator.sensor());
 }

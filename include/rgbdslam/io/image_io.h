@@ -5,6 +5,7 @@
 
 #include "rgbdslam/core/camera.h"
 #include "rgbdslam/core/image.h"
+#include "rgbdslam/io/file_io.h"
 
 namespace rgbdslam {
 
@@ -17,9 +18,5 @@ ColourImage readColour(const std::string& path);
 void writeDepth(const std::string& path, const DepthImage& depth, double scale);
 void writeColour(const std::string& path, const ColourImage& colour);
 
-/// Whole file as bytes. Error "missing" / "cannot read" naming the file.
-std::string readFileBytes(const std::string& path);
-/// Writes "<path>.tmp" and renames it over path, so readers never see a half-written file.
-void writeFileAtomic(const std::string& path, std::string_view bytes);
 
 }  // namespace rgbdslam
