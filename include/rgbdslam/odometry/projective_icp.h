@@ -40,8 +40,9 @@ struct IcpResult {
 /// Row of the point-to-plane Jacobian: d/d delta of n . (exp(delta) q - m) at delta = 0, for the source point q
 /// already moved into the target frame and the target normal n: [n^T, (q x n)^T] (twist order rho, phi).
 inline Eigen::Matrix<float, 1, 6> pointToPlaneJacobian(const Eigen::Vector3f& q, const Eigen::Vector3f& n) {
+  const Eigen::Vector3f qxn = q.cross(n);
   Eigen::Matrix<float, 1, 6> J;
-  J << n.transpose(), q.cross(n).transpose();
+  J << n.x(), n.y(), n.z(), qxn.x(), qxn.y(), qxn.z();  // element-wise: GCC 12 mis-warns on block copies
   return J;
 }
 
