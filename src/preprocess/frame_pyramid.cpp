@@ -16,7 +16,16 @@ DepthImage bilateralFilterDepth(const DepthImage& depth, const BilateralOptions&
     for (int dx = -r; dx <= r; ++dx)
       spatial[(dy + r) * (2 * r + 1) + dx + r] =
           std::exp(-(dx * dx + dy * dy) / (2.0f * options.sigma_space * options.sigma_space));
-  const float inv_2sr2 = 1.0f / (2.0f * options.sigma_depth * options.sigma_depth);
+  // Range weights from a table over |d - d0| in [0, 4 sigma] (beyond: weight 0): exp() per tap is the
+  // filter's whole cost otherwise.
+  constexpr int kRangeBins = 256;
+  const float range_limit = 4.0f * options.sigma_depth;
+  const float bins_per_metre = (kRangeBins - 1) / range_limit;
+  std::vector<float> range_weight(kRangeBins);
+  for (int i = 0; i < kRangeBins; ++i) {
+    const float diff = i / bins_per_metre;
+    range_weight[i] = std::exp(-diff * diff / (2.0f * options.sigma_depth * options.sigma_depth));
+  }
   DepthImage out(w, h, 0.0f);
   parallelFor(0, h, [&](int v) {
     for (int u = 0; u < w; ++u) {
@@ -29,8 +38,9 @@ DepthImage bilateralFilterDepth(const DepthImage& depth, const BilateralOptions&
         for (int dx = std::max(-r, -u); dx <= std::min(r, w - 1 - u); ++dx) {
           const float d = row[u + dx];
           if (!validDepth(d)) continue;
-          const float diff = d - d0;
-          const float wgt = sw[dx] * std::exp(-diff * diff * inv_2sr2);
+          const float diff = std::abs(d - d0);
+          if (diff >= range_limit) continue;
+          const float wgt = sw[dx] * range_weight[int(diff * bins_per_metre + 0.5f)];
           sum += wgt * d;
           weight += wgt;
         }

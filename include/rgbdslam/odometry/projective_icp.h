@@ -22,7 +22,7 @@ struct ProjectiveIcpOptions {
   double min_eigenvalue = 1e-6;           ///< smallest eigenvalue of J^T J / n below this: degenerate
   float huber_delta = 0.01f;              ///< Huber kernel width in metres (0 = plain least squares)
   float depth_weight_power = 2.0f;        ///< weight each pair by z^-power of its target depth (0 = off)
-  int finest_level_stride = 1;            ///< use every n-th row/column at level 0 (1 = all pixels)
+  int finest_level_stride = 2;            ///< use every n-th row/column at level 0 (1 = all pixels)
 };
 
 struct IcpResult {
