@@ -50,9 +50,13 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
   std::cout << "frames " << summary.frames << ", tracking failures " << summary.tracking_failures
             << ", skipped " << summary.skipped << ", median " << fmt::format("{:.2f}", summary.median_ms_per_frame)
             << " ms/frame\n";
-  if (summary.ate_rmse)
-    std::cout << fmt::format("ATE rmse {:.6f} m, RPE trans rmse {:.6f} m, RPE rot rmse {:.4f} deg\n", *summary.ate_rmse,
-                             *summary.rpe_trans_rmse, *summary.rpe_rot_deg_rmse);
+  if (summary.ate_rmse) std::cout << fmt::format("ATE rmse {:.6f} m", *summary.ate_rmse);
+  if (summary.rpe_trans_rmse)
+    std::cout << fmt::format(", RPE trans rmse {:.6f} m, RPE rot rmse {:.4f} deg", *summary.rpe_trans_rmse,
+                             *summary.rpe_rot_deg_rmse);
+  else if (summary.ate_rmse)
+    std::cout << " (no RPE: the sequence is shorter than the RPE interval, see run.json)";
+  if (summary.ate_rmse) std::cout << "\n";
   std::cout << "outputs in " << options.out << " (trajectory.txt, run.json)\n";
 }
 

@@ -209,8 +209,10 @@ RunSummary runOdometry(const RunOptions& options) {
       writeTrajectoryPlotSvg(plot_traj, ate);
       writeErrorPlotSvg(plot_err, ate, rpe);
       report["outputs"]["plots"] = {plot_traj, plot_err};
-      spdlog::info("ATE rmse {:.4f} m over {} poses; RPE ({:g} s) {:.4f} m, {:.3f} deg; median {:.1f} ms/frame",
-                   ate.error.rmse, ate.pairs, options.rpe_delta, rpe.trans.rmse, rpe.rot_deg.rmse,
+      spdlog::info("ATE rmse {:.4f} m over {} poses{}; median {:.1f} ms/frame", ate.error.rmse, ate.pairs,
+                   rpe.pairs ? fmt::format("; RPE ({:g} s) {:.4f} m, {:.3f} deg", options.rpe_delta, rpe.trans.rmse,
+                                           rpe.rot_deg.rmse)
+                             : std::string(),
                    summary.median_ms_per_frame);
     } catch (const Error& e) {
       spdlog::warn("evaluation against ground truth failed: {}", e.what());
