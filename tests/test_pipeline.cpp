@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <cstdlib>
 #include <fstream>
+#include <sys/wait.h>
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/io/trajectory.h"
@@ -152,4 +154,26 @@ TEST(Config, UnknownKeysAndBadValuesAreErrors) {
   EXPECT_THROW(applyYamlConfig("tracker:\n  motion_model: psychic\n", "my.yaml", o), Error);
   EXPECT_THROW(applyYamlConfig("[1, 2]\n", "my.yaml", o), Error);
   EXPECT_THROW(applyYamlConfig("tracker: {pyramid: {levels: 4}}\n", "my.yaml", o), Error);  // 3 iteration counts
+}
+
+TEST(RunCommand, BadInputExitsNonZeroNamingTheFile) {
+  const fs::path binary = fs::path(RGBDSLAM_BIN_DIR) / "rgbdslam";
+  if (!fs::exists(binary)) GTEST_SKIP() << "rgbdslam binary not built at " << binary;
+  const fs::path dir = test::tempDir();
+  const std::string log = (dir / "log.txt").string();
+  auto run = [&](const std::string& args) {
+    const int status = std::system((binary.string() + " run --quiet " + args + " > " + log + " 2>&1").c_str());
+    std::ifstream f(log);
+    return std::make_pair(WEXITSTATUS(status), std::string(std::istreambuf_iterator<char>(f), {}));
+  };
+  auto [code, text] = run("--dataset /nonexistent/folder_abc --out " + (dir / "o").string());
+  EXPECT_EQ(code, 2);
+  EXPECT_NE(text.find("folder_abc"), std::string::npos) << text;
+  { std::ofstream(dir / "bad.yaml") << "tracker:\n  nmae: x\n"; }
+  std::tie(code, text) = run("--config " + (dir / "bad.yaml").string());
+  EXPECT_EQ(code, 2);
+  EXPECT_NE(text.find("tracker.nmae"), std::string::npos) << text;
+  std::tie(code, text) = run("--print-config --max-frames 3");
+  EXPECT_EQ(code, 0);
+  EXPECT_NE(text.find("max_frames: 3"), std::string::npos) << text;
 }
