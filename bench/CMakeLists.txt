@@ -4,3 +4,9 @@ target_link_libraries(bench_odometry PRIVATE rgbdslam_odometry rgbdslam_io bench
 target_include_directories(bench_odometry PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 target_compile_definitions(bench_odometry PRIVATE RGBDSLAM_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 rgbdslam_set_warnings(bench_odometry)
+
+add_executable(bench_search bench_search.cpp)
+target_link_libraries(bench_search PRIVATE rgbdslam_search rgbdslam_io benchmark::benchmark)
+target_include_directories(bench_search PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+target_compile_definitions(bench_search PRIVATE RGBDSLAM_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+rgbdslam_set_warnings(bench_search)

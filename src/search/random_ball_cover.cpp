@@ -1,0 +1,184 @@
+// Random ball cover (Cayton 2012; seed 000 Sect. 3.3, 4.2, Fig. 3 and 5): the construction shared by both RBC
+// backends, the exact search with triangle-inequality pruning and the paper's one-shot approximate search.
+#include "rgbdslam/search/random_ball_cover.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <random>
+
+#include "backends.h"
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/core/parallel.h"
+#include "scan.h"
+
+namespace rgbdslam {
+
+int defaultRepresentativeCount(int n) { return std::max(1, static_cast<int>(std::lround(std::sqrt(double(n))))); }
+
+template <int D>
+RandomBallCover<D> buildRandomBallCover(const SoaPoints<D>& points, int representatives, std::uint64_t seed) {
+  using namespace search_detail;
+  const int n = points.size();
+  if (n == 0) fail("random ball cover: the fixed point set is empty");
+  if (representatives < 1 || representatives > n)
+    fail("random ball cover: {} representatives for {} fixed points (need 1..N)", representatives, n);
+  const int r_count = representatives;
+  RandomBallCover<D> cover;
+
+  // Fig. 3(a): representatives drawn at random from the fixed set (partial Fisher-Yates; '%' keeps the draw
+  // identical across standard libraries, its bias is irrelevant here).
+  std::vector<int> ids(n);
+  std::iota(ids.begin(), ids.end(), 0);
+  std::mt19937_64 rng(seed);
+  for (int i = 0; i < r_count; ++i) {
+    const int j = i + static_cast<int>(rng() % static_cast<std::uint64_t>(n - i));
+    std::swap(ids[i], ids[j]);
+  }
+  cover.representative_ids.assign(ids.begin(), ids.begin() + r_count);
+  cover.representatives.resize(r_count);
+  for (int r = 0; r < r_count; ++r) cover.representatives.set(r, points.point(cover.representative_ids[r]));
+
+  // Fig. 3(b), Sect. 3.3: the landmark-to-representative (LR) mapping, "in an inverse manner": the nearest
+  // representative of every fixed point, by brute force, in parallel over the fixed points.
+  std::vector<int> owner(n);
+  std::vector<float> owner_squared(n);
+  constexpr int kBlock = 256;
+  parallelFor(0, (n + kBlock - 1) / kBlock, [&](int b) {
+    std::vector<float> distances(r_count);
+    float query[D];
+    for (int i = b * kBlock, end = std::min(n, i + kBlock); i < end; ++i) {
+      for (int d = 0; d < D; ++d) query[d] = points.row(d)[i];
+      squaredDistances<D>(query, cover.representatives, 0, r_count, distances.data());
+      const int r = argMin(distances.data(), r_count);
+      owner[i] = r;
+      owner_squared[i] = distances[r];
+    }
+  });
+
+  // Sect. 4.2 / Fig. 5: entries per representative, their exclusive scan (the offset table) and the permuted
+  // database. A stable counting sort takes the place of the GPU's atomic counters + scan + key-value sort.
+  cover.counts.assign(r_count, 0);
+  for (int i = 0; i < n; ++i) ++cover.counts[owner[i]];
+  cover.offsets.assign(r_count + 1, 0);
+  std::partial_sum(cover.counts.begin(), cover.counts.end(), cover.offsets.begin() + 1);
+  std::vector<int> slot_of(n);
+  {
+    std::vector<int> cursor(cover.offsets.begin(), cover.offsets.end() - 1);
+    for (int i = 0; i < n; ++i) slot_of[i] = cursor[owner[i]]++;
+  }
+  cover.permuted_ids.resize(n);
+  cover.slot_distances.resize(n);
+  cover.radii.assign(r_count, 0.0f);
+  cover.permuted.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const int slot = slot_of[i];
+    cover.permuted_ids[slot] = i;
+    cover.slot_distances[slot] = std::sqrt(owner_squared[i]);
+    cover.radii[owner[i]] = std::max(cover.radii[owner[i]], cover.slot_distances[slot]);
+  }
+  for (int d = 0; d < D; ++d) {
+    const float* from = points.row(d);
+    float* to = cover.permuted.row(d);
+    for (int i = 0; i < n; ++i) to[slot_of[i]] = from[i];
+  }
+  return cover;
+}
+
+namespace search_detail {
+namespace {
+
+template <int D>
+class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
+ public:
+  using typename NearestNeighbourSearch<D>::Point;
+  RandomBallCoverSearch(bool exact, int representatives, std::uint64_t seed)
+      : exact_(exact), representatives_(representatives), seed_(seed) {}
+  std::string name() const override { return exact_ ? "rbc-exact" : "rbc-approx"; }
+  bool exact() const override { return exact_; }
+  const RandomBallCover<D>& cover() const { return cover_; }
+
+ protected:
+  void buildIndex() override {
+    const int n = this->size();
+    const int r = representatives_ > 0 ? std::min(representatives_, n) : defaultRepresentativeCount(n);
+    cover_ = buildRandomBallCover<D>(this->points(), r, seed_);
+  }
+
+  void searchBlock(std::span<const Point> queries, int begin, int end, int k, float max_squared,
+                   Neighbour* out) const override {
+    const int r_count = cover_.size();
+    std::vector<float> rep_squared(r_count), rep_distance(exact_ ? r_count : 0), sorted(k > 1 ? r_count : 0);
+    for (int q = begin; q < end; ++q) {
+      if (!this->finiteQuery(queries[q])) continue;
+      const float* query = queries[q].data();
+      KBest best(out + static_cast<std::size_t>(q - begin) * k, k, max_squared);
+      // First tier (Fig. 3(e)): the nearest representative, by brute force over the representatives.
+      squaredDistances<D>(query, cover_.representatives, 0, r_count, rep_squared.data());
+      const int nearest = argMin(rep_squared.data(), r_count);
+      // Second tier (Fig. 3(f)): a scan of its contiguous list in the permuted database (Sect. 4.2).
+      scanList(query, nearest, best);
+      if (exact_) searchRemainingLists(query, nearest, k, rep_squared, rep_distance, sorted, best);
+    }
+  }
+
+ private:
+  void scanList(const float* query, int r, KBest& best) const {
+    scanRange<D>(query, cover_.permuted, cover_.offsets[r], cover_.offsets[r + 1], cover_.permuted_ids.data(), best);
+  }
+
+  /// Cayton's exact search: every other list that may hold a point within the current bound is scanned. With
+  /// gamma_1 the distance to the nearest representative and `bound` an upper bound on the k-th neighbour
+  /// distance, list r is skipped when (i) its ball cannot reach: d(q, r) - psi_r > bound, or (ii) d(q, r) >
+  /// 2 bound + gamma_1, since a point x of list r is no farther from r than from the query's nearest
+  /// representative, so d(x, r) <= d(x, q) + gamma_1 and d(q, r) <= 2 d(q, x) + gamma_1 (Cayton's "3 gamma" rule
+  /// for k = 1). The bound starts as the k-th smallest representative distance (representatives are fixed points)
+  /// and shrinks as lists are scanned. Tests are loosened by a relative 1e-5 so float rounding never prunes a list
+  /// holding a true neighbour or a tie.
+  void searchRemainingLists(const float* query, int nearest, int k, const std::vector<float>& rep_squared,
+                            std::vector<float>& rep_distance, std::vector<float>& sorted, KBest& best) const {
+    const int r_count = cover_.size();
+    for (int r = 0; r < r_count; ++r) rep_distance[r] = std::sqrt(rep_squared[r]);
+    const float gamma_1 = rep_distance[nearest];
+    float gamma_k = std::numeric_limits<float>::infinity();
+    if (k == 1) {
+      gamma_k = gamma_1;
+    } else if (k <= r_count) {
+      std::copy(rep_distance.begin(), rep_distance.end(), sorted.begin());
+      std::nth_element(sorted.begin(), sorted.begin() + (k - 1), sorted.end());
+      gamma_k = sorted[k - 1];
+    }
+    for (int r = 0; r < r_count; ++r) {
+      if (r == nearest || cover_.counts[r] == 0) continue;
+      const float bound = std::min(std::sqrt(best.bound()), gamma_k);
+      const float d = rep_distance[r];
+      const float slack = 1e-5f * (d + cover_.radii[r] + bound + gamma_1);
+      if (d - cover_.radii[r] > bound + slack) continue;
+      if (d > 2.0f * bound + gamma_1 + slack) continue;
+      scanList(query, r, best);
+    }
+  }
+
+  bool exact_;
+  int representatives_;
+  std::uint64_t seed_;
+  RandomBallCover<D> cover_;
+};
+
+}  // namespace
+
+template <int D>
+std::unique_ptr<NearestNeighbourSearch<D>> makeRandomBallCoverSearch(bool exact, int representatives,
+                                                                     std::uint64_t seed) {
+  return std::make_unique<RandomBallCoverSearch<D>>(exact, representatives, seed);
+}
+
+}  // namespace search_detail
+
+#define RGBDSLAM_RBC_INSTANTIATE(D)                                                                          \
+  template RandomBallCover<D> buildRandomBallCover<D>(const SoaPoints<D>&, int, std::uint64_t);              \
+  template std::unique_ptr<NearestNeighbourSearch<D>> search_detail::makeRandomBallCoverSearch<D>(bool, int, \
+                                                                                                  std::uint64_t);
+RGBDSLAM_SEARCH_DIMENSIONS(RGBDSLAM_RBC_INSTANTIATE)
+
+}  // namespace rgbdslam
