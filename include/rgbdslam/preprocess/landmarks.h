@@ -1,0 +1,55 @@
+#pragma once
+// ICP landmark extraction (seed 000, Sect. 3.1 "Landmark Extraction"): back-project the valid depth
+// pixels with their normalised colour (Eq. 2), drop a band at the border of the sensor domain (points
+// there are the ones most likely to leave the view between frames), optionally keep only the foreground
+// nearer than a depth threshold (object scanning, Sect. 3.1 / 5.1), then subsample to N landmarks
+// (Sect. 5.1 default: N = 16384, 10 % edge clipping).
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "rgbdslam/core/camera.h"
+#include "rgbdslam/core/image.h"
+#include "rgbdslam/io/dataset.h"
+
+namespace rgbdslam {
+
+struct LandmarkOptions {
+  int count = 16384;             ///< N; 0 keeps every candidate
+  double border_fraction = 0.10;  ///< band clipped on each side, as a fraction of width (left/right) and height
+  std::string sampling = "random";  ///< "random" (N distinct candidates drawn with seed) or "uniform" (spatial grid)
+  std::uint64_t seed = 1;          ///< for "random"; the same seed gives the same landmarks
+  float foreground_depth = 0.0f;   ///< > 0: keep only points with depth < this (metres); 0 = whole scene
+};
+
+/// Structure of arrays, one entry per landmark, in raster order of the pixels they came from.
+struct Landmarks {
+  std::vector<float> x, y, z;  ///< camera-frame position, metres (m_g)
+  std::vector<float> r, g, b;  ///< normalised RGB, r + g + b = 1 (m_p, Eq. 2)
+  std::vector<int> u, v;       ///< source pixel
+  std::size_t size() const { return x.size(); }
+  bool empty() const { return x.empty(); }
+};
+
+/// Throws Error naming the option for count < 0, border_fraction outside [0, 0.5), an unknown sampling,
+/// a negative or non-finite foreground_depth.
+void validate(const LandmarkOptions& options);
+
+/// Landmarks of a depth image (metres, 0 = invalid) with its registered colour image. camera: the ideal
+/// pinhole of these images (undistort them first); its size must be the depth's. colour may be empty
+/// (every landmark then gets the grey chromaticity 1/3, 1/3, 1/3) and otherwise must have the depth's size.
+/// Returns exactly min(N, candidates) landmarks (all candidates when N = 0).
+Landmarks extractLandmarks(const DepthImage& depth, const ColourImage& colour, const PinholeCamera& camera,
+                           const LandmarkOptions& options = {});
+inline Landmarks extractLandmarks(const RgbdFrame& frame, const PinholeCamera& camera,
+                                  const LandmarkOptions& options = {}) {
+  return extractLandmarks(frame.depth, frame.colour, camera, options);
+}
+
+/// Row-major size() x 6 rows for the 6-D nearest-neighbour search, scaled so that the squared Euclidean
+/// distance of two rows is exactly Eq. 4's (1 - alpha) |f_g - m_g|^2 + alpha |f_p - m_p|^2:
+///   [sqrt(1 - alpha) x, sqrt(1 - alpha) y, sqrt(1 - alpha) z, sqrt(alpha) r, sqrt(alpha) g, sqrt(alpha) b].
+/// alpha = 0 gives the geometric distance Eq. 3. Throws Error for alpha outside [0, 1].
+std::vector<float> packPhotogeometric(const Landmarks& landmarks, float alpha);
+
+}  // namespace rgbdslam
