@@ -35,7 +35,8 @@ std::vector<Case> depthCases() {
   };
   add("median3", "median", [](EdgePreservingOptions& o) { o.median_size = 3; });
   add("median5", "median", [](EdgePreservingOptions& o) { o.median_size = 5; });
-  add("bilateral", "bilateral", [](EdgePreservingOptions&) {});
+  // 5x5 pinned: BilateralOptions' default radius belongs to the pyramid and may change.
+  add("bilateral", "bilateral", [](EdgePreservingOptions& o) { o.depth_bilateral = {2, 2.0f, 0.03f}; });
   add("guided-self", "guided", [](EdgePreservingOptions&) {});
   add("guided-grey", "guided", [](EdgePreservingOptions& o) { o.depth_guided.guide = "grey"; });
   add("median5+guided", "median+guided", [](EdgePreservingOptions& o) { o.median_size = 5; });
