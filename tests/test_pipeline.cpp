@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/io/trajectory.h"
@@ -23,10 +24,12 @@ nlohmann::json readJson(const fs::path& p) {
   return nlohmann::json::parse(f);
 }
 
-// A small synthetic sequence on disk, written once per test binary.
+// A small synthetic sequence on disk, written once per process. ctest runs every test in its own process,
+// in parallel, so the folder is unique to the process.
 const std::string& smallSequence() {
   static const std::string dir = [] {
-    const fs::path d = fs::temp_directory_path() / "rgbdslam_tests" / "pipeline_sequence";
+    const fs::path d =
+        fs::temp_directory_path() / "rgbdslam_tests" / ("pipeline_sequence_" + std::to_string(::getpid()));
     fs::remove_all(d);
     synth::SynthOptions so;
     so.frames = 40;  // > 1 s, so the RPE over 1 s has pairs

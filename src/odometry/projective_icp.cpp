@@ -77,9 +77,10 @@ NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, con
           ++acc.valid;
           const Eigen::Vector3f q = R * p + t;  // source point in the target camera
           if (q.z() <= 0.0f) continue;
-          const int pu = int(std::lround(fx * q.x() / q.z() + cx));
-          const int pv = int(std::lround(fy * q.y() / q.z() + cy));
-          if (pu < 0 || pv < 0 || pu >= dw || pv >= dh) continue;
+          const float inv_z = 1.0f / q.z();
+          const float fu = fx * q.x() * inv_z + cx + 0.5f, fv = fy * q.y() * inv_z + cy + 0.5f;
+          if (!(fu >= 0.0f && fv >= 0.0f && fu < float(dw) && fv < float(dh))) continue;
+          const int pu = int(fu), pv = int(fv);  // truncation of a non-negative value: round to nearest
           const Eigen::Vector3f& m = dst.vertices(pu, pv);
           const Eigen::Vector3f& n = dst.normals(pu, pv);
           if (!validVertex(m) || !validNormal(n)) continue;

@@ -145,7 +145,7 @@ RunSummary runOdometry(const RunOptions& options) {
       if (undistort) {
         Timer t;
         frame.depth = undistortDepth(frame.depth, undistort_map);
-        if (!frame.colour.empty() && sensor.colour_registered)
+        if (tracker->usesColour() && !frame.colour.empty() && sensor.colour_registered)
           frame.colour = undistortColour(frame.colour, undistort_map);
         stage_ms["undistort"].push_back(t.elapsedMs());
       }

@@ -39,6 +39,8 @@ class Tracker {
  public:
   virtual ~Tracker() = default;
   virtual std::string name() const = 0;
+  /// Whether track() reads the colour image (the pipeline skips colour undistortion otherwise).
+  virtual bool usesColour() const { return false; }
   /// Consumes the next frame (undistorted, metres) and returns its camera-to-world pose. The first frame
   /// defines the world frame. Never returns a non-finite pose.
   virtual TrackingResult track(const RgbdFrame& frame) = 0;

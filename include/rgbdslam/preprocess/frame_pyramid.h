@@ -17,7 +17,7 @@ inline bool validVertex(const Eigen::Vector3f& v) { return v.z() > 0.0f; }
 inline bool validNormal(const Eigen::Vector3f& n) { return n.squaredNorm() > 0.5f; }
 
 struct BilateralOptions {
-  int radius = 2;              ///< window half-size in pixels (0 disables the filter)
+  int radius = 1;              ///< window half-size in pixels (0 disables the filter)
   float sigma_space = 2.0f;    ///< spatial sigma in pixels
   float sigma_depth = 0.03f;   ///< range sigma in metres (KinectFusion uses ~3 cm)
 };
