@@ -18,16 +18,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-template <class F>
-std::string errorOf(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected an rgbdslam::Error";
-  return {};
-}
+using test::errorOf;
 
 #define EXPECT_ERROR_MENTIONS(statement, ...)                                        \
   do {                                                                               \

@@ -15,16 +15,7 @@ namespace fs = std::filesystem;
 namespace {
 
 /// The message of the Error that f throws (fails the test when nothing is thrown).
-template <class F>
-std::string errorOf(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected an rgbdslam::Error";
-  return {};
-}
+using test::errorOf;
 
 void writeBytes(const fs::path& path, const std::string& bytes) {
   std::ofstream(path, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));

@@ -15,16 +15,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-template <class F>
-std::string errorOf(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "expected an rgbdslam::Error";
-  return {};
-}
+using test::errorOf;
 
 PointCloud sampleCloud(std::size_t n, bool colours, bool normals) {
   PointCloud c;

@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <string>
 
+#include "rgbdslam/core/error.h"
+
 namespace rgbdslam::test {
 
 /// Path of a folder in ../shared/data, or empty when it is not there.
@@ -23,6 +25,18 @@ inline std::filesystem::path tempDir(const std::string& tag = "") {
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir;
+}
+
+/// The message of the rgbdslam::Error that f() throws; a test failure (and "") when it throws none.
+template <class F>
+std::string errorOf(F&& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "expected an rgbdslam::Error";
+  return {};
 }
 
 }  // namespace rgbdslam::test
