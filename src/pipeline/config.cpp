@@ -109,8 +109,10 @@ json yamlToJson(const YAML::Node& node, const json& like, const std::string& key
     }
     if (node.IsSequence()) {
       if (!like.is_array()) fail("{}: '{}' must not be a list", source, key_path);
+      // Items are typed like the default list's first item (all lists so far hold integers).
+      const json item_like = like.empty() ? json(0) : like.front();
       json out = json::array();
-      for (const auto& item : node) out.push_back(item.as<int>());
+      for (const auto& item : node) out.push_back(yamlToJson(item, item_like, key_path + "[]", source));
       return out;
     }
     if (node.IsNull()) return like;
