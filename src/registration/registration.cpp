@@ -1,0 +1,587 @@
+// The ICP-family registration engine; see include/rgbdslam/registration/registration.h for the references.
+#include "rgbdslam/registration/registration.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/core/parallel.h"
+#include "rgbdslam/core/timer.h"
+
+namespace rgbdslam {
+
+namespace {
+
+void appendLandmark(Landmarks& out, const Landmarks& in, std::size_t i) {
+  out.x.push_back(in.x[i]);
+  out.y.push_back(in.y[i]);
+  out.z.push_back(in.z[i]);
+  out.r.push_back(in.r[i]);
+  out.g.push_back(in.g[i]);
+  out.b.push_back(in.b[i]);
+  out.u.push_back(in.u[i]);
+  out.v.push_back(in.v[i]);
+}
+
+void checkLandmarkArrays(const Landmarks& l) {
+  const std::size_t n = l.x.size();
+  if (l.y.size() != n || l.z.size() != n || l.r.size() != n || l.g.size() != n || l.b.size() != n ||
+      l.u.size() != n || l.v.size() != n)
+    fail("registration cloud: landmark arrays differ in size (x has {}, y {}, z {}, r {}, g {}, b {}, u {}, v {})",
+         n, l.y.size(), l.z.size(), l.r.size(), l.g.size(), l.b.size(), l.u.size(), l.v.size());
+}
+
+}  // namespace
+
+RegistrationCloud makeRegistrationCloud(const Landmarks& landmarks, const NormalMap& normals) {
+  checkLandmarkArrays(landmarks);
+  RegistrationCloud cloud;
+  for (std::size_t i = 0; i < landmarks.size(); ++i) {
+    const int u = landmarks.u[i], v = landmarks.v[i];
+    if (u < 0 || v < 0 || u >= normals.width() || v >= normals.height()) continue;
+    const Eigen::Vector3f& n = normals(u, v);
+    if (!validNormal(n) || !n.allFinite()) continue;
+    appendLandmark(cloud.landmarks, landmarks, i);
+    cloud.normals.push_back(n.normalized());
+  }
+  return cloud;
+}
+
+RegistrationCloud makeRegistrationCloud(const Landmarks& landmarks) {
+  checkLandmarkArrays(landmarks);
+  RegistrationCloud cloud;
+  cloud.landmarks = landmarks;
+  return cloud;
+}
+
+// ---- names
+
+std::string toString(RegistrationMetric metric) {
+  switch (metric) {
+    case RegistrationMetric::PointToPoint: return "point-to-point";
+    case RegistrationMetric::PointToPlane: return "point-to-plane";
+    case RegistrationMetric::Generalized: return "gicp";
+    case RegistrationMetric::Nicp: return "nicp";
+  }
+  return "?";
+}
+std::string toString(RegistrationSolver solver) {
+  switch (solver) {
+    case RegistrationSolver::Horn: return "horn";
+    case RegistrationSolver::GaussNewton: return "gauss-newton";
+    case RegistrationSolver::LevenbergMarquardt: return "levenberg-marquardt";
+  }
+  return "?";
+}
+std::string toString(RobustKernel kernel) {
+  switch (kernel) {
+    case RobustKernel::None: return "none";
+    case RobustKernel::Huber: return "huber";
+    case RobustKernel::Tukey: return "tukey";
+  }
+  return "?";
+}
+RegistrationMetric parseRegistrationMetric(const std::string& name) {
+  for (auto m : {RegistrationMetric::PointToPoint, RegistrationMetric::PointToPlane, RegistrationMetric::Generalized,
+                 RegistrationMetric::Nicp})
+    if (toString(m) == name) return m;
+  fail("unknown registration metric '{}' (valid: point-to-point, point-to-plane, gicp, nicp)", name);
+}
+RegistrationSolver parseRegistrationSolver(const std::string& name) {
+  for (auto s : {RegistrationSolver::Horn, RegistrationSolver::GaussNewton, RegistrationSolver::LevenbergMarquardt})
+    if (toString(s) == name) return s;
+  fail("unknown registration solver '{}' (valid: horn, gauss-newton, levenberg-marquardt)", name);
+}
+RobustKernel parseRobustKernel(const std::string& name) {
+  for (auto k : {RobustKernel::None, RobustKernel::Huber, RobustKernel::Tukey})
+    if (toString(k) == name) return k;
+  fail("unknown robust kernel '{}' (valid: none, huber, tukey)", name);
+}
+
+void validate(const RegistrationOptions& o) {
+  const auto names = searchBackendNames();
+  if (std::find(names.begin(), names.end(), o.search) == names.end())
+    fail("registration: unknown search backend '{}' (valid: bf, kdtree, rbc-exact, rbc-approx)", o.search);
+  if (!(o.alpha >= 0.0f && o.alpha <= 1.0f)) fail("registration: alpha = {} must lie in [0, 1]", o.alpha);
+  if (o.solver == RegistrationSolver::Horn && o.metric != RegistrationMetric::PointToPoint)
+    fail("registration: the horn solver is closed-form point-to-point only, not {}", toString(o.metric));
+  if (!(o.delta > 0.0f)) fail("registration: delta = {} must be positive", o.delta);
+  if (!(o.max_distance > 0.0f)) fail("registration: max_distance = {} must be positive", o.max_distance);
+  if (!(o.max_normal_angle >= 0.0f)) fail("registration: max_normal_angle = {} must be >= 0", o.max_normal_angle);
+  if (o.max_iterations < 1) fail("registration: max_iterations = {} must be at least 1", o.max_iterations);
+  if (!(o.min_translation_step >= 0.0) || !(o.min_rotation_step >= 0.0))
+    fail("registration: convergence thresholds must be >= 0");
+  if (!(o.kernel_scale > 0.0)) fail("registration: kernel_scale = {} must be positive", o.kernel_scale);
+  if (!(o.gicp_epsilon > 0.0 && o.gicp_epsilon <= 1.0))
+    fail("registration: gicp_epsilon = {} must lie in (0, 1]", o.gicp_epsilon);
+  if (!(o.nicp_normal_weight >= 0.0)) fail("registration: nicp_normal_weight = {} must be >= 0", o.nicp_normal_weight);
+  if (!(o.nicp_max_curvature_ratio >= 0.0f))
+    fail("registration: nicp_max_curvature_ratio = {} must be >= 0", o.nicp_max_curvature_ratio);
+  if (o.min_inliers < 6) fail("registration: min_inliers = {} must be at least 6", o.min_inliers);
+  if (!(o.min_eigenvalue_ratio >= 0.0)) fail("registration: min_eigenvalue_ratio must be >= 0");
+  if (!(o.lm_initial_lambda > 0.0)) fail("registration: lm_initial_lambda must be positive");
+}
+
+// ---- residuals
+
+double pointToPlaneResidual(const Eigen::Vector3d& q, const Eigen::Vector3d& target, const Eigen::Vector3d& n_target,
+                            Eigen::Matrix<double, 1, 6>* J) {
+  // d(n . (exp(delta) q))/d delta = n^T [I, -q^] = [n^T, (q x n)^T].
+  if (J) {
+    const Eigen::Vector3d qxn = q.cross(n_target);
+    *J << n_target.x(), n_target.y(), n_target.z(), qxn.x(), qxn.y(), qxn.z();
+  }
+  return n_target.dot(q - target);
+}
+
+Eigen::Matrix3d planeCovariance(const Eigen::Vector3d& n, double epsilon) {
+  // R diag(epsilon, 1, 1) R^T with the first axis along n, i.e. I - (1 - epsilon) n n^T (Segal et al. Sect. III-B).
+  return Eigen::Matrix3d::Identity() - (1.0 - epsilon) * n * n.transpose();
+}
+
+Eigen::Matrix3d gicpWhitening(const Eigen::Matrix3d& C_target, const Eigen::Matrix3d& C_source_in_target) {
+  const Eigen::Matrix3d information = (C_target + C_source_in_target).inverse();
+  // L^T with L L^T = information (Cholesky), so |L^T e|^2 = e^T information e.
+  const Eigen::LLT<Eigen::Matrix3d> llt(information);
+  return llt.matrixL().transpose();
+}
+
+Eigen::Vector3d gicpResidual(const Eigen::Vector3d& q, const Eigen::Vector3d& target, const Eigen::Matrix3d& whitening,
+                             Matrix36d* J) {
+  if (J) *J = whitening * se3::pointJacobian(q);
+  return whitening * (q - target);
+}
+
+Vector6d nicpResidual(const Eigen::Vector3d& q, const Eigen::Vector3d& rotated_source_normal,
+                      const Eigen::Vector3d& target, const Eigen::Vector3d& n_target, Matrix6d* J) {
+  Vector6d r;
+  r << q - target, rotated_source_normal - n_target;
+  if (J) {
+    // Point rows: [I, -q^]; normal rows: a left rotation acts on R n_s alone: [0, -(R n_s)^].
+    J->setZero();
+    J->topRows<3>() = se3::pointJacobian(q);
+    J->block<3, 3>(3, 3) = -so3::hat(rotated_source_normal);
+  }
+  return r;
+}
+
+namespace {
+
+struct Pair {
+  int source;
+  int target;
+};
+
+/// Sum over correspondences of the whitened system: H = J^T W J, g = J^T W r, cost = sum w |r|^2.
+struct NormalEquations {
+  Matrix6d H = Matrix6d::Zero();
+  Vector6d g = Vector6d::Zero();
+  double cost = 0.0;
+  int rows = 0;
+  NormalEquations& operator+=(const NormalEquations& o) {
+    H += o.H;
+    g += o.g;
+    cost += o.cost;
+    rows += o.rows;
+    return *this;
+  }
+};
+
+double kernelWeight(RobustKernel kernel, double residual_norm, double scale) {
+  switch (kernel) {
+    case RobustKernel::None: return 1.0;
+    case RobustKernel::Huber: return residual_norm <= scale ? 1.0 : scale / residual_norm;
+    case RobustKernel::Tukey: {
+      if (residual_norm >= scale) return 0.0;
+      const double s = 1.0 - (residual_norm / scale) * (residual_norm / scale);
+      return s * s;
+    }
+  }
+  return 1.0;
+}
+
+class Engine {
+ public:
+  Engine(const RegistrationCloud& source, const RegistrationCloud& target, const RegistrationOptions& options)
+      : source_(source), target_(target), o_(options) {
+    const auto toPoints = [](const Landmarks& l) {
+      std::vector<Eigen::Vector3d> p(l.size());
+      for (std::size_t i = 0; i < l.size(); ++i) p[i] = Eigen::Vector3d(l.x[i], l.y[i], l.z[i]);
+      return p;
+    };
+    source_points_ = toPoints(source.landmarks);
+    target_points_ = toPoints(target.landmarks);
+    const auto toNormals = [](const std::vector<Eigen::Vector3f>& n) {
+      std::vector<Eigen::Vector3d> out(n.size());
+      for (std::size_t i = 0; i < n.size(); ++i) out[i] = n[i].cast<double>();
+      return out;
+    };
+    source_normals_ = toNormals(source.normals);
+    target_normals_ = toNormals(target.normals);
+    if (o_.metric == RegistrationMetric::Generalized || o_.metric == RegistrationMetric::Nicp) {
+      target_covariance_.resize(target_normals_.size());
+      for (std::size_t i = 0; i < target_normals_.size(); ++i)
+        target_covariance_[i] = planeCovariance(target_normals_[i], o_.gicp_epsilon);
+    }
+    if (o_.metric == RegistrationMetric::Generalized) {
+      source_covariance_.resize(source_normals_.size());
+      for (std::size_t i = 0; i < source_normals_.size(); ++i)
+        source_covariance_[i] = planeCovariance(source_normals_[i], o_.gicp_epsilon);
+    }
+  }
+
+  /// Whitened residual block of a pair at pose T: rows r[0..dim), J rows likewise, the rest zero (fixed-size
+  /// 6-row blocks keep the accumulation free of dynamic-size expressions).
+  int block(const Eigen::Isometry3d& T, const Pair& pair, Vector6d& r, Matrix6d& J) const {
+    r.setZero();
+    J.setZero();
+    const Eigen::Vector3d q = T * source_points_[pair.source];
+    const Eigen::Vector3d& t = target_points_[pair.target];
+    switch (o_.metric) {
+      case RegistrationMetric::PointToPoint: {
+        r.head<3>() = q - t;
+        J.topRows<3>() = se3::pointJacobian(q);
+        return 3;
+      }
+      case RegistrationMetric::PointToPlane: {
+        Eigen::Matrix<double, 1, 6> row;
+        r[0] = pointToPlaneResidual(q, t, target_normals_[pair.target], &row);
+        J.row(0) = row;
+        return 1;
+      }
+      case RegistrationMetric::Generalized: {
+        const Eigen::Matrix3d& R = T.linear();
+        // Scaled by 2 epsilon so the whitened residual is ~ the point-to-plane distance in metres (the kernel
+        // scale is then in metres); a constant factor does not move the minimum.
+        const Eigen::Matrix3d W =
+            std::sqrt(2.0 * o_.gicp_epsilon) *
+            gicpWhitening(target_covariance_[pair.target], R * source_covariance_[pair.source] * R.transpose());
+        Matrix36d J3;
+        r.head<3>() = gicpResidual(q, t, W, &J3);
+        J.topRows<3>() = J3;
+        return 3;
+      }
+      case RegistrationMetric::Nicp: {
+        Matrix6d J6;
+        const Vector6d e = nicpResidual(q, T.linear() * source_normals_[pair.source], t, target_normals_[pair.target], &J6);
+        // Point information of the target surface, scaled like GICP's: 1 along n, epsilon in the plane; the
+        // square root of epsilon I + (1 - epsilon) n n^T is sqrt(epsilon) I + (1 - sqrt(epsilon)) n n^T.
+        const Eigen::Vector3d& n = target_normals_[pair.target];
+        const double se = std::sqrt(o_.gicp_epsilon);
+        const Eigen::Matrix3d Wp = se * Eigen::Matrix3d::Identity() + (1.0 - se) * n * n.transpose();
+        const double wn = std::sqrt(o_.nicp_normal_weight);
+        r.head<3>() = Wp * e.head<3>();
+        r.tail<3>() = wn * e.tail<3>();
+        J.topRows<3>() = Wp * J6.topRows<3>();
+        J.bottomRows<3>() = wn * J6.bottomRows<3>();
+        return 6;
+      }
+    }
+    return 0;
+  }
+
+  /// Robust (IRLS) weights of the pairs at pose T.
+  std::vector<double> weights(const Eigen::Isometry3d& T, const std::vector<Pair>& pairs) const {
+    std::vector<double> w(pairs.size(), 1.0);
+    if (o_.kernel == RobustKernel::None) return w;
+    parallelFor(
+        0, static_cast<int>(pairs.size()),
+        [&](int k) {
+          Vector6d r;
+          Matrix6d J;
+          const int dim = block(T, pairs[k], r, J);
+          static_cast<void>(dim);
+          w[k] = kernelWeight(o_.kernel, r.norm(), o_.kernel_scale);
+        },
+        256);
+    return w;
+  }
+
+  NormalEquations accumulate(const Eigen::Isometry3d& T, const std::vector<Pair>& pairs, const std::vector<double>& w,
+                             bool with_jacobian) const {
+    return parallelReduce(
+        0, static_cast<int>(pairs.size()), NormalEquations{},
+        [&](int k, NormalEquations& acc) {
+          if (w[k] <= 0.0) return;
+          Vector6d r;
+          Matrix6d J;
+          const int dim = block(T, pairs[k], r, J);
+          acc.cost += w[k] * r.squaredNorm();
+          acc.rows += dim;
+          if (with_jacobian) {
+            acc.H.noalias() += w[k] * J.transpose() * J;
+            acc.g.noalias() += w[k] * J.transpose() * r;
+          }
+        },
+        [](NormalEquations a, const NormalEquations& b) { return a += b; }, 256);
+  }
+
+  const std::vector<Eigen::Vector3d>& sourcePoints() const { return source_points_; }
+  const std::vector<Eigen::Vector3d>& targetPoints() const { return target_points_; }
+  const std::vector<Eigen::Vector3d>& sourceNormals() const { return source_normals_; }
+  const std::vector<Eigen::Vector3d>& targetNormals() const { return target_normals_; }
+
+ private:
+  const RegistrationCloud& source_;
+  const RegistrationCloud& target_;
+  const RegistrationOptions& o_;
+  std::vector<Eigen::Vector3d> source_points_, target_points_, source_normals_, target_normals_;
+  std::vector<Eigen::Matrix3d> target_covariance_, source_covariance_;
+};
+
+/// Nearest-neighbour association in D = 3 (Eq. 3) or D = 6 (Eq. 4) dimensions, with the rejection tests.
+template <int D>
+class Associator {
+ public:
+  using Point = Eigen::Matrix<float, D, 1>;
+
+  Associator(const RegistrationCloud& source, const RegistrationCloud& target, const Engine& engine,
+             const RegistrationOptions& o)
+      : source_(source), target_(target), engine_(engine), o_(o) {
+    search_ = makeNearestNeighbourSearch<D>(o.search, o.search_options);
+    std::vector<Point> points(target.size());
+    if constexpr (D == 3) {
+      for (std::size_t i = 0; i < target.size(); ++i)
+        points[i] = Point(target.landmarks.x[i], target.landmarks.y[i], target.landmarks.z[i]);
+    } else {
+      const std::vector<float> rows = packPhotogeometric(target.landmarks, o.alpha);
+      for (std::size_t i = 0; i < target.size(); ++i) points[i] = Eigen::Map<const Point>(rows.data() + D * i);
+    }
+    const Timer timer;
+    search_->build(points);  // once per registration (seed 000 Sect. 3.3): timed on its own
+    construction_ms_ = timer.elapsedMs();
+    queries_.resize(source.size());
+  }
+
+  double constructionMs() const { return construction_ms_; }
+
+  std::vector<Pair> associate(const Eigen::Isometry3d& T) {
+    const Eigen::Isometry3f Tf = T.cast<float>();
+    const Landmarks& s = source_.landmarks;
+    const float geometry_weight = std::sqrt(1.0f - o_.alpha), colour_weight = std::sqrt(o_.alpha);
+    for (std::size_t i = 0; i < source_.size(); ++i) {
+      const Eigen::Vector3f q = Tf * Eigen::Vector3f(s.x[i], s.y[i], s.z[i]);
+      if constexpr (D == 3) {
+        queries_[i] = q;
+      } else {
+        // Element-wise: GCC 12 mis-warns on the comma initialiser of a 6-vector from a 3-vector.
+        Point& x = queries_[i];
+        x[0] = geometry_weight * q.x();
+        x[1] = geometry_weight * q.y();
+        x[2] = geometry_weight * q.z();
+        x[3] = colour_weight * s.r[i];
+        x[4] = colour_weight * s.g[i];
+        x[5] = colour_weight * s.b[i];
+      }
+    }
+    // delta bounds the Eq. 4 distance (Sect. 4.1); in 3-D it coincides with a second d_max.
+    search_->knn(std::span<const Point>(queries_), 1, neighbours_, std::isfinite(o_.delta) ? o_.delta : Search::kNoLimit);
+    const bool check_normals = o_.max_normal_angle > 0.0f && source_.hasNormals() && target_.hasNormals();
+    const double min_cos = std::cos(static_cast<double>(o_.max_normal_angle));
+    const bool check_curvature = o_.metric == RegistrationMetric::Nicp && o_.nicp_max_curvature_ratio > 0.0f &&
+                                 source_.curvature.size() == source_.size() &&
+                                 target_.curvature.size() == target_.size();
+    const double max_d2 = static_cast<double>(o_.max_distance) * o_.max_distance;
+    std::vector<Pair> pairs;
+    pairs.reserve(source_.size());
+    for (std::size_t i = 0; i < source_.size(); ++i) {
+      const Neighbour& nb = neighbours_[i];
+      if (!nb.found()) continue;
+      const Eigen::Vector3d q = T * engine_.sourcePoints()[i];
+      if ((q - engine_.targetPoints()[nb.index]).squaredNorm() > max_d2) continue;
+      if (check_normals && (T.linear() * engine_.sourceNormals()[i]).dot(engine_.targetNormals()[nb.index]) < min_cos)
+        continue;
+      if (check_curvature) {
+        // NICP's matching test on the surface variation (Serafin & Grisetti Sect. IV): similar curvature only.
+        const double a = std::max(1e-6f, source_.curvature[i]), b = std::max(1e-6f, target_.curvature[nb.index]);
+        if (std::max(a, b) / std::min(a, b) > o_.nicp_max_curvature_ratio) continue;
+      }
+      pairs.push_back({static_cast<int>(i), nb.index});
+    }
+    return pairs;
+  }
+
+ private:
+  using Search = NearestNeighbourSearch<D>;
+  const RegistrationCloud& source_;
+  const RegistrationCloud& target_;
+  const Engine& engine_;
+  const RegistrationOptions& o_;
+  std::unique_ptr<Search> search_;
+  std::vector<Point> queries_;
+  std::vector<Neighbour> neighbours_;
+  double construction_ms_ = 0.0;
+};
+
+/// Horn's closed form (1987) for the weighted point-to-point problem of Eq. 6 on fixed pairs: the unit quaternion
+/// is the eigenvector of the largest eigenvalue of the symmetric 4x4 matrix N built from the cross-covariance.
+/// Returns the increment dT with t ~ dT q for the current source points q = T p.
+Eigen::Isometry3d hornIncrement(const Engine& engine, const Eigen::Isometry3d& T, const std::vector<Pair>& pairs,
+                                const std::vector<double>& w) {
+  double weight_sum = 0.0;
+  Eigen::Vector3d q_mean = Eigen::Vector3d::Zero(), t_mean = Eigen::Vector3d::Zero();
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    weight_sum += w[k];
+    q_mean += w[k] * (T * engine.sourcePoints()[pairs[k].source]);
+    t_mean += w[k] * engine.targetPoints()[pairs[k].target];
+  }
+  if (!(weight_sum > 0.0)) return Eigen::Isometry3d::Identity();
+  q_mean /= weight_sum;
+  t_mean /= weight_sum;
+  Eigen::Matrix3d S = Eigen::Matrix3d::Zero();  // S_ab = sum w q'_a t'_b
+  for (std::size_t k = 0; k < pairs.size(); ++k)
+    S.noalias() += w[k] * (T * engine.sourcePoints()[pairs[k].source] - q_mean) *
+                   (engine.targetPoints()[pairs[k].target] - t_mean).transpose();
+  const double xx = S(0, 0), xy = S(0, 1), xz = S(0, 2), yx = S(1, 0), yy = S(1, 1), yz = S(1, 2), zx = S(2, 0),
+               zy = S(2, 1), zz = S(2, 2);
+  Eigen::Matrix4d N;
+  N << xx + yy + zz, yz - zy, zx - xz, xy - yx,  //
+      yz - zy, xx - yy - zz, xy + yx, zx + xz,   //
+      zx - xz, xy + yx, -xx + yy - zz, yz + zy,  //
+      xy - yx, zx + xz, yz + zy, -xx - yy + zz;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(N);
+  const Eigen::Vector4d v = eig.eigenvectors().col(3);  // ascending eigenvalues: the last is the largest
+  const Eigen::Quaterniond q(v[0], v[1], v[2], v[3]);
+  Eigen::Isometry3d dT = Eigen::Isometry3d::Identity();
+  dT.linear() = q.normalized().toRotationMatrix();
+  dT.translation() = t_mean - dT.linear() * q_mean;
+  return dT;
+}
+
+/// True when H has a (numerically) unobservable direction: smallest / largest eigenvalue below ratio.
+bool degenerate(const Matrix6d& H, double ratio) {
+  if (!H.allFinite()) return true;
+  const Eigen::SelfAdjointEigenSolver<Matrix6d> eig(H, Eigen::EigenvaluesOnly);
+  const double largest = eig.eigenvalues()[5];
+  return !(largest > 0.0) || eig.eigenvalues()[0] < ratio * largest;
+}
+
+template <int D>
+RegistrationResult registerWith(const RegistrationCloud& source, const RegistrationCloud& target,
+                                const Eigen::Isometry3d& T_init, const RegistrationOptions& o) {
+  const Timer total;
+  RegistrationResult result;
+  result.T_target_source = T_init;
+  const auto finish = [&](const std::string& failure) {
+    result.valid = failure.empty();
+    result.failure = failure;
+    result.total_ms = total.elapsedMs();
+    return result;
+  };
+  const Engine engine(source, target, o);
+  Associator<D> associator(source, target, engine, o);
+  result.construction_ms = associator.constructionMs();
+
+  Eigen::Isometry3d T = T_init;
+  double lambda = -1.0;  // LM damping, set from the first system
+  std::vector<Pair> pairs;
+  std::vector<double> w;
+  for (int iteration = 0; iteration < o.max_iterations; ++iteration) {
+    const Timer timer;
+    pairs = associator.associate(T);
+    if (static_cast<int>(pairs.size()) < o.min_inliers)
+      return finish(fmt::format("{} correspondences at iteration {}, fewer than min_inliers = {}", pairs.size(),
+                                iteration, o.min_inliers));
+    w = engine.weights(T, pairs);
+    Eigen::Isometry3d dT = Eigen::Isometry3d::Identity();
+    const NormalEquations ne = engine.accumulate(T, pairs, w, true);
+    if (degenerate(ne.H, o.min_eigenvalue_ratio))
+      return finish(fmt::format("degenerate geometry at iteration {}: J^T W J is rank-deficient for {}", iteration,
+                                toString(o.metric)));
+    if (o.solver == RegistrationSolver::Horn) {
+      dT = hornIncrement(engine, T, pairs, w);
+    } else if (o.solver == RegistrationSolver::GaussNewton) {
+      const Vector6d step = -ne.H.ldlt().solve(ne.g);
+      dT = se3::exp(step);
+    } else {
+      // Levenberg-Marquardt on the fixed pairs and weights (seed 003 Sect. III-B, LSQICP): damp the diagonal,
+      // accept a step only if it lowers the cost, adapt lambda by factors of 10.
+      if (lambda < 0.0) lambda = o.lm_initial_lambda;
+      bool accepted = false;
+      for (int attempt = 0; attempt < 10 && !accepted; ++attempt) {
+        Matrix6d A = ne.H;
+        A.diagonal() += lambda * ne.H.diagonal();
+        const Vector6d step = -A.ldlt().solve(ne.g);
+        const Eigen::Isometry3d candidate = se3::exp(step);
+        const double cost = engine.accumulate(candidate * T, pairs, w, false).cost;
+        if (std::isfinite(cost) && cost <= ne.cost) {
+          dT = candidate;
+          accepted = true;
+          lambda = std::max(lambda / 10.0, 1e-12);
+        } else {
+          lambda *= 10.0;
+        }
+      }
+    }
+    if (!se3::isValid(dT, 1e-4)) return finish(fmt::format("non-finite increment at iteration {}", iteration));
+    T = se3::orthonormalize(dT * T);  // Eq. 8, accumulated on the left
+    result.T_target_source = T;
+    result.iterations = iteration + 1;
+    result.iteration_ms.push_back(timer.elapsedMs());
+    if (dT.translation().norm() < o.min_translation_step && so3::angle(dT.linear()) < o.min_rotation_step) {
+      result.converged = true;
+      break;
+    }
+  }
+
+  // Quality at the final pose: inliers, RMS distance, and the information of the estimate.
+  pairs = associator.associate(T);
+  result.inliers = static_cast<int>(pairs.size());
+  result.inlier_ratio = source.size() > 0 ? double(pairs.size()) / double(source.size()) : 0.0;
+  if (static_cast<int>(pairs.size()) < o.min_inliers)
+    return finish(fmt::format("{} correspondences at the final pose, fewer than min_inliers = {}", pairs.size(),
+                              o.min_inliers));
+  double sum_d2 = 0.0;
+  for (const Pair& p : pairs)
+    sum_d2 += (T * engine.sourcePoints()[p.source] - engine.targetPoints()[p.target]).squaredNorm();
+  result.rmse = std::sqrt(sum_d2 / pairs.size());
+  w = engine.weights(T, pairs);
+  const NormalEquations ne = engine.accumulate(T, pairs, w, true);
+  // Floor of (1 micrometre)^2: noise-free synthetic data must not give an infinite information.
+  result.sigma2 = std::max(ne.cost / std::max(1, ne.rows - 6), 1e-12);
+  result.information = ne.H / result.sigma2;
+  if (degenerate(ne.H, o.min_eigenvalue_ratio))
+    return finish(fmt::format("degenerate geometry at the final pose for {}", toString(o.metric)));
+  return finish("");
+}
+
+}  // namespace
+
+RegistrationResult registerClouds(const RegistrationCloud& source, const RegistrationCloud& target,
+                                  const Eigen::Isometry3d& T_target_source_init, const RegistrationOptions& options) {
+  validate(options);
+  checkLandmarkArrays(source.landmarks);
+  checkLandmarkArrays(target.landmarks);
+  RegistrationResult result;
+  result.T_target_source = se3::isValid(T_target_source_init, 1e-4) ? T_target_source_init
+                                                                     : Eigen::Isometry3d::Identity();
+  if (!se3::isValid(T_target_source_init, 1e-4)) {
+    result.failure = "initial guess is not a finite rigid transform";
+    return result;
+  }
+  const auto needs = [&](bool ok, const char* what) {
+    if (!ok) result.failure = what;
+    return ok;
+  };
+  const bool plane_like = options.metric != RegistrationMetric::PointToPoint;
+  const bool both_normals = options.metric == RegistrationMetric::Generalized ||
+                            options.metric == RegistrationMetric::Nicp;
+  if (!needs(static_cast<int>(source.size()) >= options.min_inliers &&
+                 static_cast<int>(target.size()) >= options.min_inliers,
+             "too few points (fewer than min_inliers in source or target)") ||
+      !needs(!plane_like || target.normals.size() == target.size(), "the metric needs one normal per target landmark") ||
+      !needs(!both_normals || source.normals.size() == source.size(),
+             "the metric needs one normal per source landmark") ||
+      !needs(options.max_normal_angle <= 0.0f ||
+                 (source.normals.size() == source.size() && target.normals.size() == target.size()),
+             "the normal-angle check needs normals in both clouds"))
+    return result;
+  if (options.alpha > 0.0f) return registerWith<6>(source, target, T_target_source_init, options);
+  return registerWith<3>(source, target, T_target_source_init, options);
+}
+
+}  // namespace rgbdslam

@@ -1,0 +1,510 @@
+// Tests of the ICP-family registration engine (seed 000 Eq. 3-8, Sect. 4.1; seed 003 Sect. III; GICP; NICP).
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+
+#include <cmath>
+#include <random>
+#include <tuple>
+
+#include "rgbdslam/core/camera.h"
+#include "rgbdslam/io/dataset.h"
+#include "rgbdslam/io/trajectory.h"
+#include "rgbdslam/preprocess/frame_pyramid.h"
+#include "rgbdslam/registration/registration.h"
+#include "test_util.h"
+
+namespace rgbdslam {
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+double translationError(const Eigen::Isometry3d& A, const Eigen::Isometry3d& B) {
+  return (A.inverse() * B).translation().norm();
+}
+double rotationErrorDeg(const Eigen::Isometry3d& A, const Eigen::Isometry3d& B) {
+  return so3::angle((A.inverse() * B).linear()) / kDeg;
+}
+
+/// A rigid motion with the given rotation angle about a random axis and translation of the given length.
+Eigen::Isometry3d randomMotion(std::mt19937& rng, double angle, double translation) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  const Eigen::Vector3d axis = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
+  const Eigen::Vector3d dir = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
+  Vector6d xi;
+  xi << translation * dir, angle * axis;
+  return se3::exp(xi);
+}
+
+/// A synthetic "room corner" seen from the origin: a back wall, a floor and a side wall, each a heightfield with
+/// smooth bumps (so no direction slides), with analytic normals facing the camera and a smooth colour pattern.
+RegistrationCloud cornerCloud(int count, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u01(-0.4, 0.4);
+  std::uniform_int_distribution<int> face(0, 2);
+  RegistrationCloud c;
+  for (int i = 0; i < count; ++i) {
+    const double a = u01(rng), b = u01(rng);
+    const int f = face(rng);
+    // Surface w = w0 + h(a, b) with h = A sin(fa a + 0.3) cos(fb b); axes (a, b, w) differ per face.
+    const double A = 0.03, fa = 5.0 + f, fb = 4.0 + 0.5 * f;
+    const double h = A * std::sin(fa * a + 0.3) * std::cos(fb * b);
+    const double ha = A * fa * std::cos(fa * a + 0.3) * std::cos(fb * b);
+    const double hb = -A * fb * std::sin(fa * a + 0.3) * std::sin(fb * b);
+    Eigen::Vector3d p, n;
+    if (f == 0) {  // back wall z = 1.4 + h(x, y)
+      p = {a, b, 1.4 + h};
+      n = Eigen::Vector3d(-ha, -hb, 1.0);
+    } else if (f == 1) {  // floor y = 0.45 + h(x, z)
+      p = {a, 0.45 + h, 1.0 + b};
+      n = Eigen::Vector3d(-ha, 1.0, -hb);
+    } else {  // side wall x = -0.45 + h(y, z)
+      p = {-0.45 + h, a, 1.0 + b};
+      n = Eigen::Vector3d(1.0, -ha, -hb);
+    }
+    n.normalize();
+    if (n.dot(p) > 0) n = -n;  // face the camera
+    Landmarks& l = c.landmarks;
+    l.x.push_back(float(p.x()));
+    l.y.push_back(float(p.y()));
+    l.z.push_back(float(p.z()));
+    const double r = 0.34 + 0.15 * std::sin(9.0 * a), g = 0.33 + 0.15 * std::cos(7.0 * b), bl = 0.33;
+    const double s = r + g + bl;
+    l.r.push_back(float(r / s));
+    l.g.push_back(float(g / s));
+    l.b.push_back(float(bl / s));
+    l.u.push_back(0);
+    l.v.push_back(0);
+    c.normals.push_back(n.cast<float>());
+  }
+  return c;
+}
+
+/// The cloud mapped by T (positions and normals), with optional Gaussian position noise (metres).
+RegistrationCloud transformed(const RegistrationCloud& c, const Eigen::Isometry3d& T, double noise = 0.0,
+                              std::uint32_t seed = 7) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0.0, noise > 0 ? noise : 1.0);
+  RegistrationCloud out = c;
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    Eigen::Vector3d p = T * Eigen::Vector3d(c.landmarks.x[i], c.landmarks.y[i], c.landmarks.z[i]);
+    if (noise > 0) p += Eigen::Vector3d(n(rng), n(rng), n(rng)) * noise;
+    out.landmarks.x[i] = float(p.x());
+    out.landmarks.y[i] = float(p.y());
+    out.landmarks.z[i] = float(p.z());
+    out.normals[i] = (T.linear() * c.normals[i].cast<double>()).cast<float>();
+  }
+  return out;
+}
+
+// ---- Jacobians against central differences of a left perturbation exp(delta) T.
+
+template <class Residual>
+Eigen::MatrixXd numericJacobian(const Eigen::Isometry3d& T, Residual&& residual) {
+  const double h = 1e-6;
+  const Eigen::VectorXd r0 = residual(T);
+  Eigen::MatrixXd J(r0.size(), 6);
+  for (int k = 0; k < 6; ++k) {
+    Vector6d d = Vector6d::Zero();
+    d[k] = h;
+    J.col(k) = (residual(se3::exp(d) * T) - residual(se3::exp(-d) * T)) / (2 * h);
+  }
+  return J;
+}
+
+TEST(RegistrationJacobian, PointToPlaneMatchesCentralDifferences) {
+  std::mt19937 rng(3);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::Isometry3d T = randomMotion(rng, 0.5, 0.3);
+    const Eigen::Vector3d p = Eigen::Vector3d::Random() + Eigen::Vector3d(0, 0, 2);
+    const Eigen::Vector3d t = Eigen::Vector3d::Random();
+    const Eigen::Vector3d n = Eigen::Vector3d::Random().normalized();
+    Eigen::Matrix<double, 1, 6> J;
+    pointToPlaneResidual(T * p, t, n, &J);
+    const Eigen::MatrixXd Jn = numericJacobian(T, [&](const Eigen::Isometry3d& X) {
+      return Eigen::VectorXd::Constant(1, pointToPlaneResidual(X * p, t, n));
+    });
+    EXPECT_LT((J - Jn).norm(), 1e-6 * (1 + J.norm())) << "trial " << trial;
+  }
+}
+
+TEST(RegistrationJacobian, GicpMatchesCentralDifferences) {
+  std::mt19937 rng(4);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::Isometry3d T = randomMotion(rng, 0.5, 0.3);
+    const Eigen::Vector3d p = Eigen::Vector3d::Random() + Eigen::Vector3d(0, 0, 2);
+    const Eigen::Vector3d t = Eigen::Vector3d::Random();
+    const Eigen::Matrix3d Ct = planeCovariance(Eigen::Vector3d::Random().normalized(), 1e-3);
+    const Eigen::Matrix3d Cs = planeCovariance(Eigen::Vector3d::Random().normalized(), 1e-3);
+    const Eigen::Matrix3d W = gicpWhitening(Ct, T.linear() * Cs * T.linear().transpose());
+    // The whitening squares to the inverse of the combined covariance (Segal et al. Eq. 2).
+    EXPECT_LT((W.transpose() * W - (Ct + T.linear() * Cs * T.linear().transpose()).inverse()).norm(),
+              1e-6 * W.squaredNorm());
+    Matrix36d J;
+    gicpResidual(T * p, t, W, &J);
+    const Eigen::MatrixXd Jn = numericJacobian(T, [&](const Eigen::Isometry3d& X) {
+      return Eigen::VectorXd(gicpResidual(X * p, t, W));
+    });
+    EXPECT_LT((J - Jn).norm(), 1e-6 * (1 + J.norm())) << "trial " << trial;
+  }
+}
+
+TEST(RegistrationJacobian, NicpMatchesCentralDifferences) {
+  std::mt19937 rng(5);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Eigen::Isometry3d T = randomMotion(rng, 0.5, 0.3);
+    const Eigen::Vector3d p = Eigen::Vector3d::Random() + Eigen::Vector3d(0, 0, 2);
+    const Eigen::Vector3d ns = Eigen::Vector3d::Random().normalized();
+    const Eigen::Vector3d t = Eigen::Vector3d::Random();
+    const Eigen::Vector3d nt = Eigen::Vector3d::Random().normalized();
+    Matrix6d J;
+    nicpResidual(T * p, T.linear() * ns, t, nt, &J);
+    const Eigen::MatrixXd Jn = numericJacobian(T, [&](const Eigen::Isometry3d& X) {
+      return Eigen::VectorXd(nicpResidual(X * p, X.linear() * ns, t, nt));
+    });
+    EXPECT_LT((J - Jn).norm(), 1e-6 * (1 + J.norm())) << "trial " << trial;
+  }
+}
+
+// ---- Every metric x solver recovers a known motion.
+
+using Combination = std::tuple<RegistrationMetric, RegistrationSolver>;
+
+class RegistrationRecovery : public ::testing::TestWithParam<Combination> {
+ protected:
+  RegistrationOptions options() const {
+    RegistrationOptions o;
+    o.metric = std::get<0>(GetParam());
+    o.solver = std::get<1>(GetParam());
+    o.max_distance = 0.2f;
+    // Point-to-point converges linearly (tangential sliding), the others quadratically.
+    if (o.metric == RegistrationMetric::PointToPoint) o.max_iterations = 60;
+    return o;
+  }
+};
+
+TEST_P(RegistrationRecovery, ExactCopy) {
+  std::mt19937 rng(11);
+  const RegistrationCloud source = cornerCloud(3000, 1);
+  for (int trial = 0; trial < 3; ++trial) {
+    const Eigen::Isometry3d T_true = randomMotion(rng, 4.0 * kDeg, 0.03);
+    const RegistrationCloud target = transformed(source, T_true);
+    const RegistrationResult r = registerClouds(source, target, Eigen::Isometry3d::Identity(), options());
+    ASSERT_TRUE(r.valid) << r.failure;
+    // Noise-free: exact up to float storage of the points.
+    EXPECT_LT(translationError(T_true, r.T_target_source), 1e-4) << "trial " << trial;
+    EXPECT_LT(rotationErrorDeg(T_true, r.T_target_source), 0.01) << "trial " << trial;
+    EXPECT_GT(r.inlier_ratio, 0.99);
+    EXPECT_LT(r.rmse, 1e-4);
+    EXPECT_EQ(r.iteration_ms.size(), static_cast<std::size_t>(r.iterations));
+    EXPECT_TRUE(r.information.allFinite());
+  }
+}
+
+TEST_P(RegistrationRecovery, NoisyCopy) {
+  std::mt19937 rng(12);
+  const RegistrationCloud source = cornerCloud(3000, 2);
+  for (int trial = 0; trial < 3; ++trial) {
+    const Eigen::Isometry3d T_true = randomMotion(rng, 4.0 * kDeg, 0.03);
+    const RegistrationCloud target = transformed(source, T_true, 0.002, 100 + trial);  // 2 mm per axis
+    const RegistrationResult r = registerClouds(source, target, Eigen::Isometry3d::Identity(), options());
+    ASSERT_TRUE(r.valid) << r.failure;
+    EXPECT_LT(translationError(T_true, r.T_target_source), 1e-3) << "trial " << trial;
+    EXPECT_LT(rotationErrorDeg(T_true, r.T_target_source), 0.1) << "trial " << trial;
+    // The information is positive definite and its inverse (the covariance) bounds the error loosely.
+    const Eigen::SelfAdjointEigenSolver<Matrix6d> eig(r.information);
+    EXPECT_GT(eig.eigenvalues()[0], 0.0);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    AllMetricsAndSolvers, RegistrationRecovery,
+    ::testing::Values(Combination{RegistrationMetric::PointToPoint, RegistrationSolver::Horn},
+                      Combination{RegistrationMetric::PointToPoint, RegistrationSolver::GaussNewton},
+                      Combination{RegistrationMetric::PointToPoint, RegistrationSolver::LevenbergMarquardt},
+                      Combination{RegistrationMetric::PointToPlane, RegistrationSolver::GaussNewton},
+                      Combination{RegistrationMetric::PointToPlane, RegistrationSolver::LevenbergMarquardt},
+                      Combination{RegistrationMetric::Generalized, RegistrationSolver::GaussNewton},
+                      Combination{RegistrationMetric::Generalized, RegistrationSolver::LevenbergMarquardt},
+                      Combination{RegistrationMetric::Nicp, RegistrationSolver::GaussNewton},
+                      Combination{RegistrationMetric::Nicp, RegistrationSolver::LevenbergMarquardt}),
+    [](const ::testing::TestParamInfo<Combination>& param_info) {
+      std::string name = toString(std::get<0>(param_info.param)) + "_" + toString(std::get<1>(param_info.param));
+      for (auto& c : name)
+        if (c == '-') c = '_';
+      return name;
+    });
+
+TEST(Registration, RobustKernelsRejectOutliers) {
+  std::mt19937 rng(13);
+  const RegistrationCloud source = cornerCloud(3000, 3);
+  const Eigen::Isometry3d T_true = randomMotion(rng, 3.0 * kDeg, 0.02);
+  RegistrationCloud target = transformed(source, T_true, 0.001);
+  // Displace 15 % of the target points by 3-6 cm off their surface: gross outliers within d_max.
+  std::uniform_real_distribution<double> off(0.03, 0.06);
+  for (std::size_t i = 0; i < target.size(); i += 7) {
+    const Eigen::Vector3f n = target.normals[i];
+    const float d = float(off(rng));
+    target.landmarks.x[i] += d * n.x();
+    target.landmarks.y[i] += d * n.y();
+    target.landmarks.z[i] += d * n.z();
+  }
+  RegistrationOptions o;
+  o.metric = RegistrationMetric::PointToPlane;
+  o.max_distance = 0.2f;
+  const RegistrationResult plain = registerClouds(source, target, Eigen::Isometry3d::Identity(), o);
+  ASSERT_TRUE(plain.valid) << plain.failure;
+  for (RobustKernel kernel : {RobustKernel::Huber, RobustKernel::Tukey}) {
+    o.kernel = kernel;
+    o.kernel_scale = 0.01;
+    const RegistrationResult robust = registerClouds(source, target, Eigen::Isometry3d::Identity(), o);
+    ASSERT_TRUE(robust.valid) << robust.failure;
+    const double e_plain = translationError(T_true, plain.T_target_source);
+    const double e_robust = translationError(T_true, robust.T_target_source);
+    EXPECT_LT(e_robust, 0.5 * e_plain) << toString(kernel) << ": plain " << e_plain << " robust " << e_robust;
+    EXPECT_LT(e_robust, 2e-3) << toString(kernel);
+  }
+}
+
+// ---- Search backends: the exact ones give brute force's result.
+
+TEST(Registration, ExactSearchBackendsMatchBruteForce) {
+  std::mt19937 rng(14);
+  const RegistrationCloud source = cornerCloud(2000, 4);
+  const Eigen::Isometry3d T_true = randomMotion(rng, 3.0 * kDeg, 0.02);
+  const RegistrationCloud target = transformed(source, T_true, 0.002);
+  for (float alpha : {0.0f, 0.5f}) {
+    RegistrationOptions o;
+    o.alpha = alpha;
+    o.max_distance = 0.2f;
+    o.search = "bf";
+    const RegistrationResult reference = registerClouds(source, target, Eigen::Isometry3d::Identity(), o);
+    ASSERT_TRUE(reference.valid) << reference.failure;
+    EXPECT_LT(translationError(T_true, reference.T_target_source), 2e-3) << "alpha " << alpha;
+    for (const std::string backend : {"kdtree", "rbc-exact", "rbc-approx"}) {
+      o.search = backend;
+      const RegistrationResult r = registerClouds(source, target, Eigen::Isometry3d::Identity(), o);
+      ASSERT_TRUE(r.valid) << backend << ": " << r.failure;
+      if (backend != "rbc-approx") {
+        // Same correspondences every iteration; only the summation order of the normal equations differs.
+        EXPECT_EQ(r.iterations, reference.iterations) << backend << " alpha " << alpha;
+        EXPECT_EQ(r.inliers, reference.inliers) << backend << " alpha " << alpha;
+        EXPECT_LT(translationError(reference.T_target_source, r.T_target_source), 1e-9) << backend;
+        EXPECT_LT(rotationErrorDeg(reference.T_target_source, r.T_target_source), 1e-7) << backend;
+      } else {
+        EXPECT_LT(translationError(T_true, r.T_target_source), 5e-3) << backend << " alpha " << alpha;
+        EXPECT_LT(rotationErrorDeg(T_true, r.T_target_source), 0.5) << backend << " alpha " << alpha;
+      }
+    }
+  }
+}
+
+TEST(Registration, ForwardAndInverseAreConsistent) {
+  std::mt19937 rng(15);
+  const RegistrationCloud a = cornerCloud(3000, 5);
+  const Eigen::Isometry3d T_ba = randomMotion(rng, 3.0 * kDeg, 0.02);
+  const RegistrationCloud b = transformed(a, T_ba, 0.002);
+  for (RegistrationMetric metric : {RegistrationMetric::PointToPoint, RegistrationMetric::PointToPlane,
+                                    RegistrationMetric::Generalized, RegistrationMetric::Nicp}) {
+    RegistrationOptions o;
+    o.metric = metric;
+    o.solver = metric == RegistrationMetric::PointToPoint ? RegistrationSolver::Horn : RegistrationSolver::GaussNewton;
+    o.max_iterations = 60;
+    o.max_distance = 0.2f;
+    const RegistrationResult forward = registerClouds(a, b, Eigen::Isometry3d::Identity(), o);
+    const RegistrationResult inverse = registerClouds(b, a, Eigen::Isometry3d::Identity(), o);
+    ASSERT_TRUE(forward.valid && inverse.valid) << forward.failure << inverse.failure;
+    const Eigen::Isometry3d loop = forward.T_target_source * inverse.T_target_source;
+    EXPECT_LT(loop.translation().norm(), 5e-4) << toString(metric);
+    EXPECT_LT(so3::angle(loop.linear()) / kDeg, 0.05) << toString(metric);
+  }
+}
+
+// ---- Degenerate input.
+
+TEST(Registration, SinglePlaneIsDegenerateForPointToPlane) {
+  std::mt19937 rng(16);
+  std::uniform_real_distribution<float> u(-0.5f, 0.5f);
+  RegistrationCloud plane;
+  for (int i = 0; i < 500; ++i) {
+    Landmarks& l = plane.landmarks;
+    l.x.push_back(u(rng));
+    l.y.push_back(u(rng));
+    l.z.push_back(1.5f);
+    l.r.push_back(1.0f / 3);
+    l.g.push_back(1.0f / 3);
+    l.b.push_back(1.0f / 3);
+    l.u.push_back(0);
+    l.v.push_back(0);
+    plane.normals.emplace_back(0.0f, 0.0f, -1.0f);
+  }
+  Vector6d xi;
+  xi << 0.01, 0.0, 0.005, 0.0, 0.0, 0.01;
+  const RegistrationCloud target = transformed(plane, se3::exp(xi));
+  for (RegistrationSolver solver : {RegistrationSolver::GaussNewton, RegistrationSolver::LevenbergMarquardt}) {
+    RegistrationOptions o;
+    o.metric = RegistrationMetric::PointToPlane;
+    o.solver = solver;
+    const RegistrationResult r = registerClouds(plane, target, Eigen::Isometry3d::Identity(), o);
+    EXPECT_FALSE(r.valid) << toString(solver);
+    EXPECT_NE(r.failure.find("degenerate"), std::string::npos) << r.failure;
+    EXPECT_TRUE(r.T_target_source.matrix().allFinite());
+    EXPECT_TRUE(se3::isValid(r.T_target_source));
+  }
+  // GICP keeps epsilon of in-plane information (Segal et al.'s regularised covariances), so it is not rank-deficient
+  // on a plane, but its information shows the three sliding directions as ~epsilon-weak.
+  RegistrationOptions o;
+  o.metric = RegistrationMetric::Generalized;
+  const RegistrationResult r = registerClouds(plane, target, Eigen::Isometry3d::Identity(), o);
+  EXPECT_TRUE(se3::isValid(r.T_target_source));
+  const Eigen::SelfAdjointEigenSolver<Matrix6d> eig(r.information);
+  EXPECT_LT(eig.eigenvalues()[0], 1e-2 * eig.eigenvalues()[5]);
+}
+
+TEST(Registration, TooFewPointsOrMissingNormalsAreInvalid) {
+  const RegistrationCloud full = cornerCloud(200, 6);
+  RegistrationCloud few = full;
+  for (auto* v : {&few.landmarks.x, &few.landmarks.y, &few.landmarks.z, &few.landmarks.r, &few.landmarks.g,
+                  &few.landmarks.b})
+    v->resize(5);
+  few.landmarks.u.resize(5);
+  few.landmarks.v.resize(5);
+  few.normals.resize(5);
+  for (RegistrationSolver solver : {RegistrationSolver::Horn, RegistrationSolver::GaussNewton}) {
+    RegistrationOptions o;
+    o.metric = RegistrationMetric::PointToPoint;
+    o.solver = solver;
+    const RegistrationResult r = registerClouds(few, full, Eigen::Isometry3d::Identity(), o);
+    EXPECT_FALSE(r.valid);
+    EXPECT_NE(r.failure.find("too few"), std::string::npos) << r.failure;
+    EXPECT_TRUE(r.T_target_source.matrix().allFinite());
+  }
+  // No correspondences at all: target far away beyond d_max.
+  Eigen::Isometry3d far = Eigen::Isometry3d::Identity();
+  far.translation() = Eigen::Vector3d(5, 0, 0);
+  const RegistrationResult none = registerClouds(full, transformed(full, far), Eigen::Isometry3d::Identity(), {});
+  EXPECT_FALSE(none.valid);
+  EXPECT_NE(none.failure.find("correspondences"), std::string::npos) << none.failure;
+  EXPECT_TRUE(none.T_target_source.isApprox(Eigen::Isometry3d::Identity()));
+  // Point-to-plane without target normals.
+  RegistrationCloud bare = makeRegistrationCloud(full.landmarks);
+  const RegistrationResult no_normals = registerClouds(full, bare, Eigen::Isometry3d::Identity(), {});
+  EXPECT_FALSE(no_normals.valid);
+  EXPECT_NE(no_normals.failure.find("normal"), std::string::npos) << no_normals.failure;
+}
+
+TEST(Registration, InvalidOptionsAreErrors) {
+  const RegistrationCloud c = cornerCloud(100, 7);
+  RegistrationOptions o;
+  o.search = "octree";
+  EXPECT_NE(test::errorOf([&] { registerClouds(c, c, Eigen::Isometry3d::Identity(), o); }).find("octree"),
+            std::string::npos);
+  o = {};
+  o.solver = RegistrationSolver::Horn;  // with point-to-plane
+  EXPECT_NE(test::errorOf([&] { validate(o); }).find("horn"), std::string::npos);
+  o = {};
+  o.alpha = 1.5f;
+  EXPECT_NE(test::errorOf([&] { validate(o); }).find("alpha"), std::string::npos);
+  EXPECT_NE(test::errorOf([] { parseRegistrationMetric("plane"); }).find("plane"), std::string::npos);
+  EXPECT_EQ(parseRegistrationSolver("levenberg-marquardt"), RegistrationSolver::LevenbergMarquardt);
+  EXPECT_EQ(parseRobustKernel("tukey"), RobustKernel::Tukey);
+}
+
+TEST(Registration, CloudFromNormalMapDropsLandmarksWithoutNormal) {
+  NormalMap normals(4, 3, Eigen::Vector3f::Zero());
+  normals(1, 1) = Eigen::Vector3f(0, 0, -1);
+  normals(3, 2) = Eigen::Vector3f(0, 0.6f, -0.8f);
+  Landmarks l;
+  for (auto [u, v] : {std::pair{1, 1}, std::pair{2, 1}, std::pair{3, 2}, std::pair{9, 9}}) {
+    l.x.push_back(float(u));
+    l.y.push_back(float(v));
+    l.z.push_back(1.0f);
+    l.r.push_back(0.2f);
+    l.g.push_back(0.3f);
+    l.b.push_back(0.5f);
+    l.u.push_back(u);
+    l.v.push_back(v);
+  }
+  const RegistrationCloud c = makeRegistrationCloud(l, normals);
+  ASSERT_EQ(c.size(), 2u);
+  ASSERT_EQ(c.normals.size(), 2u);
+  EXPECT_EQ(c.landmarks.u[0], 1);
+  EXPECT_EQ(c.landmarks.u[1], 3);
+  EXPECT_FLOAT_EQ(c.normals[1].y(), 0.6f);
+  EXPECT_FLOAT_EQ(c.landmarks.b[1], 0.5f);
+}
+
+// ---- A real pair of fr1/xyz against ground truth.
+
+TEST(Registration, RealTumPairAgainstGroundTruth) {
+  RGBDSLAM_REQUIRE_DATA(folder, "tum_fr1_xyz_pair");
+  const TumDataset dataset(folder);
+  ASSERT_EQ(dataset.size(), 2u);
+  ASSERT_TRUE(dataset.groundTruth().has_value());
+  const SensorConfig& sensor = dataset.sensor();
+  const PinholeCamera camera = sensor.camera.ideal();
+  const UndistortMap map = makeUndistortMap(sensor.camera);
+  RegistrationCloud clouds[2];
+  double timestamps[2];
+  for (int i = 0; i < 2; ++i) {
+    RgbdFrame frame = dataset.load(i);
+    timestamps[i] = frame.timestamp;
+    frame.depth = undistortDepth(frame.depth, map);
+    frame.colour = undistortColour(frame.colour, map);
+    const FramePyramid pyramid = buildFramePyramid(frame.depth, camera, {});
+    LandmarkOptions lo;
+    lo.count = 8192;
+    lo.seed = 1 + i;
+    clouds[i] = makeRegistrationCloud(extractLandmarks(frame.depth, frame.colour, camera, lo),
+                                      pyramid.levels[0].normals);
+    ASSERT_GT(clouds[i].size(), 6000u);
+  }
+  Eigen::Isometry3d T_w0, T_w1;
+  ASSERT_TRUE(interpolatePose(*dataset.groundTruth(), timestamps[0], T_w0));
+  ASSERT_TRUE(interpolatePose(*dataset.groundTruth(), timestamps[1], T_w1));
+  const Eigen::Isometry3d T_01_gt = T_w0.inverse() * T_w1;
+
+  struct Case {
+    RegistrationMetric metric;
+    RegistrationSolver solver;
+    float alpha;
+    double max_translation_error, max_rotation_error_deg;
+  };
+  // 0.1 s of fr1/xyz (3.7 cm, 2.2 deg of motion), 8192 landmarks, k-d tree, Huber 1 cm. Measured here:
+  // point-to-point/Horn 3.9 mm 0.97 deg; point-to-plane GN and LM 2.5 mm 1.00 deg; GICP 3.0 mm 1.03 deg;
+  // NICP 2.5 mm 1.00 deg; photogeometric (alpha 0.8) point-to-plane 2.7 mm 0.99 deg. The projective tracker
+  // reaches 2.1 mm 1.0 deg on this pair (test_projective_icp): the ~1 deg common to every method may be
+  // ground-truth timing. Bounds: those numbers plus a margin.
+  const Case cases[] = {
+      {RegistrationMetric::PointToPoint, RegistrationSolver::Horn, 0.0f, 0.008, 1.3},
+      {RegistrationMetric::PointToPlane, RegistrationSolver::GaussNewton, 0.0f, 0.005, 1.2},
+      {RegistrationMetric::PointToPlane, RegistrationSolver::LevenbergMarquardt, 0.0f, 0.005, 1.2},
+      {RegistrationMetric::Generalized, RegistrationSolver::GaussNewton, 0.0f, 0.005, 1.2},
+      {RegistrationMetric::Nicp, RegistrationSolver::GaussNewton, 0.0f, 0.005, 1.2},
+      {RegistrationMetric::PointToPlane, RegistrationSolver::GaussNewton, 0.8f, 0.005, 1.2},
+  };
+  for (const Case& c : cases) {
+    RegistrationOptions o;
+    o.metric = c.metric;
+    o.solver = c.solver;
+    o.alpha = c.alpha;
+    o.max_distance = 0.1f;
+    o.kernel = RobustKernel::Huber;
+    o.kernel_scale = 0.01;
+    o.max_normal_angle = c.metric == RegistrationMetric::PointToPoint ? 0.0f : float(30 * kDeg);
+    const RegistrationResult r = registerClouds(clouds[1], clouds[0], Eigen::Isometry3d::Identity(), o);
+    const std::string label = toString(c.metric) + "/" + toString(c.solver) + "/alpha " + std::to_string(c.alpha);
+    ASSERT_TRUE(r.valid) << label << ": " << r.failure;
+    const double et = translationError(T_01_gt, r.T_target_source);
+    const double er = rotationErrorDeg(T_01_gt, r.T_target_source);
+    std::printf("[ registration ] %-45s error %.2f mm %.3f deg, %d iterations, inliers %.2f, rmse %.2f mm, "
+                "build %.2f ms\n",
+                label.c_str(), et * 1e3, er, r.iterations, r.inlier_ratio, r.rmse * 1e3, r.construction_ms);
+    EXPECT_LT(et, c.max_translation_error) << label << " gt motion " << T_01_gt.translation().norm() << " m";
+    EXPECT_LT(er, c.max_rotation_error_deg) << label;
+    EXPECT_GT(r.inlier_ratio, 0.5) << label;
+  }
+}
+
+}  // namespace
+}  // namespace rgbdslam
