@@ -84,7 +84,7 @@ RegistrationCloud cornerCloud(int count, std::uint32_t seed) {
 RegistrationCloud transformed(const RegistrationCloud& c, const Eigen::Isometry3d& T, double noise = 0.0,
                               std::uint32_t seed = 7) {
   std::mt19937 rng(seed);
-  std::normal_distribution<double> n(0.0, noise > 0 ? noise : 1.0);
+  std::normal_distribution<double> n(0.0, 1.0);
   RegistrationCloud out = c;
   for (std::size_t i = 0; i < c.size(); ++i) {
     Eigen::Vector3d p = T * Eigen::Vector3d(c.landmarks.x[i], c.landmarks.y[i], c.landmarks.z[i]);
@@ -211,9 +211,16 @@ TEST_P(RegistrationRecovery, NoisyCopy) {
     ASSERT_TRUE(r.valid) << r.failure;
     EXPECT_LT(translationError(T_true, r.T_target_source), 1e-3) << "trial " << trial;
     EXPECT_LT(rotationErrorDeg(T_true, r.T_target_source), 0.1) << "trial " << trial;
-    // The information is positive definite and its inverse (the covariance) bounds the error loosely.
+    // The information is positive definite.
     const Eigen::SelfAdjointEigenSolver<Matrix6d> eig(r.information);
     EXPECT_GT(eig.eigenvalues()[0], 0.0);
+    // Point-to-point and point-to-plane residuals are in metres, one noise component per row: the residual
+    // variance estimate that scales the information must be the injected (2 mm)^2.
+    const RegistrationMetric metric = std::get<0>(GetParam());
+    if (metric == RegistrationMetric::PointToPoint || metric == RegistrationMetric::PointToPlane) {
+      EXPECT_GT(r.sigma2, 0.7 * 4e-6) << "trial " << trial;
+      EXPECT_LT(r.sigma2, 1.4 * 4e-6) << "trial " << trial;
+    }
   }
 }
 
@@ -237,17 +244,18 @@ INSTANTIATE_TEST_SUITE_P(
 
 TEST(Registration, RobustKernelsRejectOutliers) {
   std::mt19937 rng(13);
-  const RegistrationCloud source = cornerCloud(3000, 3);
+  RegistrationCloud source = cornerCloud(3000, 3);
   const Eigen::Isometry3d T_true = randomMotion(rng, 3.0 * kDeg, 0.02);
-  RegistrationCloud target = transformed(source, T_true, 0.001);
-  // Displace 15 % of the target points by 3-6 cm off their surface: gross outliers within d_max.
+  const RegistrationCloud target = transformed(source, T_true, 0.001);
+  // Lift 15 % of the source points 3-6 cm off their surface towards the camera: gross outliers within d_max,
+  // all on one side, so a plain least-squares fit is pulled towards the camera.
   std::uniform_real_distribution<double> off(0.03, 0.06);
-  for (std::size_t i = 0; i < target.size(); i += 7) {
-    const Eigen::Vector3f n = target.normals[i];
+  for (std::size_t i = 0; i < source.size(); i += 7) {
+    const Eigen::Vector3f n = source.normals[i];
     const float d = float(off(rng));
-    target.landmarks.x[i] += d * n.x();
-    target.landmarks.y[i] += d * n.y();
-    target.landmarks.z[i] += d * n.z();
+    source.landmarks.x[i] += d * n.x();
+    source.landmarks.y[i] += d * n.y();
+    source.landmarks.z[i] += d * n.z();
   }
   RegistrationOptions o;
   o.metric = RegistrationMetric::PointToPlane;
@@ -262,8 +270,65 @@ TEST(Registration, RobustKernelsRejectOutliers) {
     const double e_plain = translationError(T_true, plain.T_target_source);
     const double e_robust = translationError(T_true, robust.T_target_source);
     EXPECT_LT(e_robust, 0.5 * e_plain) << toString(kernel) << ": plain " << e_plain << " robust " << e_robust;
-    EXPECT_LT(e_robust, 2e-3) << toString(kernel);
+    std::printf("[ registration ] %s: error %.2f mm (no kernel %.2f mm)\n", toString(kernel).c_str(), e_robust * 1e3,
+                e_plain * 1e3);
+    // Measured: no kernel 13.4 mm; Huber 3.8 mm (bounded but non-zero influence of each outlier); Tukey 0.15 mm
+    // (redescending: the outliers get weight 0).
+    EXPECT_LT(e_robust, kernel == RobustKernel::Huber ? 5e-3 : 5e-4) << toString(kernel);
   }
+}
+
+TEST(Registration, RejectionByDeltaAndNormalAngle) {
+  std::mt19937 rng(17);
+  const RegistrationCloud source = cornerCloud(2000, 8);
+  const Eigen::Isometry3d T_true = randomMotion(rng, 3.0 * kDeg, 0.03);
+  RegistrationCloud target = transformed(source, T_true);
+  RegistrationOptions o;
+  o.max_distance = 0.2f;
+  // Starting at the answer every pair has Eq. 4 distance ~0, so a tight delta keeps them all...
+  o.delta = 1e-3f;
+  const RegistrationResult at_truth = registerClouds(source, target, T_true, o);
+  ASSERT_TRUE(at_truth.valid) << at_truth.failure;
+  EXPECT_GT(at_truth.inlier_ratio, 0.99);
+  // ... and starting 3 cm away it rejects nearly everything.
+  const RegistrationResult far = registerClouds(source, target, Eigen::Isometry3d::Identity(), o);
+  EXPECT_FALSE(far.valid);
+  EXPECT_NE(far.failure.find("correspondences"), std::string::npos) << far.failure;
+  // Flipping every other target normal: the normal-angle check drops those pairs (point-to-plane still works,
+  // its residual is sign-blind, so only the check can see them).
+  for (std::size_t i = 0; i < target.size(); i += 2) target.normals[i] = -target.normals[i];
+  o.delta = std::numeric_limits<float>::infinity();
+  o.max_normal_angle = float(45 * kDeg);
+  const RegistrationResult checked = registerClouds(source, target, Eigen::Isometry3d::Identity(), o);
+  ASSERT_TRUE(checked.valid) << checked.failure;
+  EXPECT_NEAR(checked.inlier_ratio, 0.5, 0.03);
+  EXPECT_LT(translationError(T_true, checked.T_target_source), 1e-4);
+}
+
+TEST(Registration, CurvatureIsZeroOnAPlaneAndPositiveOnACorner) {
+  // Vertex map of a plane z = 1 with a ridge along u = 10 (two planes at 90 degrees meeting there).
+  VertexMap vertices(20, 10, Eigen::Vector3f::Zero());
+  for (int v = 0; v < 10; ++v)
+    for (int u = 0; u < 20; ++u) {
+      const float x = 0.01f * u, y = 0.01f * v;
+      vertices(u, v) = Eigen::Vector3f(x, y, u < 10 ? 1.0f : 1.0f + (x - 0.1f));
+    }
+  RegistrationCloud cloud;
+  for (int u : {4, 10}) {
+    Landmarks& l = cloud.landmarks;
+    l.x.push_back(0);
+    l.y.push_back(0);
+    l.z.push_back(1);
+    l.r.push_back(1.0f / 3);
+    l.g.push_back(1.0f / 3);
+    l.b.push_back(1.0f / 3);
+    l.u.push_back(u);
+    l.v.push_back(5);
+  }
+  fillCurvature(cloud, vertices, 2);
+  ASSERT_EQ(cloud.curvature.size(), 2u);
+  EXPECT_NEAR(cloud.curvature[0], 0.0f, 1e-5f);
+  EXPECT_GT(cloud.curvature[1], 0.01f);
 }
 
 // ---- Search backends: the exact ones give brute force's result.

@@ -58,6 +58,37 @@ RegistrationCloud makeRegistrationCloud(const Landmarks& landmarks) {
   return cloud;
 }
 
+void fillCurvature(RegistrationCloud& cloud, const VertexMap& vertices, int radius) {
+  if (radius < 1) fail("fillCurvature: radius = {} must be at least 1", radius);
+  const Landmarks& l = cloud.landmarks;
+  cloud.curvature.assign(l.size(), 0.0f);
+  parallelFor(
+      0, static_cast<int>(l.size()),
+      [&](int i) {
+        Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+        Eigen::Matrix3d sum_outer = Eigen::Matrix3d::Zero();
+        int count = 0;
+        for (int dv = -radius; dv <= radius; ++dv)
+          for (int du = -radius; du <= radius; ++du) {
+            const int u = l.u[i] + du, v = l.v[i] + dv;
+            if (u < 0 || v < 0 || u >= vertices.width() || v >= vertices.height()) continue;
+            const Eigen::Vector3f& p = vertices(u, v);
+            if (!validVertex(p)) continue;
+            const Eigen::Vector3d pd = p.cast<double>();
+            sum += pd;
+            sum_outer += pd * pd.transpose();
+            ++count;
+          }
+        if (count < 5) return;
+        const Eigen::Vector3d mean = sum / count;
+        const Eigen::Matrix3d C = sum_outer / count - mean * mean.transpose();
+        const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(C, Eigen::EigenvaluesOnly);
+        const double trace = eig.eigenvalues().sum();
+        cloud.curvature[i] = trace > 0.0 ? static_cast<float>(std::max(0.0, eig.eigenvalues()[0]) / trace) : 0.0f;
+      },
+      64);
+}
+
 // ---- names
 
 std::string toString(RegistrationMetric metric) {

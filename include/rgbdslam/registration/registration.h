@@ -42,6 +42,10 @@ struct RegistrationCloud {
 RegistrationCloud makeRegistrationCloud(const Landmarks& landmarks, const NormalMap& normals);
 /// A cloud without normals (point-to-point only).
 RegistrationCloud makeRegistrationCloud(const Landmarks& landmarks);
+/// Fills cloud.curvature with the surface variation lambda_0 / (lambda_0 + lambda_1 + lambda_2) of the covariance
+/// of the valid vertices in the (2 radius + 1)^2 window around each landmark's pixel (Pauly et al. 2002, as in
+/// NICP); 0 on a plane, up to 1/3 for isotropic scatter. Pixels with fewer than 5 valid neighbours get 0.
+void fillCurvature(RegistrationCloud& cloud, const VertexMap& vertices, int radius = 2);
 
 enum class RegistrationMetric { PointToPoint, PointToPlane, Generalized, Nicp };
 enum class RegistrationSolver { Horn, GaussNewton, LevenbergMarquardt };
