@@ -197,6 +197,7 @@ TEST_P(RegistrationRecovery, ExactCopy) {
     EXPECT_GT(r.inlier_ratio, 0.99);
     EXPECT_LT(r.rmse, 1e-4);
     EXPECT_EQ(r.iteration_ms.size(), static_cast<std::size_t>(r.iterations));
+    EXPECT_EQ(r.association_ms.size(), static_cast<std::size_t>(r.iterations));
     EXPECT_TRUE(r.information.allFinite());
   }
 }
@@ -275,6 +276,36 @@ TEST(Registration, RobustKernelsRejectOutliers) {
     // Measured: no kernel 13.4 mm; Huber 3.8 mm (bounded but non-zero influence of each outlier); Tukey 0.15 mm
     // (redescending: the outliers get weight 0).
     EXPECT_LT(e_robust, kernel == RobustKernel::Huber ? 5e-3 : 5e-4) << toString(kernel);
+  }
+}
+
+TEST(Registration, InformationPredictsTheErrorSpread) {
+  // Monte Carlo over noise draws: with the left-perturbation error delta = log(T_est T_true^-1), the mean of
+  // delta^T information delta is chi-square with 6 degrees of freedom (mean 6) when the information is right in
+  // scale, twist order and frame. A wrong order (phi, rho) or a missing sigma^2 puts it orders of magnitude off.
+  std::mt19937 rng(18);
+  const RegistrationCloud source = cornerCloud(2000, 9);
+  const Eigen::Isometry3d T_true = randomMotion(rng, 3.0 * kDeg, 0.02);
+  for (RegistrationMetric metric : {RegistrationMetric::PointToPoint, RegistrationMetric::PointToPlane}) {
+    RegistrationOptions o;
+    o.metric = metric;
+    o.max_distance = 0.2f;
+    o.max_iterations = 60;
+    double mahalanobis_sum = 0.0;
+    const int trials = 24;
+    for (int trial = 0; trial < trials; ++trial) {
+      const RegistrationCloud target = transformed(source, T_true, 0.003, 500 + trial);
+      const RegistrationResult r = registerClouds(source, target, T_true, o);
+      ASSERT_TRUE(r.valid) << r.failure;
+      const Vector6d delta = se3::log(r.T_target_source * T_true.inverse());
+      mahalanobis_sum += delta.dot(r.information * delta);
+    }
+    const double mean = mahalanobis_sum / trials;
+    std::printf("[ registration ] %s: mean delta^T I delta = %.2f (expected 6)\n", toString(metric).c_str(), mean);
+    EXPECT_GT(mean, 3.0) << toString(metric);
+    // Measured: point-to-plane 7.3, point-to-point 9.9 (its nearest neighbours are sometimes not the true
+    // partners, which adds error the per-row model does not know about).
+    EXPECT_LT(mean, 15.0) << toString(metric);
   }
 }
 

@@ -222,6 +222,13 @@ struct NormalEquations {
   }
 };
 
+template <int Rows>
+void addRows(NormalEquations& acc, double w, const Vector6d& r, const Matrix6d& J) {
+  const auto Jr = J.template topRows<Rows>();
+  acc.H.noalias() += w * Jr.transpose() * Jr;
+  acc.g.noalias() += w * Jr.transpose() * r.template head<Rows>();
+}
+
 double kernelWeight(RobustKernel kernel, double residual_norm, double scale) {
   switch (kernel) {
     case RobustKernel::None: return 1.0;
@@ -344,8 +351,13 @@ class Engine {
           acc.cost += w[k] * r.squaredNorm();
           acc.rows += dim;
           if (with_jacobian) {
-            acc.H.noalias() += w[k] * J.transpose() * J;
-            acc.g.noalias() += w[k] * J.transpose() * r;
+            // Fixed-size row counts: a point-to-plane row costs a rank-1 update, not a 6x6 product.
+            if (dim == 1)
+              addRows<1>(acc, w[k], r, J);
+            else if (dim == 3)
+              addRows<3>(acc, w[k], r, J);
+            else
+              addRows<6>(acc, w[k], r, J);
           }
         },
         [](NormalEquations a, const NormalEquations& b) { return a += b; }, 256);
@@ -514,6 +526,7 @@ RegistrationResult registerWith(const RegistrationCloud& source, const Registrat
   for (int iteration = 0; iteration < o.max_iterations; ++iteration) {
     const Timer timer;
     pairs = associator.associate(T);
+    result.association_ms.push_back(timer.elapsedMs());
     if (static_cast<int>(pairs.size()) < o.min_inliers)
       return finish(fmt::format("{} correspondences at iteration {}, fewer than min_inliers = {}", pairs.size(),
                                 iteration, o.min_inliers));

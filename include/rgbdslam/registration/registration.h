@@ -100,6 +100,7 @@ struct RegistrationResult {
   Matrix6d information = Matrix6d::Zero();  ///< J^T W J / sigma^2, twist order (rho, phi), left perturbation
   double construction_ms = 0.0;             ///< building the target's search structure
   std::vector<double> iteration_ms;         ///< correspondence search + step, per iteration
+  std::vector<double> association_ms;       ///< of which the correspondence search and rejection, per iteration
   double total_ms = 0.0;
 };
 
