@@ -336,6 +336,26 @@ TEST(Registration, RejectionByDeltaAndNormalAngle) {
   EXPECT_LT(translationError(T_true, checked.T_target_source), 1e-4);
 }
 
+TEST(Registration, NicpCurvatureCheckRejectsDissimilarPairs) {
+  std::mt19937 rng(19);
+  RegistrationCloud source = cornerCloud(2000, 10);
+  const Eigen::Isometry3d T_true = randomMotion(rng, 3.0 * kDeg, 0.02);
+  RegistrationCloud target = transformed(source, T_true);
+  source.curvature.assign(source.size(), 0.01f);
+  target.curvature.assign(target.size(), 0.01f);
+  for (std::size_t i = 0; i < target.size(); i += 4) target.curvature[i] = 0.2f;  // a quarter look like edges
+  RegistrationOptions o;
+  o.metric = RegistrationMetric::Nicp;
+  o.max_distance = 0.2f;
+  const RegistrationResult unchecked = registerClouds(source, target, Eigen::Isometry3d::Identity(), o);
+  o.nicp_max_curvature_ratio = 3.0f;
+  const RegistrationResult checked = registerClouds(source, target, Eigen::Isometry3d::Identity(), o);
+  ASSERT_TRUE(unchecked.valid && checked.valid) << unchecked.failure << checked.failure;
+  EXPECT_GT(unchecked.inlier_ratio, 0.99);
+  EXPECT_NEAR(checked.inlier_ratio, 0.75, 0.03);
+  EXPECT_LT(translationError(T_true, checked.T_target_source), 1e-4);
+}
+
 TEST(Registration, CurvatureIsZeroOnAPlaneAndPositiveOnACorner) {
   // Vertex map of a plane z = 1 with a ridge along u = 10 (two planes at 90 degrees meeting there).
   VertexMap vertices(20, 10, Eigen::Vector3f::Zero());
@@ -382,11 +402,11 @@ TEST(Registration, ExactSearchBackendsMatchBruteForce) {
       const RegistrationResult r = registerClouds(source, target, Eigen::Isometry3d::Identity(), o);
       ASSERT_TRUE(r.valid) << backend << ": " << r.failure;
       if (backend != "rbc-approx") {
-        // Same correspondences every iteration; only the summation order of the normal equations differs.
+        // Same correspondences every iteration and a deterministic reduction: bit-identical results.
         EXPECT_EQ(r.iterations, reference.iterations) << backend << " alpha " << alpha;
         EXPECT_EQ(r.inliers, reference.inliers) << backend << " alpha " << alpha;
-        EXPECT_LT(translationError(reference.T_target_source, r.T_target_source), 1e-9) << backend;
-        EXPECT_LT(rotationErrorDeg(reference.T_target_source, r.T_target_source), 1e-7) << backend;
+        EXPECT_TRUE(r.T_target_source.matrix() == reference.T_target_source.matrix()) << backend << " alpha " << alpha;
+        EXPECT_TRUE(r.information == reference.information) << backend << " alpha " << alpha;
       } else {
         EXPECT_LT(translationError(T_true, r.T_target_source), 5e-3) << backend << " alpha " << alpha;
         EXPECT_LT(rotationErrorDeg(T_true, r.T_target_source), 0.5) << backend << " alpha " << alpha;

@@ -341,26 +341,32 @@ class Engine {
 
   NormalEquations accumulate(const Eigen::Isometry3d& T, const std::vector<Pair>& pairs, const std::vector<double>& w,
                              bool with_jacobian) const {
-    return parallelReduce(
-        0, static_cast<int>(pairs.size()), NormalEquations{},
-        [&](int k, NormalEquations& acc) {
-          if (w[k] <= 0.0) return;
-          Vector6d r;
-          Matrix6d J;
-          const int dim = block(T, pairs[k], r, J);
-          acc.cost += w[k] * r.squaredNorm();
-          acc.rows += dim;
-          if (with_jacobian) {
-            // Fixed-size row counts: a point-to-plane row costs a rank-1 update, not a 6x6 product.
-            if (dim == 1)
-              addRows<1>(acc, w[k], r, J);
-            else if (dim == 3)
-              addRows<3>(acc, w[k], r, J);
-            else
-              addRows<6>(acc, w[k], r, J);
-          }
+    // Deterministic reduction (fixed blocks, fixed join tree): the same pairs give bit-identical systems on every
+    // run and thread count, so exact search backends reproduce brute force exactly.
+    const auto add = [&](int k, NormalEquations& acc) {
+      if (w[k] <= 0.0) return;
+      Vector6d r;
+      Matrix6d J;
+      const int dim = block(T, pairs[k], r, J);
+      acc.cost += w[k] * r.squaredNorm();
+      acc.rows += dim;
+      if (with_jacobian) {
+        // Fixed-size row counts: a point-to-plane row costs a rank-1 update, not a 6x6 product.
+        if (dim == 1)
+          addRows<1>(acc, w[k], r, J);
+        else if (dim == 3)
+          addRows<3>(acc, w[k], r, J);
+        else
+          addRows<6>(acc, w[k], r, J);
+      }
+    };
+    return tbb::parallel_deterministic_reduce(
+        tbb::blocked_range<int>(0, static_cast<int>(pairs.size()), 512), NormalEquations{},
+        [&](const tbb::blocked_range<int>& range, NormalEquations acc) {
+          for (int k = range.begin(); k != range.end(); ++k) add(k, acc);
+          return acc;
         },
-        [](NormalEquations a, const NormalEquations& b) { return a += b; }, 256);
+        [](NormalEquations a, const NormalEquations& b) { return a += b; });
   }
 
   const std::vector<Eigen::Vector3d>& sourcePoints() const { return source_points_; }
