@@ -614,8 +614,8 @@ TEST(Registration, RealTumPairAgainstGroundTruth) {
     const double et = translationError(T_01_gt, r.T_target_source);
     const double er = rotationErrorDeg(T_01_gt, r.T_target_source);
     std::printf("[ registration ] %-45s error %.2f mm %.3f deg, %d iterations, inliers %.2f, rmse %.2f mm, "
-                "build %.2f ms\n",
-                label.c_str(), et * 1e3, er, r.iterations, r.inlier_ratio, r.rmse * 1e3, r.construction_ms);
+                "build %.2f ms, total %.1f ms\n",
+                label.c_str(), et * 1e3, er, r.iterations, r.inlier_ratio, r.rmse * 1e3, r.construction_ms, r.total_ms);
     EXPECT_LT(et, c.max_translation_error) << label << " gt motion " << T_01_gt.translation().norm() << " m";
     EXPECT_LT(er, c.max_rotation_error_deg) << label;
     EXPECT_GT(r.inlier_ratio, 0.5) << label;

@@ -578,8 +578,10 @@ RegistrationResult registerWith(const RegistrationCloud& source, const Registrat
     }
   }
 
-  // Quality at the final pose: inliers, RMS distance, and the information of the estimate.
-  pairs = associator.associate(T);
+  // Quality at the final pose: inliers, RMS distance, and the information of the estimate. After convergence the
+  // last step moved the pose by < 0.01 mm, so the last pairs stand (one nearest-neighbour pass saved); otherwise
+  // associate again at the final pose.
+  if (!result.converged) pairs = associator.associate(T);
   result.inliers = static_cast<int>(pairs.size());
   result.inlier_ratio = source.size() > 0 ? double(pairs.size()) / double(source.size()) : 0.0;
   if (static_cast<int>(pairs.size()) < o.min_inliers)
