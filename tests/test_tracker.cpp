@@ -90,3 +90,36 @@ TEST(TrackerFactory, UnknownNameListsKnownOnes) {
     EXPECT_NE(std::string(e.what()).find("icp-p2l-projective"), std::string::npos);
   }
 }
+
+TEST(LandmarkIcpTrackers, EveryFamilyTracksTheNoiselessRoom) {
+  synth::SynthOptions so;
+  so.frames = 12;
+  so.noise = "none";
+  const synth::Generator gen(so);
+  for (const std::string name : {"icp-p2p-kdtree", "icp-p2l-kdtree", "icp-p2l-lm-rbc-exact", "icp-p2l-rbc-approx",
+                                 "icp-photogeo-rbc-approx", "gicp", "nicp"}) {
+    TrackerConfig config;
+    config.name = name;
+    config.landmarks.count = 2048;
+    int failures = 0;
+    const AteResult ate = computeAte(gen.groundTruth(), trackAll(gen, config, &failures));
+    std::printf("%-24s ATE rmse %.5f m, failures %d\n", name.c_str(), ate.error.rmse, failures);
+    EXPECT_EQ(failures, 0) << name;
+    // 12 frames of slow hand-held motion. Point-to-point pairs two independent random samples of the
+    // surfaces, which are never the same points: with 2048 landmarks that bias is ~4 cm here (measured
+    // 0.040 m), the planar metrics reach 0.1-0.5 mm.
+    const bool point_to_point = name == std::string("icp-p2p-kdtree") || name == std::string("icp-photogeo-rbc-approx");
+    EXPECT_LT(ate.error.rmse, point_to_point ? 0.06 : 0.002) << name;
+  }
+}
+
+TEST(TrackerFactory, EveryListedNameBuilds) {
+  for (const auto& name : trackerNames()) {
+    TrackerConfig c;
+    c.name = name;
+    EXPECT_NO_THROW(makeTracker(c, sensorPreset("tum_fr1").camera)) << name;
+  }
+  TrackerConfig c;
+  c.name = "icp-p2l-octree";
+  EXPECT_THROW(makeTracker(c, sensorPreset("tum_fr1").camera), Error);
+}

@@ -7,5 +7,6 @@ namespace rgbdslam::app {
 void registerRunCommand(CLI::App& root);
 void registerEvalCommand(CLI::App& root);
 void registerSynthCommand(CLI::App& root);
+void registerBenchCommand(CLI::App& root);
 
 }  // namespace rgbdslam::app

@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   rgbdslam::app::registerRunCommand(app);
   rgbdslam::app::registerEvalCommand(app);
   rgbdslam::app::registerSynthCommand(app);
+  rgbdslam::app::registerBenchCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

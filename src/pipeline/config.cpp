@@ -2,6 +2,9 @@
 // and the YAML reader, so documentation, defaults and parsing cannot drift apart.
 #include <yaml-cpp/yaml.h>
 
+#include <cmath>
+#include <limits>
+
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/pipeline/odometry_pipeline.h"
 
@@ -47,7 +50,22 @@ json toJson(const RunOptions& o) {
           {"min_eigenvalue", i.min_eigenvalue},
           {"huber_delta", i.huber_delta},
           {"depth_weight_power", i.depth_weight_power},
-          {"finest_level_stride", i.finest_level_stride}}}}}};
+          {"finest_level_stride", i.finest_level_stride}}},
+        {"registration",
+         {{"search_representatives", t.registration.search_options.representatives},
+          {"alpha", t.registration.alpha},
+          {"delta", std::isfinite(t.registration.delta) ? double(t.registration.delta) : 0.0},
+          {"max_distance", t.registration.max_distance},
+          {"max_normal_angle_deg", t.registration.max_normal_angle * 180.0 / M_PI},
+          {"max_iterations", t.registration.max_iterations},
+          {"kernel", toString(t.registration.kernel)},
+          {"kernel_scale", t.registration.kernel_scale}}},
+        {"landmarks",
+         {{"count", t.landmarks.count},
+          {"border_fraction", t.landmarks.border_fraction},
+          {"sampling", t.landmarks.sampling},
+          {"seed", t.landmarks.seed},
+          {"foreground_depth", t.landmarks.foreground_depth}}}}}};
 }
 
 void fromJson(const json& j, RunOptions& o) {
@@ -86,6 +104,24 @@ void fromJson(const json& j, RunOptions& o) {
   i.at("huber_delta").get_to(io.huber_delta);
   i.at("depth_weight_power").get_to(io.depth_weight_power);
   i.at("finest_level_stride").get_to(io.finest_level_stride);
+  const json& r = t.at("registration");
+  auto& ro = o.tracker.registration;
+  r.at("search_representatives").get_to(ro.search_options.representatives);
+  r.at("alpha").get_to(ro.alpha);
+  const double delta = r.at("delta").get<double>();
+  ro.delta = delta > 0.0 ? float(delta) : std::numeric_limits<float>::infinity();
+  r.at("max_distance").get_to(ro.max_distance);
+  ro.max_normal_angle = float(r.at("max_normal_angle_deg").get<double>() * M_PI / 180.0);
+  r.at("max_iterations").get_to(ro.max_iterations);
+  ro.kernel = parseRobustKernel(r.at("kernel").get<std::string>());
+  r.at("kernel_scale").get_to(ro.kernel_scale);
+  const json& l = t.at("landmarks");
+  auto& lo = o.tracker.landmarks;
+  l.at("count").get_to(lo.count);
+  l.at("border_fraction").get_to(lo.border_fraction);
+  l.at("sampling").get_to(lo.sampling);
+  l.at("seed").get_to(lo.seed);
+  l.at("foreground_depth").get_to(lo.foreground_depth);
   if (po.levels < 1 || po.levels > 6) fail("tracker.pyramid.levels must be in 1..6 (got {})", po.levels);
   if (int(io.iterations.size()) < po.levels)
     fail("tracker.icp.iterations needs one count per pyramid level ({} given, {} levels)", io.iterations.size(),

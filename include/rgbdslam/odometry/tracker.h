@@ -12,6 +12,8 @@
 #include "rgbdslam/odometry/motion_model.h"
 #include "rgbdslam/odometry/projective_icp.h"
 #include "rgbdslam/preprocess/frame_pyramid.h"
+#include "rgbdslam/preprocess/landmarks.h"
+#include "rgbdslam/registration/registration.h"
 
 namespace rgbdslam {
 
@@ -19,7 +21,9 @@ namespace rgbdslam {
 struct TrackerConfig {
   std::string name = "icp-p2l-projective";  ///< which tracker (see trackerNames())
   PyramidOptions pyramid;                    ///< depth filtering, pyramid and normals
-  ProjectiveIcpOptions icp;                  ///< projective point-to-plane ICP
+  ProjectiveIcpOptions icp;                  ///< projective point-to-plane ICP (icp-p2l-projective)
+  RegistrationOptions registration;          ///< the landmark ICP family (metric, solver, search set by the name)
+  LandmarkOptions landmarks;                 ///< landmark extraction for the landmark ICP family
   MotionModelKind motion_model = MotionModelKind::ConstantVelocity;  ///< initial guess for each frame
   double min_inlier_ratio = 0.15;  ///< below this the frame is reported as a tracking failure
 };

@@ -1,0 +1,34 @@
+#pragma once
+// Frame-to-frame trackers built on the registration engine (seed 000 Sect. 3-4, seed 003 Sect. III): each
+// frame's landmarks (with normals from the organised depth) are registered onto the previous frame's by the
+// ICP variant the tracker's name selects, seeded by the motion model.
+#include <optional>
+
+#include "rgbdslam/odometry/tracker.h"
+#include "rgbdslam/registration/registration.h"
+
+namespace rgbdslam {
+
+class FrameToFrameRegistrationTracker final : public Tracker {
+ public:
+  FrameToFrameRegistrationTracker(const TrackerConfig& config, const PinholeCamera& camera);
+  std::string name() const override { return config_.name; }
+  bool usesColour() const override { return config_.registration.alpha > 0.0f; }
+  TrackingResult track(const RgbdFrame& frame) override;
+
+ private:
+  TrackerConfig config_;
+  PinholeCamera camera_;
+  MotionModel motion_;
+  std::optional<RegistrationCloud> reference_;
+  Eigen::Isometry3d T_world_reference_ = Eigen::Isometry3d::Identity();
+  int consecutive_failures_ = 0;
+  static constexpr int kMaxKeptReferenceFailures = 5;
+};
+
+/// Fills config.registration from a tracker name: icp-p2p-<nn>, icp-p2l-<nn>, icp-p2l-lm-<nn>,
+/// icp-photogeo-<nn> (point-to-point in the 6-D space of Eq. 4, alpha 0.8), gicp, nicp; <nn> is one of
+/// bf, kdtree, rbc-exact, rbc-approx. Returns false when the name is not of this family.
+bool configureRegistrationTracker(const std::string& name, RegistrationOptions& options);
+
+}  // namespace rgbdslam
