@@ -1,7 +1,5 @@
 #include "rgbdslam/odometry/frame_to_frame_registration.h"
 
-#include "rgbdslam/core/error.h"
-#include "rgbdslam/core/timer.h"
 
 namespace rgbdslam {
 
@@ -46,51 +44,24 @@ bool configureRegistrationTracker(const std::string& name, RegistrationOptions& 
 
 FrameToFrameRegistrationTracker::FrameToFrameRegistrationTracker(const TrackerConfig& config,
                                                                  const PinholeCamera& camera)
-    : config_(config), camera_(camera.ideal()), motion_(config.motion_model) {
-  if (!camera_.valid()) fail("tracker '{}': invalid camera intrinsics", config.name);
+    : FrameToFrameTracker(config, camera) {
   validate(config_.registration);
   validate(config_.landmarks);
 }
 
-TrackingResult FrameToFrameRegistrationTracker::track(const RgbdFrame& frame) {
-  TrackingResult result;
-  Timer timer;
+RegistrationCloud FrameToFrameRegistrationTracker::prepare(const RgbdFrame& frame) const {
   PyramidOptions pyramid = config_.pyramid;
   pyramid.levels = 1;  // only full-resolution normals are needed
   const FramePyramid level0 = buildFramePyramid(frame.depth, camera_, pyramid);
   const Landmarks landmarks = extractLandmarks(level0.levels[0].depth, frame.colour, camera_, config_.landmarks);
-  RegistrationCloud cloud = makeRegistrationCloud(landmarks, level0.levels[0].normals);
-  result.stage_ms.emplace_back("preprocess", timer.elapsedMs());
+  return makeRegistrationCloud(landmarks, level0.levels[0].normals);
+}
 
-  if (!reference_) {
-    result.T_world_cam = Eigen::Isometry3d::Identity();
-    result.stage_ms.emplace_back("track", 0.0);
-  } else {
-    timer.reset();
-    const Eigen::Isometry3d T_world_predicted = motion_.predict(frame.timestamp);
-    const Eigen::Isometry3d T_ref_cur_init = T_world_reference_.inverse() * T_world_predicted;
-    const RegistrationResult reg = registerClouds(cloud, *reference_, T_ref_cur_init, config_.registration);
-    result.stage_ms.emplace_back("track", timer.elapsedMs());
-    result.iterations = reg.iterations;
-    result.inlier_ratio = reg.inlier_ratio;
-    result.rmse = reg.rmse;
-    result.information = reg.information;
-    if (reg.valid && reg.inlier_ratio >= config_.min_inlier_ratio) {
-      result.T_world_cam = T_world_reference_ * reg.T_target_source;
-    } else {
-      result.tracked = false;
-      result.message = reg.valid ? "inlier ratio " + std::to_string(reg.inlier_ratio) + " below threshold"
-                                 : reg.failure;
-      result.T_world_cam = T_world_predicted;
-    }
-  }
-  motion_.update(frame.timestamp, result.T_world_cam);
-  consecutive_failures_ = result.tracked ? 0 : consecutive_failures_ + 1;
-  if (result.tracked || consecutive_failures_ > kMaxKeptReferenceFailures) {
-    reference_ = std::move(cloud);
-    T_world_reference_ = result.T_world_cam;
-  }
-  return result;
+AlignmentOutcome FrameToFrameRegistrationTracker::align(const RegistrationCloud& current,
+                                                        const RegistrationCloud& reference,
+                                                        const Eigen::Isometry3d& T_ref_cur_init) const {
+  const RegistrationResult r = registerClouds(current, reference, T_ref_cur_init, config_.registration);
+  return {r.T_target_source, r.valid, r.failure, r.inlier_ratio, r.rmse, r.iterations, r.information};
 }
 
 }  // namespace rgbdslam

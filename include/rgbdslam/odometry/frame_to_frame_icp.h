@@ -1,26 +1,19 @@
 #pragma once
 // The KinectFusion tracker run frame to frame: each frame's pyramid is registered against the previous
 // frame's by coarse-to-fine projective point-to-plane ICP, seeded by the motion model.
-#include <optional>
-
-#include "rgbdslam/odometry/tracker.h"
+#include "rgbdslam/odometry/frame_to_frame.h"
 
 namespace rgbdslam {
 
-class FrameToFrameIcpTracker final : public Tracker {
+class FrameToFrameIcpTracker final : public FrameToFrameTracker<FramePyramid> {
  public:
-  FrameToFrameIcpTracker(const TrackerConfig& config, const PinholeCamera& camera);
-  std::string name() const override { return config_.name; }
-  TrackingResult track(const RgbdFrame& frame) override;
+  FrameToFrameIcpTracker(const TrackerConfig& config, const PinholeCamera& camera)
+      : FrameToFrameTracker(config, camera) {}
 
  private:
-  TrackerConfig config_;
-  PinholeCamera camera_;
-  MotionModel motion_;
-  std::optional<FramePyramid> reference_;  ///< the previous frame
-  Eigen::Isometry3d T_world_reference_ = Eigen::Isometry3d::Identity();
-  int consecutive_failures_ = 0;
-  static constexpr int kMaxKeptReferenceFailures = 5;
+  FramePyramid prepare(const RgbdFrame& frame) const override;
+  AlignmentOutcome align(const FramePyramid& current, const FramePyramid& reference,
+                         const Eigen::Isometry3d& T_ref_cur_init) const override;
 };
 
 }  // namespace rgbdslam

@@ -2,28 +2,20 @@
 // Frame-to-frame trackers built on the registration engine (seed 000 Sect. 3-4, seed 003 Sect. III): each
 // frame's landmarks (with normals from the organised depth) are registered onto the previous frame's by the
 // ICP variant the tracker's name selects, seeded by the motion model.
-#include <optional>
-
-#include "rgbdslam/odometry/tracker.h"
+#include "rgbdslam/odometry/frame_to_frame.h"
 #include "rgbdslam/registration/registration.h"
 
 namespace rgbdslam {
 
-class FrameToFrameRegistrationTracker final : public Tracker {
+class FrameToFrameRegistrationTracker final : public FrameToFrameTracker<RegistrationCloud> {
  public:
   FrameToFrameRegistrationTracker(const TrackerConfig& config, const PinholeCamera& camera);
-  std::string name() const override { return config_.name; }
   bool usesColour() const override { return config_.registration.alpha > 0.0f; }
-  TrackingResult track(const RgbdFrame& frame) override;
 
  private:
-  TrackerConfig config_;
-  PinholeCamera camera_;
-  MotionModel motion_;
-  std::optional<RegistrationCloud> reference_;
-  Eigen::Isometry3d T_world_reference_ = Eigen::Isometry3d::Identity();
-  int consecutive_failures_ = 0;
-  static constexpr int kMaxKeptReferenceFailures = 5;
+  RegistrationCloud prepare(const RgbdFrame& frame) const override;
+  AlignmentOutcome align(const RegistrationCloud& current, const RegistrationCloud& reference,
+                         const Eigen::Isometry3d& T_ref_cur_init) const override;
 };
 
 /// Fills config.registration from a tracker name: icp-p2p-<nn>, icp-p2l-<nn>, icp-p2l-lm-<nn>,

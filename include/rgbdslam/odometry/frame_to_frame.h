@@ -1,0 +1,88 @@
+#pragma once
+// What every frame-to-frame tracker shares: the motion-model seed (seed 003 Sect. III-A), the world frame
+// set by the first frame, failures that keep the prediction instead of aborting, and the reference policy.
+// A variant supplies how a frame is prepared (pyramid, landmarks, ...) and how two prepared frames align.
+#include <optional>
+#include <string>
+#include <utility>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/core/timer.h"
+#include "rgbdslam/odometry/tracker.h"
+
+namespace rgbdslam {
+
+/// One registration of the current frame onto the reference, in the tracker-independent form.
+struct AlignmentOutcome {
+  Eigen::Isometry3d T_ref_cur = Eigen::Isometry3d::Identity();
+  bool valid = false;
+  std::string failure;
+  double inlier_ratio = 0, rmse = 0;
+  int iterations = 0;
+  Matrix6d information = Matrix6d::Zero();
+};
+
+template <class Prepared>
+class FrameToFrameTracker : public Tracker {
+ public:
+  std::string name() const override { return config_.name; }
+
+  TrackingResult track(const RgbdFrame& frame) final {
+    TrackingResult result;
+    Timer timer;
+    Prepared current = prepare(frame);
+    result.stage_ms.emplace_back("preprocess", timer.elapsedMs());
+    if (!reference_) {  // the first frame defines the world frame
+      result.stage_ms.emplace_back("track", 0.0);
+    } else {
+      timer.reset();
+      const Eigen::Isometry3d T_world_predicted = motion_.predict(frame.timestamp);
+      const AlignmentOutcome a = align(current, *reference_, T_world_reference_.inverse() * T_world_predicted);
+      result.stage_ms.emplace_back("track", timer.elapsedMs());
+      result.iterations = a.iterations;
+      result.inlier_ratio = a.inlier_ratio;
+      result.rmse = a.rmse;
+      result.information = a.information;
+      if (a.valid && a.inlier_ratio >= config_.min_inlier_ratio) {
+        result.T_world_cam = T_world_reference_ * a.T_ref_cur;
+      } else {
+        // Keep going on the prediction: a failed frame must never end the run or emit a NaN pose.
+        result.tracked = false;
+        result.message = a.valid ? "inlier ratio " + std::to_string(a.inlier_ratio) + " below threshold" : a.failure;
+        result.T_world_cam = T_world_predicted;
+      }
+    }
+    motion_.update(frame.timestamp, result.T_world_cam);
+    // After a failure the last good frame stays the reference (a blank or corrupt frame must not poison the
+    // next registration), unless failures persist: then the scene has changed and the new frame takes over.
+    consecutive_failures_ = result.tracked ? 0 : consecutive_failures_ + 1;
+    if (result.tracked || consecutive_failures_ > kMaxKeptReferenceFailures) {
+      reference_ = std::move(current);
+      T_world_reference_ = result.T_world_cam;
+    }
+    return result;
+  }
+
+ protected:
+  FrameToFrameTracker(const TrackerConfig& config, const PinholeCamera& camera)
+      : config_(config), camera_(camera.ideal()), motion_(config.motion_model) {
+    if (!camera_.valid()) fail("tracker '{}': invalid camera intrinsics", config.name);
+  }
+  /// The per-frame data the variant registers (built from an undistorted frame, metres).
+  virtual Prepared prepare(const RgbdFrame& frame) const = 0;
+  /// Registers `current` onto `reference` from the initial guess T_ref_cur_init.
+  virtual AlignmentOutcome align(const Prepared& current, const Prepared& reference,
+                                 const Eigen::Isometry3d& T_ref_cur_init) const = 0;
+
+  TrackerConfig config_;
+  PinholeCamera camera_;  ///< ideal pinhole of the (undistorted) images
+
+ private:
+  static constexpr int kMaxKeptReferenceFailures = 5;
+  MotionModel motion_;
+  std::optional<Prepared> reference_;
+  Eigen::Isometry3d T_world_reference_ = Eigen::Isometry3d::Identity();
+  int consecutive_failures_ = 0;
+};
+
+}  // namespace rgbdslam
