@@ -11,6 +11,7 @@
 
 #include "commands.h"
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/eval/tum_tools.h"
 #include "rgbdslam/core/timer.h"
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/io/file_io.h"
@@ -25,12 +26,8 @@ struct BenchIcpFlags {
   float alpha = 0.8f, max_distance = 0.1f;
 };
 
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
+/// numpy's median (tum::median), 0 for no samples so reports never hold NaN.
+double median(std::vector<double> v) { return v.empty() ? 0.0 : tum::median(std::move(v)); }
 
 RegistrationCloud prepare(const TumDataset& dataset, const UndistortMap* map, std::size_t i, const LandmarkOptions& lo) {
   RgbdFrame frame = dataset.load(i);

@@ -2,6 +2,8 @@
 // evaluate_rpe.py; Sturm et al., "A Benchmark for the Evaluation of RGB-D SLAM Systems", IROS 2012).
 #include "rgbdslam/eval/tum_tools.h"
 
+#include "rgbdslam/io/dataset.h"
+
 #include <Eigen/LU>
 #include <Eigen/SVD>
 #include <algorithm>
@@ -38,37 +40,9 @@ std::size_t findClosestIndex(const std::vector<double>& L, double t) {
 std::vector<std::pair<std::size_t, std::size_t>> associate(const std::vector<double>& first,
                                                              const std::vector<double>& second, double offset,
                                                              double max_difference) {
-  // The script scans all |first| x |second| pairs. fl(a - target) is monotone in a, so the a with
-  // |fl(a - target)| < max_difference form one contiguous run of the sorted list: find it by bisection
-  // with the very same floating-point expression, which yields exactly the script's candidate set.
-  struct Candidate {
-    double difference;
-    std::size_t a, b;  // indices; sorted unique stamps, so index order is stamp order
-  };
-  std::vector<Candidate> candidates;
-  for (std::size_t b = 0; b < second.size(); ++b) {
-    const double target = second[b] + offset;
-    auto lo = std::partition_point(first.begin(), first.end(),
-                                   [&](double a) { return !(a - target > -max_difference); });
-    for (auto it = lo; it != first.end(); ++it) {
-      const double difference = std::abs(*it - target);
-      if (!(*it - target < max_difference)) break;
-      if (difference < max_difference)
-        candidates.push_back({difference, static_cast<std::size_t>(it - first.begin()), b});
-    }
-  }
-  std::sort(candidates.begin(), candidates.end(), [](const Candidate& x, const Candidate& y) {
-    return std::tie(x.difference, x.a, x.b) < std::tie(y.difference, y.a, y.b);
-  });
-  std::vector<char> first_used(first.size(), 0), second_used(second.size(), 0);
-  std::vector<std::pair<std::size_t, std::size_t>> matches;
-  for (const Candidate& c : candidates) {
-    if (first_used[c.a] || second_used[c.b]) continue;
-    first_used[c.a] = second_used[c.b] = 1;
-    matches.emplace_back(c.a, c.b);
-  }
-  std::sort(matches.begin(), matches.end());
-  return matches;
+  // The io module's associateStamps is associate.py's rule (candidates |a - (b + offset)| < max_difference,
+  // greedy by (difference, a, b)); one implementation serves the dataset reader and the evaluator.
+  return associateStamps(first, second, offset, max_difference);
 }
 
 double median(std::vector<double> values) {

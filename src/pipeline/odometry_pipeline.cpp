@@ -11,6 +11,7 @@
 #include <opencv2/core/version.hpp>
 
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/eval/tum_tools.h"
 #include "rgbdslam/core/timer.h"
 #include "rgbdslam/eval/metrics.h"
 #include "rgbdslam/io/dataset.h"
@@ -22,12 +23,8 @@ namespace fs = std::filesystem;
 namespace rgbdslam {
 namespace {
 
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
+/// numpy's median (tum::median), 0 for no samples so reports never hold NaN.
+double median(std::vector<double> v) { return v.empty() ? 0.0 : tum::median(std::move(v)); }
 
 double mean(const std::vector<double>& v) {
   double s = 0;
