@@ -123,3 +123,36 @@ TEST(TrackerFactory, EveryListedNameBuilds) {
   c.name = "icp-p2l-octree";
   EXPECT_THROW(makeTracker(c, sensorPreset("tum_fr1").camera), Error);
 }
+
+// Seed 000 Fig. 1: on a flat, textured wall geometry constrains only three of the six degrees of freedom, so
+// geometric ICP slides along the wall while the photogeometric 6-D search (alpha 0.8, Eq. 4) is anchored by
+// the poster's colours. No motion prior (the in-plane motion must come from the registration itself) and
+// 10 frames per second, so the in-plane motion between frames is ~1 cm. The fixed set is 16x denser than
+// the moving one (landmarks.reference_count): otherwise the sampling bias of point-to-point pairs (~1 cm at
+// this spacing) hides the difference.
+TEST(LandmarkIcpTrackers, PhotogeometricTracksThePosterWhereGeometricIcpSlides) {
+  synth::SynthOptions so;
+  so.scene = "poster";
+  so.trajectory = "handheld";
+  so.frames = 16;
+  so.fps = 10;
+  so.noise = "none";
+  const synth::Generator gen(so);
+  auto ateOf = [&](const std::string& name) {
+    TrackerConfig config;
+    config.name = name;
+    config.motion_model = MotionModelKind::None;
+    config.landmarks.count = 4096;
+    config.landmarks.reference_count = 65536;
+    const double rmse = computeAte(gen.groundTruth(), trackAll(gen, config)).error.rmse;
+    std::printf("poster wall, %-22s ATE rmse %.5f m\n", name.c_str(), rmse);
+    return rmse;
+  };
+  const double photogeometric = ateOf("icp-photogeo-kdtree");
+  const double point_to_point = ateOf("icp-p2p-kdtree");
+  const double point_to_plane = ateOf("icp-p2l-kdtree");
+  // Measured: photogeometric 3.3 mm, point-to-point 13 mm, point-to-plane 46 mm.
+  EXPECT_LT(photogeometric, 0.01);
+  EXPECT_LT(photogeometric, 0.5 * point_to_point);
+  EXPECT_LT(photogeometric, 0.5 * point_to_plane);
+}

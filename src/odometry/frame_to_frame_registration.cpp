@@ -49,18 +49,26 @@ FrameToFrameRegistrationTracker::FrameToFrameRegistrationTracker(const TrackerCo
   validate(config_.landmarks);
 }
 
-RegistrationCloud FrameToFrameRegistrationTracker::prepare(const RgbdFrame& frame) const {
+LandmarkFrame FrameToFrameRegistrationTracker::prepare(const RgbdFrame& frame) const {
   PyramidOptions pyramid = config_.pyramid;
   pyramid.levels = 1;  // only full-resolution normals are needed
   const FramePyramid level0 = buildFramePyramid(frame.depth, camera_, pyramid);
-  const Landmarks landmarks = extractLandmarks(level0.levels[0].depth, frame.colour, camera_, config_.landmarks);
-  return makeRegistrationCloud(landmarks, level0.levels[0].normals);
+  const PyramidLevel& l0 = level0.levels[0];
+  LandmarkFrame prepared;
+  prepared.moving = makeRegistrationCloud(extractLandmarks(l0.depth, frame.colour, camera_, config_.landmarks), l0.normals);
+  const LandmarkOptions& lo = config_.landmarks;
+  if (lo.reference_count > 0 && lo.reference_count != lo.count) {
+    LandmarkOptions fixed = lo;
+    fixed.count = lo.reference_count;
+    prepared.fixed = makeRegistrationCloud(extractLandmarks(l0.depth, frame.colour, camera_, fixed), l0.normals);
+  }
+  return prepared;
 }
 
-AlignmentOutcome FrameToFrameRegistrationTracker::align(const RegistrationCloud& current,
-                                                        const RegistrationCloud& reference,
+AlignmentOutcome FrameToFrameRegistrationTracker::align(const LandmarkFrame& current, const LandmarkFrame& reference,
                                                         const Eigen::Isometry3d& T_ref_cur_init) const {
-  const RegistrationResult r = registerClouds(current, reference, T_ref_cur_init, config_.registration);
+  const RegistrationResult r =
+      registerClouds(current.moving, reference.fixedSet(), T_ref_cur_init, config_.registration);
   return {r.T_target_source, r.valid, r.failure, r.inlier_ratio, r.rmse, r.iterations, r.information};
 }
 

@@ -62,6 +62,7 @@ json toJson(const RunOptions& o) {
           {"kernel_scale", t.registration.kernel_scale}}},
         {"landmarks",
          {{"count", t.landmarks.count},
+          {"reference_count", t.landmarks.reference_count},
           {"border_fraction", t.landmarks.border_fraction},
           {"sampling", t.landmarks.sampling},
           {"seed", t.landmarks.seed},
@@ -118,6 +119,7 @@ void fromJson(const json& j, RunOptions& o) {
   const json& l = t.at("landmarks");
   auto& lo = o.tracker.landmarks;
   l.at("count").get_to(lo.count);
+  l.at("reference_count").get_to(lo.reference_count);
   l.at("border_fraction").get_to(lo.border_fraction);
   l.at("sampling").get_to(lo.sampling);
   l.at("seed").get_to(lo.seed);

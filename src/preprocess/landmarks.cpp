@@ -59,6 +59,8 @@ std::vector<std::size_t> gridNodes(const Band& band, int width, double step, IsC
 
 void validate(const LandmarkOptions& o) {
   if (o.count < 0) fail("landmarks: count {} must be >= 0 (0 keeps every point)", o.count);
+  if (o.reference_count < 0)
+    fail("landmarks: reference_count {} must be >= 0 (0 = the same as count)", o.reference_count);
   if (!(o.border_fraction >= 0.0 && o.border_fraction < 0.5))
     fail("landmarks: border_fraction {} must lie in [0, 0.5)", o.border_fraction);
   if (o.sampling != "random" && o.sampling != "uniform")

@@ -2,19 +2,30 @@
 // Frame-to-frame trackers built on the registration engine (seed 000 Sect. 3-4, seed 003 Sect. III): each
 // frame's landmarks (with normals from the organised depth) are registered onto the previous frame's by the
 // ICP variant the tracker's name selects, seeded by the motion model.
+#include <optional>
+
 #include "rgbdslam/odometry/frame_to_frame.h"
 #include "rgbdslam/registration/registration.h"
 
 namespace rgbdslam {
 
-class FrameToFrameRegistrationTracker final : public FrameToFrameTracker<RegistrationCloud> {
+/// One frame as the landmark trackers use it: the moving set registered onto the previous frame, and the
+/// fixed set the next frame is registered onto (the same cloud unless landmarks.reference_count asks for a
+/// denser one).
+struct LandmarkFrame {
+  RegistrationCloud moving;
+  std::optional<RegistrationCloud> fixed;  ///< empty: `moving` is also the fixed set
+  const RegistrationCloud& fixedSet() const { return fixed ? *fixed : moving; }
+};
+
+class FrameToFrameRegistrationTracker final : public FrameToFrameTracker<LandmarkFrame> {
  public:
   FrameToFrameRegistrationTracker(const TrackerConfig& config, const PinholeCamera& camera);
   bool usesColour() const override { return config_.registration.alpha > 0.0f; }
 
  private:
-  RegistrationCloud prepare(const RgbdFrame& frame) const override;
-  AlignmentOutcome align(const RegistrationCloud& current, const RegistrationCloud& reference,
+  LandmarkFrame prepare(const RgbdFrame& frame) const override;
+  AlignmentOutcome align(const LandmarkFrame& current, const LandmarkFrame& reference,
                          const Eigen::Isometry3d& T_ref_cur_init) const override;
 };
 

@@ -16,6 +16,10 @@ namespace rgbdslam {
 
 struct LandmarkOptions {
   int count = 16384;             ///< N; 0 keeps every candidate
+  /// Size of the fixed (reference) set the frame-to-frame trackers search; 0 = count. A denser fixed set
+  /// than the moving one removes most of point-to-point ICP's sampling bias: two independent samples of a
+  /// surface never hold the same points, so each nearest neighbour is off by about the sample spacing.
+  int reference_count = 0;
   double border_fraction = 0.10;  ///< band clipped on each side, as a fraction of width (left/right) and height
   std::string sampling = "random";  ///< "random" (N distinct candidates drawn with seed) or "uniform" (spatial grid)
   std::uint64_t seed = 1;          ///< for "random"; the same seed gives the same landmarks
