@@ -16,7 +16,7 @@ namespace {
 struct RunFlags {
   std::string config_file, dataset, out, tracker, camera, noise;
   int max_frames = 0, synthetic_frames = 0;
-  bool skip_bad_frames = false, quiet = false, no_undistort = false, print_config = false;
+  bool skip_bad_frames = false, quiet = false, no_undistort = false, print_config = false, list_trackers = false;
 };
 
 std::string readFile(const std::string& path) {
@@ -41,6 +41,10 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
   if (flags.skip_bad_frames) options.skip_bad_frames = true;
   if (flags.quiet) options.quiet = true;
   if (flags.no_undistort) options.undistort = false;
+  if (flags.list_trackers) {
+    for (const auto& name : trackerNames()) std::cout << name << "\n";
+    return;
+  }
   if (flags.print_config) {
     std::cout << configToYaml(options);
     return;
@@ -78,6 +82,7 @@ void registerRunCommand(CLI::App& root) {
   cmd->add_flag("--quiet", flags->quiet, "No progress output");
   cmd->add_flag("--no-undistort", flags->no_undistort, "Use images as they are even if the camera has distortion");
   cmd->add_flag("--print-config", flags->print_config, "Print the resolved configuration as YAML and exit");
+  cmd->add_flag("--list-trackers", flags->list_trackers, "Print the tracker names --tracker accepts and exit");
   cmd->callback([cmd, flags] { execute(*cmd, *flags); });
 }
 
