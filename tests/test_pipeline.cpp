@@ -142,6 +142,11 @@ TEST(Config, YamlOverridesDefaultsAndRoundTrips) {
   RunOptions back;
   applyYamlConfig(configToYaml(o), "printed", back);
   EXPECT_EQ(configToJson(back), configToJson(o));
+  EXPECT_EQ(back.tracker.icp.huber_delta, o.tracker.icp.huber_delta);  // the float itself, bit for bit
+  // Printed as typed: float options show their shortest spelling, not the widened double's 17 digits.
+  const std::string yaml = configToYaml(o);
+  EXPECT_NE(yaml.find("huber_delta: 0.01\n"), std::string::npos) << yaml;
+  EXPECT_NE(yaml.find("max_distance: 0.05\n"), std::string::npos) << yaml;
 }
 
 TEST(Config, UnknownKeysAndBadValuesAreErrors) {

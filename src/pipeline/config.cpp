@@ -1,5 +1,6 @@
 // Configuration <-> JSON/YAML. One table of keys (toJson/fromJson below) serves run.json, --print-config
 // and the YAML reader, so documentation, defaults and parsing cannot drift apart.
+#include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
@@ -181,19 +182,34 @@ void emitYaml(YAML::Emitter& out, const json& j) {
   } else if (j.is_number_integer()) {
     out << j.get<long long>();
   } else if (j.is_number()) {
-    out << j.get<double>();
+    // Shortest spelling that reads back to the same double (yaml-cpp would print 17 digits: 0.20000000000000001).
+    const double d = j.get<double>();
+    out << (std::isfinite(d) ? fmt::format("{}", d) : d < 0 ? "-.inf" : d > 0 ? ".inf" : ".nan");
   } else {
     out << YAML::DoubleQuoted << j.get<std::string>();
   }
 }
 
+/// Float options widened to double print as 0.0099999997764825821; a value that is exactly a float is shown
+/// by its shortest float spelling instead (0.01), which reads back to the same float.
+json withShortFloats(json j) {
+  if (j.is_object() || j.is_array()) {
+    for (auto& v : j) v = withShortFloats(v);
+  } else if (j.is_number_float()) {
+    const double d = j.get<double>();
+    const float f = static_cast<float>(d);
+    if (std::isfinite(d) && static_cast<double>(f) == d) return std::stod(fmt::format("{}", f));
+  }
+  return j;
+}
+
 }  // namespace
 
-nlohmann::json configToJson(const RunOptions& options) { return toJson(options); }
+nlohmann::json configToJson(const RunOptions& options) { return withShortFloats(toJson(options)); }
 
 std::string configToYaml(const RunOptions& options) {
   YAML::Emitter out;
-  emitYaml(out, toJson(options));
+  emitYaml(out, withShortFloats(toJson(options)));
   return std::string(out.c_str()) + "\n";
 }
 
