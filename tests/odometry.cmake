@@ -4,3 +4,6 @@ rgbdslam_add_test(test_odometry
 rgbdslam_add_test(test_tracker
   SOURCES test_tracker.cpp
   DEPS rgbdslam::odometry rgbdslam::synth rgbdslam::eval)
+rgbdslam_add_test(test_grid
+  SOURCES test_grid_features.cpp test_grid_odometry.cpp
+  DEPS rgbdslam::odometry rgbdslam::synth rgbdslam::eval)

@@ -9,6 +9,7 @@
 #include "rgbdslam/core/camera.h"
 #include "rgbdslam/core/se3.h"
 #include "rgbdslam/io/dataset.h"
+#include "rgbdslam/odometry/hypothesis_grid.h"
 #include "rgbdslam/odometry/motion_model.h"
 #include "rgbdslam/odometry/projective_icp.h"
 #include "rgbdslam/preprocess/frame_pyramid.h"
@@ -24,6 +25,7 @@ struct TrackerConfig {
   ProjectiveIcpOptions icp;                  ///< projective point-to-plane ICP (icp-p2l-projective)
   RegistrationOptions registration;          ///< the landmark ICP family (metric, solver, search set by the name)
   LandmarkOptions landmarks;                 ///< landmark extraction for the landmark ICP family
+  GridOptions grid;                          ///< hypothesis-grid odometry (grid, grid+icp; seed 001)
   MotionModelKind motion_model = MotionModelKind::ConstantVelocity;  ///< initial guess for each frame
   double min_inlier_ratio = 0.15;  ///< below this the frame is reported as a tracking failure
 };
