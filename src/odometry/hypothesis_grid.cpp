@@ -2,6 +2,10 @@
 
 #include <tbb/parallel_for.h>
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -44,9 +48,8 @@ inline float pseudoDistance(float qx, float qy, float qz, const Projection& p) {
   return nz > 0.0f ? std::min(d, p.cap) : p.cap;
 }
 
-/// The sample loop of one hypothesis: distances of the rotated samples (z*) shifted by o. Written branch-free
-/// so that GCC vectorises it (with gathers on AVX2; target_clones picks the variant at run time).
-__attribute__((target_clones("avx2", "default"))) void sampleDistances(const float* __restrict zx,
+/// The portable sample loop of one hypothesis: distances of the rotated samples (z*) shifted by o.
+void sampleDistances(const float* __restrict zx,
                                                                          const float* __restrict zy,
                                                                          const float* __restrict zz, int n, float ox,
                                                                          float oy, float oz, const Projection& p,
@@ -106,6 +109,70 @@ Accumulated combineSamples(const GridFeatures& cur, const float* d, const GridOp
   if (length <= 0) return {};
   return {total / length, weighted / length, inliers / length};
 }
+
+#if defined(__x86_64__) || defined(__i386__)
+#define RGBDSLAM_GRID_AVX2 1
+/// L(theta) of Eq. (1) for the rotated samples shifted by o, eight samples per instruction: the per-sample
+/// distance, its arc-length weighting per contour (contours are padded to multiples of 8 with zero weights)
+/// and Eq. (3) per contour. `s` receives the per-contour integrals (scratch, one float per contour, padded to 8).
+__attribute__((target("avx2,fma"))) double likelihoodAvx2(const GridFeatures& cur, const float* zx, const float* zy,
+                                                          const float* zz, float ox, float oy, float oz,
+                                                          const Projection& p, float alpha, float* s) {
+  const __m256 vox = _mm256_set1_ps(ox), voy = _mm256_set1_ps(oy), voz = _mm256_set1_ps(oz);
+  const __m256 fx = _mm256_set1_ps(p.fx), fy = _mm256_set1_ps(p.fy), cx = _mm256_set1_ps(p.cx + 0.5f),
+               cy = _mm256_set1_ps(p.cy + 0.5f);
+  const __m256 zero = _mm256_setzero_ps(), mu = _mm256_set1_ps(p.max_u + 0.5f), mv = _mm256_set1_ps(p.max_v + 0.5f);
+  const __m256 cap = _mm256_set1_ps(p.cap), zmin = _mm256_set1_ps(kMinDepth), one = _mm256_set1_ps(1.0f);
+  const __m256i width = _mm256_set1_epi32(p.width);
+  const int contours = int(cur.contour_length.size());
+  for (int c = 0; c < contours; ++c) {
+    __m256 acc = zero;
+    for (int j = cur.contour_begin[c]; j < cur.contour_begin[c + 1]; j += 8) {
+      const __m256 qx = _mm256_add_ps(_mm256_loadu_ps(zx + j), vox);
+      const __m256 qy = _mm256_add_ps(_mm256_loadu_ps(zy + j), voy);
+      const __m256 qz = _mm256_add_ps(_mm256_loadu_ps(zz + j), voz);
+      const __m256 ok = _mm256_cmp_ps(qz, zmin, _CMP_GT_OQ);
+      const __m256 inv = _mm256_div_ps(one, _mm256_blendv_ps(one, qz, ok));
+      // +0.5 folded into cx, cy: truncation then rounds to the nearest pixel.
+      const __m256 u = _mm256_min_ps(_mm256_max_ps(_mm256_fmadd_ps(_mm256_mul_ps(fx, qx), inv, cx), _mm256_set1_ps(0.5f)), mu);
+      const __m256 v = _mm256_min_ps(_mm256_max_ps(_mm256_fmadd_ps(_mm256_mul_ps(fy, qy), inv, cy), _mm256_set1_ps(0.5f)), mv);
+      const __m256i idx = _mm256_slli_epi32(
+          _mm256_add_epi32(_mm256_mullo_epi32(_mm256_cvttps_epi32(v), width), _mm256_cvttps_epi32(u)), 2);
+      const __m256 nx = _mm256_i32gather_ps(p.nearest, idx, 4);
+      const __m256 ny = _mm256_i32gather_ps(p.nearest + 1, idx, 4);
+      const __m256 nz = _mm256_i32gather_ps(p.nearest + 2, idx, 4);
+      const __m256 dx = _mm256_sub_ps(nx, qx), dy = _mm256_sub_ps(ny, qy), dz = _mm256_sub_ps(nz, qz);
+      const __m256 d2 = _mm256_fmadd_ps(dx, dx, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dz, dz)));
+      const __m256 d = _mm256_min_ps(_mm256_sqrt_ps(d2), cap);
+      const __m256 valid = _mm256_and_ps(ok, _mm256_cmp_ps(nz, zero, _CMP_GT_OQ));
+      acc = _mm256_fmadd_ps(_mm256_loadu_ps(cur.weight.data() + j), _mm256_blendv_ps(cap, d, valid), acc);
+    }
+    const __m128 h = _mm_add_ps(_mm256_castps256_ps128(acc), _mm256_extractf128_ps(acc, 1));
+    const __m128 h2 = _mm_add_ps(h, _mm_movehl_ps(h, h));
+    s[c] = _mm_cvtss_f32(_mm_add_ss(h2, _mm_shuffle_ps(h2, h2, 1)));
+  }
+  // Eq. (3) summed over the contours, eight at a time (s and the lengths are padded with zero / one).
+  __m256 total = zero;
+  const __m256 log2e = _mm256_set1_ps(1.44269504088896341f), lo = _mm256_set1_ps(-80.0f * 1.44269504088896341f);
+  for (int c = 0; c < contours; c += 8) {
+    const __m256 len = _mm256_loadu_ps(cur.contour_length_padded.data() + c);
+    const __m256 x = _mm256_max_ps(
+        _mm256_mul_ps(_mm256_mul_ps(_mm256_set1_ps(-alpha), _mm256_div_ps(_mm256_loadu_ps(s + c), len)), log2e), lo);
+    const __m256 k = _mm256_floor_ps(x), f = _mm256_sub_ps(x, k);
+    __m256 poly = _mm256_set1_ps(0.000154034659f);
+    for (const float coef : {0.00133335581f, 0.00961812911f, 0.0555041087f, 0.240226507f, 0.693147182f, 1.0f})
+      poly = _mm256_fmadd_ps(poly, f, _mm256_set1_ps(coef));
+    const __m256 e = _mm256_castsi256_ps(
+        _mm256_add_epi32(_mm256_castps_si256(poly), _mm256_slli_epi32(_mm256_cvtps_epi32(k), 23)));
+    const __m256 in_range = _mm256_castsi256_ps(
+        _mm256_cmpgt_epi32(_mm256_set1_epi32(contours), _mm256_add_epi32(_mm256_set1_epi32(c), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7))));
+    total = _mm256_add_ps(total, _mm256_and_ps(in_range, _mm256_mul_ps(len, e)));
+  }
+  alignas(32) float t[8];
+  _mm256_store_ps(t, total);
+  return (double(t[0]) + t[1] + t[2] + t[3] + t[4] + t[5] + t[6] + t[7]) / cur.total_length;
+}
+#endif
 
 /// Eq. (2) on the Bresenham pixels joining consecutive projected samples; q0, q1 are in the reference camera.
 Accumulated bresenhamScore(const GridFeatures& cur, const float* qx, const float* qy, const float* qz,
@@ -212,15 +279,24 @@ GridFeatures buildGridFeatures(const DepthImage& depth, const PinholeCamera& cam
     }
   }, 8);
   f.distance_map_ms = timer.elapsedMs();
+  // Each contour's samples padded to a multiple of 8 with zero-weight copies of its last sample (SIMD blocks).
   f.contour_begin.push_back(0);
   for (const Contour& c : f.contours.contours) {
     for (const ContourSample& s : c.samples) {
       f.x.push_back(s.point.x()), f.y.push_back(s.point.y()), f.z.push_back(s.point.z());
       f.weight.push_back(s.weight);
     }
+    f.samples += int(c.samples.size());
+    while (f.x.size() % 8) {
+      f.x.push_back(f.x.back()), f.y.push_back(f.y.back()), f.z.push_back(f.z.back());
+      f.weight.push_back(0.0f);
+    }
     f.contour_begin.push_back(int(f.x.size()));
     f.contour_length.push_back(c.arc_length);
+    f.total_length += c.arc_length;
   }
+  f.contour_length_padded = f.contour_length;
+  while (f.contour_length_padded.size() % 8 || f.contour_length_padded.empty()) f.contour_length_padded.push_back(1.0f);
   return f;
 }
 
@@ -258,6 +334,9 @@ GridSearchResult searchHypothesisGrid(const GridFeatures& current, const GridFea
     fail("grid: reference features are inconsistent ({}x{} map for a {}x{} camera)", reference.map.width,
          reference.map.height, reference.camera.width, reference.camera.height);
   const Projection p = projectionOf(reference, options);
+#ifdef RGBDSLAM_GRID_AVX2
+  const bool avx2 = options.simd && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+#endif
   std::array<double, 3> t_half = options.translation_range, r_half;
   for (int a = 0; a < 3; ++a) r_half[a] = options.rotation_range_deg[a] * M_PI / 180.0;
   const auto& ts = options.translation_steps;
@@ -284,7 +363,7 @@ GridSearchResult searchHypothesisGrid(const GridFeatures& current, const GridFea
     }
     std::vector<Best> best(n_rot);
     tbb::parallel_for(tbb::blocked_range<int>(0, n_rot), [&](const tbb::blocked_range<int>& range) {
-      std::vector<float> zx(n), zy(n), zz(n), d(n), qx, qy, qz;
+      std::vector<float> zx(n), zy(n), zz(n), d(n), qx, qy, qz, s(current.contour_length_padded.size(), 0.0f);
       if (options.bresenham) qx.resize(n), qy.resize(n), qz.resize(n);
       for (int r = range.begin(); r != range.end(); ++r) {
         const Eigen::Matrix3f R = (Rc * so3::exp(phis[r])).cast<float>();
@@ -300,6 +379,11 @@ GridSearchResult searchHypothesisGrid(const GridFeatures& current, const GridFea
           if (options.bresenham) {
             for (int j = 0; j < n; ++j) qx[j] = zx[j] + ox, qy[j] = zy[j] + oy, qz[j] = zz[j] + oz;
             likelihood = bresenhamScore(current, qx.data(), qy.data(), qz.data(), p, options).likelihood;
+#ifdef RGBDSLAM_GRID_AVX2
+          } else if (avx2) {
+            likelihood = likelihoodAvx2(current, zx.data(), zy.data(), zz.data(), ox, oy, oz, p, float(options.alpha),
+                                        s.data());
+#endif
           } else {
             sampleDistances(zx.data(), zy.data(), zz.data(), n, ox, oy, oz, p, d.data());
             likelihood = combineSamples(current, d.data(), options).likelihood;

@@ -13,6 +13,50 @@ namespace {
 
 using nlohmann::json;
 
+/// tracker.grid.* (the hypothesis-grid trackers grid / grid+icp, seed 001).
+json gridToJson(const GridOptions& g) {
+  return json{{"translation_range", g.translation_range},
+              {"rotation_range_deg", g.rotation_range_deg},
+              {"translation_steps", g.translation_steps},
+              {"rotation_steps", g.rotation_steps},
+              {"refinements", g.refinements},
+              {"alpha", g.alpha},
+              {"max_distance", g.max_distance},
+              {"bresenham", g.bresenham},
+              {"simd", g.simd},
+              {"level", g.level},
+              {"inlier_distance", g.inlier_distance},
+              {"contours",
+               {{"relative_gradient_threshold", g.contours.relative_gradient_threshold},
+                {"min_length_pixels", g.contours.min_length_pixels},
+                {"max_link_jump", g.contours.max_link_jump},
+                {"sample_spacing", g.contours.sample_spacing},
+                {"max_samples", g.contours.max_samples}}}};
+}
+
+void gridFromJson(const json& j, GridOptions& g) {
+  for (const char* key : {"translation_range", "rotation_range_deg", "translation_steps", "rotation_steps"})
+    if (!j.at(key).is_array() || j.at(key).size() != 3) fail("tracker.grid.{} needs 3 values (x, y, z)", key);
+  j.at("translation_range").get_to(g.translation_range);
+  j.at("rotation_range_deg").get_to(g.rotation_range_deg);
+  j.at("translation_steps").get_to(g.translation_steps);
+  j.at("rotation_steps").get_to(g.rotation_steps);
+  j.at("refinements").get_to(g.refinements);
+  j.at("alpha").get_to(g.alpha);
+  j.at("max_distance").get_to(g.max_distance);
+  j.at("bresenham").get_to(g.bresenham);
+  j.at("simd").get_to(g.simd);
+  j.at("level").get_to(g.level);
+  j.at("inlier_distance").get_to(g.inlier_distance);
+  const json& c = j.at("contours");
+  c.at("relative_gradient_threshold").get_to(g.contours.relative_gradient_threshold);
+  c.at("min_length_pixels").get_to(g.contours.min_length_pixels);
+  c.at("max_link_jump").get_to(g.contours.max_link_jump);
+  c.at("sample_spacing").get_to(g.contours.sample_spacing);
+  c.at("max_samples").get_to(g.contours.max_samples);
+  validate(g);
+}
+
 json toJson(const RunOptions& o) {
   const auto& t = o.tracker;
   const auto& p = t.pyramid;
@@ -65,7 +109,8 @@ json toJson(const RunOptions& o) {
           {"border_fraction", t.landmarks.border_fraction},
           {"sampling", t.landmarks.sampling},
           {"seed", t.landmarks.seed},
-          {"foreground_depth", t.landmarks.foreground_depth}}}}}};
+          {"foreground_depth", t.landmarks.foreground_depth}}},
+        {"grid", gridToJson(t.grid)}}}};
 }
 
 void fromJson(const json& j, RunOptions& o) {
@@ -122,6 +167,7 @@ void fromJson(const json& j, RunOptions& o) {
   l.at("sampling").get_to(lo.sampling);
   l.at("seed").get_to(lo.seed);
   l.at("foreground_depth").get_to(lo.foreground_depth);
+  gridFromJson(t.at("grid"), o.tracker.grid);
   if (po.levels < 1 || po.levels > 6) fail("tracker.pyramid.levels must be in 1..6 (got {})", po.levels);
   if (int(io.iterations.size()) < po.levels)
     fail("tracker.icp.iterations needs one count per pyramid level ({} given, {} levels)", io.iterations.size(),

@@ -34,6 +34,7 @@ struct GridOptions {
   double alpha = 1.0;      ///< Eq. (3)
   double max_distance = 0.3;  ///< pseudo-distances are capped here (m); also the cost of an unprojectable point
   bool bresenham = false;     ///< integrate on the Bresenham pixels between samples instead of on the samples
+  bool simd = true;           ///< AVX2 scoring when the CPU has it (false: the portable loop, same results to 1e-6)
   int level = 0;              ///< pyramid level whose depth gives the contours and the distance map
   double inlier_distance = 0.03;  ///< reported inlier ratio: share of the arc length whose distance is below this
   ContourOptions contours;
@@ -47,10 +48,13 @@ struct GridFeatures {
   DistanceMap map;
   /// Per pixel: the camera-frame 3-D point of the nearest feature pixel (x, y, z, 0); all zero without features.
   std::vector<Eigen::Vector4f> nearest_point;
-  // The samples flattened (structure of arrays) for the scoring loop.
+  // The samples flattened (structure of arrays) for the scoring loop, each contour padded to a multiple of 8.
   std::vector<float> x, y, z, weight;
   std::vector<int> contour_begin;  ///< samples of contour i are [contour_begin[i], contour_begin[i + 1])
   std::vector<float> contour_length;
+  std::vector<float> contour_length_padded;  ///< contour_length, padded with ones to a multiple of 8
+  int samples = 0;          ///< real samples (x.size() counts the zero-weight padding too)
+  double total_length = 0;  ///< L of Eq. (1): sum of the contour lengths
   double distance_map_ms = 0;  ///< time of computeDistanceMap + the nearest-point table
   double contours_ms = 0;
 };
