@@ -124,6 +124,7 @@ void runBenchIcp(const BenchIcpFlags& f) {
 void registerBenchCommand(CLI::App& root) {
   CLI::App* bench = root.add_subcommand("bench", "Benchmarks on real data");
   bench->require_subcommand(1);
+  registerBenchGridCommand(*bench);
   auto f = std::make_shared<BenchIcpFlags>();
   CLI::App* icp = bench->add_subcommand("icp", "Register consecutive frame pairs (seed 000 Table 1 / Fig. 9-12)");
   icp->add_option("--dataset", f->dataset, "TUM-layout folder")->required();

@@ -132,7 +132,10 @@ __attribute__((target("avx2,fma"))) double likelihoodAvx2(const GridFeatures& cu
       const __m256 qy = _mm256_add_ps(_mm256_loadu_ps(zy + j), voy);
       const __m256 qz = _mm256_add_ps(_mm256_loadu_ps(zz + j), voz);
       const __m256 ok = _mm256_cmp_ps(qz, zmin, _CMP_GT_OQ);
-      const __m256 inv = _mm256_div_ps(one, _mm256_blendv_ps(one, qz, ok));
+      // 1 / qz by the reciprocal estimate and one Newton step (~1e-7 relative, a fraction of the div's cost).
+      const __m256 z = _mm256_blendv_ps(one, qz, ok);
+      const __m256 r0 = _mm256_rcp_ps(z);
+      const __m256 inv = _mm256_mul_ps(r0, _mm256_fnmadd_ps(z, r0, _mm256_set1_ps(2.0f)));
       // +0.5 folded into cx, cy: truncation then rounds to the nearest pixel.
       const __m256 u = _mm256_min_ps(_mm256_max_ps(_mm256_fmadd_ps(_mm256_mul_ps(fx, qx), inv, cx), _mm256_set1_ps(0.5f)), mu);
       const __m256 v = _mm256_min_ps(_mm256_max_ps(_mm256_fmadd_ps(_mm256_mul_ps(fy, qy), inv, cy), _mm256_set1_ps(0.5f)), mv);
