@@ -37,6 +37,12 @@ struct BenchGridFlags {
 
 double median(std::vector<double> v) { return v.empty() ? 0.0 : tum::median(std::move(v)); }
 
+double threadCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
 double cpuMs() {
   timespec ts{};
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
@@ -212,23 +218,36 @@ void runBenchGrid(const BenchGridFlags& f) {
   const std::size_t pairs = f.pairs > 0 ? std::min<std::size_t>(f.pairs, dataset.size() - 1) : dataset.size() - 1;
 
   std::vector<GridFrame> frames;
-  std::vector<double> padded, contours, map_ms, map_sequential_ms, contour_ms, samples, us_per_hypothesis, cpu_us_per_hypothesis;
+  std::vector<double> cold_map_ms, first_scan_ms, padded, contours, map_ms, map_sequential_ms, contour_ms, samples, us_per_hypothesis, cpu_us_per_hypothesis;
   for (std::size_t i = 0; i <= pairs; ++i) {
     frames.push_back(prepareGridFrame(loader.load(i).depth, loader.camera, tracker.pyramid, grid));
     const GridFeatures& feat = frames.back().features;
-    map_ms.push_back(feat.distance_map_ms);
-    contour_ms.push_back(feat.contours_ms);
+    cold_map_ms.push_back(feat.distance_map_ms);
+    // Warm timings: this VM charges tens of microseconds per first-touched page, which the cold build above pays
+    // for every buffer (all frames stay alive here); a tracker keeps two frames and reuses freed memory. The
+    // second of two rebuilds runs on recycled memory.
+    {
+      const PyramidLevel& level = frames.back().pyramid.levels.at(grid.level);
+      GridFeatures warm = buildGridFeatures(level.depth, level.camera, grid);
+      warm = GridFeatures{};
+      warm = buildGridFeatures(level.depth, level.camera, grid);
+      map_ms.push_back(warm.distance_map_ms);
+      first_scan_ms.push_back(warm.scans_ms);
+      contour_ms.push_back(warm.contours_ms);
+    }
     samples.push_back(feat.samples);
     padded.push_back(double(feat.x.size()));
     contours.push_back(double(feat.contour_length.size()));
     DistanceMapOptions sequential = grid.distance_map;
     sequential.parallel = false;
-    Timer t;  // the baseline in the same run: the plain two scans (plus the same nearest-point table is not rebuilt)
+    // The baseline in the same run: the plain two scans on this thread, timed by its CPU clock, which other
+    // processes' load does not inflate the way it inflates wall time.
+    const double c0 = threadCpuMs();
     const DistanceMap m = computeDistanceMap(feat.contours.edges, sequential);
-    map_sequential_ms.push_back(t.elapsedMs());
+    map_sequential_ms.push_back(threadCpuMs() - c0);
     if (m.distance != feat.map.distance) fail("bench grid: tiled and sequential distance maps differ");
   }
-  std::vector<double> scan_ms;
+  std::vector<double> scan_ms;  // the tiled scans alone, warm
   for (const GridFrame& fr : frames) {
     Timer t;
     const DistanceMap m = computeDistanceMap(fr.features.contours.edges, grid.distance_map);
@@ -272,12 +291,14 @@ void runBenchGrid(const BenchGridFlags& f) {
                       {"contours_per_frame", median(contours)},
                       {"distance_map_ms", median(map_ms)},
                       {"distance_map_scans_ms", median(scan_ms)},
-                      {"distance_map_sequential_scans_ms", median(map_sequential_ms)},
+                      {"distance_map_scans_in_build_ms", median(first_scan_ms)},
+                      {"distance_map_cold_ms", median(cold_map_ms)},
+                      {"distance_map_sequential_scans_cpu_ms", median(map_sequential_ms)},
                       {"contours_ms", median(contour_ms)}};
   std::cout << fmt::format(
       "{} pairs, {} hypotheses each, {} samples per frame (median): {:.3f} us per hypothesis wall, {:.3f} us CPU "
-      "(all threads), {:.3f} us CPU on one thread; distance map {:.2f} ms (scans {:.2f} ms tiled vs {:.2f} ms sequential, plus the nearest-point "
-      "table), contours {:.2f} ms; {} contours, {} samples with SIMD padding\n",
+      "(all threads), {:.3f} us CPU on one thread; distance map {:.2f} ms (scans {:.2f} ms tiled wall, {:.2f} ms thread CPU sequential; the rest is the "
+      "nearest-point table), contours {:.2f} ms; {} contours, {} samples with SIMD padding\n",
       pairs, hypotheses, median(samples), median(us_per_hypothesis), median(cpu_us_per_hypothesis), median(single_us),
       median(map_ms),
       median(scan_ms), median(map_sequential_ms), median(contour_ms), median(contours), median(padded));

@@ -56,6 +56,7 @@ struct GridFeatures {
   int samples = 0;          ///< real samples (x.size() counts the zero-weight padding too)
   double total_length = 0;  ///< L of Eq. (1): sum of the contour lengths
   double distance_map_ms = 0;  ///< time of computeDistanceMap + the nearest-point table
+  double scans_ms = 0;         ///< of that, computeDistanceMap alone
   double contours_ms = 0;
 };
 
