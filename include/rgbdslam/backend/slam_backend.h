@@ -1,0 +1,199 @@
+#pragma once
+// The SLAM back-end of seed 002 (Sect. III): the front-end's tracked frames are cut into sub-maps; a registration
+// handler computes the edge between consecutive sub-maps (in-sub-map motion composed with a registration of the
+// last frame of sub-map i and the first frame of i+1, Sect. III-2/3); a graph handler adds the nodes, searches and
+// verifies loops (Sect. III-4) and optimises the pose graph. The three handlers run on their own threads joined by
+// bounded queues ("InfiniTAMHandler, NICPHandler, GraphHandler"), or all on the caller's thread in synchronous
+// mode, which is bit-identical run to run.
+//
+// Real-time mode: the front-end (addFrame) never waits on the back-end. When the registration queue is full, the
+// current sub-map is simply kept open (extended) instead of being closed, and the closure is retried on the next
+// frame; nothing is dropped.
+#include <Eigen/Geometry>
+#include <exception>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "rgbdslam/backend/bounded_queue.h"
+#include "rgbdslam/backend/pose_graph.h"
+#include "rgbdslam/backend/submap.h"
+#include "rgbdslam/core/camera.h"
+#include "rgbdslam/core/timer.h"
+#include "rgbdslam/io/dataset.h"
+#include "rgbdslam/io/ply.h"
+#include "rgbdslam/io/trajectory.h"
+#include "rgbdslam/preprocess/frame_pyramid.h"
+#include "rgbdslam/preprocess/landmarks.h"
+#include "rgbdslam/registration/registration.h"
+
+namespace rgbdslam {
+
+struct BackendOptions {
+  bool enabled = true;   ///< `rgbdslam run` runs the back-end (--no-backend turns it off)
+  bool sync = false;     ///< all three handlers on the caller's thread (deterministic)
+  // Sub-maps (Sect. III-1, IV).
+  double submap_translation = 0.3;    ///< metres moved since the sub-map began that start a new one
+  double submap_rotation_deg = 90.0;  ///< degrees turned since the sub-map began that start a new one
+  int queue_capacity = 4;             ///< of both queues
+  // Registration of frames (Sect. III-2): NICP by default, as in the paper.
+  RegistrationOptions registration = defaultRegistration();
+  LandmarkOptions landmarks = defaultLandmarks();
+  PyramidOptions pyramid = defaultPyramid();  ///< only level 0 is built (normals, curvature)
+  double min_inlier_ratio = 0.3;  ///< a sequential registration below this falls back to odometry
+  /// Uncertainty of the front-end's motion between two consecutive frames: the prior the sequential registration
+  /// is fused with (information-weighted), so that directions a registration cannot see (a camera sliding along a
+  /// flat wall) keep the odometry instead of the registration's arbitrary slide.
+  /// Floor added to every registration's covariance: J^T W J / sigma^2 over thousands of landmarks claims
+  /// sub-millimetre precision, while on synthetic Kinect noise consecutive frames register centimetres off.
+  double registration_sigma_floor_translation = 0.01;  ///< m
+  double registration_sigma_floor_rotation_deg = 0.5;  ///< deg
+  double frame_sigma_translation = 0.005;  ///< m
+  double frame_sigma_rotation_deg = 0.25;  ///< deg
+  /// Drift of the in-sub-map odometry, added to the registration covariance of a sequential edge: variance
+  /// sigma_t^2 per metre travelled and sigma_r^2 per radian turned inside the sub-map (a random walk), plus
+  /// a floor. The paper sets this covariance to zero (InfiniTAM's model-based tracking); a frame-to-frame front-end
+  /// drifts, and without it loops could not pull the graph.
+  double odometry_sigma_translation = 0.02;  ///< m per sqrt(m)
+  double odometry_sigma_rotation_deg = 1.0;  ///< deg per sqrt(rad)
+  double odometry_sigma_floor_translation = 0.002;  ///< m
+  double odometry_sigma_floor_rotation_deg = 0.1;    ///< deg
+  // Loops (Sect. III-4).
+  double loop_distance = 0.3;      ///< candidate when the node positions are closer than this (m) ...
+  double loop_angle_deg = 90.0;    ///< ... and the orientations differ by less than this
+  int loop_exclude_recent = 3;     ///< the N most recent nodes are not loop candidates
+  int loop_max_candidates = 3;     ///< nearest candidates verified per new node
+  double loop_min_inlier_ratio = 0.3;       ///< verification: registration inlier ratio at least this ...
+  double loop_max_sigma_translation = 0.01;  ///< ... and the largest translational std. dev. below this (m) ...
+  double loop_max_sigma_rotation_deg = 1.0;  ///< ... and the largest rotational std. dev. below this (deg) ...
+  double loop_max_rmse = 0.04;               ///< ... and the RMS point distance below this (m)
+  double loop_max_correction = 0.2;          ///< ... and the registration moved the pose less than this (m) from
+                                             ///< the graph's estimate (a slide along a flat wall moves it far)
+  double loop_sigma_floor_translation = 0.005;  ///< added to a loop's covariance (registration is overconfident)
+  double loop_sigma_floor_rotation_deg = 0.25;
+  PoseGraphOptimizerOptions optimizer;  ///< robust loss on loop edges, outlier rejection
+  bool optimise_on_loop = true;         ///< optimise whenever a loop is accepted (always once at the end)
+  // The map.
+  PointCloudModelOptions cloud;  ///< the point-cloud sub-map model and the global cloud's voxel
+
+  static RegistrationOptions defaultRegistration();
+  static LandmarkOptions defaultLandmarks();
+  static PyramidOptions defaultPyramid();
+};
+
+/// Throws Error naming the option for invalid values.
+void validate(const BackendOptions& options);
+
+/// mean / min / max / variance of a timing series, in milliseconds (seed 002 Table II).
+struct TimingStats {
+  std::vector<double> samples_ms;
+  void add(double ms) { samples_ms.push_back(ms); }
+  nlohmann::json toJson() const;
+};
+
+struct LoopRecord {
+  int from = 0, to = 0;  ///< candidate node (older) and new node
+  bool accepted = false;
+  bool deactivated = false;  ///< accepted by verification, later rejected by the optimisation as an outlier
+  std::string reason;        ///< why it was rejected
+  double inlier_ratio = 0, rmse = 0, sigma_translation = 0, sigma_rotation_deg = 0;
+  Eigen::Isometry3d T_from_to = Eigen::Isometry3d::Identity();
+};
+
+struct BackendResult {
+  Trajectory trajectory;  ///< every frame: optimised sub-map pose composed with its in-sub-map pose
+  PoseGraph graph;        ///< after the final optimisation
+  std::vector<LoopRecord> loops;
+  PointCloud cloud;       ///< all sub-maps at their optimised poses, voxel-downsampled
+  std::size_t submaps = 0;
+  std::vector<std::size_t> submap_first_frame;  ///< index into `trajectory` of each sub-map's first frame
+  nlohmann::json report;  ///< timings (Table II), queues, latency, loops, optimisation
+};
+
+/// A frame registration cloud: landmarks with normals and curvature (NICP).
+RegistrationCloud makeBackendCloud(const RgbdFrame& frame, const PinholeCamera& camera, const BackendOptions& options);
+
+class SlamBackend {
+ public:
+  /// camera: the ideal pinhole of the frames. model_factory: the sub-map model (default: the point cloud of
+  /// options.cloud). Starts the handler threads unless options.sync. Throws Error for invalid options.
+  SlamBackend(const BackendOptions& options, const PinholeCamera& camera, SubmapModelFactory model_factory = {});
+  ~SlamBackend();
+  SlamBackend(const SlamBackend&) = delete;
+  SlamBackend& operator=(const SlamBackend&) = delete;
+
+  /// The front-end's side, one call per frame in order, after tracking: fuses the frame into the current
+  /// sub-map and closes it when its motion limits are reached. Never waits on the back-end unless options.sync.
+  /// tracking_ms: the tracker's time for the frame (reported with the fusion time as the front-end's time).
+  /// Throws Error for a non-finite pose or for an error raised earlier by a back-end thread.
+  void addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms = 0.0);
+  /// Closes the last sub-map, waits for the handlers, runs the final optimisation and builds the outputs.
+  /// Call once; rethrows an error of a back-end thread.
+  BackendResult finish();
+
+  /// Injects a loop edge into the graph handler's input (tests: a deliberately false loop). Applied before the
+  /// loop search of the next node handled; the edge goes through the same robust optimisation as real loops.
+  void injectLoop(const PoseGraphEdge& edge);
+
+ private:
+  struct RegisteredSubmap {
+    std::shared_ptr<Submap> submap;
+    std::shared_ptr<const RegistrationCloud> first_cloud;
+    std::optional<PoseGraphEdge> edge;  ///< to the previous sub-map (none for the first)
+    bool registration_valid = true;
+  };
+
+  void closeCurrentSubmap(bool wait);
+  void startSubmap(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam);
+  RegisteredSubmap registrationStep(std::shared_ptr<Submap> submap);
+  void graphStep(RegisteredSubmap item);
+  void registrationLoop();
+  void graphLoop();
+  void rethrowIfFailed();
+  Matrix6d driftCovariance(const Submap& submap) const;
+  Matrix6d registrationInformation(const Matrix6d& information) const;
+  Matrix6d floorCovariance(double sigma_t, double sigma_r_deg) const;
+
+  BackendOptions options_;
+  PinholeCamera camera_;
+  SubmapModelFactory model_factory_;
+  Timer clock_;
+
+  // Front-end state (caller's thread).
+  std::shared_ptr<Submap> current_;
+  std::optional<RgbdFrame> last_frame_;
+  Eigen::Isometry3d last_T_submap_cam_ = Eigen::Isometry3d::Identity();
+  int next_submap_id_ = 0;
+  std::size_t deferred_closures_ = 0;
+  TimingStats tracking_ms_, fusion_ms_, frontend_ms_;
+  bool finished_ = false;
+
+  // Registration handler state.
+  std::shared_ptr<Submap> previous_;
+  std::shared_ptr<const RegistrationCloud> previous_last_cloud_;
+  TimingStats registration_ms_;
+  std::size_t registration_failures_ = 0;
+
+  // Graph handler state.
+  PoseGraph graph_;
+  std::vector<std::shared_ptr<Submap>> submaps_;
+  std::vector<std::shared_ptr<const RegistrationCloud>> first_clouds_;
+  std::vector<LoopRecord> loops_;
+  std::vector<std::size_t> loop_record_of_edge_;  ///< edge index -> loops_ index (npos for sequential/injected)
+  TimingStats loop_search_ms_, optimisation_ms_, latency_ms_;
+  std::vector<PoseGraphReport> optimisations_;
+  std::mutex inject_mutex_;
+  std::vector<PoseGraphEdge> injected_;
+
+  BoundedQueue<std::shared_ptr<Submap>> submap_queue_;
+  BoundedQueue<RegisteredSubmap> registered_queue_;
+  std::thread registration_thread_, graph_thread_;
+  std::mutex error_mutex_;
+  std::exception_ptr error_;
+};
+
+}  // namespace rgbdslam

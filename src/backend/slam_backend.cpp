@@ -1,0 +1,544 @@
+#include "rgbdslam/backend/slam_backend.h"
+
+#include <spdlog/spdlog.h>
+
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/core/se3.h"
+
+namespace rgbdslam {
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+constexpr std::size_t kNoRecord = std::numeric_limits<std::size_t>::max();
+
+/// Largest standard deviations (translation m, rotation deg) of the covariance information^-1; infinite when the
+/// information is singular.
+std::pair<double, double> largestSigmas(const Matrix6d& information) {
+  const Eigen::LDLT<Matrix6d> ldlt(information);
+  if (ldlt.info() != Eigen::Success || !ldlt.isPositive() || !information.allFinite())
+    return {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+  const Matrix6d cov = ldlt.solve(Matrix6d::Identity());
+  if (!cov.allFinite()) return {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> t(cov.topLeftCorner<3, 3>()), r(cov.bottomRightCorner<3, 3>());
+  return {std::sqrt(std::max(0.0, t.eigenvalues().maxCoeff())),
+          std::sqrt(std::max(0.0, r.eigenvalues().maxCoeff())) / kDeg};
+}
+
+/// Covariance of a left-perturbation twist of T_target_source expressed for the right perturbation of
+/// T_a_target * T_target_source: d_left(a) = Ad(T_a_target) d_left(target), d_right = Ad(T_edge)^-1 d_left(a).
+Matrix6d rightCovariance(const Eigen::Isometry3d& T_a_target, const Eigen::Isometry3d& T_edge,
+                         const Matrix6d& information_left) {
+  const Matrix6d cov_left = information_left.ldlt().solve(Matrix6d::Identity());
+  const Matrix6d A = se3::adjoint(T_edge.inverse()) * se3::adjoint(T_a_target);
+  const Matrix6d cov = A * cov_left * A.transpose();
+  return 0.5 * (cov + cov.transpose());
+}
+
+Matrix6d symmetricInverse(const Matrix6d& m) {
+  const Matrix6d inv = m.ldlt().solve(Matrix6d::Identity());
+  return 0.5 * (inv + inv.transpose());
+}
+
+bool finitePose(const Eigen::Isometry3d& T) { return se3::isValid(T, 1e-5); }
+
+}  // namespace
+
+RegistrationOptions BackendOptions::defaultRegistration() {
+  RegistrationOptions r;
+  r.metric = RegistrationMetric::Nicp;  // Sect. III: NICP, which also gives the covariance of the result
+  r.solver = RegistrationSolver::GaussNewton;
+  r.search = "kdtree";
+  r.max_distance = 0.1f;
+  r.max_iterations = 30;
+  r.kernel = RobustKernel::Huber;
+  r.kernel_scale = 0.02;
+  return r;
+}
+
+LandmarkOptions BackendOptions::defaultLandmarks() {
+  LandmarkOptions l;
+  l.count = 4096;
+  l.border_fraction = 0.05;
+  return l;
+}
+
+PyramidOptions BackendOptions::defaultPyramid() {
+  PyramidOptions p;
+  p.levels = 1;
+  return p;
+}
+
+void validate(const BackendOptions& o) {
+  if (!(o.submap_translation > 0)) fail("backend.submap_translation must be > 0 (got {})", o.submap_translation);
+  if (!(o.submap_rotation_deg > 0)) fail("backend.submap_rotation_deg must be > 0 (got {})", o.submap_rotation_deg);
+  if (o.queue_capacity < 1) fail("backend.queue_capacity must be >= 1 (got {})", o.queue_capacity);
+  if (!(o.registration_sigma_floor_translation > 0) || !(o.registration_sigma_floor_rotation_deg > 0))
+    fail("backend.registration_sigma_floor_translation and _rotation_deg must be > 0");
+  if (!(o.frame_sigma_translation > 0) || !(o.frame_sigma_rotation_deg > 0))
+    fail("backend.frame_sigma_translation and frame_sigma_rotation_deg must be > 0");
+  if (!(o.min_inlier_ratio >= 0 && o.min_inlier_ratio <= 1))
+    fail("backend.min_inlier_ratio must be in [0, 1] (got {})", o.min_inlier_ratio);
+  for (const auto& [name, v] : {std::pair{"odometry_sigma_translation", o.odometry_sigma_translation},
+                                {"odometry_sigma_rotation_deg", o.odometry_sigma_rotation_deg},
+                                {"loop_distance", o.loop_distance},
+                                {"loop_angle_deg", o.loop_angle_deg},
+                                {"loop_max_sigma_translation", o.loop_max_sigma_translation},
+                                {"loop_max_sigma_rotation_deg", o.loop_max_sigma_rotation_deg},
+                                {"loop_max_rmse", o.loop_max_rmse},
+                                {"loop_max_correction", o.loop_max_correction}})
+    if (!(v >= 0) || !std::isfinite(v)) fail("backend.{} must be finite and >= 0 (got {})", name, v);
+  for (const auto& [name, v] : {std::pair{"odometry_sigma_floor_translation", o.odometry_sigma_floor_translation},
+                                {"odometry_sigma_floor_rotation_deg", o.odometry_sigma_floor_rotation_deg},
+                                {"loop_sigma_floor_translation", o.loop_sigma_floor_translation},
+                                {"loop_sigma_floor_rotation_deg", o.loop_sigma_floor_rotation_deg}})
+    if (!(v > 0) || !std::isfinite(v)) fail("backend.{} must be > 0 (got {})", name, v);
+  if (o.loop_exclude_recent < 1) fail("backend.loop_exclude_recent must be >= 1 (got {})", o.loop_exclude_recent);
+  if (o.loop_max_candidates < 0) fail("backend.loop_max_candidates must be >= 0 (got {})", o.loop_max_candidates);
+  if (!(o.loop_min_inlier_ratio >= 0 && o.loop_min_inlier_ratio <= 1))
+    fail("backend.loop_min_inlier_ratio must be in [0, 1] (got {})", o.loop_min_inlier_ratio);
+  validate(o.registration);
+  validate(o.landmarks);
+  validate(o.optimizer);
+  validate(o.cloud);
+}
+
+nlohmann::json TimingStats::toJson() const {
+  if (samples_ms.empty()) return {{"count", 0}};
+  double sum = 0, lo = samples_ms.front(), hi = samples_ms.front();
+  for (double v : samples_ms) sum += v, lo = std::min(lo, v), hi = std::max(hi, v);
+  const double mean = sum / samples_ms.size();
+  double var = 0;
+  for (double v : samples_ms) var += (v - mean) * (v - mean);
+  var /= samples_ms.size();
+  std::vector<double> sorted = samples_ms;
+  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+  return {{"count", samples_ms.size()}, {"mean_ms", mean},  {"min_ms", lo},
+          {"max_ms", hi},               {"variance_ms2", var}, {"median_ms", sorted[sorted.size() / 2]},
+          {"total_ms", sum}};
+}
+
+RegistrationCloud makeBackendCloud(const RgbdFrame& frame, const PinholeCamera& camera, const BackendOptions& options) {
+  PyramidOptions pyramid = options.pyramid;
+  pyramid.levels = 1;
+  const FramePyramid level0 = buildFramePyramid(frame.depth, camera, pyramid);
+  const PyramidLevel& l0 = level0.levels[0];
+  const Landmarks landmarks = extractLandmarks(l0.depth, frame.colour, camera, options.landmarks);
+  RegistrationCloud cloud = makeRegistrationCloud(landmarks, l0.normals);
+  if (options.registration.metric == RegistrationMetric::Nicp) fillCurvature(cloud, l0.vertices);
+  return cloud;
+}
+
+SlamBackend::SlamBackend(const BackendOptions& options, const PinholeCamera& camera, SubmapModelFactory model_factory)
+    : options_(options),
+      camera_(camera.ideal()),
+      model_factory_(model_factory ? std::move(model_factory) : pointCloudModelFactory(options.cloud)),
+      submap_queue_(std::size_t(std::max(1, options.queue_capacity))),
+      registered_queue_(std::size_t(std::max(1, options.queue_capacity))) {
+  validate(options_);
+  if (!camera_.valid()) fail("backend: invalid camera {}x{}", camera_.width, camera_.height);
+  if (!options_.sync) {
+    registration_thread_ = std::thread([this] { registrationLoop(); });
+    graph_thread_ = std::thread([this] { graphLoop(); });
+  }
+}
+
+SlamBackend::~SlamBackend() {
+  submap_queue_.close();
+  registered_queue_.close();
+  if (registration_thread_.joinable()) registration_thread_.join();
+  if (graph_thread_.joinable()) graph_thread_.join();
+}
+
+void SlamBackend::rethrowIfFailed() {
+  std::lock_guard lock(error_mutex_);
+  if (error_) std::rethrow_exception(error_);
+}
+
+void SlamBackend::startSubmap(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) {
+  current_ = std::make_shared<Submap>();
+  current_->id = next_submap_id_++;
+  current_->T_world_submap_odometry = T_world_cam;
+  current_->first = {frame, Eigen::Isometry3d::Identity()};
+  current_->model = model_factory_(camera_);
+  last_T_submap_cam_ = Eigen::Isometry3d::Identity();
+}
+
+void SlamBackend::closeCurrentSubmap(bool wait) {
+  // The caller checked there is room (or waits); the last frame is the one before the frame starting the next.
+  current_->last = {std::move(*last_frame_), last_T_submap_cam_};
+  last_frame_.reset();
+  current_->closed_at_ms = clock_.elapsedMs();
+  if (options_.sync) {
+    graphStep(registrationStep(std::move(current_)));
+  } else if (wait) {
+    submap_queue_.push(std::move(current_));
+  } else {
+    const bool pushed = submap_queue_.tryPush(current_);
+    if (!pushed) fail("backend: internal error, the sub-map queue refused a checked push");
+  }
+  current_.reset();
+}
+
+void SlamBackend::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms) {
+  if (finished_) fail("backend: addFrame after finish");
+  if (!finitePose(T_world_cam)) fail("backend: frame {} has a non-finite or non-rigid pose", frame.index);
+  rethrowIfFailed();
+  const Timer timer;
+  if (current_) {
+    const Eigen::Isometry3d T_submap_cam = current_->T_world_submap_odometry.inverse() * T_world_cam;
+    if (submapLimitReached(T_submap_cam, options_.submap_translation, options_.submap_rotation_deg * kDeg)) {
+      // Real time: only this thread pushes, so a queue with room now still has room when we push.
+      if (options_.sync || submap_queue_.size() < submap_queue_.capacity()) {
+        closeCurrentSubmap(false);
+      } else {
+        ++deferred_closures_;  // the back-end is behind: keep extending the current sub-map
+      }
+    }
+  }
+  if (!current_) startSubmap(frame, T_world_cam);
+  Submap& s = *current_;
+  const Eigen::Isometry3d T_submap_cam = s.T_world_submap_odometry.inverse() * T_world_cam;
+  if (!s.T_submap_cam.empty()) {
+    const Eigen::Isometry3d step = s.T_submap_cam.back().inverse() * T_submap_cam;
+    s.path_length += step.translation().norm();
+    s.path_rotation += so3::angle(step.linear());
+  }
+  s.frame_indices.push_back(frame.index);
+  s.timestamps.push_back(frame.timestamp);
+  s.T_submap_cam.push_back(T_submap_cam);
+  const Timer fusion;
+  s.model->integrate(frame, T_submap_cam);
+  fusion_ms_.add(fusion.elapsedMs());
+  last_frame_ = frame;
+  last_T_submap_cam_ = T_submap_cam;
+  tracking_ms_.add(tracking_ms);
+  frontend_ms_.add(tracking_ms + timer.elapsedMs());
+}
+
+Matrix6d SlamBackend::floorCovariance(double sigma_t, double sigma_r_deg) const {
+  Matrix6d c = Matrix6d::Zero();
+  c.diagonal().head<3>().setConstant(sigma_t * sigma_t);
+  c.diagonal().tail<3>().setConstant(std::pow(sigma_r_deg * kDeg, 2));
+  return c;
+}
+
+Matrix6d SlamBackend::registrationInformation(const Matrix6d& information) const {
+  const Matrix6d cov = symmetricInverse(information) + floorCovariance(options_.registration_sigma_floor_translation,
+                                                                       options_.registration_sigma_floor_rotation_deg);
+  return symmetricInverse(cov);
+}
+
+Matrix6d SlamBackend::driftCovariance(const Submap& s) const {
+  Matrix6d c = floorCovariance(options_.odometry_sigma_floor_translation, options_.odometry_sigma_floor_rotation_deg);
+  c.diagonal().head<3>().array() += std::pow(options_.odometry_sigma_translation, 2) * s.path_length;
+  c.diagonal().tail<3>().array() += std::pow(options_.odometry_sigma_rotation_deg * kDeg, 2) * s.path_rotation;
+  return c;
+}
+
+SlamBackend::RegisteredSubmap SlamBackend::registrationStep(std::shared_ptr<Submap> submap) {
+  const Timer timer;
+  RegisteredSubmap out;
+  out.first_cloud = std::make_shared<const RegistrationCloud>(makeBackendCloud(submap->first.frame, camera_, options_));
+  const bool single_frame = submap->frame_indices.size() == 1;
+  auto last_cloud = single_frame
+                        ? out.first_cloud
+                        : std::make_shared<const RegistrationCloud>(makeBackendCloud(submap->last.frame, camera_, options_));
+  if (previous_) {
+    // Sect. III-2/3: T_{i,i+1} = T_i1 (first -> last frame of sub-map i, from the front-end) * T_i2 (registration
+    // of the last frame of i and the first frame of i+1), with the covariance of T_i2 plus the drift model of T_i1.
+    const Eigen::Isometry3d& T_prev_last = previous_->last.T_submap_cam;
+    const Eigen::Isometry3d T_last_first_odometry =
+        (previous_->T_world_submap_odometry * T_prev_last).inverse() * submap->T_world_submap_odometry;
+    const RegistrationResult r =
+        registerClouds(*out.first_cloud, *previous_last_cloud_, T_last_first_odometry, options_.registration);
+    out.registration_valid = r.valid && r.inlier_ratio >= options_.min_inlier_ratio && finitePose(r.T_target_source);
+    PoseGraphEdge edge;
+    edge.from = previous_->id;
+    edge.to = submap->id;
+    edge.kind = EdgeKind::Sequential;
+    // Fuse the registration with the odometry's frame-to-frame motion (a Gaussian product in the left tangent space
+    // at the odometry): d = (I_odo + I_reg)^-1 I_reg log(T_reg T_odo^-1), T = exp(d) T_odo, information I_odo + I_reg.
+    const Matrix6d I_odo = symmetricInverse(floorCovariance(options_.frame_sigma_translation,
+                                                            options_.frame_sigma_rotation_deg));
+    Eigen::Isometry3d T_last_first = T_last_first_odometry;
+    Matrix6d I_last_first = I_odo;
+    if (out.registration_valid) {
+      const Vector6d d_reg = se3::log(r.T_target_source * T_last_first_odometry.inverse());
+      const Matrix6d I_reg = registrationInformation(r.information);
+      I_last_first = I_odo + I_reg;
+      T_last_first = se3::exp(I_last_first.ldlt().solve(I_reg * d_reg)) * T_last_first_odometry;
+    }
+    edge.T_from_to = T_prev_last * T_last_first;
+    Matrix6d cov = driftCovariance(*previous_) + rightCovariance(T_prev_last, edge.T_from_to, I_last_first);
+    if (!out.registration_valid) {
+      ++registration_failures_;
+      spdlog::debug("backend: sub-map {} -> {} registration failed ({}); using odometry", edge.from, edge.to,
+                    r.valid ? "low inlier ratio" : r.failure);
+    }
+    edge.information = symmetricInverse(cov);
+    if (!edge.information.allFinite()) fail("backend: non-finite information for edge {} -> {}", edge.from, edge.to);
+    out.edge = edge;
+  }
+  // The previous sub-map's frames are no longer needed by this handler; the images stay with the sub-map.
+  previous_ = submap;
+  previous_last_cloud_ = last_cloud;
+  out.submap = std::move(submap);
+  registration_ms_.add(timer.elapsedMs());
+  return out;
+}
+
+void SlamBackend::injectLoop(const PoseGraphEdge& edge) {
+  std::lock_guard lock(inject_mutex_);
+  injected_.push_back(edge);
+}
+
+void SlamBackend::graphStep(RegisteredSubmap item) {
+  const int id = item.submap->id;
+  if (id != int(graph_.T_world_node.size())) fail("backend: sub-map {} arrived out of order", id);
+  if (item.edge) {
+    graph_.T_world_node.push_back(graph_.T_world_node.at(item.edge->from) * item.edge->T_from_to);
+    graph_.edges.push_back(*item.edge);
+    loop_record_of_edge_.push_back(kNoRecord);
+  } else {
+    graph_.T_world_node.push_back(item.submap->T_world_submap_odometry);
+  }
+  submaps_.push_back(item.submap);
+  first_clouds_.push_back(item.first_cloud);
+  // The images of the sub-map's first and last frames have served their registrations; the clouds stay.
+  bool added_loop = false;
+  {
+    std::lock_guard lock(inject_mutex_);
+    for (const PoseGraphEdge& e : injected_) {
+      if (e.from >= int(graph_.T_world_node.size()) || e.to >= int(graph_.T_world_node.size())) continue;
+      PoseGraphEdge edge = e;
+      edge.kind = EdgeKind::Loop;
+      graph_.edges.push_back(edge);
+      LoopRecord rec;
+      rec.from = e.from;
+      rec.to = e.to;
+      rec.accepted = true;
+      rec.reason = "injected";
+      rec.T_from_to = e.T_from_to;
+      loops_.push_back(rec);
+      loop_record_of_edge_.push_back(loops_.size() - 1);
+      added_loop = true;
+    }
+    injected_.erase(std::remove_if(injected_.begin(), injected_.end(),
+                                   [&](const PoseGraphEdge& e) {
+                                     return e.from < int(graph_.T_world_node.size()) &&
+                                            e.to < int(graph_.T_world_node.size());
+                                   }),
+                    injected_.end());
+  }
+
+  // Sect. III-4: candidates are the nodes, except the most recent ones, within the distance and angle thresholds of
+  // the new node (current estimates); each is verified by registering the two sub-maps' first frames.
+  const Timer search;
+  const Eigen::Isometry3d& T_world_new = graph_.T_world_node.back();
+  std::vector<std::pair<double, int>> candidates;
+  for (int j = 0; j + options_.loop_exclude_recent < id; ++j) {
+    const Eigen::Isometry3d T_j_new = graph_.T_world_node[j].inverse() * T_world_new;
+    const double distance = T_j_new.translation().norm();
+    if (distance < options_.loop_distance && so3::angle(T_j_new.linear()) < options_.loop_angle_deg * kDeg)
+      candidates.push_back({distance, j});
+  }
+  std::sort(candidates.begin(), candidates.end());
+  if (int(candidates.size()) > options_.loop_max_candidates) candidates.resize(options_.loop_max_candidates);
+  for (const auto& [distance, j] : candidates) {
+    const Eigen::Isometry3d T_j_new_init = graph_.T_world_node[j].inverse() * T_world_new;
+    const RegistrationResult r =
+        registerClouds(*item.first_cloud, *first_clouds_[j], T_j_new_init, options_.registration);
+    LoopRecord rec;
+    rec.from = j;
+    rec.to = id;
+    rec.inlier_ratio = r.inlier_ratio;
+    rec.rmse = r.rmse;
+    rec.T_from_to = r.T_target_source;
+    const auto [sigma_t, sigma_r] = r.valid ? largestSigmas(r.information)
+                                            : std::pair{std::numeric_limits<double>::infinity(),
+                                                        std::numeric_limits<double>::infinity()};
+    rec.sigma_translation = sigma_t;
+    rec.sigma_rotation_deg = sigma_r;
+    if (!r.valid || !finitePose(r.T_target_source))
+      rec.reason = "registration failed: " + r.failure;
+    else if (r.inlier_ratio < options_.loop_min_inlier_ratio)
+      rec.reason = fmt::format("inlier ratio {:.3f} < {:.3f}", r.inlier_ratio, options_.loop_min_inlier_ratio);
+    else if (r.rmse > options_.loop_max_rmse)
+      rec.reason = fmt::format("rmse {:.4f} m > {:.4f} m", r.rmse, options_.loop_max_rmse);
+    else if ((r.T_target_source.translation() - T_j_new_init.translation()).norm() > options_.loop_max_correction)
+      rec.reason = fmt::format("correction {:.3f} m > {:.3f} m",
+                               (r.T_target_source.translation() - T_j_new_init.translation()).norm(),
+                               options_.loop_max_correction);
+    else if (!(sigma_t <= options_.loop_max_sigma_translation))
+      rec.reason = fmt::format("translation sigma {:.4f} m > {:.4f} m", sigma_t, options_.loop_max_sigma_translation);
+    else if (!(sigma_r <= options_.loop_max_sigma_rotation_deg))
+      rec.reason = fmt::format("rotation sigma {:.3f} deg > {:.3f} deg", sigma_r, options_.loop_max_sigma_rotation_deg);
+    else
+      rec.accepted = true;
+    if (rec.accepted) {
+      PoseGraphEdge edge;
+      edge.from = j;
+      edge.to = id;
+      edge.kind = EdgeKind::Loop;
+      edge.T_from_to = r.T_target_source;
+      const Matrix6d cov = rightCovariance(Eigen::Isometry3d::Identity(), edge.T_from_to,
+                                           registrationInformation(r.information)) +
+                           floorCovariance(options_.loop_sigma_floor_translation,
+                                           options_.loop_sigma_floor_rotation_deg);
+      edge.information = symmetricInverse(cov);
+      graph_.edges.push_back(edge);
+      loops_.push_back(rec);
+      loop_record_of_edge_.push_back(loops_.size() - 1);
+      added_loop = true;
+    } else {
+      loops_.push_back(rec);
+    }
+  }
+  loop_search_ms_.add(search.elapsedMs());
+  if (added_loop && options_.optimise_on_loop) {
+    const PoseGraphReport rep = optimizePoseGraph(graph_, options_.optimizer);
+    optimisation_ms_.add(rep.ms);
+    for (std::size_t k : rep.deactivated)
+      if (loop_record_of_edge_[k] != kNoRecord) loops_[loop_record_of_edge_[k]].deactivated = true;
+    optimisations_.push_back(rep);
+  }
+  // Free the sub-map's images: the first/last frames are only needed for the registrations done by now.
+  item.submap->first.frame = {};
+  item.submap->last.frame = {};
+  latency_ms_.add(clock_.elapsedMs() - item.submap->closed_at_ms);
+}
+
+void SlamBackend::registrationLoop() {
+  try {
+    while (auto submap = submap_queue_.pop()) {
+      if (!registered_queue_.push(registrationStep(std::move(*submap)))) break;
+    }
+  } catch (...) {
+    {
+      std::lock_guard lock(error_mutex_);
+      if (!error_) error_ = std::current_exception();
+    }
+    submap_queue_.close();
+  }
+  registered_queue_.close();
+}
+
+void SlamBackend::graphLoop() {
+  try {
+    while (auto item = registered_queue_.pop()) graphStep(std::move(*item));
+  } catch (...) {
+    {
+      std::lock_guard lock(error_mutex_);
+      if (!error_) error_ = std::current_exception();
+    }
+    registered_queue_.close();
+    submap_queue_.close();
+  }
+}
+
+BackendResult SlamBackend::finish() {
+  if (finished_) fail("backend: finish called twice");
+  finished_ = true;
+  rethrowIfFailed();
+  if (current_) closeCurrentSubmap(true);
+  submap_queue_.close();
+  if (registration_thread_.joinable()) registration_thread_.join();
+  if (graph_thread_.joinable()) graph_thread_.join();
+  rethrowIfFailed();
+
+  BackendResult result;
+  // Sect. III-4 / V: the map is optimised once more when all loops are known.
+  if (!graph_.T_world_node.empty()) {
+    const PoseGraphReport rep = optimizePoseGraph(graph_, options_.optimizer);
+    optimisation_ms_.add(rep.ms);
+    for (std::size_t k : rep.deactivated)
+      if (loop_record_of_edge_[k] != kNoRecord) loops_[loop_record_of_edge_[k]].deactivated = true;
+    optimisations_.push_back(rep);
+  }
+  for (std::size_t k = 0; k < graph_.edges.size(); ++k)
+    if (!graph_.edges[k].active && loop_record_of_edge_[k] != kNoRecord)
+      loops_[loop_record_of_edge_[k]].deactivated = true;
+
+  for (std::size_t i = 0; i < submaps_.size(); ++i) {
+    const Submap& s = *submaps_[i];
+    result.submap_first_frame.push_back(result.trajectory.size());
+    for (std::size_t k = 0; k < s.T_submap_cam.size(); ++k)
+      result.trajectory.push_back({s.timestamps[k], graph_.T_world_node[i] * s.T_submap_cam[k]});
+  }
+  const Timer map_timer;
+  PointCloud cloud;
+  std::size_t model_bytes = 0;
+  for (std::size_t i = 0; i < submaps_.size(); ++i) {
+    submaps_[i]->model->appendCloud(graph_.T_world_node[i], cloud);
+    model_bytes += submaps_[i]->model->memoryBytes();
+  }
+  result.cloud = cloud.points.empty() ? cloud : voxelDownsample(cloud, options_.cloud.voxel_size);
+  TimingStats map_ms;
+  map_ms.add(map_timer.elapsedMs());
+
+  std::size_t accepted = 0, rejected = 0, deactivated = 0;
+  nlohmann::json loops = nlohmann::json::array();
+  for (const LoopRecord& l : loops_) {
+    accepted += l.accepted && !l.deactivated;
+    rejected += !l.accepted;
+    deactivated += l.accepted && l.deactivated;
+    nlohmann::json j = {{"from", l.from}, {"to", l.to}, {"accepted", l.accepted && !l.deactivated},
+                        {"inlier_ratio", l.inlier_ratio}, {"rmse", l.rmse}};
+    if (std::isfinite(l.sigma_translation)) j["sigma_translation"] = l.sigma_translation;
+    if (std::isfinite(l.sigma_rotation_deg)) j["sigma_rotation_deg"] = l.sigma_rotation_deg;
+    if (!l.reason.empty()) j["reason"] = l.reason;
+    if (l.deactivated) j["deactivated_by_optimisation"] = true;
+    loops.push_back(j);
+  }
+  nlohmann::json opt = nlohmann::json::array();
+  for (const auto& r : optimisations_)
+    opt.push_back({{"ms", r.ms}, {"iterations", r.iterations}, {"rounds", r.rounds}, {"converged", r.converged},
+                   {"initial_cost", r.initial_cost}, {"final_cost", r.final_cost},
+                   {"deactivated_edges", r.deactivated}});
+  result.report = {
+      {"mode", options_.sync ? "sync" : "threads"},
+      {"submaps", submaps_.size()},
+      {"graph", {{"nodes", graph_.T_world_node.size()}, {"edges", graph_.edges.size()},
+                 {"loop_edges_active", accepted}}},
+      {"sequential_registration_failures", registration_failures_},
+      {"loops", {{"candidates", loops_.size()}, {"accepted", accepted}, {"rejected_by_verification", rejected},
+                 {"rejected_by_optimisation", deactivated}, {"list", loops}}},
+      {"optimisations", opt},
+      {"timing",
+       {{"note", "seed 002 Table II: tracking per frame, fusion per frame, front-end = both, registration per "
+                 "sub-map pair (clouds + NICP), loop search per node (candidates + verification), optimisation "
+                 "per run, map creation once"},
+        {"tracking", tracking_ms_.toJson()},
+        {"fusion", fusion_ms_.toJson()},
+        {"frontend", frontend_ms_.toJson()},
+        {"registration", registration_ms_.toJson()},
+        {"loop_search", loop_search_ms_.toJson()},
+        {"optimisation", optimisation_ms_.toJson()},
+        {"map_creation", map_ms.toJson()}}},
+      {"queues",
+       {{"capacity", options_.queue_capacity},
+        {"submap_queue", {{"max_length", submap_queue_.maxSize()}, {"mean_length_at_push", submap_queue_.meanSizeAtPush()},
+                          {"pushes", submap_queue_.pushes()}}},
+        {"registered_queue", {{"max_length", registered_queue_.maxSize()},
+                              {"mean_length_at_push", registered_queue_.meanSizeAtPush()},
+                              {"pushes", registered_queue_.pushes()}}},
+        {"deferred_submap_closures", deferred_closures_}}},
+      {"latency", latency_ms_.toJson()},
+      {"map", {{"model", submaps_.empty() ? "" : submaps_.front()->model->name()},
+               {"points", result.cloud.points.size()},
+               {"model_memory_mb", double(model_bytes) / (1024.0 * 1024.0)}}}};
+  result.report["latency"]["note"] =
+      "per sub-map: from its closure by the front-end to the end of its loop search (and optimisation)";
+  result.graph = graph_;
+  result.loops = loops_;
+  result.submaps = submaps_.size();
+  return result;
+}
+
+}  // namespace rgbdslam

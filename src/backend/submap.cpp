@@ -1,0 +1,140 @@
+#include "rgbdslam/backend/submap.h"
+
+#include <cmath>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/core/se3.h"
+
+namespace rgbdslam {
+namespace {
+
+/// 21 bits per axis, offset so that +-10 km at 1 cm fit.
+std::uint64_t voxelKey(const Eigen::Vector3d& p, double inv_voxel) {
+  constexpr std::int64_t kOffset = std::int64_t(1) << 20;
+  constexpr std::uint64_t kMask = (std::uint64_t(1) << 21) - 1;
+  const auto axis = [&](double x) {
+    return std::uint64_t(std::int64_t(std::floor(x * inv_voxel)) + kOffset) & kMask;
+  };
+  return axis(p.x()) | (axis(p.y()) << 21) | (axis(p.z()) << 42);
+}
+
+}  // namespace
+
+VoxelGridCloud::VoxelGridCloud(double voxel_size) : voxel_(voxel_size) {
+  if (!(voxel_size > 0) || !std::isfinite(voxel_size)) fail("voxel size must be > 0 (got {})", voxel_size);
+}
+
+void VoxelGridCloud::add(const Eigen::Vector3d& p, const Rgb8* colour) {
+  if (!p.allFinite()) return;
+  const auto [it, inserted] = index_.try_emplace(voxelKey(p, 1.0 / voxel_), std::uint32_t(cells_.size()));
+  if (inserted) cells_.emplace_back();
+  Cell& c = cells_[it->second];
+  c.sum += p;
+  ++c.count;
+  if (colour) {
+    c.colour_sum += Eigen::Vector3f(colour->r, colour->g, colour->b);
+    ++c.colour_count;
+  }
+}
+
+void VoxelGridCloud::appendTo(const Eigen::Isometry3d& T, PointCloud& out, bool with_colour) const {
+  out.points.reserve(out.points.size() + cells_.size());
+  for (const Cell& c : cells_) {
+    out.points.push_back((T * (c.sum / double(c.count))).cast<float>());
+    if (!with_colour) continue;
+    const Eigen::Vector3f m = c.colour_count ? Eigen::Vector3f(c.colour_sum / float(c.colour_count))
+                                             : Eigen::Vector3f(128, 128, 128);
+    out.colours.push_back({std::uint8_t(std::lround(m.x())), std::uint8_t(std::lround(m.y())),
+                           std::uint8_t(std::lround(m.z()))});
+  }
+}
+
+std::size_t VoxelGridCloud::memoryBytes() const {
+  return cells_.capacity() * sizeof(Cell) + index_.size() * (sizeof(std::uint64_t) + sizeof(std::uint32_t) + 16) +
+         index_.bucket_count() * sizeof(void*);
+}
+
+PointCloud voxelDownsample(const PointCloud& cloud, double voxel_size) {
+  if (!(voxel_size > 0) || !std::isfinite(voxel_size)) fail("voxel size must be > 0 (got {})", voxel_size);
+  const bool colour = cloud.colours.size() == cloud.points.size() && !cloud.points.empty();
+  const bool normals = cloud.normals.size() == cloud.points.size() && !cloud.points.empty();
+  struct Acc {
+    Eigen::Vector3d p = Eigen::Vector3d::Zero(), c = Eigen::Vector3d::Zero(), n = Eigen::Vector3d::Zero();
+    int count = 0;
+  };
+  std::unordered_map<std::uint64_t, std::uint32_t> index;
+  std::vector<Acc> cells;
+  const double inv = 1.0 / voxel_size;
+  for (std::size_t i = 0; i < cloud.points.size(); ++i) {
+    const Eigen::Vector3d p = cloud.points[i].cast<double>();
+    if (!p.allFinite()) continue;
+    const auto [it, inserted] = index.try_emplace(voxelKey(p, inv), std::uint32_t(cells.size()));
+    if (inserted) cells.emplace_back();
+    Acc& a = cells[it->second];
+    a.p += p;
+    if (colour) a.c += Eigen::Vector3d(cloud.colours[i].r, cloud.colours[i].g, cloud.colours[i].b);
+    if (normals) a.n += cloud.normals[i].cast<double>();
+    ++a.count;
+  }
+  PointCloud out;
+  out.points.reserve(cells.size());
+  for (const Acc& a : cells) {
+    out.points.push_back((a.p / a.count).cast<float>());
+    if (colour) {
+      const Eigen::Vector3d m = a.c / a.count;
+      out.colours.push_back({std::uint8_t(std::lround(m.x())), std::uint8_t(std::lround(m.y())),
+                             std::uint8_t(std::lround(m.z()))});
+    }
+    if (normals) {
+      const double len = a.n.norm();
+      out.normals.push_back(len > 0 ? Eigen::Vector3f((a.n / len).cast<float>()) : Eigen::Vector3f::Zero());
+    }
+  }
+  return out;
+}
+
+void validate(const PointCloudModelOptions& o) {
+  if (!(o.voxel_size > 0)) fail("backend.cloud_voxel must be > 0 (got {})", o.voxel_size);
+  if (o.stride < 1) fail("backend.cloud_stride must be >= 1 (got {})", o.stride);
+  if (!(o.min_depth >= 0) || !(o.max_depth > o.min_depth))
+    fail("backend cloud depth range [{}, {}] is invalid", o.min_depth, o.max_depth);
+}
+
+PointCloudSubmapModel::PointCloudSubmapModel(const PinholeCamera& camera, const PointCloudModelOptions& options)
+    : camera_(camera.ideal()), options_(options), grid_(options.voxel_size) {
+  validate(options);
+}
+
+void PointCloudSubmapModel::integrate(const RgbdFrame& frame, const Eigen::Isometry3d& T_submap_cam) {
+  const DepthImage& depth = frame.depth;
+  if (depth.width() != camera_.width || depth.height() != camera_.height)
+    fail("sub-map model: depth image {}x{} does not match the camera {}x{}", depth.width(), depth.height(),
+         camera_.width, camera_.height);
+  const bool colour = !frame.colour.empty() && frame.colour.width() == depth.width() &&
+                      frame.colour.height() == depth.height();
+  has_colour_ = has_colour_ || colour;
+  for (int v = 0; v < depth.height(); v += options_.stride)
+    for (int u = 0; u < depth.width(); u += options_.stride) {
+      const float z = depth(u, v);
+      if (!(z >= options_.min_depth && z <= options_.max_depth)) continue;
+      grid_.add(T_submap_cam * camera_.backproject(u, v, z), colour ? &frame.colour(u, v) : nullptr);
+    }
+}
+
+void PointCloudSubmapModel::appendCloud(const Eigen::Isometry3d& T_world_submap, PointCloud& out) const {
+  // A cloud either carries a colour for every point or none: colour only when `out` agrees.
+  const bool with_colour = has_colour_ && out.colours.size() == out.points.size();
+  grid_.appendTo(T_world_submap, out, with_colour);
+  if (!with_colour) out.colours.clear();
+}
+
+SubmapModelFactory pointCloudModelFactory(const PointCloudModelOptions& options) {
+  validate(options);
+  return [options](const PinholeCamera& camera) { return std::make_unique<PointCloudSubmapModel>(camera, options); };
+}
+
+bool submapLimitReached(const Eigen::Isometry3d& T_submap_cam, double max_translation, double max_rotation_rad) {
+  return T_submap_cam.translation().norm() > max_translation || so3::angle(T_submap_cam.linear()) > max_rotation_rad;
+}
+
+}  // namespace rgbdslam
