@@ -10,3 +10,8 @@ target_link_libraries(bench_search PRIVATE rgbdslam_search rgbdslam_io benchmark
 target_include_directories(bench_search PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 target_compile_definitions(bench_search PRIVATE RGBDSLAM_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 rgbdslam_set_warnings(bench_search)
+
+add_executable(bench_pose_graph bench_pose_graph.cpp)
+target_link_libraries(bench_pose_graph PRIVATE rgbdslam_backend benchmark::benchmark)
+target_include_directories(bench_pose_graph PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+rgbdslam_set_warnings(bench_pose_graph)

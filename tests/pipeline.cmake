@@ -1,3 +1,3 @@
 rgbdslam_add_test(test_pipeline
-  SOURCES test_pipeline.cpp
+  SOURCES test_pipeline.cpp test_pipeline_backend.cpp
   DEPS rgbdslam::pipeline)

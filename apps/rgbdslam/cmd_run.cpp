@@ -17,6 +17,7 @@ struct RunFlags {
   std::string config_file, dataset, out, tracker, camera, noise;
   int max_frames = 0, synthetic_frames = 0;
   bool skip_bad_frames = false, quiet = false, no_undistort = false, print_config = false;
+  bool no_backend = false, sync = false;
 };
 
 std::string readFile(const std::string& path) {
@@ -41,6 +42,8 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
   if (flags.skip_bad_frames) options.skip_bad_frames = true;
   if (flags.quiet) options.quiet = true;
   if (flags.no_undistort) options.undistort = false;
+  if (flags.no_backend) options.backend.enabled = false;
+  if (flags.sync) options.backend.sync = true;
   if (flags.print_config) {
     std::cout << configToYaml(options);
     return;
@@ -77,6 +80,8 @@ void registerRunCommand(CLI::App& root) {
   cmd->add_flag("--skip-bad-frames", flags->skip_bad_frames, "Log and skip unreadable frames instead of failing");
   cmd->add_flag("--quiet", flags->quiet, "No progress output");
   cmd->add_flag("--no-undistort", flags->no_undistort, "Use images as they are even if the camera has distortion");
+  cmd->add_flag("--no-backend", flags->no_backend, "Odometry only: no sub-maps, pose graph or loop closure");
+  cmd->add_flag("--sync", flags->sync, "Run the back-end's handlers on the main thread (bit-identical runs)");
   cmd->add_flag("--print-config", flags->print_config, "Print the resolved configuration as YAML and exit");
   cmd->callback([cmd, flags] { execute(*cmd, *flags); });
 }

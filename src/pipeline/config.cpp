@@ -7,6 +7,7 @@
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/pipeline/odometry_pipeline.h"
+#include "rgbdslam/pipeline/slam_backend_runner.h"
 
 namespace rgbdslam {
 namespace {
@@ -27,6 +28,7 @@ json toJson(const RunOptions& o) {
       {"undistort", o.undistort},
       {"rpe_delta", o.rpe_delta},
       {"synthetic", {{"frames", o.synthetic_frames}, {"noise", o.synthetic_noise}}},
+      {"backend", backendConfigToJson(o.backend)},
       {"tracker",
        {{"name", t.name},
         {"motion_model", toString(t.motion_model)},
@@ -79,6 +81,7 @@ void fromJson(const json& j, RunOptions& o) {
   j.at("rpe_delta").get_to(o.rpe_delta);
   j.at("synthetic").at("frames").get_to(o.synthetic_frames);
   j.at("synthetic").at("noise").get_to(o.synthetic_noise);
+  backendConfigFromJson(j.at("backend"), o.backend);
   const json& t = j.at("tracker");
   t.at("name").get_to(o.tracker.name);
   o.tracker.motion_model = parseMotionModel(t.at("motion_model").get<std::string>());

@@ -16,6 +16,7 @@
 #include "rgbdslam/eval/metrics.h"
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/io/file_io.h"
+#include "rgbdslam/pipeline/slam_backend_runner.h"
 #include "rgbdslam/synth/generator.h"
 
 namespace fs = std::filesystem;
@@ -116,6 +117,7 @@ RunSummary runOdometry(const RunOptions& options) {
   spdlog::info("{}: {} frames, camera {} ({}), tracker {}", folder, n, sensor.name, dataset.sensorSource(),
                tracker->name());
 
+  SlamBackendRunner backend(options, sensor.camera);  // seed 002's back-end (off with --no-backend)
   std::map<std::string, std::vector<double>> stage_ms;
   std::vector<double> frame_ms;
   nlohmann::json skipped = nlohmann::json::array(), failures = nlohmann::json::array();
@@ -156,6 +158,7 @@ RunSummary runOdometry(const RunOptions& options) {
                      r.message);
       }
       summary.trajectory.push_back({frame.timestamp, r.T_world_cam});
+      backend.addFrame(frame, r.T_world_cam, frame_ms.back());
       if (!options.quiet && (progress_timer.elapsedMs() > 2000.0 || i + 1 == n)) {
         progress_timer.reset();
         const double fps = (i + 1) / (wall.elapsedMs() / 1000.0);
@@ -166,6 +169,8 @@ RunSummary runOdometry(const RunOptions& options) {
     error = e.what();
   }
   summary.frames = summary.trajectory.size();
+  if (error.empty() && backend.finish(summary.trajectory, dataset.groundTruth(), options.rpe_delta, report))
+    report["outputs"]["backend"] = report["backend"]["outputs"];
   if (!summary.trajectory.empty()) writeTumTrajectory(trajectory_path, summary.trajectory, header);
 
   summary.median_ms_per_frame = median(frame_ms);

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "rgbdslam/backend/slam_backend.h"
 #include "rgbdslam/io/trajectory.h"
 #include "rgbdslam/odometry/tracker.h"
 
@@ -24,6 +25,7 @@ struct RunOptions {
   bool undistort = true;               ///< undistort depth and colour when the camera has distortion
   double rpe_delta = 1.0;              ///< seconds, for the RPE in run.json
   TrackerConfig tracker;
+  BackendOptions backend;  ///< seed 002's back-end (sub-maps, pose graph, loops); on by default
 };
 
 struct RunSummary {
