@@ -17,6 +17,7 @@ struct RunFlags {
   std::string config_file, dataset, out, tracker, camera, noise;
   int max_frames = 0, synthetic_frames = 0;
   bool skip_bad_frames = false, quiet = false, no_undistort = false, print_config = false, list_trackers = false;
+  bool no_backend = false, sync = false;
 };
 
 std::string readFile(const std::string& path) {
@@ -45,6 +46,8 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
     for (const auto& name : trackerNames()) std::cout << name << "\n";
     return;
   }
+  if (flags.no_backend) options.backend.enabled = false;
+  if (flags.sync) options.backend.sync = true;
   if (flags.print_config) {
     std::cout << configToYaml(options);
     return;
@@ -81,6 +84,8 @@ void registerRunCommand(CLI::App& root) {
   cmd->add_flag("--skip-bad-frames", flags->skip_bad_frames, "Log and skip unreadable frames instead of failing");
   cmd->add_flag("--quiet", flags->quiet, "No progress output");
   cmd->add_flag("--no-undistort", flags->no_undistort, "Use images as they are even if the camera has distortion");
+  cmd->add_flag("--no-backend", flags->no_backend, "Odometry only: no sub-maps, pose graph or loop closure");
+  cmd->add_flag("--sync", flags->sync, "Run the back-end's handlers on the main thread (bit-identical runs)");
   cmd->add_flag("--print-config", flags->print_config, "Print the resolved configuration as YAML and exit");
   cmd->add_flag("--list-trackers", flags->list_trackers, "Print the tracker names --tracker accepts and exit");
   cmd->callback([cmd, flags] { execute(*cmd, *flags); });
