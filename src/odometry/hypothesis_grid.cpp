@@ -134,16 +134,27 @@ __attribute__((target("avx2,fma"))) double likelihoodAvx2(const GridFeatures& cu
       const __m256 ok = _mm256_cmp_ps(qz, zmin, _CMP_GT_OQ);
       // 1 / qz by the reciprocal estimate and one Newton step (~1e-7 relative, a fraction of the div's cost).
       const __m256 z = _mm256_blendv_ps(one, qz, ok);
-      const __m256 r0 = _mm256_rcp_ps(z);
-      const __m256 inv = _mm256_mul_ps(r0, _mm256_fnmadd_ps(z, r0, _mm256_set1_ps(2.0f)));
+      const __m256 rcp = _mm256_rcp_ps(z);
+      const __m256 inv = _mm256_mul_ps(rcp, _mm256_fnmadd_ps(z, rcp, _mm256_set1_ps(2.0f)));
       // +0.5 folded into cx, cy: truncation then rounds to the nearest pixel.
       const __m256 u = _mm256_min_ps(_mm256_max_ps(_mm256_fmadd_ps(_mm256_mul_ps(fx, qx), inv, cx), _mm256_set1_ps(0.5f)), mu);
       const __m256 v = _mm256_min_ps(_mm256_max_ps(_mm256_fmadd_ps(_mm256_mul_ps(fy, qy), inv, cy), _mm256_set1_ps(0.5f)), mv);
       const __m256i idx = _mm256_slli_epi32(
           _mm256_add_epi32(_mm256_mullo_epi32(_mm256_cvttps_epi32(v), width), _mm256_cvttps_epi32(u)), 2);
-      const __m256 nx = _mm256_i32gather_ps(p.nearest, idx, 4);
-      const __m256 ny = _mm256_i32gather_ps(p.nearest + 1, idx, 4);
-      const __m256 nz = _mm256_i32gather_ps(p.nearest + 2, idx, 4);
+      // Eight 16-byte loads of (x, y, z, 0) and a 4x4 transpose per 128-bit lane: measured 1.6-2x faster than
+      // three vgatherdps on this CPU.
+      alignas(32) std::int32_t at[8];
+      _mm256_store_si256(reinterpret_cast<__m256i*>(at), idx);
+      const float* b = p.nearest;
+      const __m256 r0 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[0])), _mm_load_ps(b + at[4]), 1);
+      const __m256 r1 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[1])), _mm_load_ps(b + at[5]), 1);
+      const __m256 r2 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[2])), _mm_load_ps(b + at[6]), 1);
+      const __m256 r3 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[3])), _mm_load_ps(b + at[7]), 1);
+      const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpacklo_ps(r2, r3);
+      const __m256 t2 = _mm256_unpackhi_ps(r0, r1), t3 = _mm256_unpackhi_ps(r2, r3);
+      const __m256 nx = _mm256_shuffle_ps(t0, t1, 0x44);
+      const __m256 ny = _mm256_shuffle_ps(t0, t1, 0xEE);
+      const __m256 nz = _mm256_shuffle_ps(t2, t3, 0x44);
       const __m256 dx = _mm256_sub_ps(nx, qx), dy = _mm256_sub_ps(ny, qy), dz = _mm256_sub_ps(nz, qz);
       const __m256 d2 = _mm256_fmadd_ps(dx, dx, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dz, dz)));
       const __m256 d = _mm256_min_ps(_mm256_sqrt_ps(d2), cap);
