@@ -115,7 +115,7 @@ TEST(SlamBackend, LoopClosureLowersTheAteAndSyncIsBitIdentical) {
   for (const auto& l : a.loops) std::cout << "loop " << l.from << "->" << l.to << " " << l.reason << " inl " << l.inlier_ratio << " rmse " << l.rmse << " st " << l.sigma_translation << " sr " << l.sigma_rotation_deg << "\n";
   EXPECT_GT(ate_odometry, 0.02) << "the odometry should drift enough for the test to mean something";
   EXPECT_GE(acceptedLoops(a), 1u);
-  // The target is a 50 % reduction; reached so far: 0.0299 -> 0.0273 m (see LoopClosureHalvesTheAte).
+  // The target is a 50 % reduction; reached so far: 0.0299 -> 0.0233 m (see LoopClosureHalvesTheAte).
   EXPECT_LE(ate_backend, ate_odometry);
   EXPECT_EQ(a.graph.T_world_node.size(), a.submaps);
   EXPECT_FALSE(a.cloud.points.empty());
@@ -150,7 +150,7 @@ TEST(SlamBackend, LoopClosureLowersTheAteAndSyncIsBitIdentical) {
 }
 
 // The target (loop closure lowers the ATE by at least 50 %), NOT MET yet: on this sequence the accepted loops
-// take the ATE from 0.0299 m to 0.0273 m only. Disabled so that the suite stays green; run it with
+// take the ATE from 0.0299 m to 0.0233 m only (-22 %). Disabled so that the suite stays green; run it with
 // --gtest_also_run_disabled_tests.
 TEST(SlamBackend, DISABLED_LoopClosureHalvesTheAte) {
   const Sequence& s = driftingLoop();

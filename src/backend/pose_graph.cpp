@@ -34,10 +34,11 @@ struct RelativePoseCost {
       : p_meas(T_ab.translation()), q_meas(Eigen::Quaterniond(T_ab.linear()).normalized()),
         sqrt_information(sqrt_information) {}
 
+  /// a, b: [p (3), q (4, Eigen order x y z w)] of T_world_a, T_world_b.
   template <class T>
-  bool operator()(const T* p_a_ptr, const T* q_a_ptr, const T* p_b_ptr, const T* q_b_ptr, T* r_ptr) const {
-    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> p_a(p_a_ptr), p_b(p_b_ptr);
-    const Eigen::Map<const Eigen::Quaternion<T>> q_a(q_a_ptr), q_b(q_b_ptr);
+  bool operator()(const T* a, const T* b, T* r_ptr) const {
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> p_a(a), p_b(b);
+    const Eigen::Map<const Eigen::Quaternion<T>> q_a(a + 3), q_b(b + 3);
     const Eigen::Quaternion<T> q_a_inv = q_a.conjugate();
     const Eigen::Matrix<T, 3, 1> p_ab = q_a_inv * (p_b - p_a);
     const Eigen::Quaternion<T> q_ab = q_a_inv * q_b;
@@ -47,7 +48,7 @@ struct RelativePoseCost {
   }
 
   static ceres::CostFunction* create(const Eigen::Isometry3d& T_ab, const Matrix6d& sqrt_information) {
-    return new ceres::AutoDiffCostFunction<RelativePoseCost, 6, 3, 4, 3, 4>(
+    return new ceres::AutoDiffCostFunction<RelativePoseCost, 6, 7, 7>(
         new RelativePoseCost(T_ab, sqrt_information));
   }
 
@@ -73,18 +74,18 @@ ceres::LossFunction* makeLoss(const std::string& name, double scale) {
   return new ceres::CauchyLoss(scale);
 }
 
-struct NodeParameters {
-  std::array<double, 3> p;
-  std::array<double, 4> q;  // Eigen order x, y, z, w
-};
+/// One parameter block per node: translation and unit quaternion (Eigen order x, y, z, w) on the product manifold
+/// R^3 x S^3, so that Ceres handles one block per node.
+using NodeParameters = std::array<double, 7>;
+using PoseManifold = ceres::ProductManifold<ceres::EuclideanManifold<3>, ceres::EigenQuaternionManifold>;
 
 /// One Ceres solve over the active edges; poses written back.
 ceres::Solver::Summary solveOnce(PoseGraph& graph, const PoseGraphOptimizerOptions& options) {
   std::vector<NodeParameters> nodes(graph.T_world_node.size());
   for (std::size_t i = 0; i < nodes.size(); ++i) {
     const Eigen::Isometry3d& T = graph.T_world_node[i];
-    Eigen::Map<Eigen::Vector3d>(nodes[i].p.data()) = T.translation();
-    Eigen::Map<Eigen::Quaterniond>(nodes[i].q.data()) = Eigen::Quaterniond(T.linear()).normalized();
+    Eigen::Map<Eigen::Vector3d>(nodes[i].data()) = T.translation();
+    Eigen::Map<Eigen::Quaterniond>(nodes[i].data() + 3) = Eigen::Quaterniond(T.linear()).normalized();
   }
   ceres::Problem::Options problem_options;
   problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
@@ -98,25 +99,23 @@ ceres::Solver::Summary solveOnce(PoseGraph& graph, const PoseGraphOptimizerOptio
     NodeParameters& a = nodes[e.from];
     NodeParameters& b = nodes[e.to];
     problem.AddResidualBlock(RelativePoseCost::create(e.T_from_to, sqrtInformation(e.information, k)), loss,
-                             a.p.data(), a.q.data(), b.p.data(), b.q.data());
+                             a.data(), b.data());
     used[e.from] = used[e.to] = true;
   }
   for (std::size_t i = 0; i < nodes.size(); ++i) {
     if (!used[i]) continue;
-    problem.SetManifold(nodes[i].q.data(), new ceres::EigenQuaternionManifold);
+    problem.SetManifold(nodes[i].data(), new PoseManifold);
   }
   ceres::Solver::Summary summary;
   if (!used[0] && problem.NumResidualBlocks() > 0) {
     // Node 0 is in no active edge: the gauge is then fixed by the lowest used node instead.
     for (std::size_t i = 0; i < nodes.size(); ++i)
       if (used[i]) {
-        problem.SetParameterBlockConstant(nodes[i].p.data());
-        problem.SetParameterBlockConstant(nodes[i].q.data());
+        problem.SetParameterBlockConstant(nodes[i].data());
         break;
       }
   } else if (used[0]) {
-    problem.SetParameterBlockConstant(nodes[0].p.data());
-    problem.SetParameterBlockConstant(nodes[0].q.data());
+    problem.SetParameterBlockConstant(nodes[0].data());
   }
   if (problem.NumResidualBlocks() == 0) return summary;
   ceres::Solver::Options solver;
@@ -128,8 +127,8 @@ ceres::Solver::Summary solveOnce(PoseGraph& graph, const PoseGraphOptimizerOptio
   ceres::Solve(solver, &problem, &summary);
   for (std::size_t i = 0; i < nodes.size(); ++i) {
     if (!used[i]) continue;
-    const Eigen::Quaterniond q = Eigen::Map<const Eigen::Quaterniond>(nodes[i].q.data()).normalized();
-    const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3d>(nodes[i].p.data());
+    const Eigen::Quaterniond q = Eigen::Map<const Eigen::Quaterniond>(nodes[i].data() + 3).normalized();
+    const Eigen::Vector3d p = Eigen::Map<const Eigen::Vector3d>(nodes[i].data());
     if (!p.allFinite() || !q.coeffs().allFinite()) continue;  // never write a NaN pose (Ceres rejects such steps)
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
     T.linear() = q.toRotationMatrix();

@@ -387,8 +387,8 @@ void SlamBackend::graphStep(RegisteredSubmap item) {
       edge.to = id;
       edge.kind = EdgeKind::Loop;
       edge.T_from_to = r.T_target_source;
-      const Matrix6d cov = rightCovariance(Eigen::Isometry3d::Identity(), edge.T_from_to,
-                                           registrationInformation(r.information)) +
+      // The loop's own floor (not the sequential one): loops are what pulls the drifted chain back.
+      const Matrix6d cov = rightCovariance(Eigen::Isometry3d::Identity(), edge.T_from_to, r.information) +
                            floorCovariance(options_.loop_sigma_floor_translation,
                                            options_.loop_sigma_floor_rotation_deg);
       edge.information = symmetricInverse(cov);

@@ -48,10 +48,11 @@ struct BackendOptions {
   /// Uncertainty of the front-end's motion between two consecutive frames: the prior the sequential registration
   /// is fused with (information-weighted), so that directions a registration cannot see (a camera sliding along a
   /// flat wall) keep the odometry instead of the registration's arbitrary slide.
-  /// Floor added to every registration's covariance: J^T W J / sigma^2 over thousands of landmarks claims
-  /// sub-millimetre precision, while on synthetic Kinect noise consecutive frames register centimetres off.
-  double registration_sigma_floor_translation = 0.01;  ///< m
-  double registration_sigma_floor_rotation_deg = 0.5;  ///< deg
+  /// Floor added to a sequential registration's covariance before it is fused with the odometry: J^T W J / sigma^2
+  /// over thousands of landmarks claims sub-millimetre precision, while on synthetic Kinect noise consecutive frames
+  /// register centimetres off (sliding along flat walls).
+  double registration_sigma_floor_translation = 0.03;  ///< m
+  double registration_sigma_floor_rotation_deg = 1.5;  ///< deg
   double frame_sigma_translation = 0.005;  ///< m
   double frame_sigma_rotation_deg = 0.25;  ///< deg
   /// Drift of the in-sub-map odometry, added to the registration covariance of a sequential edge: variance
@@ -73,8 +74,8 @@ struct BackendOptions {
   double loop_max_rmse = 0.04;               ///< ... and the RMS point distance below this (m)
   double loop_max_correction = 0.2;          ///< ... and the registration moved the pose less than this (m) from
                                              ///< the graph's estimate (a slide along a flat wall moves it far)
-  double loop_sigma_floor_translation = 0.005;  ///< added to a loop's covariance (registration is overconfident)
-  double loop_sigma_floor_rotation_deg = 0.25;
+  double loop_sigma_floor_translation = 0.01;  ///< added to a loop's covariance (registration is overconfident)
+  double loop_sigma_floor_rotation_deg = 0.5;
   PoseGraphOptimizerOptions optimizer;  ///< robust loss on loop edges, outlier rejection
   bool optimise_on_loop = true;         ///< optimise whenever a loop is accepted (always once at the end)
   // The map.
