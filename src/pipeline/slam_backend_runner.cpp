@@ -15,7 +15,10 @@ namespace fs = std::filesystem;
 namespace rgbdslam {
 
 SlamBackendRunner::SlamBackendRunner(const RunOptions& options, const PinholeCamera& camera) : out_(options.out) {
-  if (options.backend.enabled) backend_ = std::make_unique<SlamBackend>(options.backend, camera);
+  if (!options.backend.enabled) return;
+  if (options.backend.sync)
+    single_thread_ = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, 1);
+  backend_ = std::make_unique<SlamBackend>(options.backend, camera);
 }
 
 SlamBackendRunner::~SlamBackendRunner() = default;

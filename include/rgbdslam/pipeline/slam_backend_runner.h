@@ -6,6 +6,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <tbb/global_control.h>
 
 #include "rgbdslam/backend/slam_backend.h"
 #include "rgbdslam/io/trajectory.h"
@@ -16,7 +17,9 @@ struct RunOptions;
 
 class SlamBackendRunner {
  public:
-  /// Starts the back-end when options.backend.enabled (otherwise every call is a no-op).
+  /// Starts the back-end when options.backend.enabled (otherwise every call is a no-op). With options.backend.sync
+  /// TBB is limited to one thread while the runner lives, so that the front-end's parallel reductions (floating-point
+  /// sums in a scheduling-dependent order) are deterministic too and runs are bit-identical.
   SlamBackendRunner(const RunOptions& options, const PinholeCamera& camera);
   ~SlamBackendRunner();
   bool enabled() const { return backend_ != nullptr; }
@@ -27,6 +30,7 @@ class SlamBackendRunner {
               nlohmann::json& report);
 
  private:
+  std::unique_ptr<tbb::global_control> single_thread_;
   std::unique_ptr<SlamBackend> backend_;
   std::string out_;
 };
