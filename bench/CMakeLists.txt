@@ -10,3 +10,7 @@ target_link_libraries(bench_search PRIVATE rgbdslam_search rgbdslam_io benchmark
 target_include_directories(bench_search PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 target_compile_definitions(bench_search PRIVATE RGBDSLAM_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 rgbdslam_set_warnings(bench_search)
+
+add_executable(bench_pairs bench_pairs.cpp)
+target_link_libraries(bench_pairs PRIVATE rgbdslam_odometry rgbdslam_io spdlog::spdlog)
+rgbdslam_set_warnings(bench_pairs)

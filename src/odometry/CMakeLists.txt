@@ -1,4 +1,6 @@
 rgbdslam_add_module(odometry
   SOURCES motion_model.cpp projective_icp.cpp frame_to_frame_icp.cpp frame_to_frame_registration.cpp
           tracker_factory.cpp
-  DEPS rgbdslam_registration rgbdslam_preprocess rgbdslam_io)
+          features.cpp feature_tracker.cpp kalman_motion.cpp tracking_health.cpp recovery.cpp
+  DEPS rgbdslam_registration rgbdslam_preprocess rgbdslam_io
+       opencv_core opencv_imgproc opencv_features2d)

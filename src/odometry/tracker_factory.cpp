@@ -1,4 +1,5 @@
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/odometry/feature_tracker.h"
 #include "rgbdslam/odometry/frame_to_frame_icp.h"
 #include "rgbdslam/odometry/frame_to_frame_registration.h"
 #include "rgbdslam/odometry/tracker.h"
@@ -11,6 +12,7 @@ std::vector<std::string> trackerNames() {
     for (const char* nn : {"bf", "kdtree", "rbc-exact", "rbc-approx"}) names.push_back(std::string(family) + nn);
   names.push_back("gicp");
   names.push_back("nicp");
+  for (const auto& n : featureTrackerNames()) names.push_back(n);
   return names;
 }
 
@@ -20,6 +22,7 @@ std::unique_ptr<Tracker> makeTracker(const TrackerConfig& config, const PinholeC
     projective.name = "icp-p2l-projective";
     return std::make_unique<FrameToFrameIcpTracker>(projective, camera);
   }
+  if (auto features = makeFeatureTracker(config, camera)) return features;
   TrackerConfig c = config;
   if (configureRegistrationTracker(config.name, c.registration))
     return std::make_unique<FrameToFrameRegistrationTracker>(c, camera);

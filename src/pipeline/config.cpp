@@ -6,12 +6,85 @@
 #include <limits>
 
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/odometry/tracking_health.h"
 #include "rgbdslam/pipeline/odometry_pipeline.h"
 
 namespace rgbdslam {
 namespace {
 
 using nlohmann::json;
+
+/// tracker.robust: features, health check, recovery and Kalman prior (odometry/robust_options.h).
+json robustToJson(const RobustTrackingOptions& r) {
+  const auto& f = r.features;
+  const auto& h = r.health;
+  const auto& c = r.recovery;
+  const auto& k = r.kalman;
+  return json{{"features",
+               {{"detector", f.detector},
+                {"max_features", f.max_features},
+                {"ratio", f.ratio},
+                {"cross_check", f.cross_check},
+                {"ransac_iterations", f.ransac_iterations},
+                {"inlier_threshold", f.inlier_threshold},
+                {"min_inliers", f.min_inliers},
+                {"min_depth", f.min_depth},
+                {"max_depth", f.max_depth}}},
+              {"health",
+               {{"min_inlier_ratio", h.min_inlier_ratio},
+                {"max_rmse", h.max_rmse},
+                {"max_translation_std", h.max_translation_std},
+                {"max_rotation_std_deg", h.max_rotation_std_deg},
+                {"max_velocity_change", h.max_velocity_change},
+                {"max_angular_velocity_change_deg", h.max_angular_velocity_change_deg}}},
+              {"recovery",
+               {{"enabled", c.enabled},
+                {"widening", c.widening},
+                {"widened_ratio", c.widened_ratio},
+                {"max_refinement_translation", c.max_refinement_translation},
+                {"max_refinement_rotation_deg", c.max_refinement_rotation_deg},
+                {"max_failures_before_rekey", c.max_failures_before_rekey}}},
+              {"kalman",
+               {{"measurement_sigma_translation", k.measurement_sigma_translation},
+                {"measurement_sigma_rotation_deg", k.measurement_sigma_rotation_deg},
+                {"acceleration_sigma", k.acceleration_sigma},
+                {"angular_acceleration_sigma_deg", k.angular_acceleration_sigma_deg}}}};
+}
+
+void robustFromJson(const json& j, RobustTrackingOptions& r) {
+  const json& f = j.at("features");
+  f.at("detector").get_to(r.features.detector);
+  f.at("max_features").get_to(r.features.max_features);
+  f.at("ratio").get_to(r.features.ratio);
+  f.at("cross_check").get_to(r.features.cross_check);
+  f.at("ransac_iterations").get_to(r.features.ransac_iterations);
+  f.at("inlier_threshold").get_to(r.features.inlier_threshold);
+  f.at("min_inliers").get_to(r.features.min_inliers);
+  f.at("min_depth").get_to(r.features.min_depth);
+  f.at("max_depth").get_to(r.features.max_depth);
+  const json& h = j.at("health");
+  h.at("min_inlier_ratio").get_to(r.health.min_inlier_ratio);
+  h.at("max_rmse").get_to(r.health.max_rmse);
+  h.at("max_translation_std").get_to(r.health.max_translation_std);
+  h.at("max_rotation_std_deg").get_to(r.health.max_rotation_std_deg);
+  h.at("max_velocity_change").get_to(r.health.max_velocity_change);
+  h.at("max_angular_velocity_change_deg").get_to(r.health.max_angular_velocity_change_deg);
+  const json& c = j.at("recovery");
+  c.at("enabled").get_to(r.recovery.enabled);
+  c.at("widening").get_to(r.recovery.widening);
+  c.at("widened_ratio").get_to(r.recovery.widened_ratio);
+  c.at("max_refinement_translation").get_to(r.recovery.max_refinement_translation);
+  c.at("max_refinement_rotation_deg").get_to(r.recovery.max_refinement_rotation_deg);
+  c.at("max_failures_before_rekey").get_to(r.recovery.max_failures_before_rekey);
+  const json& k = j.at("kalman");
+  k.at("measurement_sigma_translation").get_to(r.kalman.measurement_sigma_translation);
+  k.at("measurement_sigma_rotation_deg").get_to(r.kalman.measurement_sigma_rotation_deg);
+  k.at("acceleration_sigma").get_to(r.kalman.acceleration_sigma);
+  k.at("angular_acceleration_sigma_deg").get_to(r.kalman.angular_acceleration_sigma_deg);
+  validate(r.features);
+  validate(r.health);
+  validate(r.kalman);
+}
 
 json toJson(const RunOptions& o) {
   const auto& t = o.tracker;
@@ -65,7 +138,8 @@ json toJson(const RunOptions& o) {
           {"border_fraction", t.landmarks.border_fraction},
           {"sampling", t.landmarks.sampling},
           {"seed", t.landmarks.seed},
-          {"foreground_depth", t.landmarks.foreground_depth}}}}}};
+          {"foreground_depth", t.landmarks.foreground_depth}}},
+        {"robust", robustToJson(t.robust)}}}};
 }
 
 void fromJson(const json& j, RunOptions& o) {
@@ -122,6 +196,7 @@ void fromJson(const json& j, RunOptions& o) {
   l.at("sampling").get_to(lo.sampling);
   l.at("seed").get_to(lo.seed);
   l.at("foreground_depth").get_to(lo.foreground_depth);
+  robustFromJson(t.at("robust"), o.tracker.robust);
   if (po.levels < 1 || po.levels > 6) fail("tracker.pyramid.levels must be in 1..6 (got {})", po.levels);
   if (int(io.iterations.size()) < po.levels)
     fail("tracker.icp.iterations needs one count per pyramid level ({} given, {} levels)", io.iterations.size(),

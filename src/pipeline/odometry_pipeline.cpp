@@ -16,6 +16,7 @@
 #include "rgbdslam/eval/metrics.h"
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/io/file_io.h"
+#include "rgbdslam/odometry/recovery.h"
 #include "rgbdslam/synth/generator.h"
 
 namespace fs = std::filesystem;
@@ -110,6 +111,7 @@ RunSummary runOdometry(const RunOptions& options) {
                          {"depth_scale", sensor.depth.scale}}}};
 
   auto tracker = makeTracker(options.tracker, sensor.camera);
+  tracker = withRecovery(std::move(tracker), options.tracker, sensor.camera);  // recovery.h; on by default
   report["tracker"] = tracker->name();
   const std::size_t n = options.max_frames > 0 ? std::min<std::size_t>(dataset.size(), options.max_frames)
                                                  : dataset.size();
@@ -119,6 +121,7 @@ RunSummary runOdometry(const RunOptions& options) {
   std::map<std::string, std::vector<double>> stage_ms;
   std::vector<double> frame_ms;
   nlohmann::json skipped = nlohmann::json::array(), failures = nlohmann::json::array();
+  nlohmann::json recovered = nlohmann::json::array();
   const std::string trajectory_path = (fs::path(options.out) / "trajectory.txt").string();
   const std::string header = fmt::format("rgbdslam {} tracker {} on {}", RGBDSLAM_VERSION_STRING, tracker->name(),
                                          folder);
@@ -149,6 +152,10 @@ RunSummary runOdometry(const RunOptions& options) {
       const TrackingResult r = tracker->track(frame);
       frame_ms.push_back(frame_timer.elapsedMs());
       for (const auto& [stage, ms] : r.stage_ms) stage_ms[stage].push_back(ms);
+      if (r.recovered) {
+        recovered.push_back({{"index", i}, {"timestamp", frame.timestamp}, {"reason", r.message}});
+        spdlog::warn("frame {} ({:.6f}): {}", i, frame.timestamp, r.message);
+      }
       if (!r.tracked) {
         ++summary.tracking_failures;
         failures.push_back({{"index", i}, {"timestamp", frame.timestamp}, {"reason", r.message}});
@@ -172,6 +179,7 @@ RunSummary runOdometry(const RunOptions& options) {
   report["frames"] = summary.frames;
   report["frames_skipped"] = skipped;
   report["tracking_failures"] = failures;
+  report["recovered_frames"] = recovered;
   nlohmann::json stages;
   for (const auto& [stage, v] : stage_ms) stages[stage] = {{"median_ms", median(v)}, {"mean_ms", mean(v)}};
   report["timing"] = {{"median_ms_per_frame", summary.median_ms_per_frame},

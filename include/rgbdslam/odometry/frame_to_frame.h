@@ -63,9 +63,17 @@ class FrameToFrameTracker : public Tracker {
     return result;
   }
 
+  bool relocalise(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) override {
+    reference_ = prepare(frame);
+    T_world_reference_ = T_world_cam;
+    consecutive_failures_ = 0;
+    motion_.relocalise(frame.timestamp, T_world_cam);
+    return true;
+  }
+
  protected:
   FrameToFrameTracker(const TrackerConfig& config, const PinholeCamera& camera)
-      : config_(config), camera_(camera.ideal()), motion_(config.motion_model) {
+      : config_(config), camera_(camera.ideal()), motion_(config.motion_model, config.robust.kalman) {
     if (!camera_.valid()) fail("tracker '{}': invalid camera intrinsics", config.name);
   }
   /// The per-frame data the variant registers (built from an undistorted frame, metres).

@@ -11,6 +11,7 @@
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/odometry/motion_model.h"
 #include "rgbdslam/odometry/projective_icp.h"
+#include "rgbdslam/odometry/robust_options.h"
 #include "rgbdslam/preprocess/frame_pyramid.h"
 #include "rgbdslam/preprocess/landmarks.h"
 #include "rgbdslam/registration/registration.h"
@@ -26,6 +27,7 @@ struct TrackerConfig {
   LandmarkOptions landmarks;                 ///< landmark extraction for the landmark ICP family
   MotionModelKind motion_model = MotionModelKind::ConstantVelocity;  ///< initial guess for each frame
   double min_inlier_ratio = 0.15;  ///< below this the frame is reported as a tracking failure
+  RobustTrackingOptions robust;    ///< features, health check, recovery, Kalman prior (robust_options.h)
 };
 
 struct TrackingResult {
@@ -36,6 +38,7 @@ struct TrackingResult {
   int iterations = 0;
   Matrix6d information = Matrix6d::Zero();  ///< of the frame-to-reference motion, twist order (rho, phi)
   std::string message;                      ///< why tracking failed, if it did
+  bool recovered = false;  ///< tracking failed and the pose was recovered by re-registration (recovery.h)
   std::vector<std::pair<std::string, double>> stage_ms;  ///< per-stage time for this frame
 };
 
@@ -48,6 +51,10 @@ class Tracker {
   /// Consumes the next frame (undistorted, metres) and returns its camera-to-world pose. The first frame
   /// defines the world frame. Never returns a non-finite pose.
   virtual TrackingResult track(const RgbdFrame& frame) = 0;
+  /// Resets the tracker to a pose recovered from elsewhere (recovery.h): `frame`, the frame just passed to
+  /// track(), becomes the reference at T_world_cam and the motion prior continues from there. Returns false
+  /// when the tracker cannot be reset (the default).
+  virtual bool relocalise(const RgbdFrame& /*frame*/, const Eigen::Isometry3d& /*T_world_cam*/) { return false; }
 };
 
 /// Builds the tracker `config.name` for images from `camera` (ideal pinhole; undistort first).

@@ -1,0 +1,98 @@
+#pragma once
+// Recovery from a lost track (seed 003 Sect. VI-A, failsafe design): RecoveringTracker wraps any tracker, runs
+// the health check (tracking_health.h) on each frame, and on a failure re-registers the frame against the last
+// good keyframe with each Relocaliser in turn (first the widened feature search, then any added ones, e.g. the
+// hypothesis grid of seed 001). A candidate is accepted only when an ICP alignment against the keyframe
+// started from it passes the health check and moves it by a small transformation; the wrapped tracker is then
+// reset to that pose (Tracker::relocalise) and tracking continues. Unrecovered frames get the motion-model
+// prediction: a failure never ends the run and never yields a non-finite pose.
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "rgbdslam/odometry/features.h"
+#include "rgbdslam/odometry/tracker.h"
+#include "rgbdslam/odometry/tracking_health.h"
+
+namespace rgbdslam {
+
+/// Proposes a pose for a frame that failed to track. Implementations need not verify their candidate:
+/// RecoveringTracker does (ICP against the keyframe + health check).
+class Relocaliser {
+ public:
+  virtual ~Relocaliser() = default;
+  virtual std::string name() const = 0;
+  /// A candidate T_world_cam for `frame`, given the last good keyframe with its pose and the motion-model
+  /// prediction for the frame; nullopt when there is none. Must not throw for blank or degenerate frames.
+  virtual std::optional<Eigen::Isometry3d> relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
+                                                      const Eigen::Isometry3d& T_world_keyframe,
+                                                      const Eigen::Isometry3d& T_world_predicted) = 0;
+};
+
+/// Feature re-registration against the keyframe with a widened search: RecoveryOptions::widening times the
+/// keypoints, MSAC iterations and inlier threshold of FeatureOptions, and the looser widened_ratio.
+class FeatureRelocaliser final : public Relocaliser {
+ public:
+  FeatureRelocaliser(const FeatureOptions& features, const RecoveryOptions& recovery, const PinholeCamera& camera);
+  std::string name() const override { return "features"; }
+  std::optional<Eigen::Isometry3d> relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
+                                              const Eigen::Isometry3d& T_world_keyframe,
+                                              const Eigen::Isometry3d& T_world_predicted) override;
+  const FeatureOptions& options() const { return options_; }
+  const FeatureRegistration& last() const { return last_; }  ///< the last registration, for diagnostics
+
+ private:
+  FeatureOptions options_;
+  PinholeCamera camera_;
+  double keyframe_stamp_ = -1;  ///< the keyframe whose features are cached
+  FeatureFrame keyframe_features_;
+  FeatureRegistration last_;
+};
+
+class RecoveringTracker final : public Tracker {
+ public:
+  /// Wraps `inner`; config supplies the health, recovery, feature, pyramid and ICP options and the motion
+  /// model. Throws Error for invalid options or a null tracker.
+  RecoveringTracker(std::unique_ptr<Tracker> inner, const TrackerConfig& config, const PinholeCamera& camera);
+  /// Tried after the feature relocaliser, in the order added.
+  void addRelocaliser(std::unique_ptr<Relocaliser> relocaliser);
+
+  std::string name() const override { return inner_->name(); }
+  bool usesColour() const override { return true; }  // the feature relocaliser needs colour
+  TrackingResult track(const RgbdFrame& frame) override;
+  bool relocalise(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) override;
+
+  /// Counters over the run so far.
+  int recoveredFrames() const { return recovered_; }
+  int failedFrames() const { return failed_; }
+  const HealthReport& lastHealth() const { return last_health_; }
+
+ private:
+  struct Verified {
+    Eigen::Isometry3d T_world_cam;
+    IcpResult icp;
+  };
+  std::optional<Verified> verify(const FramePyramid& current, const Eigen::Isometry3d& T_world_candidate,
+                                 std::string& why) ;
+  void setKeyframe(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam);
+
+  std::unique_ptr<Tracker> inner_;
+  TrackerConfig config_;
+  PinholeCamera camera_;
+  std::vector<std::unique_ptr<Relocaliser>> relocalisers_;
+  MotionModel motion_;  ///< of the wrapper's output poses (the jump check and unrecovered frames)
+  std::optional<RgbdFrame> keyframe_;
+  Eigen::Isometry3d T_world_keyframe_ = Eigen::Isometry3d::Identity();
+  std::optional<FramePyramid> keyframe_pyramid_;  ///< built on the first failure after a keyframe change
+  double last_stamp_ = 0;
+  bool first_ = true;
+  int consecutive_failures_ = 0, recovered_ = 0, failed_ = 0;
+  HealthReport last_health_;
+};
+
+/// `inner` wrapped in a RecoveringTracker when config.robust.recovery.enabled, else `inner` itself.
+std::unique_ptr<Tracker> withRecovery(std::unique_ptr<Tracker> inner, const TrackerConfig& config,
+                                      const PinholeCamera& camera);
+
+}  // namespace rgbdslam

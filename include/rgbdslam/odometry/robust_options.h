@@ -1,0 +1,46 @@
+#pragma once
+// Options of the robustness layer (seed 003 Sect. III-C and the failsafe design of Sect. VI-A): feature-based
+// registration, the tracking health check, recovery from a lost track, and the Kalman motion prior. One struct
+// so TrackerConfig gains a single member (`robust`); the YAML keys are tracker.robust.<group>.<field>.
+#include "rgbdslam/odometry/features.h"
+#include "rgbdslam/odometry/kalman_motion.h"
+
+namespace rgbdslam {
+
+/// When a frame's tracking counts as failed even if the registration itself reported success.
+struct HealthOptions {
+  double min_inlier_ratio = 0.15;  ///< registration inlier ratio below this: failure
+  double max_rmse = 0.05;          ///< registration residual above this (m): failure
+  /// Degenerate system: the standard deviation of the weakest direction, from the inverse of
+  /// TrackingResult::information (translation block, rotation block), above these: failure.
+  double max_translation_std = 0.05;   ///< m
+  double max_rotation_std_deg = 2.0;   ///< degrees
+  /// Implausible jump: the tracked pose's deviation from the motion-model prediction, divided by the frame
+  /// interval (a velocity change), above these: failure (seed 003 Sect. VI-A "unnatural changes in velocity").
+  double max_velocity_change = 1.5;            ///< m/s
+  double max_angular_velocity_change_deg = 180.0;  ///< deg/s
+};
+
+struct RecoveryOptions {
+  bool enabled = true;  ///< the pipeline wraps the tracker in RecoveringTracker
+  /// Widened feature search for re-registration against the last good keyframe: this many times the
+  /// keypoints, RANSAC iterations and inlier threshold of `features`, and a ratio test of `widened_ratio`.
+  double widening = 2.0;
+  float widened_ratio = 0.9f;
+  /// The verifying ICP may move the candidate by at most this much (seed 003 Sect. VI-A: odometry is
+  /// re-established once an ICP alignment "with an extremely small transformation" succeeds).
+  double max_refinement_translation = 0.05;  ///< m
+  double max_refinement_rotation_deg = 3.0;  ///< degrees
+  /// After this many consecutive unrecovered failures the scene is taken to have changed: the current frame
+  /// (at its predicted pose) becomes the keyframe.
+  int max_failures_before_rekey = 10;
+};
+
+struct RobustTrackingOptions {
+  FeatureOptions features;   ///< the features / features+icp trackers and the recovery re-registration
+  HealthOptions health;
+  RecoveryOptions recovery;
+  KalmanOptions kalman;      ///< motion_model: kalman
+};
+
+}  // namespace rgbdslam
