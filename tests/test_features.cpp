@@ -1,0 +1,226 @@
+// Feature registration (seed 003 Sect. III-C): Horn's closed form against Eigen's Umeyama, MSAC with
+// outliers, and the features / features+icp trackers on rendered synthetic views with known motion.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <random>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/odometry/feature_tracker.h"
+#include "rgbdslam/odometry/features.h"
+#include "rgbdslam/odometry/tracker.h"
+#include "rgbdslam/synth/generator.h"
+
+using namespace rgbdslam;
+
+namespace {
+
+Eigen::Isometry3d pose(const Vector6d& xi) { return se3::exp(xi); }
+
+double rotErrDeg(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
+  return so3::angle((a.inverse() * b).linear()) * 180.0 / M_PI;
+}
+double transErr(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
+  return (a.inverse() * b).translation().norm();
+}
+
+std::vector<Eigen::Vector3d> randomPoints(int n, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<Eigen::Vector3d> p;
+  for (int i = 0; i < n; ++i) p.emplace_back(u(rng), u(rng), 2.0 + u(rng));
+  return p;
+}
+
+}  // namespace
+
+TEST(Horn, MatchesUmeyamaAndRecoversExactMotion) {
+  std::mt19937_64 rng(7);
+  Vector6d xi;
+  xi << 0.3, -0.2, 0.1, 0.4, -0.3, 0.8;  // ~53 deg
+  const Eigen::Isometry3d T = pose(xi);
+  const auto src = randomPoints(50, rng);
+  std::vector<Eigen::Vector3d> dst;
+  for (const auto& p : src) dst.push_back(T * p);
+  Eigen::Isometry3d est;
+  ASSERT_TRUE(hornAlign(src, dst, est));
+  EXPECT_LT(transErr(T, est), 1e-10);
+  EXPECT_LT(rotErrDeg(T, est), 1e-8);
+
+  // With noise: the same least-squares optimum as Eigen's SVD-based Umeyama (the brute-force twin).
+  std::normal_distribution<double> noise(0.0, 0.01);
+  for (auto& q : dst) q += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+  Eigen::Matrix3Xd A(3, src.size()), B(3, src.size());
+  for (std::size_t i = 0; i < src.size(); ++i) {
+    A.col(i) = src[i];
+    B.col(i) = dst[i];
+  }
+  Eigen::Isometry3d umeyama(Eigen::umeyama(A, B, false));
+  ASSERT_TRUE(hornAlign(src, dst, est));
+  EXPECT_LT(transErr(umeyama, est), 1e-9);
+  EXPECT_LT(rotErrDeg(umeyama, est), 1e-7);
+
+  // Weights: a weight of 0 removes a grossly wrong pair exactly.
+  std::vector<Eigen::Vector3d> src_w = src, dst_w;
+  for (const auto& p : src) dst_w.push_back(T * p);
+  dst_w[3] += Eigen::Vector3d(5, 5, 5);
+  std::vector<double> w(src.size(), 1.0);
+  w[3] = 0.0;
+  ASSERT_TRUE(hornAlign(src_w, dst_w, est, w));
+  EXPECT_LT(transErr(T, est), 1e-10);
+}
+
+TEST(Horn, RejectsCollinearAndTooFewPoints) {
+  Eigen::Isometry3d est = Eigen::Isometry3d::Identity();
+  EXPECT_FALSE(hornAlign({{0, 0, 1}, {0, 0, 2}}, {{0, 0, 1}, {0, 0, 2}}, est));
+  EXPECT_FALSE(hornAlign({{0, 0, 1}, {0, 0, 2}, {0, 0, 3}}, {{0, 0, 1}, {0, 0, 2}, {0, 0, 3}}, est));
+  EXPECT_FALSE(hornAlign({{0, 0, 1}, {0, 1, 2}, {1, 0, 3}}, {{0, 0, 1}}, est));
+}
+
+TEST(Ransac, RecoversMotionWithFortyPercentOutliers) {
+  std::mt19937_64 rng(11);
+  Vector6d xi;
+  xi << 0.15, 0.05, -0.2, -0.1, 0.25, 0.05;
+  const Eigen::Isometry3d T = pose(xi);
+  const int n = 300;
+  const auto src = randomPoints(n, rng);
+  std::normal_distribution<double> noise(0.0, 0.003);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<Eigen::Vector3d> dst;
+  std::vector<bool> outlier(n);
+  for (int i = 0; i < n; ++i) {
+    outlier[i] = i % 5 < 2;  // 40 %
+    dst.push_back(outlier[i] ? Eigen::Vector3d(u(rng), u(rng), 2.0 + u(rng))
+                             : Eigen::Vector3d(T * src[i] + Eigen::Vector3d(noise(rng), noise(rng), noise(rng))));
+  }
+  FeatureOptions o;
+  o.inlier_threshold = 0.015;
+  const RansacResult r = ransacRigid(src, dst, o);
+  ASSERT_TRUE(r.valid) << r.failure;
+  EXPECT_LT(transErr(T, r.T_dst_src), 0.003);
+  EXPECT_LT(rotErrDeg(T, r.T_dst_src), 0.2);
+  int true_inliers = 0, false_inliers = 0;
+  for (int i : r.inliers) (outlier[i] ? false_inliers : true_inliers)++;
+  EXPECT_GE(true_inliers, int(0.95 * 0.6 * n));
+  EXPECT_LE(false_inliers, 3);  // a random outlier lands within 1.5 cm of its target only by chance
+  EXPECT_LT(r.iterations, o.ransac_iterations);  // the adaptive stop fired
+  std::printf("MSAC: %d hypotheses, %d true + %d false inliers, error %.4f m %.3f deg\n", r.iterations,
+              true_inliers, false_inliers, transErr(T, r.T_dst_src), rotErrDeg(T, r.T_dst_src));
+
+  // All outliers: no valid model.
+  std::vector<Eigen::Vector3d> junk;
+  for (int i = 0; i < n; ++i) junk.emplace_back(u(rng), u(rng), 2.0 + u(rng));
+  EXPECT_FALSE(ransacRigid(src, junk, o).valid);
+  EXPECT_FALSE(ransacRigid({}, {}, o).valid);
+}
+
+TEST(FeatureOptions, ValidationNamesTheOption) {
+  FeatureOptions o;
+  o.detector = "surf";
+  try {
+    validate(o);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("surf"), std::string::npos);
+  }
+}
+
+namespace {
+
+struct ViewPair {
+  RgbdFrame a, b;
+  Eigen::Isometry3d T_a_b;  ///< ground-truth motion (b's camera in a's frame)
+};
+
+/// Two noiseless views of the textured room: frame 0 of the handheld trajectory and a view moved by `motion`.
+ViewPair viewPair(const Eigen::Isometry3d& motion) {
+  synth::SynthOptions so;
+  so.frames = 1;
+  const synth::Generator gen(so);
+  const Eigen::Isometry3d T_world_a = gen.groundTruth()[0].T_world_cam;
+  ViewPair p;
+  p.a = gen.renderAt(T_world_a);
+  p.b = gen.renderAt(T_world_a * motion);
+  p.a.timestamp = 1.0;
+  p.b.timestamp = 1.0 + 1.0 / 30;
+  p.T_a_b = motion;
+  return p;
+}
+
+Eigen::Isometry3d trackPair(const std::string& name, const ViewPair& p, bool* tracked = nullptr) {
+  TrackerConfig c;
+  c.name = name;
+  auto tracker = makeTracker(c, synth::Generator(synth::SynthOptions{}).sensor().camera);
+  tracker->track(p.a);
+  const TrackingResult r = tracker->track(p.b);
+  EXPECT_TRUE(r.T_world_cam.matrix().allFinite());
+  if (tracked) *tracked = r.tracked;
+  return r.T_world_cam;
+}
+
+}  // namespace
+
+TEST(FeatureRegistration, RecoversSmallAndLargeSyntheticMotion) {
+  const PinholeCamera camera = synth::Generator(synth::SynthOptions{}).sensor().camera;
+  Vector6d small, large;
+  small << 0.03, -0.01, 0.02, 0.01, 0.03, -0.01;  // ~2 deg, 4 cm
+  large << 0.25, 0.05, -0.15, 0.05, 0.35, 0.1;     // ~21 deg, 30 cm: beyond ICP's basin from the identity
+  for (const Vector6d& xi : {small, large}) {
+    const ViewPair p = viewPair(se3::exp(xi));
+    for (const char* detector : {"orb", "sift"}) {
+      FeatureOptions o;
+      o.detector = detector;
+      const FeatureFrame fa = extractFeatures(p.a, camera, o), fb = extractFeatures(p.b, camera, o);
+      ASSERT_GT(fa.size(), 100u) << detector;
+      const FeatureRegistration r = registerFeatures(fb, fa, o);
+      ASSERT_TRUE(r.valid) << detector << ": " << r.failure;
+      std::printf("%s, motion %.1f deg %.3f m: %d matches, %d inliers, error %.4f m %.3f deg\n", detector,
+                  so3::angle(p.T_a_b.linear()) * 180 / M_PI, p.T_a_b.translation().norm(), r.matches, r.inliers,
+                  transErr(p.T_a_b, r.T_ref_cur), rotErrDeg(p.T_a_b, r.T_ref_cur));
+      // Keypoint depth is the exact render at the rounded pixel: the sub-pixel offset bounds the accuracy.
+      EXPECT_LT(transErr(p.T_a_b, r.T_ref_cur), 0.02) << detector;
+      EXPECT_LT(rotErrDeg(p.T_a_b, r.T_ref_cur), 1.0) << detector;
+    }
+  }
+}
+
+TEST(FeatureTrackers, FeaturesPlusIcpTracksALargeMotionWhereIcpAloneFails) {
+  Vector6d large;
+  large << 0.25, 0.05, -0.15, 0.05, 0.35, 0.1;
+  const ViewPair p = viewPair(se3::exp(large));
+  bool icp_tracked = false, fi_tracked = false;
+  const Eigen::Isometry3d icp = trackPair("icp-p2l-projective", p, &icp_tracked);
+  const Eigen::Isometry3d fi = trackPair("features+icp", p, &fi_tracked);
+  const Eigen::Isometry3d f = trackPair("features", p);
+  std::printf("large motion: ICP alone %.4f m %.3f deg (tracked %d); features %.4f m %.3f deg; "
+              "features+icp %.5f m %.4f deg\n",
+              transErr(p.T_a_b, icp), rotErrDeg(p.T_a_b, icp), icp_tracked, transErr(p.T_a_b, f),
+              rotErrDeg(p.T_a_b, f), transErr(p.T_a_b, fi), rotErrDeg(p.T_a_b, fi));
+  EXPECT_TRUE(fi_tracked);
+  EXPECT_LT(transErr(p.T_a_b, fi), 0.005);
+  EXPECT_LT(rotErrDeg(p.T_a_b, fi), 0.3);
+  // ICP from the identity ends in a wrong minimum (or gives up).
+  EXPECT_TRUE(!icp_tracked || transErr(p.T_a_b, icp) > 0.05);
+}
+
+TEST(FeatureTrackers, SmallMotionIsAsAccurateAsIcp) {
+  Vector6d small;
+  small << 0.03, -0.01, 0.02, 0.01, 0.03, -0.01;
+  const ViewPair p = viewPair(se3::exp(small));
+  const Eigen::Isometry3d fi = trackPair("features+icp", p);
+  EXPECT_LT(transErr(p.T_a_b, fi), 0.002);
+  EXPECT_LT(rotErrDeg(p.T_a_b, fi), 0.1);
+}
+
+TEST(FeatureTrackers, BlankFrameFailsWithoutCrashing) {
+  Vector6d small;
+  small << 0.03, -0.01, 0.02, 0.01, 0.03, -0.01;
+  ViewPair p = viewPair(se3::exp(small));
+  p.b.depth.fill(0.0f);
+  bool tracked = true;
+  const Eigen::Isometry3d T = trackPair("features+icp", p, &tracked);
+  EXPECT_FALSE(tracked);
+  EXPECT_TRUE(T.matrix().allFinite());
+  p.b.colour = ColourImage();  // no colour at all
+  EXPECT_TRUE(trackPair("features", p, &tracked).matrix().allFinite());
+  EXPECT_FALSE(tracked);
+}
