@@ -13,6 +13,7 @@ for seq in tum_fr1_360_5f tum_fr3_cabinet_kf58; do
   for tracker in icp-p2l-projective features+icp features; do
     for rec in on off; do
       cfg=(); [[ $rec == off ]] && cfg=(--config "$out/no_recovery.yaml")
+      mkdir -p "$out/$seq"
       dir="$out/$seq/$tracker-recovery-$rec"
       "$build/bin/rgbdslam" run --dataset "$data/$seq" --out "$dir" --tracker "$tracker" --quiet "${cfg[@]}" \
         > "$dir.log" 2>&1 || true

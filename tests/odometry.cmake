@@ -7,3 +7,9 @@ rgbdslam_add_test(test_tracker
 rgbdslam_add_test(test_features
   SOURCES test_features.cpp
   DEPS rgbdslam::odometry rgbdslam::synth)
+rgbdslam_add_test(test_recovery
+  SOURCES test_recovery.cpp
+  DEPS rgbdslam::odometry rgbdslam::synth rgbdslam::eval)
+rgbdslam_add_test(test_recovery_pipeline
+  SOURCES test_recovery_pipeline.cpp
+  DEPS rgbdslam::pipeline)

@@ -1,0 +1,363 @@
+// Tracking health, recovery from injected failures (seed 003 Sect. VI-A failsafe) and the Kalman motion prior
+// (Sect. VI-A's proposed successor of constant velocity), against exact synthetic ground truth.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+#include <random>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/eval/metrics.h"
+#include "rgbdslam/odometry/kalman_motion.h"
+#include "rgbdslam/odometry/motion_model.h"
+#include "rgbdslam/odometry/recovery.h"
+#include "rgbdslam/odometry/tracking_health.h"
+#include "rgbdslam/synth/generator.h"
+
+using namespace rgbdslam;
+
+namespace {
+
+double transErr(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) { return (a.inverse() * b).translation().norm(); }
+double rotErrDeg(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
+  return so3::angle((a.inverse() * b).linear()) * 180.0 / M_PI;
+}
+
+Eigen::Isometry3d startPose() {
+  Vector6d xi;
+  xi << 1.0, -0.5, 1.2, 0.3, -0.2, 0.9;
+  return se3::exp(xi);
+}
+
+}  // namespace
+
+// ---- Kalman motion prior
+
+TEST(KalmanMotion, FollowsAKnownConstantVelocityExactly) {
+  Vector6d nu;  // body twist per second
+  nu << 0.4, -0.1, 0.25, 0.3, -0.6, 0.45;
+  const double dt = 1.0 / 30;
+  for (MotionModelKind kind : {MotionModelKind::ConstantVelocity, MotionModelKind::Kalman}) {
+    MotionModel model(kind);
+    double worst = 0;
+    double t = 0;
+    for (int k = 0; k < 40; ++k) {
+      t += (k == 20 ? 2 : 1) * dt;  // one dropped frame: the prediction spans two intervals
+      const Eigen::Isometry3d T = startPose() * se3::exp(nu * t);
+      if (k >= 2) worst = std::max(worst, transErr(T, model.predict(t)) + rotErrDeg(T, model.predict(t)) * 1e-3);
+      model.update(t, T);
+    }
+    EXPECT_LT(worst, 1e-9) << toString(kind);
+  }
+}
+
+TEST(KalmanMotion, NoWorseThanConstantVelocityOnNoisyMeasurements) {
+  // Smoothly varying velocity (sinusoidal accelerations ~0.4 m/s^2, ~60 deg/s^2) measured with 5 mm / 0.3 deg
+  // noise per frame, like tracked poses. Score: one-step prediction (the tracker's initial guess) and the
+  // filtered pose, both against ground truth, RMS over 300 frames.
+  const double dt = 1.0 / 30, sigma_t = 0.005, sigma_r = 0.3 * M_PI / 180;
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  Vector6d nu0, amp;
+  nu0 << 0.3, 0.0, 0.1, 0.0, 0.4, 0.1;
+  amp << 0.2, 0.1, 0.15, 0.4, 0.3, 0.5;
+  Eigen::Isometry3d T = startPose();
+  std::vector<Eigen::Isometry3d> truth, measured;
+  for (int k = 0; k < 300; ++k) {
+    truth.push_back(T);
+    Vector6d n;
+    n << sigma_t * n01(rng), sigma_t * n01(rng), sigma_t * n01(rng), sigma_r * n01(rng), sigma_r * n01(rng),
+        sigma_r * n01(rng);
+    measured.push_back(T * se3::exp(n));
+    const Vector6d nu = nu0 + amp * std::sin(2.0 * k * dt);
+    T = T * se3::exp(nu * dt);
+  }
+  struct Score {
+    double pred_t = 0, pred_r = 0, filt_t = 0, filt_r = 0;
+  };
+  auto run = [&](MotionModelKind kind, const KalmanOptions& ko) {
+    MotionModel model(kind, ko);
+    Score s;
+    int count = 0;
+    for (int k = 0; k < 300; ++k) {
+      const double t = k * dt;
+      if (k >= 10) {  // after the start-up transient of both models
+        const Eigen::Isometry3d p = model.predict(t);
+        s.pred_t += std::pow(transErr(truth[k], p), 2);
+        s.pred_r += std::pow(rotErrDeg(truth[k], p), 2);
+      }
+      model.update(t, measured[k]);
+      if (k >= 10) {
+        const Eigen::Isometry3d f = model.predict(t);  // the state at the last stamp
+        s.filt_t += std::pow(transErr(truth[k], f), 2);
+        s.filt_r += std::pow(rotErrDeg(truth[k], f), 2);
+        ++count;
+      }
+    }
+    for (double* v : {&s.pred_t, &s.pred_r, &s.filt_t, &s.filt_r}) *v = std::sqrt(*v / count);
+    return s;
+  };
+  KalmanOptions matched;  // the filter told the true measurement noise
+  matched.measurement_sigma_translation = sigma_t;
+  matched.measurement_sigma_rotation_deg = sigma_r * 180 / M_PI;
+  const Score cv = run(MotionModelKind::ConstantVelocity, {});
+  const Score kf = run(MotionModelKind::Kalman, matched);
+  const Score kf_default = run(MotionModelKind::Kalman, KalmanOptions{});
+  std::printf("one-step prediction RMS: constant velocity %.2f mm %.3f deg; Kalman %.2f mm %.3f deg "
+              "(default options %.2f mm %.3f deg)\n",
+              cv.pred_t * 1e3, cv.pred_r, kf.pred_t * 1e3, kf.pred_r, kf_default.pred_t * 1e3, kf_default.pred_r);
+  std::printf("filtered pose RMS: measurements %.2f mm %.3f deg; Kalman %.2f mm %.3f deg\n", cv.filt_t * 1e3,
+              cv.filt_r, kf.filt_t * 1e3, kf.filt_r);
+  EXPECT_LT(kf.pred_t, cv.pred_t);
+  EXPECT_LT(kf.pred_r, cv.pred_r);
+  EXPECT_LT(kf_default.pred_t, cv.pred_t);
+  EXPECT_LT(kf_default.pred_r, cv.pred_r);
+  EXPECT_LT(kf.filt_t, cv.filt_t);  // the filtered pose beats the raw measurement
+  EXPECT_LT(kf.filt_r, cv.filt_r);
+}
+
+TEST(MotionModel, RelocaliseKeepsTheVelocityFromBeforeTheFailure) {
+  Vector6d nu;
+  nu << 0.3, 0.0, -0.2, 0.1, 0.5, 0.0;
+  const double dt = 1.0 / 30;
+  auto truth = [&](int k) { return startPose() * se3::exp(nu * (k * dt)); };
+  for (MotionModelKind kind : {MotionModelKind::ConstantVelocity, MotionModelKind::Kalman}) {
+    MotionModel model(kind);
+    for (int k = 0; k < 5; ++k) model.update(k * dt, truth(k));
+    Vector6d junk;
+    junk << 1, 2, 3, 0.5, 0.5, 0.5;
+    model.update(5 * dt, se3::exp(junk));  // a failed frame's wrong pose
+    model.relocalise(5 * dt, truth(5));   // recovered
+    EXPECT_LT(transErr(truth(6), model.predict(6 * dt)), 1e-9) << toString(kind);
+    EXPECT_LT(rotErrDeg(truth(6), model.predict(6 * dt)), 1e-7) << toString(kind);
+  }
+  EXPECT_EQ(parseMotionModel("kalman"), MotionModelKind::Kalman);
+  EXPECT_EQ(toString(MotionModelKind::Kalman), "kalman");
+  EXPECT_THROW(parseMotionModel("ekf"), Error);
+  KalmanOptions bad;
+  bad.acceleration_sigma = 0;
+  EXPECT_THROW(PoseVelocityKalman{bad}, Error);
+}
+
+// ---- Health check
+
+TEST(TrackingHealth, FlagsEachFailureKind) {
+  TrackingResult good;
+  good.inlier_ratio = 0.8;
+  good.rmse = 0.005;
+  good.information = 1e6 * Matrix6d::Identity();
+  const Eigen::Isometry3d predicted = Eigen::Isometry3d::Identity();
+  const HealthOptions o;
+  const double dt = 1.0 / 30;
+  EXPECT_TRUE(checkTrackingHealth(good, &predicted, dt, o).healthy);
+
+  TrackingResult r = good;
+  r.inlier_ratio = 0.05;
+  EXPECT_NE(checkTrackingHealth(r, &predicted, dt, o).reason.find("inlier ratio"), std::string::npos);
+  r = good;
+  r.rmse = 0.2;
+  EXPECT_NE(checkTrackingHealth(r, &predicted, dt, o).reason.find("residual"), std::string::npos);
+  r = good;
+  r.information(0, 0) = 1.0;  // translation along x constrained to 1 m only: a corridor
+  HealthReport h = checkTrackingHealth(r, &predicted, dt, o);
+  EXPECT_NE(h.reason.find("degenerate"), std::string::npos);
+  EXPECT_NEAR(h.translation_std, 1.0, 1e-9);
+  r = good;
+  r.information.row(5).setZero();
+  r.information.col(5).setZero();  // rank deficient
+  EXPECT_NE(checkTrackingHealth(r, &predicted, dt, o).reason.find("degenerate"), std::string::npos);
+  r = good;
+  r.T_world_cam.translation() << 0.2, 0, 0;  // 20 cm off the prediction in one frame: 6 m/s
+  h = checkTrackingHealth(r, &predicted, dt, o);
+  EXPECT_NE(h.reason.find("velocity jump"), std::string::npos);
+  EXPECT_NEAR(h.velocity_change, 6.0, 1e-9);
+  EXPECT_TRUE(checkTrackingHealth(r, &predicted, 10 * dt, o).healthy);  // the same after a 10-frame gap is fine
+  EXPECT_TRUE(checkTrackingHealth(r, nullptr, dt, o).healthy);         // no prediction: no jump check
+  r = good;
+  r.T_world_cam.linear() = so3::exp(Eigen::Vector3d(0, 0.3, 0));  // 17 deg in a frame
+  EXPECT_NE(checkTrackingHealth(r, &predicted, dt, o).reason.find("angular"), std::string::npos);
+  r = good;
+  r.tracked = false;
+  r.message = "ICP: too few inliers";
+  EXPECT_EQ(checkTrackingHealth(r, &predicted, dt, o).reason, "ICP: too few inliers");
+  r = good;
+  r.information.setZero();  // not provided: no degeneracy check
+  EXPECT_TRUE(checkTrackingHealth(r, &predicted, dt, o).healthy);
+}
+
+// ---- Recovery on a synthetic run with injected failures
+
+namespace {
+
+/// One frame of the injected sequence: which generator frame, at which stamp, whether blanked.
+struct Shot {
+  int k;
+  double stamp;
+  bool blank = false;
+  bool no_colour = false;
+};
+
+/// 30 frames of the room on the fast-rotation path (Kinect noise): frames 0-7, then 3 frames dropped (the
+/// stamps skip too), a blank frame (all-zero depth) at k = 13, then after k = 17 a jump: the camera skips 10
+/// frames of its path (~30 deg) while the stamps continue at 30 Hz (a lost stretch of the stream, or a
+/// kidnapped camera).
+constexpr int kJumpAfter = 17, kJumpFrames = 10;
+std::vector<Shot> injectedSequence(const synth::Generator& gen) {
+  std::vector<Shot> shots;
+  int k = 0;
+  double stamp = gen.timestamp(0);
+  for (int i = 0; i < 30; ++i) {
+    Shot s{k, stamp};
+    if (k == 13) s.blank = true;
+    shots.push_back(s);
+    int next = k + 1;
+    if (k == 7) next = k + 4;  // dropped frames
+    if (k == kJumpAfter) next = k + 1 + kJumpFrames;
+    stamp = (k == kJumpAfter) ? stamp + 1.0 / 30 : stamp + (next - k) / 30.0;
+    k = next;
+  }
+  return shots;
+}
+
+struct RunOutcome {
+  Trajectory estimate, truth;
+  int failures = 0, recovered = 0;
+  std::vector<int> recovered_at;
+  bool all_finite = true;
+};
+
+/// Renders are the slow part of these tests: each generator frame is rendered once per process (all tests here
+/// use the same generator options).
+const RgbdFrame& cachedRender(const synth::Generator& gen, int k) {
+  static std::map<int, RgbdFrame> cache;
+  auto it = cache.find(k);
+  if (it == cache.end()) it = cache.emplace(k, gen.render(k)).first;
+  return it->second;
+}
+
+RunOutcome runInjected(Tracker& tracker, const synth::Generator& gen, const std::vector<Shot>& shots) {
+  RunOutcome out;
+  for (std::size_t i = 0; i < shots.size(); ++i) {
+    RgbdFrame f = cachedRender(gen, shots[i].k);
+    f.timestamp = shots[i].stamp;
+    if (shots[i].blank) f.depth.fill(0.0f);
+    if (shots[i].no_colour) f.colour.fill(Rgb8{128, 128, 128});
+    const TrackingResult r = tracker.track(f);
+    out.all_finite = out.all_finite && se3::isValid(r.T_world_cam, 1e-6);
+    if (!r.tracked) ++out.failures;
+    if (r.recovered) {
+      ++out.recovered;
+      out.recovered_at.push_back(int(i));
+    }
+    out.estimate.push_back({shots[i].stamp, r.T_world_cam});
+    out.truth.push_back({shots[i].stamp, gen.groundTruth()[shots[i].k].T_world_cam});
+  }
+  return out;
+}
+
+synth::Generator injectedGenerator() {
+  synth::SynthOptions so;
+  so.frames = 45;
+  so.trajectory = "fast-rotation";
+  so.noise = "kinect";
+  so.seed = 2;
+  return synth::Generator(so);
+}
+
+}  // namespace
+
+TEST(Recovery, InjectedFailuresFinishWithBoundedError) {
+  const synth::Generator gen = injectedGenerator();
+  const auto shots = injectedSequence(gen);
+  const Eigen::Isometry3d jump = gen.groundTruth()[kJumpAfter].T_world_cam.inverse() * gen.groundTruth()[kJumpAfter + 1 + kJumpFrames].T_world_cam;
+  std::printf("injected jump: %.3f m, %.2f deg between consecutive stamps\n", jump.translation().norm(),
+              so3::angle(jump.linear()) * 180 / M_PI);
+  TrackerConfig config;  // icp-p2l-projective, recovery enabled by default
+  auto plain = makeTracker(config, gen.sensor().camera);
+  const RunOutcome without = runInjected(*plain, gen, shots);
+  auto wrapped = withRecovery(makeTracker(config, gen.sensor().camera), config, gen.sensor().camera);
+  const RunOutcome with = runInjected(*wrapped, gen, shots);
+  ASSERT_EQ(with.estimate.size(), shots.size());
+  EXPECT_TRUE(with.all_finite);
+  EXPECT_TRUE(without.all_finite);
+  const AteResult ate_with = computeAte(with.truth, with.estimate);
+  const AteResult ate_without = computeAte(without.truth, without.estimate);
+  std::printf("injected failures: with recovery ATE rmse %.4f m (max %.4f), %d failed, %d recovered (at",
+              ate_with.error.rmse, ate_with.error.max, with.failures, with.recovered);
+  for (int i : with.recovered_at) std::printf(" %d", i);
+  std::printf("); without recovery ATE rmse %.4f m (max %.4f), %d failed\n", ate_without.error.rmse,
+              ate_without.error.max, without.failures);
+  EXPECT_EQ(ate_with.pairs, shots.size());
+  EXPECT_LT(ate_with.error.rmse, 0.02);  // the stated bound: 2 cm RMS over the 30 frames
+  EXPECT_LT(ate_with.error.max, 0.04);
+  EXPECT_GT(ate_without.error.rmse, 3.0 * ate_with.error.rmse);
+  EXPECT_GE(with.recovered, 1);
+  // The blank frame cannot be recovered (no depth): it is a failure with the predicted pose.
+  EXPECT_GE(with.failures, 1);
+}
+
+namespace {
+
+/// A relocaliser that proposes a fixed pose (for the plug-in test: the hypothesis grid goes here).
+class FixedRelocaliser final : public Relocaliser {
+ public:
+  FixedRelocaliser(std::string name, const Eigen::Isometry3d& T) : name_(std::move(name)), T_(T) {}
+  std::string name() const override { return name_; }
+  std::optional<Eigen::Isometry3d> relocalise(const RgbdFrame&, const RgbdFrame&, const Eigen::Isometry3d&,
+                                              const Eigen::Isometry3d&) override {
+    ++calls;
+    return T_;
+  }
+  int calls = 0;
+
+ private:
+  std::string name_;
+  Eigen::Isometry3d T_;
+};
+
+}  // namespace
+
+TEST(Recovery, AddedRelocalisersAreVerifiedBeforeUse) {
+  // The jump frame has no texture (grey colour): features cannot recover it, an added relocaliser can. A wrong
+  // candidate (1 m off) is rejected by the verifying ICP; the right one (close to the truth) is accepted.
+  const synth::Generator gen = injectedGenerator();
+  auto shots = injectedSequence(gen);
+  std::size_t jump_index = 0;
+  for (std::size_t i = 1; i < shots.size(); ++i)
+    if (shots[i].k - shots[i - 1].k > 5) jump_index = i;
+  shots[jump_index].no_colour = true;
+  const Eigen::Isometry3d T_world_cam0 = gen.groundTruth()[0].T_world_cam;
+  const Eigen::Isometry3d truth = T_world_cam0.inverse() * gen.groundTruth()[shots[jump_index].k].T_world_cam;
+  Eigen::Isometry3d wrong = truth, close = truth;
+  wrong.translation() += Eigen::Vector3d(1.0, 0, 0);
+  Vector6d nudge;
+  nudge << 0.01, -0.01, 0.005, 0.005, -0.005, 0.003;
+  close = close * se3::exp(nudge);
+
+  TrackerConfig config;
+  RecoveringTracker tracker(makeTracker(config, gen.sensor().camera), config, gen.sensor().camera);
+  auto liar = std::make_unique<FixedRelocaliser>("liar", wrong);
+  auto oracle = std::make_unique<FixedRelocaliser>("oracle", close);
+  FixedRelocaliser* liar_ptr = liar.get();
+  tracker.addRelocaliser(std::move(liar));
+  tracker.addRelocaliser(std::move(oracle));
+  const std::vector<Shot> head(shots.begin(), shots.begin() + jump_index + 1);
+  RunOutcome out = runInjected(tracker, gen, head);
+  EXPECT_GE(liar_ptr->calls, 1);
+  ASSERT_FALSE(out.recovered_at.empty());
+  EXPECT_EQ(std::size_t(out.recovered_at.back()), jump_index);
+  EXPECT_LT(transErr(truth, out.estimate.back().T_world_cam), 0.02);
+}
+
+TEST(Recovery, DisabledMeansTheTrackerItself) {
+  TrackerConfig config;
+  const PinholeCamera camera = synth::Generator(synth::SynthOptions{}).sensor().camera;
+  config.robust.recovery.enabled = false;
+  auto inner = makeTracker(config, camera);
+  Tracker* raw = inner.get();
+  EXPECT_EQ(withRecovery(std::move(inner), config, camera).get(), raw);
+  config.robust.recovery.widening = 0.5;
+  config.robust.recovery.enabled = true;
+  EXPECT_THROW(RecoveringTracker(makeTracker(config, camera), config, camera), Error);
+  EXPECT_THROW(RecoveringTracker(nullptr, TrackerConfig{}, camera), Error);
+}
