@@ -16,7 +16,7 @@ void validate(const FeatureOptions& o) {
   if (o.detector != "orb" && o.detector != "sift")
     fail("features.detector: unknown detector '{}' (known: orb, sift)", o.detector);
   if (o.max_features < 10) fail("features.max_features must be >= 10 (got {})", o.max_features);
-  if (!(o.ratio > 0.0f && o.ratio <= 1.0f)) fail("features.ratio must be in (0, 1] (got {})", o.ratio);
+  if (!(o.ratio > 0.0 && o.ratio <= 1.0)) fail("features.ratio must be in (0, 1] (got {})", o.ratio);
   if (o.ransac_iterations < 1) fail("features.ransac_iterations must be >= 1 (got {})", o.ransac_iterations);
   if (!(o.inlier_threshold > 0.0)) fail("features.inlier_threshold must be > 0 (got {})", o.inlier_threshold);
   if (o.min_inliers < 3) fail("features.min_inliers must be >= 3 (got {})", o.min_inliers);
@@ -91,7 +91,7 @@ std::vector<FeatureMatch> matchFeatures(const FeatureFrame& current, const Featu
   for (const auto& knn : forward) {
     if (knn.empty()) continue;
     const cv::DMatch& best = knn[0];
-    if (knn.size() > 1 && options.ratio < 1.0f && best.distance >= options.ratio * knn[1].distance) continue;
+    if (knn.size() > 1 && options.ratio < 1.0 && best.distance >= options.ratio * knn[1].distance) continue;
     if (options.cross_check && backward_best[best.trainIdx] != best.queryIdx) continue;
     matches.push_back({best.queryIdx, best.trainIdx});
   }

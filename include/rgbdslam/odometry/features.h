@@ -19,7 +19,7 @@ namespace rgbdslam {
 struct FeatureOptions {
   std::string detector = "orb";   ///< "orb" (binary, Hamming) | "sift" (float, L2)
   int max_features = 1000;        ///< keypoints kept per image (strongest first)
-  float ratio = 0.8f;             ///< Lowe's ratio test on the two nearest descriptors (1 = off)
+  double ratio = 0.8;             ///< Lowe's ratio test on the two nearest descriptors (1 = off)
   bool cross_check = true;        ///< keep a match only if it is also the best in the other direction
   int ransac_iterations = 500;    ///< MSAC cap (adaptive stop at 99.9 % confidence before it)
   double inlier_threshold = 0.03; ///< 3-D distance (m) under which a pair is an MSAC inlier

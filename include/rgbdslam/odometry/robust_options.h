@@ -26,7 +26,7 @@ struct RecoveryOptions {
   /// Widened feature search for re-registration against the last good keyframe: this many times the
   /// keypoints, RANSAC iterations and inlier threshold of `features`, and a ratio test of `widened_ratio`.
   double widening = 2.0;
-  float widened_ratio = 0.9f;
+  double widened_ratio = 0.9;
   /// The verifying ICP may move the candidate by at most this much (seed 003 Sect. VI-A: odometry is
   /// re-established once an ICP alignment "with an extremely small transformation" succeeds).
   double max_refinement_translation = 0.05;  ///< m
