@@ -10,6 +10,8 @@
 #include "rgbdslam/odometry/features.h"
 #include "rgbdslam/odometry/tracker.h"
 #include "rgbdslam/synth/generator.h"
+#include "rgbdslam/io/trajectory.h"
+#include "test_util.h"
 
 using namespace rgbdslam;
 
@@ -223,4 +225,41 @@ TEST(FeatureTrackers, BlankFrameFailsWithoutCrashing) {
   p.b.colour = ColourImage();  // no colour at all
   EXPECT_TRUE(trackPair("features", p, &tracked).matrix().allFinite());
   EXPECT_FALSE(tracked);
+}
+
+TEST(FeatureRegistration, RawColourWithDistortedCameraMatchesUndistortedColour) {
+  // The recovering tracker leaves colour raw when the wrapped tracker ignores it; keypoints are then
+  // undistorted one by one. Both routes must agree with the ground truth on a real fr1 pair (distorted camera).
+  RGBDSLAM_REQUIRE_DATA(folder, "tum_fr1_xyz_pair");
+  const TumDataset dataset(folder);
+  const PinholeCamera& camera = dataset.sensor().camera;
+  ASSERT_FALSE(camera.distortion.isZero());
+  const UndistortMap map = makeUndistortMap(camera);
+  RgbdFrame raw[2], ideal[2];
+  for (int i = 0; i < 2; ++i) {
+    raw[i] = dataset.load(i);
+    raw[i].depth = undistortDepth(raw[i].depth, map);
+    ideal[i] = raw[i];
+    ideal[i].colour = undistortColour(raw[i].colour, map);
+  }
+  ASSERT_TRUE(dataset.groundTruth());
+  Eigen::Isometry3d T0, T1;
+  ASSERT_TRUE(interpolatePose(*dataset.groundTruth(), raw[0].timestamp, T0));
+  ASSERT_TRUE(interpolatePose(*dataset.groundTruth(), raw[1].timestamp, T1));
+  const Eigen::Isometry3d truth = T0.inverse() * T1;
+  const FeatureOptions o;
+  const FeatureRegistration from_raw =
+      registerFeatures(extractFeatures(raw[1], camera, o), extractFeatures(raw[0], camera, o), o);
+  const FeatureRegistration from_ideal = registerFeatures(extractFeatures(ideal[1], camera.ideal(), o),
+                                                          extractFeatures(ideal[0], camera.ideal(), o), o);
+  ASSERT_TRUE(from_raw.valid) << from_raw.failure;
+  ASSERT_TRUE(from_ideal.valid) << from_ideal.failure;
+  std::printf("fr1 pair (motion %.3f m %.2f deg): raw colour %.4f m %.3f deg, undistorted colour %.4f m %.3f deg\n",
+              truth.translation().norm(), so3::angle(truth.linear()) * 180 / M_PI, transErr(truth, from_raw.T_ref_cur),
+              rotErrDeg(truth, from_raw.T_ref_cur), transErr(truth, from_ideal.T_ref_cur),
+              rotErrDeg(truth, from_ideal.T_ref_cur));
+  EXPECT_LT(transErr(truth, from_raw.T_ref_cur), 0.02);
+  EXPECT_LT(rotErrDeg(truth, from_raw.T_ref_cur), 1.0);
+  EXPECT_LT(transErr(truth, from_ideal.T_ref_cur), 0.02);
+  EXPECT_LT(rotErrDeg(truth, from_ideal.T_ref_cur), 1.0);
 }

@@ -42,7 +42,12 @@ FeatureFrame extractFeatures(const RgbdFrame& frame, const PinholeCamera& camera
   out.detected = keypoints.size();
   const DepthImage& depth = frame.depth;
   std::vector<int> keep;
+  const bool raw_colour = !camera.distortion.isZero();
   for (std::size_t i = 0; i < keypoints.size(); ++i) {
+    if (raw_colour) {  // keypoint found in the distorted colour image: move it to the ideal (depth) image
+      const Eigen::Vector2d ideal = camera.undistortPixel({keypoints[i].pt.x, keypoints[i].pt.y});
+      keypoints[i].pt = cv::Point2f(float(ideal.x()), float(ideal.y()));
+    }
     const int u = int(std::floor(keypoints[i].pt.x + 0.5f)), v = int(std::floor(keypoints[i].pt.y + 0.5f));
     if (!depth.inside(u, v)) continue;
     const float z = depth(u, v);

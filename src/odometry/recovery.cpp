@@ -9,7 +9,7 @@ namespace rgbdslam {
 
 FeatureRelocaliser::FeatureRelocaliser(const FeatureOptions& features, const RecoveryOptions& recovery,
                                        const PinholeCamera& camera)
-    : options_(features), camera_(camera.ideal()) {
+    : options_(features), camera_(camera) {
   // Sect. VI-A asks for a return to the last good frame; the wider baseline that implies gets a wider search.
   const double w = std::max(1.0, recovery.widening);
   options_.max_features = int(std::lround(features.max_features * w));
@@ -46,7 +46,11 @@ RecoveringTracker::RecoveringTracker(std::unique_ptr<Tracker> inner, const Track
     fail("recovery.max_refinement_translation and max_refinement_rotation_deg must be > 0");
   if (ro.max_failures_before_rekey < 1)
     fail("recovery.max_failures_before_rekey must be >= 1 (got {})", ro.max_failures_before_rekey);
-  relocalisers_.push_back(std::make_unique<FeatureRelocaliser>(config_.robust.features, ro, camera_));
+  // The pipeline undistorts colour only for trackers that use it (usesColour() below follows the wrapped
+  // tracker, so recovery costs nothing per frame); otherwise the relocaliser undistorts its keypoints.
+  const bool raw_colour = !inner_->usesColour() && !camera.distortion.isZero();
+  relocalisers_.push_back(
+      std::make_unique<FeatureRelocaliser>(config_.robust.features, ro, raw_colour ? camera : camera_));
 }
 
 void RecoveringTracker::addRelocaliser(std::unique_ptr<Relocaliser> relocaliser) {

@@ -40,8 +40,11 @@ struct FeatureFrame {
   std::size_t size() const { return points.size(); }
 };
 
-/// Detects and describes keypoints on the colour image and back-projects those with valid depth through
-/// `camera` (ideal pinhole). A frame without colour or depth gives an empty FeatureFrame (no throw).
+/// Detects and describes keypoints on the colour image and back-projects those with valid depth (always the
+/// ideal, undistorted depth image) through `camera`. A camera with distortion coefficients means the colour
+/// image is still raw: keypoints are then undistorted (camera.undistortPixel) before the depth look-up, which
+/// is far cheaper than undistorting the whole colour image. A frame without colour or depth gives an empty
+/// FeatureFrame (no throw).
 FeatureFrame extractFeatures(const RgbdFrame& frame, const PinholeCamera& camera, const FeatureOptions& options);
 
 struct FeatureMatch {

@@ -31,7 +31,8 @@ class Relocaliser {
 };
 
 /// Feature re-registration against the keyframe with a widened search: RecoveryOptions::widening times the
-/// keypoints, MSAC iterations and inlier threshold of FeatureOptions, and the looser widened_ratio.
+/// keypoints, inlier threshold and (squared) MSAC iterations of FeatureOptions, and the looser widened_ratio.
+/// `camera`: ideal when the frames' colour is undistorted, with its distortion when the colour is raw.
 class FeatureRelocaliser final : public Relocaliser {
  public:
   FeatureRelocaliser(const FeatureOptions& features, const RecoveryOptions& recovery, const PinholeCamera& camera);
@@ -59,7 +60,9 @@ class RecoveringTracker final : public Tracker {
   void addRelocaliser(std::unique_ptr<Relocaliser> relocaliser);
 
   std::string name() const override { return inner_->name(); }
-  bool usesColour() const override { return true; }  // the feature relocaliser needs colour
+  /// As the wrapped tracker: when it ignores colour, the frames' colour stays raw (distorted) and the feature
+  /// relocaliser undistorts its keypoints instead (extractFeatures).
+  bool usesColour() const override { return inner_->usesColour(); }
   TrackingResult track(const RgbdFrame& frame) override;
   bool relocalise(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) override;
 
