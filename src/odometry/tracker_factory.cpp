@@ -1,4 +1,5 @@
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/odometry/feature_tracker.h"
 #include "rgbdslam/odometry/frame_to_frame_icp.h"
 #include "rgbdslam/odometry/frame_to_frame_registration.h"
 #include "rgbdslam/odometry/grid_tracker.h"
@@ -13,6 +14,7 @@ std::vector<std::string> trackerNames() {
   names.push_back("gicp");
   names.push_back("nicp");
   for (const char* grid : {"grid", "grid+icp"}) names.push_back(grid);
+  for (const auto& n : featureTrackerNames()) names.push_back(n);
   return names;
 }
 
@@ -23,6 +25,7 @@ std::unique_ptr<Tracker> makeTracker(const TrackerConfig& config, const PinholeC
     return std::make_unique<FrameToFrameIcpTracker>(projective, camera);
   }
   if (config.name == "grid" || config.name == "grid+icp") return std::make_unique<GridTracker>(config, camera, config.name == "grid+icp");
+  if (auto features = makeFeatureTracker(config, camera)) return features;
   TrackerConfig c = config;
   if (configureRegistrationTracker(config.name, c.registration))
     return std::make_unique<FrameToFrameRegistrationTracker>(c, camera);
