@@ -62,6 +62,11 @@ class BruteForceSearch final : public NearestNeighbourSearch<D> {
     const SoaPoints<D>& points = this->points();
     for (int q = begin; q < end; ++q) {
       if (!this->finiteQuery(queries[q])) continue;
+      if (k == 1) {  // the ICP case: one fused scan, the minimum kept in registers
+        const NearestInRange nearest = nearestInRange<D>(queries[q].data(), points, 0, points.size(), max_squared);
+        if (nearest.position >= 0) out[q - begin] = {nearest.position, nearest.squared_distance};
+        continue;
+      }
       KBest best(out + static_cast<std::size_t>(q - begin) * k, k, max_squared);
       scanRange<D>(queries[q].data(), points, 0, points.size(), nullptr, best);
     }

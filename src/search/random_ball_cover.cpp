@@ -24,6 +24,7 @@ RandomBallCover<D> buildRandomBallCover(const SoaPoints<D>& points, int represen
   if (representatives < 1 || representatives > n)
     fail("random ball cover: {} representatives for {} fixed points (need 1..N)", representatives, n);
   const int r_count = representatives;
+  constexpr float kInfinity = std::numeric_limits<float>::infinity();
   RandomBallCover<D> cover;
 
   // Fig. 3(a): representatives drawn at random from the fixed set (partial Fisher-Yates; '%' keeps the draw
@@ -45,14 +46,12 @@ RandomBallCover<D> buildRandomBallCover(const SoaPoints<D>& points, int represen
   std::vector<float> owner_squared(n);
   constexpr int kBlock = 256;
   parallelFor(0, (n + kBlock - 1) / kBlock, [&](int b) {
-    std::vector<float> distances(r_count);
     float query[D];
     for (int i = b * kBlock, end = std::min(n, i + kBlock); i < end; ++i) {
       for (int d = 0; d < D; ++d) query[d] = points.row(d)[i];
-      squaredDistances<D>(query, cover.representatives, 0, r_count, distances.data());
-      const int r = argMin(distances.data(), r_count);
-      owner[i] = r;
-      owner_squared[i] = distances[r];
+      const NearestInRange nearest = nearestInRange<D>(query, cover.representatives, 0, r_count, kInfinity);
+      owner[i] = std::max(0, nearest.position);  // finite points have finite distances: always found
+      owner_squared[i] = nearest.squared_distance;
     }
   });
 
@@ -108,6 +107,23 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
   void searchBlock(std::span<const Point> queries, int begin, int end, int k, float max_squared,
                    Neighbour* out) const override {
     const int r_count = cover_.size();
+    if (k == 1 && !exact_) {
+      // The ICP case of the one-shot approximate search: two fused 1-NN scans (Fig. 3(e), 3(f)).
+      for (int q = begin; q < end; ++q) {
+        if (!this->finiteQuery(queries[q])) continue;
+        const float* query = queries[q].data();
+        const NearestInRange rep = nearestInRange<D>(query, cover_.representatives, 0, r_count,
+                                                     std::numeric_limits<float>::infinity());
+        if (rep.position < 0) continue;
+        const int list_begin = cover_.offsets[rep.position];
+        const NearestInRange nearest =
+            nearestInRange<D>(query, cover_.permuted, list_begin, cover_.offsets[rep.position + 1], max_squared);
+        // Within a list the ids ascend, so the lowest slot on a tie is the lowest id.
+        if (nearest.position >= 0)
+          out[q - begin] = {cover_.permuted_ids[list_begin + nearest.position], nearest.squared_distance};
+      }
+      return;
+    }
     std::vector<float> rep_squared(r_count), rep_distance(exact_ ? r_count : 0), sorted(k > 1 ? r_count : 0);
     for (int q = begin; q < end; ++q) {
       if (!this->finiteQuery(queries[q])) continue;

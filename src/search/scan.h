@@ -3,20 +3,21 @@
 #include <algorithm>
 #include <limits>
 
+#include "nearest_kernel.h"
 #include "rgbdslam/search/nearest_neighbour.h"
 
 namespace rgbdslam::search_detail {
 
-/// Squared distances from query to points[begin, begin + count) into out[0, count). The coordinate loop is
-/// unrolled so the point loop is unit-stride in every row and vectorises (one pass, one store per point); per
-/// point it performs exactly squaredDistance()'s operations, in the same order.
+/// Squared distances from query to the `count` points whose coordinate d is rows[d][j] into out[0, count). The
+/// coordinate loop is unrolled so the point loop is unit-stride in every row and vectorises (one pass, one store
+/// per point); per point it performs exactly squaredDistance()'s operations, in the same order.
 template <int D>
-inline void squaredDistances(const float* query, const SoaPoints<D>& points, int begin, int count,
-                             float* __restrict out) {
+inline void squaredDistancesPortable(const float* query, const float* const* rows_in, int count,
+                                     float* __restrict out) {
   const float* __restrict rows[D];
   float q[D];
   for (int d = 0; d < D; ++d) {
-    rows[d] = points.row(d) + begin;
+    rows[d] = rows_in[d];
     q[d] = query[d];
   }
   for (int j = 0; j < count; ++j) {
@@ -28,6 +29,23 @@ inline void squaredDistances(const float* query, const SoaPoints<D>& points, int
     }
     out[j] = acc;
   }
+}
+
+/// The same for points[begin, begin + count), by the fastest kernel of nearest_kernel.h (identical results).
+template <int D>
+inline void squaredDistances(const float* query, const SoaPoints<D>& points, int begin, int count, float* out) {
+  const float* rows[D];
+  for (int d = 0; d < D; ++d) rows[d] = points.row(d) + begin;
+  squaredDistancesInRows<D>(query, rows, count, out);
+}
+
+/// Nearest of points[begin, end) within max_squared (lowest position on ties), position relative to begin.
+template <int D>
+inline NearestInRange nearestInRange(const float* query, const SoaPoints<D>& points, int begin, int end,
+                                     float max_squared) {
+  const float* rows[D];
+  for (int d = 0; d < D; ++d) rows[d] = points.row(d) + begin;
+  return nearestInRows<D>(query, rows, end - begin, max_squared);
 }
 
 /// The k best (squared distance, index) pairs seen so far, ascending, in a caller's slot array pre-filled with

@@ -1,0 +1,33 @@
+#pragma once
+// The 1-NN scan kernel of the brute-force runs in seed 000 Sect. 3.3 / 4.2 (first tier: nearest representative;
+// second tier: nearest entry of one contiguous list of the permuted database; also the construction's
+// landmark-to-representative mapping and the plain brute force). An AVX-512 version (16 points per step, the
+// running minimum kept in registers, no distance buffer) is chosen at run time when the CPU has it; a portable
+// version otherwise. Both perform exactly squaredDistance()'s operations (subtract, multiply, add, coordinate
+// by coordinate; the module is compiled with -ffp-contract=off so no multiply-add is fused), so every kernel
+// returns the same point and the same distance bit for bit.
+#include <limits>
+
+namespace rgbdslam::search_detail {
+
+/// Result of a scan: position within the scanned range (-1: none) and its squared distance.
+struct NearestInRange {
+  int position = -1;
+  float squared_distance = std::numeric_limits<float>::infinity();
+};
+
+/// The nearest of the `count` points whose coordinate d is rows[d][j], j = 0..count-1, with squared distance
+/// <= max_squared; on equal distances the lowest position. {-1, +inf} when none qualifies.
+template <int D>
+NearestInRange nearestInRows(const float* query, const float* const* rows, int count, float max_squared);
+
+/// Squared distances of the `count` points to query into out[0, count), like squaredDistances() in scan.h.
+template <int D>
+void squaredDistancesInRows(const float* query, const float* const* rows, int count, float* out);
+
+/// Which kernel runs: true = the AVX-512 one where the CPU supports it. Tests switch it off to compare the two.
+bool vectorKernelsAvailable();
+bool vectorKernelsEnabled();
+void setVectorKernelsEnabled(bool enabled);
+
+}  // namespace rgbdslam::search_detail
