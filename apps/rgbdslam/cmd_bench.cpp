@@ -76,7 +76,7 @@ void runBenchIcp(const BenchIcpFlags& f) {
   exact.search = "kdtree";  // exact, and identical to brute force (test_search)
 
   const std::size_t pairs = f.pairs > 0 ? std::min<std::size_t>(f.pairs, dataset.size() - 1) : dataset.size() - 1;
-  std::vector<double> construction, iteration, total, mapping, prepare_ms;
+  std::vector<double> construction, iteration, association, total, mapping, prepare_ms;
   RegistrationCloud previous = prepare(dataset, map.get(), 0, lo);
   for (std::size_t i = 1; i <= pairs; ++i) {
     Timer t;
@@ -85,6 +85,7 @@ void runBenchIcp(const BenchIcpFlags& f) {
     const RegistrationResult r = registerClouds(current, previous, Eigen::Isometry3d::Identity(), ro);
     construction.push_back(r.construction_ms);
     for (double ms : r.iteration_ms) iteration.push_back(ms);
+    for (double ms : r.association_ms) association.push_back(ms);
     total.push_back(r.total_ms);
     if (ro.search == "kdtree" || ro.search == "bf" || ro.search == "rbc-exact") {
       mapping.push_back(0.0);
@@ -107,15 +108,16 @@ void runBenchIcp(const BenchIcpFlags& f) {
                             {"pairs", pairs},
                             {"construction_ms", median(construction)},
                             {"iteration_ms", median(iteration)},
+                            {"association_ms", median(association)},
                             {"total_ms", median(total)},
                             {"prepare_ms", median(prepare_ms)},
                             {"mapping_error_mm", mean_mapping}};
   std::cout << fmt::format(
-      "{} pairs, {} landmarks, nn {}, R {}, {} iterations: construction {:.2f} ms, iteration {:.2f} ms, total "
-      "{:.2f} ms per pair (medians; landmark preparation {:.2f} ms not included); mapping error vs exact "
+      "{} pairs, {} landmarks, nn {}, R {}, {} iterations: construction {:.2f} ms, iteration {:.2f} ms (of which "
+      "association {:.2f} ms), total {:.2f} ms per pair (medians; landmark preparation {:.2f} ms not included); mapping error vs exact "
       "{:.4f} mm\n",
       pairs, f.landmarks, f.nn, f.representatives, f.iterations, median(construction), median(iteration),
-      median(total), median(prepare_ms), mean_mapping);
+      median(association), median(total), median(prepare_ms), mean_mapping);
   if (!f.json.empty()) writeFileAtomic(f.json, j.dump(2) + "\n");
 }
 

@@ -222,6 +222,54 @@ struct NormalEquations {
   }
 };
 
+/// Point-to-point (Eq. 6) sufficient statistics of weighted pairs at a pose: with q = T p, t the target point,
+/// r = q - t and J = [I, -q^], everything the normal equations and Horn's closed form need comes from these sums,
+/// so one pass over the pairs serves both (instead of a 6x6 product per pair plus Horn's two passes).
+struct PointSums {
+  double weight = 0.0;
+  Eigen::Vector3d q = Eigen::Vector3d::Zero(), t = Eigen::Vector3d::Zero();
+  Eigen::Vector3d r = Eigen::Vector3d::Zero(), q_cross_r = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d qq = Eigen::Matrix3d::Zero(), qt = Eigen::Matrix3d::Zero();
+  double cost = 0.0;
+  int rows = 0;
+  PointSums& operator+=(const PointSums& o) {
+    weight += o.weight;
+    q += o.q;
+    t += o.t;
+    r += o.r;
+    q_cross_r += o.q_cross_r;
+    qq += o.qq;
+    qt += o.qt;
+    cost += o.cost;
+    rows += o.rows;
+    return *this;
+  }
+  void add(double w, const Eigen::Vector3d& qi, const Eigen::Vector3d& ti) {
+    const Eigen::Vector3d ri = qi - ti;
+    weight += w;
+    q += w * qi;
+    t += w * ti;
+    r += w * ri;
+    q_cross_r += w * qi.cross(ri);
+    qq.noalias() += (w * qi) * qi.transpose();
+    qt.noalias() += (w * qi) * ti.transpose();
+    cost += w * ri.squaredNorm();
+    rows += 3;
+  }
+  /// J^T W J = sum w [[I, -q^], [q^, |q|^2 I - q q^T]], J^T W r = sum w [r; q x r].
+  NormalEquations normalEquations() const {
+    NormalEquations ne;
+    ne.H.topLeftCorner<3, 3>() = weight * Eigen::Matrix3d::Identity();
+    ne.H.topRightCorner<3, 3>() = -so3::hat(q);
+    ne.H.bottomLeftCorner<3, 3>() = so3::hat(q);
+    ne.H.bottomRightCorner<3, 3>() = qq.trace() * Eigen::Matrix3d::Identity() - qq;
+    ne.g << r, q_cross_r;
+    ne.cost = cost;
+    ne.rows = rows;
+    return ne;
+  }
+};
+
 template <int Rows>
 void addRows(NormalEquations& acc, double w, const Vector6d& r, const Matrix6d& J) {
   const auto Jr = J.template topRows<Rows>();
@@ -339,8 +387,21 @@ class Engine {
     return w;
   }
 
+  /// Point-to-point sums over the pairs at pose T (deterministic reduction, like accumulate()).
+  PointSums pointSums(const Eigen::Isometry3d& T, const std::vector<Pair>& pairs, const std::vector<double>& w) const {
+    return tbb::parallel_deterministic_reduce(
+        tbb::blocked_range<int>(0, static_cast<int>(pairs.size()), 1024), PointSums{},
+        [&](const tbb::blocked_range<int>& range, PointSums acc) {
+          for (int k = range.begin(); k != range.end(); ++k)
+            if (w[k] > 0.0) acc.add(w[k], T * source_points_[pairs[k].source], target_points_[pairs[k].target]);
+          return acc;
+        },
+        [](PointSums a, const PointSums& b) { return a += b; });
+  }
+
   NormalEquations accumulate(const Eigen::Isometry3d& T, const std::vector<Pair>& pairs, const std::vector<double>& w,
                              bool with_jacobian) const {
+    if (o_.metric == RegistrationMetric::PointToPoint) return pointSums(T, pairs, w).normalEquations();
     // Deterministic reduction (fixed blocks, fixed join tree): the same pairs give bit-identical systems on every
     // run and thread count, so exact search backends reproduce brute force exactly.
     const auto add = [&](int k, NormalEquations& acc) {
@@ -412,21 +473,25 @@ class Associator {
     const Eigen::Isometry3f Tf = T.cast<float>();
     const Landmarks& s = source_.landmarks;
     const float geometry_weight = std::sqrt(1.0f - o_.alpha), colour_weight = std::sqrt(o_.alpha);
-    for (std::size_t i = 0; i < source_.size(); ++i) {
-      const Eigen::Vector3f q = Tf * Eigen::Vector3f(s.x[i], s.y[i], s.z[i]);
-      if constexpr (D == 3) {
-        queries_[i] = q;
-      } else {
-        // Element-wise: GCC 12 mis-warns on the comma initialiser of a 6-vector from a 3-vector.
-        Point& x = queries_[i];
-        x[0] = geometry_weight * q.x();
-        x[1] = geometry_weight * q.y();
-        x[2] = geometry_weight * q.z();
-        x[3] = colour_weight * s.r[i];
-        x[4] = colour_weight * s.g[i];
-        x[5] = colour_weight * s.b[i];
+    const int n = static_cast<int>(source_.size());
+    constexpr int kGrain = 1024;  // points per task of the per-point loops below
+    parallelFor(0, (n + kGrain - 1) / kGrain, [&](int b) {
+      for (int i = b * kGrain, end = std::min(n, i + kGrain); i < end; ++i) {
+        const Eigen::Vector3f q = Tf * Eigen::Vector3f(s.x[i], s.y[i], s.z[i]);
+        if constexpr (D == 3) {
+          queries_[i] = q;
+        } else {
+          // Element-wise: GCC 12 mis-warns on the comma initialiser of a 6-vector from a 3-vector.
+          Point& x = queries_[i];
+          x[0] = geometry_weight * q.x();
+          x[1] = geometry_weight * q.y();
+          x[2] = geometry_weight * q.z();
+          x[3] = colour_weight * s.r[i];
+          x[4] = colour_weight * s.g[i];
+          x[5] = colour_weight * s.b[i];
+        }
       }
-    }
+    });
     // delta bounds the Eq. 4 distance (Sect. 4.1); in 3-D it coincides with a second d_max.
     search_->knn(std::span<const Point>(queries_), 1, neighbours_, std::isfinite(o_.delta) ? o_.delta : Search::kNoLimit);
     const bool check_normals = o_.max_normal_angle > 0.0f && source_.hasNormals() && target_.hasNormals();
@@ -435,26 +500,36 @@ class Associator {
                                  source_.curvature.size() == source_.size() &&
                                  target_.curvature.size() == target_.size();
     const double max_d2 = static_cast<double>(o_.max_distance) * o_.max_distance;
+    // Rejection tests in parallel into per-point flags, then an ordered compaction (same pairs, same order).
+    keep_.resize(source_.size());
+    parallelFor(0, (n + kGrain - 1) / kGrain, [&](int b) {
+      for (int i = b * kGrain, end = std::min(n, i + kGrain); i < end; ++i)
+        keep_[i] = accept(T, i, max_d2, check_normals, min_cos, check_curvature);
+    });
     std::vector<Pair> pairs;
     pairs.reserve(source_.size());
-    for (std::size_t i = 0; i < source_.size(); ++i) {
-      const Neighbour& nb = neighbours_[i];
-      if (!nb.found()) continue;
-      const Eigen::Vector3d q = T * engine_.sourcePoints()[i];
-      if ((q - engine_.targetPoints()[nb.index]).squaredNorm() > max_d2) continue;
-      if (check_normals && (T.linear() * engine_.sourceNormals()[i]).dot(engine_.targetNormals()[nb.index]) < min_cos)
-        continue;
-      if (check_curvature) {
-        // NICP's matching test on the surface variation (Serafin & Grisetti Sect. IV): similar curvature only.
-        const double a = std::max(1e-6f, source_.curvature[i]), b = std::max(1e-6f, target_.curvature[nb.index]);
-        if (std::max(a, b) / std::min(a, b) > o_.nicp_max_curvature_ratio) continue;
-      }
-      pairs.push_back({static_cast<int>(i), nb.index});
-    }
+    for (int i = 0; i < n; ++i)
+      if (keep_[i]) pairs.push_back({i, neighbours_[i].index});
     return pairs;
   }
 
  private:
+  bool accept(const Eigen::Isometry3d& T, int i, double max_d2, bool check_normals, double min_cos,
+              bool check_curvature) const {
+    const Neighbour& nb = neighbours_[i];
+    if (!nb.found()) return false;
+    const Eigen::Vector3d q = T * engine_.sourcePoints()[i];
+    if ((q - engine_.targetPoints()[nb.index]).squaredNorm() > max_d2) return false;
+    if (check_normals && (T.linear() * engine_.sourceNormals()[i]).dot(engine_.targetNormals()[nb.index]) < min_cos)
+      return false;
+    if (check_curvature) {
+      // NICP's matching test on the surface variation (Serafin & Grisetti Sect. IV): similar curvature only.
+      const double a = std::max(1e-6f, source_.curvature[i]), b = std::max(1e-6f, target_.curvature[nb.index]);
+      if (std::max(a, b) / std::min(a, b) > o_.nicp_max_curvature_ratio) return false;
+    }
+    return true;
+  }
+
   using Search = NearestNeighbourSearch<D>;
   const RegistrationCloud& source_;
   const RegistrationCloud& target_;
@@ -463,28 +538,20 @@ class Associator {
   std::unique_ptr<Search> search_;
   std::vector<Point> queries_;
   std::vector<Neighbour> neighbours_;
+  std::vector<char> keep_;
   double construction_ms_ = 0.0;
 };
 
 /// Horn's closed form (1987) for the weighted point-to-point problem of Eq. 6 on fixed pairs: the unit quaternion
 /// is the eigenvector of the largest eigenvalue of the symmetric 4x4 matrix N built from the cross-covariance.
 /// Returns the increment dT with t ~ dT q for the current source points q = T p.
-Eigen::Isometry3d hornIncrement(const Engine& engine, const Eigen::Isometry3d& T, const std::vector<Pair>& pairs,
-                                const std::vector<double>& w) {
-  double weight_sum = 0.0;
-  Eigen::Vector3d q_mean = Eigen::Vector3d::Zero(), t_mean = Eigen::Vector3d::Zero();
-  for (std::size_t k = 0; k < pairs.size(); ++k) {
-    weight_sum += w[k];
-    q_mean += w[k] * (T * engine.sourcePoints()[pairs[k].source]);
-    t_mean += w[k] * engine.targetPoints()[pairs[k].target];
-  }
+/// The cross-covariance comes from the one-pass sums: sum w (q - q_mean)(t - t_mean)^T = sum w q t^T - W q_mean
+/// t_mean^T (double precision; landmark coordinates are metres, so the cancellation is harmless).
+Eigen::Isometry3d hornIncrement(const PointSums& sums) {
+  const double weight_sum = sums.weight;
   if (!(weight_sum > 0.0)) return Eigen::Isometry3d::Identity();
-  q_mean /= weight_sum;
-  t_mean /= weight_sum;
-  Eigen::Matrix3d S = Eigen::Matrix3d::Zero();  // S_ab = sum w q'_a t'_b
-  for (std::size_t k = 0; k < pairs.size(); ++k)
-    S.noalias() += w[k] * (T * engine.sourcePoints()[pairs[k].source] - q_mean) *
-                   (engine.targetPoints()[pairs[k].target] - t_mean).transpose();
+  const Eigen::Vector3d q_mean = sums.q / weight_sum, t_mean = sums.t / weight_sum;
+  const Eigen::Matrix3d S = sums.qt - weight_sum * q_mean * t_mean.transpose();  // S_ab = sum w q'_a t'_b
   const double xx = S(0, 0), xy = S(0, 1), xz = S(0, 2), yx = S(1, 0), yy = S(1, 1), yz = S(1, 2), zx = S(2, 0),
                zy = S(2, 1), zz = S(2, 2);
   Eigen::Matrix4d N;
@@ -538,12 +605,16 @@ RegistrationResult registerWith(const RegistrationCloud& source, const Registrat
                                 iteration, o.min_inliers));
     w = engine.weights(T, pairs);
     Eigen::Isometry3d dT = Eigen::Isometry3d::Identity();
-    const NormalEquations ne = engine.accumulate(T, pairs, w, true);
+    // Horn: one pass gives both the system (for the degeneracy test) and the closed form's sums.
+    PointSums sums;
+    if (o.solver == RegistrationSolver::Horn) sums = engine.pointSums(T, pairs, w);
+    const NormalEquations ne =
+        o.solver == RegistrationSolver::Horn ? sums.normalEquations() : engine.accumulate(T, pairs, w, true);
     if (degenerate(ne.H, o.min_eigenvalue_ratio))
       return finish(fmt::format("degenerate geometry at iteration {}: J^T W J is rank-deficient for {}", iteration,
                                 toString(o.metric)));
     if (o.solver == RegistrationSolver::Horn) {
-      dT = hornIncrement(engine, T, pairs, w);
+      dT = hornIncrement(sums);
     } else if (o.solver == RegistrationSolver::GaussNewton) {
       const Vector6d step = -ne.H.ldlt().solve(ne.g);
       dT = se3::exp(step);

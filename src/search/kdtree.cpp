@@ -46,7 +46,7 @@ struct KBestResultSet {
     best.offer(static_cast<int>(index), distance);
     return true;
   }
-  float worstDist() const { return std::nextafter(best.bound(), std::numeric_limits<float>::infinity()); }
+  float worstDist() const { return nextFloatUp(best.bound()); }
   bool full() const { return best.full(); }
 };
 

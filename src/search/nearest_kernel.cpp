@@ -70,7 +70,7 @@ __attribute__((target("avx512f"))) NearestInRange nearestAvx512(const float* que
                                                                  int count, float max_squared) {
   __m512 q[D];
   for (int d = 0; d < D; ++d) q[d] = _mm512_set1_ps(query[d]);
-  const float start = std::nextafter(max_squared, std::numeric_limits<float>::infinity());
+  const float start = nextFloatUp(max_squared);
   __m512 best = _mm512_set1_ps(start);
   __m512i best_position = _mm512_set1_epi32(-1);
   __m512i position = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);

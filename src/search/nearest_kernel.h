@@ -6,9 +6,18 @@
 // version otherwise. Both perform exactly squaredDistance()'s operations (subtract, multiply, add, coordinate
 // by coordinate; the module is compiled with -ffp-contract=off so no multiply-add is fused), so every kernel
 // returns the same point and the same distance bit for bit.
+#include <bit>
+#include <cstdint>
 #include <limits>
 
 namespace rgbdslam::search_detail {
+
+/// The next float above a non-negative x (+inf stays +inf): std::nextafter without the libm call, which showed
+/// up in profiles of the per-query scans.
+inline float nextFloatUp(float x) {
+  if (!(x < std::numeric_limits<float>::infinity())) return x;
+  return std::bit_cast<float>(std::bit_cast<std::uint32_t>(x) + 1u);
+}
 
 /// Result of a scan: position within the scanned range (-1: none) and its squared distance.
 struct NearestInRange {
