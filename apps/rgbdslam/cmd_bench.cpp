@@ -8,6 +8,9 @@
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <tbb/global_control.h>
+
+#include <ctime>
 
 #include "commands.h"
 #include "rgbdslam/core/error.h"
@@ -22,9 +25,18 @@ namespace {
 
 struct BenchIcpFlags {
   std::string dataset, json, nn = "rbc-approx", metric = "point-to-point", solver = "horn";
-  int landmarks = 16384, representatives = 0, iterations = 20, pairs = 0;
-  float alpha = 0.8f, max_distance = 0.1f;
+  int landmarks = 16384, representatives = 0, iterations = 20, pairs = 0, threads = 0;
+  float alpha = 0.8f, max_distance = 0.1f, overlap = 0.0f;
+  bool mapping_error = true;
 };
+
+/// CPU time of the whole process (all threads), in ms: with --threads 1 the work of a registration, independent
+/// of how busy a shared machine is.
+double processCpuMs() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return 1e3 * double(t.tv_sec) + 1e-6 * double(t.tv_nsec);
+}
 
 /// numpy's median (tum::median), 0 for no samples so reports never hold NaN.
 double median(std::vector<double> v) { return v.empty() ? 0.0 : tum::median(std::move(v)); }
@@ -54,6 +66,10 @@ double mappingErrorMm(const RegistrationCloud& source, const Eigen::Isometry3d& 
 }
 
 void runBenchIcp(const BenchIcpFlags& f) {
+  if (f.threads < 0) fail("bench icp: --threads {} must be >= 0 (0 = all cores)", f.threads);
+  std::unique_ptr<tbb::global_control> threads;
+  if (f.threads > 0)
+    threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, f.threads);
   const TumDataset dataset(f.dataset);
   if (dataset.size() < 2) fail("bench icp: {} has fewer than 2 frames", f.dataset);
   const SensorConfig& sensor = dataset.sensor();
@@ -66,6 +82,7 @@ void runBenchIcp(const BenchIcpFlags& f) {
   ro.solver = parseRegistrationSolver(f.solver);
   ro.search = f.nn;
   ro.search_options.representatives = f.representatives;
+  ro.search_options.overlap = f.overlap;
   ro.alpha = sensor.colour_registered ? f.alpha : 0.0f;
   ro.max_distance = f.max_distance;
   ro.max_iterations = f.iterations;
@@ -76,18 +93,21 @@ void runBenchIcp(const BenchIcpFlags& f) {
   exact.search = "kdtree";  // exact, and identical to brute force (test_search)
 
   const std::size_t pairs = f.pairs > 0 ? std::min<std::size_t>(f.pairs, dataset.size() - 1) : dataset.size() - 1;
-  std::vector<double> construction, iteration, association, total, mapping, prepare_ms;
+  std::vector<double> construction, iteration, association, total, cpu, mapping, prepare_ms;
   RegistrationCloud previous = prepare(dataset, map.get(), 0, lo);
   for (std::size_t i = 1; i <= pairs; ++i) {
     Timer t;
     RegistrationCloud current = prepare(dataset, map.get(), i, lo);
     prepare_ms.push_back(t.elapsedMs());
+    const double cpu_start = processCpuMs();
     const RegistrationResult r = registerClouds(current, previous, Eigen::Isometry3d::Identity(), ro);
+    cpu.push_back(processCpuMs() - cpu_start);
     construction.push_back(r.construction_ms);
     for (double ms : r.iteration_ms) iteration.push_back(ms);
     for (double ms : r.association_ms) association.push_back(ms);
     total.push_back(r.total_ms);
-    if (ro.search == "kdtree" || ro.search == "bf" || ro.search == "rbc-exact") {
+    if (!f.mapping_error) {
+    } else if (ro.search == "kdtree" || ro.search == "bf" || ro.search == "rbc-exact") {
       mapping.push_back(0.0);
     } else {
       const RegistrationResult e = registerClouds(current, previous, Eigen::Isometry3d::Identity(), exact);
@@ -104,20 +124,24 @@ void runBenchIcp(const BenchIcpFlags& f) {
                             {"alpha", ro.alpha},
                             {"landmarks", f.landmarks},
                             {"representatives", f.representatives},
+                            {"overlap", f.overlap},
                             {"iterations", f.iterations},
                             {"pairs", pairs},
                             {"construction_ms", median(construction)},
                             {"iteration_ms", median(iteration)},
                             {"association_ms", median(association)},
                             {"total_ms", median(total)},
+                            {"cpu_ms", median(cpu)},
+                            {"threads", f.threads},
+                            {"mapping_error_mm_per_pair", mapping},
                             {"prepare_ms", median(prepare_ms)},
                             {"mapping_error_mm", mean_mapping}};
   std::cout << fmt::format(
       "{} pairs, {} landmarks, nn {}, R {}, {} iterations: construction {:.2f} ms, iteration {:.2f} ms (of which "
-      "association {:.2f} ms), total {:.2f} ms per pair (medians; landmark preparation {:.2f} ms not included); mapping error vs exact "
-      "{:.4f} mm\n",
+      "association {:.2f} ms), total {:.2f} ms per pair, CPU {:.2f} ms per pair (medians; landmark preparation {:.2f} ms "
+      "not included); mapping error vs exact {:.4f} mm\n",
       pairs, f.landmarks, f.nn, f.representatives, f.iterations, median(construction), median(iteration),
-      median(association), median(total), median(prepare_ms), mean_mapping);
+      median(association), median(total), median(cpu), median(prepare_ms), mean_mapping);
   if (!f.json.empty()) writeFileAtomic(f.json, j.dump(2) + "\n");
 }
 
@@ -131,12 +155,15 @@ void registerBenchCommand(CLI::App& root) {
   icp->add_option("--dataset", f->dataset, "TUM-layout folder")->required();
   icp->add_option("--landmarks", f->landmarks, "Landmarks per frame (16384)");
   icp->add_option("--representatives", f->representatives, "RBC representatives (0 = sqrt(N))");
+  icp->add_option("--overlap", f->overlap, "rbc-approx list overlap, in median point-to-representative distances (0)");
   icp->add_option("--iterations", f->iterations, "ICP iterations per pair, always run in full (20)");
   icp->add_option("--nn", f->nn, "bf | kdtree | rbc-exact | rbc-approx (rbc-approx)");
   icp->add_option("--metric", f->metric, "point-to-point | point-to-plane | gicp | nicp (point-to-point)");
   icp->add_option("--solver", f->solver, "horn | gauss-newton | levenberg-marquardt (horn)");
   icp->add_option("--alpha", f->alpha, "Eq. 4 colour weight (0.8; 0 when colour is not registered)");
   icp->add_option("--max-distance", f->max_distance, "d_max in metres (0.1)");
+  icp->add_option("--threads", f->threads, "Worker threads (0 = all cores; 1 makes the CPU time the work)");
+  icp->add_flag("!--no-mapping-error", f->mapping_error, "Skip the exact reference registration (profiling)");
   icp->add_option("--pairs", f->pairs, "At most this many pairs (0 = all)");
   icp->add_option("--json", f->json, "Write the figures as JSON");
   icp->callback([f] { runBenchIcp(*f); });

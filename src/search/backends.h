@@ -12,6 +12,6 @@ template <int D>
 std::unique_ptr<NearestNeighbourSearch<D>> makeKdTree(int leaf_size);
 template <int D>
 std::unique_ptr<NearestNeighbourSearch<D>> makeRandomBallCoverSearch(bool exact, int representatives,
-                                                                     std::uint64_t seed);
+                                                                     std::uint64_t seed, float overlap);
 
 }  // namespace rgbdslam::search_detail

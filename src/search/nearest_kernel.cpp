@@ -63,33 +63,51 @@ __attribute__((target("avx512f"))) inline __m512 distances16(const __m512* q, co
   return acc;
 }
 
-/// 16 lanes each keep the first strict minimum of their points; the answer is the lane minimum with the lowest
-/// position. Lanes start at the next float above max_squared, so "< start" means "<= max_squared".
+/// Per lane, the nearer of two (distance, position) candidates; the lower position on equal distances.
+__attribute__((target("avx512f"))) inline void mergeLanes(__m512& best, __m512i& position, __m512 other,
+                                                         __m512i other_position) {
+  const __mmask16 take = _mm512_cmp_ps_mask(other, best, _CMP_LT_OQ) |
+                         (_mm512_cmp_ps_mask(other, best, _CMP_EQ_OQ) &
+                          _mm512_cmplt_epi32_mask(other_position, position));
+  best = _mm512_mask_mov_ps(best, take, other);
+  position = _mm512_mask_mov_epi32(position, take, other_position);
+}
+
+/// Two interleaved sets of 16 lanes (even and odd 16-point blocks, so the compare / select chains of consecutive
+/// blocks do not wait on each other) each keep the first strict minimum of their points; the answer is the
+/// minimum over the lanes with the lowest position. Lanes start at the next float above max_squared, so
+/// "< start" means "<= max_squared".
 template <int D>
 __attribute__((target("avx512f"))) NearestInRange nearestAvx512(const float* query, const float* const* rows,
                                                                  int count, float max_squared) {
   __m512 q[D];
   for (int d = 0; d < D; ++d) q[d] = _mm512_set1_ps(query[d]);
   const float start = nextFloatUp(max_squared);
-  __m512 best = _mm512_set1_ps(start);
-  __m512i best_position = _mm512_set1_epi32(-1);
+  __m512 best = _mm512_set1_ps(start), best_odd = best;
+  __m512i best_position = _mm512_set1_epi32(-1), best_position_odd = best_position;
   __m512i position = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  const __m512i step = _mm512_set1_epi32(16);
+  const __m512i step = _mm512_set1_epi32(16), step2 = _mm512_set1_epi32(32);
   int j = 0;
-  for (; j + 16 <= count; j += 16) {
+  for (; j + 32 <= count; j += 32) {
     const __m512 acc = distances16<D>(q, rows, j, 0xFFFF);
+    const __m512 acc_odd = distances16<D>(q, rows, j + 16, 0xFFFF);
     const __mmask16 nearer = _mm512_cmp_ps_mask(acc, best, _CMP_LT_OQ);
+    const __mmask16 nearer_odd = _mm512_cmp_ps_mask(acc_odd, best_odd, _CMP_LT_OQ);
     best = _mm512_mask_mov_ps(best, nearer, acc);
+    best_odd = _mm512_mask_mov_ps(best_odd, nearer_odd, acc_odd);
     best_position = _mm512_mask_mov_epi32(best_position, nearer, position);
-    position = _mm512_add_epi32(position, step);
+    best_position_odd = _mm512_mask_mov_epi32(best_position_odd, nearer_odd, _mm512_add_epi32(position, step));
+    position = _mm512_add_epi32(position, step2);
   }
-  if (j < count) {
-    const __mmask16 lanes = static_cast<__mmask16>((1u << (count - j)) - 1u);
+  for (; j < count; j += 16) {
+    const __mmask16 lanes = count - j >= 16 ? __mmask16(0xFFFF) : static_cast<__mmask16>((1u << (count - j)) - 1u);
     const __m512 acc = distances16<D>(q, rows, j, lanes);
     const __mmask16 nearer = _mm512_mask_cmp_ps_mask(lanes, acc, best, _CMP_LT_OQ);
     best = _mm512_mask_mov_ps(best, nearer, acc);
     best_position = _mm512_mask_mov_epi32(best_position, nearer, position);
+    position = _mm512_add_epi32(position, step);
   }
+  mergeLanes(best, best_position, best_odd, best_position_odd);
   // Horizontal minima by shuffles (GCC 12's _mm512_reduce_* intrinsics trip -Wuninitialized).
   __m512 all_min = _mm512_min_ps(best, _mm512_shuffle_f32x4(best, best, _MM_SHUFFLE(1, 0, 3, 2)));
   all_min = _mm512_min_ps(all_min, _mm512_shuffle_f32x4(all_min, all_min, _MM_SHUFFLE(2, 3, 0, 1)));
@@ -103,6 +121,12 @@ __attribute__((target("avx512f"))) NearestInRange nearestAvx512(const float* que
     return {};
   }
   const __mmask16 at_minimum = _mm512_cmp_ps_mask(best, all_min, _CMP_EQ_OQ);
+  if ((at_minimum & (at_minimum - 1)) == 0) {
+    // One lane holds the minimum (the usual case): read its position directly.
+    alignas(64) int positions[16];
+    _mm512_store_si512(positions, best_position);
+    return {positions[__builtin_ctz(at_minimum)], minimum};
+  }
   __m512i p = _mm512_mask_mov_epi32(_mm512_set1_epi32(std::numeric_limits<int>::max()), at_minimum, best_position);
   p = _mm512_min_epi32(p, _mm512_shuffle_i32x4(p, p, _MM_SHUFFLE(1, 0, 3, 2)));
   p = _mm512_min_epi32(p, _mm512_shuffle_i32x4(p, p, _MM_SHUFFLE(2, 3, 0, 1)));

@@ -90,11 +90,13 @@ std::unique_ptr<NearestNeighbourSearch<D>> makeNearestNeighbourSearch(std::strin
   if (options.representatives < 0)
     fail("nearest-neighbour search: representatives = {} must be >= 0 (0 = sqrt(N))", options.representatives);
   if (options.leaf_size < 1) fail("nearest-neighbour search: leaf_size = {} must be >= 1", options.leaf_size);
+  if (!(options.overlap >= 0.0f) || !std::isfinite(options.overlap))
+    fail("nearest-neighbour search: overlap = {} must be finite and >= 0", options.overlap);
   if (name == "bf") return search_detail::makeBruteForce<D>();
   if (name == "kdtree") return search_detail::makeKdTree<D>(options.leaf_size);
-  if (name == "rbc-exact") return search_detail::makeRandomBallCoverSearch<D>(true, options.representatives, options.seed);
+  if (name == "rbc-exact") return search_detail::makeRandomBallCoverSearch<D>(true, options.representatives, options.seed, 0.0f);
   if (name == "rbc-approx")
-    return search_detail::makeRandomBallCoverSearch<D>(false, options.representatives, options.seed);
+    return search_detail::makeRandomBallCoverSearch<D>(false, options.representatives, options.seed, options.overlap);
   fail("nearest-neighbour search: unknown backend '{}' (choose bf, kdtree, rbc-exact or rbc-approx)", name);
 }
 

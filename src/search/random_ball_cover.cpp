@@ -17,12 +17,14 @@ namespace rgbdslam {
 int defaultRepresentativeCount(int n) { return std::max(1, static_cast<int>(std::lround(std::sqrt(double(n))))); }
 
 template <int D>
-RandomBallCover<D> buildRandomBallCover(const SoaPoints<D>& points, int representatives, std::uint64_t seed) {
+RandomBallCover<D> buildRandomBallCover(const SoaPoints<D>& points, int representatives, std::uint64_t seed,
+                                        float overlap) {
   using namespace search_detail;
   const int n = points.size();
   if (n == 0) fail("random ball cover: the fixed point set is empty");
   if (representatives < 1 || representatives > n)
     fail("random ball cover: {} representatives for {} fixed points (need 1..N)", representatives, n);
+  if (!(overlap >= 0.0f) || !std::isfinite(overlap)) fail("random ball cover: overlap = {} must be finite and >= 0", overlap);
   const int r_count = representatives;
   constexpr float kInfinity = std::numeric_limits<float>::infinity();
   RandomBallCover<D> cover;
@@ -55,31 +57,63 @@ RandomBallCover<D> buildRandomBallCover(const SoaPoints<D>& points, int represen
     }
   });
 
+  // Optional overlap (not in the paper, whose lists partition the fixed set): a fixed point x also joins the list
+  // of every other representative r with d(x, r) <= d(x, r_x) + margin, r_x its own. If a query's nearest
+  // neighbour x* lies within margin / 2 of it, then with r_1 the query's nearest representative
+  // d(x*, r_1) <= d(x*, q) + d(q, r_1) <= d(x*, q) + d(q, r_x*) <= 2 d(x*, q) + d(x*, r_x*): x* is in r_1's list and
+  // the one-shot search finds it. The margin is overlap times the median distance of the fixed points to their
+  // representatives, so the option does not depend on the units.
+  std::vector<std::pair<int, int>> extra;  // (fixed point, representative), ascending by fixed point
+  if (overlap > 0.0f && r_count > 1) {
+    std::vector<float> own(owner_squared);
+    std::nth_element(own.begin(), own.begin() + n / 2, own.end());
+    cover.margin = overlap * std::sqrt(own[n / 2]);
+    const int blocks = (n + kBlock - 1) / kBlock;
+    std::vector<std::vector<std::pair<int, int>>> block_extra(blocks);
+    parallelFor(0, blocks, [&](int b) {
+      std::vector<float> distances(r_count);
+      float query[D];
+      for (int i = b * kBlock, end = std::min(n, i + kBlock); i < end; ++i) {
+        for (int d = 0; d < D; ++d) query[d] = points.row(d)[i];
+        squaredDistances<D>(query, cover.representatives, 0, r_count, distances.data());
+        const float reach = std::sqrt(owner_squared[i]) + cover.margin;
+        const float reach_squared = reach * reach;
+        for (int r = 0; r < r_count; ++r)
+          if (r != owner[i] && distances[r] <= reach_squared) block_extra[b].push_back({i, r});
+      }
+    });
+    for (const auto& e : block_extra) extra.insert(extra.end(), e.begin(), e.end());
+  }
+
   // Sect. 4.2 / Fig. 5: entries per representative, their exclusive scan (the offset table) and the permuted
   // database. A stable counting sort takes the place of the GPU's atomic counters + scan + key-value sort.
   cover.counts.assign(r_count, 0);
   for (int i = 0; i < n; ++i) ++cover.counts[owner[i]];
+  for (const auto& [i, r] : extra) ++cover.counts[r];
   cover.offsets.assign(r_count + 1, 0);
   std::partial_sum(cover.counts.begin(), cover.counts.end(), cover.offsets.begin() + 1);
-  std::vector<int> slot_of(n);
-  {
-    std::vector<int> cursor(cover.offsets.begin(), cover.offsets.end() - 1);
-    for (int i = 0; i < n; ++i) slot_of[i] = cursor[owner[i]]++;
-  }
-  cover.permuted_ids.resize(n);
-  cover.slot_distances.resize(n);
+  const int slots = cover.offsets[r_count];
+  cover.permuted_ids.resize(slots);
+  cover.slot_distances.resize(slots);
   cover.radii.assign(r_count, 0.0f);
-  cover.permuted.resize(n);
-  for (int i = 0; i < n; ++i) {
-    const int slot = slot_of[i];
+  cover.permuted.resize(slots);
+  std::vector<int> cursor(cover.offsets.begin(), cover.offsets.end() - 1);
+  const auto place = [&](int i, int r, float distance) {
+    const int slot = cursor[r]++;
     cover.permuted_ids[slot] = i;
-    cover.slot_distances[slot] = std::sqrt(owner_squared[i]);
-    cover.radii[owner[i]] = std::max(cover.radii[owner[i]], cover.slot_distances[slot]);
-  }
-  for (int d = 0; d < D; ++d) {
-    const float* from = points.row(d);
-    float* to = cover.permuted.row(d);
-    for (int i = 0; i < n; ++i) to[slot_of[i]] = from[i];
+    cover.slot_distances[slot] = distance;
+    cover.radii[r] = std::max(cover.radii[r], distance);
+    for (int d = 0; d < D; ++d) cover.permuted.row(d)[slot] = points.row(d)[i];
+  };
+  // Ascending fixed point ids, merging each point's own list with its extra ones, so every list keeps ascending
+  // ids (the tie rule of the search relies on it).
+  std::size_t e = 0;
+  for (int i = 0; i < n; ++i) {
+    place(i, owner[i], std::sqrt(owner_squared[i]));
+    if (e == extra.size() || extra[e].first != i) continue;
+    const Eigen::Matrix<float, D, 1> x = points.point(i);
+    for (; e < extra.size() && extra[e].first == i; ++e)
+      place(i, extra[e].second, std::sqrt(squaredDistance<D>(x.data(), cover.representatives, extra[e].second)));
   }
   return cover;
 }
@@ -91,8 +125,8 @@ template <int D>
 class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
  public:
   using typename NearestNeighbourSearch<D>::Point;
-  RandomBallCoverSearch(bool exact, int representatives, std::uint64_t seed)
-      : exact_(exact), representatives_(representatives), seed_(seed) {}
+  RandomBallCoverSearch(bool exact, int representatives, std::uint64_t seed, float overlap)
+      : exact_(exact), representatives_(representatives), seed_(seed), overlap_(exact ? 0.0f : overlap) {}
   std::string name() const override { return exact_ ? "rbc-exact" : "rbc-approx"; }
   bool exact() const override { return exact_; }
   const RandomBallCover<D>& cover() const { return cover_; }
@@ -101,7 +135,7 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
   void buildIndex() override {
     const int n = this->size();
     const int r = representatives_ > 0 ? std::min(representatives_, n) : defaultRepresentativeCount(n);
-    cover_ = buildRandomBallCover<D>(this->points(), r, seed_);
+    cover_ = buildRandomBallCover<D>(this->points(), r, seed_, overlap_);
   }
 
   void searchBlock(std::span<const Point> queries, int begin, int end, int k, float max_squared,
@@ -178,6 +212,7 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
   bool exact_;
   int representatives_;
   std::uint64_t seed_;
+  float overlap_;
   RandomBallCover<D> cover_;
 };
 
@@ -185,16 +220,16 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
 
 template <int D>
 std::unique_ptr<NearestNeighbourSearch<D>> makeRandomBallCoverSearch(bool exact, int representatives,
-                                                                     std::uint64_t seed) {
-  return std::make_unique<RandomBallCoverSearch<D>>(exact, representatives, seed);
+                                                                     std::uint64_t seed, float overlap) {
+  return std::make_unique<RandomBallCoverSearch<D>>(exact, representatives, seed, overlap);
 }
 
 }  // namespace search_detail
 
 #define RGBDSLAM_RBC_INSTANTIATE(D)                                                                          \
-  template RandomBallCover<D> buildRandomBallCover<D>(const SoaPoints<D>&, int, std::uint64_t);              \
+  template RandomBallCover<D> buildRandomBallCover<D>(const SoaPoints<D>&, int, std::uint64_t, float);       \
   template std::unique_ptr<NearestNeighbourSearch<D>> search_detail::makeRandomBallCoverSearch<D>(bool, int, \
-                                                                                                  std::uint64_t);
+                                                                                                  std::uint64_t, float);
 RGBDSLAM_SEARCH_DIMENSIONS(RGBDSLAM_RBC_INSTANTIATE)
 
 }  // namespace rgbdslam

@@ -81,6 +81,10 @@ struct SearchOptions {
   int representatives = 0;  ///< RBC: number of representatives; 0 = round(sqrt(N)) (Cayton's rule, seed 000 Sect. 5); capped at N
   std::uint64_t seed = 0;   ///< RBC: seed of the random draw of representatives (same seed, same cover)
   int leaf_size = 10;       ///< k-d tree: maximum points per leaf
+  /// rbc-approx only: list overlap (see buildRandomBallCover in random_ball_cover.h); 0 = the paper's partition.
+  /// Queries whose nearest neighbour lies within overlap/2 times the median fixed-point-to-representative distance
+  /// are answered exactly. rbc-exact ignores it (its lists must partition the set).
+  float overlap = 0.0f;
 };
 
 template <int D>

@@ -14,7 +14,7 @@ struct RandomBallCover {
   std::vector<int> representative_ids;
   SoaPoints<D> representatives;
   /// Fig. 5 "RBC meta information": the number of fixed points each representative manages, and their exclusive
-  /// scan, with offsets[R] = N; the list of representative r is the slots [offsets[r], offsets[r + 1]).
+  /// scan, with offsets[R] = N (more with overlap); the list of representative r is the slots [offsets[r], offsets[r + 1]).
   std::vector<int> counts;
   std::vector<int> offsets;
   /// Fig. 5 "permuted data base": slot -> fixed point id (the landmark ID column), and the coordinates in slot
@@ -25,6 +25,8 @@ struct RandomBallCover {
   /// (Cayton's ball radius psi_r, used by the exact search only).
   std::vector<float> slot_distances;
   std::vector<float> radii;
+  /// Overlap margin actually used (0: the paper's partition, every fixed point in exactly one list).
+  float margin = 0.0f;
 
   int size() const { return static_cast<int>(representative_ids.size()); }
 };
@@ -35,14 +37,20 @@ struct RandomBallCover {
 /// mapping; ties go to the lower representative), then counts, scans and scatters it into the permuted database
 /// (a stable counting sort: O(N) instead of the GPU's key-value sort). Throws Error for an empty set or a
 /// representative count outside [1, N].
+/// overlap > 0 (an extension, not in the paper): a fixed point x also joins the list of every other representative
+/// r with d(x, r) <= d(x, r_x) + margin, margin = overlap * (median distance of the fixed points to their own
+/// representative); the one-shot search is then exact for every query whose nearest neighbour lies within
+/// margin / 2 (triangle inequality), at the price of longer lists. Lists then hold sum(counts) >= N slots; a
+/// point's first slot (in its own representative's list) still holds the distance to that one.
 template <int D>
-RandomBallCover<D> buildRandomBallCover(const SoaPoints<D>& points, int representatives, std::uint64_t seed);
+RandomBallCover<D> buildRandomBallCover(const SoaPoints<D>& points, int representatives, std::uint64_t seed,
+                                        float overlap = 0.0f);
 
 /// round(sqrt(n)), at least 1: Cayton's rule of thumb used throughout seed 000 Sect. 5.
 int defaultRepresentativeCount(int n);
 
 #define RGBDSLAM_RBC_DECLARE(D) \
-  extern template RandomBallCover<D> buildRandomBallCover<D>(const SoaPoints<D>&, int, std::uint64_t);
+  extern template RandomBallCover<D> buildRandomBallCover<D>(const SoaPoints<D>&, int, std::uint64_t, float);
 RGBDSLAM_SEARCH_DIMENSIONS(RGBDSLAM_RBC_DECLARE)
 #undef RGBDSLAM_RBC_DECLARE
 
