@@ -302,3 +302,97 @@ TEST(SearchRealFrames, ExactBackendsAndApproximateErrorOnTumPair) {
   EXPECT_GT(s6.fraction_exact, 0.5);
   EXPECT_LT(s6.mean_extra, 0.005);  // measured 1.8e-3
 }
+
+TEST(SearchKernels, VectorAndPortableKernelsAgreeBitForBit) {
+  // Sizes around the 16- and 32-point blocks of the AVX-512 kernel, lattice ties, a radius limit, k = 1 and k > 1.
+  if (!searchVectorKernelsAvailable()) GTEST_SKIP() << "no AVX-512 on this CPU: only the portable kernel runs";
+  for (int n : {1, 15, 16, 17, 31, 32, 33, 100, 1000}) {
+    const auto fixed = latticePoints<6>(n, 40 + n), queries = latticePoints<6>(97, 41);
+    const auto random_fixed = test::randomPoints<6>(n, 42 + n), random_queries = test::randomPoints<6>(97, 43);
+    for (const auto& backend : searchBackendNames()) {
+      for (float overlap : {0.0f, 0.7f}) {
+        SCOPED_TRACE(backend + " n=" + std::to_string(n) + " overlap=" + std::to_string(overlap));
+        SearchOptions options;
+        options.overlap = overlap;
+        auto search = makeNearestNeighbourSearch<6>(backend, options);
+        std::vector<std::vector<Neighbour>> results[2];
+        for (int vector = 0; vector < 2; ++vector) {
+          setSearchVectorKernelsEnabled(vector == 1);
+          search->build(fixed);
+          results[vector].push_back(search->knn(queries, 1));
+          results[vector].push_back(search->knn(queries, 3, 2.5f));
+          search->build(random_fixed);
+          results[vector].push_back(search->knn(random_queries, 1));
+          results[vector].push_back(search->knn(random_queries, 1, 0.3f));
+          results[vector].push_back(search->knn(random_queries, 2));
+        }
+        setSearchVectorKernelsEnabled(true);
+        for (std::size_t r = 0; r < results[0].size(); ++r)
+          for (std::size_t i = 0; i < results[0][r].size(); ++i) {
+            ASSERT_EQ(results[0][r][i].index, results[1][r][i].index) << "result " << r << " slot " << i;
+            ASSERT_EQ(results[0][r][i].squared_distance, results[1][r][i].squared_distance) << "result " << r;
+          }
+      }
+    }
+  }
+}
+
+TEST(RandomBallCover, OverlapListsHoldTheMarginAndStaySorted) {
+  const auto fixed = test::randomPoints<3>(3000, 44);
+  const SoaPoints<3> soa{std::span<const Eigen::Vector3f>(fixed)};
+  const auto plain = buildRandomBallCover<3>(soa, 55, 9);
+  const auto cover = buildRandomBallCover<3>(soa, 55, 9, 0.5f);
+  EXPECT_EQ(plain.margin, 0.0f);
+  EXPECT_GT(cover.margin, 0.0f);
+  EXPECT_EQ(cover.representative_ids, plain.representative_ids);
+  EXPECT_GT(cover.offsets.back(), 3000);  // duplicates now
+  EXPECT_EQ(plain.offsets.back(), 3000);
+  std::vector<int> memberships(3000, 0);
+  for (int r = 0; r < cover.size(); ++r) {
+    for (int slot = cover.offsets[r]; slot < cover.offsets[r + 1]; ++slot) {
+      const int id = cover.permuted_ids[slot];
+      ++memberships[id];
+      if (slot > cover.offsets[r]) {
+        EXPECT_LT(cover.permuted_ids[slot - 1], id);
+      }
+      EXPECT_EQ(cover.permuted.point(slot), fixed[id]);
+      // Within the margin of the point's own (nearest) representative distance.
+      float own = std::numeric_limits<float>::infinity();
+      for (int s = 0; s < cover.size(); ++s) own = std::min(own, (fixed[id] - fixed[cover.representative_ids[s]]).norm());
+      const float here = (fixed[id] - fixed[cover.representative_ids[r]]).norm();
+      EXPECT_LE(here, own + cover.margin * (1.0f + 1e-5f) + 1e-6f);
+    }
+  }
+  for (int id = 0; id < 3000; ++id) EXPECT_GE(memberships[id], 1) << id;
+  EXPECT_THROW(buildRandomBallCover<3>(soa, 55, 9, -1.0f), Error);
+}
+
+TEST(SearchApprox, OverlapIsExactWithinHalfTheMarginAndReducesTheError) {
+  const auto fixed = test::randomPoints<6>(4096, 45), queries = test::randomPoints<6>(1500, 46);
+  const auto reference = bruteForce<6>(fixed, queries, 1);
+  SearchOptions options;
+  options.overlap = 0.6f;
+  auto rbc = makeNearestNeighbourSearch<6>("rbc-approx", options);
+  rbc->build(fixed);
+  const auto result = rbc->nearest(queries);
+  const SoaPoints<6> soa{std::span<const Eigen::Matrix<float, 6, 1>>(fixed)};
+  const float margin = buildRandomBallCover<6>(soa, defaultRepresentativeCount(4096), 0, 0.6f).margin;
+  int guaranteed = 0;
+  for (std::size_t i = 0; i < queries.size(); ++i) {
+    // Slightly inside half the margin, so float rounding of the construction's test cannot matter.
+    if (std::sqrt(reference[i].squared_distance) < 0.499f * margin) {
+      ++guaranteed;
+      EXPECT_EQ(result[i].index, reference[i].index) << "query " << i;
+    }
+  }
+  EXPECT_GT(guaranteed, 30);  // the guarantee covers a real share of the queries (75 here)
+  const ApproxStats plain = approximateStats<6>(fixed, queries, {});
+  const ApproxStats overlapped = approximateStats<6>(fixed, queries, options);
+  std::cout << "[ stats    ] rbc-approx random 6-D N=4096: mean extra distance " << plain.mean_extra
+            << " without overlap, " << overlapped.mean_extra << " with overlap 0.6\n";
+  EXPECT_LT(overlapped.mean_extra, 0.5 * plain.mean_extra);
+  EXPECT_GT(overlapped.fraction_exact, plain.fraction_exact);
+  SearchOptions bad;
+  bad.overlap = -0.5f;
+  EXPECT_THROW(makeNearestNeighbourSearch<6>("rbc-approx", bad), Error);
+}

@@ -48,6 +48,24 @@ NearestInRange nearestPortable(const float* query, const float* const* rows, int
   return best;
 }
 
+template <int D>
+int withinPortable(const float* query, const float* const* rows, int count, float max_squared, int* out) {
+  constexpr int kChunk = 256;
+  float distances[kChunk];
+  int found = 0;
+  for (int start = 0; start < count; start += kChunk) {
+    const int n = std::min(kChunk, count - start);
+    const float* chunk_rows[D];
+    for (int d = 0; d < D; ++d) chunk_rows[d] = rows[d] + start;
+    squaredDistancesPortable<D>(query, chunk_rows, n, distances);
+    for (int j = 0; j < n; ++j) {
+      out[found] = start + j;  // branch-free compaction
+      found += distances[j] <= max_squared;
+    }
+  }
+  return found;
+}
+
 #if RGBDSLAM_HAVE_AVX512_KERNELS
 
 template <int D>
@@ -148,12 +166,50 @@ __attribute__((target("avx512f"))) void squaredDistancesAvx512(const float* quer
   }
 }
 
+template <int D>
+__attribute__((target("avx512f"))) int withinAvx512(const float* query, const float* const* rows, int count,
+                                                    float max_squared, int* out) {
+  __m512 q[D];
+  for (int d = 0; d < D; ++d) q[d] = _mm512_set1_ps(query[d]);
+  const __m512 limit = _mm512_set1_ps(max_squared);
+  __m512i position = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i step = _mm512_set1_epi32(16);
+  int found = 0;
+  for (int j = 0; j < count; j += 16) {
+    const __mmask16 lanes = count - j >= 16 ? __mmask16(0xFFFF) : static_cast<__mmask16>((1u << (count - j)) - 1u);
+    const __mmask16 inside = _mm512_mask_cmp_ps_mask(lanes, distances16<D>(q, rows, j, lanes), limit, _CMP_LE_OQ);
+    _mm512_mask_compressstoreu_epi32(out + found, inside, position);
+    found += __builtin_popcount(inside);
+    position = _mm512_add_epi32(position, step);
+  }
+  return found;
+}
+
 bool cpuHasAvx512() {
   static const bool has = __builtin_cpu_supports("avx512f");
   return has;
 }
 
 #else
+
+template <int D>
+__attribute__((target("avx512f"))) int withinAvx512(const float* query, const float* const* rows, int count,
+                                                    float max_squared, int* out) {
+  __m512 q[D];
+  for (int d = 0; d < D; ++d) q[d] = _mm512_set1_ps(query[d]);
+  const __m512 limit = _mm512_set1_ps(max_squared);
+  __m512i position = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i step = _mm512_set1_epi32(16);
+  int found = 0;
+  for (int j = 0; j < count; j += 16) {
+    const __mmask16 lanes = count - j >= 16 ? __mmask16(0xFFFF) : static_cast<__mmask16>((1u << (count - j)) - 1u);
+    const __mmask16 inside = _mm512_mask_cmp_ps_mask(lanes, distances16<D>(q, rows, j, lanes), limit, _CMP_LE_OQ);
+    _mm512_mask_compressstoreu_epi32(out + found, inside, position);
+    found += __builtin_popcount(inside);
+    position = _mm512_add_epi32(position, step);
+  }
+  return found;
+}
 
 bool cpuHasAvx512() { return false; }
 
@@ -179,13 +235,27 @@ void squaredDistancesInRows(const float* query, const float* const* rows, int co
   squaredDistancesPortable<D>(query, rows, count, out);
 }
 
+template <int D>
+int withinInRows(const float* query, const float* const* rows, int count, float max_squared, int* out) {
+#if RGBDSLAM_HAVE_AVX512_KERNELS
+  if (useVector()) return withinAvx512<D>(query, rows, count, max_squared, out);
+#endif
+  return withinPortable<D>(query, rows, count, max_squared, out);
+}
+
 bool vectorKernelsAvailable() { return cpuHasAvx512(); }
 bool vectorKernelsEnabled() { return useVector(); }
 void setVectorKernelsEnabled(bool enabled) { g_vector_enabled.store(enabled); }
 
 #define RGBDSLAM_KERNEL_INSTANTIATE(D)                                                               \
   template NearestInRange nearestInRows<D>(const float*, const float* const*, int, float);           \
-  template void squaredDistancesInRows<D>(const float*, const float* const*, int, float*);
+  template void squaredDistancesInRows<D>(const float*, const float* const*, int, float*);          \
+  template int withinInRows<D>(const float*, const float* const*, int, float, int*);
 RGBDSLAM_SEARCH_DIMENSIONS(RGBDSLAM_KERNEL_INSTANTIATE)
 
 }  // namespace rgbdslam::search_detail
+
+namespace rgbdslam {
+bool searchVectorKernelsAvailable() { return search_detail::vectorKernelsAvailable(); }
+void setSearchVectorKernelsEnabled(bool enabled) { search_detail::setVectorKernelsEnabled(enabled); }
+}  // namespace rgbdslam

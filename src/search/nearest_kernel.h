@@ -34,6 +34,11 @@ NearestInRange nearestInRows(const float* query, const float* const* rows, int c
 template <int D>
 void squaredDistancesInRows(const float* query, const float* const* rows, int count, float* out);
 
+/// Writes the positions j (ascending) of the `count` points with squared distance <= max_squared to out and
+/// returns how many there are; out must hold count entries.
+template <int D>
+int withinInRows(const float* query, const float* const* rows, int count, float max_squared, int* out);
+
 /// Which kernel runs: true = the AVX-512 one where the CPU supports it. Tests switch it off to compare the two.
 bool vectorKernelsAvailable();
 bool vectorKernelsEnabled();

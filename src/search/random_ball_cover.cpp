@@ -71,15 +71,16 @@ RandomBallCover<D> buildRandomBallCover(const SoaPoints<D>& points, int represen
     const int blocks = (n + kBlock - 1) / kBlock;
     std::vector<std::vector<std::pair<int, int>>> block_extra(blocks);
     parallelFor(0, blocks, [&](int b) {
-      std::vector<float> distances(r_count);
+      std::vector<int> within(r_count);
+      const float* rows[D];
+      for (int d = 0; d < D; ++d) rows[d] = cover.representatives.row(d);
       float query[D];
       for (int i = b * kBlock, end = std::min(n, i + kBlock); i < end; ++i) {
         for (int d = 0; d < D; ++d) query[d] = points.row(d)[i];
-        squaredDistances<D>(query, cover.representatives, 0, r_count, distances.data());
         const float reach = std::sqrt(owner_squared[i]) + cover.margin;
-        const float reach_squared = reach * reach;
-        for (int r = 0; r < r_count; ++r)
-          if (r != owner[i] && distances[r] <= reach_squared) block_extra[b].push_back({i, r});
+        const int found = withinInRows<D>(query, rows, r_count, reach * reach, within.data());
+        for (int k = 0; k < found; ++k)
+          if (within[k] != owner[i]) block_extra[b].push_back({i, within[k]});
       }
     });
     for (const auto& e : block_extra) extra.insert(extra.end(), e.begin(), e.end());

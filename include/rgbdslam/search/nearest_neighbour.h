@@ -141,6 +141,11 @@ class NearestNeighbourSearch {
 /// "bf", "kdtree", "rbc-exact", "rbc-approx".
 std::vector<std::string> searchBackendNames();
 
+/// The scans run an AVX-512 kernel when the CPU has it (chosen at run time), else a portable one; both give the
+/// same results bit for bit. Switching the vector kernel off (process-wide) lets tests compare the two.
+bool searchVectorKernelsAvailable();
+void setSearchVectorKernelsEnabled(bool enabled);
+
 /// A backend by name; throws Error naming the unknown backend and the valid names, or a bad option.
 template <int D>
 std::unique_ptr<NearestNeighbourSearch<D>> makeNearestNeighbourSearch(std::string_view name,
