@@ -117,7 +117,7 @@ void runBenchIcp(const BenchIcpFlags& f) {
   }
   double mean_mapping = 0.0;
   for (double m : mapping) mean_mapping += m / mapping.size();
-  const nlohmann::json j = {{"dataset", f.dataset},
+  nlohmann::json j = {{"dataset", f.dataset},
                             {"nn", f.nn},
                             {"metric", f.metric},
                             {"solver", f.solver},
@@ -136,12 +136,14 @@ void runBenchIcp(const BenchIcpFlags& f) {
                             {"mapping_error_mm_per_pair", mapping},
                             {"prepare_ms", median(prepare_ms)},
                             {"mapping_error_mm", mean_mapping}};
+  if (!f.mapping_error) j["mapping_error_mm"] = nullptr;  // not computed (--no-mapping-error), not zero
   std::cout << fmt::format(
       "{} pairs, {} landmarks, nn {}, R {}, {} iterations: construction {:.2f} ms, iteration {:.2f} ms (of which "
       "association {:.2f} ms), total {:.2f} ms per pair, CPU {:.2f} ms per pair (medians; landmark preparation {:.2f} ms "
-      "not included); mapping error vs exact {:.4f} mm\n",
+      "not included); mapping error vs exact {}\n",
       pairs, f.landmarks, f.nn, f.representatives, f.iterations, median(construction), median(iteration),
-      median(association), median(total), median(cpu), median(prepare_ms), mean_mapping);
+      median(association), median(total), median(cpu), median(prepare_ms),
+      f.mapping_error ? fmt::format("{:.4f} mm", mean_mapping) : std::string("not computed"));
   if (!f.json.empty()) writeFileAtomic(f.json, j.dump(2) + "\n");
 }
 
