@@ -81,6 +81,10 @@ struct SearchOptions {
   int representatives = 0;  ///< RBC: number of representatives; 0 = round(sqrt(N)) (Cayton's rule, seed 000 Sect. 5); capped at N
   std::uint64_t seed = 0;   ///< RBC: seed of the random draw of representatives (same seed, same cover)
   int leaf_size = 10;       ///< k-d tree: maximum points per leaf
+  /// rbc-approx only: list overlap (see buildRandomBallCover in random_ball_cover.h); 0 = the paper's partition.
+  /// Queries whose nearest neighbour lies within overlap/2 times the median fixed-point-to-representative distance
+  /// are answered exactly. rbc-exact ignores it (its lists must partition the set).
+  float overlap = 0.0f;
 };
 
 template <int D>
@@ -136,6 +140,11 @@ class NearestNeighbourSearch {
 
 /// "bf", "kdtree", "rbc-exact", "rbc-approx".
 std::vector<std::string> searchBackendNames();
+
+/// The scans run an AVX-512 kernel when the CPU has it (chosen at run time), else a portable one; both give the
+/// same results bit for bit. Switching the vector kernel off (process-wide) lets tests compare the two.
+bool searchVectorKernelsAvailable();
+void setSearchVectorKernelsEnabled(bool enabled);
 
 /// A backend by name; throws Error naming the unknown backend and the valid names, or a bad option.
 template <int D>
