@@ -1,4 +1,4 @@
 # Modules, each depending only on those listed before it.
-foreach(module core io eval synth preprocess search registration odometry pipeline)
+foreach(module core io eval synth preprocess search registration mapping odometry pipeline)
   add_subdirectory(${module})
 endforeach()

@@ -22,6 +22,13 @@ Trajectory trackAll(const synth::Generator& gen, const TrackerConfig& config, in
   return est;
 }
 
+/// The projective frame-to-frame tracker (no longer the default since the TSDF tracker became it).
+TrackerConfig frameToFrame() {
+  TrackerConfig c;
+  c.name = "icp-p2l-projective";
+  return c;
+}
+
 }  // namespace
 
 TEST(FrameToFrameTracker, NoiselessRoomAteBelowOneCentimetre) {
@@ -32,7 +39,7 @@ TEST(FrameToFrameTracker, NoiselessRoomAteBelowOneCentimetre) {
   so.noise = "none";
   const synth::Generator gen(so);
   int failures = 0;
-  const Trajectory est = trackAll(gen, TrackerConfig{}, &failures);
+  const Trajectory est = trackAll(gen, frameToFrame(), &failures);
   const AteResult ate = computeAte(gen.groundTruth(), est);
   EXPECT_EQ(ate.pairs, 100u);
   EXPECT_LT(ate.error.rmse, 0.01);  // the bar; see the log line for the value reached
@@ -46,7 +53,7 @@ TEST(FrameToFrameTracker, KinectNoiseRoomStaysAccurate) {
   so.noise = "kinect";
   so.seed = 3;
   const synth::Generator gen(so);
-  const Trajectory est = trackAll(gen, TrackerConfig{});
+  const Trajectory est = trackAll(gen, frameToFrame());
   const AteResult ate = computeAte(gen.groundTruth(), est);
   EXPECT_LT(ate.error.rmse, 0.02);
   std::printf("kinect-noise room, handheld: ATE rmse %.5f m\n", ate.error.rmse);
@@ -57,7 +64,7 @@ TEST(FrameToFrameTracker, ConstantVelocityBeatsNoPriorOnFastRotation) {
   so.trajectory = "fast-rotation";
   so.frames = 40;
   const synth::Generator gen(so);
-  TrackerConfig cv, none;
+  TrackerConfig cv = frameToFrame(), none = frameToFrame();
   none.motion_model = MotionModelKind::None;
   const double ate_cv = computeAte(gen.groundTruth(), trackAll(gen, cv)).error.rmse;
   const double ate_none = computeAte(gen.groundTruth(), trackAll(gen, none)).error.rmse;
@@ -70,7 +77,7 @@ TEST(FrameToFrameTracker, BlankFrameIsAFailureNotACrash) {
   synth::SynthOptions so;
   so.frames = 10;
   const synth::Generator gen(so);
-  auto tracker = makeTracker(TrackerConfig{}, gen.sensor().camera);
+  auto tracker = makeTracker(frameToFrame(), gen.sensor().camera);
   for (int k = 0; k < 10; ++k) {
     RgbdFrame f = gen.render(k);
     if (k == 5) f.depth.fill(0.0f);  // no valid depth at all

@@ -1,12 +1,13 @@
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/odometry/frame_to_frame_icp.h"
 #include "rgbdslam/odometry/frame_to_frame_registration.h"
+#include "rgbdslam/odometry/frame_to_model.h"
 #include "rgbdslam/odometry/tracker.h"
 
 namespace rgbdslam {
 
 std::vector<std::string> trackerNames() {
-  std::vector<std::string> names{"icp-p2l-projective"};
+  std::vector<std::string> names{"icp-p2l-projective", "tsdf"};
   for (const char* family : {"icp-p2p-", "icp-p2l-", "icp-p2l-lm-", "icp-photogeo-"})
     for (const char* nn : {"bf", "kdtree", "rbc-exact", "rbc-approx"}) names.push_back(std::string(family) + nn);
   names.push_back("gicp");
@@ -20,6 +21,7 @@ std::unique_ptr<Tracker> makeTracker(const TrackerConfig& config, const PinholeC
     projective.name = "icp-p2l-projective";
     return std::make_unique<FrameToFrameIcpTracker>(projective, camera);
   }
+  if (config.name == "tsdf") return std::make_unique<FrameToModelTracker>(config, camera);
   TrackerConfig c = config;
   if (configureRegistrationTracker(config.name, c.registration))
     return std::make_unique<FrameToFrameRegistrationTracker>(c, camera);

@@ -9,6 +9,7 @@
 #include "rgbdslam/core/camera.h"
 #include "rgbdslam/core/se3.h"
 #include "rgbdslam/io/dataset.h"
+#include "rgbdslam/mapping/tsdf_volume.h"
 #include "rgbdslam/odometry/motion_model.h"
 #include "rgbdslam/odometry/projective_icp.h"
 #include "rgbdslam/preprocess/frame_pyramid.h"
@@ -18,14 +19,24 @@
 namespace rgbdslam {
 
 /// Every tracker option, with its default; parsed from YAML / flags only in the apps.
+/// The TSDF map of the frame-to-model tracker ("tsdf") and how it is ray-cast for tracking.
+struct MappingOptions {
+  TsdfOptions volume;              ///< voxel size, truncation, weights, swapping and memory budget
+  double raycast_scale = 0.5;      ///< resolution of the model prediction relative to the input (0.5 = half VGA)
+  float raycast_max_depth = 5.0f;  ///< rays end here (m)
+  int render_views = 3;            ///< PNG views of the model written by `rgbdslam run` (0 = none)
+  bool write_mesh = true;          ///< `rgbdslam run` writes mesh.ply
+};
+
 struct TrackerConfig {
-  std::string name = "icp-p2l-projective";  ///< which tracker (see trackerNames())
+  std::string name = "tsdf";                 ///< which tracker (see trackerNames())
   PyramidOptions pyramid;                    ///< depth filtering, pyramid and normals
   ProjectiveIcpOptions icp;                  ///< projective point-to-plane ICP (icp-p2l-projective)
   RegistrationOptions registration;          ///< the landmark ICP family (metric, solver, search set by the name)
   LandmarkOptions landmarks;                 ///< landmark extraction for the landmark ICP family
   MotionModelKind motion_model = MotionModelKind::ConstantVelocity;  ///< initial guess for each frame
   double min_inlier_ratio = 0.15;  ///< below this the frame is reported as a tracking failure
+  MappingOptions mapping;          ///< the TSDF model of the frame-to-model tracker ("tsdf")
 };
 
 struct TrackingResult {

@@ -1,0 +1,40 @@
+#pragma once
+// KinectFusion's frame-to-model tracking (Newcombe et al. 2011, Sect. 3.5; seed 003 Sect. II-B "multi-scale
+// frame-to-model ICP"): each frame is aligned by coarse-to-fine projective point-to-plane ICP against the
+// surface ray-cast from the TSDF at the last pose, then fused into the TSDF, then the model is ray-cast at
+// the new pose for the next frame. The motion model seeds the ICP; a failed frame keeps the prediction and is
+// not integrated (a bad pose would corrupt the map).
+#include <memory>
+
+#include "rgbdslam/mapping/tsdf_volume.h"
+#include "rgbdslam/odometry/tracker.h"
+
+namespace rgbdslam {
+
+class FrameToModelTracker final : public Tracker {
+ public:
+  FrameToModelTracker(const TrackerConfig& config, const PinholeCamera& camera);
+  std::string name() const override { return config_.name; }
+  bool usesColour() const override { return config_.mapping.volume.integrate_colour; }
+  TrackingResult track(const RgbdFrame& frame) override;
+
+  /// The map, in the frame of the first camera (the world frame).
+  const TsdfVolume& volume() const { return *volume_; }
+  /// The last model prediction (tracking resolution) and the pose it was cast from.
+  const RaycastResult& modelRaycast() const { return model_; }
+
+ private:
+  void predictModel(const Eigen::Isometry3d& T_world_cam);
+
+  TrackerConfig config_;
+  PinholeCamera camera_;        ///< of the input frames (ideal pinhole)
+  PinholeCamera model_camera_;  ///< of the ray-cast model (camera_ scaled by raycast_scale)
+  std::unique_ptr<TsdfVolume> volume_;
+  MotionModel motion_;
+  RaycastResult model_;
+  FramePyramid model_pyramid_;
+  Eigen::Isometry3d T_world_model_ = Eigen::Isometry3d::Identity();
+  bool has_model_ = false;
+};
+
+}  // namespace rgbdslam

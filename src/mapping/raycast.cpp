@@ -1,0 +1,242 @@
+// Surface prediction by ray casting (KinectFusion Sect. 3.4; InfiniTAM step 5): each pixel's ray marches from
+// the near end of a min/max depth range image built from the active blocks, skips unallocated blocks whole,
+// strides by the stored distance in free space, and locates the +/- zero crossing by trilinear interpolation.
+#include <tbb/enumerable_thread_specific.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/core/parallel.h"
+#include "rgbdslam/mapping/tsdf_volume.h"
+#include "voxel_reader.h"
+#include "volume_storage.h"
+
+namespace rgbdslam {
+namespace {
+
+/// Per-tile [near, far] depth of the active blocks' bounding spheres (InfiniTAM's "min/max depth images"
+/// from projected block boxes; a sphere needs one transform per block instead of eight).
+struct RangeImage {
+  int tile = 8, tiles_x = 0, tiles_y = 0;
+  std::vector<float> near, far;
+};
+
+}  // namespace
+
+std::optional<float> TsdfVolume::signedDistance(const Eigen::Vector3f& p_volume) const {
+  VoxelReader reader(active_, *pool_);
+  float sdf = 0.0f;
+  if (!reader.trilinear(p_volume / options_.voxel_size, sdf)) return std::nullopt;
+  return sdf * options_.truncation;
+}
+
+RaycastResult TsdfVolume::raycast(const PinholeCamera& camera, const Eigen::Isometry3d& T_volume_cam,
+                                  const RaycastOptions& options) const {
+  RaycastResult out;
+  raycastInto(camera, T_volume_cam, options, out);
+  return out;
+}
+
+void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3d& T_volume_cam,
+                             const RaycastOptions& options, RaycastResult& out) const {
+  if (!camera.valid()) fail("TSDF raycast: invalid camera");
+  if (!T_volume_cam.matrix().allFinite()) fail("TSDF raycast: non-finite camera pose");
+  const int W = camera.width, H = camera.height;
+  if (out.depth.width() != W || out.depth.height() != H) {
+    out.depth = DepthImage(W, H, 0.0f);
+    out.vertices = VertexMap(W, H, Eigen::Vector3f::Zero());
+  }
+  if (options.colour && (out.colour.width() != W || out.colour.height() != H)) out.colour = ColourImage(W, H);
+  const float vs = options_.voxel_size, mu = options_.truncation, bs = blockSize();
+  const float fx = float(camera.fx), fy = float(camera.fy), cx = float(camera.cx), cy = float(camera.cy);
+  const Eigen::Isometry3f T_vc = T_volume_cam.cast<float>();
+  const Eigen::Isometry3f T_cv = T_vc.inverse();
+
+  // Range image.
+  RangeImage range;
+  const bool use_range = options.range_tile > 0;
+  range.tile = std::max(1, options.range_tile);
+  range.tiles_x = (W + range.tile - 1) / range.tile;
+  range.tiles_y = (H + range.tile - 1) / range.tile;
+  const std::size_t tiles = std::size_t(range.tiles_x) * range.tiles_y;
+  if (use_range) {
+    struct Partial {
+      std::vector<float> near, far;
+    };
+    tbb::enumerable_thread_specific<Partial> partials([&] {
+      return Partial{std::vector<float>(tiles, std::numeric_limits<float>::infinity()), std::vector<float>(tiles, 0.0f)};
+    });
+    const float radius = bs * 0.8660254f;  // half the block diagonal
+    const int slots = int(pool_->capacity());
+    parallelFor(0, slots, [&](int s) {
+      if (pool_->tier[s] != Pool::kActive) return;
+      const Eigen::Vector3f centre = ((pool_->coord[s] * kBlockSide).cast<float>() + Eigen::Vector3f::Constant(4.0f)) * vs;
+      const Eigen::Vector3f pc = T_cv * centre;
+      const float z_far = pc.z() + radius;
+      if (z_far < options.min_depth || pc.z() - radius > options.max_depth) return;
+      Partial& p = partials.local();
+      int tx0 = 0, tx1 = range.tiles_x - 1, ty0 = 0, ty1 = range.tiles_y - 1;
+      float z_near = options.min_depth;
+      if (pc.z() - radius > options.min_depth) {  // wholly in front of the camera: a bounded footprint
+        z_near = pc.z() - radius;
+        // The sphere's image lies within the projection of its bounding square at the near depth.
+        const float inv = 1.0f / z_near;
+        const float u0 = fx * (pc.x() - radius) * inv + cx, u1 = fx * (pc.x() + radius) * inv + cx;
+        const float v0 = fy * (pc.y() - radius) * inv + cy, v1 = fy * (pc.y() + radius) * inv + cy;
+        const float uu0 = std::min(u0, fx * (pc.x() - radius) / z_far + cx), uu1 = std::max(u1, fx * (pc.x() + radius) / z_far + cx);
+        const float vv0 = std::min(v0, fy * (pc.y() - radius) / z_far + cy), vv1 = std::max(v1, fy * (pc.y() + radius) / z_far + cy);
+        if (uu1 < 0.0f || vv1 < 0.0f || uu0 >= float(W) || vv0 >= float(H)) return;
+        tx0 = std::max(0, int(uu0) / range.tile);
+        tx1 = std::min(range.tiles_x - 1, int(uu1) / range.tile);
+        ty0 = std::max(0, int(vv0) / range.tile);
+        ty1 = std::min(range.tiles_y - 1, int(vv1) / range.tile);
+      }
+      for (int ty = ty0; ty <= ty1; ++ty)
+        for (int tx = tx0; tx <= tx1; ++tx) {
+          const std::size_t t = std::size_t(ty) * range.tiles_x + tx;
+          p.near[t] = std::min(p.near[t], z_near);
+          p.far[t] = std::max(p.far[t], z_far);
+        }
+    }, 256);
+    range.near.assign(tiles, std::numeric_limits<float>::infinity());
+    range.far.assign(tiles, 0.0f);
+    for (const Partial& p : partials)
+      for (std::size_t t = 0; t < tiles; ++t) {
+        range.near[t] = std::min(range.near[t], p.near[t]);
+        range.far[t] = std::max(range.far[t], p.far[t]);
+      }
+  }
+
+  const Eigen::Vector3f origin_g = T_vc.translation() / vs;  // camera centre in voxel units
+  const Eigen::Matrix3f R_g = T_vc.linear() / vs;
+  const bool want_colour = options.colour;
+  const int max_back_steps = int(std::ceil(mu / vs)) + 2;
+  parallelFor(0, H, [&](int v) {
+    VoxelReader reader(active_, *pool_);
+    float* drow = out.depth.row(v);
+    Eigen::Vector3f* vrow = out.vertices.row(v);
+    Rgb8* crow = want_colour ? out.colour.row(v) : nullptr;
+    for (int u = 0; u < W; ++u) {
+      drow[u] = 0.0f;
+      vrow[u].setZero();
+      if (crow) crow[u] = Rgb8{};
+      float z = options.min_depth, z_end = options.max_depth;
+      if (use_range) {
+        const std::size_t t = std::size_t(v / range.tile) * range.tiles_x + u / range.tile;
+        z = std::max(z, range.near[t]);
+        z_end = std::min(z_end, range.far[t]);
+        if (!(z <= z_end)) continue;
+      }
+      const Eigen::Vector3f dir((float(u) - cx) / fx, (float(v) - cy) / fy, 1.0f);
+      const float inv_len = 1.0f / dir.norm();
+      // Steps are given along the ray in metres; convert them to increments of z.
+      const float block_dz = bs * inv_len, mu_dz = mu * inv_len, voxel_dz = vs * inv_len;
+      const Eigen::Vector3f dir_g = R_g * dir;
+      const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + dir_g * zz; };
+      bool prev_valid = false;
+      float prev_z = 0.0f, prev_sdf = 0.0f;
+      bool hit = false;
+      for (int step = 0; step < 2048 && z <= z_end; ++step) {
+        const Eigen::Vector3f g = at(z);
+        const int ix = int(std::floor(g.x() + 0.5f)), iy = int(std::floor(g.y() + 0.5f)), iz = int(std::floor(g.z() + 0.5f));
+        const Voxel* vox = reader.voxel(ix, iy, iz);
+        if (!vox) {  // unallocated block: nothing within it
+          prev_valid = false;
+          z += block_dz;
+          continue;
+        }
+        if (vox->weight == 0) {  // unobserved voxel: treated as free space beyond mu (InfiniTAM)
+          prev_valid = false;
+          z += mu_dz;
+          continue;
+        }
+        const float sdf = vox->tsdf;
+        if (sdf < 0.0f) {
+          if (prev_valid) {
+            hit = true;
+            break;
+          }
+          if (sdf > -1.0f) {
+            // A block-sized stride landed behind the surface, inside its band: walk back to the front side.
+            float zb = z;
+            for (int back = 0; back < max_back_steps; ++back) {
+              zb -= voxel_dz;
+              const Eigen::Vector3f gb = at(zb);
+              const Voxel* vb = reader.voxel(int(std::floor(gb.x() + 0.5f)), int(std::floor(gb.y() + 0.5f)),
+                                             int(std::floor(gb.z() + 0.5f)));
+              if (!vb || vb->weight == 0) break;
+              if (vb->tsdf >= 0.0f) {
+                prev_valid = true;
+                prev_z = zb;
+                prev_sdf = vb->tsdf;
+                break;
+              }
+            }
+            if (prev_valid) {
+              hit = true;
+              break;
+            }
+          }
+          z += voxel_dz;  // inside or behind a surface without a front crossing: keep looking
+          continue;
+        }
+        prev_valid = true;
+        prev_z = z;
+        prev_sdf = sdf;
+        z += std::max(voxel_dz, sdf * mu_dz);
+      }
+      if (!hit) continue;
+      // Bracket [a, b] with trilinear values sa > 0 > sb, then false position twice.
+      float a = prev_z, b = z, sa = prev_sdf, sb = 0.0f;
+      if (!reader.trilinear(at(b), sb) || !(sb < 0.0f)) continue;
+      bool bracketed = false;
+      for (int back = 0; back < 3; ++back) {
+        if (reader.trilinear(at(a), sa) && sa > 0.0f) {
+          bracketed = true;
+          break;
+        }
+        b = a;
+        if (!reader.trilinear(at(b), sb) || !(sb < 0.0f)) break;
+        a -= voxel_dz;
+      }
+      if (!bracketed) continue;
+      float zs = a + (b - a) * sa / (sa - sb);
+      float ss = 0.0f;
+      for (int it = 0; it < 2; ++it) {
+        if (!reader.trilinear(at(zs), ss)) break;
+        if (ss > 0.0f) a = zs, sa = ss;
+        else b = zs, sb = ss;
+        zs = a + (b - a) * sa / (sa - sb);
+      }
+      Eigen::Vector3f c;
+      if (!reader.trilinear(at(zs), ss, want_colour ? &c : nullptr)) continue;
+      drow[u] = zs;
+      vrow[u] = dir * zs;
+      if (crow) crow[u] = Rgb8{std::uint8_t(std::clamp(c.x() + 0.5f, 0.0f, 255.0f)),
+                               std::uint8_t(std::clamp(c.y() + 0.5f, 0.0f, 255.0f)),
+                               std::uint8_t(std::clamp(c.z() + 0.5f, 0.0f, 255.0f))};
+    }
+  });
+  if (options.normals) out.normals = computeNormalMap(out.vertices, options.max_normal_jump);
+}
+
+ColourImage shadeRaycast(const RaycastResult& raycast) {
+  const int W = raycast.depth.width(), H = raycast.depth.height();
+  ColourImage image(W, H);
+  const bool has_colour = raycast.colour.width() == W && raycast.colour.height() == H;
+  const bool has_normals = raycast.normals.width() == W && raycast.normals.height() == H;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      if (!validDepth(raycast.depth(u, v))) continue;
+      float shade = 1.0f;
+      if (has_normals && validNormal(raycast.normals(u, v)))
+        shade = 0.3f + 0.7f * std::max(0.0f, -raycast.normals(u, v).dot(raycast.vertices(u, v).normalized()));
+      const Rgb8 albedo = has_colour ? raycast.colour(u, v) : Rgb8{200, 200, 200};
+      image(u, v) = Rgb8{std::uint8_t(albedo.r * shade), std::uint8_t(albedo.g * shade), std::uint8_t(albedo.b * shade)};
+    }
+  return image;
+}
+
+}  // namespace rgbdslam

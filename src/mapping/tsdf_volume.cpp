@@ -1,0 +1,326 @@
+#include "rgbdslam/mapping/tsdf_volume.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/core/parallel.h"
+#include "volume_storage.h"
+
+namespace rgbdslam {
+
+// ---- swap file ---------------------------------------------------------------------------------------------
+
+TsdfVolume::SwapFile::SwapFile(const std::string& dir) {
+  const std::string folder = dir.empty() ? std::filesystem::temp_directory_path().string() : dir;
+  std::string pattern = (std::filesystem::path(folder) / "rgbdslam-tsdf-XXXXXX").string();
+  fd = ::mkstemp(pattern.data());
+  if (fd < 0) fail("TSDF swap: cannot create a swap file in {}: {}", folder, std::strerror(errno));
+  path = pattern;
+  ::unlink(path.c_str());  // the data lives while the descriptor is open, and never outlives the process
+}
+
+TsdfVolume::SwapFile::~SwapFile() {
+  if (fd >= 0) ::close(fd);
+}
+
+std::int32_t TsdfVolume::SwapFile::write(const VoxelBlock& block) {
+  std::int32_t record;
+  if (free_records.empty()) {
+    record = std::int32_t(records++);
+  } else {
+    record = free_records.back();
+    free_records.pop_back();
+  }
+  const auto* bytes = reinterpret_cast<const char*>(&block);
+  std::size_t done = 0;
+  while (done < sizeof(VoxelBlock)) {
+    const ssize_t n = ::pwrite(fd, bytes + done, sizeof(VoxelBlock) - done,
+                               off_t(record) * off_t(sizeof(VoxelBlock)) + off_t(done));
+    if (n <= 0) fail("TSDF swap: cannot write {} (deleted swap file): {}", path, std::strerror(errno));
+    done += std::size_t(n);
+  }
+  return record;
+}
+
+void TsdfVolume::SwapFile::read(std::int32_t record, VoxelBlock& block) const {
+  auto* bytes = reinterpret_cast<char*>(&block);
+  std::size_t done = 0;
+  while (done < sizeof(VoxelBlock)) {
+    const ssize_t n = ::pread(fd, bytes + done, sizeof(VoxelBlock) - done,
+                              off_t(record) * off_t(sizeof(VoxelBlock)) + off_t(done));
+    if (n <= 0) fail("TSDF swap: cannot read record {} of {}: {}", record, path, std::strerror(errno));
+    done += std::size_t(n);
+  }
+}
+
+// ---- volume ------------------------------------------------------------------------------------------------
+
+TsdfVolume::TsdfVolume(const TsdfOptions& options) : options_(options), pool_(std::make_unique<Pool>()) {
+  if (!(options_.voxel_size > 0.0f)) fail("TSDF: voxel_size must be > 0 (got {})", options_.voxel_size);
+  if (!(options_.truncation >= options_.voxel_size))
+    fail("TSDF: truncation ({}) must be at least one voxel ({})", options_.truncation, options_.voxel_size);
+  if (options_.max_weight < 1 || options_.max_weight > 255)
+    fail("TSDF: max_weight must be in 1..255 (got {})", options_.max_weight);
+  if (options_.allocation_stride < 1) fail("TSDF: allocation_stride must be >= 1");
+  if (options_.memory_budget_mb < 0) fail("TSDF: memory_budget_mb must be >= 0");
+  if (options_.memory_budget_mb > 0) {
+    // Each RAM block also costs its hash entries and metadata (~64 bytes with the tables at half load).
+    budget_blocks_ = std::max<std::size_t>(
+        Pool::kChunk, std::size_t(options_.memory_budget_mb * 1024.0 * 1024.0) / (sizeof(VoxelBlock) + 64));
+  }
+}
+
+TsdfVolume::~TsdfVolume() = default;
+
+std::size_t TsdfVolume::ramBytes() const {
+  return pool_->capacity() * (sizeof(VoxelBlock) + sizeof(BlockCoord) + sizeof(int) + 1) + active_.bytes() +
+         host_.bytes() + disk_.bytes();
+}
+
+TsdfStats TsdfVolume::stats() const {
+  TsdfStats s;
+  s.active_blocks = active_.size();
+  s.host_blocks = host_.size();
+  s.disk_blocks = disk_.size();
+  s.ram_bytes = ramBytes();
+  s.peak_ram_bytes = std::max(peak_ram_bytes_, s.ram_bytes);
+  s.blocks_written_to_disk = written_to_disk_;
+  s.blocks_read_from_disk = read_from_disk_;
+  s.last_frame_blocks = frame_blocks_.size();
+  return s;
+}
+
+void TsdfVolume::moveToHost(const BlockCoord& coord, std::int32_t slot) {
+  active_.erase(coord);
+  host_.insert(coord, slot);
+  pool_->tier[slot] = Pool::kHost;
+}
+
+void TsdfVolume::moveToDisk(const BlockCoord& coord, std::int32_t slot) {
+  if (!swap_) swap_ = std::make_unique<SwapFile>(options_.swap_dir);
+  const std::int32_t record = swap_->write(pool_->block(slot));
+  if (pool_->tier[slot] == Pool::kActive) active_.erase(coord);
+  else host_.erase(coord);
+  disk_.insert(coord, record);
+  pool_->release(slot);
+  ++written_to_disk_;
+}
+
+void TsdfVolume::makeRoom() {
+  // Spill to disk in batches (1/16 of the budget) so the sort below is amortised over many allocations:
+  // host blocks first, least recently seen first, then active blocks the current frame has not touched.
+  const std::size_t target = budget_blocks_ - std::max<std::size_t>(1, budget_blocks_ / 16);
+  std::vector<std::int32_t> host, active;
+  for (std::int32_t s = 0; s < std::int32_t(pool_->capacity()); ++s) {
+    if (pool_->tier[s] == Pool::kHost) host.push_back(s);
+    else if (pool_->tier[s] == Pool::kActive && pool_->last_seen[s] != frame_) active.push_back(s);
+  }
+  const auto older = [&](std::int32_t a, std::int32_t b) { return pool_->last_seen[a] < pool_->last_seen[b]; };
+  std::sort(host.begin(), host.end(), older);
+  std::sort(active.begin(), active.end(), older);
+  for (const auto* list : {&host, &active})
+    for (std::int32_t s : *list) {
+      if (pool_->used <= target) return;
+      moveToDisk(pool_->coord[s], s);
+    }
+  // Everything left was touched by this frame: the pool grows past the budget rather than lose data.
+}
+
+std::int32_t TsdfVolume::acquireSlot() {
+  if (budget_blocks_ > 0 && pool_->used >= budget_blocks_) makeRoom();
+  return pool_->acquire();
+}
+
+std::int32_t TsdfVolume::activate(const BlockCoord& coord) {
+  std::int32_t slot = host_.find(coord);
+  if (slot != BlockHashTable::kNotFound) {
+    host_.erase(coord);
+  } else {
+    slot = acquireSlot();
+    const std::int32_t record = disk_.find(coord);
+    if (record != BlockHashTable::kNotFound) {
+      swap_->read(record, pool_->block(slot));
+      swap_->release(record);
+      disk_.erase(coord);
+      ++read_from_disk_;
+    } else {
+      pool_->block(slot) = VoxelBlock{};
+    }
+    pool_->coord[slot] = coord;
+  }
+  pool_->tier[slot] = Pool::kActive;
+  pool_->last_seen[slot] = frame_;
+  active_.insert(coord, slot);
+  return slot;
+}
+
+VoxelBlock& TsdfVolume::activateBlock(const BlockCoord& coord) {
+  std::int32_t slot = active_.find(coord);
+  if (slot == BlockHashTable::kNotFound) slot = activate(coord);
+  pool_->last_seen[slot] = frame_;
+  peak_ram_bytes_ = std::max(peak_ram_bytes_, ramBytes());
+  return pool_->block(slot);
+}
+
+void TsdfVolume::retireInactive() {
+  const int oldest_kept = frame_ - options_.inactive_frames;
+  for (std::int32_t s = 0; s < std::int32_t(pool_->capacity()); ++s)
+    if (pool_->tier[s] == Pool::kActive && pool_->last_seen[s] < oldest_kept) moveToHost(pool_->coord[s], s);
+}
+
+void TsdfVolume::swapOutAll(BlockTier tier) {
+  if (tier != BlockTier::Host && tier != BlockTier::Disk) fail("TSDF: swapOutAll needs the Host or Disk tier");
+  for (std::int32_t s = 0; s < std::int32_t(pool_->capacity()); ++s) {
+    if (pool_->tier[s] == Pool::kFree) continue;
+    if (tier == BlockTier::Disk) moveToDisk(pool_->coord[s], s);
+    else if (pool_->tier[s] == Pool::kActive) moveToHost(pool_->coord[s], s);
+  }
+}
+
+BlockTier TsdfVolume::tierOf(const BlockCoord& coord) const {
+  if (active_.contains(coord)) return BlockTier::Active;
+  if (host_.contains(coord)) return BlockTier::Host;
+  if (disk_.contains(coord)) return BlockTier::Disk;
+  return BlockTier::None;
+}
+
+const VoxelBlock* TsdfVolume::findBlockAnyTier(const BlockCoord& coord, VoxelBlock& scratch) const {
+  std::int32_t slot = active_.find(coord);
+  if (slot == BlockHashTable::kNotFound) slot = host_.find(coord);
+  if (slot != BlockHashTable::kNotFound) return &pool_->block(slot);
+  const std::int32_t record = disk_.find(coord);
+  if (record == BlockHashTable::kNotFound) return nullptr;
+  swap_->read(record, scratch);
+  return &scratch;
+}
+
+std::optional<VoxelBlock> TsdfVolume::readBlock(const BlockCoord& coord) const {
+  VoxelBlock scratch;
+  const VoxelBlock* b = findBlockAnyTier(coord, scratch);
+  if (!b) return std::nullopt;
+  return *b;
+}
+
+std::vector<BlockCoord> TsdfVolume::blockCoords() const {
+  std::vector<BlockCoord> coords;
+  coords.reserve(active_.size() + host_.size() + disk_.size());
+  const auto add = [&](const BlockCoord& c, std::int32_t) { coords.push_back(c); };
+  active_.forEach(add);
+  host_.forEach(add);
+  disk_.forEach(add);
+  return coords;
+}
+
+void TsdfVolume::integrate(const DepthImage& depth, const ColourImage& colour, const PinholeCamera& camera,
+                           const Eigen::Isometry3d& T_volume_cam) {
+  if (depth.width() != camera.width || depth.height() != camera.height)
+    fail("TSDF integrate: depth image is {}x{} but the camera is {}x{}", depth.width(), depth.height(), camera.width,
+         camera.height);
+  if (!T_volume_cam.matrix().allFinite()) fail("TSDF integrate: non-finite camera pose");
+  const bool use_colour = options_.integrate_colour && colour.width() == depth.width() &&
+                          colour.height() == depth.height();
+  ++frame_;
+  const float mu = options_.truncation, vs = options_.voxel_size, inv_bs = 1.0f / blockSize();
+  const float fx = float(camera.fx), fy = float(camera.fy), cx = float(camera.cx), cy = float(camera.cy);
+  const float min_d = options_.min_depth, max_d = options_.max_depth;
+  const int w = depth.width(), h = depth.height();
+  const Eigen::Matrix3f R_vc = T_volume_cam.linear().cast<float>();
+  const Eigen::Vector3f t_vc = T_volume_cam.translation().cast<float>();
+
+  // 1. Allocation (InfiniTAM step 2): the blocks each ray crosses within +-mu of its measurement. A block spans
+  // many pixels, so a subset of the rays finds them all; samples every half block along the band.
+  const int stride = options_.allocation_stride;
+  const int rows = (h + stride - 1) / stride;
+  ray_blocks_.resize(rows);
+  const int band_samples = int(std::ceil(2.0f * mu * inv_bs * 2.0f)) + 1;
+  const float band_step = 2.0f * mu / float(band_samples - 1);
+  parallelFor(0, rows, [&](int r) {
+    std::vector<BlockCoord>& out = ray_blocks_[r];
+    out.clear();
+    const int v = r * stride;
+    const float* drow = depth.row(v);
+    for (int u = 0; u < w; u += stride) {
+      const float d = drow[u];
+      if (!(d >= min_d && d <= max_d)) continue;
+      const Eigen::Vector3f p_cam((float(u) - cx) / fx * d, (float(v) - cy) / fy * d, d);
+      const Eigen::Vector3f dir = R_vc * (p_cam / p_cam.norm());
+      const Eigen::Vector3f p = R_vc * p_cam + t_vc;
+      BlockCoord last(std::numeric_limits<int>::min(), 0, 0);
+      for (int k = 0; k < band_samples; ++k) {
+        const Eigen::Vector3f q = (p + dir * (-mu + band_step * float(k))) * inv_bs;
+        const BlockCoord b(int(std::floor(q.x())), int(std::floor(q.y())), int(std::floor(q.z())));
+        if (b != last) out.push_back(b);
+        last = b;
+      }
+    }
+  });
+  frame_blocks_.clear();
+  for (const auto& row : ray_blocks_)
+    for (const BlockCoord& b : row) {
+      std::int32_t slot = active_.find(b);
+      if (slot == BlockHashTable::kNotFound) {
+        slot = activate(b);
+        pool_->last_seen[slot] = frame_ - 1;  // marked below, like any block first seen in this frame
+      }
+      if (pool_->last_seen[slot] != frame_) {
+        pool_->last_seen[slot] = frame_;
+        frame_blocks_.push_back(slot);
+      }
+    }
+
+  // 2. Integration (KinectFusion Eq. 9-13): projective signed distance eta = depth - z of each voxel of the
+  // touched blocks, truncated to mu and averaged with weight capped at max_weight.
+  const Eigen::Isometry3f T_cam_volume = T_volume_cam.inverse().cast<float>();
+  const Eigen::Matrix3f R_cv = T_cam_volume.linear();
+  const Eigen::Vector3f t_cv = T_cam_volume.translation();
+  const Eigen::Vector3f step_x = R_cv.col(0) * vs, step_y = R_cv.col(1) * vs, step_z = R_cv.col(2) * vs;
+  const float inv_mu = 1.0f / mu;
+  const int max_weight = options_.max_weight;
+  parallelFor(0, int(frame_blocks_.size()), [&](int i) {
+    const std::int32_t slot = frame_blocks_[i];
+    VoxelBlock& block = pool_->block(slot);
+    const Eigen::Vector3f origin = (pool_->coord[slot] * kBlockSide).cast<float>() * vs;
+    const Eigen::Vector3f pc_block = R_cv * origin + t_cv;
+    Voxel* voxel = block.voxels.data();
+    for (int z = 0; z < kBlockSide; ++z)
+      for (int y = 0; y < kBlockSide; ++y) {
+        Eigen::Vector3f pc = pc_block + step_z * float(z) + step_y * float(y);
+        for (int x = 0; x < kBlockSide; ++x, ++voxel, pc += step_x) {
+          if (pc.z() <= 0.0f) continue;
+          const float inv_z = 1.0f / pc.z();
+          const float fu = fx * pc.x() * inv_z + cx + 0.5f, fv = fy * pc.y() * inv_z + cy + 0.5f;
+          if (!(fu >= 0.0f && fv >= 0.0f && fu < float(w) && fv < float(h))) continue;
+          const int pu = int(fu), pv = int(fv);
+          const float d = depth(pu, pv);
+          if (!(d >= min_d && d <= max_d)) continue;
+          const float eta = d - pc.z();
+          if (eta < -mu) continue;  // far behind the surface: occluded, no information
+          const float sdf = std::min(1.0f, eta * inv_mu);
+          const int weight = voxel->weight;
+          const float inv_new = 1.0f / float(weight + 1);
+          voxel->tsdf = (voxel->tsdf * float(weight) + sdf) * inv_new;
+          if (use_colour) {
+            const Rgb8 c = colour(pu, pv);
+            Rgb8& m = voxel->colour;
+            m.r = std::uint8_t((float(m.r) * float(weight) + float(c.r)) * inv_new + 0.5f);
+            m.g = std::uint8_t((float(m.g) * float(weight) + float(c.g)) * inv_new + 0.5f);
+            m.b = std::uint8_t((float(m.b) * float(weight) + float(c.b)) * inv_new + 0.5f);
+          }
+          voxel->weight = std::uint8_t(std::min(weight + 1, max_weight));
+        }
+      }
+  }, 4);
+
+  // 3. Swapping (InfiniTAM step 4): the blocks out of view for a while leave the active table.
+  if (options_.inactive_frames > 0 && frame_ % 8 == 0) retireInactive();
+  peak_ram_bytes_ = std::max(peak_ram_bytes_, ramBytes());
+}
+
+}  // namespace rgbdslam

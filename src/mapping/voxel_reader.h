@@ -1,0 +1,69 @@
+#pragma once
+// Voxel reads for the ray caster: the last block found is cached, since consecutive samples of a ray and the
+// corners of one trilinear cell almost always share it.
+#include <Eigen/Core>
+#include <climits>
+#include <cmath>
+
+#include "rgbdslam/mapping/tsdf_volume.h"
+#include "volume_storage.h"
+
+namespace rgbdslam {
+
+class VoxelReader {
+ public:
+  VoxelReader(const BlockHashTable& table, const TsdfVolume::Pool& pool) : table_(table), pool_(pool) {}
+
+  /// Block holding global voxel (x, y, z), nullptr when unallocated (C++20: >> is an arithmetic shift).
+  const VoxelBlock* block(int x, int y, int z) {
+    const BlockCoord b(x >> 3, y >> 3, z >> 3);
+    if (b != cached_) {
+      cached_ = b;
+      const std::int32_t slot = table_.find(b);
+      block_ = slot == BlockHashTable::kNotFound ? nullptr : &pool_.block(slot);
+    }
+    return block_;
+  }
+  const Voxel* voxel(int x, int y, int z) {
+    const VoxelBlock* b = block(x, y, z);
+    return b ? &b->voxels[VoxelBlock::index(x & 7, y & 7, z & 7)] : nullptr;
+  }
+
+  /// Trilinear TSDF (normalised) at g in voxel units; false when a corner is unallocated or unobserved.
+  /// With `colour`, also the trilinear colour.
+  bool trilinear(const Eigen::Vector3f& g, float& sdf, Eigen::Vector3f* colour = nullptr) {
+    const float fx = std::floor(g.x()), fy = std::floor(g.y()), fz = std::floor(g.z());
+    const int x0 = int(fx), y0 = int(fy), z0 = int(fz);
+    const float ax = g.x() - fx, ay = g.y() - fy, az = g.z() - fz;
+    const Voxel* corner[8];
+    if ((x0 & 7) < 7 && (y0 & 7) < 7 && (z0 & 7) < 7) {  // the whole cell lies in one block: one lookup
+      const VoxelBlock* b = block(x0, y0, z0);
+      if (!b) return false;
+      const Voxel* v = &b->voxels[VoxelBlock::index(x0 & 7, y0 & 7, z0 & 7)];
+      for (int i = 0; i < 8; ++i)
+        corner[i] = v + (i & 1) + ((i >> 1) & 1) * kBlockSide + ((i >> 2) & 1) * kBlockSide * kBlockSide;
+    } else {
+      for (int i = 0; i < 8; ++i)
+        if (!(corner[i] = voxel(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1)))) return false;
+    }
+    float s = 0.0f;
+    Eigen::Vector3f c = Eigen::Vector3f::Zero();
+    for (int i = 0; i < 8; ++i) {
+      if (corner[i]->weight == 0) return false;
+      const float w = ((i & 1) ? ax : 1.0f - ax) * (((i >> 1) & 1) ? ay : 1.0f - ay) * (((i >> 2) & 1) ? az : 1.0f - az);
+      s += w * corner[i]->tsdf;
+      if (colour) c += w * Eigen::Vector3f(corner[i]->colour.r, corner[i]->colour.g, corner[i]->colour.b);
+    }
+    sdf = s;
+    if (colour) *colour = c;
+    return true;
+  }
+
+ private:
+  const BlockHashTable& table_;
+  const TsdfVolume::Pool& pool_;
+  BlockCoord cached_{INT_MIN, INT_MIN, INT_MIN};
+  const VoxelBlock* block_ = nullptr;
+};
+
+}  // namespace rgbdslam

@@ -1,0 +1,91 @@
+#include "rgbdslam/odometry/frame_to_model.h"
+
+#include <cmath>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/core/timer.h"
+
+namespace rgbdslam {
+
+FrameToModelTracker::FrameToModelTracker(const TrackerConfig& config, const PinholeCamera& camera)
+    : config_(config), camera_(camera.ideal()), motion_(config.motion_model) {
+  if (!camera_.valid()) fail("tracker '{}': invalid camera intrinsics", config.name);
+  const double s = config_.mapping.raycast_scale;
+  if (!(s > 0.0 && s <= 1.0)) fail("mapping.raycast_scale must be in (0, 1] (got {})", s);
+  model_camera_ = camera_.scaled(s);
+  volume_ = std::make_unique<TsdfVolume>(config_.mapping.volume);
+}
+
+void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam) {
+  const PyramidOptions& po = config_.pyramid;
+  // The prediction is at raycast_scale of the input, so its normals use the depth-jump threshold of the
+  // matching input pyramid level (doubling per halving), as buildFramePyramid does.
+  const float jump0 = po.max_depth_jump / float(config_.mapping.raycast_scale);
+  RaycastOptions ro;
+  ro.normals = true;
+  ro.max_normal_jump = jump0;
+  ro.min_depth = po.min_depth;
+  ro.max_depth = config_.mapping.raycast_max_depth;
+  volume_->raycastInto(model_camera_, T_world_cam, ro, model_);
+  model_pyramid_.levels.resize(std::max(1, po.levels));
+  PyramidLevel& base = model_pyramid_.levels[0];
+  base.camera = model_camera_;
+  base.depth = model_.depth;
+  base.vertices = model_.vertices;
+  base.normals = model_.normals;
+  for (int l = 1; l < int(model_pyramid_.levels.size()); ++l) {
+    PyramidLevel& level = model_pyramid_.levels[l];
+    const PyramidLevel& finer = model_pyramid_.levels[l - 1];
+    level.depth = downsampleDepth(finer.depth, jump0 * float(1 << (l - 1)));
+    level.camera = finer.camera.scaled(0.5);
+    level.camera.width = level.depth.width();
+    level.camera.height = level.depth.height();
+    level.vertices = computeVertexMap(level.depth, level.camera);
+    level.normals = computeNormalMap(level.vertices, jump0 * float(1 << l));
+  }
+  T_world_model_ = T_world_cam;
+  has_model_ = true;
+}
+
+TrackingResult FrameToModelTracker::track(const RgbdFrame& frame) {
+  TrackingResult result;
+  Timer timer;
+  const FramePyramid current = buildFramePyramid(frame.depth, camera_, config_.pyramid);
+  result.stage_ms.emplace_back("preprocess", timer.elapsedMs());
+  timer.reset();
+  if (!has_model_) {  // the first frame defines the world frame
+    result.T_world_cam = Eigen::Isometry3d::Identity();
+  } else {
+    const Eigen::Isometry3d T_world_predicted = motion_.predict(frame.timestamp);
+    const IcpResult icp =
+        alignProjectivePointToPlane(current, model_pyramid_, T_world_model_.inverse() * T_world_predicted, config_.icp);
+    result.iterations = icp.iterations;
+    result.inlier_ratio = icp.inlier_ratio;
+    result.rmse = icp.rmse;
+    result.information = icp.information;
+    if (icp.valid && icp.inlier_ratio >= config_.min_inlier_ratio) {
+      result.T_world_cam = T_world_model_ * icp.T_target_source;
+    } else {
+      // Keep going on the prediction, and keep the map clean: the frame is not fused.
+      result.tracked = false;
+      result.message = icp.valid ? "inlier ratio " + std::to_string(icp.inlier_ratio) + " below threshold" : icp.failure;
+      result.T_world_cam = T_world_predicted;
+    }
+  }
+  result.stage_ms.emplace_back("track", timer.elapsedMs());
+  motion_.update(frame.timestamp, result.T_world_cam);
+  double integrate_ms = 0.0, raycast_ms = 0.0;
+  if (result.tracked) {
+    timer.reset();
+    volume_->integrate(frame.depth, frame.colour, camera_, result.T_world_cam);
+    integrate_ms = timer.elapsedMs();
+    timer.reset();
+    predictModel(result.T_world_cam);
+    raycast_ms = timer.elapsedMs();
+  }
+  result.stage_ms.emplace_back("integrate", integrate_ms);
+  result.stage_ms.emplace_back("raycast", raycast_ms);
+  return result;
+}
+
+}  // namespace rgbdslam

@@ -1,0 +1,278 @@
+// TSDF integration, ray casting, swapping and mesh accuracy against analytic and synthetic ground truth.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstring>
+#include <map>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/mapping/tsdf_volume.h"
+#include "rgbdslam/synth/generator.h"
+
+using namespace rgbdslam;
+
+namespace {
+
+PinholeCamera vgaCamera() {
+  PinholeCamera c;
+  c.width = 640;
+  c.height = 480;
+  c.fx = c.fy = 525.0;
+  c.cx = 319.5;
+  c.cy = 239.5;
+  return c;
+}
+
+/// Triangles in a canonical order (each rotated to start at its smallest index, then sorted): the order of
+/// blocks in the tiers does not change the surface.
+std::vector<std::array<int, 3>> canonical(std::vector<std::array<int, 3>> triangles) {
+  for (auto& t : triangles) std::rotate(t.begin(), std::min_element(t.begin(), t.end()), t.end());
+  std::sort(triangles.begin(), triangles.end());
+  return triangles;
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+/// Mean distance from mesh vertices to the true surface: each vertex is checked in the first ground-truth view
+/// that sees it unoccluded, as point-to-plane distance to the exact surface point and normal of that pixel.
+struct SurfaceError {
+  double mean = 0;
+  double verified_fraction = 0;
+};
+SurfaceError meshErrorAgainstScene(const TriangleMesh& mesh, const synth::Generator& gen, const std::vector<int>& views) {
+  const PinholeCamera cam = gen.sensor().camera;
+  struct View {
+    Eigen::Isometry3f T_cam_world;
+    VertexMap vertices;
+    NormalMap normals;
+  };
+  std::vector<View> gt;
+  for (int k : views) {
+    const RgbdFrame f = gen.renderNoiseless(k);
+    View v;
+    v.T_cam_world = gen.groundTruth()[k].T_world_cam.inverse().cast<float>();
+    v.vertices = computeVertexMap(f.depth, cam);
+    v.normals = computeNormalMap(v.vertices, 0.05f);
+    gt.push_back(std::move(v));
+  }
+  double sum = 0;
+  std::size_t verified = 0;
+  for (const auto& p : mesh.vertices) {
+    for (const View& v : gt) {
+      const Eigen::Vector3f q = v.T_cam_world * p;
+      if (q.z() <= 0.1f) continue;
+      const int u = int(std::lround(cam.fx * q.x() / q.z() + cam.cx)), w = int(std::lround(cam.fy * q.y() / q.z() + cam.cy));
+      if (!v.vertices.inside(u, w)) continue;
+      const Eigen::Vector3f& m = v.vertices(u, w);
+      const Eigen::Vector3f& n = v.normals(u, w);
+      if (!validVertex(m) || !validNormal(n) || std::abs(m.z() - q.z()) > 0.05f) continue;
+      sum += std::abs(n.dot(q - m));
+      ++verified;
+      break;
+    }
+  }
+  return {verified ? sum / verified : 1e9, double(verified) / std::max<std::size_t>(1, mesh.vertices.size())};
+}
+
+}  // namespace
+
+TEST(TsdfVolume, SinglePlaneHasItsZeroCrossingAtTheMeasuredDepth) {
+  TsdfVolume volume;
+  const PinholeCamera cam = vgaCamera();
+  Eigen::Isometry3d T_volume_cam = Eigen::Isometry3d::Identity();
+  T_volume_cam.translation() = Eigen::Vector3d(0.013, 0.021, -0.3);  // off the voxel grid
+  volume.integrate(DepthImage(640, 480, 1.0f), ColourImage(640, 480, Rgb8{50, 100, 150}), cam, T_volume_cam);
+  // The plane is at volume z = 0.7; sample the distance along a line through it.
+  for (const Eigen::Vector2f& xy : {Eigen::Vector2f(0.013f, 0.021f), Eigen::Vector2f(0.2f, -0.15f)}) {
+    float previous_z = 0, previous_d = 0;
+    bool found = false;
+    for (float z = 0.65f; z < 0.75f; z += 0.0005f) {
+      const auto d = volume.signedDistance(Eigen::Vector3f(xy.x(), xy.y(), z));
+      ASSERT_TRUE(d.has_value()) << z;
+      if (previous_d > 0 && *d <= 0) {
+        const float crossing = previous_z + (z - previous_z) * previous_d / (previous_d - *d);
+        EXPECT_NEAR(crossing, 0.7f, 1e-3f);
+        found = true;
+        break;
+      }
+      previous_z = z;
+      previous_d = *d;
+    }
+    EXPECT_TRUE(found);
+    EXPECT_NEAR(*volume.signedDistance(Eigen::Vector3f(xy.x(), xy.y(), 0.68f)), 0.02f, 1e-3f);
+    EXPECT_NEAR(*volume.signedDistance(Eigen::Vector3f(xy.x(), xy.y(), 0.72f)), -0.02f, 1e-3f);
+    EXPECT_FALSE(volume.signedDistance(Eigen::Vector3f(xy.x(), xy.y(), 0.80f)).has_value());  // beyond the band
+  }
+  EXPECT_GT(volume.stats().active_blocks, 0u);
+}
+
+TEST(TsdfVolume, BadInputIsAnError) {
+  TsdfOptions o;
+  o.truncation = 0.001f;
+  EXPECT_THROW(TsdfVolume{o}, Error);
+  TsdfVolume volume;
+  EXPECT_THROW(volume.integrate(DepthImage(320, 240, 1.0f), {}, vgaCamera(), Eigen::Isometry3d::Identity()), Error);
+}
+
+TEST(TsdfVolume, RaycastOfIntegratedSyntheticFramesReproducesTheirDepth) {
+  synth::SynthOptions so;
+  so.frames = 5;
+  const synth::Generator gen(so);
+  TsdfOptions o;
+  o.max_depth = 3.5f;
+  TsdfVolume volume(o);
+  const PinholeCamera cam = gen.sensor().camera;
+  for (int k = 0; k < 5; ++k) {
+    const RgbdFrame f = gen.renderNoiseless(k);
+    volume.integrate(f.depth, f.colour, cam, gen.groundTruth()[k].T_world_cam);
+  }
+  const RgbdFrame f = gen.renderNoiseless(2);
+  RaycastOptions ro;
+  ro.colour = true;
+  const RaycastResult r = volume.raycast(cam, gen.groundTruth()[2].T_world_cam, ro);
+  std::vector<double> errors;
+  std::size_t expected = 0, colour_close = 0;
+  for (int v = 0; v < cam.height; ++v)
+    for (int u = 0; u < cam.width; ++u) {
+      const float d = f.depth(u, v);
+      if (!(d > 0.3f && d < 3.3f)) continue;
+      ++expected;
+      if (r.depth(u, v) > 0) {
+        errors.push_back(std::abs(r.depth(u, v) - d));
+        const Rgb8 a = r.colour(u, v), b = f.colour(u, v);
+        if (std::abs(a.g - b.g) < 40) ++colour_close;
+      }
+    }
+  const double coverage = double(errors.size()) / double(expected);
+  std::printf("raycast: coverage %.3f, median |dz| %.5f m\n", coverage, median(errors));
+  EXPECT_GT(coverage, 0.95);
+  EXPECT_LT(median(errors), 1e-3);
+  EXPECT_GT(double(colour_close) / errors.size(), 0.8);
+  // The raycast with and without the range image agrees.
+  RaycastOptions full = ro;
+  full.range_tile = 0;
+  const RaycastResult r_full = volume.raycast(cam, gen.groundTruth()[2].T_world_cam, full);
+  std::size_t differ = 0, hits = 0;
+  for (std::size_t i = 0; i < r.depth.size(); ++i) {
+    hits += r_full.depth[i] > 0;
+    differ += std::abs(r.depth[i] - r_full.depth[i]) > 1e-4f;
+  }
+  std::printf("no range image: %zu hits, %zu differ\n", hits, differ);
+  EXPECT_LT(double(differ), 0.002 * double(hits));
+}
+
+TEST(TsdfVolume, SwapOutAndInRoundTripsVoxelsBitForBit) {
+  synth::SynthOptions so;
+  so.frames = 2;
+  const synth::Generator gen(so);
+  TsdfOptions o;
+  o.voxel_size = 0.02f;
+  o.truncation = 0.06f;
+  TsdfVolume volume(o);
+  for (int k = 0; k < 2; ++k) {
+    const RgbdFrame f = gen.render(k);
+    volume.integrate(f.depth, f.colour, gen.sensor().camera, gen.groundTruth()[k].T_world_cam);
+  }
+  std::map<BlockCoord, VoxelBlock, BlockCoordLess> before;
+  for (const BlockCoord& c : volume.blockCoords()) before[c] = *volume.readBlock(c);
+  ASSERT_GT(before.size(), 100u);
+  const TriangleMesh mesh_before = volume.extractMesh();
+  volume.swapOutAll(BlockTier::Host);
+  EXPECT_EQ(volume.stats().active_blocks, 0u);
+  EXPECT_EQ(volume.tierOf(before.begin()->first), BlockTier::Host);
+  volume.swapOutAll(BlockTier::Disk);
+  EXPECT_EQ(volume.stats().host_blocks, 0u);
+  EXPECT_EQ(volume.stats().disk_blocks, before.size());
+  EXPECT_EQ(volume.tierOf(before.begin()->first), BlockTier::Disk);
+  // Meshing reads the swapped-out blocks too.
+  const TriangleMesh mesh_disk = volume.extractMesh();
+  EXPECT_EQ(mesh_disk.vertices, mesh_before.vertices);
+  EXPECT_EQ(canonical(mesh_disk.triangles), canonical(mesh_before.triangles));
+  int k = 0;
+  for (const auto& [coord, block] : before) {
+    if (k++ % 2 == 0) {
+      const VoxelBlock& back = volume.activateBlock(coord);  // swap in
+      EXPECT_EQ(volume.tierOf(coord), BlockTier::Active);
+      ASSERT_EQ(std::memcmp(&back, &block, sizeof(VoxelBlock)), 0);
+    } else {
+      const auto read = volume.readBlock(coord);  // read in place from disk
+      ASSERT_TRUE(read);
+      ASSERT_EQ(std::memcmp(&*read, &block, sizeof(VoxelBlock)), 0);
+    }
+  }
+  EXPECT_EQ(volume.stats().blocks_read_from_disk, (before.size() + 1) / 2);
+}
+
+TEST(TsdfVolume, MemoryBudgetSpillsToDiskAndGivesTheSameMap) {
+  // A loop around the room: walls leave the view (and the active table), the budget pushes them to disk,
+  // and the return to the start swaps them back in. The map must equal an unbounded volume's.
+  synth::SynthOptions so;
+  so.trajectory = "loop";
+  so.frames = 36;
+  const synth::Generator gen(so);
+  TsdfOptions o;
+  o.voxel_size = 0.02f;
+  o.truncation = 0.06f;
+  o.inactive_frames = 3;
+  TsdfOptions bounded = o;
+  bounded.memory_budget_mb = 2.0;
+  TsdfVolume unbounded_volume(o), bounded_volume(bounded);
+  for (int k = 0; k < so.frames; ++k) {
+    const RgbdFrame f = gen.render(k);
+    unbounded_volume.integrate(f.depth, f.colour, gen.sensor().camera, gen.groundTruth()[k].T_world_cam);
+    bounded_volume.integrate(f.depth, f.colour, gen.sensor().camera, gen.groundTruth()[k].T_world_cam);
+  }
+  const TsdfStats a = unbounded_volume.stats(), b = bounded_volume.stats();
+  std::printf("unbounded: %zu blocks, peak %.2f MiB; bounded: %zu active %zu host %zu disk, peak %.2f MiB, %zu written, %zu read\n",
+              a.active_blocks + a.host_blocks, a.peak_ram_bytes / 1048576.0, b.active_blocks, b.host_blocks,
+              b.disk_blocks, b.peak_ram_bytes / 1048576.0, b.blocks_written_to_disk, b.blocks_read_from_disk);
+  EXPECT_EQ(a.disk_blocks, 0u);
+  EXPECT_GT(b.blocks_written_to_disk, 0u);
+  EXPECT_GT(b.blocks_read_from_disk, 0u);
+  EXPECT_GT(a.peak_ram_bytes, 1.8 * b.peak_ram_bytes);
+  EXPECT_LE(b.peak_ram_bytes, std::size_t(2.0 * 1048576));
+  const TriangleMesh ma = unbounded_volume.extractMesh(), mb = bounded_volume.extractMesh();
+  ASSERT_GT(ma.triangles.size(), 1000u);
+  EXPECT_EQ(ma.vertices, mb.vertices);
+  EXPECT_EQ(canonical(ma.triangles), canonical(mb.triangles));
+}
+
+namespace {
+
+SurfaceError roomMeshError(const std::string& noise, int frames) {
+  synth::SynthOptions so;
+  so.frames = frames;
+  so.noise = noise;
+  so.seed = 5;
+  const synth::Generator gen(so);
+  TsdfOptions o;
+  o.max_depth = 3.0f;  // keeps the volume small
+  TsdfVolume volume(o);
+  for (int k = 0; k < frames; ++k) {
+    const RgbdFrame f = gen.render(k);
+    volume.integrate(f.depth, f.colour, gen.sensor().camera, gen.groundTruth()[k].T_world_cam);
+  }
+  const TriangleMesh mesh = volume.extractMesh();
+  EXPECT_GT(mesh.triangles.size(), 10000u);
+  return meshErrorAgainstScene(mesh, gen, {0, frames / 2, frames - 1});
+}
+
+}  // namespace
+
+TEST(TsdfVolume, NoiselessRoomMeshIsWithinThreeMillimetres) {
+  const SurfaceError e = roomMeshError("none", 8);
+  std::printf("noiseless room mesh: mean distance %.5f m, %.3f of vertices verified\n", e.mean, e.verified_fraction);
+  EXPECT_LT(e.mean, 0.003);
+  EXPECT_GT(e.verified_fraction, 0.8);
+}
+
+TEST(TsdfVolume, KinectNoiseRoomMeshIsWithinSixMillimetres) {
+  const SurfaceError e = roomMeshError("kinect", 20);
+  std::printf("kinect-noise room mesh: mean distance %.5f m, %.3f of vertices verified\n", e.mean, e.verified_fraction);
+  EXPECT_LT(e.mean, 0.006);
+  EXPECT_GT(e.verified_fraction, 0.8);
+}
