@@ -188,23 +188,18 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
         z += std::max(voxel_dz, sdf * mu_dz);
       }
       if (!hit) continue;
-      // Bracket [a, b] with trilinear values sa > 0 > sb, then false position twice.
-      float a = prev_z, b = z, sa = prev_sdf, sb = 0.0f;
-      if (!reader.trilinear(at(b), sb) || !(sb < 0.0f)) continue;
-      bool bracketed = false;
-      for (int back = 0; back < 3; ++back) {
-        if (reader.trilinear(at(a), sa) && sa > 0.0f) {
-          bracketed = true;
-          break;
-        }
-        b = a;
-        if (!reader.trilinear(at(b), sb) || !(sb < 0.0f)) break;
-        a -= voxel_dz;
-      }
-      if (!bracketed) continue;
+      // Bracket [a, b] with trilinear values sa > 0 > sb (nearest-voxel signs and trilinear ones can differ by
+      // up to a voxel), then false position.
+      float a = prev_z, b = z, sa = 0.0f, sb = 0.0f;
+      int tries = 0;
+      while (!(reader.trilinear(at(b), sb) && sb < 0.0f) && ++tries < 4) b += voxel_dz;
+      if (tries == 4) continue;
+      tries = 0;
+      while (!(reader.trilinear(at(a), sa) && sa > 0.0f) && ++tries < 4) a -= voxel_dz;
+      if (tries == 4) continue;
       float zs = a + (b - a) * sa / (sa - sb);
       float ss = 0.0f;
-      for (int it = 0; it < 2; ++it) {
+      for (int it = 0; it < 3; ++it) {
         if (!reader.trilinear(at(zs), ss)) break;
         if (ss > 0.0f) a = zs, sa = ss;
         else b = zs, sb = ss;
