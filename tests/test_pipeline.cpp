@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/io/ply.h"
 #include "rgbdslam/io/trajectory.h"
 #include "rgbdslam/pipeline/odometry_pipeline.h"
 #include "rgbdslam/synth/generator.h"
@@ -54,16 +55,20 @@ TEST(Pipeline, WritesTrajectoryAndRunJsonWithMetrics) {
   const nlohmann::json j = readJson(out / "run.json");
   EXPECT_EQ(j.at("status"), "completed");
   EXPECT_EQ(j.at("frames"), 40);
-  EXPECT_EQ(j.at("tracker"), "icp-p2l-projective");
+  EXPECT_EQ(j.at("tracker"), "tsdf");
   EXPECT_GT(j.at("timing").at("median_ms_per_frame").get<double>(), 0.0);
-  for (const char* stage : {"io", "preprocess", "track"})
+  for (const char* stage : {"io", "preprocess", "track", "integrate", "raycast"})
     EXPECT_TRUE(j.at("timing").at("stages").at(stage).contains("median_ms")) << stage;
   EXPECT_LT(j.at("ate").at("rmse").get<double>(), 0.01);
   EXPECT_TRUE(j.at("rpe").at("trans").contains("rmse"));
   EXPECT_TRUE(j.at("rpe").at("rot_deg").contains("rmse"));
   EXPECT_TRUE(fs::exists(out / "trajectory.svg"));
   EXPECT_TRUE(fs::exists(out / "errors.svg"));
-  EXPECT_EQ(j.at("config").at("tracker").at("name"), "icp-p2l-projective");
+  EXPECT_EQ(j.at("config").at("tracker").at("name"), "tsdf");
+  // The TSDF map's outputs.
+  EXPECT_GT(readPlyMesh((out / "mesh.ply").string()).triangles.size(), 1000u);
+  EXPECT_TRUE(fs::exists(out / "view_0.png"));
+  EXPECT_GT(j.at("map").at("integrated_frames").get<int>(), 30);
 }
 
 TEST(Pipeline, MaxFramesLimitsTheRun) {

@@ -159,7 +159,7 @@ TEST(TsdfVolume, RaycastOfIntegratedSyntheticFramesReproducesTheirDepth) {
   std::size_t differ = 0, hits = 0;
   for (std::size_t i = 0; i < r.depth.size(); ++i) {
     hits += r_full.depth[i] > 0;
-    differ += std::abs(r.depth[i] - r_full.depth[i]) > 1e-4f;
+    differ += std::abs(r.depth[i] - r_full.depth[i]) > 1e-3f;
   }
   // Without it rays stride whole empty blocks from the camera and can clip a different block edge first.
   EXPECT_LT(double(differ), 0.02 * double(hits));

@@ -69,7 +69,7 @@ void registerRunCommand(CLI::App& root) {
                   "TUM-layout folder, or synthetic[:scene[:trajectory]] (default: synthetic = room, handheld)");
   cmd->add_option("--out", flags->out, "Output folder (default: out)");
   cmd->add_option("--config", flags->config_file, "YAML configuration (see --print-config); flags override it");
-  cmd->add_option("--tracker", flags->tracker, "Tracker name (default: icp-p2l-projective)");
+  cmd->add_option("--tracker", flags->tracker, "Tracker name (default: tsdf)");
   cmd->add_option("--camera", flags->camera, "Camera preset (tum_fr1, tum_fr2, tum_fr3, 7scenes, icl_nuim) or camera.yaml");
   cmd->add_option("--max-frames", flags->max_frames, "Process at most N frames (0 = all)");
   cmd->add_option("--synthetic-frames", flags->synthetic_frames, "Frames to generate for a synthetic dataset (100)");

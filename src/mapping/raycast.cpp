@@ -136,11 +136,11 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       const Eigen::Vector3f dir_g = R_g * dir;
       const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + dir_g * zz; };
       bool prev_valid = false;
-      float prev_z = 0.0f, prev_sdf = 0.0f;
+      float prev_z = 0.0f;
       bool hit = false;
       for (int step = 0; step < 2048 && z <= z_end; ++step) {
         const Eigen::Vector3f g = at(z);
-        const int ix = int(std::floor(g.x() + 0.5f)), iy = int(std::floor(g.y() + 0.5f)), iz = int(std::floor(g.z() + 0.5f));
+        const int ix = fastFloor(g.x() + 0.5f), iy = fastFloor(g.y() + 0.5f), iz = fastFloor(g.z() + 0.5f);
         const Voxel* vox = reader.voxel(ix, iy, iz);
         if (!vox) {  // unallocated block: nothing within it
           prev_valid = false;
@@ -164,13 +164,11 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
             for (int back = 0; back < max_back_steps; ++back) {
               zb -= voxel_dz;
               const Eigen::Vector3f gb = at(zb);
-              const Voxel* vb = reader.voxel(int(std::floor(gb.x() + 0.5f)), int(std::floor(gb.y() + 0.5f)),
-                                             int(std::floor(gb.z() + 0.5f)));
+              const Voxel* vb = reader.voxel(fastFloor(gb.x() + 0.5f), fastFloor(gb.y() + 0.5f), fastFloor(gb.z() + 0.5f));
               if (!vb || vb->weight == 0) break;
               if (vb->tsdf >= 0.0f) {
                 prev_valid = true;
                 prev_z = zb;
-                prev_sdf = vb->tsdf;
                 break;
               }
             }
@@ -184,7 +182,6 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
         }
         prev_valid = true;
         prev_z = z;
-        prev_sdf = sdf;
         z += std::max(voxel_dz, sdf * mu_dz);
       }
       if (!hit) continue;
@@ -197,16 +194,16 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       tries = 0;
       while (!(reader.trilinear(at(a), sa) && sa > 0.0f) && ++tries < 4) a -= voxel_dz;
       if (tries == 4) continue;
+      // One false-position step on the bracket (it spans at most a few voxels, where the field is near linear).
       float zs = a + (b - a) * sa / (sa - sb);
       float ss = 0.0f;
-      for (int it = 0; it < 3; ++it) {
-        if (!reader.trilinear(at(zs), ss)) break;
+      if (reader.trilinear(at(zs), ss)) {
         if (ss > 0.0f) a = zs, sa = ss;
         else b = zs, sb = ss;
         zs = a + (b - a) * sa / (sa - sb);
       }
       Eigen::Vector3f c;
-      if (!reader.trilinear(at(zs), ss, want_colour ? &c : nullptr)) continue;
+      if (want_colour && !reader.trilinear(at(zs), ss, &c)) c.setZero();
       drow[u] = zs;
       vrow[u] = dir * zs;
       if (crow) crow[u] = Rgb8{std::uint8_t(std::clamp(c.x() + 0.5f, 0.0f, 255.0f)),

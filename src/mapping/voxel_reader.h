@@ -10,6 +10,12 @@
 
 namespace rgbdslam {
 
+/// floor() for the volume's coordinate range without a libm call (the build does not assume SSE4.1).
+inline int fastFloor(float x) {
+  const int i = int(x);
+  return i - (x < float(i));
+}
+
 class VoxelReader {
  public:
   VoxelReader(const BlockHashTable& table, const TsdfVolume::Pool& pool) : table_(table), pool_(pool) {}
@@ -32,8 +38,8 @@ class VoxelReader {
   /// Trilinear TSDF (normalised) at g in voxel units; false when a corner is unallocated or unobserved.
   /// With `colour`, also the trilinear colour.
   bool trilinear(const Eigen::Vector3f& g, float& sdf, Eigen::Vector3f* colour = nullptr) {
-    const float fx = std::floor(g.x()), fy = std::floor(g.y()), fz = std::floor(g.z());
-    const int x0 = int(fx), y0 = int(fy), z0 = int(fz);
+    const int x0 = fastFloor(g.x()), y0 = fastFloor(g.y()), z0 = fastFloor(g.z());
+    const float fx = float(x0), fy = float(y0), fz = float(z0);
     const float ax = g.x() - fx, ay = g.y() - fy, az = g.z() - fz;
     const Voxel* corner[8];
     if ((x0 & 7) < 7 && (y0 & 7) < 7 && (z0 & 7) < 7) {  // the whole cell lies in one block: one lookup

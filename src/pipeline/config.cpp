@@ -60,6 +60,21 @@ json toJson(const RunOptions& o) {
           {"max_iterations", t.registration.max_iterations},
           {"kernel", toString(t.registration.kernel)},
           {"kernel_scale", t.registration.kernel_scale}}},
+        {"mapping",
+         {{"voxel_size", t.mapping.volume.voxel_size},
+          {"truncation", t.mapping.volume.truncation},
+          {"max_weight", t.mapping.volume.max_weight},
+          {"min_depth", t.mapping.volume.min_depth},
+          {"max_depth", t.mapping.volume.max_depth},
+          {"allocation_stride", t.mapping.volume.allocation_stride},
+          {"integrate_colour", t.mapping.volume.integrate_colour},
+          {"inactive_frames", t.mapping.volume.inactive_frames},
+          {"memory_budget_mb", t.mapping.volume.memory_budget_mb},
+          {"swap_dir", t.mapping.volume.swap_dir},
+          {"raycast_scale", t.mapping.raycast_scale},
+          {"raycast_max_depth", t.mapping.raycast_max_depth},
+          {"render_views", t.mapping.render_views},
+          {"write_mesh", t.mapping.write_mesh}}},
         {"landmarks",
          {{"count", t.landmarks.count},
           {"border_fraction", t.landmarks.border_fraction},
@@ -115,6 +130,22 @@ void fromJson(const json& j, RunOptions& o) {
   r.at("max_iterations").get_to(ro.max_iterations);
   ro.kernel = parseRobustKernel(r.at("kernel").get<std::string>());
   r.at("kernel_scale").get_to(ro.kernel_scale);
+  const json& m = t.at("mapping");
+  auto& mo = o.tracker.mapping;
+  m.at("voxel_size").get_to(mo.volume.voxel_size);
+  m.at("truncation").get_to(mo.volume.truncation);
+  m.at("max_weight").get_to(mo.volume.max_weight);
+  m.at("min_depth").get_to(mo.volume.min_depth);
+  m.at("max_depth").get_to(mo.volume.max_depth);
+  m.at("allocation_stride").get_to(mo.volume.allocation_stride);
+  m.at("integrate_colour").get_to(mo.volume.integrate_colour);
+  m.at("inactive_frames").get_to(mo.volume.inactive_frames);
+  m.at("memory_budget_mb").get_to(mo.volume.memory_budget_mb);
+  m.at("swap_dir").get_to(mo.volume.swap_dir);
+  m.at("raycast_scale").get_to(mo.raycast_scale);
+  m.at("raycast_max_depth").get_to(mo.raycast_max_depth);
+  m.at("render_views").get_to(mo.render_views);
+  m.at("write_mesh").get_to(mo.write_mesh);
   const json& l = t.at("landmarks");
   auto& lo = o.tracker.landmarks;
   l.at("count").get_to(lo.count);

@@ -17,6 +17,7 @@
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/io/file_io.h"
 #include "rgbdslam/synth/generator.h"
+#include "map_outputs.h"
 
 namespace fs = std::filesystem;
 
@@ -181,6 +182,8 @@ RunSummary runOdometry(const RunOptions& options) {
                       {"stages", stages}};
   report["memory"] = {{"peak_rss_mb", peakRssMb()}};
   report["outputs"] = {{"trajectory", trajectory_path}};
+  if (const auto* mapper = dynamic_cast<const FrameToModelTracker*>(tracker.get()); mapper && error.empty())
+    writeMapOutputs(*mapper, options.tracker.mapping, summary.trajectory, sensor.camera, options.out, report);
 
   if (error.empty() && dataset.groundTruth() && summary.trajectory.size() >= 3) {
     // ATE and RPE are independent: a sequence shorter than the RPE interval still gets its ATE.

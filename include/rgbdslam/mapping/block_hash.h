@@ -1,8 +1,10 @@
 #pragma once
 // Spatial hash from voxel-block coordinates to slots (Niessner et al. 2013 voxel hashing, as used by
 // InfiniTAM, seed 002 Sect. II "accessed via a hash-table"). Open addressing with linear probing and
-// backward-shift deletion: no tombstones, so lookups stay short after many swap-outs.
+// backward-shift deletion: no tombstones, so lookups stay short after many swap-outs. Key and value share one
+// 16-byte entry, so a probe touches one cache line.
 #include <Eigen/Core>
+#include <climits>
 #include <cstdint>
 #include <vector>
 
@@ -21,20 +23,21 @@ struct BlockCoordLess {
 class BlockHashTable {
  public:
   static constexpr std::int32_t kNotFound = -1;
+  static constexpr std::int32_t kEmpty = INT32_MIN;  ///< marks a free entry; not a storable value
 
   explicit BlockHashTable(std::size_t initial_capacity = 1024);
 
   /// Slot stored for `key`, or kNotFound.
   std::int32_t find(const BlockCoord& key) const {
     std::size_t i = bucketOf(key);
-    while (used_[i]) {
-      if (keys_[i] == key) return values_[i];
+    while (entries_[i].value != kEmpty) {
+      if (entries_[i].key == key) return entries_[i].value;
       i = (i + 1) & mask_;
     }
     return kNotFound;
   }
   bool contains(const BlockCoord& key) const { return find(key) != kNotFound; }
-  /// Inserts key -> value; returns false (and leaves the table unchanged) when the key is already there.
+  /// Inserts key -> value (any value but kEmpty); returns false (and leaves the table unchanged) when the key is already there.
   bool insert(const BlockCoord& key, std::int32_t value);
   /// Overwrites the value of an existing key; false if absent.
   bool assign(const BlockCoord& key, std::int32_t value);
@@ -43,17 +46,17 @@ class BlockHashTable {
   void clear();
 
   std::size_t size() const { return size_; }
-  std::size_t capacity() const { return keys_.size(); }
+  std::size_t capacity() const { return entries_.size(); }
   /// Heap bytes held by the table (for the memory budget).
-  std::size_t bytes() const { return keys_.size() * (sizeof(BlockCoord) + sizeof(std::int32_t) + 1); }
+  std::size_t bytes() const { return entries_.size() * sizeof(Entry); }
   /// Longest probe sequence of any stored key (1 = no collision), for tests and diagnostics.
   int maxProbeLength() const;
 
   /// Calls f(key, value) for every entry (unspecified order).
   template <class F>
   void forEach(F&& f) const {
-    for (std::size_t i = 0; i < keys_.size(); ++i)
-      if (used_[i]) f(keys_[i], values_[i]);
+    for (const Entry& e : entries_)
+      if (e.value != kEmpty) f(e.key, e.value);
   }
 
   static std::uint64_t hash(const BlockCoord& key) {
@@ -72,9 +75,11 @@ class BlockHashTable {
   std::size_t bucketOf(const BlockCoord& key) const { return std::size_t(hash(key)) & mask_; }
   void rehash(std::size_t new_capacity);
 
-  std::vector<BlockCoord> keys_;
-  std::vector<std::int32_t> values_;
-  std::vector<std::uint8_t> used_;
+  struct Entry {
+    BlockCoord key = BlockCoord::Zero();
+    std::int32_t value = kEmpty;
+  };
+  std::vector<Entry> entries_;
   std::size_t mask_ = 0;
   std::size_t size_ = 0;
 };

@@ -1,0 +1,16 @@
+#pragma once
+// Outputs of the TSDF map after a run: mesh.ply, rendered PNG views, and map statistics for run.json.
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "rgbdslam/io/trajectory.h"
+#include "rgbdslam/odometry/frame_to_model.h"
+
+namespace rgbdslam {
+
+/// Writes OUT/mesh.ply (when mapping.write_mesh) and OUT/view_<k>.png (mapping.render_views views ray-cast
+/// at poses spread over the trajectory), and fills report["map"] and report["outputs"].
+void writeMapOutputs(const FrameToModelTracker& tracker, const MappingOptions& options, const Trajectory& trajectory,
+                     const PinholeCamera& camera, const std::string& out_dir, nlohmann::json& report);
+
+}  // namespace rgbdslam
