@@ -13,6 +13,9 @@ FrameToModelTracker::FrameToModelTracker(const TrackerConfig& config, const Pinh
   const double s = config_.mapping.raycast_scale;
   if (!(s > 0.0 && s <= 1.0)) fail("mapping.raycast_scale must be in (0, 1] (got {})", s);
   model_camera_ = camera_.scaled(s);
+  // The model is smoother than a frame and the motion model seeds well, so pairs are gated tighter than frame
+  // to frame (fr1_rpy_100 ATE 0.0457 m at 0.2 m, 0.0443 m at 0.1 m; docs/mapping.md).
+  if (config_.mapping.icp_max_distance > 0.0f) config_.icp.max_distance = config_.mapping.icp_max_distance;
   volume_ = std::make_unique<TsdfVolume>(config_.mapping.volume);
 }
 

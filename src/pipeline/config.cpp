@@ -73,6 +73,7 @@ json toJson(const RunOptions& o) {
           {"swap_dir", t.mapping.volume.swap_dir},
           {"raycast_scale", t.mapping.raycast_scale},
           {"raycast_max_depth", t.mapping.raycast_max_depth},
+          {"icp_max_distance", t.mapping.icp_max_distance},
           {"render_views", t.mapping.render_views},
           {"write_mesh", t.mapping.write_mesh}}},
         {"landmarks",
@@ -144,6 +145,7 @@ void fromJson(const json& j, RunOptions& o) {
   m.at("swap_dir").get_to(mo.volume.swap_dir);
   m.at("raycast_scale").get_to(mo.raycast_scale);
   m.at("raycast_max_depth").get_to(mo.raycast_max_depth);
+  m.at("icp_max_distance").get_to(mo.icp_max_distance);
   m.at("render_views").get_to(mo.render_views);
   m.at("write_mesh").get_to(mo.write_mesh);
   const json& l = t.at("landmarks");

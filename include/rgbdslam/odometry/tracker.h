@@ -24,6 +24,7 @@ struct MappingOptions {
   TsdfOptions volume;              ///< voxel size, truncation, weights, swapping and memory budget
   double raycast_scale = 0.5;      ///< resolution of the model prediction relative to the input (0.5 = half VGA)
   float raycast_max_depth = 5.0f;  ///< rays end here (m)
+  float icp_max_distance = 0.1f;   ///< ICP pair gate against the model (m, level 0); 0 = tracker.icp.max_distance
   int render_views = 3;            ///< PNG views of the model written by `rgbdslam run` (0 = none)
   bool write_mesh = true;          ///< `rgbdslam run` writes mesh.ply
 };
