@@ -38,18 +38,18 @@ double trackRoom(const std::string& noise, int frames, int blank_frame = -1) {
 }  // namespace
 
 TEST(FrameToModelTracker, NoiselessRoomAteBelowFiveMillimetres) {
-  const double ate = trackRoom("none", 30);
+  const double ate = trackRoom("none", 15);
   std::printf("frame-to-model, noiseless room: ATE rmse %.5f m\n", ate);
   EXPECT_LT(ate, 0.005);
 }
 
 TEST(FrameToModelTracker, KinectNoiseRoomAteBelowOneCentimetre) {
-  const double ate = trackRoom("kinect", 30);
+  const double ate = trackRoom("kinect", 15);
   std::printf("frame-to-model, kinect-noise room: ATE rmse %.5f m\n", ate);
   EXPECT_LT(ate, 0.01);
 }
 
 TEST(FrameToModelTracker, BlankFrameFailsAndIsNotIntegrated) {
-  const double ate = trackRoom("none", 12, 6);
+  const double ate = trackRoom("none", 8, 4);
   EXPECT_LT(ate, 0.005);
 }

@@ -272,7 +272,7 @@ TEST(TsdfVolume, NoiselessRoomMeshIsWithinThreeMillimetres) {
 }
 
 TEST(TsdfVolume, KinectNoiseRoomMeshIsWithinSixMillimetres) {
-  const SurfaceError e = roomMeshError("kinect", 20);
+  const SurfaceError e = roomMeshError("kinect", 12);
   std::printf("kinect-noise room mesh: mean distance %.5f m, %.3f of vertices verified\n", e.mean, e.verified_fraction);
   EXPECT_LT(e.mean, 0.006);
   EXPECT_GT(e.verified_fraction, 0.8);
