@@ -92,7 +92,7 @@ TEST(SynthGenerator, RejectsBadOptionsWithClearErrors) {
 }
 
 TEST(SynthGenerator, ListsItsNames) {
-  EXPECT_EQ(sceneNames(), (std::vector<std::string>{"room", "poster", "corridor"}));
+  EXPECT_EQ(sceneNames(), (std::vector<std::string>{"room", "poster", "corridor", "room-mover"}));
   EXPECT_EQ(trajectoryNames(), (std::vector<std::string>{"handheld", "fast-rotation", "loop"}));
   EXPECT_EQ(noiseNames(), (std::vector<std::string>{"none", "kinect"}));
   for (const auto& s : sceneNames()) EXPECT_FALSE(describeScene(s).empty());

@@ -47,7 +47,7 @@ void registerSynthCommand(CLI::App& root) {
   CLI::App* cmd = root.add_subcommand(
       "synth", "write a synthetic RGB-D sequence (TUM layout) with exact ground truth: rgb/, depth/, rgb.txt, "
                "depth.txt, associations.txt, groundtruth.txt, camera.yaml");
-  cmd->add_option("--scene", args->options.scene, "room | poster | corridor")->capture_default_str();
+  cmd->add_option("--scene", args->options.scene, "room | poster | corridor | room-mover")->capture_default_str();
   cmd->add_option("--trajectory", args->options.trajectory, "handheld | fast-rotation | loop")->capture_default_str();
   cmd->add_option("--frames", args->options.frames, "number of frames")->capture_default_str();
   cmd->add_option("--out", args->out, "output folder (created)");

@@ -36,7 +36,7 @@ SensorConfig syntheticSensor() {
 
 }  // namespace
 
-std::vector<std::string> sceneNames() { return {"room", "poster", "corridor"}; }
+std::vector<std::string> sceneNames() { return {"room", "poster", "corridor", "room-mover"}; }
 std::vector<std::string> trajectoryNames() { return {"handheld", "fast-rotation", "loop"}; }
 std::vector<std::string> noiseNames() { return {"none", "kinect"}; }
 
@@ -44,6 +44,7 @@ std::string describeScene(const std::string& name) {
   if (name == "room") return "furnished 4 x 5 x 2.6 m room: textured walls, table, cabinet, shelves, boxes (3-D structure everywhere)";
   if (name == "poster") return "one flat wall with a richly textured poster (no geometry beyond the plane: ICP slides, photometric works)";
   if (name == "corridor") return "plain 2 m wide corridor of flat, faintly textured walls (little geometry along its axis, little texture)";
+  if (name == "room-mover") return "the room with a person-sized textured box walking an ellipse in front of the camera (about 15-30 % of the view; exact path in Generator::movingObjects)";
   fail("synth: unknown scene '{}' (choose {})", name, joined(sceneNames()));
 }
 
@@ -72,6 +73,27 @@ Generator::Generator(const SynthOptions& options) : options_(options), sensor_(s
       fail("synth: --fps {} is too high: frames would share the same microsecond timestamp", options.fps);
   ground_truth_ = detail::buildTrajectory(options.scene, options.trajectory, stamps, options.seed);
   scene_ = detail::buildScene(options.scene, options.seed);
+  for (const detail::Mover& mover : scene_->movers) {
+    MovingObject object;
+    object.half_extents = mover.half_extents;
+    for (const auto& pose : ground_truth_) object.path.push_back({pose.timestamp, mover.poseAt(pose.timestamp - stamps.front())});
+    moving_objects_.push_back(std::move(object));
+  }
+}
+
+detail::RenderResult Generator::renderView(int k) const {
+  const double t = timestamp(k) - ground_truth_.front().timestamp;
+  const Eigen::Isometry3d& T_world_cam = ground_truth_[static_cast<std::size_t>(k)].T_world_cam;
+  if (scene_->movers.empty()) return scene_->render(sensor_.camera, T_world_cam);
+  return scene_->render(sensor_.camera, T_world_cam, scene_->moverPrimitives(t));
+}
+
+Image<std::uint8_t> Generator::movingObjectLabels(int k) const {
+  if (scene_->movers.empty()) {
+    timestamp(k);  // range check
+    return Image<std::uint8_t>(sensor_.camera.width, sensor_.camera.height, 0);
+  }
+  return renderView(k).extra_label;
 }
 
 double Generator::timestamp(int k) const {
@@ -84,7 +106,7 @@ RgbdFrame Generator::renderNoiseless(int k) const { return renderFrame(k, false)
 
 RgbdFrame Generator::renderFrame(int k, bool noisy) const {
   const double stamp = timestamp(k);
-  detail::RenderResult view = scene_->render(sensor_.camera, ground_truth_[static_cast<std::size_t>(k)].T_world_cam);
+  detail::RenderResult view = renderView(k);
   if (noisy) applyKinectNoise(view.depth, view.cos_incidence, view.colour, options_.seed, k);
   RgbdFrame frame;
   frame.index = k;
@@ -95,7 +117,8 @@ RgbdFrame Generator::renderFrame(int k, bool noisy) const {
 }
 
 RgbdFrame Generator::renderAt(const Eigen::Isometry3d& T_world_cam) const {
-  detail::RenderResult view = scene_->render(sensor_.camera, T_world_cam);
+  detail::RenderResult view = scene_->movers.empty() ? scene_->render(sensor_.camera, T_world_cam)
+                                                     : scene_->render(sensor_.camera, T_world_cam, scene_->moverPrimitives(0.0));
   RgbdFrame frame;
   frame.depth = std::move(view.depth);
   frame.colour = std::move(view.colour);

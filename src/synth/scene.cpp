@@ -165,6 +165,10 @@ void Scene::addQuad(const Vector3d& corner, const Vector3d& edge_s, const Vector
 }
 
 void Scene::addBox(const Vector3d& centre, const Vector3d& half_extents, double yaw, int material) {
+  primitives.push_back(makeBox(centre, half_extents, yaw, material));
+}
+
+Primitive Scene::makeBox(const Vector3d& centre, const Vector3d& half_extents, double yaw, int material) {
   Primitive b;
   b.shape = Shape::Box;
   b.origin = centre;
@@ -177,7 +181,30 @@ void Scene::addBox(const Vector3d& centre, const Vector3d& half_extents, double 
                          (i & 4) ? half_extents.z() : -half_extents.z());
     b.bounds.extend(centre + b.rotation * local);
   }
-  primitives.push_back(b);
+  return b;
+}
+
+Eigen::Isometry3d Mover::poseAt(double t) const {
+  constexpr double kTwoPi = 6.283185307179586;
+  const double w = kTwoPi / period_s, a = w * t + phase;
+  const Vector3d position(centre.x() - radii.x() * std::cos(a), centre.y() + radii.y() * std::sin(a), half_extents.z());
+  const double vx = radii.x() * w * std::sin(a), vy = radii.y() * w * std::cos(a);
+  // Local +y (chest direction) along the velocity: yaw rotates +y onto (vx, vy).
+  const double yaw = std::atan2(vy, vx) - kTwoPi / 4;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(yaw, Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = position;
+  return T;
+}
+
+std::vector<Primitive> Scene::moverPrimitives(double t) const {
+  std::vector<Primitive> out;
+  for (const Mover& m : movers) {
+    const Eigen::Isometry3d T = m.poseAt(t);
+    const Eigen::Matrix3d R = T.linear();
+    out.push_back(makeBox(T.translation(), m.half_extents, std::atan2(R(1, 0), R(0, 0)), m.material));
+  }
+  return out;
 }
 
 void Scene::addCylinder(const Vector3d& base_centre, double radius, double height, int material) {
@@ -201,10 +228,21 @@ void Scene::addSphere(const Vector3d& centre, double radius, int material) {
   primitives.push_back(s);
 }
 
-RenderResult Scene::render(const PinholeCamera& camera, const Eigen::Isometry3d& T_world_cam) const {
+RenderResult Scene::render(const PinholeCamera& camera, const Eigen::Isometry3d& T_world_cam,
+                           const std::vector<Primitive>& extra) const {
   if (!camera.valid() || !camera.distortion.isZero()) fail("synth: the renderer needs an ideal pinhole camera");
+  if (extra.size() > 250) fail("synth: at most 250 moving primitives, got {}", extra.size());
   const int width = camera.width, height = camera.height;
-  RenderResult out{DepthImage(width, height, 0.0f), Image<float>(width, height, 0.0f), ColourImage(width, height)};
+  RenderResult out{DepthImage(width, height, 0.0f), Image<float>(width, height, 0.0f), ColourImage(width, height), {}};
+  // Static primitives first, extras after them, so the static scenes' loops are unchanged.
+  std::vector<Primitive> with_extra;
+  if (!extra.empty()) {
+    with_extra = primitives;
+    with_extra.insert(with_extra.end(), extra.begin(), extra.end());
+    out.extra_label = Image<std::uint8_t>(width, height, 0);
+  }
+  const std::vector<Primitive>& primitives = extra.empty() ? this->primitives : with_extra;
+  const int first_extra = static_cast<int>(this->primitives.size());
 
   const Eigen::Isometry3d T_cam_world = T_world_cam.inverse();
   std::vector<ScreenRect> rects(primitives.size());
@@ -239,6 +277,8 @@ RenderResult Scene::render(const PinholeCamera& camera, const Eigen::Isometry3d&
             }
           }
           if (hit.primitive < 0) continue;
+          if (hit.primitive >= first_extra)
+            out.extra_label.row(v)[u] = static_cast<std::uint8_t>(1 + hit.primitive - first_extra);
           const Primitive& p = primitives[hit.primitive];
           const double cos_incidence = std::abs(hit.normal.dot(d)) / d.norm();
           depth_row[u] = static_cast<float>(hit.t);

@@ -50,6 +50,22 @@ struct RenderResult {
   DepthImage depth;             ///< z along the optical axis, metres; 0 where a ray hits nothing
   Image<float> cos_incidence;   ///< |cos| of the angle between ray and normal; 0 where nothing is hit
   ColourImage colour;
+  /// Only when extra (moving) primitives were rendered: 1 + the extra primitive's index where it is the
+  /// visible surface, 0 elsewhere.
+  Image<std::uint8_t> extra_label;
+};
+
+/// A rigid box walking through the scene (a stand-in for a person): centre on an ellipse in the floor
+/// plane, turning to face where it walks. Pose at time t (seconds from the first frame) is closed-form.
+struct Mover {
+  Eigen::Vector3d half_extents = Eigen::Vector3d::Zero();  ///< x: shoulders, y: chest depth, z: half height
+  int material = 0;
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();  ///< ellipse centre (world x, y)
+  Eigen::Vector2d radii = Eigen::Vector2d::Zero();   ///< ellipse semi-axes along world x and y
+  double period_s = 1.0;                             ///< one lap
+  double phase = 0.0;                                ///< angle on the ellipse at t = 0
+  /// T_world_object: box centre, yaw about world z (the box's +y axis points along its velocity).
+  Eigen::Isometry3d poseAt(double t) const;
 };
 
 class Scene {
@@ -68,10 +84,21 @@ class Scene {
                const Eigen::Vector3d& facing, int material, int decal = -1,
                const Eigen::Vector2d& decal_origin = Eigen::Vector2d::Zero());
   void addBox(const Eigen::Vector3d& centre, const Eigen::Vector3d& half_extents, double yaw, int material);
+  /// The primitive addBox would add, without adding it (for moving boxes rendered per frame).
+  static Primitive makeBox(const Eigen::Vector3d& centre, const Eigen::Vector3d& half_extents, double yaw,
+                           int material);
   void addCylinder(const Eigen::Vector3d& base_centre, double radius, double height, int material);
   void addSphere(const Eigen::Vector3d& centre, double radius, int material);
 
-  RenderResult render(const PinholeCamera& camera, const Eigen::Isometry3d& T_world_cam) const;
+  std::vector<Mover> movers;  ///< moving boxes; render them by passing moverPrimitives(t) as extras
+
+  /// The movers as box primitives at time t.
+  std::vector<Primitive> moverPrimitives(double t) const;
+
+  /// Ray-casts the static primitives plus `extra` ones (the movers at this frame's time); with no extras
+  /// the arithmetic is exactly the static scene's.
+  RenderResult render(const PinholeCamera& camera, const Eigen::Isometry3d& T_world_cam,
+                      const std::vector<Primitive>& extra = {}) const;
 };
 
 }  // namespace rgbdslam::synth::detail

@@ -137,6 +137,26 @@ std::shared_ptr<Scene> buildCorridor(std::uint64_t seed) {
   return scene;
 }
 
+/// The furnished room with a person-sized box (0.44 x 0.26 x 1.7 m, textured like clothes) walking an
+/// ellipse between the camera and the table at up to ~0.75 m/s, turning to face where it walks: 1.1-1.4 m
+/// from the camera's home it covers about 15-30 % of the view. The room is exactly "room"
+/// (same textures, same layout), so the two scenes differ only by the mover.
+std::shared_ptr<Scene> buildRoomMover(std::uint64_t seed) {
+  auto scene = buildRoom(seed);
+  scene->name = "room-mover";
+  Scene& s = *scene;
+  const int clothes = s.addMaterial(s.addTexture(posterTexture(textureSeed(seed, 15), 128, 512, 0.004)), {0.9f, 0.8f, 0.9f});
+  Mover person;
+  person.half_extents = Vector3d(0.22, 0.13, 0.85);
+  person.material = clothes;
+  person.centre = Vector2d(0.0, 0.62);
+  person.radii = Vector2d(0.55, 0.15);
+  person.period_s = 5.0;
+  person.phase = 0.0;  // starts at the left end of the ellipse, walking right and away
+  s.movers.push_back(person);
+  return scene;
+}
+
 /// Where the camera stands and looks in each scene, and how far hand-held motion may wander.
 struct Rig {
   Vector3d home;
@@ -279,11 +299,14 @@ std::shared_ptr<Scene> buildScene(const std::string& name, std::uint64_t seed) {
   if (name == "room") return buildRoom(seed);
   if (name == "poster") return buildPoster(seed);
   if (name == "corridor") return buildCorridor(seed);
-  fail("synth: unknown scene '{}' (choose room, poster or corridor)", name);
+  if (name == "room-mover") return buildRoomMover(seed);
+  fail("synth: unknown scene '{}' (choose room, poster, corridor or room-mover)", name);
 }
 
-Trajectory buildTrajectory(const std::string& scene, const std::string& trajectory, const std::vector<double>& stamps,
-                           std::uint64_t seed) {
+Trajectory buildTrajectory(const std::string& scene_name, const std::string& trajectory,
+                           const std::vector<double>& stamps, std::uint64_t seed) {
+  // The room with a mover is filmed exactly like the room.
+  const std::string scene = scene_name == "room-mover" ? "room" : scene_name;
   const Rig rig = rigFor(scene);
   if (trajectory == "handheld") return handheld(rig, stamps, seed);
   if (trajectory == "fast-rotation") return fastRotation(rig, stamps, seed);

@@ -10,7 +10,7 @@
 
 namespace rgbdslam::synth::detail {
 
-/// Builds a scene by name (room | poster | corridor); textures depend on the seed, the layout does not.
+/// Builds a scene by name (room | poster | corridor | room-mover); textures depend on the seed, the layout does not.
 std::shared_ptr<Scene> buildScene(const std::string& name, std::uint64_t seed);
 
 /// Poses of a named trajectory (handheld | fast-rotation | loop) through a named scene, at the given stamps.

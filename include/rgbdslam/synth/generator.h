@@ -16,7 +16,7 @@
 namespace rgbdslam::synth {
 
 struct SynthOptions {
-  std::string scene = "room";           ///< room | poster | corridor
+  std::string scene = "room";           ///< room | poster | corridor | room-mover
   std::string trajectory = "handheld";  ///< handheld | fast-rotation | loop
   int frames = 100;
   std::uint64_t seed = 0;
@@ -38,7 +38,14 @@ inline constexpr double kFirstStamp = 1.0;
 
 namespace detail {
 class Scene;
+struct RenderResult;
 }
+
+/// A rigid object moving through the scene (scene "room-mover": a person-sized box).
+struct MovingObject {
+  Eigen::Vector3d half_extents = Eigen::Vector3d::Zero();  ///< box half extents in its own frame (m)
+  Trajectory path;  ///< T_world_object (the box centre; yaw about world z) at every frame's timestamp
+};
 
 class Generator {
  public:
@@ -57,16 +64,25 @@ class Generator {
   RgbdFrame render(int k) const;
   /// Frame k without any noise: exact ray-cast depth and clean colour.
   RgbdFrame renderNoiseless(int k) const;
-  /// Noiseless view of the scene from any pose (index 0, timestamp 0), for tests that need custom motion.
+  /// Noiseless view of the scene from any pose (index 0, timestamp 0; moving objects where they are at the
+  /// first frame), for tests that need custom motion.
   RgbdFrame renderAt(const Eigen::Isometry3d& T_world_cam) const;
+
+  /// The scene's moving objects with their exact paths (empty for static scenes).
+  const std::vector<MovingObject>& movingObjects() const { return moving_objects_; }
+  /// Frame k's moving-object labels: 1 + the object's index where a moving object is the visible surface
+  /// (exact geometry, before any noise), 0 elsewhere; all 0 for static scenes.
+  Image<std::uint8_t> movingObjectLabels(int k) const;
 
  private:
   RgbdFrame renderFrame(int k, bool noisy) const;
+  detail::RenderResult renderView(int k) const;
 
   SynthOptions options_;
   SensorConfig sensor_;
   Trajectory ground_truth_;
   std::shared_ptr<const detail::Scene> scene_;
+  std::vector<MovingObject> moving_objects_;
 };
 
 /// Writes a TUM-layout sequence: rgb/<stamp>.png, depth/<stamp>.png (16-bit, 5000/m), rgb.txt, depth.txt,
