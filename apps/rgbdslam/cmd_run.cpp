@@ -17,6 +17,7 @@ struct RunFlags {
   std::string config_file, dataset, out, tracker, camera, noise;
   int max_frames = 0, synthetic_frames = 0;
   bool skip_bad_frames = false, quiet = false, no_undistort = false, print_config = false;
+  bool mask_moving = false;
 };
 
 std::string readFile(const std::string& path) {
@@ -41,6 +42,7 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
   if (flags.skip_bad_frames) options.skip_bad_frames = true;
   if (flags.quiet) options.quiet = true;
   if (flags.no_undistort) options.undistort = false;
+  if (flags.mask_moving) options.tracker.mask_moving = true;
   if (flags.print_config) {
     std::cout << configToYaml(options);
     return;
@@ -77,6 +79,8 @@ void registerRunCommand(CLI::App& root) {
   cmd->add_flag("--skip-bad-frames", flags->skip_bad_frames, "Log and skip unreadable frames instead of failing");
   cmd->add_flag("--quiet", flags->quiet, "No progress output");
   cmd->add_flag("--no-undistort", flags->no_undistort, "Use images as they are even if the camera has distortion");
+  cmd->add_flag("--mask-moving", flags->mask_moving,
+                "Mask moving people/objects out of tracking (tracker.mask_moving); writes targets.txt");
   cmd->add_flag("--print-config", flags->print_config, "Print the resolved configuration as YAML and exit");
   cmd->callback([cmd, flags] { execute(*cmd, *flags); });
 }

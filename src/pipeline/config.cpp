@@ -65,7 +65,25 @@ json toJson(const RunOptions& o) {
           {"border_fraction", t.landmarks.border_fraction},
           {"sampling", t.landmarks.sampling},
           {"seed", t.landmarks.seed},
-          {"foreground_depth", t.landmarks.foreground_depth}}}}}};
+          {"foreground_depth", t.landmarks.foreground_depth}}},
+        {"mask_moving", t.mask_moving},
+        {"mask",
+         {{"reference_gaps", t.mask.reference_gaps},
+          {"residual_sigmas", t.mask.residual_sigmas},
+          {"min_residual", t.mask.min_residual},
+          {"min_seed_area", t.mask.min_seed_area},
+          {"grow_step", t.mask.grow_step},
+          {"grow_band", t.mask.grow_band},
+          {"grow_margin", t.mask.grow_margin},
+          {"min_area", t.mask.min_area},
+          {"dilate_px", t.mask.dilate_px},
+          {"predict_dilate_px", t.mask.predict_dilate_px},
+          {"hog", t.mask.hog},
+          {"hog_depth_band", t.mask.hog_depth_band},
+          {"target_accel_sigma", t.mask.target_accel_sigma},
+          {"target_meas_sigma", t.mask.target_meas_sigma},
+          {"target_gate", t.mask.target_gate},
+          {"target_max_missed", t.mask.target_max_missed}}}}}};
 }
 
 void fromJson(const json& j, RunOptions& o) {
@@ -122,6 +140,25 @@ void fromJson(const json& j, RunOptions& o) {
   l.at("sampling").get_to(lo.sampling);
   l.at("seed").get_to(lo.seed);
   l.at("foreground_depth").get_to(lo.foreground_depth);
+  t.at("mask_moving").get_to(o.tracker.mask_moving);
+  const json& m = t.at("mask");
+  auto& mo = o.tracker.mask;
+  m.at("reference_gaps").get_to(mo.reference_gaps);
+  m.at("residual_sigmas").get_to(mo.residual_sigmas);
+  m.at("min_residual").get_to(mo.min_residual);
+  m.at("min_seed_area").get_to(mo.min_seed_area);
+  m.at("grow_step").get_to(mo.grow_step);
+  m.at("grow_band").get_to(mo.grow_band);
+  m.at("grow_margin").get_to(mo.grow_margin);
+  m.at("min_area").get_to(mo.min_area);
+  m.at("dilate_px").get_to(mo.dilate_px);
+  m.at("predict_dilate_px").get_to(mo.predict_dilate_px);
+  m.at("hog").get_to(mo.hog);
+  m.at("hog_depth_band").get_to(mo.hog_depth_band);
+  m.at("target_accel_sigma").get_to(mo.target_accel_sigma);
+  m.at("target_meas_sigma").get_to(mo.target_meas_sigma);
+  m.at("target_gate").get_to(mo.target_gate);
+  m.at("target_max_missed").get_to(mo.target_max_missed);
   if (po.levels < 1 || po.levels > 6) fail("tracker.pyramid.levels must be in 1..6 (got {})", po.levels);
   if (int(io.iterations.size()) < po.levels)
     fail("tracker.icp.iterations needs one count per pyramid level ({} given, {} levels)", io.iterations.size(),

@@ -16,6 +16,7 @@
 #include "rgbdslam/eval/metrics.h"
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/io/file_io.h"
+#include "rgbdslam/odometry/masking_tracker.h"
 #include "rgbdslam/synth/generator.h"
 
 namespace fs = std::filesystem;
@@ -109,7 +110,13 @@ RunSummary runOdometry(const RunOptions& options) {
                          {"undistorted", undistort},
                          {"depth_scale", sensor.depth.scale}}}};
 
-  auto tracker = makeTracker(options.tracker, sensor.camera);
+  std::unique_ptr<Tracker> tracker = makeTracker(options.tracker, sensor.camera);
+  MaskingTracker* masking = nullptr;  // moving people/objects masked out of tracking (seed 003 Sect. III-E)
+  if (options.tracker.mask_moving) {
+    auto wrapped = std::make_unique<MaskingTracker>(std::move(tracker), sensor.camera, options.tracker.mask);
+    masking = wrapped.get();
+    tracker = std::move(wrapped);
+  }
   report["tracker"] = tracker->name();
   const std::size_t n = options.max_frames > 0 ? std::min<std::size_t>(dataset.size(), options.max_frames)
                                                  : dataset.size();
@@ -181,6 +188,18 @@ RunSummary runOdometry(const RunOptions& options) {
                       {"stages", stages}};
   report["memory"] = {{"peak_rss_mb", peakRssMb()}};
   report["outputs"] = {{"trajectory", trajectory_path}};
+  if (masking) {
+    const std::string targets_path = (fs::path(options.out) / "targets.txt").string();
+    writeTargets(targets_path, masking->targets().history(), header);
+    report["outputs"]["targets"] = targets_path;
+    report["targets"] = {{"count", masking->targets().targetCount()},
+                         {"samples", masking->targets().history().size()},
+                         {"retracked_frames", masking->retrackedFrames()},
+                         {"mean_masked_fraction", summary.frames ? double(masking->maskedPixels()) /
+                                                                       (double(summary.frames) * sensor.camera.width *
+                                                                        sensor.camera.height)
+                                                                 : 0.0}};
+  }
 
   if (error.empty() && dataset.groundTruth() && summary.trajectory.size() >= 3) {
     // ATE and RPE are independent: a sequence shorter than the RPE interval still gets its ATE.

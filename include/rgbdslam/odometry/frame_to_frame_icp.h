@@ -9,6 +9,7 @@ class FrameToFrameIcpTracker final : public FrameToFrameTracker<FramePyramid> {
  public:
   FrameToFrameIcpTracker(const TrackerConfig& config, const PinholeCamera& camera)
       : FrameToFrameTracker(config, camera) {}
+  std::unique_ptr<Tracker> clone() const override { return std::make_unique<FrameToFrameIcpTracker>(*this); }
 
  private:
   FramePyramid prepare(const RgbdFrame& frame) const override;

@@ -11,6 +11,7 @@ class FrameToFrameRegistrationTracker final : public FrameToFrameTracker<Registr
  public:
   FrameToFrameRegistrationTracker(const TrackerConfig& config, const PinholeCamera& camera);
   bool usesColour() const override { return config_.registration.alpha > 0.0f; }
+  std::unique_ptr<Tracker> clone() const override { return std::make_unique<FrameToFrameRegistrationTracker>(*this); }
 
  private:
   RegistrationCloud prepare(const RgbdFrame& frame) const override;

@@ -9,6 +9,7 @@
 #include "rgbdslam/core/camera.h"
 #include "rgbdslam/core/se3.h"
 #include "rgbdslam/io/dataset.h"
+#include "rgbdslam/odometry/motion_mask.h"
 #include "rgbdslam/odometry/motion_model.h"
 #include "rgbdslam/odometry/projective_icp.h"
 #include "rgbdslam/preprocess/frame_pyramid.h"
@@ -26,6 +27,8 @@ struct TrackerConfig {
   LandmarkOptions landmarks;                 ///< landmark extraction for the landmark ICP family
   MotionModelKind motion_model = MotionModelKind::ConstantVelocity;  ///< initial guess for each frame
   double min_inlier_ratio = 0.15;  ///< below this the frame is reported as a tracking failure
+  bool mask_moving = false;        ///< wrap the tracker in MaskingTracker (seed 003 Sect. III-E)
+  MotionMaskOptions mask;          ///< the moving-object mask, when mask_moving
 };
 
 struct TrackingResult {
@@ -48,6 +51,9 @@ class Tracker {
   /// Consumes the next frame (undistorted, metres) and returns its camera-to-world pose. The first frame
   /// defines the world frame. Never returns a non-finite pose.
   virtual TrackingResult track(const RgbdFrame& frame) = 0;
+  /// A copy of this tracker in its current state (so a frame can be tracked tentatively and then again),
+  /// or nullptr when the tracker cannot be copied.
+  virtual std::unique_ptr<Tracker> clone() const { return nullptr; }
 };
 
 /// Builds the tracker `config.name` for images from `camera` (ideal pinhole; undistort first).
