@@ -123,7 +123,8 @@ Mask growMovingRegions(const DepthImage& current, const Mask& seeds, const Pinho
     if (stats.at<int>(i, cv::CC_STAT_AREA) < options.min_seed_area) continue;
     const int bw = stats.at<int>(i, cv::CC_STAT_WIDTH), bh = stats.at<int>(i, cv::CC_STAT_HEIGHT);
     const int left = stats.at<int>(i, cv::CC_STAT_LEFT), top = stats.at<int>(i, cv::CC_STAT_TOP);
-    const int mu = static_cast<int>(std::ceil(options.grow_margin * bw)), mv = static_cast<int>(std::ceil(options.grow_margin * bh));
+    // A mover's seed is often a sliver along its leading edge: the margin scales with the larger side.
+    const int mu = static_cast<int>(std::ceil(options.grow_margin * std::max(bw, bh))), mv = mu;
     const int u0 = std::max(0, left - mu), u1 = std::min(w - 1, left + bw - 1 + mu);
     const int v0 = std::max(0, top - mv), v1 = std::min(h - 1, top + bh - 1 + mv);
     float z_lo = std::numeric_limits<float>::infinity(), z_hi = 0;

@@ -152,7 +152,7 @@ std::shared_ptr<Scene> buildRoomMover(std::uint64_t seed) {
   person.centre = Vector2d(0.0, 0.62);
   person.radii = Vector2d(0.55, 0.15);
   person.period_s = 5.0;
-  person.phase = 0.0;  // starts at the left end of the ellipse, walking right and away
+  person.phase = -1.5707963267948966;  // starts in the middle, nearest the camera, walking left at full speed
   s.movers.push_back(person);
   return scene;
 }

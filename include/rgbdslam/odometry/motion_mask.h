@@ -30,7 +30,8 @@ struct MotionMaskOptions {
   int min_seed_area = 150;       ///< pixels; smaller free-space blobs (after an opening) are noise
   double grow_step = 0.02;       ///< m per metre of depth: largest depth step between grown neighbours
   double grow_band = 0.6;        ///< m; grown pixels stay within this depth band around their seed region
-  double grow_margin = 0.5;      ///< grown pixels stay within the seed region's box enlarged by this fraction
+  double grow_margin = 1.0;      ///< grown pixels stay within the seed region's box enlarged on every side
+                                 ///< by this fraction of its larger side
   int min_area = 1500;           ///< pixels; smaller final regions are dropped
   int dilate_px = 5;             ///< final dilation radius (pixels)
   int predict_dilate_px = 12;    ///< the previous mask, dilated by this, masks the first tracking pass
