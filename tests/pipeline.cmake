@@ -1,3 +1,6 @@
 rgbdslam_add_test(test_pipeline
   SOURCES test_pipeline.cpp
   DEPS rgbdslam::pipeline)
+rgbdslam_add_test(test_pipeline_moving
+  SOURCES test_pipeline_moving.cpp
+  DEPS rgbdslam::pipeline)
