@@ -64,7 +64,7 @@ Mask keepLargeComponents(const Mask& mask, int min_area, const DepthImage& depth
 double depthNoiseSigma(double z) { return 0.0012 + 0.0019 * (z - 0.4) * (z - 0.4); }
 
 Mask freeSpaceViolations(const DepthImage& current, const DepthImage& reference, const Eigen::Isometry3d& T_ref_cur,
-                         const PinholeCamera& camera, const MotionMaskOptions& options) {
+                         const PinholeCamera& camera, const MotionMaskOptions& options, int window) {
   if (current.width() != camera.width || current.height() != camera.height || reference.width() != camera.width ||
       reference.height() != camera.height)
     fail("motion mask: depth images {}x{} / {}x{} do not match the camera {}x{}", current.width(), current.height(),
@@ -74,6 +74,17 @@ Mask freeSpaceViolations(const DepthImage& current, const DepthImage& reference,
   const Eigen::Matrix3f R = T_ref_cur.linear().cast<float>();
   const Eigen::Vector3f t = T_ref_cur.translation().cast<float>();
   const float fx = float(camera.fx), fy = float(camera.fy), cx = float(camera.cx), cy = float(camera.cy);
+  // Closest valid reference depth within the window: erosion (a min filter) with invalid pixels at +inf.
+  cv::Mat ref_inf(h, w, CV_32F);
+  for (int v = 0; v < h; ++v) {
+    const float* r = reference.row(v);
+    float* o = ref_inf.ptr<float>(v);
+    for (int u = 0; u < w; ++u) o[u] = r[u] > 0 ? r[u] : std::numeric_limits<float>::infinity();
+  }
+  cv::Mat closest;
+  const int k = 2 * std::max(1, window) + 1;
+  cv::erode(ref_inf, closest, cv::getStructuringElement(cv::MORPH_RECT, {k, k}), {-1, -1}, 1, cv::BORDER_CONSTANT,
+            cv::Scalar(std::numeric_limits<float>::infinity()));
   parallelFor(
       0, h,
       [&](int v) {
@@ -87,17 +98,13 @@ Mask freeSpaceViolations(const DepthImage& current, const DepthImage& reference,
           if (q.z() < 0.05f) continue;
           const int ur = static_cast<int>(std::lround(fx * q.x() / q.z() + cx));
           const int vr = static_cast<int>(std::lround(fy * q.y() / q.z() + cy));
-          if (ur < 1 || vr < 1 || ur >= w - 1 || vr >= h - 1) continue;
-          // The closest valid depth around the pixel: a point next to a reference depth edge is only
-          // flagged if it is in front of the foreground side too.
-          float z_ref = std::numeric_limits<float>::infinity();
-          for (int dv = -1; dv <= 1; ++dv) {
-            const float* rrow = reference.row(vr + dv);
-            for (int du = -1; du <= 1; ++du) {
-              const float zr = rrow[ur + du];
-              if (zr > 0 && zr < z_ref) z_ref = zr;
-            }
-          }
+          if (ur < 0 || vr < 0 || ur >= w || vr >= h) continue;
+          // The closest valid depth around the pixel (min-filtered above): a point next to a reference depth
+          // edge is only flagged if it is in front of the foreground side too.
+          const float z_ref = closest.at<float>(vr, ur);
+          // No verdict where the reference itself has no depth: next to its holes (black or specular surfaces,
+          // flickering edges) the window's closest valid depth may belong to the background.
+          if (!(reference(ur, vr) > 0)) continue;
           if (!std::isfinite(z_ref)) continue;
           const double sigma = std::hypot(depthNoiseSigma(q.z()), depthNoiseSigma(z_ref));
           const double threshold = std::max(options.min_residual, options.residual_sigmas * sigma);
@@ -138,6 +145,7 @@ Mask growMovingRegions(const DepthImage& current, const Mask& seeds, const Pinho
             queue.push_back(v * w + u);
           }
         }
+    const std::size_t seed_count = queue.size();
     z_lo -= static_cast<float>(options.grow_band), z_hi += static_cast<float>(options.grow_band);
     // Breadth-first growth over depth-continuous 4-neighbours.
     for (std::size_t head = 0; head < queue.size(); ++head) {
@@ -155,6 +163,8 @@ Mask growMovingRegions(const DepthImage& current, const Mask& seeds, const Pinho
         queue.push_back(nv[k] * w + nu[k]);
       }
     }
+    if (static_cast<double>(seed_count) < options.min_seed_fraction * static_cast<double>(queue.size()))
+      for (const int p : queue) grown[static_cast<std::size_t>(p)] = 0;  // a sliver claiming a whole surface
   }
   return keepLargeComponents(grown, options.min_area, current, camera, regions);
 }
@@ -245,8 +255,10 @@ MotionMasker::MotionMasker(const PinholeCamera& camera, const MotionMaskOptions&
   for (const int g : options_.reference_gaps)
     if (g < 1 || g > 120) fail("motion mask: reference gaps must be in 1..120 frames (got {})", g);
   if (!(options_.residual_sigmas > 0) || !(options_.min_residual >= 0) || !(options_.grow_step > 0) ||
-      options_.min_area < 1 || options_.min_seed_area < 1)
-    fail("motion mask: residual_sigmas and grow_step must be positive, min_residual >= 0, areas >= 1");
+      options_.min_area < 1 || options_.min_seed_area < 1 || options_.reference_window < 1 ||
+      !(options_.window_per_frame >= 0))
+    fail("motion mask: residual_sigmas and grow_step must be positive, min_residual and window_per_frame >= 0, "
+         "areas and reference_window >= 1");
   if (options_.hog) people_ = std::make_unique<PersonDetector>();
 }
 
@@ -258,7 +270,9 @@ MotionMasker::Result MotionMasker::compute(const RgbdFrame& frame, const Eigen::
   for (const int gap : options_.reference_gaps) {
     if (static_cast<std::size_t>(gap) > history_.size()) continue;
     const Past& past = history_[static_cast<std::size_t>(gap) - 1];
-    const Mask v = freeSpaceViolations(frame.depth, past.depth, past.T_world_cam.inverse() * T_world_cam, camera_, options_);
+    const int window = options_.reference_window + static_cast<int>(std::lround(options_.window_per_frame * (gap - 1)));
+    const Mask v =
+        freeSpaceViolations(frame.depth, past.depth, past.T_world_cam.inverse() * T_world_cam, camera_, options_, window);
     for (std::size_t i = 0; i < v.size(); ++i) seeds[i] |= v[i];
   }
   result.seed_pixels = maskCount(seeds);

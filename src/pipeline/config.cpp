@@ -71,7 +71,10 @@ json toJson(const RunOptions& o) {
          {{"reference_gaps", t.mask.reference_gaps},
           {"residual_sigmas", t.mask.residual_sigmas},
           {"min_residual", t.mask.min_residual},
+          {"reference_window", t.mask.reference_window},
+          {"window_per_frame", t.mask.window_per_frame},
           {"min_seed_area", t.mask.min_seed_area},
+          {"min_seed_fraction", t.mask.min_seed_fraction},
           {"grow_step", t.mask.grow_step},
           {"grow_band", t.mask.grow_band},
           {"grow_margin", t.mask.grow_margin},
@@ -146,7 +149,10 @@ void fromJson(const json& j, RunOptions& o) {
   m.at("reference_gaps").get_to(mo.reference_gaps);
   m.at("residual_sigmas").get_to(mo.residual_sigmas);
   m.at("min_residual").get_to(mo.min_residual);
+  m.at("reference_window").get_to(mo.reference_window);
+  m.at("window_per_frame").get_to(mo.window_per_frame);
   m.at("min_seed_area").get_to(mo.min_seed_area);
+  m.at("min_seed_fraction").get_to(mo.min_seed_fraction);
   m.at("grow_step").get_to(mo.grow_step);
   m.at("grow_band").get_to(mo.grow_band);
   m.at("grow_margin").get_to(mo.grow_margin);

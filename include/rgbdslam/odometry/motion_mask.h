@@ -27,7 +27,11 @@ struct MotionMaskOptions {
   std::vector<int> reference_gaps{1, 4, 12};  ///< past frames (this many frames back) compared with
   double residual_sigmas = 4.0;  ///< free-space threshold in depth-noise sigmas (axial Kinect model)
   double min_residual = 0.03;    ///< m; floor of that threshold (pose error, discretisation)
+  int reference_window = 2;      ///< a point is compared with the closest reference depth within this radius (px) ...
+  double window_per_frame = 1.0;  ///< ... plus this many pixels per frame of gap (the pose error between the
+                                  ///< frames grows with the gap; at a slanted surface it shows as depth)
   int min_seed_area = 150;       ///< pixels; smaller free-space blobs (after an opening) are noise
+  double min_seed_fraction = 0.04;  ///< a grown region is kept only if its seeds are this fraction of it
   double grow_step = 0.02;       ///< m per metre of depth: largest depth step between grown neighbours
   double grow_band = 0.6;        ///< m; grown pixels stay within this depth band around their seed region
   double grow_margin = 1.0;      ///< grown pixels stay within the seed region's box enlarged on every side
@@ -49,11 +53,11 @@ struct MotionMaskOptions {
 double depthNoiseSigma(double z);
 
 /// Current pixels whose 3-D point, moved into the reference camera by T_ref_cur, lies in front of what the
-/// reference saw at that pixel (the closest valid depth of its 3x3 neighbourhood) by more than
+/// reference saw around that pixel (the closest valid depth within `window` pixels) by more than
 /// max(min_residual, residual_sigmas * sigma(z)): space the reference saw as empty is now occupied, so the
 /// point moved there. Points the reference could not see (occluded, outside, no depth) are never flagged.
 Mask freeSpaceViolations(const DepthImage& current, const DepthImage& reference, const Eigen::Isometry3d& T_ref_cur,
-                         const PinholeCamera& camera, const MotionMaskOptions& options);
+                         const PinholeCamera& camera, const MotionMaskOptions& options, int window = 2);
 
 /// One masked region of a frame.
 struct MaskRegion {
@@ -63,7 +67,9 @@ struct MaskRegion {
 };
 
 /// Seeds -> regions: opening, components >= min_seed_area, growth over depth-continuous 4-neighbours
-/// (|dz| <= grow_step * z, inside the seed's depth band and enlarged box), components >= min_area.
+/// (|dz| <= grow_step * z, inside the seed's depth band and enlarged box); a grown region whose seeds are
+/// less than min_seed_fraction of it is dropped (a misregistered depth edge must not claim the wall behind
+/// it); components >= min_area.
 /// Returns the undilated mask; `regions` (if given) receives its components.
 Mask growMovingRegions(const DepthImage& current, const Mask& seeds, const PinholeCamera& camera,
                        const MotionMaskOptions& options, std::vector<MaskRegion>* regions = nullptr);
