@@ -81,10 +81,15 @@ TEST(SynthMover, ObjectIsWhereTheGroundTruthSaysAndTheRestIsTheRoom) {
               100 * fraction_min, 100 * fraction_max);
   EXPECT_GT(fraction_min, 0.12);
   EXPECT_LT(fraction_max, 0.45);
-  // It walks: about 0.5-0.9 m/s along its ellipse.
-  const double step = (object.path[31].T_world_cam.translation() - object.path[30].T_world_cam.translation()).norm();
-  EXPECT_GT(step * 30, 0.3);
-  EXPECT_LT(step * 30, 1.2);
+  // It walks: 0.19-0.69 m/s along its ellipse (0.55 x 0.15 m semi-axes, 5 s a lap), never stopping.
+  double slowest = 1e9, fastest = 0;
+  for (std::size_t k = 0; k + 1 < object.path.size(); ++k) {
+    const double speed = 30 * (object.path[k + 1].T_world_cam.translation() - object.path[k].T_world_cam.translation()).norm();
+    slowest = std::min(slowest, speed), fastest = std::max(fastest, speed);
+  }
+  EXPECT_GT(slowest, 0.15);
+  EXPECT_GT(fastest, 0.6);
+  EXPECT_LT(fastest, 0.8);
 }
 
 }  // namespace rgbdslam::synth
