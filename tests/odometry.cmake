@@ -16,3 +16,6 @@ rgbdslam_add_test(test_recovery
 rgbdslam_add_test(test_recovery_pipeline
   SOURCES test_recovery_pipeline.cpp
   DEPS rgbdslam::pipeline)
+rgbdslam_add_test(test_motion_mask
+  SOURCES test_motion_mask.cpp
+  DEPS rgbdslam::odometry rgbdslam::synth rgbdslam::eval)

@@ -18,6 +18,7 @@ struct RunFlags {
   int max_frames = 0, synthetic_frames = 0;
   bool skip_bad_frames = false, quiet = false, no_undistort = false, print_config = false, list_trackers = false;
   bool no_backend = false, sync = false;
+  bool mask_moving = false;
 };
 
 std::string readFile(const std::string& path) {
@@ -48,6 +49,7 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
   }
   if (flags.no_backend) options.backend.enabled = false;
   if (flags.sync) options.backend.sync = true;
+  if (flags.mask_moving) options.tracker.mask_moving = true;
   if (flags.print_config) {
     std::cout << configToYaml(options);
     return;
@@ -86,6 +88,8 @@ void registerRunCommand(CLI::App& root) {
   cmd->add_flag("--no-undistort", flags->no_undistort, "Use images as they are even if the camera has distortion");
   cmd->add_flag("--no-backend", flags->no_backend, "Odometry only: no sub-maps, pose graph or loop closure");
   cmd->add_flag("--sync", flags->sync, "Run the back-end's handlers on the main thread (bit-identical runs)");
+  cmd->add_flag("--mask-moving", flags->mask_moving,
+                "Mask moving people/objects out of tracking (tracker.mask_moving); writes targets.txt");
   cmd->add_flag("--print-config", flags->print_config, "Print the resolved configuration as YAML and exit");
   cmd->add_flag("--list-trackers", flags->list_trackers, "Print the tracker names --tracker accepts and exit");
   cmd->callback([cmd, flags] { execute(*cmd, *flags); });

@@ -204,7 +204,28 @@ json toJson(const RunOptions& o) {
           {"seed", t.landmarks.seed},
           {"foreground_depth", t.landmarks.foreground_depth}}},
         {"grid", gridToJson(t.grid)},
-        {"robust", robustToJson(t.robust)}}}};
+        {"robust", robustToJson(t.robust)},
+        {"mask_moving", t.mask_moving},
+        {"mask",
+         {{"reference_gaps", t.mask.reference_gaps},
+          {"residual_sigmas", t.mask.residual_sigmas},
+          {"min_residual", t.mask.min_residual},
+          {"reference_window", t.mask.reference_window},
+          {"window_per_frame", t.mask.window_per_frame},
+          {"min_seed_area", t.mask.min_seed_area},
+          {"min_seed_fraction", t.mask.min_seed_fraction},
+          {"grow_step", t.mask.grow_step},
+          {"grow_band", t.mask.grow_band},
+          {"grow_margin", t.mask.grow_margin},
+          {"min_area", t.mask.min_area},
+          {"dilate_px", t.mask.dilate_px},
+          {"predict_dilate_px", t.mask.predict_dilate_px},
+          {"hog", t.mask.hog},
+          {"hog_depth_band", t.mask.hog_depth_band},
+          {"target_accel_sigma", t.mask.target_accel_sigma},
+          {"target_meas_sigma", t.mask.target_meas_sigma},
+          {"target_gate", t.mask.target_gate},
+          {"target_max_missed", t.mask.target_max_missed}}}}}};
 }
 
 void fromJson(const json& j, RunOptions& o) {
@@ -282,6 +303,28 @@ void fromJson(const json& j, RunOptions& o) {
   l.at("foreground_depth").get_to(lo.foreground_depth);
   gridFromJson(t.at("grid"), o.tracker.grid);
   robustFromJson(t.at("robust"), o.tracker.robust);
+  t.at("mask_moving").get_to(o.tracker.mask_moving);
+  const json& m = t.at("mask");
+  auto& mo = o.tracker.mask;
+  m.at("reference_gaps").get_to(mo.reference_gaps);
+  m.at("residual_sigmas").get_to(mo.residual_sigmas);
+  m.at("min_residual").get_to(mo.min_residual);
+  m.at("reference_window").get_to(mo.reference_window);
+  m.at("window_per_frame").get_to(mo.window_per_frame);
+  m.at("min_seed_area").get_to(mo.min_seed_area);
+  m.at("min_seed_fraction").get_to(mo.min_seed_fraction);
+  m.at("grow_step").get_to(mo.grow_step);
+  m.at("grow_band").get_to(mo.grow_band);
+  m.at("grow_margin").get_to(mo.grow_margin);
+  m.at("min_area").get_to(mo.min_area);
+  m.at("dilate_px").get_to(mo.dilate_px);
+  m.at("predict_dilate_px").get_to(mo.predict_dilate_px);
+  m.at("hog").get_to(mo.hog);
+  m.at("hog_depth_band").get_to(mo.hog_depth_band);
+  m.at("target_accel_sigma").get_to(mo.target_accel_sigma);
+  m.at("target_meas_sigma").get_to(mo.target_meas_sigma);
+  m.at("target_gate").get_to(mo.target_gate);
+  m.at("target_max_missed").get_to(mo.target_max_missed);
   if (po.levels < 1 || po.levels > 6) fail("tracker.pyramid.levels must be in 1..6 (got {})", po.levels);
   if (int(io.iterations.size()) < po.levels)
     fail("tracker.icp.iterations needs one count per pyramid level ({} given, {} levels)", io.iterations.size(),

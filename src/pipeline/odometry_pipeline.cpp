@@ -18,6 +18,7 @@
 #include "rgbdslam/io/file_io.h"
 #include "rgbdslam/pipeline/slam_backend_runner.h"
 #include "rgbdslam/odometry/recovery.h"
+#include "rgbdslam/odometry/masking_tracker.h"
 #include "rgbdslam/synth/generator.h"
 #include "map_outputs.h"
 
@@ -112,7 +113,15 @@ RunSummary runOdometry(const RunOptions& options) {
                          {"undistorted", undistort},
                          {"depth_scale", sensor.depth.scale}}}};
 
-  auto tracker = makeTracker(options.tracker, sensor.camera);
+  std::unique_ptr<Tracker> tracker = makeTracker(options.tracker, sensor.camera);
+  // The map outputs come from the frame-to-model tracker itself, whatever wraps it below.
+  const auto* mapper = dynamic_cast<const FrameToModelTracker*>(tracker.get());
+  MaskingTracker* masking = nullptr;  // moving people/objects masked out of tracking (seed 003 Sect. III-E)
+  if (options.tracker.mask_moving) {
+    auto wrapped = std::make_unique<MaskingTracker>(std::move(tracker), sensor.camera, options.tracker.mask);
+    masking = wrapped.get();
+    tracker = std::move(wrapped);
+  }
   tracker = withRecovery(std::move(tracker), options.tracker, sensor.camera);  // recovery.h; on by default
   report["tracker"] = tracker->name();
   const std::size_t n = options.max_frames > 0 ? std::min<std::size_t>(dataset.size(), options.max_frames)
@@ -195,8 +204,20 @@ RunSummary runOdometry(const RunOptions& options) {
                       {"stages", stages}};
   report["memory"] = {{"peak_rss_mb", peakRssMb()}};
   report["outputs"] = {{"trajectory", trajectory_path}};
-  if (const auto* mapper = dynamic_cast<const FrameToModelTracker*>(tracker.get()); mapper && error.empty())
+  if (mapper && error.empty())
     writeMapOutputs(*mapper, options.tracker.mapping, summary.trajectory, sensor.camera, options.out, report);
+  if (masking) {
+    const std::string targets_path = (fs::path(options.out) / "targets.txt").string();
+    writeTargets(targets_path, masking->targets().history(), header);
+    report["outputs"]["targets"] = targets_path;
+    report["targets"] = {{"count", masking->targets().targetCount()},
+                         {"samples", masking->targets().history().size()},
+                         {"retracked_frames", masking->retrackedFrames()},
+                         {"mean_masked_fraction", summary.frames ? double(masking->maskedPixels()) /
+                                                                       (double(summary.frames) * sensor.camera.width *
+                                                                        sensor.camera.height)
+                                                                 : 0.0}};
+  }
 
   if (error.empty() && dataset.groundTruth() && summary.trajectory.size() >= 3) {
     // ATE and RPE are independent: a sequence shorter than the RPE interval still gets its ATE.

@@ -22,6 +22,7 @@ class FrameToFrameRegistrationTracker final : public FrameToFrameTracker<Landmar
  public:
   FrameToFrameRegistrationTracker(const TrackerConfig& config, const PinholeCamera& camera);
   bool usesColour() const override { return config_.registration.alpha > 0.0f; }
+  std::unique_ptr<Tracker> clone() const override { return std::make_unique<FrameToFrameRegistrationTracker>(*this); }
 
  private:
   LandmarkFrame prepare(const RgbdFrame& frame) const override;

@@ -11,6 +11,7 @@
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/odometry/hypothesis_grid.h"
 #include "rgbdslam/mapping/tsdf_volume.h"
+#include "rgbdslam/odometry/motion_mask.h"
 #include "rgbdslam/odometry/motion_model.h"
 #include "rgbdslam/odometry/projective_icp.h"
 #include "rgbdslam/odometry/robust_options.h"
@@ -42,6 +43,8 @@ struct TrackerConfig {
   double min_inlier_ratio = 0.15;  ///< below this the frame is reported as a tracking failure
   RobustTrackingOptions robust;    ///< features, health check, recovery, Kalman prior (robust_options.h)
   MappingOptions mapping;          ///< the TSDF model of the frame-to-model tracker ("tsdf")
+  bool mask_moving = false;        ///< wrap the tracker in MaskingTracker (seed 003 Sect. III-E)
+  MotionMaskOptions mask;          ///< the moving-object mask, when mask_moving
 };
 
 struct TrackingResult {
@@ -69,6 +72,9 @@ class Tracker {
   /// track(), becomes the reference at T_world_cam and the motion prior continues from there. Returns false
   /// when the tracker cannot be reset (the default).
   virtual bool relocalise(const RgbdFrame& /*frame*/, const Eigen::Isometry3d& /*T_world_cam*/) { return false; }
+  /// A copy of this tracker in its current state (so a frame can be tracked tentatively and then again),
+  /// or nullptr when the tracker cannot be copied.
+  virtual std::unique_ptr<Tracker> clone() const { return nullptr; }
 };
 
 /// Builds the tracker `config.name` for images from `camera` (ideal pinhole; undistort first).
