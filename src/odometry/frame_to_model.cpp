@@ -91,4 +91,13 @@ TrackingResult FrameToModelTracker::track(const RgbdFrame& frame) {
   return result;
 }
 
+bool FrameToModelTracker::relocalise(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) {
+  if (!has_model_ || !T_world_cam.matrix().allFinite()) return false;
+  motion_.relocalise(frame.timestamp, T_world_cam);
+  // The recovered pose was verified by ICP against the keyframe, so the frame may join the map.
+  volume_->integrate(frame.depth, frame.colour, camera_, T_world_cam);
+  predictModel(T_world_cam);
+  return true;
+}
+
 }  // namespace rgbdslam

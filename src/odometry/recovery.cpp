@@ -51,6 +51,31 @@ RecoveringTracker::RecoveringTracker(std::unique_ptr<Tracker> inner, const Track
   const bool raw_colour = !inner_->usesColour() && !camera.distortion.isZero();
   relocalisers_.push_back(
       std::make_unique<FeatureRelocaliser>(config_.robust.features, ro, raw_colour ? camera : camera_));
+  relocalisers_.push_back(std::make_unique<GridRelocaliser>(config_, camera_));  // when features find nothing
+}
+
+GridRelocaliser::GridRelocaliser(const TrackerConfig& config, const PinholeCamera& camera)
+    : pyramid_(config.pyramid), grid_(config.grid), icp_(config.icp), camera_(camera.ideal()) {
+  const double widening = config.robust.recovery.widening;
+  for (int a = 0; a < 3; ++a) {
+    grid_.translation_range[a] *= widening;
+    grid_.rotation_range_deg[a] *= widening;
+  }
+  validate(grid_);
+}
+
+std::optional<Eigen::Isometry3d> GridRelocaliser::relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
+                                                             const Eigen::Isometry3d& T_world_keyframe,
+                                                             const Eigen::Isometry3d& T_world_predicted) {
+  if (!keyframe_grid_ || keyframe.timestamp != keyframe_stamp_) {
+    keyframe_grid_ = prepareGridFrame(keyframe.depth, camera_, pyramid_, grid_);
+    keyframe_stamp_ = keyframe.timestamp;
+  }
+  const GridFrame current = prepareGridFrame(frame.depth, camera_, pyramid_, grid_);
+  const GridRegistration g =
+      registerGrid(current, *keyframe_grid_, T_world_keyframe.inverse() * T_world_predicted, grid_, &icp_);
+  if (!g.valid || !g.T_ref_cur.matrix().allFinite()) return std::nullopt;
+  return T_world_keyframe * g.T_ref_cur;
 }
 
 void RecoveringTracker::addRelocaliser(std::unique_ptr<Relocaliser> relocaliser) {

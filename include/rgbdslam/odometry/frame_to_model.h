@@ -17,6 +17,8 @@ class FrameToModelTracker final : public Tracker {
   std::string name() const override { return config_.name; }
   bool usesColour() const override { return config_.mapping.volume.integrate_colour; }
   TrackingResult track(const RgbdFrame& frame) override;
+  /// Recovery (recovery.h) found `frame`'s pose: fuse it there and predict the model from it.
+  bool relocalise(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) override;
 
   /// The map, in the frame of the first camera (the world frame).
   const TsdfVolume& volume() const { return *volume_; }

@@ -23,6 +23,9 @@ class MaskingTracker final : public Tracker {
   std::string name() const override { return inner_->name(); }
   bool usesColour() const override { return inner_->usesColour() || options_.hog; }
   TrackingResult track(const RgbdFrame& frame) override;
+  bool relocalise(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) override {
+    return inner_->relocalise(frame, T_world_cam);
+  }
 
   const TargetTracker& targets() const { return targets_; }
   /// The last frame's final mask (dilated), for inspection.

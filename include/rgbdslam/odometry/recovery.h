@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "rgbdslam/odometry/features.h"
+#include "rgbdslam/odometry/grid_tracker.h"
 #include "rgbdslam/odometry/tracker.h"
 #include "rgbdslam/odometry/tracking_health.h"
 
@@ -28,6 +29,26 @@ class Relocaliser {
   virtual std::optional<Eigen::Isometry3d> relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
                                                       const Eigen::Isometry3d& T_world_keyframe,
                                                       const Eigen::Isometry3d& T_world_predicted) = 0;
+};
+
+/// Hypothesis-grid re-registration against the keyframe (seed 001): the grid of TrackerConfig::grid widened by
+/// RecoveryOptions::widening per axis, centred on the motion-model prediction, its winner refined by projective
+/// ICP. Needs depth only, so it also works where the colour has no texture for features.
+class GridRelocaliser final : public Relocaliser {
+ public:
+  GridRelocaliser(const TrackerConfig& config, const PinholeCamera& camera);
+  std::string name() const override { return "grid"; }
+  std::optional<Eigen::Isometry3d> relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
+                                              const Eigen::Isometry3d& T_world_keyframe,
+                                              const Eigen::Isometry3d& T_world_predicted) override;
+
+ private:
+  PyramidOptions pyramid_;
+  GridOptions grid_;
+  ProjectiveIcpOptions icp_;
+  PinholeCamera camera_;
+  std::optional<GridFrame> keyframe_grid_;
+  double keyframe_stamp_ = 0;
 };
 
 /// Feature re-registration against the keyframe with a widened search: RecoveryOptions::widening times the
