@@ -361,3 +361,28 @@ TEST(Recovery, DisabledMeansTheTrackerItself) {
   EXPECT_THROW(RecoveringTracker(makeTracker(config, camera), config, camera), Error);
   EXPECT_THROW(RecoveringTracker(nullptr, TrackerConfig{}, camera), Error);
 }
+
+// The grid relocaliser needs depth only: from a keyframe 8 frames back on the fast rotation (~25 deg away, far
+// outside what the ICP gates accept from the prediction), with the colour blanked so that features find
+// nothing, it proposes a pose the verifying ICP can accept (within the 5 cm / 3 deg refinement bound).
+TEST(Recovery, GridRelocaliserFindsALargeMotionFromDepthAlone) {
+  synth::SynthOptions so;
+  so.trajectory = "fast-rotation";
+  so.frames = 20;
+  so.noise = "none";
+  const synth::Generator gen(so);
+  TrackerConfig config;
+  GridRelocaliser grid(config, gen.sensor().camera);
+  RgbdFrame keyframe = gen.render(4), frame = gen.render(12);
+  keyframe.colour.fill(Rgb8{0, 0, 0});
+  frame.colour.fill(Rgb8{0, 0, 0});
+  const Eigen::Isometry3d T_world_kf = gen.groundTruth()[4].T_world_cam, truth = gen.groundTruth()[12].T_world_cam;
+  const double motion_deg = rotErrDeg(T_world_kf, truth);
+  const auto candidate = grid.relocalise(frame, keyframe, T_world_kf, T_world_kf);  // prediction: no motion
+  ASSERT_TRUE(candidate.has_value());
+  std::printf("grid relocaliser: motion %.1f deg / %.3f m, candidate off by %.2f deg / %.4f m\n", motion_deg,
+              transErr(T_world_kf, truth), rotErrDeg(*candidate, truth), transErr(*candidate, truth));
+  EXPECT_GT(motion_deg, 10.0) << "the test needs a motion ICP alone does not bridge";
+  EXPECT_LT(rotErrDeg(*candidate, truth), 3.0);
+  EXPECT_LT(transErr(*candidate, truth), 0.05);
+}
