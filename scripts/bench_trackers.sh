@@ -4,7 +4,8 @@
 #   scripts/bench_trackers.sh SEQ_DIR [OUT_DIR] [TRACKER ...]
 # Without TRACKER arguments: every name `rgbdslam run --list-trackers` prints except the brute-force (bf)
 # variants, whose results are bit-identical to the kdtree ones (test_registration checks it) and which are
-# 10-100x slower; name them explicitly to time them (MAX_FRAMES limits the frames).
+# 10-100x slower; name them explicitly to time them (MAX_FRAMES limits the frames). Runs use --no-backend
+# unless RUN_FLAGS says otherwise.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seq=${1:?usage: bench_trackers.sh SEQ_DIR [OUT_DIR] [TRACKER ...]}
@@ -17,8 +18,9 @@ mkdir -p "$out"
 printf '| tracker | ATE rmse [m] | RPE trans [m/s] | RPE rot [deg/s] | median ms/frame | failures |\n|---|---|---|---|---|---|\n'
 for t in "${trackers[@]}"; do
   dir="$out/$t"
-  extra=()
-  [ -n "${MAX_FRAMES:-}" ] && extra=(--max-frames "$MAX_FRAMES")
+  # Odometry alone (the back-end would only re-optimise the same poses when no loop is found); RUN_FLAGS overrides.
+  read -r -a extra <<< "${RUN_FLAGS:---no-backend}"
+  [ -n "${MAX_FRAMES:-}" ] && extra+=(--max-frames "$MAX_FRAMES")
   if ! "$bin" run --dataset "$seq" --tracker "$t" --out "$dir" --quiet "${extra[@]}" > "$dir.log" 2>&1; then
     printf '| %s | run failed, see %s.log | | | | |\n' "$t" "$dir"; continue
   fi

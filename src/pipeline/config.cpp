@@ -173,6 +173,7 @@ json toJson(const RunOptions& o) {
           {"finest_level_stride", i.finest_level_stride}}},
         {"registration",
          {{"search_representatives", t.registration.search_options.representatives},
+          {"search_overlap", t.registration.search_options.overlap},
           {"alpha", t.registration.alpha},
           {"delta", std::isfinite(t.registration.delta) ? double(t.registration.delta) : 0.0},
           {"max_distance", t.registration.max_distance},
@@ -268,6 +269,9 @@ void fromJson(const json& j, RunOptions& o) {
   const json& r = t.at("registration");
   auto& ro = o.tracker.registration;
   r.at("search_representatives").get_to(ro.search_options.representatives);
+  r.at("search_overlap").get_to(ro.search_options.overlap);
+  if (!(ro.search_options.overlap >= 0.0f))
+    fail("tracker.registration.search_overlap must be >= 0 (got {})", ro.search_options.overlap);
   r.at("alpha").get_to(ro.alpha);
   const double delta = r.at("delta").get<double>();
   ro.delta = delta > 0.0 ? float(delta) : std::numeric_limits<float>::infinity();
