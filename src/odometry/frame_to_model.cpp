@@ -1,9 +1,12 @@
 #include "rgbdslam/odometry/frame_to_model.h"
 
+#include "rgbdslam/odometry/frame_to_frame.h"
+
 #include <cmath>
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/timer.h"
+#include "rgbdslam/odometry/frame_to_frame.h"
 
 namespace rgbdslam {
 
@@ -62,18 +65,10 @@ TrackingResult FrameToModelTracker::track(const RgbdFrame& frame) {
     const Eigen::Isometry3d T_world_predicted = motion_.predict(frame.timestamp);
     const IcpResult icp =
         alignProjectivePointToPlane(current, model_pyramid_, T_world_model_.inverse() * T_world_predicted, config_.icp);
-    result.iterations = icp.iterations;
-    result.inlier_ratio = icp.inlier_ratio;
-    result.rmse = icp.rmse;
-    result.information = icp.information;
-    if (icp.valid && icp.inlier_ratio >= config_.min_inlier_ratio) {
-      result.T_world_cam = T_world_model_ * icp.T_target_source;
-    } else {
-      // Keep going on the prediction, and keep the map clean: the frame is not fused.
-      result.tracked = false;
-      result.message = icp.valid ? "inlier ratio " + std::to_string(icp.inlier_ratio) + " below threshold" : icp.failure;
-      result.T_world_cam = T_world_predicted;
-    }
+    // A failed frame keeps the prediction and is not fused below (a bad pose would corrupt the map).
+    acceptAlignment({icp.T_target_source, icp.valid, icp.failure, icp.inlier_ratio, icp.rmse, icp.iterations,
+                     icp.information},
+                    T_world_model_, T_world_predicted, config_.min_inlier_ratio, result);
   }
   result.stage_ms.emplace_back("track", timer.elapsedMs());
   motion_.update(frame.timestamp, result.T_world_cam);

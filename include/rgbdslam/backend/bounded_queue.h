@@ -49,23 +49,13 @@ class BoundedQueue {
   std::optional<T> pop() {
     std::unique_lock lock(mutex_);
     not_empty_.wait(lock, [&] { return closed_ || !items_.empty(); });
-    if (items_.empty()) return std::nullopt;
-    T item = std::move(items_.front());
-    items_.pop_front();
-    lock.unlock();
-    not_full_.notify_one();
-    return item;
+    return takeFront(lock);
   }
 
   /// Never waits: nothing when empty.
   std::optional<T> tryPop() {
     std::unique_lock lock(mutex_);
-    if (items_.empty()) return std::nullopt;
-    T item = std::move(items_.front());
-    items_.pop_front();
-    lock.unlock();
-    not_full_.notify_one();
-    return item;
+    return takeFront(lock);
   }
 
   /// No more pushes; pops return what is left, then nothing.
@@ -103,6 +93,16 @@ class BoundedQueue {
   }
 
  private:
+  /// Pops the front item (nothing when empty) and wakes a waiting producer, after releasing `lock`.
+  std::optional<T> takeFront(std::unique_lock<std::mutex>& lock) {
+    if (items_.empty()) return std::nullopt;
+    T item = std::move(items_.front());
+    items_.pop_front();
+    lock.unlock();
+    not_full_.notify_one();
+    return item;
+  }
+
   void enqueue(T&& item) {
     items_.push_back(std::move(item));
     max_size_ = std::max(max_size_, items_.size());

@@ -22,6 +22,25 @@ struct AlignmentOutcome {
   Matrix6d information = Matrix6d::Zero();
 };
 
+/// Fills `result` from a registration onto a reference at T_world_reference: the registered pose when it is
+/// valid with at least min_inlier_ratio, else the prediction with tracked = false and the reason (a failed
+/// frame must never end the run or emit a NaN pose). Shared by the frame-to-frame and frame-to-model trackers.
+inline void acceptAlignment(const AlignmentOutcome& a, const Eigen::Isometry3d& T_world_reference,
+                            const Eigen::Isometry3d& T_world_predicted, double min_inlier_ratio,
+                            TrackingResult& result) {
+  result.iterations = a.iterations;
+  result.inlier_ratio = a.inlier_ratio;
+  result.rmse = a.rmse;
+  result.information = a.information;
+  if (a.valid && a.inlier_ratio >= min_inlier_ratio) {
+    result.T_world_cam = T_world_reference * a.T_ref_cur;
+  } else {
+    result.tracked = false;
+    result.message = a.valid ? "inlier ratio " + std::to_string(a.inlier_ratio) + " below threshold" : a.failure;
+    result.T_world_cam = T_world_predicted;
+  }
+}
+
 template <class Prepared>
 class FrameToFrameTracker : public Tracker {
  public:
@@ -39,18 +58,7 @@ class FrameToFrameTracker : public Tracker {
       const Eigen::Isometry3d T_world_predicted = motion_.predict(frame.timestamp);
       const AlignmentOutcome a = align(current, *reference_, T_world_reference_.inverse() * T_world_predicted);
       result.stage_ms.emplace_back("track", timer.elapsedMs());
-      result.iterations = a.iterations;
-      result.inlier_ratio = a.inlier_ratio;
-      result.rmse = a.rmse;
-      result.information = a.information;
-      if (a.valid && a.inlier_ratio >= config_.min_inlier_ratio) {
-        result.T_world_cam = T_world_reference_ * a.T_ref_cur;
-      } else {
-        // Keep going on the prediction: a failed frame must never end the run or emit a NaN pose.
-        result.tracked = false;
-        result.message = a.valid ? "inlier ratio " + std::to_string(a.inlier_ratio) + " below threshold" : a.failure;
-        result.T_world_cam = T_world_predicted;
-      }
+      acceptAlignment(a, T_world_reference_, T_world_predicted, config_.min_inlier_ratio, result);
     }
     motion_.update(frame.timestamp, result.T_world_cam);
     // After a failure the last good frame stays the reference (a blank or corrupt frame must not poison the
