@@ -18,3 +18,8 @@ rgbdslam_set_warnings(bench_pose_graph)
 add_executable(bench_pairs bench_pairs.cpp)
 target_link_libraries(bench_pairs PRIVATE rgbdslam_odometry rgbdslam_io spdlog::spdlog)
 rgbdslam_set_warnings(bench_pairs)
+
+add_executable(bench_mapping bench_mapping.cpp)
+target_link_libraries(bench_mapping PRIVATE rgbdslam_odometry rgbdslam_mapping rgbdslam_io benchmark::benchmark)
+target_compile_definitions(bench_mapping PRIVATE RGBDSLAM_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+rgbdslam_set_warnings(bench_mapping)

@@ -64,7 +64,13 @@ Coverage maskCoverage(const synth::Generator& gen, int first, int last) {
   return {mover / counted, statics / counted};
 }
 
-Trajectory trackAll(const synth::Generator& gen, bool mask, const TrackerConfig& config = TrackerConfig{},
+/// The default configuration, named: GCC 12 warns falsely (-Wmaybe-uninitialized) on TrackerConfig{} temporaries.
+const TrackerConfig& defaultConfig() {
+  static const TrackerConfig config;
+  return config;
+}
+
+Trajectory trackAll(const synth::Generator& gen, bool mask, const TrackerConfig& config = defaultConfig(),
                     MaskingTracker** masking_out = nullptr, std::unique_ptr<Tracker>* keep = nullptr) {
   std::unique_ptr<Tracker> tracker = makeTracker(config, gen.sensor().camera);
   MaskingTracker* masking = nullptr;
@@ -147,7 +153,7 @@ TEST(MotionMask, KalmanPathFollowsTheGroundTruthPath) {
   const synth::Generator gen(moverOptions(30, "none"));
   MaskingTracker* masking = nullptr;
   std::unique_ptr<Tracker> keep;
-  trackAll(gen, true, TrackerConfig{}, &masking, &keep);
+  trackAll(gen, true, defaultConfig(), &masking, &keep);
   ASSERT_NE(masking, nullptr);
   // The main target: the id with the most samples.
   std::map<int, int> samples;
@@ -196,7 +202,7 @@ TEST(MotionMask, StaticRoomIsBarelyMaskedAndNoWorse) {
   const synth::Generator gen(moverOptions(30, "kinect", "room"));
   MaskingTracker* masking = nullptr;
   std::unique_ptr<Tracker> keep;
-  const double masked = computeAte(gen.groundTruth(), trackAll(gen, true, TrackerConfig{}, &masking, &keep)).error.rmse;
+  const double masked = computeAte(gen.groundTruth(), trackAll(gen, true, defaultConfig(), &masking, &keep)).error.rmse;
   const double plain = computeAte(gen.groundTruth(), trackAll(gen, false)).error.rmse;
   const double fraction = double(masking->maskedPixels()) / (30.0 * 640 * 480);
   std::printf("static room, kinect noise: masked fraction %.3f %%, ATE %.4f m masked vs %.4f m plain\n", 100 * fraction,

@@ -163,6 +163,36 @@ TEST(TsdfVolume, RaycastOfIntegratedSyntheticFramesReproducesTheirDepth) {
   }
   // Without it rays stride whole empty blocks from the camera and can clip a different block edge first.
   EXPECT_LT(double(differ), 0.02 * double(hits));
+
+  // Rays started from the depth fused at this pose (the tracker's fast path) find the same surface as the full
+  // march from the range image's near end, at full and at half resolution of the hint.
+  for (const double scale : {1.0, 0.5}) {
+    const PinholeCamera c = cam.scaled(scale);
+    RaycastOptions plain = ro, hinted = ro;
+    hinted.depth_hint = &f.depth;
+    const RaycastResult a = volume.raycast(c, gen.groundTruth()[2].T_world_cam, plain);
+    const RaycastResult b = volume.raycast(c, gen.groundTruth()[2].T_world_cam, hinted);
+    std::size_t hits_a = 0, hits_b = 0, both = 0, close = 0, far = 0;
+    std::vector<double> dz;
+    for (std::size_t i = 0; i < a.depth.size(); ++i) {
+      hits_a += a.depth[i] > 0;
+      hits_b += b.depth[i] > 0;
+      if (a.depth[i] > 0 && b.depth[i] > 0) {
+        ++both;
+        close += std::abs(a.depth[i] - b.depth[i]) < 1e-3f;
+        far += std::abs(a.depth[i] - b.depth[i]) > 1e-2f;
+        dz.push_back(std::abs(a.depth[i] - b.depth[i]));
+      }
+    }
+    std::sort(dz.begin(), dz.end());
+    std::printf("depth hint, scale %.1f: hits %zu / %zu, within 1 mm %.4f, over 1 cm %zu, |dz| p99 %.5f m\n", scale,
+                hits_b, hits_a, double(close) / double(both), far, dz[dz.size() * 99 / 100]);
+    EXPECT_NEAR(double(hits_b), double(hits_a), 0.005 * double(hits_a));
+    // The two bracket the crossing from different samples, so false position lands up to ~0.6 mm apart; a
+    // few grazing rays meet another surface (a march from the near end can clip a block edge first).
+    EXPECT_GT(double(close), 0.99 * double(both));
+    EXPECT_LT(double(far), 0.002 * double(both));
+  }
 }
 
 TEST(TsdfVolume, SwapOutAndInRoundTripsVoxelsBitForBit) {

@@ -113,8 +113,16 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
   const Eigen::Matrix3f R_g = T_vc.linear() / vs;
   const bool want_colour = options.colour;
   const int max_back_steps = int(std::ceil(mu / vs)) + 2;
+  const DepthImage* hint = options.depth_hint;
+  if (hint && hint->empty()) hint = nullptr;
+  const int hint_w = hint ? hint->width() : 0;
+  const float hint_sx = hint ? float(hint->width()) / float(W) : 0.0f;
+  const float hint_sy = hint ? float(hint->height()) / float(H) : 0.0f;
+  const float hint_margin = options.hint_margin;
+  if (hint && !(hint_margin >= 0.0f)) fail("TSDF raycast: hint_margin must be >= 0 (got {})", hint_margin);
   parallelFor(0, H, [&](int v) {
     VoxelReader reader(active_, *pool_);
+    const float* hint_row = hint ? hint->row(std::min(hint->height() - 1, int((float(v) + 0.5f) * hint_sy))) : nullptr;
     float* drow = out.depth.row(v);
     Eigen::Vector3f* vrow = out.vertices.row(v);
     Rgb8* crow = want_colour ? out.colour.row(v) : nullptr;
@@ -133,6 +141,10 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       const float inv_len = 1.0f / dir.norm();
       // Steps are given along the ray in metres; convert them to increments of z.
       const float block_dz = bs * inv_len, mu_dz = mu * inv_len, voxel_dz = vs * inv_len;
+      if (hint_row) {
+        const float h = hint_row[std::min(hint_w - 1, int((float(u) + 0.5f) * hint_sx))];
+        if (validDepth(h)) z = std::max(z, h - hint_margin * mu_dz);
+      }
       const Eigen::Vector3f dir_g = R_g * dir;
       const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + dir_g * zz; };
       bool prev_valid = false;

@@ -19,10 +19,11 @@ FrameToModelTracker::FrameToModelTracker(const TrackerConfig& config, const Pinh
   // The model is smoother than a frame and the motion model seeds well, so pairs are gated tighter than frame
   // to frame (fr1_rpy_100 ATE 0.0457 m at 0.2 m, 0.0443 m at 0.1 m; docs/mapping.md).
   if (config_.mapping.icp_max_distance > 0.0f) config_.icp.max_distance = config_.mapping.icp_max_distance;
+  if (!config_.mapping.icp_iterations.empty()) config_.icp.iterations = config_.mapping.icp_iterations;
   volume_ = std::make_unique<TsdfVolume>(config_.mapping.volume);
 }
 
-void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam) {
+void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam, const DepthImage& fused_depth) {
   const PyramidOptions& po = config_.pyramid;
   // The prediction is at raycast_scale of the input, so its normals use the depth-jump threshold of the
   // matching input pyramid level (doubling per halving), as buildFramePyramid does.
@@ -32,6 +33,8 @@ void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam) {
   ro.max_normal_jump = jump0;
   ro.min_depth = po.min_depth;
   ro.max_depth = config_.mapping.raycast_max_depth;
+  // The frame just fused at this pose bounds where each ray meets the surface: start there (mapping.md).
+  if (config_.mapping.raycast_depth_hint) ro.depth_hint = &fused_depth;
   volume_->raycastInto(model_camera_, T_world_cam, ro, model_);
   model_pyramid_.levels.resize(std::max(1, po.levels));
   PyramidLevel& base = model_pyramid_.levels[0];
@@ -78,7 +81,7 @@ TrackingResult FrameToModelTracker::track(const RgbdFrame& frame) {
     volume_->integrate(frame.depth, frame.colour, camera_, result.T_world_cam);
     integrate_ms = timer.elapsedMs();
     timer.reset();
-    predictModel(result.T_world_cam);
+    predictModel(result.T_world_cam, frame.depth);
     raycast_ms = timer.elapsedMs();
   }
   result.stage_ms.emplace_back("integrate", integrate_ms);
@@ -91,7 +94,7 @@ bool FrameToModelTracker::relocalise(const RgbdFrame& frame, const Eigen::Isomet
   motion_.relocalise(frame.timestamp, T_world_cam);
   // The recovered pose was verified by ICP against the keyframe, so the frame may join the map.
   volume_->integrate(frame.depth, frame.colour, camera_, T_world_cam);
-  predictModel(T_world_cam);
+  predictModel(T_world_cam, frame.depth);
   return true;
 }
 

@@ -17,15 +17,13 @@ struct NormalEquations {
   double r2 = 0.0;  // sum of weighted squared residuals
   int count = 0;
 
-  void add(const float J[6], float r, float w) {
-    int k = 0;
-    for (int i = 0; i < 6; ++i) {
-      const double wJi = double(w) * J[i];
-      for (int j = i; j < 6; ++j) JtJ[k++] += wJi * J[j];
-      Jtr[i] += wJi * r;
-    }
-    r2 += double(w) * r * r;
-    ++count;
+  /// Adds a row's float sums (see RowSums).
+  template <typename Sums>
+  void addSums(const Sums& o) {
+    for (int i = 0; i < 21; ++i) JtJ[i] += double(o.JtJ[i]);
+    for (int i = 0; i < 6; ++i) Jtr[i] += double(o.Jtr[i]);
+    r2 += double(o.r2);
+    count += o.count;
   }
   NormalEquations& operator+=(const NormalEquations& o) {
     for (int i = 0; i < 21; ++i) JtJ[i] += o.JtJ[i];
@@ -43,6 +41,31 @@ struct NormalEquations {
   }
   Vector6d gradient() const { return Eigen::Map<const Vector6d>(Jtr.data()); }
 };
+
+/// The same sums over one image row in float (a row holds at most a few hundred pairs, so float keeps ~6
+/// digits; rows are summed in double). Float products vectorise; the double ones were the ICP's hot spot.
+struct RowSums {
+  float JtJ[21] = {};
+  float Jtr[6] = {};
+  float r2 = 0.0f;
+  int count = 0;
+  void add(const float J[6], float r, float w) {
+    int k = 0;
+    for (int i = 0; i < 6; ++i) {
+      const float wJi = w * J[i];
+      for (int j = i; j < 6; ++j) JtJ[k++] += wJi * J[j];
+      Jtr[i] += wJi * r;
+    }
+    r2 += w * r * r;
+    ++count;
+  }
+};
+
+/// z^-power, without a libm call for the default power 2.
+inline float depthWeight(float z, float power) {
+  if (power == 2.0f) return 1.0f / (z * z);
+  return std::pow(z, -power);
+}
 
 NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, const Eigen::Isometry3d& T_dst_src,
                            const ProjectiveIcpOptions& options, int level, int stride, int* valid_source) {
@@ -71,6 +94,7 @@ NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, con
         const int v = row * stride;
         const Eigen::Vector3f* vrow = src.vertices.row(v);
         const Eigen::Vector3f* nrow = src.normals.row(v);
+        RowSums row_sums;
         for (int u = 0; u < src.vertices.width(); u += stride) {
           const Eigen::Vector3f& p = vrow[u];
           if (!validVertex(p) || !validNormal(nrow[u])) continue;
@@ -91,9 +115,10 @@ NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, con
           const Eigen::Matrix<float, 1, 6> J = pointToPlaneJacobian(q, n);
           float w = (huber > 0.0f && std::abs(r) > huber) ? huber / std::abs(r) : 1.0f;
           // Structured-light depth noise grows as z^2 (Khoshelham & Elberink 2012): weight by z^-power.
-          if (depth_power != 0.0f) w *= std::pow(m.z(), -depth_power);
-          acc.eq.add(J.data(), r, w);
+          if (depth_power != 0.0f) w *= depthWeight(m.z(), depth_power);
+          row_sums.add(J.data(), r, w);
         }
+        acc.eq.addSums(row_sums);
       },
       [](Partial a, const Partial& b) {
         a.eq += b.eq;

@@ -195,6 +195,8 @@ json toJson(const RunOptions& o) {
           {"raycast_scale", t.mapping.raycast_scale},
           {"raycast_max_depth", t.mapping.raycast_max_depth},
           {"icp_max_distance", t.mapping.icp_max_distance},
+          {"icp_iterations", t.mapping.icp_iterations},
+          {"raycast_depth_hint", t.mapping.raycast_depth_hint},
           {"render_views", t.mapping.render_views},
           {"write_mesh", t.mapping.write_mesh}}},
         {"landmarks",
@@ -295,6 +297,8 @@ void fromJson(const json& j, RunOptions& o) {
   m.at("raycast_scale").get_to(mo.raycast_scale);
   m.at("raycast_max_depth").get_to(mo.raycast_max_depth);
   m.at("icp_max_distance").get_to(mo.icp_max_distance);
+  m.at("icp_iterations").get_to(mo.icp_iterations);
+  m.at("raycast_depth_hint").get_to(mo.raycast_depth_hint);
   m.at("render_views").get_to(mo.render_views);
   m.at("write_mesh").get_to(mo.write_mesh);
   const json& l = t.at("landmarks");
@@ -333,6 +337,9 @@ void fromJson(const json& j, RunOptions& o) {
   if (int(io.iterations.size()) < po.levels)
     fail("tracker.icp.iterations needs one count per pyramid level ({} given, {} levels)", io.iterations.size(),
          po.levels);
+  if (!mo.icp_iterations.empty() && int(mo.icp_iterations.size()) < po.levels)
+    fail("tracker.mapping.icp_iterations needs one count per pyramid level or none ({} given, {} levels)",
+         mo.icp_iterations.size(), po.levels);
   if (o.max_frames < 0) fail("max_frames must be >= 0 (got {})", o.max_frames);
 }
 

@@ -65,6 +65,12 @@ struct RaycastOptions {
   float min_depth = 0.1f;         ///< ray start / end (m)
   float max_depth = 5.0f;
   int range_tile = 8;             ///< pixels per tile of the min/max depth range image (0 = no range image)
+  /// Optional depth (m, 0 = invalid, any resolution: sampled at the same relative position) of the frame just
+  /// fused at this pose. A ray whose hint is valid starts `hint_margin` truncation distances before it instead of
+  /// at the range image's near end, skipping the free space that the frame itself has shown empty. A surface
+  /// the model holds further in front than that (not seen by this frame) is not predicted.
+  const DepthImage* depth_hint = nullptr;
+  float hint_margin = 2.0f;       ///< in units of the truncation distance mu
 };
 
 struct RaycastResult {

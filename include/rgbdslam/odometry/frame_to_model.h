@@ -24,9 +24,14 @@ class FrameToModelTracker final : public Tracker {
   const TsdfVolume& volume() const { return *volume_; }
   /// The last model prediction (tracking resolution) and the pose it was cast from.
   const RaycastResult& modelRaycast() const { return model_; }
+  /// The model prediction as the tracker aligns against it (raycast at modelCamera(), then halvings).
+  const FramePyramid& modelPyramid() const { return model_pyramid_; }
+  const PinholeCamera& modelCamera() const { return model_camera_; }
+  /// Pose of the last model prediction.
+  const Eigen::Isometry3d& modelPose() const { return T_world_model_; }
 
  private:
-  void predictModel(const Eigen::Isometry3d& T_world_cam);
+  void predictModel(const Eigen::Isometry3d& T_world_cam, const DepthImage& fused_depth);
 
   TrackerConfig config_;
   PinholeCamera camera_;        ///< of the input frames (ideal pinhole)

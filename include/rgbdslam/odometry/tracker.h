@@ -28,6 +28,10 @@ struct MappingOptions {
   double raycast_scale = 0.5;      ///< resolution of the model prediction relative to the input (0.5 = half VGA)
   float raycast_max_depth = 5.0f;  ///< rays end here (m)
   float icp_max_distance = 0.1f;   ///< ICP pair gate against the model (m, level 0); 0 = tracker.icp.max_distance
+  /// Gauss-Newton steps per level against the model, finest first (empty = tracker.icp.iterations). The model
+  /// is smooth and the prediction close, so it converges in fewer than frame to frame (docs/mapping.md).
+  std::vector<int> icp_iterations{5, 3, 2};
+  bool raycast_depth_hint = true;  ///< rays start 2 mu before the depth just fused at that pose (RaycastOptions)
   int render_views = 3;            ///< PNG views of the model written by `rgbdslam run` (0 = none)
   bool write_mesh = true;          ///< `rgbdslam run` writes mesh.ply
 };
