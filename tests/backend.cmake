@@ -1,3 +1,3 @@
 rgbdslam_add_test(test_backend
-  SOURCES test_bounded_queue.cpp test_pose_graph.cpp test_submap.cpp test_slam_backend.cpp
+  SOURCES test_bounded_queue.cpp test_pose_graph.cpp test_submap.cpp test_slam_backend.cpp test_tsdf_submap.cpp
   DEPS rgbdslam::backend rgbdslam::odometry rgbdslam::synth rgbdslam::eval)

@@ -242,6 +242,7 @@ Matrix6d SlamBackend::driftCovariance(const Submap& s) const {
 }
 
 SlamBackend::RegisteredSubmap SlamBackend::registrationStep(std::shared_ptr<Submap> submap) {
+  submap->model->onClosed();  // no more fusion: the model may move its data out of RAM (off the front-end's thread)
   const Timer timer;
   RegisteredSubmap out;
   out.first_cloud = std::make_shared<const RegistrationCloud>(makeBackendCloud(submap->first.frame, camera_, options_));
@@ -476,6 +477,7 @@ BackendResult SlamBackend::finish() {
   std::size_t model_bytes = 0;
   for (std::size_t i = 0; i < submaps_.size(); ++i) {
     submaps_[i]->model->appendCloud(graph_.T_world_node[i], cloud);
+    submaps_[i]->model->appendMesh(graph_.T_world_node[i], result.mesh);
     model_bytes += submaps_[i]->model->memoryBytes();
   }
   result.cloud = cloud.points.empty() ? cloud : voxelDownsample(cloud, options_.cloud.voxel_size);

@@ -133,6 +133,14 @@ SubmapModelFactory pointCloudModelFactory(const PointCloudModelOptions& options)
   return [options](const PinholeCamera& camera) { return std::make_unique<PointCloudSubmapModel>(camera, options); };
 }
 
+std::string toString(SubmapModelKind kind) { return kind == SubmapModelKind::Tsdf ? "tsdf" : "point-cloud"; }
+
+SubmapModelKind parseSubmapModelKind(const std::string& name) {
+  if (name == "tsdf") return SubmapModelKind::Tsdf;
+  if (name == "point-cloud") return SubmapModelKind::PointCloud;
+  fail("backend.submap_model must be tsdf or point-cloud (got '{}')", name);
+}
+
 bool submapLimitReached(const Eigen::Isometry3d& T_submap_cam, double max_translation, double max_rotation_rad) {
   return T_submap_cam.translation().norm() > max_translation || so3::angle(T_submap_cam.linear()) > max_rotation_rad;
 }

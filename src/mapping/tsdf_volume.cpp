@@ -182,6 +182,15 @@ void TsdfVolume::swapOutAll(BlockTier tier) {
     if (tier == BlockTier::Disk) moveToDisk(pool_->coord[s], s);
     else if (pool_->tier[s] == Pool::kActive) moveToHost(pool_->coord[s], s);
   }
+  if (tier == BlockTier::Disk) {
+    // Nothing is left in RAM: give the pool's chunks and the tables' capacity back (a closed sub-map, whose
+    // blocks only meshing will read again, must not keep its voxels' RAM).
+    *pool_ = Pool{};
+    active_ = BlockHashTable();
+    host_ = BlockHashTable();
+    std::vector<std::int32_t>().swap(frame_blocks_);
+    std::vector<std::vector<BlockCoord>>().swap(ray_blocks_);
+  }
 }
 
 BlockTier TsdfVolume::tierOf(const BlockCoord& coord) const {

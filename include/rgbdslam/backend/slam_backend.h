@@ -80,6 +80,7 @@ struct BackendOptions {
   bool optimise_on_loop = true;         ///< optimise whenever a loop is accepted (always once at the end)
   // The map.
   PointCloudModelOptions cloud;  ///< the point-cloud sub-map model and the global cloud's voxel
+  SubmapModelKind submap_model = SubmapModelKind::Tsdf;  ///< the model `rgbdslam run` gives its factory
 
   static RegistrationOptions defaultRegistration();
   static LandmarkOptions defaultLandmarks();
@@ -110,6 +111,7 @@ struct BackendResult {
   PoseGraph graph;        ///< after the final optimisation
   std::vector<LoopRecord> loops;
   PointCloud cloud;       ///< all sub-maps at their optimised poses, voxel-downsampled
+  TriangleMesh mesh;      ///< all sub-maps' meshes at their optimised poses (empty for the point-cloud model)
   std::size_t submaps = 0;
   std::vector<std::size_t> submap_first_frame;  ///< index into `trajectory` of each sub-map's first frame
   nlohmann::json report;  ///< timings (Table II), queues, latency, loops, optimisation

@@ -32,7 +32,16 @@ class SubmapModel {
   /// Appends a mesh of the model mapped by T_world_submap; false when the model has no surface (a point cloud).
   virtual bool appendMesh(const Eigen::Isometry3d& /*T_world_submap*/, TriangleMesh& /*out*/) const { return false; }
   virtual std::size_t memoryBytes() const = 0;
+  /// The back-end closed the sub-map: no more integrate() calls. A model may move its data out of RAM here
+  /// (the TSDF model swaps its blocks to disk); appendCloud / appendMesh must still work afterwards.
+  virtual void onClosed() {}
 };
+
+/// Which SubmapModel `rgbdslam run` gives the sub-maps (backend.submap_model).
+enum class SubmapModelKind { Tsdf, PointCloud };
+std::string toString(SubmapModelKind kind);
+/// "tsdf" | "point-cloud"; throws Error naming the key otherwise.
+SubmapModelKind parseSubmapModelKind(const std::string& name);
 
 /// Builds a fresh, empty model for a new sub-map seen through `camera` (ideal pinhole).
 using SubmapModelFactory = std::function<std::unique_ptr<SubmapModel>(const PinholeCamera& camera)>;

@@ -1,0 +1,50 @@
+#pragma once
+// The TSDF sub-map model (seed 002 Sect. III-1): each sub-map is a local reconstruction in its own frame ("the
+// current pose in the InfiniTAM algorithm is reset so that each sub-cloud starts in the origin of the local
+// coordinate frame"), fixed once closed; only its pose (a pose-graph node) is optimised. Here the local
+// reconstruction is a voxel-hashing TsdfVolume (module `mapping`) with the tracker's mapping options.
+//
+// Bounded memory: when the back-end closes a sub-map (onClosed) its blocks go to the volume's swap file and the
+// block pool is freed, so a long run holds only the open sub-map's voxels in RAM; meshing at the end reads the
+// closed sub-maps' blocks back from disk (TsdfVolume::extractMesh sees every tier).
+#include <memory>
+
+#include "rgbdslam/backend/submap.h"
+#include "rgbdslam/mapping/tsdf_volume.h"
+
+namespace rgbdslam {
+
+struct TsdfSubmapOptions {
+  TsdfOptions volume;             ///< voxel size, truncation, weights, colour, depth range, swap folder
+  bool swap_out_on_close = true;  ///< onClosed() moves every block to disk (false: they stay in RAM)
+};
+
+class TsdfSubmapModel final : public SubmapModel {
+ public:
+  /// camera: the (ideal pinhole) camera of the frames. Throws Error for invalid volume options.
+  TsdfSubmapModel(const PinholeCamera& camera, const TsdfSubmapOptions& options);
+  std::string name() const override { return "tsdf"; }
+  /// Throws Error when the depth image does not match the camera; colour of another size is ignored.
+  void integrate(const RgbdFrame& frame, const Eigen::Isometry3d& T_submap_cam) override;
+  /// The mesh's vertices (with colours and area-weighted normals), mapped by T_world_submap. Colours and normals
+  /// are appended only when `out` already has one per point (or is empty), so that `out` stays consistent.
+  void appendCloud(const Eigen::Isometry3d& T_world_submap, PointCloud& out) const override;
+  /// Marching cubes over every tier, mapped by T_world_submap; true (a TSDF always has a surface, maybe empty).
+  bool appendMesh(const Eigen::Isometry3d& T_world_submap, TriangleMesh& out) const override;
+  /// RAM held by the volume (blocks in the pool plus hash tables).
+  std::size_t memoryBytes() const override;
+  void onClosed() override;
+
+  const TsdfVolume& volume() const { return *volume_; }
+  bool closed() const { return closed_; }
+
+ private:
+  PinholeCamera camera_;
+  TsdfSubmapOptions options_;
+  std::unique_ptr<TsdfVolume> volume_;
+  bool closed_ = false;
+};
+
+SubmapModelFactory tsdfModelFactory(const TsdfSubmapOptions& options);
+
+}  // namespace rgbdslam
