@@ -49,8 +49,10 @@ TEST(PipelineBackend, WritesOutputsAndSyncRunsAreBitIdentical) {
   const fs::path a = test::tempDir("_a"), b = test::tempDir("_b");
   const RunSummary s = runOdometry(backendRun(a));
   runOdometry(backendRun(b));
-  for (const char* f : {"trajectory.txt", "odometry_trajectory.txt", "graph.g2o", "cloud.ply", "run.json"})
+  for (const char* f : {"trajectory.txt", "odometry_trajectory.txt", "graph.g2o", "cloud.ply", "mesh.ply",
+                        "odometry_mesh.ply", "run.json"})
     ASSERT_TRUE(fs::exists(a / f)) << f;
+  EXPECT_EQ(readFileBytes((a / "mesh.ply").string()), readFileBytes((b / "mesh.ply").string()));
   EXPECT_EQ(readFileBytes((a / "trajectory.txt").string()), readFileBytes((b / "trajectory.txt").string()));
   EXPECT_EQ(readFileBytes((a / "graph.g2o").string()), readFileBytes((b / "graph.g2o").string()));
   EXPECT_EQ(readFileBytes((a / "cloud.ply").string()), readFileBytes((b / "cloud.ply").string()));
@@ -69,6 +71,14 @@ TEST(PipelineBackend, WritesOutputsAndSyncRunsAreBitIdentical) {
   for (const char* k : {"tracking", "registration", "loop_search", "optimisation", "map_creation"})
     EXPECT_TRUE(be.at("timing").contains(k)) << k;
   EXPECT_TRUE(be.at("queues").contains("submap_queue"));
+  // The default sub-map model is the TSDF: mesh.ply is its sub-maps' meshes at the optimised poses, the tracker's
+  // single volume is odometry_mesh.ply.
+  EXPECT_EQ(be.at("map").at("model"), "tsdf");
+  const TriangleMesh mesh = readPlyMesh((a / "mesh.ply").string());
+  EXPECT_GT(mesh.triangles.size(), 1000u);
+  EXPECT_EQ(be.at("map").at("mesh_vertices").get<std::size_t>(), mesh.vertices.size());
+  EXPECT_EQ(j.at("outputs").at("mesh"), (a / "mesh.ply").string());
+  EXPECT_EQ(j.at("outputs").at("odometry_mesh"), (a / "odometry_mesh.ply").string());
   EXPECT_TRUE(s.ate_rmse.has_value());
 }
 
@@ -93,6 +103,15 @@ TEST(PipelineBackend, BackendKeysRoundTripThroughYaml) {
   RunOptions back;
   applyYamlConfig(configToYaml(o), "printed", back);
   EXPECT_EQ(configToJson(back), configToJson(o));
+  RunOptions cloud_model;
+  applyYamlConfig("backend:\n  submap_model: point-cloud\n", "test.yaml", cloud_model);
+  EXPECT_EQ(cloud_model.backend.submap_model, SubmapModelKind::PointCloud);
+  EXPECT_EQ(o.backend.submap_model, SubmapModelKind::Tsdf);
+  EXPECT_NE(test::errorOf([] {
+              RunOptions x;
+              applyYamlConfig("backend:\n  submap_model: voxels\n", "bad.yaml", x);
+            }).find("voxels"),
+            std::string::npos);
   EXPECT_NE(test::errorOf([] {
               RunOptions x;
               applyYamlConfig("backend:\n  loop_loss: tukey\n", "bad.yaml", x);

@@ -206,6 +206,11 @@ TEST(TsdfSubmap, ClosedSubmapIsOnDiskAndGivesTheIdenticalMesh) {
   EXPECT_EQ(after.colours, before.colours);
   EXPECT_EQ(cloud_after.points, cloud_before.points);
   EXPECT_EQ(cloud_after.normals, cloud_before.normals);
+  // The mesh the cloud's extraction kept for the next appendMesh is the same mesh.
+  TriangleMesh cached;
+  model->appendMesh(T_world_submap, cached);
+  EXPECT_EQ(cached.vertices, before.vertices);
+  EXPECT_EQ(cached.triangles, before.triangles);
   // Meshing read the blocks from the swap file without bringing them back into RAM.
   EXPECT_EQ(model->volume().stats().disk_blocks, blocks);
   EXPECT_LT(model->memoryBytes(), ram_open / 50);

@@ -20,8 +20,33 @@ void TsdfSubmapModel::integrate(const RgbdFrame& frame, const Eigen::Isometry3d&
   volume_->integrate(depth, colour ? frame.colour : ColourImage{}, camera_, T_submap_cam);
 }
 
+namespace {
+
+/// TsdfVolume::extractPointCloud() from an extracted mesh: its vertices, colours and area-weighted normals.
+PointCloud meshVertices(const TriangleMesh& mesh) {
+  PointCloud cloud;
+  cloud.points = mesh.vertices;
+  cloud.colours = mesh.colours;
+  cloud.normals.assign(mesh.vertices.size(), Eigen::Vector3f::Zero());
+  for (const auto& t : mesh.triangles) {
+    const Eigen::Vector3f n = (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]);
+    for (int k = 0; k < 3; ++k) cloud.normals[t[k]] += n;
+  }
+  for (auto& n : cloud.normals)
+    if (n.squaredNorm() > 0.0f) n.normalize();
+  return cloud;
+}
+
+}  // namespace
+
 void TsdfSubmapModel::appendCloud(const Eigen::Isometry3d& T_world_submap, PointCloud& out) const {
-  const PointCloud local = volume_->extractPointCloud();
+  TriangleMesh mesh = volume_->extractMesh();
+  const PointCloud local = meshVertices(mesh);
+  if (closed_) {
+    // The volume no longer changes: the next appendMesh can reuse this extraction.
+    const std::lock_guard lock(cache_mutex_);
+    cached_mesh_ = std::move(mesh);
+  }
   if (local.points.empty()) return;
   // Colours / normals only while every point of `out` has them (a cloud has one per point or none).
   const bool colour = out.colours.size() == out.points.size();
@@ -40,7 +65,12 @@ void TsdfSubmapModel::appendCloud(const Eigen::Isometry3d& T_world_submap, Point
 }
 
 bool TsdfSubmapModel::appendMesh(const Eigen::Isometry3d& T_world_submap, TriangleMesh& out) const {
-  const TriangleMesh local = volume_->extractMesh();
+  std::optional<TriangleMesh> cached;
+  {
+    const std::lock_guard lock(cache_mutex_);
+    cached.swap(cached_mesh_);
+  }
+  const TriangleMesh local = cached ? std::move(*cached) : volume_->extractMesh();
   if (local.vertices.empty()) return true;
   const bool colour = out.colours.size() == out.vertices.size();
   const int offset = int(out.vertices.size());

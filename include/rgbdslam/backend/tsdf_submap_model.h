@@ -8,6 +8,8 @@
 // block pool is freed, so a long run holds only the open sub-map's voxels in RAM; meshing at the end reads the
 // closed sub-maps' blocks back from disk (TsdfVolume::extractMesh sees every tier).
 #include <memory>
+#include <mutex>
+#include <optional>
 
 #include "rgbdslam/backend/submap.h"
 #include "rgbdslam/mapping/tsdf_volume.h"
@@ -30,6 +32,8 @@ class TsdfSubmapModel final : public SubmapModel {
   /// are appended only when `out` already has one per point (or is empty), so that `out` stays consistent.
   void appendCloud(const Eigen::Isometry3d& T_world_submap, PointCloud& out) const override;
   /// Marching cubes over every tier, mapped by T_world_submap; true (a TSDF always has a surface, maybe empty).
+  /// The back-end asks a closed sub-map for its cloud and then its mesh: the local mesh appendCloud extracted is
+  /// kept for the next appendMesh (one marching cubes per sub-map, not two), then dropped.
   bool appendMesh(const Eigen::Isometry3d& T_world_submap, TriangleMesh& out) const override;
   /// RAM held by the volume (blocks in the pool plus hash tables).
   std::size_t memoryBytes() const override;
@@ -43,6 +47,8 @@ class TsdfSubmapModel final : public SubmapModel {
   TsdfSubmapOptions options_;
   std::unique_ptr<TsdfVolume> volume_;
   bool closed_ = false;
+  mutable std::mutex cache_mutex_;
+  mutable std::optional<TriangleMesh> cached_mesh_;  ///< of a closed sub-map, from appendCloud to appendMesh
 };
 
 SubmapModelFactory tsdfModelFactory(const TsdfSubmapOptions& options);
