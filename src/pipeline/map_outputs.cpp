@@ -27,12 +27,23 @@ void writeMapOutputs(const FrameToModelTracker& tracker, const MappingOptions& o
   if (options.write_mesh) {
     Timer timer;
     const TriangleMesh mesh = volume.extractMesh();
-    const std::string path = (fs::path(out_dir) / "mesh.ply").string();
+    // mesh.ply is the run's final map: the back-end's, when it wrote one (the TSDF sub-maps at their optimised
+    // poses); the tracker's single volume (odometry poses) is then odometry_mesh.ply.
+    const nlohmann::json* backend_mesh = nullptr;
+    if (report.contains("backend") && report["backend"].contains("outputs") &&
+        report["backend"]["outputs"].contains("mesh"))
+      backend_mesh = &report["backend"]["outputs"]["mesh"];
+    const std::string path = (fs::path(out_dir) / (backend_mesh ? "odometry_mesh.ply" : "mesh.ply")).string();
     writePly(path, mesh);
     map["mesh_vertices"] = mesh.vertices.size();
     map["mesh_triangles"] = mesh.triangles.size();
     map["mesh_s"] = timer.elapsedMs() / 1000.0;
-    report["outputs"]["mesh"] = path;
+    if (backend_mesh) {
+      report["outputs"]["mesh"] = *backend_mesh;
+      report["outputs"]["odometry_mesh"] = path;
+    } else {
+      report["outputs"]["mesh"] = path;
+    }
     spdlog::info("mesh: {} vertices, {} triangles -> {}", mesh.vertices.size(), mesh.triangles.size(), path);
   }
   if (options.render_views > 0 && !trajectory.empty()) {

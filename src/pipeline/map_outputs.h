@@ -8,7 +8,8 @@
 
 namespace rgbdslam {
 
-/// Writes OUT/mesh.ply (when mapping.write_mesh) and OUT/view_<k>.png (mapping.render_views views ray-cast
+/// Writes OUT/mesh.ply (when mapping.write_mesh; OUT/odometry_mesh.ply when the back-end wrote mesh.ply from its
+/// sub-maps, report["backend"]["outputs"]["mesh"]) and OUT/view_<k>.png (mapping.render_views views ray-cast
 /// at poses spread over the trajectory), and fills report["map"] and report["outputs"].
 void writeMapOutputs(const FrameToModelTracker& tracker, const MappingOptions& options, const Trajectory& trajectory,
                      const PinholeCamera& camera, const std::string& out_dir, nlohmann::json& report);

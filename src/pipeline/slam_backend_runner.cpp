@@ -4,6 +4,7 @@
 
 #include <filesystem>
 
+#include "rgbdslam/backend/tsdf_submap_model.h"
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/eval/evaluate.h"
 #include "rgbdslam/eval/metrics.h"
@@ -14,11 +15,20 @@ namespace fs = std::filesystem;
 
 namespace rgbdslam {
 
-SlamBackendRunner::SlamBackendRunner(const RunOptions& options, const PinholeCamera& camera) : out_(options.out) {
+SlamBackendRunner::SlamBackendRunner(const RunOptions& options, const PinholeCamera& camera)
+    : out_(options.out), write_mesh_(options.tracker.mapping.write_mesh) {
   if (!options.backend.enabled) return;
   if (options.backend.sync)
     single_thread_ = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, 1);
-  backend_ = std::make_unique<SlamBackend>(options.backend, camera);
+  SubmapModelFactory factory;  // empty: the back-end's default, the point cloud of options.backend.cloud
+  if (options.backend.submap_model == SubmapModelKind::Tsdf) {
+    // Each sub-map's TSDF has the tracker's volume options (voxel, truncation, weights, colour, depth range, swap
+    // folder and budget), whatever the tracker.
+    TsdfSubmapOptions tsdf;
+    tsdf.volume = options.tracker.mapping.volume;
+    factory = tsdfModelFactory(tsdf);
+  }
+  backend_ = std::make_unique<SlamBackend>(options.backend, camera, std::move(factory));
 }
 
 SlamBackendRunner::~SlamBackendRunner() = default;
@@ -42,6 +52,17 @@ bool SlamBackendRunner::finish(Trajectory& trajectory, const std::optional<Traje
   writePly(cloud_path, result.cloud);
   j["timing"]["map_creation"]["ply_write_ms"] = ply_timer.elapsedMs();
   j["outputs"] = {{"odometry_trajectory", odometry_path}, {"graph", graph_path}, {"cloud", cloud_path}};
+  j["map"]["mesh_vertices"] = result.mesh.vertices.size();
+  j["map"]["mesh_triangles"] = result.mesh.triangles.size();
+  if (write_mesh_ && !result.mesh.vertices.empty()) {
+    // The sub-maps' meshes at their optimised poses are the run's mesh.ply; writeMapOutputs then writes the
+    // tracker's single volume as odometry_mesh.ply (as trajectory.txt / odometry_trajectory.txt).
+    const std::string mesh_path = (fs::path(out_) / "mesh.ply").string();
+    Timer mesh_timer;
+    writePly(mesh_path, result.mesh);
+    j["timing"]["map_creation"]["mesh_write_ms"] = mesh_timer.elapsedMs();
+    j["outputs"]["mesh"] = mesh_path;
+  }
   if (ground_truth && trajectory.size() >= 3) {
     try {
       const AteResult ate = computeAte(*ground_truth, trajectory);
@@ -58,11 +79,12 @@ bool SlamBackendRunner::finish(Trajectory& trajectory, const std::optional<Traje
       j["odometry_evaluation_error"] = e.what();
     }
   }
-  spdlog::info("back-end: {} sub-maps, {} loops accepted, {} rejected; cloud {} points", result.submaps,
+  spdlog::info("back-end: {} sub-maps ({}), {} loops accepted, {} rejected; cloud {} points, mesh {} vertices",
+               result.submaps, j["map"]["model"].get<std::string>(),
                j["loops"]["accepted"].get<std::size_t>(),
                j["loops"]["rejected_by_verification"].get<std::size_t>() +
                    j["loops"]["rejected_by_optimisation"].get<std::size_t>(),
-               result.cloud.points.size());
+               result.cloud.points.size(), result.mesh.vertices.size());
   if (result.trajectory.size() == trajectory.size()) trajectory = std::move(result.trajectory);
   else j["warning"] = "the back-end's trajectory has a different length; trajectory.txt holds the odometry";
   return true;
@@ -100,7 +122,8 @@ nlohmann::json backendConfigToJson(const BackendOptions& o) {
           {"optimise_on_loop", o.optimise_on_loop},
           {"cloud_voxel", o.cloud.voxel_size},
           {"cloud_stride", o.cloud.stride},
-          {"cloud_max_depth", o.cloud.max_depth}};
+          {"cloud_max_depth", o.cloud.max_depth},
+          {"submap_model", toString(o.submap_model)}};
 }
 
 void backendConfigFromJson(const nlohmann::json& j, BackendOptions& o) {
@@ -136,6 +159,7 @@ void backendConfigFromJson(const nlohmann::json& j, BackendOptions& o) {
   j.at("cloud_voxel").get_to(o.cloud.voxel_size);
   j.at("cloud_stride").get_to(o.cloud.stride);
   j.at("cloud_max_depth").get_to(o.cloud.max_depth);
+  o.submap_model = parseSubmapModelKind(j.at("submap_model").get<std::string>());
   validate(o);
 }
 

@@ -1,7 +1,7 @@
 #pragma once
 // `rgbdslam run` with the back-end (seed 002): the pipeline hands every tracked frame to a SlamBackend and, at the
 // end, writes the optimised trajectory as trajectory.txt (the odometry-only one as odometry_trajectory.txt),
-// graph.g2o and cloud.ply, and adds the back-end's report (Table II timings, queues, latency, loops, ATE/RPE of
+// graph.g2o, cloud.ply and (TSDF sub-maps) mesh.ply, and adds the back-end's report (Table II timings, queues, latency, loops, ATE/RPE of
 // both trajectories) to run.json under "backend".
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -33,6 +33,7 @@ class SlamBackendRunner {
   std::unique_ptr<tbb::global_control> single_thread_;
   std::unique_ptr<SlamBackend> backend_;
   std::string out_;
+  bool write_mesh_ = true;  ///< mapping.write_mesh: mesh.ply from the sub-maps (when their model has a surface)
 };
 
 /// The "backend" block of the configuration table (config.cpp) as JSON and back.
