@@ -118,6 +118,14 @@ UndistortMap makeUndistortMap(const PinholeCamera& camera) {
   return m;
 }
 
+namespace {
+/// floor() without a libm call (the build does not assume SSE4.1); exact for the image coordinate range.
+inline int floorInt(float x) {
+  const int i = static_cast<int>(x);
+  return i - (x < static_cast<float>(i));
+}
+}  // namespace
+
 DepthImage undistortDepth(const DepthImage& raw, const UndistortMap& map) {
   if (raw.width() != map.width || raw.height() != map.height)
     fail("undistortDepth: image is {}x{}, map is {}x{}", raw.width(), raw.height(), map.width, map.height);
@@ -125,8 +133,10 @@ DepthImage undistortDepth(const DepthImage& raw, const UndistortMap& map) {
   parallelFor(0, map.height, [&](int v) {
     for (int u = 0; u < map.width; ++u) {
       const std::size_t i = static_cast<std::size_t>(v) * map.width + u;
-      const int su = static_cast<int>(std::lround(map.map_u[i]));
-      const int sv = static_cast<int>(std::lround(map.map_v[i]));
+      // Round half away from zero, as std::lround (a libm call per pixel was a tenth of the stage).
+      const float mu = map.map_u[i], mv = map.map_v[i];
+      const int su = mu >= 0.0f ? static_cast<int>(mu + 0.5f) : -static_cast<int>(0.5f - mu);
+      const int sv = mv >= 0.0f ? static_cast<int>(mv + 0.5f) : -static_cast<int>(0.5f - mv);
       if (raw.inside(su, sv)) out(u, v) = raw(su, sv);
     }
   });
@@ -141,13 +151,13 @@ ColourImage undistortColour(const ColourImage& raw, const UndistortMap& map) {
     for (int u = 0; u < map.width; ++u) {
       const std::size_t i = static_cast<std::size_t>(v) * map.width + u;
       const float x = map.map_u[i], y = map.map_v[i];
-      const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+      const int x0 = floorInt(x), y0 = floorInt(y);
       if (x0 < 0 || y0 < 0 || x0 + 1 >= raw.width() || y0 + 1 >= raw.height()) continue;
       const float ax = x - x0, ay = y - y0;
       auto mix = [&](auto channel) {
         const float top = (1 - ax) * channel(raw(x0, y0)) + ax * channel(raw(x0 + 1, y0));
         const float bottom = (1 - ax) * channel(raw(x0, y0 + 1)) + ax * channel(raw(x0 + 1, y0 + 1));
-        return static_cast<std::uint8_t>(std::lround((1 - ay) * top + ay * bottom));
+        return static_cast<std::uint8_t>((1 - ay) * top + ay * bottom + 0.5f);  // >= 0: as std::lround
       };
       out(u, v) = {mix([](const Rgb8& c) { return float(c.r); }), mix([](const Rgb8& c) { return float(c.g); }),
                    mix([](const Rgb8& c) { return float(c.b); })};

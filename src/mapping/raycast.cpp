@@ -113,16 +113,48 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
   const Eigen::Matrix3f R_g = T_vc.linear() / vs;
   const bool want_colour = options.colour;
   const int max_back_steps = int(std::ceil(mu / vs)) + 2;
+  // Ray starts from the depth hint: the nearest valid hint depth within each ray's footprint on the hint image;
+  // where the footprint has none (a hole in the frame), the nearest within the ray's range tile; else none.
   const DepthImage* hint = options.depth_hint;
   if (hint && hint->empty()) hint = nullptr;
-  const int hint_w = hint ? hint->width() : 0;
-  const float hint_sx = hint ? float(hint->width()) / float(W) : 0.0f;
-  const float hint_sy = hint ? float(hint->height()) / float(H) : 0.0f;
   const float hint_margin = options.hint_margin;
   if (hint && !(hint_margin >= 0.0f)) fail("TSDF raycast: hint_margin must be >= 0 (got {})", hint_margin);
+  std::vector<float> ray_hint;
+  if (hint) {
+    ray_hint.assign(std::size_t(W) * H, 0.0f);
+    const float sx = float(hint->width()) / float(W), sy = float(hint->height()) / float(H);
+    parallelFor(0, H, [&](int v) {
+      const int y0 = std::min(hint->height() - 1, int(float(v) * sy));
+      const int y1 = std::clamp(int(float(v + 1) * sy), y0 + 1, hint->height());
+      for (int u = 0; u < W; ++u) {
+        const int x0 = std::min(hint->width() - 1, int(float(u) * sx));
+        const int x1 = std::clamp(int(float(u + 1) * sx), x0 + 1, hint->width());
+        float nearest = std::numeric_limits<float>::infinity();
+        for (int y = y0; y < y1; ++y)
+          for (int x = x0; x < x1; ++x)
+            if (const float d = (*hint)(x, y); validDepth(d)) nearest = std::min(nearest, d);
+        ray_hint[std::size_t(v) * W + u] = std::isfinite(nearest) ? nearest : 0.0f;
+      }
+    });
+    const int tile = std::max(1, options.range_tile);
+    const int tiles_x = (W + tile - 1) / tile, tiles_y = (H + tile - 1) / tile;
+    std::vector<float> tile_hint(std::size_t(tiles_x) * tiles_y, std::numeric_limits<float>::infinity());
+    for (int v = 0; v < H; ++v)
+      for (int u = 0; u < W; ++u)
+        if (const float h = ray_hint[std::size_t(v) * W + u]; h > 0.0f) {
+          float& t = tile_hint[std::size_t(v / tile) * tiles_x + u / tile];
+          t = std::min(t, h);
+        }
+    for (int v = 0; v < H; ++v)
+      for (int u = 0; u < W; ++u)
+        if (float& h = ray_hint[std::size_t(v) * W + u]; h == 0.0f) {
+          const float t = tile_hint[std::size_t(v / tile) * tiles_x + u / tile];
+          if (std::isfinite(t)) h = t;
+        }
+  }
   parallelFor(0, H, [&](int v) {
     VoxelReader reader(active_, *pool_);
-    const float* hint_row = hint ? hint->row(std::min(hint->height() - 1, int((float(v) + 0.5f) * hint_sy))) : nullptr;
+    const float* hint_row = hint ? ray_hint.data() + std::size_t(v) * W : nullptr;
     float* drow = out.depth.row(v);
     Eigen::Vector3f* vrow = out.vertices.row(v);
     Rgb8* crow = want_colour ? out.colour.row(v) : nullptr;
@@ -142,8 +174,8 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       // Steps are given along the ray in metres; convert them to increments of z.
       const float block_dz = bs * inv_len, mu_dz = mu * inv_len, voxel_dz = vs * inv_len;
       if (hint_row) {
-        const float h = hint_row[std::min(hint_w - 1, int((float(u) + 0.5f) * hint_sx))];
-        if (validDepth(h)) z = std::max(z, h - hint_margin * mu_dz);
+        const float h = hint_row[u];
+        if (h > 0.0f) z = std::max(z, h - hint_margin * mu_dz);
       }
       const Eigen::Vector3f dir_g = R_g * dir;
       const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + dir_g * zz; };
