@@ -28,6 +28,8 @@ synth::SynthOptions loopSequence() {
   return so;
 }
 constexpr int kStep = 3;
+/// Threaded vs sync ATE: the same graph, summed in another order by TBB's reductions.
+constexpr double kThreadedAteTolerance = 1e-4;
 
 struct Sequence {
   std::vector<RgbdFrame> frames;
@@ -133,21 +135,36 @@ TEST(SlamBackend, LoopClosureLowersTheAteAndSyncIsBitIdentical) {
   std::cout << "with a false loop injected: ATE " << ate_false << " m\n";
   EXPECT_LE(ate_false, ate_odometry);
 
-  // Threaded mode (the same rendered sequence: rendering dominates this test's time).
+  // Threaded mode (the same rendered sequence: rendering dominates this test's time), with the smallest queue so
+  // that the front-end (which never waits) runs far ahead of the registration and sub-maps pile up pending.
   o.sync = false;
-  o.queue_capacity = 2;
+  o.queue_capacity = 1;
   const BackendResult r = runBackend(o, s);
   ASSERT_EQ(r.trajectory.size(), s.frames.size());
-  // With threads, where the sub-maps close depends on scheduling (the front-end never waits: a full queue keeps
-  // the current sub-map open), so the graph and its loops vary run to run: fresh-clone CI runs measured ATE
-  // 0.023, 0.030 and, on a loaded machine, 0.078 m against 0.0299 m odometry -- a known defect of the threaded
-  // mode (issue 6). The loop-closure gain is asserted in sync mode above; here the threaded run must finish
-  // with a complete, finite trajectory and honest queue / latency reports.
-  for (const auto& p : r.trajectory) EXPECT_TRUE(p.T_world_cam.matrix().allFinite());
-  std::cout << "threaded mode: ATE " << ate(s.truth, r.trajectory) << " m\n";
+  for (const auto& p : r.trajectory) ASSERT_TRUE(p.T_world_cam.matrix().allFinite());
+  // The sub-map boundaries depend only on the data: the same sub-maps as in sync mode, hence the same edges and
+  // loop candidates; the numbers differ only by floating-point reduction order (TBB's thread count).
+  EXPECT_EQ(r.submaps, a.submaps);
+  EXPECT_EQ(r.submap_first_frame, a.submap_first_frame);
+  ASSERT_EQ(r.loops.size(), a.loops.size());
+  for (std::size_t k = 0; k < a.loops.size(); ++k) {
+    EXPECT_EQ(r.loops[k].from, a.loops[k].from) << "loop " << k;
+    EXPECT_EQ(r.loops[k].to, a.loops[k].to) << "loop " << k;
+    EXPECT_EQ(r.loops[k].accepted && !r.loops[k].deactivated, a.loops[k].accepted && !a.loops[k].deactivated)
+        << "loop " << k;
+  }
+  const double ate_threads = ate(s.truth, r.trajectory);
+  std::cout << "threaded mode: ATE " << ate_threads << " m (sync " << ate_backend << " m); pending sub-maps max "
+            << r.report.at("queues").at("pending").at("max_length") << ", deferred pushes "
+            << r.report.at("queues").at("pending").at("deferred_pushes") << "\n";
+  EXPECT_NEAR(ate_threads, ate_backend, kThreadedAteTolerance);
+  EXPECT_LE(ate_threads, ate_odometry);
   const auto& q = r.report.at("queues");
-  EXPECT_LE(q.at("submap_queue").at("max_length").get<int>(), 2);
+  EXPECT_LE(q.at("submap_queue").at("max_length").get<int>(), 1);
   EXPECT_EQ(q.at("submap_queue").at("pushes").get<std::size_t>(), r.submaps);
+  EXPECT_LE(q.at("pending").at("deferred_pushes").get<std::size_t>(), r.submaps);
+  EXPECT_EQ(q.at("pending").at("max_length").get<std::size_t>() > 0,
+            q.at("pending").at("deferred_pushes").get<std::size_t>() > 0);
   EXPECT_EQ(r.report.at("latency").at("count").get<std::size_t>(), r.submaps);
   for (const char* k : {"tracking", "fusion", "frontend", "registration", "loop_search", "optimisation", "map_creation"})
     EXPECT_TRUE(r.report.at("timing").contains(k)) << k;

@@ -169,20 +169,32 @@ void SlamBackend::startSubmap(const RgbdFrame& frame, const Eigen::Isometry3d& T
   last_T_submap_cam_ = Eigen::Isometry3d::Identity();
 }
 
-void SlamBackend::closeCurrentSubmap(bool wait) {
-  // The caller checked there is room (or waits); the last frame is the one before the frame starting the next.
+void SlamBackend::closeCurrentSubmap() {
+  // The last frame is the one before the frame starting the next sub-map.
   current_->last = {std::move(*last_frame_), last_T_submap_cam_};
   last_frame_.reset();
   current_->closed_at_ms = clock_.elapsedMs();
   if (options_.sync) {
     graphStep(registrationStep(std::move(current_)));
-  } else if (wait) {
-    submap_queue_.push(std::move(current_));
   } else {
-    const bool pushed = submap_queue_.tryPush(current_);
-    if (!pushed) fail("backend: internal error, the sub-map queue refused a checked push");
+    if (!pending_.empty() || submap_queue_.size() >= submap_queue_.capacity()) ++deferred_pushes_;
+    pending_.push_back(std::move(current_));
+    max_pending_ = std::max(max_pending_, pending_.size());
+    flushPending(false);
   }
   current_.reset();
+}
+
+void SlamBackend::flushPending(bool wait) {
+  while (!pending_.empty()) {
+    if (wait) {
+      // Closed only by a failed handler: finish() rethrows its error after the join.
+      if (!submap_queue_.push(std::move(pending_.front()))) return;
+    } else if (!submap_queue_.tryPush(pending_.front())) {
+      return;  // full: the rest stays pending, in order, for a later frame
+    }
+    pending_.pop_front();
+  }
 }
 
 void SlamBackend::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms) {
@@ -192,15 +204,11 @@ void SlamBackend::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_wo
   const Timer timer;
   if (current_) {
     const Eigen::Isometry3d T_submap_cam = current_->T_world_submap_odometry.inverse() * T_world_cam;
-    if (submapLimitReached(T_submap_cam, options_.submap_translation, options_.submap_rotation_deg * kDeg)) {
-      // Real time: only this thread pushes, so a queue with room now still has room when we push.
-      if (options_.sync || submap_queue_.size() < submap_queue_.capacity()) {
-        closeCurrentSubmap(false);
-      } else {
-        ++deferred_closures_;  // the back-end is behind: keep extending the current sub-map
-      }
-    }
+    // Sect. III-1: the boundary depends only on the motion, never on how far behind the back-end is.
+    if (submapLimitReached(T_submap_cam, options_.submap_translation, options_.submap_rotation_deg * kDeg))
+      closeCurrentSubmap();
   }
+  if (!pending_.empty()) flushPending(false);
   if (!current_) startSubmap(frame, T_world_cam);
   Submap& s = *current_;
   const Eigen::Isometry3d T_submap_cam = s.T_world_submap_odometry.inverse() * T_world_cam;
@@ -446,7 +454,8 @@ BackendResult SlamBackend::finish() {
   if (finished_) fail("backend: finish called twice");
   finished_ = true;
   rethrowIfFailed();
-  if (current_) closeCurrentSubmap(true);
+  if (current_) closeCurrentSubmap();
+  flushPending(true);
   submap_queue_.close();
   if (registration_thread_.joinable()) registration_thread_.join();
   if (graph_thread_.joinable()) graph_thread_.join();
@@ -528,7 +537,10 @@ BackendResult SlamBackend::finish() {
         {"registered_queue", {{"max_length", registered_queue_.maxSize()},
                               {"mean_length_at_push", registered_queue_.meanSizeAtPush()},
                               {"pushes", registered_queue_.pushes()}}},
-        {"deferred_submap_closures", deferred_closures_}}},
+        {"pending",
+         {{"note", "closed sub-maps waiting on the front-end side while the sub-map queue was full"},
+          {"max_length", max_pending_},
+          {"deferred_pushes", deferred_pushes_}}}}},
       {"latency", latency_ms_.toJson()},
       {"map", {{"model", submaps_.empty() ? "" : submaps_.front()->model->name()},
                {"points", result.cloud.points.size()},

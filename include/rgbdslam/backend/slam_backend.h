@@ -6,10 +6,13 @@
 // bounded queues ("InfiniTAMHandler, NICPHandler, GraphHandler"), or all on the caller's thread in synchronous
 // mode, which is bit-identical run to run.
 //
-// Real-time mode: the front-end (addFrame) never waits on the back-end. When the registration queue is full, the
-// current sub-map is simply kept open (extended) instead of being closed, and the closure is retried on the next
-// frame; nothing is dropped.
+// Real-time mode: the front-end (addFrame) never waits on the back-end, and the sub-map boundaries depend only on
+// the data (the motion limits), never on thread timing: a closed sub-map that does not fit the bounded registration
+// queue waits in a front-end-side pending list (FIFO) and is pushed, without waiting, on a later frame; finish()
+// pushes what is left (waiting then). The handlers see the same sub-maps in the same order as in synchronous mode,
+// so the two modes give the same graph, loops and trajectory up to floating-point reduction order (TBB threads).
 #include <Eigen/Geometry>
+#include <deque>
 #include <exception>
 #include <memory>
 #include <mutex>
@@ -148,7 +151,9 @@ class SlamBackend {
     bool registration_valid = true;
   };
 
-  void closeCurrentSubmap(bool wait);
+  void closeCurrentSubmap();
+  /// Moves pending sub-maps into the registration queue while it has room (never waits unless `wait`).
+  void flushPending(bool wait);
   void startSubmap(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam);
   RegisteredSubmap registrationStep(std::shared_ptr<Submap> submap);
   void graphStep(RegisteredSubmap item);
@@ -169,7 +174,9 @@ class SlamBackend {
   std::optional<RgbdFrame> last_frame_;
   Eigen::Isometry3d last_T_submap_cam_ = Eigen::Isometry3d::Identity();
   int next_submap_id_ = 0;
-  std::size_t deferred_closures_ = 0;
+  std::deque<std::shared_ptr<Submap>> pending_;  ///< closed, not yet in the (full) registration queue
+  std::size_t deferred_pushes_ = 0;   ///< closed sub-maps that had to wait in pending_
+  std::size_t max_pending_ = 0;
   TimingStats tracking_ms_, fusion_ms_, frontend_ms_;
   bool finished_ = false;
 
