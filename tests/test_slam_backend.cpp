@@ -1,6 +1,7 @@
-// The back-end end to end on a synthetic loop with Kinect noise: loop closure at least halves the odometry's ATE,
-// the synchronous mode is bit-identical run to run, a deliberately false loop is rejected, the threaded mode
-// matches and reports its queues.
+// The back-end end to end on a synthetic loop with Kinect noise and two deterministic odometry drifts: loop closure
+// lowers the ATE (by half where the drift is observable by loops), every active edge is consistent with the ground
+// truth under its own covariance, the synchronous mode is bit-identical run to run, a deliberately false loop is
+// rejected, and the threaded mode gives the synchronous result (same sub-maps, loops and ATE).
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -30,43 +31,102 @@ synth::SynthOptions loopSequence() {
 constexpr int kStep = 3;
 /// Threaded vs sync ATE: the same graph, summed in another order by TBB's reductions.
 constexpr double kThreadedAteTolerance = 1e-4;
+/// An edge whose error against the ground truth exceeds the 99.9 % quantile of chi2 with 6 degrees of freedom
+/// claims more precision than it has.
+constexpr double kChi2Quantile999 = 22.46;
 
 struct Sequence {
   std::vector<RgbdFrame> frames;
   Trajectory odometry, truth;
 };
 
-/// The odometry is the ground truth with a deterministic drift composed onto every frame-to-frame motion
-/// (1.2 mm sideways, 0.06 deg yaw and 0.02 deg roll per frame). The real trackers
-/// drift far less on this clean synthetic loop (the default one ~1 cm over 300 frames) or fail outright when
-/// weakened, and tracking 120 frames would cost most of the test budget; the back-end only sees poses and images.
-const Sequence& driftingLoop() {
+/// The frames and ground truth of one and a third laps: the loop returns exactly to its first pose, so going on
+/// with its first frames again is continuous motion, and the second lap's sub-maps start next to the first lap's
+/// (loop candidates). Rendered once (rendering dominates this test's time).
+const Sequence& renderedLoop() {
   static const Sequence seq = [] {
     Sequence s;
     const synth::Generator gen(loopSequence());
-    Vector6d drift;
-    drift << 0.0012, 0.0, 0.0, 0.0, 0.06 * M_PI / 180, 0.02 * M_PI / 180;
-    Eigen::Isometry3d T_world_odo = gen.groundTruth()[0].T_world_cam;
-    // One and a third laps: the loop returns exactly to its first pose, so going on with its first frames again
-    // is continuous motion, and the second lap's sub-maps start next to the first lap's (loop candidates).
     const int lap = gen.frames() / kStep;
     const double lap_seconds = lap * kStep / gen.options().fps;
     for (int i = 0; i < lap + lap / 3; ++i) {
-      const int k = (i % lap) * kStep, k_prev = ((i + lap - 1) % lap) * kStep;
-      if (i > 0) {
-        const Eigen::Isometry3d motion = gen.groundTruth()[k_prev].T_world_cam.inverse() * gen.groundTruth()[k].T_world_cam;
-        T_world_odo = T_world_odo * motion * se3::exp(drift);
-      }
+      const int k = (i % lap) * kStep;
       RgbdFrame f = i < lap ? gen.render(k) : s.frames[i - lap];
       f.index = i;
       f.timestamp = gen.timestamp(k) + (i / lap) * lap_seconds;
-      s.odometry.push_back({f.timestamp, T_world_odo});
       s.truth.push_back({f.timestamp, gen.groundTruth()[k].T_world_cam});
       s.frames.push_back(std::move(f));
     }
     return s;
   }();
   return seq;
+}
+
+/// The odometry is the ground truth with a deterministic drift twist (rho, phi) composed onto every frame-to-frame
+/// motion. The real trackers drift far less on this clean synthetic loop (the default one ~1 cm over 300 frames) or
+/// fail outright when weakened, and tracking 160 frames would cost most of the test budget; the back-end only sees
+/// poses and images.
+Sequence withDrift(const Vector6d& drift) {
+  Sequence s = renderedLoop();
+  Eigen::Isometry3d T_world_odo = s.truth[0].T_world_cam;
+  for (std::size_t i = 0; i < s.truth.size(); ++i) {
+    if (i > 0)
+      T_world_odo = T_world_odo * s.truth[i - 1].T_world_cam.inverse() * s.truth[i].T_world_cam * se3::exp(drift);
+    s.odometry.push_back({s.truth[i].timestamp, T_world_odo});
+  }
+  return s;
+}
+
+/// 1.2 mm sideways, 0.06 deg yaw and 0.02 deg roll per frame. The camera orbits looking outwards, so "sideways" is
+/// along the path: a 4 % scale error of the orbit, which closes on itself and which no loop can observe (with exact
+/// loops the ATE falls only from 0.030 to 0.020-0.021 m, the orbit's radius staying 4 % too large).
+const Sequence& alongTrackDrift() {
+  static const Sequence seq = [] {
+    Vector6d drift;
+    drift << 0.0012, 0.0, 0.0, 0.0, 0.06 * M_PI / 180, 0.02 * M_PI / 180;
+    return withDrift(drift);
+  }();
+  return seq;
+}
+
+/// 0.1 deg yaw and 0.02 deg roll per frame (12 deg per lap): a rotational drift, which loops observe.
+const Sequence& rotationalDrift() {
+  static const Sequence seq = [] {
+    Vector6d drift;
+    drift << 0.0, 0.0, 0.0, 0.0, 0.1 * M_PI / 180, 0.02 * M_PI / 180;
+    return withDrift(drift);
+  }();
+  return seq;
+}
+
+/// Per edge: its measurement's error against the ground truth (node i = the true pose of sub-map i's first frame),
+/// e = the edge error of pose_graph.h at the true poses, and its Mahalanobis norm e^T I e under the edge's claimed
+/// information (chi2 with 6 degrees of freedom when the covariance is calibrated: mean 6).
+struct EdgeCheck {
+  EdgeKind kind;
+  int from, to;
+  bool active;
+  double chi2, translation_error, rotation_error_deg;
+};
+
+std::vector<EdgeCheck> checkEdges(const BackendResult& r, const Trajectory& truth) {
+  PoseGraph true_graph = r.graph;
+  for (std::size_t i = 0; i < r.submap_first_frame.size(); ++i)
+    true_graph.T_world_node[i] = truth[r.submap_first_frame[i]].T_world_cam;
+  std::vector<EdgeCheck> out;
+  for (const auto& e : r.graph.edges) {
+    const Vector6d err = edgeError(true_graph, e);
+    out.push_back({e.kind, e.from, e.to, e.active, err.dot(e.information * err), err.head<3>().norm(),
+                   err.tail<3>().norm() * 180 / M_PI});
+  }
+  return out;
+}
+
+void printEdges(const std::vector<EdgeCheck>& edges) {
+  for (const auto& c : edges)
+    std::cout << (c.kind == EdgeKind::Loop ? "loop " : "seq  ") << c.from << "->" << c.to
+              << (c.active ? "" : " (inactive)") << " error " << c.translation_error * 1000 << " mm / "
+              << c.rotation_error_deg << " deg, chi2 " << c.chi2 << "\n";
 }
 
 double ate(const Trajectory& truth, const Trajectory& estimate) { return computeAte(truth, estimate).error.rmse; }
@@ -85,10 +145,85 @@ std::size_t acceptedLoops(const BackendResult& r) {
   return n;
 }
 
+/// Every active edge is consistent with the ground truth under its own covariance (chi2 check per edge).
+void expectCalibratedEdges(const BackendResult& r, const Trajectory& truth) {
+  for (const auto& c : checkEdges(r, truth)) {
+    if (!c.active) continue;
+    EXPECT_LT(c.chi2, kChi2Quantile999) << (c.kind == EdgeKind::Loop ? "loop " : "sequential edge ") << c.from << "->"
+                                        << c.to << ": error " << c.translation_error * 1000 << " mm / "
+                                        << c.rotation_error_deg << " deg";
+  }
+}
+
+/// The threaded run gives the sync run's sub-maps, loop verdicts and ATE (up to floating-point reduction order).
+void expectThreadedMatchesSync(const BackendOptions& sync_options, const Sequence& s,
+                               const BackendResult& sync_result) {
+  BackendOptions o = sync_options;
+  o.sync = false;
+  o.queue_capacity = 1;  // the front-end (which never waits) runs far ahead: sub-maps pile up pending
+  const BackendResult r = runBackend(o, s);
+  ASSERT_EQ(r.trajectory.size(), s.frames.size());
+  for (const auto& p : r.trajectory) ASSERT_TRUE(p.T_world_cam.matrix().allFinite());
+  EXPECT_EQ(r.submaps, sync_result.submaps);
+  EXPECT_EQ(r.submap_first_frame, sync_result.submap_first_frame);
+  ASSERT_EQ(r.loops.size(), sync_result.loops.size());
+  for (std::size_t k = 0; k < r.loops.size(); ++k) {
+    EXPECT_EQ(r.loops[k].from, sync_result.loops[k].from) << "loop " << k;
+    EXPECT_EQ(r.loops[k].to, sync_result.loops[k].to) << "loop " << k;
+    EXPECT_EQ(r.loops[k].accepted && !r.loops[k].deactivated,
+              sync_result.loops[k].accepted && !sync_result.loops[k].deactivated)
+        << "loop " << k;
+  }
+  const double ate_threads = ate(s.truth, r.trajectory), ate_sync = ate(s.truth, sync_result.trajectory);
+  const auto& q = r.report.at("queues");
+  std::cout << "threaded mode: ATE " << ate_threads << " m (sync " << ate_sync << " m); pending sub-maps max "
+            << q.at("pending").at("max_length") << ", deferred pushes " << q.at("pending").at("deferred_pushes")
+            << "\n";
+  EXPECT_NEAR(ate_threads, ate_sync, kThreadedAteTolerance);
+  EXPECT_LE(q.at("submap_queue").at("max_length").get<int>(), 1);
+  EXPECT_EQ(q.at("submap_queue").at("pushes").get<std::size_t>(), r.submaps);
+  EXPECT_LE(q.at("pending").at("deferred_pushes").get<std::size_t>(), r.submaps);
+  EXPECT_EQ(q.at("pending").at("max_length").get<std::size_t>() > 0,
+            q.at("pending").at("deferred_pushes").get<std::size_t>() > 0);
+  EXPECT_EQ(r.report.at("latency").at("count").get<std::size_t>(), r.submaps);
+  for (const char* k : {"tracking", "fusion", "frontend", "registration", "loop_search", "optimisation", "map_creation"})
+    EXPECT_TRUE(r.report.at("timing").contains(k)) << k;
+  for (std::size_t i = 0; i < s.frames.size(); ++i) EXPECT_EQ(r.trajectory[i].timestamp, s.frames[i].timestamp);
+}
+
+/// RGBDSLAM_DEBUG_BACKEND=1: every edge and loop candidate against the ground truth, and the ATE of the chain alone
+/// and with exact loops (the true transform for every candidate pair): the best any loop verification can do.
+void debugReport(const BackendOptions& o, const Sequence& s, const BackendResult& a) {
+  printEdges(checkEdges(a, s.truth));
+  auto truthNode = [&](int i) { return s.truth[a.submap_first_frame[i]].T_world_cam; };
+  std::vector<PoseGraphEdge> exact;
+  for (const auto& l : a.loops) {
+    const Eigen::Isometry3d T_true = truthNode(l.from).inverse() * truthNode(l.to);
+    const Eigen::Isometry3d d = T_true.inverse() * l.T_from_to;
+    std::cout << "candidate " << l.from << "->" << l.to << (l.accepted && !l.deactivated ? " accepted" : " rejected")
+              << (l.deactivated ? " by the optimisation" : "") << " " << l.reason << "; true error "
+              << d.translation().norm() * 1000 << " mm / " << Eigen::AngleAxisd(d.linear()).angle() * 180 / M_PI
+              << " deg\n";
+    PoseGraphEdge e;
+    e.from = l.from;
+    e.to = l.to;
+    e.T_from_to = T_true;
+    e.information = Matrix6d::Identity() * 1e4;
+    exact.push_back(e);
+  }
+  BackendOptions no_loops = o;
+  no_loops.loop_max_candidates = 0;
+  std::cout << "chain only ATE " << ate(s.truth, runBackend(no_loops, s).trajectory) << " m, exact loops ATE "
+            << ate(s.truth, runBackend(no_loops, s, exact).trajectory) << " m\n";
+}
+
 }  // namespace
 
+// The drift of alongTrackDrift() is mostly a scale error of the orbit that loops cannot observe: exact loops for
+// every candidate pair give 0.0204 m against 0.0299 m odometry (-32 %), so the -50 % target is out of reach here;
+// the back-end's loops come close to exact ones (measured 0.0207 m, -31 %), asserted with a margin.
 TEST(SlamBackend, LoopClosureLowersTheAteAndSyncIsBitIdentical) {
-  const Sequence& s = driftingLoop();
+  const Sequence& s = alongTrackDrift();
   BackendOptions o;
   o.sync = true;
   const BackendResult a = runBackend(o, s);
@@ -96,14 +231,12 @@ TEST(SlamBackend, LoopClosureLowersTheAteAndSyncIsBitIdentical) {
   const double ate_backend = ate(s.truth, a.trajectory);
   std::cout << "odometry ATE " << ate_odometry << " m, with loop closure " << ate_backend << " m; " << a.submaps
             << " sub-maps, " << acceptedLoops(a) << " loops accepted of " << a.loops.size() << " candidates\n";
+  if (std::getenv("RGBDSLAM_DEBUG_BACKEND")) debugReport(o, s, a);
   ASSERT_EQ(a.trajectory.size(), s.frames.size());
-  for (const auto& l : a.loops)
-    std::cout << "loop " << l.from << "->" << l.to << " " << l.reason << " inlier ratio " << l.inlier_ratio << " rmse "
-              << l.rmse << " sigma " << l.sigma_translation << " m / " << l.sigma_rotation_deg << " deg\n";
   EXPECT_GT(ate_odometry, 0.02) << "the odometry should drift enough for the test to mean something";
-  EXPECT_GE(acceptedLoops(a), 1u);
-  // The target is a 50 % reduction; reached so far: 0.0299 -> 0.0233 m (see LoopClosureHalvesTheAte).
-  EXPECT_LE(ate_backend, ate_odometry);
+  EXPECT_GE(acceptedLoops(a), 4u);
+  EXPECT_LE(ate_backend, 0.75 * ate_odometry);
+  expectCalibratedEdges(a, s.truth);
   EXPECT_EQ(a.graph.T_world_node.size(), a.submaps);
   EXPECT_FALSE(a.cloud.points.empty());
   EXPECT_EQ(a.cloud.colours.size(), a.cloud.points.size());
@@ -116,7 +249,7 @@ TEST(SlamBackend, LoopClosureLowersTheAteAndSyncIsBitIdentical) {
   ASSERT_EQ(a.cloud.points.size(), b.cloud.points.size());
   for (std::size_t i = 0; i < a.cloud.points.size(); ++i) ASSERT_TRUE(a.cloud.points[i] == b.cloud.points[i]);
 
-  // A deliberately false loop: the last sub-map claimed to sit 0.6 m from the first, confidently.
+  // A deliberately false loop: the last sub-map but one claimed to sit 0.6 m from the first, confidently.
   PoseGraphEdge wrong;
   wrong.from = 0;
   wrong.to = int(a.submaps) - 2;
@@ -133,43 +266,27 @@ TEST(SlamBackend, LoopClosureLowersTheAteAndSyncIsBitIdentical) {
   EXPECT_TRUE(found);
   const double ate_false = ate(s.truth, c.trajectory);
   std::cout << "with a false loop injected: ATE " << ate_false << " m\n";
-  EXPECT_LE(ate_false, ate_odometry);
+  EXPECT_NEAR(ate_false, ate_backend, 1e-3);
 
-  // Threaded mode (the same rendered sequence: rendering dominates this test's time), with the smallest queue so
-  // that the front-end (which never waits) runs far ahead of the registration and sub-maps pile up pending.
-  o.sync = false;
-  o.queue_capacity = 1;
-  const BackendResult r = runBackend(o, s);
-  ASSERT_EQ(r.trajectory.size(), s.frames.size());
-  for (const auto& p : r.trajectory) ASSERT_TRUE(p.T_world_cam.matrix().allFinite());
-  // The sub-map boundaries depend only on the data: the same sub-maps as in sync mode, hence the same edges and
-  // loop candidates; the numbers differ only by floating-point reduction order (TBB's thread count).
-  EXPECT_EQ(r.submaps, a.submaps);
-  EXPECT_EQ(r.submap_first_frame, a.submap_first_frame);
-  ASSERT_EQ(r.loops.size(), a.loops.size());
-  for (std::size_t k = 0; k < a.loops.size(); ++k) {
-    EXPECT_EQ(r.loops[k].from, a.loops[k].from) << "loop " << k;
-    EXPECT_EQ(r.loops[k].to, a.loops[k].to) << "loop " << k;
-    EXPECT_EQ(r.loops[k].accepted && !r.loops[k].deactivated, a.loops[k].accepted && !a.loops[k].deactivated)
-        << "loop " << k;
-  }
-  const double ate_threads = ate(s.truth, r.trajectory);
-  std::cout << "threaded mode: ATE " << ate_threads << " m (sync " << ate_backend << " m); pending sub-maps max "
-            << r.report.at("queues").at("pending").at("max_length") << ", deferred pushes "
-            << r.report.at("queues").at("pending").at("deferred_pushes") << "\n";
-  EXPECT_NEAR(ate_threads, ate_backend, kThreadedAteTolerance);
-  EXPECT_LE(ate_threads, ate_odometry);
-  const auto& q = r.report.at("queues");
-  EXPECT_LE(q.at("submap_queue").at("max_length").get<int>(), 1);
-  EXPECT_EQ(q.at("submap_queue").at("pushes").get<std::size_t>(), r.submaps);
-  EXPECT_LE(q.at("pending").at("deferred_pushes").get<std::size_t>(), r.submaps);
-  EXPECT_EQ(q.at("pending").at("max_length").get<std::size_t>() > 0,
-            q.at("pending").at("deferred_pushes").get<std::size_t>() > 0);
-  EXPECT_EQ(r.report.at("latency").at("count").get<std::size_t>(), r.submaps);
-  for (const char* k : {"tracking", "fusion", "frontend", "registration", "loop_search", "optimisation", "map_creation"})
-    EXPECT_TRUE(r.report.at("timing").contains(k)) << k;
-  // The trajectory keeps the frames' order and timestamps.
-  for (std::size_t i = 0; i < s.frames.size(); ++i) EXPECT_EQ(r.trajectory[i].timestamp, s.frames[i].timestamp);
+  expectThreadedMatchesSync(o, s, a);
+}
+
+// A rotational drift (12 deg per lap) is what loops observe: the -50 % target holds, in both modes.
+TEST(SlamBackend, LoopClosureHalvesTheAteOfARotationalDrift) {
+  const Sequence& s = rotationalDrift();
+  BackendOptions o;
+  o.sync = true;
+  const BackendResult a = runBackend(o, s);
+  const double ate_odometry = ate(s.truth, s.odometry), ate_backend = ate(s.truth, a.trajectory);
+  std::cout << "odometry ATE " << ate_odometry << " m, with loop closure " << ate_backend << " m; " << a.submaps
+            << " sub-maps, " << acceptedLoops(a) << " loops accepted of " << a.loops.size() << " candidates\n";
+  if (std::getenv("RGBDSLAM_DEBUG_BACKEND")) debugReport(o, s, a);
+  ASSERT_EQ(a.trajectory.size(), s.frames.size());
+  EXPECT_GT(ate_odometry, 0.03);
+  EXPECT_GE(acceptedLoops(a), 3u);
+  EXPECT_LE(ate_backend, 0.5 * ate_odometry);
+  expectCalibratedEdges(a, s.truth);
+  expectThreadedMatchesSync(o, s, a);
 }
 
 TEST(SlamBackend, BadInputIsAnError) {
@@ -178,6 +295,12 @@ TEST(SlamBackend, BadInputIsAnError) {
   o.submap_translation = 0;
   EXPECT_NE(test::errorOf([&] { SlamBackend b(o, gen.sensor().camera); }).find("submap_translation"),
             std::string::npos);
+  o = {};
+  o.loop_seed_turns = -1;
+  EXPECT_NE(test::errorOf([&] { SlamBackend b(o, gen.sensor().camera); }).find("loop_seed_turns"), std::string::npos);
+  o = {};
+  o.loop_alpha = 2.0f;
+  EXPECT_NE(test::errorOf([&] { SlamBackend b(o, gen.sensor().camera); }).find("loop_alpha"), std::string::npos);
   o = {};
   o.sync = true;
   SlamBackend b(o, gen.sensor().camera);

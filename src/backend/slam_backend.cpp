@@ -49,6 +49,34 @@ bool finitePose(const Eigen::Isometry3d& T) { return se3::isValid(T, 1e-5); }
 
 }  // namespace
 
+RegistrationCloud overlapCloud(const RegistrationCloud& cloud, const Eigen::Isometry3d& T_other_cloud,
+                               const PinholeCamera& camera, double margin) {
+  RegistrationCloud out;
+  const Landmarks& l = cloud.landmarks;
+  const double u_max = camera.width - 1 - margin, v_max = camera.height - 1 - margin;
+  for (std::size_t k = 0; k < l.size(); ++k) {
+    const Eigen::Vector3d p = T_other_cloud * Eigen::Vector3d(l.x[k], l.y[k], l.z[k]);
+    if (!(p.z() > 0)) continue;
+    const Eigen::Vector2d uv = camera.project(p);
+    if (!(uv.x() >= margin && uv.x() <= u_max && uv.y() >= margin && uv.y() <= v_max)) continue;
+    Landmarks& o = out.landmarks;
+    o.x.push_back(l.x[k]), o.y.push_back(l.y[k]), o.z.push_back(l.z[k]);
+    o.r.push_back(l.r[k]), o.g.push_back(l.g[k]), o.b.push_back(l.b[k]);
+    o.u.push_back(l.u[k]), o.v.push_back(l.v[k]);
+    if (cloud.hasNormals()) out.normals.push_back(cloud.normals[k]);
+    if (!cloud.curvature.empty()) out.curvature.push_back(cloud.curvature[k]);
+  }
+  return out;
+}
+
+RegistrationResult registerOverlap(const RegistrationCloud& source, const RegistrationCloud& target,
+                                   const Eigen::Isometry3d& T_target_source, const PinholeCamera& camera,
+                                   const RegistrationOptions& options, double margin) {
+  const RegistrationCloud s = overlapCloud(source, T_target_source, camera, margin);
+  const RegistrationCloud t = overlapCloud(target, T_target_source.inverse(), camera, margin);
+  return registerClouds(s, t, T_target_source, options);
+}
+
 RegistrationOptions BackendOptions::defaultRegistration() {
   RegistrationOptions r;
   r.metric = RegistrationMetric::Nicp;  // Sect. III: NICP, which also gives the covariance of the result
@@ -102,6 +130,12 @@ void validate(const BackendOptions& o) {
   if (o.loop_max_candidates < 0) fail("backend.loop_max_candidates must be >= 0 (got {})", o.loop_max_candidates);
   if (!(o.loop_min_inlier_ratio >= 0 && o.loop_min_inlier_ratio <= 1))
     fail("backend.loop_min_inlier_ratio must be in [0, 1] (got {})", o.loop_min_inlier_ratio);
+  if (!(o.loop_alpha >= 0 && o.loop_alpha <= 1)) fail("backend.loop_alpha must be in [0, 1] (got {})", o.loop_alpha);
+  if (o.loop_seed_turns < 0) fail("backend.loop_seed_turns must be >= 0 (got {})", o.loop_seed_turns);
+  if (!(o.loop_seed_turn_deg > 0) || !std::isfinite(o.loop_seed_turn_deg))
+    fail("backend.loop_seed_turn_deg must be > 0 (got {})", o.loop_seed_turn_deg);
+  if (!std::isfinite(o.loop_overlap_margin))
+    fail("backend.loop_overlap_margin must be finite (got {})", o.loop_overlap_margin);
   validate(o.registration);
   validate(o.landmarks);
   validate(o.optimizer);
@@ -357,11 +391,30 @@ void SlamBackend::graphStep(RegisteredSubmap item) {
       candidates.push_back({distance, j});
   }
   std::sort(candidates.begin(), candidates.end());
+  RegistrationOptions loop_registration = options_.registration;
+  loop_registration.alpha = options_.loop_alpha;
   if (int(candidates.size()) > options_.loop_max_candidates) candidates.resize(options_.loop_max_candidates);
   for (const auto& [distance, j] : candidates) {
     const Eigen::Isometry3d T_j_new_init = graph_.T_world_node[j].inverse() * T_world_new;
-    const RegistrationResult r =
-        registerClouds(*item.first_cloud, *first_clouds_[j], T_j_new_init, options_.registration);
+    // The seed carries the drift since node j, mostly a rotation: besides the current estimate, also start from it
+    // turned about the new camera's vertical (y) axis, and keep the result with the most inliers (then lowest rmse).
+    auto registerLoop = [&](const Eigen::Isometry3d& T_init) {
+      return options_.loop_overlap_margin >= 0
+                 ? registerOverlap(*item.first_cloud, *first_clouds_[j], T_init, camera_, loop_registration,
+                                   options_.loop_overlap_margin)
+                 : registerClouds(*item.first_cloud, *first_clouds_[j], T_init, loop_registration);
+    };
+    RegistrationResult r = registerLoop(T_j_new_init);
+    for (int k = 1; k <= options_.loop_seed_turns; ++k)
+      for (const double sign : {-1.0, 1.0}) {
+        Vector6d turn = Vector6d::Zero();
+        turn[4] = sign * k * options_.loop_seed_turn_deg * kDeg;
+        const RegistrationResult alt = registerLoop(T_j_new_init * se3::exp(turn));
+        if (!alt.valid || !finitePose(alt.T_target_source)) continue;
+        if (!r.valid || alt.inlier_ratio > r.inlier_ratio + 1e-9 ||
+            (std::abs(alt.inlier_ratio - r.inlier_ratio) <= 1e-9 && alt.rmse < r.rmse))
+          r = alt;
+      }
     LoopRecord rec;
     rec.from = j;
     rec.to = id;

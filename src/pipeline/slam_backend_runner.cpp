@@ -94,6 +94,10 @@ nlohmann::json backendConfigToJson(const BackendOptions& o) {
           {"loop_max_sigma_rotation_deg", o.loop_max_sigma_rotation_deg},
           {"loop_max_rmse", o.loop_max_rmse},
           {"loop_max_correction", o.loop_max_correction},
+          {"loop_alpha", o.loop_alpha},
+          {"loop_overlap_margin", o.loop_overlap_margin},
+          {"loop_seed_turns", o.loop_seed_turns},
+          {"loop_seed_turn_deg", o.loop_seed_turn_deg},
           {"loop_loss", o.optimizer.loop_loss},
           {"loop_loss_scale", o.optimizer.loop_loss_scale},
           {"outlier_chi2", o.optimizer.outlier_chi2},
@@ -129,6 +133,10 @@ void backendConfigFromJson(const nlohmann::json& j, BackendOptions& o) {
   j.at("loop_max_sigma_rotation_deg").get_to(o.loop_max_sigma_rotation_deg);
   j.at("loop_max_rmse").get_to(o.loop_max_rmse);
   j.at("loop_max_correction").get_to(o.loop_max_correction);
+  j.at("loop_alpha").get_to(o.loop_alpha);
+  j.at("loop_overlap_margin").get_to(o.loop_overlap_margin);
+  j.at("loop_seed_turns").get_to(o.loop_seed_turns);
+  j.at("loop_seed_turn_deg").get_to(o.loop_seed_turn_deg);
   j.at("loop_loss").get_to(o.optimizer.loop_loss);
   j.at("loop_loss_scale").get_to(o.optimizer.loop_loss_scale);
   j.at("outlier_chi2").get_to(o.optimizer.outlier_chi2);

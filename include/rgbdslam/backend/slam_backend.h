@@ -75,6 +75,14 @@ struct BackendOptions {
   double loop_max_sigma_translation = 0.01;  ///< ... and the largest translational std. dev. below this (m) ...
   double loop_max_sigma_rotation_deg = 1.0;  ///< ... and the largest rotational std. dev. below this (deg) ...
   double loop_max_rmse = 0.04;               ///< ... and the RMS point distance below this (m)
+  /// Loop registrations (two views up to loop_distance / loop_angle_deg apart, partial overlap, from a drifted seed)
+  /// run on the views' mutual overlap at the seed, this many pixels inside the border (< 0: whole views), and with
+  /// the photogeometric search of seed 000 Eq. 4 at this alpha: on the synthetic loop, geometry alone slid 4-11 cm
+  /// along walls (3 of 5 accepted loops 13-111 mm off the truth), overlap + colour keep them within 1.5-8.5 mm.
+  double loop_overlap_margin = 20;
+  float loop_alpha = 0.6f;
+  int loop_seed_turns = 2;  ///< extra seeds per side: the estimate turned by k * loop_seed_turn_deg about camera y
+  double loop_seed_turn_deg = 5.0;
   double loop_max_correction = 0.2;          ///< ... and the registration moved the pose less than this (m) from
                                              ///< the graph's estimate (a slide along a flat wall moves it far)
   double loop_sigma_floor_translation = 0.01;  ///< added to a loop's covariance (registration is overconfident)
@@ -120,6 +128,16 @@ struct BackendResult {
 
 /// A frame registration cloud: landmarks with normals and curvature (NICP).
 RegistrationCloud makeBackendCloud(const RgbdFrame& frame, const PinholeCamera& camera, const BackendOptions& options);
+
+/// The landmarks of `cloud` that project inside the image of a camera at T_other_cloud^-1 (at least `margin` pixels
+/// from its border, in front of it): the part of a view that another view can see.
+RegistrationCloud overlapCloud(const RegistrationCloud& cloud, const Eigen::Isometry3d& T_other_cloud,
+                               const PinholeCamera& camera, double margin);
+/// registerClouds on the mutual overlap of the two views at the initial pose: with partial overlap, the landmarks
+/// that the other view cannot see find their nearest neighbours on its image border and pull the result sideways.
+RegistrationResult registerOverlap(const RegistrationCloud& source, const RegistrationCloud& target,
+                                   const Eigen::Isometry3d& T_target_source, const PinholeCamera& camera,
+                                   const RegistrationOptions& options, double margin);
 
 class SlamBackend {
  public:
