@@ -213,8 +213,8 @@ void SlamBackend::closeCurrentSubmap() {
   } else {
     if (!pending_.empty() || submap_queue_.size() >= submap_queue_.capacity()) ++deferred_pushes_;
     pending_.push_back(std::move(current_));
-    max_pending_ = std::max(max_pending_, pending_.size());
     flushPending(false);
+    max_pending_ = std::max(max_pending_, pending_.size());
   }
   current_.reset();
 }
