@@ -49,6 +49,34 @@ bool finitePose(const Eigen::Isometry3d& T) { return se3::isValid(T, 1e-5); }
 
 }  // namespace
 
+RegistrationCloud overlapCloud(const RegistrationCloud& cloud, const Eigen::Isometry3d& T_other_cloud,
+                               const PinholeCamera& camera, double margin) {
+  RegistrationCloud out;
+  const Landmarks& l = cloud.landmarks;
+  const double u_max = camera.width - 1 - margin, v_max = camera.height - 1 - margin;
+  for (std::size_t k = 0; k < l.size(); ++k) {
+    const Eigen::Vector3d p = T_other_cloud * Eigen::Vector3d(l.x[k], l.y[k], l.z[k]);
+    if (!(p.z() > 0)) continue;
+    const Eigen::Vector2d uv = camera.project(p);
+    if (!(uv.x() >= margin && uv.x() <= u_max && uv.y() >= margin && uv.y() <= v_max)) continue;
+    Landmarks& o = out.landmarks;
+    o.x.push_back(l.x[k]), o.y.push_back(l.y[k]), o.z.push_back(l.z[k]);
+    o.r.push_back(l.r[k]), o.g.push_back(l.g[k]), o.b.push_back(l.b[k]);
+    o.u.push_back(l.u[k]), o.v.push_back(l.v[k]);
+    if (cloud.hasNormals()) out.normals.push_back(cloud.normals[k]);
+    if (!cloud.curvature.empty()) out.curvature.push_back(cloud.curvature[k]);
+  }
+  return out;
+}
+
+RegistrationResult registerOverlap(const RegistrationCloud& source, const RegistrationCloud& target,
+                                   const Eigen::Isometry3d& T_target_source, const PinholeCamera& camera,
+                                   const RegistrationOptions& options, double margin) {
+  const RegistrationCloud s = overlapCloud(source, T_target_source, camera, margin);
+  const RegistrationCloud t = overlapCloud(target, T_target_source.inverse(), camera, margin);
+  return registerClouds(s, t, T_target_source, options);
+}
+
 RegistrationOptions BackendOptions::defaultRegistration() {
   RegistrationOptions r;
   r.metric = RegistrationMetric::Nicp;  // Sect. III: NICP, which also gives the covariance of the result
@@ -102,6 +130,12 @@ void validate(const BackendOptions& o) {
   if (o.loop_max_candidates < 0) fail("backend.loop_max_candidates must be >= 0 (got {})", o.loop_max_candidates);
   if (!(o.loop_min_inlier_ratio >= 0 && o.loop_min_inlier_ratio <= 1))
     fail("backend.loop_min_inlier_ratio must be in [0, 1] (got {})", o.loop_min_inlier_ratio);
+  if (!(o.loop_alpha >= 0 && o.loop_alpha <= 1)) fail("backend.loop_alpha must be in [0, 1] (got {})", o.loop_alpha);
+  if (o.loop_seed_turns < 0) fail("backend.loop_seed_turns must be >= 0 (got {})", o.loop_seed_turns);
+  if (!(o.loop_seed_turn_deg > 0) || !std::isfinite(o.loop_seed_turn_deg))
+    fail("backend.loop_seed_turn_deg must be > 0 (got {})", o.loop_seed_turn_deg);
+  if (!std::isfinite(o.loop_overlap_margin))
+    fail("backend.loop_overlap_margin must be finite (got {})", o.loop_overlap_margin);
   validate(o.registration);
   validate(o.landmarks);
   validate(o.optimizer);
@@ -169,20 +203,32 @@ void SlamBackend::startSubmap(const RgbdFrame& frame, const Eigen::Isometry3d& T
   last_T_submap_cam_ = Eigen::Isometry3d::Identity();
 }
 
-void SlamBackend::closeCurrentSubmap(bool wait) {
-  // The caller checked there is room (or waits); the last frame is the one before the frame starting the next.
+void SlamBackend::closeCurrentSubmap() {
+  // The last frame is the one before the frame starting the next sub-map.
   current_->last = {std::move(*last_frame_), last_T_submap_cam_};
   last_frame_.reset();
   current_->closed_at_ms = clock_.elapsedMs();
   if (options_.sync) {
     graphStep(registrationStep(std::move(current_)));
-  } else if (wait) {
-    submap_queue_.push(std::move(current_));
   } else {
-    const bool pushed = submap_queue_.tryPush(current_);
-    if (!pushed) fail("backend: internal error, the sub-map queue refused a checked push");
+    if (!pending_.empty() || submap_queue_.size() >= submap_queue_.capacity()) ++deferred_pushes_;
+    pending_.push_back(std::move(current_));
+    flushPending(false);
+    max_pending_ = std::max(max_pending_, pending_.size());
   }
   current_.reset();
+}
+
+void SlamBackend::flushPending(bool wait) {
+  while (!pending_.empty()) {
+    if (wait) {
+      // Closed only by a failed handler: finish() rethrows its error after the join.
+      if (!submap_queue_.push(std::move(pending_.front()))) return;
+    } else if (!submap_queue_.tryPush(pending_.front())) {
+      return;  // full: the rest stays pending, in order, for a later frame
+    }
+    pending_.pop_front();
+  }
 }
 
 void SlamBackend::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms) {
@@ -192,15 +238,11 @@ void SlamBackend::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_wo
   const Timer timer;
   if (current_) {
     const Eigen::Isometry3d T_submap_cam = current_->T_world_submap_odometry.inverse() * T_world_cam;
-    if (submapLimitReached(T_submap_cam, options_.submap_translation, options_.submap_rotation_deg * kDeg)) {
-      // Real time: only this thread pushes, so a queue with room now still has room when we push.
-      if (options_.sync || submap_queue_.size() < submap_queue_.capacity()) {
-        closeCurrentSubmap(false);
-      } else {
-        ++deferred_closures_;  // the back-end is behind: keep extending the current sub-map
-      }
-    }
+    // Sect. III-1: the boundary depends only on the motion, never on how far behind the back-end is.
+    if (submapLimitReached(T_submap_cam, options_.submap_translation, options_.submap_rotation_deg * kDeg))
+      closeCurrentSubmap();
   }
+  if (!pending_.empty()) flushPending(false);
   if (!current_) startSubmap(frame, T_world_cam);
   Submap& s = *current_;
   const Eigen::Isometry3d T_submap_cam = s.T_world_submap_odometry.inverse() * T_world_cam;
@@ -350,11 +392,30 @@ void SlamBackend::graphStep(RegisteredSubmap item) {
       candidates.push_back({distance, j});
   }
   std::sort(candidates.begin(), candidates.end());
+  RegistrationOptions loop_registration = options_.registration;
+  loop_registration.alpha = options_.loop_alpha;
   if (int(candidates.size()) > options_.loop_max_candidates) candidates.resize(options_.loop_max_candidates);
   for (const auto& [distance, j] : candidates) {
     const Eigen::Isometry3d T_j_new_init = graph_.T_world_node[j].inverse() * T_world_new;
-    const RegistrationResult r =
-        registerClouds(*item.first_cloud, *first_clouds_[j], T_j_new_init, options_.registration);
+    // The seed carries the drift since node j, mostly a rotation: besides the current estimate, also start from it
+    // turned about the new camera's vertical (y) axis, and keep the result with the most inliers (then lowest rmse).
+    auto registerLoop = [&](const Eigen::Isometry3d& T_init) {
+      return options_.loop_overlap_margin >= 0
+                 ? registerOverlap(*item.first_cloud, *first_clouds_[j], T_init, camera_, loop_registration,
+                                   options_.loop_overlap_margin)
+                 : registerClouds(*item.first_cloud, *first_clouds_[j], T_init, loop_registration);
+    };
+    RegistrationResult r = registerLoop(T_j_new_init);
+    for (int k = 1; k <= options_.loop_seed_turns; ++k)
+      for (const double sign : {-1.0, 1.0}) {
+        Vector6d turn = Vector6d::Zero();
+        turn[4] = sign * k * options_.loop_seed_turn_deg * kDeg;
+        const RegistrationResult alt = registerLoop(T_j_new_init * se3::exp(turn));
+        if (!alt.valid || !finitePose(alt.T_target_source)) continue;
+        if (!r.valid || alt.inlier_ratio > r.inlier_ratio + 1e-9 ||
+            (std::abs(alt.inlier_ratio - r.inlier_ratio) <= 1e-9 && alt.rmse < r.rmse))
+          r = alt;
+      }
     LoopRecord rec;
     rec.from = j;
     rec.to = id;
@@ -447,7 +508,8 @@ BackendResult SlamBackend::finish() {
   if (finished_) fail("backend: finish called twice");
   finished_ = true;
   rethrowIfFailed();
-  if (current_) closeCurrentSubmap(true);
+  if (current_) closeCurrentSubmap();
+  flushPending(true);
   submap_queue_.close();
   if (registration_thread_.joinable()) registration_thread_.join();
   if (graph_thread_.joinable()) graph_thread_.join();
@@ -530,7 +592,10 @@ BackendResult SlamBackend::finish() {
         {"registered_queue", {{"max_length", registered_queue_.maxSize()},
                               {"mean_length_at_push", registered_queue_.meanSizeAtPush()},
                               {"pushes", registered_queue_.pushes()}}},
-        {"deferred_submap_closures", deferred_closures_}}},
+        {"pending",
+         {{"note", "closed sub-maps waiting on the front-end side while the sub-map queue was full"},
+          {"max_length", max_pending_},
+          {"deferred_pushes", deferred_pushes_}}}}},
       {"latency", latency_ms_.toJson()},
       {"map", {{"model", submaps_.empty() ? "" : submaps_.front()->model->name()},
                {"points", result.cloud.points.size()},

@@ -6,10 +6,13 @@
 // bounded queues ("InfiniTAMHandler, NICPHandler, GraphHandler"), or all on the caller's thread in synchronous
 // mode, which is bit-identical run to run.
 //
-// Real-time mode: the front-end (addFrame) never waits on the back-end. When the registration queue is full, the
-// current sub-map is simply kept open (extended) instead of being closed, and the closure is retried on the next
-// frame; nothing is dropped.
+// Real-time mode: the front-end (addFrame) never waits on the back-end, and the sub-map boundaries depend only on
+// the data (the motion limits), never on thread timing: a closed sub-map that does not fit the bounded registration
+// queue waits in a front-end-side pending list (FIFO) and is pushed, without waiting, on a later frame; finish()
+// pushes what is left (waiting then). The handlers see the same sub-maps in the same order as in synchronous mode,
+// so the two modes give the same graph, loops and trajectory up to floating-point reduction order (TBB threads).
 #include <Eigen/Geometry>
+#include <deque>
 #include <exception>
 #include <memory>
 #include <mutex>
@@ -72,6 +75,14 @@ struct BackendOptions {
   double loop_max_sigma_translation = 0.01;  ///< ... and the largest translational std. dev. below this (m) ...
   double loop_max_sigma_rotation_deg = 1.0;  ///< ... and the largest rotational std. dev. below this (deg) ...
   double loop_max_rmse = 0.04;               ///< ... and the RMS point distance below this (m)
+  /// Loop registrations (two views up to loop_distance / loop_angle_deg apart, partial overlap, from a drifted seed)
+  /// run on the views' mutual overlap at the seed, this many pixels inside the border (< 0: whole views), and with
+  /// the photogeometric search of seed 000 Eq. 4 at this alpha: on the synthetic loop, geometry alone slid 4-11 cm
+  /// along walls (3 of 5 accepted loops 13-111 mm off the truth), overlap + colour keep them within 1.5-8.5 mm.
+  double loop_overlap_margin = 20;
+  float loop_alpha = 0.6f;
+  int loop_seed_turns = 2;  ///< extra seeds per side: the estimate turned by k * loop_seed_turn_deg about camera y
+  double loop_seed_turn_deg = 5.0;
   double loop_max_correction = 0.2;          ///< ... and the registration moved the pose less than this (m) from
                                              ///< the graph's estimate (a slide along a flat wall moves it far)
   double loop_sigma_floor_translation = 0.01;  ///< added to a loop's covariance (registration is overconfident)
@@ -120,6 +131,16 @@ struct BackendResult {
 /// A frame registration cloud: landmarks with normals and curvature (NICP).
 RegistrationCloud makeBackendCloud(const RgbdFrame& frame, const PinholeCamera& camera, const BackendOptions& options);
 
+/// The landmarks of `cloud` that project inside the image of a camera at T_other_cloud^-1 (at least `margin` pixels
+/// from its border, in front of it): the part of a view that another view can see.
+RegistrationCloud overlapCloud(const RegistrationCloud& cloud, const Eigen::Isometry3d& T_other_cloud,
+                               const PinholeCamera& camera, double margin);
+/// registerClouds on the mutual overlap of the two views at the initial pose: with partial overlap, the landmarks
+/// that the other view cannot see find their nearest neighbours on its image border and pull the result sideways.
+RegistrationResult registerOverlap(const RegistrationCloud& source, const RegistrationCloud& target,
+                                   const Eigen::Isometry3d& T_target_source, const PinholeCamera& camera,
+                                   const RegistrationOptions& options, double margin);
+
 class SlamBackend {
  public:
   /// camera: the ideal pinhole of the frames. model_factory: the sub-map model (default: the point cloud of
@@ -150,7 +171,9 @@ class SlamBackend {
     bool registration_valid = true;
   };
 
-  void closeCurrentSubmap(bool wait);
+  void closeCurrentSubmap();
+  /// Moves pending sub-maps into the registration queue while it has room (never waits unless `wait`).
+  void flushPending(bool wait);
   void startSubmap(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam);
   RegisteredSubmap registrationStep(std::shared_ptr<Submap> submap);
   void graphStep(RegisteredSubmap item);
@@ -171,7 +194,9 @@ class SlamBackend {
   std::optional<RgbdFrame> last_frame_;
   Eigen::Isometry3d last_T_submap_cam_ = Eigen::Isometry3d::Identity();
   int next_submap_id_ = 0;
-  std::size_t deferred_closures_ = 0;
+  std::deque<std::shared_ptr<Submap>> pending_;  ///< closed, not yet in the (full) registration queue
+  std::size_t deferred_pushes_ = 0;   ///< closed sub-maps that had to wait in pending_
+  std::size_t max_pending_ = 0;
   TimingStats tracking_ms_, fusion_ms_, frontend_ms_;
   bool finished_ = false;
 
