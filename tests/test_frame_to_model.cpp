@@ -1,6 +1,8 @@
 // The TSDF frame-to-model tracker against exact synthetic ground truth.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "rgbdslam/eval/metrics.h"
 #include "rgbdslam/odometry/frame_to_model.h"
 #include "rgbdslam/synth/generator.h"
@@ -52,4 +54,67 @@ TEST(FrameToModelTracker, KinectNoiseRoomAteBelowOneCentimetre) {
 TEST(FrameToModelTracker, BlankFrameFailsAndIsNotIntegrated) {
   const double ate = trackRoom("none", 8, 4);
   EXPECT_LT(ate, 0.005);
+}
+
+// The photometric term's Jacobian (projective_icp.h) against central differences of its residual under
+// q -> exp(delta) q, on a smooth synthetic intensity image.
+TEST(PhotometricTerm, JacobianMatchesNumericDifferentiation) {
+  PyramidLevel target;
+  target.camera.width = 160;
+  target.camera.height = 120;
+  target.camera.fx = target.camera.fy = 140.0;
+  target.camera.cx = 79.5;
+  target.camera.cy = 59.5;
+  target.depth = DepthImage(160, 120, 1.0f);
+  target.intensity = GreyImage(160, 120);
+  for (int v = 0; v < 120; ++v)
+    for (int u = 0; u < 160; ++u)
+      target.intensity(u, v) = 0.5f + 0.3f * std::sin(0.13f * float(u)) * std::cos(0.09f * float(v) + 0.4f);
+  const Eigen::Vector3f points[] = {{0.11f, -0.07f, 1.3f}, {-0.2f, 0.15f, 0.9f}, {0.03f, 0.02f, 2.1f}};
+  for (const Eigen::Vector3f& q : points) {
+    float r = 0.0f, J[6];
+    ASSERT_TRUE(photometricResidual(target, q, 0.4f, r, J));
+    for (int i = 0; i < 6; ++i) {
+      const double eps = 1e-4;
+      Vector6d d = Vector6d::Zero();
+      d[i] = eps;
+      float rp = 0.0f, rm = 0.0f, unused[6];
+      ASSERT_TRUE(photometricResidual(target, (se3::exp(d).cast<float>() * q), 0.4f, rp, unused));
+      ASSERT_TRUE(photometricResidual(target, (se3::exp(-d).cast<float>() * q), 0.4f, rm, unused));
+      const double numeric = (double(rp) - double(rm)) / (2.0 * eps);
+      EXPECT_NEAR(J[i], numeric, 0.02 * std::max(1.0, std::abs(numeric))) << "component " << i;
+    }
+  }
+  // Outside the image or next to a pixel without a model point: no residual.
+  float r = 0.0f, J[6];
+  EXPECT_FALSE(photometricResidual(target, Eigen::Vector3f(5.0f, 0.0f, 1.0f), 0.4f, r, J));
+  target.depth(80, 60) = 0.0f;
+  EXPECT_FALSE(photometricResidual(target, Eigen::Vector3f(0.5f / 140.0f, 0.5f / 140.0f, 1.0f), 0.4f, r, J));  // pixel (80, 60)
+}
+
+// A flat textured wall (seed 000 Fig. 1's poster): point-to-plane ICP against the model cannot see motion
+// along the wall, the photometric term on the model's colour can. No motion prior, 10 frames per second.
+TEST(PhotometricTerm, AnchorsFrameToModelTrackingOnThePosterWall) {
+  synth::SynthOptions so;
+  so.scene = "poster";
+  so.trajectory = "handheld";
+  so.frames = 16;
+  so.fps = 10;
+  so.noise = "none";
+  const synth::Generator gen(so);
+  auto ateOf = [&](float weight) {
+    TrackerConfig config;
+    config.motion_model = MotionModelKind::None;
+    config.mapping.photometric_weight = weight;
+    auto tracker = makeTracker(config, gen.sensor().camera);
+    Trajectory est;
+    for (int k = 0; k < so.frames; ++k) est.push_back({gen.timestamp(k), tracker->track(gen.render(k)).T_world_cam});
+    const double rmse = computeAte(gen.groundTruth(), est).error.rmse;
+    std::printf("poster wall, tsdf, photometric weight %.3f: ATE rmse %.5f m\n", weight, rmse);
+    return rmse;
+  };
+  const double geometric = ateOf(0.0f);
+  const double photometric = ateOf(0.05f);
+  EXPECT_LT(photometric, 0.01);
+  EXPECT_LT(photometric, 0.5 * geometric);
 }

@@ -359,7 +359,8 @@ TEST(Recovery, DisabledMeansTheTrackerItself) {
   config.robust.recovery.widening = 0.5;
   config.robust.recovery.enabled = true;
   EXPECT_THROW(RecoveringTracker(makeTracker(config, camera), config, camera), Error);
-  EXPECT_THROW(RecoveringTracker(nullptr, TrackerConfig{}, camera), Error);
+  const TrackerConfig defaults;  // named: GCC 12 warns falsely (-Wmaybe-uninitialized) on a TrackerConfig{} temporary
+  EXPECT_THROW(RecoveringTracker(nullptr, defaults, camera), Error);
 }
 
 // The grid relocaliser needs depth only: from a keyframe 8 frames back on the fast rotation (~25 deg away, far

@@ -6,6 +6,7 @@
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/timer.h"
+#include "rgbdslam/preprocess/colour.h"
 #include "rgbdslam/odometry/frame_to_frame.h"
 
 namespace rgbdslam {
@@ -20,6 +21,9 @@ FrameToModelTracker::FrameToModelTracker(const TrackerConfig& config, const Pinh
   // to frame (fr1_rpy_100 ATE 0.0457 m at 0.2 m, 0.0443 m at 0.1 m; docs/mapping.md).
   if (config_.mapping.icp_max_distance > 0.0f) config_.icp.max_distance = config_.mapping.icp_max_distance;
   if (!config_.mapping.icp_iterations.empty()) config_.icp.iterations = config_.mapping.icp_iterations;
+  if (!(config_.mapping.photometric_weight >= 0.0f))
+    fail("tracker.mapping.photometric_weight must be >= 0 (got {})", config_.mapping.photometric_weight);
+  config_.icp.photometric_weight = config_.mapping.photometric_weight;
   volume_ = std::make_unique<TsdfVolume>(config_.mapping.volume);
 }
 
@@ -35,6 +39,7 @@ void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam, con
   ro.max_depth = config_.mapping.raycast_max_depth;
   // The frame just fused at this pose bounds where each ray meets the surface: start there (mapping.md).
   if (config_.mapping.raycast_depth_hint) ro.depth_hint = &fused_depth;
+  ro.colour = photometric();
   volume_->raycastInto(model_camera_, T_world_cam, ro, model_);
   model_pyramid_.levels.resize(std::max(1, po.levels));
   PyramidLevel& base = model_pyramid_.levels[0];
@@ -52,6 +57,7 @@ void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam, con
     level.vertices = computeVertexMap(level.depth, level.camera);
     level.normals = computeNormalMap(level.vertices, jump0 * float(1 << l));
   }
+  if (photometric()) addIntensityPyramid(model_pyramid_, greyImage(model_.colour));
   T_world_model_ = T_world_cam;
   has_model_ = true;
 }
@@ -59,7 +65,12 @@ void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam, con
 TrackingResult FrameToModelTracker::track(const RgbdFrame& frame) {
   TrackingResult result;
   Timer timer;
-  const FramePyramid current = buildFramePyramid(frame.depth, camera_, config_.pyramid);
+  FramePyramid current = buildFramePyramid(frame.depth, camera_, config_.pyramid);
+  // The photometric term (optional): the frame's luma against the model's ray-cast colour. The model's colour is
+  // smoothed by its voxels and the half-resolution ray cast; a 3x3 mean of the frame matches it better
+  // (noiseless synthetic room: ATE 1.47 -> 0.81 mm; fr1_rpy_100 unchanged at 0.019 m).
+  if (photometric() && frame.colour.width() == frame.depth.width() && frame.colour.height() == frame.depth.height())
+    addIntensityPyramid(current, boxBlur3(greyImage(frame.colour)));
   result.stage_ms.emplace_back("preprocess", timer.elapsedMs());
   timer.reset();
   if (!has_model_) {  // the first frame defines the world frame

@@ -59,6 +59,16 @@ struct RowSums {
     r2 += w * r * r;
     ++count;
   }
+  /// A photometric row: into the normal equations only (count and r2 stay geometric: the inlier ratio and the
+  /// residual-based sigma of the information matrix keep their meaning).
+  void addPhotometric(const float J[6], float r, float w) {
+    int k = 0;
+    for (int i = 0; i < 6; ++i) {
+      const float wJi = w * J[i];
+      for (int j = i; j < 6; ++j) JtJ[k++] += wJi * J[j];
+      Jtr[i] += wJi * r;
+    }
+  }
 };
 
 /// z^-power, without a libm call for the default power 2.
@@ -83,6 +93,9 @@ NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, con
   const float huber = options.huber_delta;
   const float depth_power = options.depth_weight_power;
   const int rows = (src.vertices.height() + stride - 1) / stride;
+  const bool photometric = options.photometric_weight > 0.0f && !src.intensity.empty() && !dst.intensity.empty() &&
+                           level < options.photometric_levels;
+  const float lambda = options.photometric_weight, huber_c = options.photometric_huber;
 
   struct Partial {
     NormalEquations eq;
@@ -117,6 +130,11 @@ NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, con
           // Structured-light depth noise grows as z^2 (Khoshelham & Elberink 2012): weight by z^-power.
           if (depth_power != 0.0f) w *= depthWeight(m.z(), depth_power);
           row_sums.add(J.data(), r, w);
+          float rc = 0.0f, Jc[6];
+          if (photometric && photometricResidual(dst, q, src.intensity(u, v), rc, Jc)) {
+            const float wc = lambda * ((huber_c > 0.0f && std::abs(rc) > huber_c) ? huber_c / std::abs(rc) : 1.0f);
+            row_sums.addPhotometric(Jc, rc, wc);
+          }
         }
         acc.eq.addSums(row_sums);
       },
@@ -131,6 +149,30 @@ NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, con
 
 }  // namespace
 
+bool photometricResidual(const PyramidLevel& target, const Eigen::Vector3f& q, float source_intensity, float& r,
+                         float J[6]) {
+  if (!(q.z() > 0.0f)) return false;
+  const float fx = float(target.camera.fx), fy = float(target.camera.fy);
+  const float inv_z = 1.0f / q.z();
+  const float u = fx * q.x() * inv_z + float(target.camera.cx), v = fy * q.y() * inv_z + float(target.camera.cy);
+  const GreyImage& I = target.intensity;
+  if (!(u >= 0.0f && v >= 0.0f && u < float(I.width() - 1) && v < float(I.height() - 1))) return false;
+  const int u0 = int(u), v0 = int(v);
+  const float a = u - float(u0), b = v - float(v0);
+  const DepthImage& d = target.depth;
+  if (!(d(u0, v0) > 0.0f && d(u0 + 1, v0) > 0.0f && d(u0, v0 + 1) > 0.0f && d(u0 + 1, v0 + 1) > 0.0f)) return false;
+  const float i00 = I(u0, v0), i10 = I(u0 + 1, v0), i01 = I(u0, v0 + 1), i11 = I(u0 + 1, v0 + 1);
+  r = (1.0f - b) * ((1.0f - a) * i00 + a * i10) + b * ((1.0f - a) * i01 + a * i11) - source_intensity;
+  const float dI_du = (1.0f - b) * (i10 - i00) + b * (i11 - i01);
+  const float dI_dv = (1.0f - a) * (i01 - i00) + a * (i11 - i10);
+  // grad I . d pi / d q
+  const Eigen::Vector3f g(dI_du * fx * inv_z, dI_dv * fy * inv_z,
+                          -(dI_du * fx * q.x() + dI_dv * fy * q.y()) * inv_z * inv_z);
+  const Eigen::Vector3f qxg = q.cross(g);  // g . (phi x q) = phi . (q x g)
+  J[0] = g.x(), J[1] = g.y(), J[2] = g.z(), J[3] = qxg.x(), J[4] = qxg.y(), J[5] = qxg.z();
+  return true;
+}
+
 IcpResult alignProjectivePointToPlane(const FramePyramid& source, const FramePyramid& target,
                                       const Eigen::Isometry3d& T_target_source_init,
                                       const ProjectiveIcpOptions& options) {
@@ -142,7 +184,7 @@ IcpResult alignProjectivePointToPlane(const FramePyramid& source, const FramePyr
     return result;
   }
   Eigen::Isometry3d T = T_target_source_init;
-  bool any_level_ok = false;
+  bool any_level_ok = false, degenerate_coarse_level = false;
   for (int level = levels - 1; level >= 0; --level) {
     const int stride = level == 0 ? std::max(1, options.finest_level_stride) : 1;
     for (int it = 0; it < options.iterations[level]; ++it) {
@@ -164,6 +206,9 @@ IcpResult alignProjectivePointToPlane(const FramePyramid& source, const FramePyr
       if (!(lambda_min > options.min_eigenvalue)) {
         result.failure = "degenerate geometry (min eigenvalue " + std::to_string(lambda_min) + ") at level " +
                          std::to_string(level);
+        // A coarse level only initialises the finer ones: skip it, keeping the pose, and let the finer levels
+        // (more detail, and the photometric term on the finest) decide; degeneracy at level 0 fails.
+        if (level > 0) degenerate_coarse_level = true;
         break;
       }
       const Vector6d delta = -H.ldlt().solve(g);
@@ -181,6 +226,11 @@ IcpResult alignProjectivePointToPlane(const FramePyramid& source, const FramePyr
       if (delta.head<3>().norm() < options.stop_translation &&
           delta.tail<3>().norm() * 180.0 / M_PI < options.stop_rotation_deg)
         break;
+    }
+    if (degenerate_coarse_level) {
+      degenerate_coarse_level = false;
+      result.failure.clear();
+      continue;
     }
     if (!result.failure.empty()) break;
   }

@@ -197,6 +197,7 @@ json toJson(const RunOptions& o) {
           {"icp_max_distance", t.mapping.icp_max_distance},
           {"icp_iterations", t.mapping.icp_iterations},
           {"raycast_depth_hint", t.mapping.raycast_depth_hint},
+          {"photometric_weight", t.mapping.photometric_weight},
           {"render_views", t.mapping.render_views},
           {"write_mesh", t.mapping.write_mesh}}},
         {"landmarks",
@@ -299,6 +300,7 @@ void fromJson(const json& j, RunOptions& o) {
   m.at("icp_max_distance").get_to(mo.icp_max_distance);
   m.at("icp_iterations").get_to(mo.icp_iterations);
   m.at("raycast_depth_hint").get_to(mo.raycast_depth_hint);
+  m.at("photometric_weight").get_to(mo.photometric_weight);
   m.at("render_views").get_to(mo.render_views);
   m.at("write_mesh").get_to(mo.write_mesh);
   const json& l = t.at("landmarks");

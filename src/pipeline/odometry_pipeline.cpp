@@ -111,9 +111,19 @@ RunSummary runOdometry(const RunOptions& options) {
                          {"cx", sensor.camera.cx},
                          {"cy", sensor.camera.cy},
                          {"undistorted", undistort},
-                         {"depth_scale", sensor.depth.scale}}}};
+                         {"depth_scale", sensor.depth.scale},
+                         {"colour_registered", sensor.colour_registered}}}};
 
-  std::unique_ptr<Tracker> tracker = makeTracker(options.tracker, sensor.camera);
+  TrackerConfig tracker_config = options.tracker;
+  if (!sensor.colour_registered && tracker_config.mapping.photometric_weight > 0.0f) {
+    // Colour from another, uncalibrated camera (7-Scenes): an intensity residual would pull the pose towards
+    // the colour camera's misalignment.
+    spdlog::warn("the colour images are not registered to depth (colour_registered: false): the tracker's "
+                 "photometric term (tracker.mapping.photometric_weight) is off");
+    tracker_config.mapping.photometric_weight = 0.0f;
+    report["photometric_term"] = "off: colour not registered to depth";
+  }
+  std::unique_ptr<Tracker> tracker = makeTracker(tracker_config, sensor.camera);
   // The map outputs come from the frame-to-model tracker itself, whatever wraps it below.
   const auto* mapper = dynamic_cast<const FrameToModelTracker*>(tracker.get());
   MaskingTracker* masking = nullptr;  // moving people/objects masked out of tracking (seed 003 Sect. III-E)

@@ -1,5 +1,6 @@
 #include "rgbdslam/preprocess/frame_pyramid.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "rgbdslam/core/error.h"
@@ -136,6 +137,27 @@ FramePyramid buildFramePyramid(const DepthImage& depth, const PinholeCamera& cam
     level.normals = computeNormalMap(level.vertices, options.max_depth_jump * float(1 << l));
   }
   return pyramid;
+}
+
+void addIntensityPyramid(FramePyramid& pyramid, const GreyImage& grey) {
+  if (pyramid.levels.empty()) return;
+  const DepthImage& d0 = pyramid.levels[0].depth;
+  if (grey.width() != d0.width() || grey.height() != d0.height())
+    fail("intensity image is {}x{} but pyramid level 0 is {}x{}", grey.width(), grey.height(), d0.width(), d0.height());
+  pyramid.levels[0].intensity = grey;
+  for (std::size_t l = 1; l < pyramid.levels.size(); ++l) {
+    const GreyImage& fine = pyramid.levels[l - 1].intensity;
+    const int w = pyramid.levels[l].depth.width(), h = pyramid.levels[l].depth.height();
+    GreyImage coarse(w, h, 0.0f);
+    parallelFor(0, h, [&](int v) {
+      for (int u = 0; u < w; ++u) {
+        const int x = std::min(2 * u, fine.width() - 1), y = std::min(2 * v, fine.height() - 1);
+        const int x1 = std::min(x + 1, fine.width() - 1), y1 = std::min(y + 1, fine.height() - 1);
+        coarse(u, v) = 0.25f * (fine(x, y) + fine(x1, y) + fine(x, y1) + fine(x1, y1));
+      }
+    });
+    pyramid.levels[l].intensity = std::move(coarse);
+  }
 }
 
 }  // namespace rgbdslam

@@ -15,7 +15,7 @@ class FrameToModelTracker final : public Tracker {
  public:
   FrameToModelTracker(const TrackerConfig& config, const PinholeCamera& camera);
   std::string name() const override { return config_.name; }
-  bool usesColour() const override { return config_.mapping.volume.integrate_colour; }
+  bool usesColour() const override { return config_.mapping.volume.integrate_colour || photometric(); }
   TrackingResult track(const RgbdFrame& frame) override;
   /// Recovery (recovery.h) found `frame`'s pose: fuse it there and predict the model from it.
   bool relocalise(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) override;
@@ -32,6 +32,7 @@ class FrameToModelTracker final : public Tracker {
 
  private:
   void predictModel(const Eigen::Isometry3d& T_world_cam, const DepthImage& fused_depth);
+  bool photometric() const { return config_.icp.photometric_weight > 0.0f; }
 
   TrackerConfig config_;
   PinholeCamera camera_;        ///< of the input frames (ideal pinhole)

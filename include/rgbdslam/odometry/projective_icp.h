@@ -23,6 +23,14 @@ struct ProjectiveIcpOptions {
   float huber_delta = 0.01f;              ///< Huber kernel width in metres (0 = plain least squares)
   float depth_weight_power = 2.0f;        ///< weight each pair by z^-power of its target depth (0 = off)
   int finest_level_stride = 2;            ///< use every n-th row/column at level 0 (1 = all pixels)
+  /// Weight lambda of the photometric term (m^2 per squared intensity unit, intensity in [0, 1]): the cost is
+  /// sum w r_geo^2 + lambda sum w_c r_photo^2 over the geometric pairs. Used only where both pyramids carry
+  /// intensity (addIntensityPyramid); 0 = geometry only.
+  float photometric_weight = 0.0f;
+  float photometric_huber = 0.05f;        ///< Huber width of the photometric residual (intensity units)
+  /// The photometric term is used on this many of the finest levels. Intensity gradients see only a pixel or two
+  /// around the solution: on coarse levels, before geometry has converged, they pull large motions astray.
+  int photometric_levels = 2;
 };
 
 struct IcpResult {
@@ -45,6 +53,14 @@ inline Eigen::Matrix<float, 1, 6> pointToPlaneJacobian(const Eigen::Vector3f& q,
   J << n.x(), n.y(), n.z(), qxn.x(), qxn.y(), qxn.z();  // element-wise: GCC 12 mis-warns on block copies
   return J;
 }
+
+/// Photometric residual of a source point q (already in the target camera) with intensity `source_intensity`:
+/// r = I_target(pi(q)) - source_intensity, I_target bilinear between pixel centres, and its Jacobian row
+/// d r / d delta for q -> exp(delta) q (twist (rho, phi)): grad I . d pi / d q . [I | -[q]x] (Whelan et al.'s
+/// RGB-D odometry term on the model prediction). False where the cell leaves the image or a corner has no
+/// model point (target.depth == 0).
+bool photometricResidual(const PyramidLevel& target, const Eigen::Vector3f& q, float source_intensity, float& r,
+                         float J[6]);
 
 /// Aligns `source` onto `target` (both pyramids with the same number of levels or more than iterations has).
 /// T_target_source_init is the starting guess (e.g. the constant-velocity prediction).

@@ -51,6 +51,7 @@ struct PyramidLevel {
   DepthImage depth;
   VertexMap vertices;
   NormalMap normals;
+  GreyImage intensity;  ///< luma in [0, 1] for a photometric term; empty unless addIntensityPyramid() filled it
 };
 
 struct FramePyramid {
@@ -59,5 +60,9 @@ struct FramePyramid {
 
 /// Builds the pyramid from a depth image in metres (0 = invalid) and its ideal camera.
 FramePyramid buildFramePyramid(const DepthImage& depth, const PinholeCamera& camera, const PyramidOptions& options);
+
+/// Fills every level's `intensity`: level 0 is `grey` (the size of level 0), each coarser level the 2x2 mean
+/// of the finer one. Throws Error for a size mismatch.
+void addIntensityPyramid(FramePyramid& pyramid, const GreyImage& grey);
 
 }  // namespace rgbdslam
