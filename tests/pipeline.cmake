@@ -4,3 +4,6 @@ rgbdslam_add_test(test_pipeline
 rgbdslam_add_test(test_pipeline_moving
   SOURCES test_pipeline_moving.cpp
   DEPS rgbdslam::pipeline)
+rgbdslam_add_test(test_pipeline_synthetic
+  SOURCES test_pipeline_synthetic.cpp
+  DEPS rgbdslam::pipeline)

@@ -19,6 +19,7 @@ struct RunFlags {
   bool skip_bad_frames = false, quiet = false, no_undistort = false, print_config = false, list_trackers = false;
   bool no_backend = false, sync = false;
   bool mask_moving = false;
+  bool synthetic_write = false;
 };
 
 std::string readFile(const std::string& path) {
@@ -40,6 +41,7 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
   if (cmd.count("--max-frames")) options.max_frames = flags.max_frames;
   if (cmd.count("--synthetic-frames")) options.synthetic_frames = flags.synthetic_frames;
   if (cmd.count("--synthetic-noise")) options.synthetic_noise = flags.noise;
+  if (flags.synthetic_write) options.synthetic_write = true;
   if (flags.skip_bad_frames) options.skip_bad_frames = true;
   if (flags.quiet) options.quiet = true;
   if (flags.no_undistort) options.undistort = false;
@@ -83,6 +85,8 @@ void registerRunCommand(CLI::App& root) {
   cmd->add_option("--max-frames", flags->max_frames, "Process at most N frames (0 = all)");
   cmd->add_option("--synthetic-frames", flags->synthetic_frames, "Frames to generate for a synthetic dataset (100)");
   cmd->add_option("--synthetic-noise", flags->noise, "none | kinect, for a synthetic dataset (kinect)");
+  cmd->add_flag("--synthetic-write", flags->synthetic_write,
+                "Write the synthetic sequence to OUT/dataset (TUM layout) and read it back, instead of rendering on the fly");
   cmd->add_flag("--skip-bad-frames", flags->skip_bad_frames, "Log and skip unreadable frames instead of failing");
   cmd->add_flag("--quiet", flags->quiet, "No progress output");
   cmd->add_flag("--no-undistort", flags->no_undistort, "Use images as they are even if the camera has distortion");

@@ -145,7 +145,7 @@ json toJson(const RunOptions& o) {
       {"quiet", o.quiet},
       {"undistort", o.undistort},
       {"rpe_delta", o.rpe_delta},
-      {"synthetic", {{"frames", o.synthetic_frames}, {"noise", o.synthetic_noise}}},
+      {"synthetic", {{"frames", o.synthetic_frames}, {"noise", o.synthetic_noise}, {"write", o.synthetic_write}}},
       {"backend", backendConfigToJson(o.backend)},
       {"tracker",
        {{"name", t.name},
@@ -240,6 +240,7 @@ void fromJson(const json& j, RunOptions& o) {
   j.at("rpe_delta").get_to(o.rpe_delta);
   j.at("synthetic").at("frames").get_to(o.synthetic_frames);
   j.at("synthetic").at("noise").get_to(o.synthetic_noise);
+  j.at("synthetic").at("write").get_to(o.synthetic_write);
   backendConfigFromJson(j.at("backend"), o.backend);
   const json& t = j.at("tracker");
   t.at("name").get_to(o.tracker.name);

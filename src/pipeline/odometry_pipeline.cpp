@@ -16,10 +16,12 @@
 #include "rgbdslam/eval/metrics.h"
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/io/file_io.h"
+#include "rgbdslam/io/frame_source.h"
 #include "rgbdslam/pipeline/slam_backend_runner.h"
 #include "rgbdslam/odometry/recovery.h"
 #include "rgbdslam/odometry/masking_tracker.h"
 #include "rgbdslam/synth/generator.h"
+#include "rgbdslam/synth/synthetic_source.h"
 #include "map_outputs.h"
 
 namespace fs = std::filesystem;
@@ -53,29 +55,34 @@ nlohmann::json versions() {
           {"tbb", fmt::format("{}.{}", TBB_VERSION_MAJOR, TBB_VERSION_MINOR)}};
 }
 
-/// "synthetic[:scene[:trajectory]]" -> a generated sequence in out/dataset; anything else is a folder.
-std::string prepareDataset(const RunOptions& options, nlohmann::json& report) {
-  const std::string& spec = options.dataset;
-  if (spec != "synthetic" && spec.rfind("synthetic:", 0) != 0) return spec;
+/// "synthetic[:scene[:trajectory]]" -> frames rendered on the fly (with synthetic_write: first written to
+/// out/dataset as a TUM folder, which is then read back); anything else is a TUM-layout folder.
+std::unique_ptr<FrameSource> openFrameSource(const RunOptions& options, nlohmann::json& report) {
+  DatasetOptions dataset_options;
+  dataset_options.camera = options.camera;
+  dataset_options.skip_bad_frames = options.skip_bad_frames;
+  if (!synth::isSyntheticSpec(options.dataset)) return std::make_unique<TumFrameSource>(options.dataset, dataset_options);
   synth::SynthOptions so;
   so.frames = options.synthetic_frames;
   so.noise = options.synthetic_noise;
-  std::vector<std::string> parts;
-  for (std::size_t start = 0, end; start <= spec.size(); start = end + 1) {
-    end = spec.find(':', start);
-    if (end == std::string::npos) end = spec.size();
-    parts.push_back(spec.substr(start, end - start));
-  }
-  if (parts.size() > 1 && !parts[1].empty()) so.scene = parts[1];
-  if (parts.size() > 2 && !parts[2].empty()) so.trajectory = parts[2];
-  if (parts.size() > 3) fail("dataset '{}': expected synthetic[:scene[:trajectory]]", spec);
-  const std::string folder = (fs::path(options.out) / "dataset").string();
-  spdlog::info("generating synthetic sequence: scene {}, trajectory {}, {} frames, noise {} -> {}", so.scene,
-               so.trajectory, so.frames, so.noise, folder);
-  synth::writeSequence(so, folder);
+  so = synth::parseSyntheticSpec(options.dataset, so);
   report["synthetic"] = {{"scene", so.scene}, {"trajectory", so.trajectory}, {"frames", so.frames},
-                         {"noise", so.noise}, {"seed", so.seed}};
-  return folder;
+                         {"noise", so.noise}, {"seed", so.seed}, {"written", options.synthetic_write}};
+  if (options.synthetic_write) {
+    const std::string folder = (fs::path(options.out) / "dataset").string();
+    spdlog::info("generating synthetic sequence: scene {}, trajectory {}, {} frames, noise {} -> {}", so.scene,
+                 so.trajectory, so.frames, so.noise, folder);
+    synth::writeSequence(so, folder);
+    return std::make_unique<TumFrameSource>(folder, dataset_options);
+  }
+  synth::SyntheticSourceOptions source_options;
+  if (!options.camera.empty()) {
+    source_options.camera = resolveCamera(options.camera);
+    source_options.camera_source = "--camera " + options.camera;
+  }
+  spdlog::info("synthetic sequence rendered on the fly: scene {}, trajectory {}, {} frames, noise {}", so.scene,
+               so.trajectory, so.frames, so.noise);
+  return std::make_unique<synth::SyntheticFrameSource>(so, source_options);
 }
 
 }  // namespace
@@ -91,11 +98,9 @@ RunSummary runOdometry(const RunOptions& options) {
   fs::create_directories(options.out, ec);
   if (ec) fail("cannot create output folder {}: {}", options.out, ec.message());
 
-  const std::string folder = prepareDataset(options, report);
-  DatasetOptions dataset_options;
-  dataset_options.camera = options.camera;
-  dataset_options.skip_bad_frames = options.skip_bad_frames;
-  const TumDataset dataset(folder, dataset_options);
+  const std::unique_ptr<FrameSource> source = openFrameSource(options, report);
+  const FrameSource& dataset = *source;
+  const std::string& folder = dataset.name();
   const SensorConfig& sensor = dataset.sensor();
   const bool undistort = options.undistort && !sensor.camera.distortion.isZero();
   const UndistortMap undistort_map = undistort ? makeUndistortMap(sensor.camera) : UndistortMap{};

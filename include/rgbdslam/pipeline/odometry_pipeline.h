@@ -20,6 +20,7 @@ struct RunOptions {
   int max_frames = 0;                  ///< 0 = all
   int synthetic_frames = 100;          ///< frames generated for a synthetic dataset
   std::string synthetic_noise = "kinect";  ///< none | kinect, for a synthetic dataset
+  bool synthetic_write = false;        ///< write the synthetic sequence to out/dataset and read it back (else render on the fly)
   bool skip_bad_frames = false;        ///< log and skip unreadable frames instead of failing
   bool quiet = false;                  ///< no progress line
   bool undistort = true;               ///< undistort depth and colour when the camera has distortion

@@ -1,0 +1,68 @@
+// `rgbdslam run --dataset synthetic:...`: frames rendered on the fly give the run that the sequence written to
+// OUT/dataset and read back gives (synthetic_write), without writing any image.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "rgbdslam/pipeline/odometry_pipeline.h"
+#include "test_util.h"
+
+namespace rgbdslam {
+namespace {
+
+namespace fs = std::filesystem;
+
+nlohmann::json readJson(const fs::path& path) {
+  std::ifstream f(path);
+  return nlohmann::json::parse(f);
+}
+
+RunOptions shortRun(const fs::path& out, bool write) {
+  RunOptions o;
+  o.dataset = "synthetic:room:handheld";
+  o.synthetic_frames = 6;
+  o.synthetic_noise = "kinect";
+  o.synthetic_write = write;
+  o.backend.enabled = false;
+  o.out = out.string();
+  o.quiet = true;
+  return o;
+}
+
+TEST(PipelineSynthetic, OnTheFlyEqualsTheWrittenSequence) {
+  const fs::path base = test::tempDir();
+  const RunSummary memory = runOdometry(shortRun(base / "memory", false));
+  EXPECT_FALSE(fs::exists(base / "memory" / "dataset"));  // nothing written
+  const RunSummary disk = runOdometry(shortRun(base / "disk", true));
+  EXPECT_TRUE(fs::is_regular_file(base / "disk" / "dataset" / "associations.txt"));
+
+  ASSERT_EQ(memory.frames, 6u);
+  ASSERT_EQ(disk.frames, 6u);
+  EXPECT_EQ(memory.tracking_failures, 0u);
+  for (std::size_t k = 0; k < memory.trajectory.size(); ++k) {
+    EXPECT_EQ(memory.trajectory[k].timestamp, disk.trajectory[k].timestamp);
+    EXPECT_TRUE(memory.trajectory[k].T_world_cam.isApprox(disk.trajectory[k].T_world_cam, 1e-9)) << k;
+  }
+  ASSERT_TRUE(memory.ate_rmse && disk.ate_rmse);
+  EXPECT_NEAR(*memory.ate_rmse, *disk.ate_rmse, 1e-7);
+  EXPECT_LT(*memory.ate_rmse, 0.01);  // the room tracks to millimetres over 6 frames
+
+  const nlohmann::json report = readJson(base / "memory" / "run.json");
+  EXPECT_EQ(report.at("dataset").at("folder"), "synthetic:room:handheld");
+  EXPECT_EQ(report.at("dataset").at("camera_source"), "synthetic generator");
+  EXPECT_EQ(report.at("synthetic").at("written"), false);
+  EXPECT_EQ(readJson(base / "disk" / "run.json").at("synthetic").at("written"), true);
+}
+
+TEST(PipelineSynthetic, WriteKeyInTheConfiguration) {
+  RunOptions o;
+  EXPECT_FALSE(o.synthetic_write);
+  applyYamlConfig("synthetic:\n  write: true\n", "test.yaml", o);
+  EXPECT_TRUE(o.synthetic_write);
+  EXPECT_NE(configToYaml(o).find("write: true"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace rgbdslam
