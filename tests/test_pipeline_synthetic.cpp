@@ -6,6 +6,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "rgbdslam/io/trajectory.h"
 #include "rgbdslam/pipeline/odometry_pipeline.h"
 #include "test_util.h"
 
@@ -54,6 +55,20 @@ TEST(PipelineSynthetic, OnTheFlyEqualsTheWrittenSequence) {
   EXPECT_EQ(report.at("dataset").at("camera_source"), "synthetic generator");
   EXPECT_EQ(report.at("synthetic").at("written"), false);
   EXPECT_EQ(readJson(base / "disk" / "run.json").at("synthetic").at("written"), true);
+  // Rendered in memory, the exact ground truth is written next to the trajectory (the disk run has its own).
+  EXPECT_TRUE(fs::is_regular_file(base / "memory" / "groundtruth.txt"));
+  EXPECT_EQ(report.at("outputs").at("groundtruth"), (base / "memory" / "groundtruth.txt").string());
+  EXPECT_EQ(readTumTrajectory((base / "memory" / "groundtruth.txt").string()).size(), 6u);
+
+  // The memory report: whole-process peak RSS at the end and after the frames, and a final sample.
+  const nlohmann::json& mem = report.at("memory");
+  EXPECT_GT(mem.at("peak_rss_mb_frames").get<double>(), 0.0);
+  EXPECT_GE(mem.at("peak_rss_mb").get<double>(), mem.at("peak_rss_mb_frames").get<double>());
+  ASSERT_EQ(mem.at("samples").size(), 1u);  // every 250 frames and at the last one
+  EXPECT_EQ(mem.at("samples")[0].at("frame"), 6);
+  EXPECT_GT(mem.at("samples")[0].at("map_ram_mb").get<double>(), 0.0);
+  EXPECT_NEAR(mem.at("samples")[0].at("map_ram_mb").get<double>(), report.at("map").at("voxel_ram_mb").get<double>(),
+              1e-9);
 }
 
 TEST(PipelineSynthetic, WriteKeyInTheConfiguration) {

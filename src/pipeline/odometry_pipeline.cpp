@@ -5,6 +5,8 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <cstring>
+#include <malloc.h>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -38,13 +40,27 @@ double mean(const std::vector<double>& v) {
   return v.empty() ? 0.0 : s / v.size();
 }
 
-/// Peak resident set size of this process in MiB (Linux /proc), 0 when unavailable.
-double peakRssMb() {
+/// A /proc/self/status field in MiB (Linux), 0 when unavailable.
+double procStatusMb(const char* field) {
   std::ifstream status("/proc/self/status");
   std::string line;
+  const std::size_t n = std::strlen(field);
   while (std::getline(status, line))
-    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+    if (line.compare(0, n, field) == 0) return std::stod(line.substr(n)) / 1024.0;
   return 0.0;
+}
+/// Peak resident set size of this process in MiB.
+double peakRssMb() { return procStatusMb("VmHWM:"); }
+/// Current resident set size of this process in MiB.
+double rssMb() { return procStatusMb("VmRSS:"); }
+/// Bytes malloc has handed out and not had back, in MiB (glibc): RSS above it is allocator slack.
+double heapInUseMb() {
+#if defined(__GLIBC__) && (__GLIBC__ > 2 || (__GLIBC__ == 2 && __GLIBC_MINOR__ >= 33))
+  const struct mallinfo2 info = mallinfo2();
+  return double(info.uordblks + info.hblkhd) / 1048576.0;
+#else
+  return 0.0;
+#endif
 }
 
 nlohmann::json versions() {
@@ -139,6 +155,8 @@ RunSummary runOdometry(const RunOptions& options) {
   std::vector<double> frame_ms;
   nlohmann::json skipped = nlohmann::json::array(), failures = nlohmann::json::array();
   nlohmann::json recovered = nlohmann::json::array();
+  nlohmann::json rss_samples = nlohmann::json::array();
+  constexpr std::size_t kRssSampleFrames = 250;
   const std::string trajectory_path = (fs::path(options.out) / "trajectory.txt").string();
   const std::string header = fmt::format("rgbdslam {} tracker {} on {}", RGBDSLAM_VERSION_STRING, tracker->name(),
                                          folder);
@@ -181,6 +199,11 @@ RunSummary runOdometry(const RunOptions& options) {
       }
       summary.trajectory.push_back({frame.timestamp, r.T_world_cam});
       backend.addFrame(frame, r.T_world_cam, frame_ms.back());
+      if ((i + 1) % kRssSampleFrames == 0 || i + 1 == n) {  // where the memory goes over a long run
+        nlohmann::json sample = {{"frame", i + 1}, {"rss_mb", rssMb()}, {"heap_in_use_mb", heapInUseMb()}};
+        if (mapper) sample["map_ram_mb"] = mapper->volume().stats().ram_bytes / 1048576.0;
+        rss_samples.push_back(sample);
+      }
       if (!options.quiet && (progress_timer.elapsedMs() > 2000.0 || i + 1 == n)) {
         progress_timer.reset();
         const double fps = (i + 1) / (wall.elapsedMs() / 1000.0);
@@ -191,6 +214,7 @@ RunSummary runOdometry(const RunOptions& options) {
     error = e.what();
   }
   summary.frames = summary.trajectory.size();
+  const double peak_rss_frames_mb = peakRssMb();  // before the back-end's finish and the map outputs
   if (error.empty() && backend.finish(summary.trajectory, dataset.groundTruth(), options.rpe_delta, report))
     report["outputs"]["backend"] = report["backend"]["outputs"];
   if (!summary.trajectory.empty()) writeTumTrajectory(trajectory_path, summary.trajectory, header);
@@ -207,10 +231,22 @@ RunSummary runOdometry(const RunOptions& options) {
                       {"wall_s", wall.elapsedMs() / 1000.0},
                       {"note", "per-frame time excludes reading images from disk (stage 'io')"},
                       {"stages", stages}};
-  report["memory"] = {{"peak_rss_mb", peakRssMb()}};
   report["outputs"] = {{"trajectory", trajectory_path}};
+  if (synth::isSyntheticSpec(options.dataset) && !options.synthetic_write && dataset.groundTruth()) {
+    // Rendered in memory: the exact ground truth goes next to the trajectory, for `rgbdslam eval`.
+    const std::string groundtruth_path = (fs::path(options.out) / "groundtruth.txt").string();
+    writeTumTrajectory(groundtruth_path, *dataset.groundTruth(), "ground truth of " + folder);
+    report["outputs"]["groundtruth"] = groundtruth_path;
+  }
   if (mapper && error.empty())
     writeMapOutputs(*mapper, options.tracker.mapping, summary.trajectory, sensor.camera, options.out, report);
+  // Whole process (images, tracker, map, back-end, outputs); the map's own RAM is in report["map"].
+  report["memory"] = {{"peak_rss_mb", peakRssMb()},
+                      {"peak_rss_mb_frames", peak_rss_frames_mb},
+                      {"samples", rss_samples},
+                      {"note", "peak_rss_mb: whole process, mesh and back-end outputs included; peak_rss_mb_frames: "
+                               "at the end of the frame loop; samples: current RSS, malloc's bytes in use and the TSDF's RAM "
+                               "every 250 frames"}};
   if (masking) {
     const std::string targets_path = (fs::path(options.out) / "targets.txt").string();
     writeTargets(targets_path, masking->targets().history(), header);
