@@ -2,7 +2,9 @@
 #include <gtest/gtest.h>
 
 #include <random>
+#include <utility>
 
+#include "rgbdslam/preprocess/colour.h"
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/preprocess/frame_pyramid.h"
 #include "scene_fixture.h"
@@ -89,4 +91,23 @@ TEST(Pyramid, VerticesAndNormalsOfATiltedPlane) {
 TEST(Pyramid, RejectsMismatchedCamera) {
   const PinholeCamera cam = test::testCamera();
   EXPECT_THROW(buildFramePyramid(DepthImage(100, 100, 1.0f), cam, {}), Error);
+}
+
+// The separable 3x3 mean against its definition: the mean of the window's pixels inside the image.
+TEST(Colour, BoxBlur3MatchesTheWindowMean) {
+  for (const auto& [w, h] : {std::pair{7, 5}, std::pair{1, 4}, std::pair{3, 1}, std::pair{2, 2}}) {
+    GreyImage grey(w, h);
+    for (int v = 0; v < h; ++v)
+      for (int u = 0; u < w; ++u) grey(u, v) = float((u * 37 + v * 11) % 17) / 16.0f;
+    const GreyImage blurred = boxBlur3(grey);
+    for (int v = 0; v < h; ++v)
+      for (int u = 0; u < w; ++u) {
+        double sum = 0.0;
+        int count = 0;
+        for (int y = v - 1; y <= v + 1; ++y)
+          for (int x = u - 1; x <= u + 1; ++x)
+            if (x >= 0 && y >= 0 && x < w && y < h) sum += grey(x, y), ++count;
+        EXPECT_NEAR(blurred(u, v), sum / count, 1e-6) << w << "x" << h << " at " << u << "," << v;
+      }
+  }
 }

@@ -1,6 +1,7 @@
 #include "rgbdslam/preprocess/colour.h"
 
 #include <algorithm>
+#include <vector>
 
 #include "rgbdslam/core/parallel.h"
 
@@ -33,15 +34,25 @@ GreyImage greyImage(const ColourImage& colour) {
 GreyImage boxBlur3(const GreyImage& grey) {
   const int w = grey.width(), h = grey.height();
   GreyImage out(w, h);
+  if (w == 0 || h == 0) return out;
+  // Separable: a vertical 3-sum per column, then a horizontal 3-sum, divided by the window's pixel count.
   parallelFor(0, h, [&](int v) {
     const int y0 = std::max(0, v - 1), y1 = std::min(h - 1, v + 1);
-    for (int u = 0; u < w; ++u) {
-      const int x0 = std::max(0, u - 1), x1 = std::min(w - 1, u + 1);
-      float sum = 0.0f;
-      for (int y = y0; y <= y1; ++y)
-        for (int x = x0; x <= x1; ++x) sum += grey(x, y);
-      out(u, v) = sum / float((y1 - y0 + 1) * (x1 - x0 + 1));
+    const float rows = float(y1 - y0 + 1);
+    std::vector<float> column(std::size_t(w), 0.0f);
+    for (int y = y0; y <= y1; ++y) {
+      const float* in = grey.row(y);
+      for (int u = 0; u < w; ++u) column[u] += in[u];
     }
+    float* o = out.row(v);
+    if (w == 1) {
+      o[0] = column[0] / rows;
+      return;
+    }
+    o[0] = (column[0] + column[1]) / (2.0f * rows);
+    const float inv = 1.0f / (3.0f * rows);
+    for (int u = 1; u + 1 < w; ++u) o[u] = (column[u - 1] + column[u] + column[u + 1]) * inv;
+    o[w - 1] = (column[w - 2] + column[w - 1]) / (2.0f * rows);
   });
   return out;
 }
