@@ -20,28 +20,10 @@ void TsdfSubmapModel::integrate(const RgbdFrame& frame, const Eigen::Isometry3d&
   volume_->integrate(depth, colour ? frame.colour : ColourImage{}, camera_, T_submap_cam);
 }
 
-namespace {
-
-/// TsdfVolume::extractPointCloud() from an extracted mesh: its vertices, colours and area-weighted normals.
-PointCloud meshVertices(const TriangleMesh& mesh) {
-  PointCloud cloud;
-  cloud.points = mesh.vertices;
-  cloud.colours = mesh.colours;
-  cloud.normals.assign(mesh.vertices.size(), Eigen::Vector3f::Zero());
-  for (const auto& t : mesh.triangles) {
-    const Eigen::Vector3f n = (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]);
-    for (int k = 0; k < 3; ++k) cloud.normals[t[k]] += n;
-  }
-  for (auto& n : cloud.normals)
-    if (n.squaredNorm() > 0.0f) n.normalize();
-  return cloud;
-}
-
-}  // namespace
 
 void TsdfSubmapModel::appendCloud(const Eigen::Isometry3d& T_world_submap, PointCloud& out) const {
   TriangleMesh mesh = volume_->extractMesh();
-  const PointCloud local = meshVertices(mesh);
+  const PointCloud local = meshVertexCloud(mesh);
   if (closed_) {
     // The volume no longer changes: the next appendMesh can reuse this extraction.
     const std::lock_guard lock(cache_mutex_);

@@ -3,6 +3,8 @@
 // the reader accepts any scalar types for those properties and skips other elements and properties.
 #include "rgbdslam/io/ply.h"
 
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <bit>
 #include <charconv>
@@ -252,6 +254,21 @@ PlyData readPly(const std::string& path) {
 }
 
 }  // namespace
+
+PointCloud meshVertexCloud(const TriangleMesh& mesh) {
+  PointCloud cloud;
+  cloud.points = mesh.vertices;
+  cloud.colours = mesh.colours;
+  cloud.normals.assign(mesh.vertices.size(), Eigen::Vector3f::Zero());
+  for (const auto& t : mesh.triangles) {
+    // Unnormalised cross product: each triangle contributes in proportion to its area.
+    const Eigen::Vector3f n = (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]);
+    for (int k = 0; k < 3; ++k) cloud.normals[t[k]] += n;
+  }
+  for (auto& n : cloud.normals)
+    if (n.squaredNorm() > 0.0f) n.normalize();
+  return cloud;
+}
 
 void writePly(const std::string& path, const PointCloud& cloud) {
   const std::size_t n = cloud.points.size();

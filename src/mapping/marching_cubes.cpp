@@ -214,20 +214,6 @@ TriangleMesh TsdfVolume::extractMesh() const {
   return out;
 }
 
-PointCloud TsdfVolume::extractPointCloud() const {
-  const TriangleMesh mesh = extractMesh();
-  PointCloud cloud;
-  cloud.points = mesh.vertices;
-  cloud.colours = mesh.colours;
-  cloud.normals.assign(mesh.vertices.size(), Eigen::Vector3f::Zero());
-  for (const auto& t : mesh.triangles) {
-    // Unnormalised cross product: each triangle contributes in proportion to its area.
-    const Eigen::Vector3f n = (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]);
-    for (int k = 0; k < 3; ++k) cloud.normals[t[k]] += n;
-  }
-  for (auto& n : cloud.normals)
-    if (n.squaredNorm() > 0.0f) n.normalize();
-  return cloud;
-}
+PointCloud TsdfVolume::extractPointCloud() const { return meshVertexCloud(extractMesh()); }
 
 }  // namespace rgbdslam

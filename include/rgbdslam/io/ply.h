@@ -21,6 +21,9 @@ struct TriangleMesh {
   std::vector<std::array<int, 3>> triangles;
 };
 
+/// The mesh's vertices as a cloud, with their colours and area-weighted vertex normals.
+PointCloud meshVertexCloud(const TriangleMesh& mesh);
+
 /// Both write atomically (temporary file + rename) and throw Error naming the file on failure.
 void writePly(const std::string& path, const PointCloud& cloud);
 void writePly(const std::string& path, const TriangleMesh& mesh);
