@@ -50,17 +50,12 @@ struct RowSums {
   float r2 = 0.0f;
   int count = 0;
   void add(const float J[6], float r, float w) {
-    int k = 0;
-    for (int i = 0; i < 6; ++i) {
-      const float wJi = w * J[i];
-      for (int j = i; j < 6; ++j) JtJ[k++] += wJi * J[j];
-      Jtr[i] += wJi * r;
-    }
+    addPhotometric(J, r, w);
     r2 += w * r * r;
     ++count;
   }
-  /// A photometric row: into the normal equations only (count and r2 stay geometric: the inlier ratio and the
-  /// residual-based sigma of the information matrix keep their meaning).
+  /// A row into the normal equations only. Photometric rows go here: count and r2 stay geometric, so the inlier
+  /// ratio and the residual-based sigma of the information matrix keep their meaning.
   void addPhotometric(const float J[6], float r, float w) {
     int k = 0;
     for (int i = 0; i < 6; ++i) {
