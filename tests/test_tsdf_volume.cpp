@@ -193,6 +193,31 @@ TEST(TsdfVolume, RaycastOfIntegratedSyntheticFramesReproducesTheirDepth) {
     EXPECT_GT(double(close), 0.99 * double(both));
     EXPECT_LT(double(far), 0.002 * double(both));
   }
+
+  // A hole in the hint: rays whose whole range tile (8 px) lies in it are not cast, rays in tiles the hole only
+  // partly covers start from the tile's nearest hint and still meet the surface.
+  {
+    DepthImage holed = f.depth;
+    const int u0 = 200, v0 = 160, side = 64;  // tile-aligned: tiles 25..32 x 20..27 are wholly empty
+    for (int v = v0; v < v0 + side; ++v)
+      for (int u = u0 - 3; u < u0 + side; ++u) holed(u, v) = 0.0f;  // 3 px into the tiles left of it
+    RaycastOptions hinted = ro;
+    hinted.depth_hint = &holed;
+    const RaycastResult a = volume.raycast(cam, gen.groundTruth()[2].T_world_cam, ro);
+    const RaycastResult b = volume.raycast(cam, gen.groundTruth()[2].T_world_cam, hinted);
+    std::size_t inside_hits = 0, partial = 0, partial_same = 0;
+    for (int v = v0; v < v0 + side; ++v) {
+      for (int u = u0; u < u0 + side; ++u) inside_hits += b.depth(u, v) > 0.0f;
+      for (int u = u0 - 3; u < u0; ++u)
+        if (a.depth(u, v) > 0.0f) {
+          ++partial;
+          partial_same += std::abs(a.depth(u, v) - b.depth(u, v)) < 1e-3f;
+        }
+    }
+    EXPECT_EQ(inside_hits, 0u);
+    ASSERT_GT(partial, 100u);
+    EXPECT_GT(double(partial_same), 0.99 * double(partial));
+  }
 }
 
 TEST(TsdfVolume, SwapOutAndInRoundTripsVoxelsBitForBit) {

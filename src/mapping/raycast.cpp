@@ -114,7 +114,8 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
   const bool want_colour = options.colour;
   const int max_back_steps = int(std::ceil(mu / vs)) + 2;
   // Ray starts from the depth hint: the nearest valid hint depth within each ray's footprint on the hint image;
-  // where the footprint has none (a hole in the frame), the nearest within the ray's range tile; else none.
+  // where the footprint has none (a hole in the frame), the nearest within the ray's range tile; where the tile
+  // has none either, the ray is not cast.
   const DepthImage* hint = options.depth_hint;
   if (hint && hint->empty()) hint = nullptr;
   const float hint_margin = options.hint_margin;
@@ -175,7 +176,8 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       const float block_dz = bs * inv_len, mu_dz = mu * inv_len, voxel_dz = vs * inv_len;
       if (hint_row) {
         const float h = hint_row[u];
-        if (h > 0.0f) z = std::max(z, h - hint_margin * mu_dz);
+        if (h == 0.0f) continue;  // the frame shows nothing near this ray (see RaycastOptions::depth_hint)
+        z = std::max(z, h - hint_margin * mu_dz);
       }
       const Eigen::Vector3f dir_g = R_g * dir;
       const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + dir_g * zz; };
@@ -239,15 +241,19 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       while (!(reader.trilinear(at(a), sa) && sa > 0.0f) && ++tries < 4) a -= voxel_dz;
       if (tries == 4) continue;
       // One false-position step on the bracket (it spans at most a few voxels, where the field is near linear).
+      // The colour comes from that evaluation too: the second estimate moves by a small fraction of a voxel,
+      // well within the colour's own smoothing, and a fourth trilinear read per ray costs ~5 % of the ray cast.
       float zs = a + (b - a) * sa / (sa - sb);
       float ss = 0.0f;
-      if (reader.trilinear(at(zs), ss)) {
+      Eigen::Vector3f c = Eigen::Vector3f::Zero();
+      bool have_colour = false;
+      if (reader.trilinear(at(zs), ss, want_colour ? &c : nullptr)) {
+        have_colour = true;
         if (ss > 0.0f) a = zs, sa = ss;
         else b = zs, sb = ss;
         zs = a + (b - a) * sa / (sa - sb);
       }
-      Eigen::Vector3f c;
-      if (want_colour && !reader.trilinear(at(zs), ss, &c)) c.setZero();
+      if (want_colour && !have_colour && !reader.trilinear(at(zs), ss, &c)) c.setZero();
       drow[u] = zs;
       vrow[u] = dir * zs;
       if (crow) crow[u] = Rgb8{std::uint8_t(std::clamp(c.x() + 0.5f, 0.0f, 255.0f)),

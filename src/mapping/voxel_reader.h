@@ -49,8 +49,16 @@ class VoxelReader {
       for (int i = 0; i < 8; ++i)
         corner[i] = v + (i & 1) + ((i >> 1) & 1) * kBlockSide + ((i >> 2) & 1) * kBlockSide * kBlockSide;
     } else {
-      for (int i = 0; i < 8; ++i)
-        if (!(corner[i] = voxel(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1)))) return false;
+      // The cell straddles block faces: each distinct block (2, 4 or 8 of them) is looked up once. Going corner
+      // by corner through the one-block cache would alternate between blocks and hash every corner.
+      const int cross = int((x0 & 7) == 7) | int((y0 & 7) == 7) << 1 | int((z0 & 7) == 7) << 2;
+      const VoxelBlock* blocks[8] = {};
+      for (int i = 0; i < 8; ++i) {
+        const int x = x0 + (i & 1), y = y0 + ((i >> 1) & 1), z = z0 + ((i >> 2) & 1);
+        const VoxelBlock*& b = blocks[i & cross];
+        if (!b && !(b = block(x, y, z))) return false;
+        corner[i] = &b->voxels[VoxelBlock::index(x & 7, y & 7, z & 7)];
+      }
     }
     float s = 0.0f;
     Eigen::Vector3f c = Eigen::Vector3f::Zero();

@@ -66,11 +66,15 @@ struct RaycastOptions {
   float max_depth = 5.0f;
   int range_tile = 8;             ///< pixels per tile of the min/max depth range image (0 = no range image)
   /// Optional depth (m, 0 = invalid, any resolution: sampled at the same relative position) of the frame just
-  /// fused at this pose. A ray whose hint is valid starts `hint_margin` truncation distances before it instead of
-  /// at the range image's near end, skipping the free space that the frame itself has shown empty. A surface
-  /// the model holds further in front than that (not seen by this frame) is not predicted.
+  /// fused at this pose. A ray starts `hint_margin` truncation distances before the nearest valid hint depth in
+  /// its footprint (or, in a hole, in its range tile) instead of at the range image's near end, skipping the
+  /// free space that the frame itself has shown empty. A surface the model holds further in front than that
+  /// (not seen by this frame) is not predicted, and rays whose whole range tile has no valid hint are not cast:
+  /// the frame saw nothing there, and those rays were the longest marches (half of all steps on fr1/rpy).
   const DepthImage* depth_hint = nullptr;
-  float hint_margin = 2.0f;       ///< in units of the truncation distance mu
+  /// In units of the truncation distance mu. The fused band starts mu before the hint, so 1 mu reaches it;
+  /// 2 mu cost one more stride per ray for no change in ATE (docs/mapping.md).
+  float hint_margin = 1.0f;
 };
 
 struct RaycastResult {

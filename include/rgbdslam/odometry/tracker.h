@@ -31,9 +31,9 @@ struct MappingOptions {
   /// Gauss-Newton steps per level against the model, finest first (empty = tracker.icp.iterations). The model
   /// is smooth and the prediction close, so it converges in fewer than frame to frame (docs/mapping.md).
   std::vector<int> icp_iterations{5, 3, 2};
-  bool raycast_depth_hint = true;
+  bool raycast_depth_hint = true;  ///< rays start 1 mu before the depth just fused at that pose (RaycastOptions)
   /// Photometric term against the model's ray-cast colour (ProjectiveIcpOptions::photometric_weight; 0 = off).
-  float photometric_weight = 0.05f;  ///< rays start 2 mu before the depth just fused at that pose (RaycastOptions)
+  float photometric_weight = 0.05f;
   int render_views = 3;            ///< PNG views of the model written by `rgbdslam run` (0 = none)
   bool write_mesh = true;          ///< `rgbdslam run` writes mesh.ply
 };
