@@ -189,7 +189,7 @@ void TsdfVolume::swapOutAll(BlockTier tier) {
     active_ = BlockHashTable();
     host_ = BlockHashTable();
     std::vector<std::int32_t>().swap(frame_blocks_);
-    std::vector<std::vector<BlockCoord>>().swap(ray_blocks_);
+    std::vector<std::vector<RayBlock>>().swap(ray_blocks_);
   }
 }
 
@@ -251,8 +251,13 @@ void TsdfVolume::integrate(const DepthImage& depth, const ColourImage& colour, c
   const int band_samples = int(std::ceil(2.0f * mu * inv_bs * 2.0f)) + 1;
   const float band_step = 2.0f * mu / float(band_samples - 1);
   parallelFor(0, rows, [&](int r) {
-    std::vector<BlockCoord>& out = ray_blocks_[r];
+    std::vector<RayBlock>& out = ray_blocks_[r];
     out.clear();
+    // A row's rays share most of their blocks (~30 distinct of ~1000 samples): a small direct-mapped set of
+    // recent blocks drops most repeats, and the rest are looked up here, in parallel, so that the serial pass
+    // below sees each block about once per row instead of once per sample.
+    std::array<BlockCoord, 64> recent;
+    recent.fill(BlockCoord::Constant(std::numeric_limits<int>::min()));
     const int v = r * stride;
     const float* drow = depth.row(v);
     for (int u = 0; u < w; u += stride) {
@@ -265,23 +270,36 @@ void TsdfVolume::integrate(const DepthImage& depth, const ColourImage& colour, c
       for (int k = 0; k < band_samples; ++k) {
         const Eigen::Vector3f q = (p + dir * (-mu + band_step * float(k))) * inv_bs;
         const BlockCoord b(int(std::floor(q.x())), int(std::floor(q.y())), int(std::floor(q.z())));
-        if (b != last) out.push_back(b);
+        if (b == last) continue;
         last = b;
+        BlockCoord& seen = recent[std::uint32_t(b.x() * 73856093 ^ b.y() * 19349669 ^ b.z() * 83492791) & 63u];
+        if (seen == b) continue;
+        seen = b;
+        out.push_back({b, active_.find(b)});
       }
     }
   });
   frame_blocks_.clear();
+  const auto touch = [&](std::int32_t slot) {
+    if (pool_->last_seen[slot] != frame_) {
+      pool_->last_seen[slot] = frame_;
+      frame_blocks_.push_back(slot);
+    }
+  };
+  // Blocks already active are marked first: an allocation over the memory budget may spill any active block
+  // this frame has not marked yet.
   for (const auto& row : ray_blocks_)
-    for (const BlockCoord& b : row) {
-      std::int32_t slot = active_.find(b);
+    for (const RayBlock& rb : row)
+      if (rb.slot != BlockHashTable::kNotFound) touch(rb.slot);
+  for (const auto& row : ray_blocks_)
+    for (const RayBlock& rb : row) {
+      if (rb.slot != BlockHashTable::kNotFound) continue;
+      std::int32_t slot = active_.find(rb.coord);  // another row may have allocated it just now
       if (slot == BlockHashTable::kNotFound) {
-        slot = activate(b);
+        slot = activate(rb.coord);
         pool_->last_seen[slot] = frame_ - 1;  // marked below, like any block first seen in this frame
       }
-      if (pool_->last_seen[slot] != frame_) {
-        pool_->last_seen[slot] = frame_;
-        frame_blocks_.push_back(slot);
-      }
+      touch(slot);
     }
 
   // 2. Integration (KinectFusion Eq. 9-13): projective signed distance eta = depth - z of each voxel of the

@@ -156,7 +156,11 @@ class TsdfVolume {
   std::unique_ptr<SwapFile> swap_;
   BlockHashTable active_, host_, disk_;
   std::vector<std::int32_t> frame_blocks_;        ///< slots touched by the current frame
-  std::vector<std::vector<BlockCoord>> ray_blocks_;  ///< per-row scratch of the allocation pass
+  struct RayBlock {
+    BlockCoord coord;
+    std::int32_t slot;  ///< in the active table when looked up, or kNotFound
+  };
+  std::vector<std::vector<RayBlock>> ray_blocks_;  ///< per-row scratch of the allocation pass
   std::size_t budget_blocks_ = 0;                  ///< 0 = unlimited
   std::size_t peak_ram_bytes_ = 0;
   std::size_t written_to_disk_ = 0, read_from_disk_ = 0;
