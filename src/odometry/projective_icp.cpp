@@ -103,10 +103,11 @@ NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, con
         const Eigen::Vector3f* vrow = src.vertices.row(v);
         const Eigen::Vector3f* nrow = src.normals.row(v);
         RowSums row_sums;
+        int valid = 0;  // counted locally: a store through `acc` could alias the captured options for the compiler
         for (int u = 0; u < src.vertices.width(); u += stride) {
           const Eigen::Vector3f& p = vrow[u];
           if (!validVertex(p) || !validNormal(nrow[u])) continue;
-          ++acc.valid;
+          ++valid;
           const Eigen::Vector3f q = R * p + t;  // source point in the target camera
           if (q.z() <= 0.0f) continue;
           const float inv_z = 1.0f / q.z();
@@ -132,6 +133,7 @@ NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, con
           }
         }
         acc.eq.addSums(row_sums);
+        acc.valid += valid;
       },
       [](Partial a, const Partial& b) {
         a.eq += b.eq;
