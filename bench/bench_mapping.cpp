@@ -12,6 +12,7 @@
 #include "rgbdslam/odometry/frame_to_model.h"
 #include "rgbdslam/odometry/tracker.h"
 #include "rgbdslam/core/camera.h"
+#include "rgbdslam/preprocess/colour.h"
 
 using namespace rgbdslam;
 
@@ -93,13 +94,16 @@ void BM_IntegrateFrame(benchmark::State& state) {
 }
 BENCHMARK(BM_IntegrateFrame)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-/// The next frame's pyramid against the tracker's model prediction, from the last pose (no motion prior).
+/// The next frame's pyramid (with its luma for the photometric term) against the tracker's model prediction,
+/// from the last pose (no motion prior), with the tracker's ICP options. Arg 0: those options; 1: the frame
+/// levels paired at strides [2, 1, 1] (the in-process baseline before mapping.icp_strides).
 void BM_TrackFrameAgainstModel(benchmark::State& state) {
   REQUIRE_SCENE(state);
   const auto& f2m = dynamic_cast<const FrameToModelTracker&>(*sc.tracker);
-  const FramePyramid current = buildFramePyramid(sc.next.depth, sc.camera, sc.config.pyramid);
-  ProjectiveIcpOptions icp = sc.config.icp;
-  if (sc.config.mapping.icp_max_distance > 0.0f) icp.max_distance = sc.config.mapping.icp_max_distance;
+  FramePyramid current = buildFramePyramid(sc.next.depth, sc.camera, sc.config.pyramid);
+  addIntensityPyramid(current, boxBlur3(greyImage(sc.next.colour)));
+  ProjectiveIcpOptions icp = f2m.icpOptions();
+  if (state.range(0) == 1) icp.level_strides = {2, 1, 1};
   int iterations = 0, runs = 0;
   for (auto _ : state) {
     const IcpResult r = alignProjectivePointToPlane(current, f2m.modelPyramid(), Eigen::Isometry3d::Identity(), icp);
@@ -109,7 +113,7 @@ void BM_TrackFrameAgainstModel(benchmark::State& state) {
   }
   state.counters["iterations"] = double(iterations) / std::max(1, runs);
 }
-BENCHMARK(BM_TrackFrameAgainstModel)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_TrackFrameAgainstModel)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_BuildFramePyramid(benchmark::State& state) {
   REQUIRE_SCENE(state);

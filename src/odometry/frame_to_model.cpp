@@ -21,9 +21,9 @@ FrameToModelTracker::FrameToModelTracker(const TrackerConfig& config, const Pinh
   // to frame (fr1_rpy_100 ATE 0.0457 m at 0.2 m, 0.0443 m at 0.1 m; docs/mapping.md).
   if (config_.mapping.icp_max_distance > 0.0f) config_.icp.max_distance = config_.mapping.icp_max_distance;
   if (!config_.mapping.icp_iterations.empty()) config_.icp.iterations = config_.mapping.icp_iterations;
-  if (config_.mapping.icp_finest_level_stride < 0)
-    fail("tracker.mapping.icp_finest_level_stride must be >= 0 (got {})", config_.mapping.icp_finest_level_stride);
-  if (config_.mapping.icp_finest_level_stride > 0) config_.icp.finest_level_stride = config_.mapping.icp_finest_level_stride;
+  for (const int stride : config_.mapping.icp_strides)
+    if (stride < 1) fail("tracker.mapping.icp_strides must all be >= 1 (got {})", stride);
+  config_.icp.level_strides = config_.mapping.icp_strides;
   if (!(config_.mapping.photometric_weight >= 0.0f))
     fail("tracker.mapping.photometric_weight must be >= 0 (got {})", config_.mapping.photometric_weight);
   config_.icp.photometric_weight = config_.mapping.photometric_weight;

@@ -183,7 +183,9 @@ IcpResult alignProjectivePointToPlane(const FramePyramid& source, const FramePyr
   Eigen::Isometry3d T = T_target_source_init;
   bool any_level_ok = false, degenerate_coarse_level = false;
   for (int level = levels - 1; level >= 0; --level) {
-    const int stride = level == 0 ? std::max(1, options.finest_level_stride) : 1;
+    const int stride = level < int(options.level_strides.size()) ? std::max(1, options.level_strides[level])
+                       : level == 0                              ? std::max(1, options.finest_level_stride)
+                                                                 : 1;
     for (int it = 0; it < options.iterations[level]; ++it) {
       int valid_source = 0;
       const NormalEquations eq =

@@ -196,7 +196,7 @@ json toJson(const RunOptions& o) {
           {"raycast_max_depth", t.mapping.raycast_max_depth},
           {"icp_max_distance", t.mapping.icp_max_distance},
           {"icp_iterations", t.mapping.icp_iterations},
-          {"icp_finest_level_stride", t.mapping.icp_finest_level_stride},
+          {"icp_strides", t.mapping.icp_strides},
           {"raycast_depth_hint", t.mapping.raycast_depth_hint},
           {"photometric_weight", t.mapping.photometric_weight},
           {"render_views", t.mapping.render_views},
@@ -301,7 +301,7 @@ void fromJson(const json& j, RunOptions& o) {
   m.at("raycast_max_depth").get_to(mo.raycast_max_depth);
   m.at("icp_max_distance").get_to(mo.icp_max_distance);
   m.at("icp_iterations").get_to(mo.icp_iterations);
-  m.at("icp_finest_level_stride").get_to(mo.icp_finest_level_stride);
+  m.at("icp_strides").get_to(mo.icp_strides);
   m.at("raycast_depth_hint").get_to(mo.raycast_depth_hint);
   m.at("photometric_weight").get_to(mo.photometric_weight);
   m.at("render_views").get_to(mo.render_views);

@@ -162,6 +162,7 @@ RunSummary runOdometry(const RunOptions& options) {
 
   SlamBackendRunner backend(options, sensor.camera);  // seed 002's back-end (off with --no-backend)
   std::map<std::string, std::vector<double>> stage_ms;
+  std::vector<double> track_integrate_raycast_ms;  ///< per frame, for trackers with a dense map (tsdf)
   std::vector<double> frame_ms;
   nlohmann::json skipped = nlohmann::json::array(), failures = nlohmann::json::array();
   nlohmann::json recovered = nlohmann::json::array();
@@ -196,7 +197,13 @@ RunSummary runOdometry(const RunOptions& options) {
       }
       const TrackingResult r = tracker->track(frame);
       frame_ms.push_back(frame_timer.elapsedMs());
-      for (const auto& [stage, ms] : r.stage_ms) stage_ms[stage].push_back(ms);
+      double mapping_ms = 0.0;
+      int mapping_stages = 0;
+      for (const auto& [stage, ms] : r.stage_ms) {
+        stage_ms[stage].push_back(ms);
+        if (stage == "track" || stage == "integrate" || stage == "raycast") mapping_ms += ms, ++mapping_stages;
+      }
+      if (mapping_stages == 3) track_integrate_raycast_ms.push_back(mapping_ms);
       if (r.recovered) {
         recovered.push_back({{"index", i}, {"timestamp", frame.timestamp}, {"reason", r.message}});
         spdlog::warn("frame {} ({:.6f}): {}", i, frame.timestamp, r.message);
@@ -241,6 +248,9 @@ RunSummary runOdometry(const RunOptions& options) {
                       {"wall_s", wall.elapsedMs() / 1000.0},
                       {"note", "per-frame time excludes reading images from disk (stage 'io')"},
                       {"stages", stages}};
+  // The dense-mapping budget (docs/mapping.md) is the median of each frame's sum, not the sum of the medians.
+  if (!track_integrate_raycast_ms.empty())
+    report["timing"]["median_ms_track_integrate_raycast"] = median(track_integrate_raycast_ms);
   report["outputs"] = {{"trajectory", trajectory_path}};
   if (synth::isSyntheticSpec(options.dataset) && !options.synthetic_write && dataset.groundTruth()) {
     // Rendered in memory: the exact ground truth goes next to the trajectory, for `rgbdslam eval`.

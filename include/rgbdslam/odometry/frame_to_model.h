@@ -27,6 +27,8 @@ class FrameToModelTracker final : public Tracker {
   /// The model prediction as the tracker aligns against it (raycast at modelCamera(), then halvings).
   const FramePyramid& modelPyramid() const { return model_pyramid_; }
   const PinholeCamera& modelCamera() const { return model_camera_; }
+  /// The ICP options as this tracker runs them (tracker.icp with the mapping overrides applied).
+  const ProjectiveIcpOptions& icpOptions() const { return config_.icp; }
   /// Pose of the last model prediction.
   const Eigen::Isometry3d& modelPose() const { return T_world_model_; }
 

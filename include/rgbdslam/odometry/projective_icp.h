@@ -23,6 +23,10 @@ struct ProjectiveIcpOptions {
   float huber_delta = 0.01f;              ///< Huber kernel width in metres (0 = plain least squares)
   float depth_weight_power = 2.0f;        ///< weight each pair by z^-power of its target depth (0 = off)
   int finest_level_stride = 2;            ///< use every n-th row/column at level 0 (1 = all pixels)
+  /// Per-level source strides, finest first; where given they replace finest_level_stride (level 0) and 1
+  /// (coarser levels). For a target at half the source's resolution (the ray-cast model), 2 meets each target
+  /// pixel about once.
+  std::vector<int> level_strides;
   /// Weight lambda of the photometric term (m^2 per squared intensity unit, intensity in [0, 1]): the cost is
   /// sum w r_geo^2 + lambda sum w_c r_photo^2 over the geometric pairs. Used only where both pyramids carry
   /// intensity (addIntensityPyramid); 0 = geometry only.

@@ -31,11 +31,12 @@ struct MappingOptions {
   /// Gauss-Newton steps per level against the model, finest first (empty = tracker.icp.iterations). The model
   /// is smooth and the prediction close, so it converges in fewer than frame to frame (docs/mapping.md).
   std::vector<int> icp_iterations{5, 3, 2};
-  /// Every n-th row and column of the frame's full-resolution level is paired with the model (0 =
-  /// tracker.icp.finest_level_stride). The model is ray-cast at half resolution, so stride 2 already meets
-  /// each model pixel about once; 3 keeps ATE (fr1_rpy_100 0.0165 -> 0.0169 m, 7scenes_500 0.0311 m both) at
-  /// 0.44x the pairs.
-  int icp_finest_level_stride = 3;
+  /// Every n-th row and column of the frame's pyramid levels is paired with the model, finest first (empty =
+  /// tracker.icp.finest_level_stride). The model is ray-cast at half resolution, so each frame level has twice
+  /// the model level's resolution and stride 2 meets each model pixel about once. fr1_rpy_100 ATE: [2, 1, 1]
+  /// 0.0165 m, [3, 1, 1] 0.0169 m (0.44x the level-0 pairs), [3, 2, 1] 0.0169 m (0.25x the level-1 pairs);
+  /// 7scenes_500 0.0311 m for all three (docs/mapping.md).
+  std::vector<int> icp_strides{3, 2, 1};
   bool raycast_depth_hint = true;  ///< rays start 1 mu before the depth just fused at that pose (RaycastOptions)
   /// Photometric term against the model's ray-cast colour (ProjectiveIcpOptions::photometric_weight; 0 = off).
   float photometric_weight = 0.05f;
