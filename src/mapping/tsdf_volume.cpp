@@ -316,25 +316,38 @@ void TsdfVolume::integrate(const DepthImage& depth, const ColourImage& colour, c
     const Eigen::Vector3f origin = (pool_->coord[slot] * kBlockSide).cast<float>() * vs;
     const Eigen::Vector3f pc_block = R_cv * origin + t_cv;
     Voxel* voxel = block.voxels.data();
+    const float* depth_px = depth.data();
+    const Rgb8* colour_px = use_colour ? colour.data() : nullptr;
     for (int z = 0; z < kBlockSide; ++z)
       for (int y = 0; y < kBlockSide; ++y) {
-        Eigen::Vector3f pc = pc_block + step_z * float(z) + step_y * float(y);
-        for (int x = 0; x < kBlockSide; ++x, ++voxel, pc += step_x) {
-          if (pc.z() <= 0.0f) continue;
-          const float inv_z = 1.0f / pc.z();
-          const float fu = fx * pc.x() * inv_z + cx + 0.5f, fv = fy * pc.y() * inv_z + cy + 0.5f;
-          if (!(fu >= 0.0f && fv >= 0.0f && fu < float(w) && fv < float(h))) continue;
-          const int pu = int(fu), pv = int(fv);
-          const float d = depth(pu, pv);
+        const Eigen::Vector3f pc_row = pc_block + step_z * float(z) + step_y * float(y);
+        // A row's eight voxels are projected first, without branches, so the compiler vectorises the divisions
+        // (they were the loop's critical path); the updates below run only where a pixel was hit.
+        float voxel_z[kBlockSide];
+        int pixel[kBlockSide];
+        for (int x = 0; x < kBlockSide; ++x) {
+          const float X = pc_row.x() + step_x.x() * float(x), Y = pc_row.y() + step_x.y() * float(x);
+          const float Z = pc_row.z() + step_x.z() * float(x);
+          const float inv_z = 1.0f / (Z > 0.0f ? Z : 1.0f);
+          const float fu = fx * X * inv_z + cx + 0.5f, fv = fy * Y * inv_z + cy + 0.5f;
+          const bool inside = Z > 0.0f && fu >= 0.0f && fv >= 0.0f && fu < float(w) && fv < float(h);
+          // Truncation of a non-negative value: round to nearest; outside, a harmless 0 before the select.
+          const int pu = int(inside ? fu : 0.0f), pv = int(inside ? fv : 0.0f);
+          pixel[x] = inside ? pv * w + pu : -1;
+          voxel_z[x] = Z;
+        }
+        for (int x = 0; x < kBlockSide; ++x, ++voxel) {
+          if (pixel[x] < 0) continue;
+          const float d = depth_px[pixel[x]];
           if (!(d >= min_d && d <= max_d)) continue;
-          const float eta = d - pc.z();
+          const float eta = d - voxel_z[x];
           if (eta < -mu) continue;  // far behind the surface: occluded, no information
           const float sdf = std::min(1.0f, eta * inv_mu);
           const int weight = voxel->weight;
           const float inv_new = 1.0f / float(weight + 1);
           voxel->tsdf = (voxel->tsdf * float(weight) + sdf) * inv_new;
           if (use_colour) {
-            const Rgb8 c = colour(pu, pv);
+            const Rgb8 c = colour_px[pixel[x]];
             Rgb8& m = voxel->colour;
             m.r = std::uint8_t((float(m.r) * float(weight) + float(c.r)) * inv_new + 0.5f);
             m.g = std::uint8_t((float(m.g) * float(weight) + float(c.g)) * inv_new + 0.5f);
