@@ -3,6 +3,7 @@
 
 #include <cmath>
 
+#include "rgbdslam/core/error.h"
 #include "rgbdslam/eval/metrics.h"
 #include "rgbdslam/odometry/frame_to_model.h"
 #include "rgbdslam/synth/generator.h"
@@ -49,6 +50,16 @@ TEST(FrameToModelTracker, KinectNoiseRoomAteBelowOneCentimetre) {
   const double ate = trackRoom("kinect", 15);
   std::printf("frame-to-model, kinect-noise room: ATE rmse %.5f m\n", ate);
   EXPECT_LT(ate, 0.01);
+}
+
+TEST(FrameToModelTracker, BadMappingOptionsAreAnError) {
+  const PinholeCamera camera = synth::Generator(synth::SynthOptions{}).sensor().camera;
+  TrackerConfig strides;
+  strides.mapping.icp_strides = {3, 0, 1};
+  EXPECT_THROW(FrameToModelTracker(strides, camera), Error);
+  TrackerConfig scale;
+  scale.mapping.raycast_scale = 0.0;
+  EXPECT_THROW(FrameToModelTracker(scale, camera), Error);
 }
 
 TEST(FrameToModelTracker, BlankFrameFailsAndIsNotIntegrated) {

@@ -59,6 +59,10 @@ TEST(Pipeline, WritesTrajectoryAndRunJsonWithMetrics) {
   EXPECT_GT(j.at("timing").at("median_ms_per_frame").get<double>(), 0.0);
   for (const char* stage : {"io", "preprocess", "track", "integrate", "raycast"})
     EXPECT_TRUE(j.at("timing").at("stages").at(stage).contains("median_ms")) << stage;
+  // The median of each frame's track + integrate + raycast is at least the median of any one of them.
+  const double tir = j.at("timing").at("median_ms_track_integrate_raycast").get<double>();
+  for (const char* stage : {"track", "integrate", "raycast"})
+    EXPECT_GE(tir, j.at("timing").at("stages").at(stage).at("median_ms").get<double>()) << stage;
   EXPECT_LT(j.at("ate").at("rmse").get<double>(), 0.01);
   EXPECT_TRUE(j.at("rpe").at("trans").contains("rmse"));
   EXPECT_TRUE(j.at("rpe").at("rot_deg").contains("rmse"));

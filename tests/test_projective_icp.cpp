@@ -60,6 +60,26 @@ TEST(ProjectiveIcp, RecoversKnownMotion) {
   EXPECT_GT(Eigen::SelfAdjointEigenSolver<Matrix6d>(r.information).eigenvalues().minCoeff(), 0.0);
 }
 
+// Per-level strides (the frame-to-model tracker's mapping.icp_strides) subsample the source: fewer pairs,
+// the same motion.
+TEST(ProjectiveIcp, LevelStridesSubsampleTheSourceAndStillRecoverMotion) {
+  const Eigen::Isometry3d T_ref_cur = motion(0.03, -0.02, 0.04, 0.02, -0.03, 0.015);
+  const FramePyramid ref = pyramidAt(Eigen::Isometry3d::Identity()), cur = pyramidAt(T_ref_cur);
+  ProjectiveIcpOptions dense, strided;
+  dense.level_strides = {1, 1, 1};
+  strided.level_strides = {3, 2, 1};
+  const IcpResult a = alignProjectivePointToPlane(cur, ref, Eigen::Isometry3d::Identity(), dense);
+  const IcpResult b = alignProjectivePointToPlane(cur, ref, Eigen::Isometry3d::Identity(), strided);
+  ASSERT_TRUE(a.valid) << a.failure;
+  ASSERT_TRUE(b.valid) << b.failure;
+  // inliers are those of the last iteration at level 0: stride 3 keeps about a ninth of them.
+  EXPECT_LT(double(b.inliers), 0.15 * double(a.inliers));
+  EXPECT_GT(double(b.inliers), 0.08 * double(a.inliers));
+  const Eigen::Isometry3d E = T_ref_cur.inverse() * b.T_target_source;
+  EXPECT_LT(E.translation().norm(), 1e-4);
+  EXPECT_LT(so3::angle(E.linear()) * 180 / M_PI, 0.01);
+}
+
 TEST(ProjectiveIcp, InitialGuessAtTheSolutionStaysThere) {
   const Eigen::Isometry3d T_ref_cur = motion(0.01, 0.0, 0.02, 0.0, 0.01, 0.0);
   const FramePyramid ref = pyramidAt(Eigen::Isometry3d::Identity()), cur = pyramidAt(T_ref_cur);
