@@ -7,6 +7,7 @@
 #include "rgbdslam/eval/metrics.h"
 #include "rgbdslam/odometry/frame_to_model.h"
 #include "rgbdslam/synth/generator.h"
+#include "synth_fixture.h"
 
 using namespace rgbdslam;
 
@@ -106,21 +107,12 @@ TEST(PhotometricTerm, JacobianMatchesNumericDifferentiation) {
 // A flat textured wall (seed 000 Fig. 1's poster): point-to-plane ICP against the model cannot see motion
 // along the wall, the photometric term on the model's colour can. No motion prior, 10 frames per second.
 TEST(PhotometricTerm, AnchorsFrameToModelTrackingOnThePosterWall) {
-  synth::SynthOptions so;
-  so.scene = "poster";
-  so.trajectory = "handheld";
-  so.frames = 16;
-  so.fps = 10;
-  so.noise = "none";
-  const synth::Generator gen(so);
+  const synth::Generator gen(test::posterWall());
   auto ateOf = [&](float weight) {
     TrackerConfig config;
     config.motion_model = MotionModelKind::None;
     config.mapping.photometric_weight = weight;
-    auto tracker = makeTracker(config, gen.sensor().camera);
-    Trajectory est;
-    for (int k = 0; k < so.frames; ++k) est.push_back({gen.timestamp(k), tracker->track(gen.render(k)).T_world_cam});
-    const double rmse = computeAte(gen.groundTruth(), est).error.rmse;
+    const double rmse = computeAte(gen.groundTruth(), test::trackAll(gen, config)).error.rmse;
     std::printf("poster wall, tsdf, photometric weight %.3f: ATE rmse %.5f m\n", weight, rmse);
     return rmse;
   };

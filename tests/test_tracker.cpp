@@ -5,22 +5,12 @@
 #include "rgbdslam/eval/metrics.h"
 #include "rgbdslam/odometry/tracker.h"
 #include "rgbdslam/synth/generator.h"
+#include "synth_fixture.h"
 
 using namespace rgbdslam;
+using test::trackAll;
 
 namespace {
-
-Trajectory trackAll(const synth::Generator& gen, const TrackerConfig& config, int* failures = nullptr) {
-  auto tracker = makeTracker(config, gen.sensor().camera);
-  Trajectory est;
-  for (int k = 0; k < gen.frames(); ++k) {
-    const TrackingResult r = tracker->track(gen.render(k));
-    EXPECT_TRUE(se3::isValid(r.T_world_cam, 1e-6)) << "frame " << k;
-    if (failures && !r.tracked) ++*failures;
-    est.push_back({gen.timestamp(k), r.T_world_cam});
-  }
-  return est;
-}
 
 /// The projective frame-to-frame tracker (no longer the default since the TSDF tracker became it).
 TrackerConfig frameToFrame() {
@@ -138,13 +128,7 @@ TEST(TrackerFactory, EveryListedNameBuilds) {
 // the moving one (landmarks.reference_count): otherwise the sampling bias of point-to-point pairs (~1 cm at
 // this spacing) hides the difference.
 TEST(LandmarkIcpTrackers, PhotogeometricTracksThePosterWhereGeometricIcpSlides) {
-  synth::SynthOptions so;
-  so.scene = "poster";
-  so.trajectory = "handheld";
-  so.frames = 16;
-  so.fps = 10;
-  so.noise = "none";
-  const synth::Generator gen(so);
+  const synth::Generator gen(test::posterWall());
   auto ateOf = [&](const std::string& name) {
     TrackerConfig config;
     config.name = name;

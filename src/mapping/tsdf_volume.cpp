@@ -272,7 +272,7 @@ void TsdfVolume::integrate(const DepthImage& depth, const ColourImage& colour, c
         const BlockCoord b(int(std::floor(q.x())), int(std::floor(q.y())), int(std::floor(q.z())));
         if (b == last) continue;
         last = b;
-        BlockCoord& seen = recent[(std::uint32_t(b.x()) * 73856093u ^ std::uint32_t(b.y()) * 19349669u ^ std::uint32_t(b.z()) * 83492791u) & 63u];
+        BlockCoord& seen = recent[BlockHashTable::hash(b) & 63u];
         if (seen == b) continue;
         seen = b;
         out.push_back({b, active_.find(b)});
