@@ -48,7 +48,7 @@ Scene& scene() {
         sc.next = std::move(f);
         break;
       }
-      const TrackingResult r = sc.tracker->track(f);
+      const TrackingResult r = trackAndCommit(*sc.tracker, f);
       sc.volume->integrate(f.depth, f.colour, sc.camera, r.T_world_cam);
       sc.T_world_last = r.T_world_cam;
       sc.last = std::move(f);

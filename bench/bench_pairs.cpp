@@ -71,7 +71,7 @@ int main(int argc, char** argv) try {
     int failed = 0;
     for (std::size_t i = 0; i + 1 < frames.size(); ++i) {
       auto tracker = makeTracker(config, camera);
-      tracker->track(frames[i]);
+      trackAndCommit(*tracker, frames[i]);
       Timer timer;
       const TrackingResult r = tracker->track(frames[i + 1]);
       ms.push_back(timer.elapsedMs());

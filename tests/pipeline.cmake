@@ -7,3 +7,6 @@ rgbdslam_add_test(test_pipeline_moving
 rgbdslam_add_test(test_pipeline_synthetic
   SOURCES test_pipeline_synthetic.cpp
   DEPS rgbdslam::pipeline)
+rgbdslam_add_test(test_slam_facade
+  SOURCES test_slam_facade.cpp
+  DEPS rgbdslam::pipeline)

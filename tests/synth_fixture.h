@@ -26,7 +26,7 @@ inline Trajectory trackAll(const synth::Generator& gen, const TrackerConfig& con
   auto tracker = makeTracker(config, gen.sensor().camera);
   Trajectory est;
   for (int k = 0; k < gen.frames(); ++k) {
-    const TrackingResult r = tracker->track(gen.render(k));
+    const TrackingResult r = trackAndCommit(*tracker, gen.render(k));
     EXPECT_TRUE(se3::isValid(r.T_world_cam, 1e-6)) << "frame " << k;
     if (failures && !r.tracked) ++*failures;
     est.push_back({gen.timestamp(k), r.T_world_cam});

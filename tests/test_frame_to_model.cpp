@@ -26,7 +26,7 @@ double trackRoom(const std::string& noise, int frames, int blank_frame = -1) {
   for (int k = 0; k < frames; ++k) {
     RgbdFrame f = gen.render(k);
     if (k == blank_frame) f.depth.fill(0.0f);
-    const TrackingResult r = tracker->track(f);
+    const TrackingResult r = trackAndCommit(*tracker, f);
     EXPECT_TRUE(r.T_world_cam.matrix().allFinite());
     EXPECT_EQ(r.tracked, k != blank_frame) << k << ": " << r.message;
     est.push_back({gen.timestamp(k), r.T_world_cam});

@@ -118,7 +118,7 @@ SequenceError track(const synth::Generator& gen, int stride, const TrackerConfig
   Trajectory est, gt;
   SequenceError out;
   for (int k = 0; k < gen.frames(); k += stride) {
-    const TrackingResult r = tracker->track(gen.render(k));
+    const TrackingResult r = trackAndCommit(*tracker, gen.render(k));
     EXPECT_TRUE(se3::isValid(r.T_world_cam, 1e-6));
     if (!r.tracked) ++out.failures;
     est.push_back({gen.timestamp(k), r.T_world_cam});

@@ -81,7 +81,7 @@ Trajectory trackAll(const synth::Generator& gen, bool mask, const TrackerConfig&
   }
   Trajectory est;
   for (int k = 0; k < gen.frames(); ++k) {
-    const TrackingResult r = tracker->track(framesOf(gen)[static_cast<std::size_t>(k)]);
+    const TrackingResult r = trackAndCommit(*tracker, framesOf(gen)[static_cast<std::size_t>(k)]);
     EXPECT_TRUE(r.T_world_cam.matrix().allFinite()) << k;
     est.push_back({gen.timestamp(k), r.T_world_cam});
   }

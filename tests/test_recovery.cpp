@@ -242,7 +242,7 @@ RunOutcome runInjected(Tracker& tracker, const synth::Generator& gen, const std:
     f.timestamp = shots[i].stamp;
     if (shots[i].blank) f.depth.fill(0.0f);
     if (shots[i].no_colour) f.colour.fill(Rgb8{128, 128, 128});
-    const TrackingResult r = tracker.track(f);
+    const TrackingResult r = trackAndCommit(tracker, f);
     out.all_finite = out.all_finite && se3::isValid(r.T_world_cam, 1e-6);
     if (!r.tracked) ++out.failures;
     if (r.recovered) {

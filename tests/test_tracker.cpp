@@ -71,7 +71,7 @@ TEST(FrameToFrameTracker, BlankFrameIsAFailureNotACrash) {
   for (int k = 0; k < 10; ++k) {
     RgbdFrame f = gen.render(k);
     if (k == 5) f.depth.fill(0.0f);  // no valid depth at all
-    const TrackingResult r = tracker->track(f);
+    const TrackingResult r = trackAndCommit(*tracker, f);
     EXPECT_TRUE(r.T_world_cam.matrix().allFinite());
     EXPECT_EQ(r.tracked, k != 5) << k;
   }

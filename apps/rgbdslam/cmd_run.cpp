@@ -18,7 +18,7 @@ struct RunFlags {
   int max_frames = 0, synthetic_frames = 0;
   bool skip_bad_frames = false, quiet = false, no_undistort = false, print_config = false, list_trackers = false;
   bool no_backend = false, sync = false;
-  bool mask_moving = false;
+  bool mask_moving = false, realtime = false;
   bool synthetic_write = false;
 };
 
@@ -46,12 +46,13 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
   if (flags.quiet) options.quiet = true;
   if (flags.no_undistort) options.undistort = false;
   if (flags.list_trackers) {
-    for (const auto& name : trackerNames()) std::cout << name << "\n";
+    for (const TrackerEntry& e : trackerRegistry()) std::cout << fmt::format("{:<26} {}\n", e.name, e.description);
     return;
   }
   if (flags.no_backend) options.backend.enabled = false;
   if (flags.sync) options.backend.sync = true;
   if (flags.mask_moving) options.tracker.mask_moving = true;
+  if (flags.realtime) options.realtime = true;
   if (flags.print_config) {
     std::cout << configToYaml(options);
     return;
@@ -94,8 +95,11 @@ void registerRunCommand(CLI::App& root) {
   cmd->add_flag("--sync", flags->sync, "Run the back-end's handlers on the main thread (bit-identical runs)");
   cmd->add_flag("--mask-moving", flags->mask_moving,
                 "Mask moving people/objects out of tracking (tracker.mask_moving); writes targets.txt");
+  cmd->add_flag("--realtime", flags->realtime,
+                "Play the sequence at its timestamps like a live camera; frames tracking cannot keep up with are dropped "
+                "(listed in run.json dropped_frames)");
   cmd->add_flag("--print-config", flags->print_config, "Print the resolved configuration as YAML and exit");
-  cmd->add_flag("--list-trackers", flags->list_trackers, "Print the tracker names --tracker accepts and exit");
+  cmd->add_flag("--list-trackers", flags->list_trackers, "Print the trackers --tracker accepts, each with a one-line description, and exit");
   cmd->callback([cmd, flags] { execute(*cmd, *flags); });
 }
 

@@ -263,6 +263,20 @@ void SlamBackend::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_wo
   frontend_ms_.add(tracking_ms + timer.elapsedMs());
 }
 
+void SlamBackend::addRejectedFrame(int index, double timestamp, const Eigen::Isometry3d& T_world_cam, double tracking_ms) {
+  if (finished_) fail("backend: addRejectedFrame after finish");
+  if (!finitePose(T_world_cam)) fail("backend: frame {} has a non-finite or non-rigid pose", index);
+  rethrowIfFailed();
+  if (!current_) fail("backend: the first frame (frame {}) cannot be a rejected one", index);
+  const Timer timer;
+  Submap& s = *current_;
+  s.frame_indices.push_back(index);
+  s.timestamps.push_back(timestamp);
+  s.T_submap_cam.push_back(s.T_world_submap_odometry.inverse() * T_world_cam);
+  tracking_ms_.add(tracking_ms);
+  frontend_ms_.add(tracking_ms + timer.elapsedMs());
+}
+
 Matrix6d SlamBackend::floorCovariance(double sigma_t, double sigma_r_deg) const {
   Matrix6d c = Matrix6d::Zero();
   c.diagonal().head<3>().setConstant(sigma_t * sigma_t);

@@ -12,7 +12,7 @@
 namespace rgbdslam {
 
 FrameToModelTracker::FrameToModelTracker(const TrackerConfig& config, const PinholeCamera& camera)
-    : config_(config), camera_(camera.ideal()), motion_(config.motion_model) {
+    : config_(config), camera_(camera.ideal()), motion_(config.motion_model, config.robust.kalman) {
   if (!camera_.valid()) fail("tracker '{}': invalid camera intrinsics", config.name);
   const double s = config_.mapping.raycast_scale;
   if (!(s > 0.0 && s <= 1.0)) fail("mapping.raycast_scale must be in (0, 1] (got {})", s);
@@ -68,47 +68,66 @@ void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam, con
 TrackingResult FrameToModelTracker::track(const RgbdFrame& frame) {
   TrackingResult result;
   Timer timer;
-  FramePyramid current = buildFramePyramid(frame.depth, camera_, config_.pyramid);
+  pending_ = buildFramePyramid(frame.depth, camera_, config_.pyramid);
+  pending_stamp_ = frame.timestamp;
   // The photometric term (optional): the frame's luma against the model's ray-cast colour. The model's colour is
   // smoothed by its voxels and the half-resolution ray cast; a 3x3 mean of the frame matches it better
   // (noiseless synthetic room: ATE 1.47 -> 0.81 mm; fr1_rpy_100 unchanged at 0.019 m).
   if (photometric() && frame.colour.width() == frame.depth.width() && frame.colour.height() == frame.depth.height())
-    addIntensityPyramid(current, boxBlur3(greyImage(frame.colour)));
+    addIntensityPyramid(pending_, boxBlur3(greyImage(frame.colour)));
   result.stage_ms.emplace_back("preprocess", timer.elapsedMs());
   timer.reset();
   if (!has_model_) {  // the first frame defines the world frame
     result.T_world_cam = Eigen::Isometry3d::Identity();
   } else {
-    const Eigen::Isometry3d T_world_predicted = motion_.predict(frame.timestamp);
-    const IcpResult icp =
-        alignProjectivePointToPlane(current, model_pyramid_, T_world_model_.inverse() * T_world_predicted, config_.icp);
-    // A failed frame keeps the prediction and is not fused below (a bad pose would corrupt the map).
-    acceptAlignment({icp.T_target_source, icp.valid, icp.failure, icp.inlier_ratio, icp.rmse, icp.iterations,
-                     icp.information},
-                    T_world_model_, T_world_predicted, config_.min_inlier_ratio, result);
+    align(motion_.predict(frame.timestamp), result);
   }
   result.stage_ms.emplace_back("track", timer.elapsedMs());
-  motion_.update(frame.timestamp, result.T_world_cam);
-  double integrate_ms = 0.0, raycast_ms = 0.0;
-  if (result.tracked) {
-    timer.reset();
-    volume_->integrate(frame.depth, frame.colour, camera_, result.T_world_cam);
-    integrate_ms = timer.elapsedMs();
-    timer.reset();
-    predictModel(result.T_world_cam, frame.depth);
-    raycast_ms = timer.elapsedMs();
-  }
-  result.stage_ms.emplace_back("integrate", integrate_ms);
-  result.stage_ms.emplace_back("raycast", raycast_ms);
   return result;
+}
+
+void FrameToModelTracker::align(const Eigen::Isometry3d& T_world_init, TrackingResult& result) const {
+  const IcpResult icp =
+      alignProjectivePointToPlane(pending_, model_pyramid_, T_world_model_.inverse() * T_world_init, config_.icp);
+  // A failed alignment keeps the initial pose; commit() then decides whether anything is fused.
+  acceptAlignment({icp.T_target_source, icp.valid, icp.failure, icp.inlier_ratio, icp.rmse, icp.iterations,
+                   icp.information},
+                  T_world_model_, T_world_init, config_.min_inlier_ratio, result);
+}
+
+std::optional<TrackingResult> FrameToModelTracker::trackFrom(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_init) {
+  if (!has_model_ || frame.timestamp != pending_stamp_ || !T_world_init.matrix().allFinite()) return std::nullopt;
+  TrackingResult result;
+  Timer timer;
+  align(T_world_init, result);
+  result.stage_ms.emplace_back("track", timer.elapsedMs());
+  return result;
+}
+
+StageTimes FrameToModelTracker::commit(const std::shared_ptr<const RgbdFrame>& frame, const Eigen::Isometry3d& T_world_cam,
+                                       CommitKind kind) {
+  StageTimes stages;
+  if (!frame || !T_world_cam.matrix().allFinite()) fail("tracker '{}': commit of a null frame or non-finite pose", name());
+  if (kind == CommitKind::Recovered) motion_.relocalise(frame->timestamp, T_world_cam);  // the velocity restarts
+  else motion_.update(frame->timestamp, T_world_cam);
+  if (kind == CommitKind::Rejected) {  // nothing reaches the map; the model stays where it was cast
+    stages.emplace_back("integrate", 0.0);
+    stages.emplace_back("raycast", 0.0);
+    return stages;
+  }
+  Timer timer;
+  volume_->integrate(frame->depth, frame->colour, camera_, T_world_cam);
+  stages.emplace_back("integrate", timer.elapsedMs());
+  timer.reset();
+  predictModel(T_world_cam, frame->depth);
+  stages.emplace_back("raycast", timer.elapsedMs());
+  return stages;
 }
 
 bool FrameToModelTracker::relocalise(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) {
   if (!has_model_ || !T_world_cam.matrix().allFinite()) return false;
+  // The motion prior restarts at the given pose; the map is untouched (only commit() fuses).
   motion_.relocalise(frame.timestamp, T_world_cam);
-  // The recovered pose was verified by ICP against the keyframe, so the frame may join the map.
-  volume_->integrate(frame.depth, frame.colour, camera_, T_world_cam);
-  predictModel(T_world_cam, frame.depth);
   return true;
 }
 

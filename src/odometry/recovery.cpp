@@ -1,5 +1,6 @@
 #include "rgbdslam/odometry/recovery.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "rgbdslam/core/error.h"
@@ -44,6 +45,12 @@ RecoveringTracker::RecoveringTracker(std::unique_ptr<Tracker> inner, const Track
   if (!(ro.widening >= 1.0)) fail("recovery.widening must be >= 1 (got {})", ro.widening);
   if (!(ro.max_refinement_translation > 0.0) || !(ro.max_refinement_rotation_deg > 0.0))
     fail("recovery.max_refinement_translation and max_refinement_rotation_deg must be > 0");
+  if (!(ro.doubt_inlier_fraction >= 0.0 && ro.doubt_inlier_fraction < 1.0))
+    fail("recovery.doubt_inlier_fraction must be in [0, 1) (got {})", ro.doubt_inlier_fraction);
+  if (!(ro.doubt_rotation_deg >= 0.0) || !(ro.doubt_translation >= 0.0) || !std::isfinite(ro.doubt_rotation_deg) ||
+      !std::isfinite(ro.doubt_translation))
+    fail("recovery.doubt_rotation_deg and doubt_translation must be finite and >= 0");
+  if (ro.doubt_window < 1) fail("recovery.doubt_window must be >= 1 (got {})", ro.doubt_window);
   if (ro.max_failures_before_rekey < 1)
     fail("recovery.max_failures_before_rekey must be >= 1 (got {})", ro.max_failures_before_rekey);
   // The pipeline undistorts colour only for trackers that use it (usesColour() below follows the wrapped
@@ -83,117 +90,196 @@ void RecoveringTracker::addRelocaliser(std::unique_ptr<Relocaliser> relocaliser)
   relocalisers_.push_back(std::move(relocaliser));
 }
 
-void RecoveringTracker::setKeyframe(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) {
-  keyframe_ = frame;  // a copy (~2 MB at VGA): cheaper than features or a pyramid on every good frame
+void RecoveringTracker::setKeyframe(const std::shared_ptr<const RgbdFrame>& frame, const Eigen::Isometry3d& T_world_cam) {
+  keyframe_ = frame;  // shared with the caller: no copy of the images per good frame
   T_world_keyframe_ = T_world_cam;
   keyframe_pyramid_.reset();
 }
 
-std::optional<RecoveringTracker::Verified> RecoveringTracker::verify(const FramePyramid& current,
+std::optional<RecoveringTracker::Verified> RecoveringTracker::verify(const RgbdFrame& frame,
                                                                      const Eigen::Isometry3d& T_world_candidate,
-                                                                     std::string& why) {
+                                                                     std::string& why, bool bounded) {
   if (!T_world_candidate.matrix().allFinite()) {
     why = "non-finite candidate";
     return std::nullopt;
   }
-  const Eigen::Isometry3d T_kf_candidate = T_world_keyframe_.inverse() * T_world_candidate;
-  const IcpResult icp = alignProjectivePointToPlane(current, *keyframe_pyramid_, T_kf_candidate, config_.icp);
-  if (!icp.valid) {
-    why = "verifying ICP failed: " + icp.failure;
-    return std::nullopt;
-  }
   TrackingResult check;
-  check.T_world_cam = T_world_keyframe_ * icp.T_target_source;
-  check.inlier_ratio = icp.inlier_ratio;
-  check.rmse = icp.rmse;
-  check.information = icp.information;
+  if (inner_->estimatesOnly()) {
+    // The candidate seeds the tracker's own registration against its model (seed 003 Sect. VI-A: tracking is
+    // re-established by an alignment against what the map predicts, not only against one old frame).
+    std::optional<TrackingResult> r = inner_->trackFrom(frame, T_world_candidate);
+    if (!r) {
+      why = "the tracker cannot align from a candidate";
+      return std::nullopt;
+    }
+    if (!r->tracked) {
+      why = "aligning against the model failed: " + r->message;
+      return std::nullopt;
+    }
+    check = std::move(*r);
+  } else {
+    if (!current_pyramid_) current_pyramid_ = buildFramePyramid(frame.depth, camera_, config_.pyramid);
+    if (!keyframe_pyramid_) keyframe_pyramid_ = buildFramePyramid(keyframe_->depth, camera_, config_.pyramid);
+    const Eigen::Isometry3d T_kf_candidate = T_world_keyframe_.inverse() * T_world_candidate;
+    const IcpResult icp = alignProjectivePointToPlane(*current_pyramid_, *keyframe_pyramid_, T_kf_candidate, config_.icp);
+    if (!icp.valid) {
+      why = "verifying ICP failed: " + icp.failure;
+      return std::nullopt;
+    }
+    check.T_world_cam = T_world_keyframe_ * icp.T_target_source;
+    check.inlier_ratio = icp.inlier_ratio;
+    check.rmse = icp.rmse;
+    check.information = icp.information;
+  }
   const HealthReport h = checkTrackingHealth(check, nullptr, 0.0, config_.robust.health);
   if (!h.healthy) {
-    why = "verifying ICP unhealthy: " + h.reason;
+    why = "verifying alignment unhealthy: " + h.reason;
     return std::nullopt;
   }
-  const Eigen::Isometry3d refinement = T_kf_candidate.inverse() * icp.T_target_source;
+  const Eigen::Isometry3d refinement = T_world_candidate.inverse() * check.T_world_cam;
   const double dt = refinement.translation().norm(), dr = so3::angle(refinement.linear()) * 180.0 / M_PI;
   const RecoveryOptions& ro = config_.robust.recovery;
-  if (dt > ro.max_refinement_translation || dr > ro.max_refinement_rotation_deg) {
-    why = fmt::format("verifying ICP moved the candidate by {:.3f} m, {:.2f} deg", dt, dr);
+  if (bounded && (dt > ro.max_refinement_translation || dr > ro.max_refinement_rotation_deg)) {
+    why = fmt::format("verifying alignment moved the candidate by {:.3f} m, {:.2f} deg", dt, dr);
     return std::nullopt;
   }
-  return Verified{check.T_world_cam, icp};
+  return Verified{std::move(check)};
 }
 
 TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
   const Eigen::Isometry3d T_world_predicted = motion_.predict(frame.timestamp);
   const double dt = frame.timestamp - last_stamp_;
+  current_pyramid_.reset();
   TrackingResult r = inner_->track(frame);
-  last_stamp_ = frame.timestamp;
-  if (first_) {  // the first frame defines the world: nothing to check
-    first_ = false;
-    setKeyframe(frame, r.T_world_cam);
-    motion_.update(frame.timestamp, r.T_world_cam);
-    return r;
-  }
+  pending_inlier_ratio_ = r.inlier_ratio;
+  if (first_) return r;  // the first frame defines the world: nothing to judge
   last_health_ = checkTrackingHealth(r, &T_world_predicted, dt, config_.robust.health);
-  if (last_health_.healthy) {
-    setKeyframe(frame, r.T_world_cam);
-    consecutive_failures_ = 0;
-    motion_.update(frame.timestamp, r.T_world_cam);
-    return r;
+  const RecoveryOptions& ro = config_.robust.recovery;
+  // Doubt: a healthy estimate with far fewer inliers than the last accepted frames is likely a wrong convergence
+  // from a wrong motion prior (fast motion); the recovery candidates compete with it before anything is committed.
+  std::string doubt;
+  if (last_health_.healthy && ro.doubt_inlier_fraction > 0.0 && int(recent_inliers_.size()) >= std::min(3, ro.doubt_window)) {
+    std::vector<double> recent(recent_inliers_.begin(), recent_inliers_.end());
+    std::nth_element(recent.begin(), recent.begin() + recent.size() / 2, recent.end());
+    const double reference = recent[recent.size() / 2];
+    if (r.inlier_ratio < ro.doubt_inlier_fraction * reference)
+      doubt = fmt::format("inlier ratio {:.3f} < {:.2f} x {:.3f} (recent median)", r.inlier_ratio,
+                          ro.doubt_inlier_fraction, reference);
   }
+  if (last_health_.healthy && doubt.empty()) {
+    const Eigen::Isometry3d deviation = T_world_predicted.inverse() * r.T_world_cam;
+    const double dt_m = deviation.translation().norm(), dr_deg = so3::angle(deviation.linear()) * 180.0 / M_PI;
+    if ((ro.doubt_rotation_deg > 0.0 && dr_deg > ro.doubt_rotation_deg) ||
+        (ro.doubt_translation > 0.0 && dt_m > ro.doubt_translation))
+      doubt = fmt::format("the estimate is {:.3f} m, {:.2f} deg from the motion prior", dt_m, dr_deg);
+  }
+  if (last_health_.healthy && doubt.empty()) return r;
 
-  // Failure: re-register against the last good keyframe (seed 003 Sect. VI-A).
+  // Find the motion again before anything is committed (seed 003 Sect. VI-A). Every relocaliser proposes a pose
+  // against the last good keyframe (the widened features, the hypothesis grid of seed 001), and for a tracker with
+  // a model so does "no motion since the keyframe" (the motion prior's opposite guess); each candidate is verified
+  // -- refined by the tracker's own alignment against its model where it can -- and the healthy one with the most
+  // inliers wins, a doubted estimate included.
   Timer timer;
-  const FramePyramid current = buildFramePyramid(frame.depth, camera_, config_.pyramid);
-  if (!keyframe_pyramid_) keyframe_pyramid_ = buildFramePyramid(keyframe_->depth, camera_, config_.pyramid);
-  std::optional<Verified> recovered;
+  std::optional<Verified> best;
   std::string attempts, by;
-  for (const auto& relocaliser : relocalisers_) {
-    const auto candidate = relocaliser->relocalise(frame, *keyframe_, T_world_keyframe_, T_world_predicted);
-    std::string why = "no candidate";
-    if (candidate) recovered = verify(current, *candidate, why);
-    if (recovered) {
-      by = relocaliser->name();
-      break;
+  if (!doubt.empty()) best = Verified{r};
+  auto consider = [&](const std::string& name, std::optional<Verified> verified, const std::string& why) {
+    std::string outcome = why;
+    if (verified) {
+      outcome = fmt::format("inliers {:.3f}, rmse {:.4f} m", verified->result.inlier_ratio, verified->result.rmse);
+      if (!best || verified->result.inlier_ratio > best->result.inlier_ratio) {
+        best = std::move(verified);
+        by = name;
+      }
     }
-    attempts += (attempts.empty() ? "" : "; ") + relocaliser->name() + ": " + why;
+    attempts += (attempts.empty() ? "" : "; ") + name + ": " + outcome;
+  };
+  if (keyframe_) {
+    if (inner_->estimatesOnly()) {
+      std::string why;
+      std::optional<Verified> still = verify(frame, T_world_keyframe_, why, /*bounded=*/false);
+      consider("no-motion", std::move(still), why);
+    }
+    for (const auto& relocaliser : relocalisers_) {
+      const auto candidate = relocaliser->relocalise(frame, *keyframe_, T_world_keyframe_, T_world_predicted);
+      std::string why = "no candidate";
+      std::optional<Verified> verified;
+      if (candidate) verified = verify(frame, *candidate, why, /*bounded=*/true);
+      consider(relocaliser->name(), std::move(verified), why);
+    }
   }
-  r.stage_ms.emplace_back("recovery", timer.elapsedMs());
+  StageTimes stages = std::move(r.stage_ms);
+  stages.emplace_back("recovery", timer.elapsedMs());
 
-  if (recovered) {
-    const bool reset = inner_->relocalise(frame, recovered->T_world_cam);
-    r.T_world_cam = recovered->T_world_cam;
+  if (best && !by.empty()) {
+    r = std::move(best->result);
     r.tracked = true;
     r.recovered = true;
-    r.inlier_ratio = recovered->icp.inlier_ratio;
-    r.rmse = recovered->icp.rmse;
-    r.information = recovered->icp.information;
-    r.message = fmt::format("recovered by {} against the keyframe at {:.6f} after: {}{}", by, keyframe_->timestamp,
-                            last_health_.reason, reset ? "" : " (the tracker could not be reset)");
-    setKeyframe(frame, r.T_world_cam);
-    motion_.relocalise(frame.timestamp, r.T_world_cam);
-    consecutive_failures_ = 0;
-    ++recovered_;
-    return r;
+    r.message = fmt::format("recovered by {} against the keyframe at {:.6f} after: {} ({})", by, keyframe_->timestamp,
+                            doubt.empty() ? last_health_.reason : doubt, attempts);
+  } else if (best) {
+    r.message.clear();  // doubted, but no candidate did better: the estimate stands
+  } else {
+    r.T_world_cam = T_world_predicted;
+    r.tracked = false;
+    r.message = last_health_.reason + "; recovery failed (" + attempts + ")";
   }
-  // Unrecovered: the prediction stands. If the inner tracker accepted the frame (the health check overrode
-  // it), move it to the prediction so that its reference pose agrees with what is reported.
-  if (r.tracked) inner_->relocalise(frame, T_world_predicted);
-  r.T_world_cam = T_world_predicted;
-  r.tracked = false;
-  r.message = last_health_.reason + "; recovery failed (" + attempts + ")";
-  motion_.update(frame.timestamp, T_world_predicted);
-  ++failed_;
-  if (++consecutive_failures_ >= config_.robust.recovery.max_failures_before_rekey) {
-    // The keyframe has not matched for a while: the scene has changed; start again from this frame.
-    setKeyframe(frame, T_world_predicted);
-    consecutive_failures_ = 0;
-  }
+  for (auto& s : r.stage_ms) stages.emplace_back("recovery_" + s.first, s.second);
+  r.stage_ms = std::move(stages);
+  pending_inlier_ratio_ = r.inlier_ratio;
   return r;
+}
+
+StageTimes RecoveringTracker::commit(const std::shared_ptr<const RgbdFrame>& frame, const Eigen::Isometry3d& T_world_cam,
+                                     CommitKind kind) {
+  if (!frame) fail("RecoveringTracker: commit of a null frame");
+  // A tracker that moves its reference inside track() is reset to the decided pose here (recovered), or to the
+  // prediction (rejected: its reference must agree with what is reported).
+  if (!inner_->estimatesOnly() && kind != CommitKind::Tracked) inner_->relocalise(*frame, T_world_cam);
+  StageTimes stages = inner_->commit(frame, T_world_cam, kind);
+  last_stamp_ = frame->timestamp;
+  if (first_) {
+    first_ = false;
+    setKeyframe(frame, T_world_cam);
+    motion_.update(frame->timestamp, T_world_cam);
+    return stages;
+  }
+  switch (kind) {
+    case CommitKind::Tracked:
+      rememberInliers();
+      setKeyframe(frame, T_world_cam);
+      consecutive_failures_ = 0;
+      motion_.update(frame->timestamp, T_world_cam);
+      break;
+    case CommitKind::Recovered:
+      rememberInliers();
+      setKeyframe(frame, T_world_cam);
+      motion_.relocalise(frame->timestamp, T_world_cam);
+      consecutive_failures_ = 0;
+      ++recovered_;
+      break;
+    case CommitKind::Rejected:
+      motion_.update(frame->timestamp, T_world_cam);
+      ++failed_;
+      if (++consecutive_failures_ >= config_.robust.recovery.max_failures_before_rekey) {
+        // The keyframe has not matched for a while: the scene has changed; start again from this frame.
+        setKeyframe(frame, T_world_cam);
+        consecutive_failures_ = 0;
+      }
+      break;
+  }
+  return stages;
+}
+
+void RecoveringTracker::rememberInliers() {
+  recent_inliers_.push_back(pending_inlier_ratio_);
+  while (int(recent_inliers_.size()) > std::max(1, config_.robust.recovery.doubt_window)) recent_inliers_.pop_front();
 }
 
 bool RecoveringTracker::relocalise(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) {
   const bool reset = inner_->relocalise(frame, T_world_cam);
-  setKeyframe(frame, T_world_cam);
+  setKeyframe(std::make_shared<const RgbdFrame>(frame), T_world_cam);
   motion_.relocalise(frame.timestamp, T_world_cam);
   consecutive_failures_ = 0;
   return reset;

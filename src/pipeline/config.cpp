@@ -89,7 +89,11 @@ json robustToJson(const RobustTrackingOptions& r) {
                 {"widened_ratio", c.widened_ratio},
                 {"max_refinement_translation", c.max_refinement_translation},
                 {"max_refinement_rotation_deg", c.max_refinement_rotation_deg},
-                {"max_failures_before_rekey", c.max_failures_before_rekey}}},
+                {"max_failures_before_rekey", c.max_failures_before_rekey},
+                {"doubt_inlier_fraction", c.doubt_inlier_fraction},
+                {"doubt_window", c.doubt_window},
+                {"doubt_rotation_deg", c.doubt_rotation_deg},
+                {"doubt_translation", c.doubt_translation}}},
               {"kalman",
                {{"measurement_sigma_translation", k.measurement_sigma_translation},
                 {"measurement_sigma_rotation_deg", k.measurement_sigma_rotation_deg},
@@ -122,6 +126,10 @@ void robustFromJson(const json& j, RobustTrackingOptions& r) {
   c.at("max_refinement_translation").get_to(r.recovery.max_refinement_translation);
   c.at("max_refinement_rotation_deg").get_to(r.recovery.max_refinement_rotation_deg);
   c.at("max_failures_before_rekey").get_to(r.recovery.max_failures_before_rekey);
+  c.at("doubt_inlier_fraction").get_to(r.recovery.doubt_inlier_fraction);
+  c.at("doubt_window").get_to(r.recovery.doubt_window);
+  c.at("doubt_rotation_deg").get_to(r.recovery.doubt_rotation_deg);
+  c.at("doubt_translation").get_to(r.recovery.doubt_translation);
   const json& k = j.at("kalman");
   k.at("measurement_sigma_translation").get_to(r.kalman.measurement_sigma_translation);
   k.at("measurement_sigma_rotation_deg").get_to(r.kalman.measurement_sigma_rotation_deg);
@@ -145,6 +153,8 @@ json toJson(const RunOptions& o) {
       {"quiet", o.quiet},
       {"undistort", o.undistort},
       {"rpe_delta", o.rpe_delta},
+      {"realtime", o.realtime},
+      {"realtime_slack", o.realtime_slack},
       {"synthetic", {{"frames", o.synthetic_frames}, {"noise", o.synthetic_noise}, {"write", o.synthetic_write}}},
       {"backend", backendConfigToJson(o.backend)},
       {"tracker",
@@ -242,6 +252,10 @@ void fromJson(const json& j, RunOptions& o) {
   j.at("quiet").get_to(o.quiet);
   j.at("undistort").get_to(o.undistort);
   j.at("rpe_delta").get_to(o.rpe_delta);
+  j.at("realtime").get_to(o.realtime);
+  j.at("realtime_slack").get_to(o.realtime_slack);
+  if (!(o.realtime_slack >= 0.0) || !std::isfinite(o.realtime_slack))
+    fail("realtime_slack must be finite and >= 0 (got {})", o.realtime_slack);
   j.at("synthetic").at("frames").get_to(o.synthetic_frames);
   j.at("synthetic").at("noise").get_to(o.synthetic_noise);
   j.at("synthetic").at("write").get_to(o.synthetic_write);

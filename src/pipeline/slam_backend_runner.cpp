@@ -15,20 +15,20 @@ namespace fs = std::filesystem;
 
 namespace rgbdslam {
 
-SlamBackendRunner::SlamBackendRunner(const RunOptions& options, const PinholeCamera& camera)
-    : out_(options.out), write_mesh_(options.tracker.mapping.write_mesh) {
-  if (!options.backend.enabled) return;
-  if (options.backend.sync)
+SlamBackendRunner::SlamBackendRunner(const BackendOptions& backend, const MappingOptions& mapping,
+                                     const PinholeCamera& camera) {
+  if (!backend.enabled) return;
+  if (backend.sync)
     single_thread_ = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, 1);
   SubmapModelFactory factory;  // empty: the back-end's default, the point cloud of options.backend.cloud
-  if (options.backend.submap_model == SubmapModelKind::Tsdf) {
+  if (backend.submap_model == SubmapModelKind::Tsdf) {
     // Each sub-map's TSDF has the tracker's volume options (voxel, truncation, weights, colour, depth range, swap
     // folder and budget), whatever the tracker.
     TsdfSubmapOptions tsdf;
-    tsdf.volume = options.tracker.mapping.volume;
+    tsdf.volume = mapping.volume;
     factory = tsdfModelFactory(tsdf);
   }
-  backend_ = std::make_unique<SlamBackend>(options.backend, camera, std::move(factory));
+  backend_ = std::make_unique<SlamBackend>(backend, camera, std::move(factory));
 }
 
 SlamBackendRunner::~SlamBackendRunner() = default;
@@ -37,10 +37,19 @@ void SlamBackendRunner::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d
   if (backend_) backend_->addFrame(frame, T_world_cam, tracking_ms);
 }
 
-bool SlamBackendRunner::finish(Trajectory& trajectory, const std::optional<Trajectory>& ground_truth,
-                               double rpe_delta, nlohmann::json& report) {
-  if (!backend_) return false;
-  BackendResult result = backend_->finish();
+void SlamBackendRunner::addRejectedFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam,
+                                         double tracking_ms) {
+  if (backend_) backend_->addRejectedFrame(frame.index, frame.timestamp, T_world_cam, tracking_ms);
+}
+
+std::optional<BackendResult> SlamBackendRunner::finishBackend() {
+  if (!backend_) return std::nullopt;
+  return backend_->finish();
+}
+
+void SlamBackendRunner::writeOutputs(const BackendResult& result, const Trajectory& trajectory, bool write_mesh,
+                                     const std::string& out_, const std::optional<Trajectory>& ground_truth,
+                                     double rpe_delta, nlohmann::json& report) {
   nlohmann::json& j = report["backend"];
   j = result.report;
   const std::string odometry_path = (fs::path(out_) / "odometry_trajectory.txt").string();
@@ -54,7 +63,7 @@ bool SlamBackendRunner::finish(Trajectory& trajectory, const std::optional<Traje
   j["outputs"] = {{"odometry_trajectory", odometry_path}, {"graph", graph_path}, {"cloud", cloud_path}};
   j["map"]["mesh_vertices"] = result.mesh.vertices.size();
   j["map"]["mesh_triangles"] = result.mesh.triangles.size();
-  if (write_mesh_ && !result.mesh.vertices.empty()) {
+  if (write_mesh && !result.mesh.vertices.empty()) {
     // The sub-maps' meshes at their optimised poses are the run's mesh.ply; writeMapOutputs then writes the
     // tracker's single volume as odometry_mesh.ply (as trajectory.txt / odometry_trajectory.txt).
     const std::string mesh_path = (fs::path(out_) / "mesh.ply").string();
@@ -85,9 +94,6 @@ bool SlamBackendRunner::finish(Trajectory& trajectory, const std::optional<Traje
                j["loops"]["rejected_by_verification"].get<std::size_t>() +
                    j["loops"]["rejected_by_optimisation"].get<std::size_t>(),
                result.cloud.points.size(), result.mesh.vertices.size());
-  if (result.trajectory.size() == trajectory.size()) trajectory = std::move(result.trajectory);
-  else j["warning"] = "the back-end's trajectory has a different length; trajectory.txt holds the odometry";
-  return true;
 }
 
 nlohmann::json backendConfigToJson(const BackendOptions& o) {

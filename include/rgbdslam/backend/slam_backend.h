@@ -155,6 +155,10 @@ class SlamBackend {
   /// tracking_ms: the tracker's time for the frame (reported with the fusion time as the front-end's time).
   /// Throws Error for a non-finite pose or for an error raised earlier by a back-end thread.
   void addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms = 0.0);
+  /// A frame the front-end rejected (tracking lost, not recovered): its pose (the motion model's) joins the current
+  /// sub-map's trajectory so that every frame gets an optimised pose, but nothing is fused, no sub-map starts or
+  /// ends on it, and it is never a sub-map's first or last frame.
+  void addRejectedFrame(int index, double timestamp, const Eigen::Isometry3d& T_world_cam, double tracking_ms = 0.0);
   /// Closes the last sub-map, waits for the handlers, runs the final optimisation and builds the outputs.
   /// Call once; rethrows an error of a back-end thread.
   BackendResult finish();

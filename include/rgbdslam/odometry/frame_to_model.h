@@ -16,8 +16,15 @@ class FrameToModelTracker final : public Tracker {
   FrameToModelTracker(const TrackerConfig& config, const PinholeCamera& camera);
   std::string name() const override { return config_.name; }
   bool usesColour() const override { return config_.mapping.volume.integrate_colour || photometric(); }
+  /// Aligns the frame against the model from the motion prior; fuses nothing.
   TrackingResult track(const RgbdFrame& frame) override;
-  /// Recovery (recovery.h) found `frame`'s pose: fuse it there and predict the model from it.
+  bool estimatesOnly() const override { return true; }
+  /// Aligns the frame last passed to track() against the model from T_world_init (recovery's candidates).
+  std::optional<TrackingResult> trackFrom(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_init) override;
+  /// Tracked / Recovered: fuse the frame at T_world_cam and ray-cast the model there; Rejected: motion prior only.
+  StageTimes commit(const std::shared_ptr<const RgbdFrame>& frame, const Eigen::Isometry3d& T_world_cam,
+                    CommitKind kind) override;
+  /// Restarts the motion prior at T_world_cam; fuses nothing.
   bool relocalise(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) override;
 
   /// The map, in the frame of the first camera (the world frame).
@@ -34,6 +41,7 @@ class FrameToModelTracker final : public Tracker {
 
  private:
   void predictModel(const Eigen::Isometry3d& T_world_cam, const DepthImage& fused_depth);
+  void align(const Eigen::Isometry3d& T_world_init, TrackingResult& result) const;
   bool photometric() const { return config_.icp.photometric_weight > 0.0f; }
 
   TrackerConfig config_;
@@ -45,6 +53,8 @@ class FrameToModelTracker final : public Tracker {
   FramePyramid model_pyramid_;
   Eigen::Isometry3d T_world_model_ = Eigen::Isometry3d::Identity();
   bool has_model_ = false;
+  FramePyramid pending_;       ///< the frame last passed to track(), preprocessed
+  double pending_stamp_ = -1;
 };
 
 }  // namespace rgbdslam

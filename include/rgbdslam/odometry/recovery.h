@@ -1,11 +1,14 @@
 #pragma once
 // Recovery from a lost track (seed 003 Sect. VI-A, failsafe design): RecoveringTracker wraps any tracker, runs
 // the health check (tracking_health.h) on each frame, and on a failure re-registers the frame against the last
-// good keyframe with each Relocaliser in turn (first the widened feature search, then any added ones, e.g. the
-// hypothesis grid of seed 001). A candidate is accepted only when an ICP alignment against the keyframe
-// started from it passes the health check and moves it by a small transformation; the wrapped tracker is then
-// reset to that pose (Tracker::relocalise) and tracking continues. Unrecovered frames get the motion-model
-// prediction: a failure never ends the run and never yields a non-finite pose.
+// good keyframe with every Relocaliser (the widened feature search, the hypothesis grid of seed 001, any added
+// ones). A candidate is accepted only when an alignment started from it -- the wrapped tracker's own alignment
+// against its model (Tracker::trackFrom) where it has one, else ICP against the keyframe -- passes the health
+// check and moves it by a small transformation; the healthy candidate with the most inliers wins. Nothing is
+// committed here: the caller commits the outcome (Tracker::commit), and only then does the keyframe move.
+// Unrecovered frames get the motion-model prediction: a failure never ends the run and never yields a
+// non-finite pose.
+#include <deque>
 #include <memory>
 #include <optional>
 #include <string>
@@ -84,7 +87,16 @@ class RecoveringTracker final : public Tracker {
   /// As the wrapped tracker: when it ignores colour, the frames' colour stays raw (distorted) and the feature
   /// relocaliser undistorts its keypoints instead (extractFeatures).
   bool usesColour() const override { return inner_->usesColour(); }
+  /// The inner estimate, judged; on a failure, the best verified recovery candidate or the prediction
+  /// (tracked = false). Commits nothing.
   TrackingResult track(const RgbdFrame& frame) override;
+  bool estimatesOnly() const override { return inner_->estimatesOnly(); }
+  std::optional<TrackingResult> trackFrom(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_init) override {
+    return inner_->trackFrom(frame, T_world_init);
+  }
+  /// Commits to the inner tracker, then moves the keyframe (Tracked, Recovered) and the motion prior.
+  StageTimes commit(const std::shared_ptr<const RgbdFrame>& frame, const Eigen::Isometry3d& T_world_cam,
+                    CommitKind kind) override;
   bool relocalise(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) override;
 
   /// Counters over the run so far.
@@ -94,25 +106,29 @@ class RecoveringTracker final : public Tracker {
 
  private:
   struct Verified {
-    Eigen::Isometry3d T_world_cam;
-    IcpResult icp;
+    TrackingResult result;
   };
-  std::optional<Verified> verify(const FramePyramid& current, const Eigen::Isometry3d& T_world_candidate,
-                                 std::string& why) ;
-  void setKeyframe(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam);
+  /// bounded: the alignment may move the candidate only by recovery.max_refinement_* (a relocaliser's candidate).
+  std::optional<Verified> verify(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_candidate, std::string& why,
+                                 bool bounded);
+  void rememberInliers();
+  void setKeyframe(const std::shared_ptr<const RgbdFrame>& frame, const Eigen::Isometry3d& T_world_cam);
 
   std::unique_ptr<Tracker> inner_;
   TrackerConfig config_;
   PinholeCamera camera_;
   std::vector<std::unique_ptr<Relocaliser>> relocalisers_;
   MotionModel motion_;  ///< of the wrapper's output poses (the jump check and unrecovered frames)
-  std::optional<RgbdFrame> keyframe_;
+  std::shared_ptr<const RgbdFrame> keyframe_;
   Eigen::Isometry3d T_world_keyframe_ = Eigen::Isometry3d::Identity();
   std::optional<FramePyramid> keyframe_pyramid_;  ///< built on the first failure after a keyframe change
+  std::optional<FramePyramid> current_pyramid_;   ///< of the frame being recovered (trackers without trackFrom)
   double last_stamp_ = 0;
   bool first_ = true;
   int consecutive_failures_ = 0, recovered_ = 0, failed_ = 0;
   HealthReport last_health_;
+  std::deque<double> recent_inliers_;  ///< inlier ratios of the last accepted frames (the doubt check)
+  double pending_inlier_ratio_ = 0;
 };
 
 /// `inner` wrapped in a RecoveringTracker when config.robust.recovery.enabled, else `inner` itself.

@@ -34,6 +34,17 @@ struct RecoveryOptions {
   /// After this many consecutive unrecovered failures the scene is taken to have changed: the current frame
   /// (at its predicted pose) becomes the keyframe.
   int max_failures_before_rekey = 10;
+  /// A healthy estimate is still doubted -- and the recovery candidates compete with it, the best verified one
+  /// winning -- when its inlier ratio falls below this fraction of the median over the last `doubt_window`
+  /// accepted frames (0 = never doubt). A wrong convergence after a fast motion (the motion prior far off) keeps a
+  /// plausible residual but loses inliers: fr1/rpy at every 4th frame, right 0.56-0.75, wrong 0.25-0.49.
+  double doubt_inlier_fraction = 0.8;
+  int doubt_window = 5;
+  /// ... or when it lies further than this from the motion-model prediction: the prior was wrong, so the alignment
+  /// travelled far and may have stopped in another basin (fr1_rpy_100 at 30 Hz: deviations up to 1.7 deg, 4.7 cm;
+  /// at every 4th frame: median 3.8 deg). 0 = no such check.
+  double doubt_rotation_deg = 3.0;
+  double doubt_translation = 0.06;  ///< m
 };
 
 struct RobustTrackingOptions {

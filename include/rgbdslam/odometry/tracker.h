@@ -1,7 +1,9 @@
 #pragma once
 // The tracker interface every odometry method implements, and the factory that builds one by name.
 #include <Eigen/Geometry>
+#include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -71,6 +73,22 @@ struct TrackingResult {
   std::vector<std::pair<std::string, double>> stage_ms;  ///< per-stage time for this frame
 };
 
+/// How the system judged a frame's estimate, as told to Tracker::commit.
+enum class CommitKind {
+  Tracked,    ///< the tracker's own estimate passed the health check
+  Recovered,  ///< the estimate was rejected and recovery found and verified another pose
+  Rejected,   ///< rejected and not recovered: the pose is the motion model's prediction; nothing is fused
+};
+const char* toString(CommitKind kind);
+
+/// Per-stage wall times of one call ("integrate", "raycast", ...), in ms.
+using StageTimes = std::vector<std::pair<std::string, double>>;
+
+/// Estimate, judge, commit (InfiniTAM's ITMBasicEngine::ProcessFrame): track() estimates a frame's pose; the
+/// caller judges it (health check, recovery: recovery.h) and then calls commit() exactly once with the pose it
+/// accepted, or with the prediction and CommitKind::Rejected. A tracker with a map fuses only in commit(), so a
+/// rejected frame never reaches the map. Frame-to-frame trackers that move their reference inside track()
+/// (estimatesOnly() false) are reset to a pose decided elsewhere by relocalise().
 class Tracker {
  public:
   virtual ~Tracker() = default;
@@ -87,7 +105,38 @@ class Tracker {
   /// A copy of this tracker in its current state (so a frame can be tracked tentatively and then again),
   /// or nullptr when the tracker cannot be copied.
   virtual std::unique_ptr<Tracker> clone() const { return nullptr; }
+
+  /// True when track() and trackFrom() leave the tracker's state unchanged (all state changes in commit()): a
+  /// frame can then be estimated again -- from another start, with another mask -- without clone().
+  virtual bool estimatesOnly() const { return false; }
+  /// Estimates the frame just passed to track() again, starting from T_world_init instead of the motion prior
+  /// (recovery refines its candidates with the tracker's own registration against its model). nullopt when the
+  /// tracker cannot (the default). Only for estimatesOnly() trackers.
+  virtual std::optional<TrackingResult> trackFrom(const RgbdFrame& /*frame*/, const Eigen::Isometry3d& /*T_world_init*/) {
+    return std::nullopt;
+  }
+  /// The judged pose of the frame last passed to track(): fuse it into the map (Tracked, Recovered) or only advance
+  /// the motion state (Rejected). `frame` is shared so that a tracker may keep it (a keyframe) without a copy.
+  /// Returns the stages it ran. The default does nothing (trackers without a map).
+  virtual StageTimes commit(const std::shared_ptr<const RgbdFrame>& /*frame*/, const Eigen::Isometry3d& /*T_world_cam*/,
+                            CommitKind /*kind*/) {
+    return {};
+  }
 };
+
+/// track() then commit() with the tracker's own verdict (Tracked, or Rejected at the returned prediction), for code
+/// that drives a bare tracker without the health check (tests, benches); the commit's stages join the result's.
+TrackingResult trackAndCommit(Tracker& tracker, const RgbdFrame& frame);
+
+/// One entry of the tracker registry: the name `tracker.name` / `--tracker` selects, what it is in one line, and
+/// how to build it.
+struct TrackerEntry {
+  std::string name;
+  std::string description;
+  std::function<std::unique_ptr<Tracker>(const TrackerConfig&, const PinholeCamera&)> make;
+};
+/// Every tracker, the default ("tsdf") first.
+const std::vector<TrackerEntry>& trackerRegistry();
 
 /// Builds the tracker `config.name` for images from `camera` (ideal pinhole; undistort first).
 /// Throws Error for an unknown name, listing the known ones.

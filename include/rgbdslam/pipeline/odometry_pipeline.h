@@ -25,6 +25,11 @@ struct RunOptions {
   bool quiet = false;                  ///< no progress line
   bool undistort = true;               ///< undistort depth and colour when the camera has distortion
   double rpe_delta = 1.0;              ///< seconds, for the RPE in run.json
+  /// Play the sequence at its timestamps like a live camera: a frame is processed no earlier than its time since
+  /// the first frame, and dropped (listed in run.json "dropped_frames") when tracking is more than realtime_slack
+  /// seconds behind it.
+  bool realtime = false;
+  double realtime_slack = 0.0;
   TrackerConfig tracker;
   BackendOptions backend;  ///< seed 002's back-end (sub-maps, pose graph, loops); on by default
 };

@@ -10,30 +10,33 @@
 
 #include "rgbdslam/backend/slam_backend.h"
 #include "rgbdslam/io/trajectory.h"
+#include "rgbdslam/odometry/tracker.h"
 
 namespace rgbdslam {
 
-struct RunOptions;
 
 class SlamBackendRunner {
  public:
   /// Starts the back-end when options.backend.enabled (otherwise every call is a no-op). With options.backend.sync
   /// TBB is limited to one thread while the runner lives, so that the front-end's parallel reductions (floating-point
   /// sums in a scheduling-dependent order) are deterministic too and runs are bit-identical.
-  SlamBackendRunner(const RunOptions& options, const PinholeCamera& camera);
+  SlamBackendRunner(const BackendOptions& backend, const MappingOptions& mapping, const PinholeCamera& camera);
   ~SlamBackendRunner();
   bool enabled() const { return backend_ != nullptr; }
   void addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms);
-  /// Finishes the back-end, writes the outputs into options.out and replaces `trajectory` (the odometry) by the
-  /// optimised one; the odometry's ATE/RPE go into report["backend"]. Returns false when disabled.
-  bool finish(Trajectory& trajectory, const std::optional<Trajectory>& ground_truth, double rpe_delta,
-              nlohmann::json& report);
+  /// A rejected frame: its pose only (SlamBackend::addRejectedFrame).
+  void addRejectedFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms);
+  /// Joins the back-end and optimises (SlamBackend::finish); nullopt when disabled. Writes nothing.
+  std::optional<BackendResult> finishBackend();
+  /// Writes the back-end's outputs (odometry_trajectory.txt, graph.g2o, cloud.ply, mesh.ply) into `out_dir`;
+  /// `odometry` is the front-end's trajectory; its ATE/RPE and the back-end's report go into report["backend"].
+  static void writeOutputs(const BackendResult& result, const Trajectory& odometry, bool write_mesh,
+                           const std::string& out_dir, const std::optional<Trajectory>& ground_truth, double rpe_delta,
+                           nlohmann::json& report);
 
  private:
   std::unique_ptr<tbb::global_control> single_thread_;
   std::unique_ptr<SlamBackend> backend_;
-  std::string out_;
-  bool write_mesh_ = true;  ///< mapping.write_mesh: mesh.ply from the sub-maps (when their model has a surface)
 };
 
 /// The "backend" block of the configuration table (config.cpp) as JSON and back.

@@ -1,0 +1,133 @@
+#include "rgbdslam/pipeline/slam.h"
+
+#include <spdlog/spdlog.h>
+
+#include "rgbdslam/core/error.h"
+#include "rgbdslam/core/timer.h"
+#include "rgbdslam/odometry/frame_to_model.h"
+#include "rgbdslam/odometry/masking_tracker.h"
+#include "rgbdslam/odometry/recovery.h"
+#include "rgbdslam/pipeline/odometry_pipeline.h"
+#include "rgbdslam/pipeline/slam_backend_runner.h"
+
+namespace rgbdslam {
+
+SlamOptions slamOptions(const RunOptions& options) {
+  SlamOptions o;
+  o.tracker = options.tracker;
+  o.backend = options.backend;
+  o.undistort = options.undistort;
+  return o;
+}
+
+Slam::Slam(const SensorConfig& sensor, const SlamOptions& options)
+    : sensor_(sensor), camera_(sensor.camera.ideal()), options_(options) {
+  if (!sensor_.camera.valid()) fail("invalid camera intrinsics for sensor '{}'", sensor_.name);
+  if (!sensor_.colour_registered && options_.tracker.mapping.photometric_weight > 0.0f) {
+    // Colour from another, uncalibrated camera (7-Scenes): an intensity residual would pull the pose towards
+    // the colour camera's misalignment.
+    spdlog::warn("the colour images are not registered to depth (colour_registered: false): the tracker's "
+                 "photometric term (tracker.mapping.photometric_weight) is off");
+    options_.tracker.mapping.photometric_weight = 0.0f;
+  }
+  undistort_ = options_.undistort && !sensor_.camera.distortion.isZero();
+  if (undistort_) undistort_map_ = makeUndistortMap(sensor_.camera);
+  build();
+}
+
+Slam::~Slam() = default;
+
+void Slam::build() {
+  // The stack, inside out: tracker -> masking (seed 003 Sect. III-E) -> health check and recovery (Sect. VI-A).
+  std::unique_ptr<Tracker> tracker = makeTracker(options_.tracker, sensor_.camera);
+  mapper_ = dynamic_cast<const FrameToModelTracker*>(tracker.get());
+  masking_ = nullptr;
+  if (options_.tracker.mask_moving) {
+    auto wrapped = std::make_unique<MaskingTracker>(std::move(tracker), sensor_.camera, options_.tracker.mask);
+    masking_ = wrapped.get();
+    tracker = std::move(wrapped);
+  }
+  tracker_ = withRecovery(std::move(tracker), options_.tracker, sensor_.camera);
+  // Seed 002's back-end (sub-maps, pose graph, loops) on its own threads; a no-op when disabled.
+  backend_ = std::make_unique<SlamBackendRunner>(options_.backend, options_.tracker.mapping, sensor_.camera);
+  odometry_.clear();
+  result_.reset();
+  processed_ = 0;
+}
+
+void Slam::reset() {
+  backend_.reset();  // joins the back-end's threads before the new stack starts
+  build();
+}
+
+bool Slam::backendEnabled() const { return backend_ && backend_->enabled(); }
+
+std::string Slam::trackerName() const { return tracker_->name(); }
+
+FrameResult Slam::process(RgbdFrame frame) {
+  if (result_) fail("Slam::process after finish()");
+  if (frame.depth.width() != sensor_.camera.width || frame.depth.height() != sensor_.camera.height)
+    fail("frame {} ({:.6f}): depth is {}x{}, the camera is {}x{}", frame.index, frame.timestamp, frame.depth.width(),
+         frame.depth.height(), sensor_.camera.width, sensor_.camera.height);
+  if (!odometry_.empty() && !(frame.timestamp > odometry_.back().timestamp))
+    fail("frame {}: timestamp {:.6f} is not after the previous frame's {:.6f}", frame.index, frame.timestamp,
+         odometry_.back().timestamp);
+  FrameResult out;
+  out.index = processed_++;
+  out.timestamp = frame.timestamp;
+  Timer frame_timer;
+  if (undistort_) {  // once, here, for every source
+    Timer t;
+    frame.depth = undistortDepth(frame.depth, undistort_map_);
+    if (tracker_->usesColour() && !frame.colour.empty() && sensor_.colour_registered)
+      frame.colour = undistortColour(frame.colour, undistort_map_);
+    out.stage_ms.emplace_back("undistort", t.elapsedMs());
+  }
+
+  // Estimate and judge: the tracker aligns, the health check accepts, or recovery finds and verifies another pose.
+  TrackingResult r = tracker_->track(frame);
+  const CommitKind kind = !r.tracked ? CommitKind::Rejected : r.recovered ? CommitKind::Recovered : CommitKind::Tracked;
+  // Commit: only an accepted pose reaches the map (a rejected frame only advances the motion prior).
+  const auto shared = std::make_shared<const RgbdFrame>(std::move(frame));
+  StageTimes commit_stages = tracker_->commit(shared, r.T_world_cam, kind);
+  for (auto& s : r.stage_ms) out.stage_ms.push_back(std::move(s));
+  for (auto& s : commit_stages) out.stage_ms.push_back(std::move(s));
+  out.T_world_cam = r.T_world_cam;
+  out.tracked = r.tracked;
+  out.recovered = r.recovered;
+  out.committed = kind != CommitKind::Rejected;
+  out.inlier_ratio = r.inlier_ratio;
+  out.rmse = r.rmse;
+  out.message = std::move(r.message);
+  out.frame_ms = frame_timer.elapsedMs();
+  odometry_.push_back({out.timestamp, out.T_world_cam});
+  // The back-end gets the accepted frames to fuse into its sub-maps, and the rejected ones as poses only.
+  if (out.committed) backend_->addFrame(*shared, out.T_world_cam, out.frame_ms);
+  else backend_->addRejectedFrame(*shared, out.T_world_cam, out.frame_ms);
+  return out;
+}
+
+const SlamResult& Slam::finish() {
+  if (result_) return *result_;
+  SlamResult result;
+  result.odometry = odometry_;
+  result.backend = backend_->finishBackend();
+  if (result.backend && result.backend->trajectory.size() == odometry_.size()) {
+    result.trajectory = result.backend->trajectory;
+  } else {
+    if (result.backend)
+      spdlog::warn("the back-end's trajectory has {} poses for {} frames; the trajectory is the odometry",
+                   result.backend->trajectory.size(), odometry_.size());
+    result.trajectory = odometry_;
+  }
+  result_ = std::move(result);
+  return *result_;
+}
+
+TriangleMesh Slam::mesh() const {
+  if (result_ && result_->backend && !result_->backend->mesh.vertices.empty()) return result_->backend->mesh;
+  if (mapper_) return mapper_->volume().extractMesh();
+  return {};
+}
+
+}  // namespace rgbdslam

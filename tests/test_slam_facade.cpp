@@ -1,0 +1,187 @@
+// The Slam facade (pipeline/slam.h): estimate, judge, commit. A frame the health check rejects never reaches the
+// map; the facade gives the same poses as `rgbdslam run`; the tracker registry is the one list of trackers.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstring>
+#include <set>
+
+#include "rgbdslam/eval/metrics.h"
+#include "rgbdslam/io/trajectory.h"
+#include "rgbdslam/mapping/block_hash.h"
+#include "rgbdslam/mapping/tsdf_volume.h"
+#include "rgbdslam/odometry/frame_to_model.h"
+#include "rgbdslam/odometry/masking_tracker.h"
+#include "rgbdslam/pipeline/odometry_pipeline.h"
+#include "rgbdslam/pipeline/slam.h"
+#include "rgbdslam/pipeline/source_factory.h"
+#include "rgbdslam/synth/generator.h"
+#include "test_util.h"
+
+using namespace rgbdslam;
+
+namespace {
+
+/// FNV-1a over every block's coordinate and bytes, blocks in coordinate order: equal digests = bit-identical map.
+std::uint64_t volumeDigest(const TsdfVolume& volume) {
+  std::vector<BlockCoord> coords = volume.blockCoords();
+  std::sort(coords.begin(), coords.end(), BlockCoordLess{});
+  std::uint64_t h = 1469598103934665603ull;
+  auto mix = [&h](const void* data, std::size_t n) {
+    const auto* p = static_cast<const unsigned char*>(data);
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 1099511628211ull;
+  };
+  for (const BlockCoord& c : coords) {
+    const int xyz[3] = {c.x(), c.y(), c.z()};
+    mix(xyz, sizeof xyz);
+    const std::optional<VoxelBlock> block = volume.readBlock(c);
+    EXPECT_TRUE(block.has_value());
+    if (block) mix(&*block, sizeof(VoxelBlock));
+  }
+  return h;
+}
+
+synth::Generator roomGenerator(int frames, const std::string& noise = "none") {
+  synth::SynthOptions so;
+  so.frames = frames;
+  so.noise = noise;
+  return synth::Generator(so);
+}
+
+SlamOptions odometryOnly() {
+  SlamOptions o;
+  o.backend.enabled = false;
+  return o;
+}
+
+}  // namespace
+
+TEST(SlamFacade, RejectedFrameLeavesTheTsdfBitIdentical) {
+  // The health check rejects every estimate (no residual is that small) and recovery cannot help (its candidates
+  // face the same check), while the tracker's own inlier gate accepts: before estimate/commit were apart, the
+  // tracker fused such a frame before the check ran.
+  const synth::Generator gen = roomGenerator(6);
+  SlamOptions o = odometryOnly();
+  o.tracker.robust.health.max_rmse = 1e-9;
+  Slam slam(gen.sensor(), o);
+  const FrameResult first = slam.process(gen.render(0));
+  EXPECT_TRUE(first.committed);
+  ASSERT_NE(slam.mapper(), nullptr);
+  const std::uint64_t digest = volumeDigest(slam.mapper()->volume());
+  const int integrated = slam.mapper()->volume().integratedFrames();
+  for (int k = 1; k < 6; ++k) {
+    const FrameResult r = slam.process(gen.render(k));
+    EXPECT_FALSE(r.tracked) << k;
+    EXPECT_FALSE(r.committed) << k;
+    EXPECT_EQ(volumeDigest(slam.mapper()->volume()), digest) << "frame " << k << " reached the map";
+    EXPECT_EQ(slam.mapper()->volume().integratedFrames(), integrated);
+  }
+}
+
+TEST(SlamFacade, BlankFrameIsRejectedNotFusedAndTrackingGoesOn) {
+  const synth::Generator gen = roomGenerator(12);
+  Slam slam(gen.sensor(), odometryOnly());
+  for (int k = 0; k < 6; ++k) EXPECT_TRUE(slam.process(gen.render(k)).tracked) << k;
+  const std::uint64_t digest = volumeDigest(slam.mapper()->volume());
+  RgbdFrame blank = gen.render(6);
+  blank.depth.fill(0.0f);
+  const FrameResult r = slam.process(std::move(blank));
+  EXPECT_FALSE(r.tracked);
+  EXPECT_FALSE(r.committed);
+  EXPECT_TRUE(r.T_world_cam.matrix().allFinite());
+  EXPECT_EQ(volumeDigest(slam.mapper()->volume()), digest);
+  Trajectory estimate, truth;
+  for (int k = 7; k < 12; ++k) {
+    const FrameResult f = slam.process(gen.render(k));
+    EXPECT_TRUE(f.tracked) << k;
+    estimate.push_back({f.timestamp, f.T_world_cam});
+    // The tracker's world is the first camera.
+    truth.push_back({f.timestamp, gen.groundTruth()[0].T_world_cam.inverse() * gen.groundTruth()[k].T_world_cam});
+  }
+  // Noiseless frames after the gap track to within a few millimetres.
+  for (std::size_t i = 0; i < estimate.size(); ++i)
+    EXPECT_LT((estimate[i].T_world_cam.translation() - truth[i].T_world_cam.translation()).norm(), 0.01) << i;
+}
+
+TEST(SlamFacade, SamePosesAsTheRunCommand) {
+  RunOptions run;
+  run.dataset = "synthetic:room:handheld";
+  run.synthetic_frames = 12;
+  run.quiet = true;
+  run.backend.enabled = false;
+  run.tracker.mapping.render_views = 0;
+  run.out = test::tempDir().string();
+  const RunSummary summary = runOdometry(run);
+  ASSERT_EQ(summary.trajectory.size(), 12u);
+
+  nlohmann::json report;
+  const std::unique_ptr<FrameSource> source = openFrameSource(run, report);  // the frames `run` reads
+  Slam slam(source->sensor(), slamOptions(run));
+  for (std::size_t k = 0; k < 12; ++k) slam.process(source->load(k));
+  const SlamResult& result = slam.finish();
+  ASSERT_EQ(result.trajectory.size(), 12u);
+  for (std::size_t i = 0; i < 12; ++i) {
+    EXPECT_DOUBLE_EQ(result.trajectory[i].timestamp, summary.trajectory[i].timestamp);
+    EXPECT_LT((result.trajectory[i].T_world_cam.translation() - summary.trajectory[i].T_world_cam.translation()).norm(),
+              1e-6)
+        << i;
+  }
+  EXPECT_FALSE(slam.mesh().vertices.empty());
+  EXPECT_THROW(slam.process(source->load(0)), Error);  // after finish()
+}
+
+TEST(SlamFacade, ResetStartsANewWorld) {
+  const synth::Generator gen = roomGenerator(8);
+  Slam slam(gen.sensor(), odometryOnly());
+  for (int k = 0; k < 4; ++k) slam.process(gen.render(k));
+  slam.reset();
+  EXPECT_TRUE(slam.odometry().empty());
+  const FrameResult r = slam.process(gen.render(5));
+  EXPECT_TRUE(r.T_world_cam.isApprox(Eigen::Isometry3d::Identity()));  // the first frame defines the world
+  EXPECT_EQ(r.index, 0u);
+}
+
+TEST(SlamFacade, BadFramesAreErrors) {
+  const synth::Generator gen = roomGenerator(3);
+  Slam slam(gen.sensor(), odometryOnly());
+  slam.process(gen.render(1));
+  EXPECT_NE(test::errorOf([&] { slam.process(gen.render(0)); }).find("not after"), std::string::npos);
+  RgbdFrame small = gen.render(2);
+  small.depth = DepthImage(10, 10);
+  EXPECT_NE(test::errorOf([&] { slam.process(small); }).find("10x10"), std::string::npos);
+}
+
+TEST(SlamFacade, MaskingReEstimatesWithTheTsdfTracker) {
+  // --mask-moving with the default tracker: pass 2 runs (the tracker estimates without side effects), it is not
+  // silently one pass.
+  synth::SynthOptions so;
+  so.scene = "room-mover";
+  so.frames = 10;
+  so.noise = "none";
+  const synth::Generator gen(so);
+  SlamOptions o = odometryOnly();
+  o.tracker.mask_moving = true;
+  Slam slam(gen.sensor(), o);
+  for (int k = 0; k < 10; ++k) slam.process(gen.render(k));
+  ASSERT_NE(slam.masking(), nullptr);
+  EXPECT_FALSE(slam.masking()->singlePass());
+  EXPECT_GT(slam.masking()->retrackedFrames(), 0u);
+  EXPECT_GT(slam.masking()->maskedPixels(), 0u);
+}
+
+TEST(TrackerRegistry, OneListNamesDescriptionsNoAliases) {
+  std::set<std::string> names;
+  for (const TrackerEntry& e : trackerRegistry()) {
+    EXPECT_TRUE(names.insert(e.name).second) << "duplicate " << e.name;
+    EXPECT_FALSE(e.description.empty()) << e.name;
+    TrackerConfig c;
+    c.name = e.name;
+    EXPECT_EQ(makeTracker(c, sensorPreset("tum_fr1").camera)->name(), e.name);
+  }
+  EXPECT_EQ(trackerRegistry().front().name, TrackerConfig{}.name);  // the default first
+  EXPECT_EQ(trackerNames().size(), trackerRegistry().size());
+  TrackerConfig alias;
+  alias.name = "kinfu";
+  EXPECT_NE(test::errorOf([&] { makeTracker(alias, sensorPreset("tum_fr1").camera); }).find("unknown tracker"),
+            std::string::npos);
+}
