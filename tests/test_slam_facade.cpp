@@ -185,3 +185,64 @@ TEST(TrackerRegistry, OneListNamesDescriptionsNoAliases) {
   EXPECT_NE(test::errorOf([&] { makeTracker(alias, sensorPreset("tum_fr1").camera); }).find("unknown tracker"),
             std::string::npos);
 }
+
+TEST(SlamFacade, TsdfTrackerUsesTheKalmanOptions) {
+  // tracker.robust.kalman.* reach the tsdf tracker's motion prior: a filter that trusts its measurements fully
+  // and one that barely does predict differently, so the ICP starts (and, with a fixed iteration budget, ends)
+  // elsewhere. Before, the tsdf tracker built its Kalman filter with the defaults whatever the configuration.
+  synth::SynthOptions so;
+  so.trajectory = "fast-rotation";
+  so.frames = 8;
+  const synth::Generator gen(so);
+  auto run = [&](double measurement_sigma_deg) {
+    TrackerConfig c;
+    c.motion_model = MotionModelKind::Kalman;
+    c.robust.kalman.measurement_sigma_rotation_deg = measurement_sigma_deg;
+    c.robust.kalman.measurement_sigma_translation = measurement_sigma_deg / 50.0;
+    auto tracker = makeTracker(c, gen.sensor().camera);
+    Eigen::Isometry3d last = Eigen::Isometry3d::Identity();
+    for (int k = 0; k < 8; ++k) last = trackAndCommit(*tracker, gen.render(k)).T_world_cam;
+    return last;
+  };
+  const Eigen::Isometry3d a = run(0.01), b = run(20.0);
+  EXPECT_GT((a.translation() - b.translation()).norm() + (a.linear() - b.linear()).norm(), 1e-9);
+}
+
+TEST(SlamFacade, MaskingRelocaliseKeepsTheMoverOut) {
+  // relocalise() hands the inner tracker the masked frame, as commit() does: a frame-to-frame tracker's
+  // reference must not hold the mover.
+  struct Recorder final : Tracker {
+    std::string name() const override { return "recorder"; }
+    TrackingResult track(const RgbdFrame&) override { return {}; }
+    bool relocalise(const RgbdFrame& frame, const Eigen::Isometry3d&) override {
+      std::size_t zeros = 0;
+      for (std::size_t i = 0; i < frame.depth.size(); ++i) zeros += frame.depth[i] == 0.0f;
+      zeros_seen = zeros;
+      return true;
+    }
+    std::unique_ptr<Tracker> clone() const override { return std::make_unique<Recorder>(*this); }
+    std::size_t zeros_seen = 0;
+  };
+  synth::SynthOptions so;
+  so.scene = "room-mover";
+  so.frames = 10;
+  so.noise = "none";
+  const synth::Generator gen(so);
+  auto inner = std::make_unique<Recorder>();
+  Recorder* recorder = inner.get();
+  MotionMaskOptions mo;
+  MaskingTracker masking(std::move(inner), gen.sensor().camera, mo);
+  std::size_t masked_before = 0;
+  for (int k = 0; k < 10; ++k) {
+    const RgbdFrame f = gen.render(k);
+    masking.track(f);
+    std::size_t zeros = 0;
+    for (std::size_t i = 0; i < f.depth.size(); ++i) zeros += f.depth[i] == 0.0f;
+    masking.relocalise(f, gen.groundTruth()[k].T_world_cam);
+    EXPECT_GE(recorder->zeros_seen, zeros);
+    masked_before = std::max(masked_before, recorder->zeros_seen - zeros);
+    masking.commit(std::make_shared<const RgbdFrame>(f), gen.groundTruth()[k].T_world_cam, CommitKind::Tracked);
+  }
+  // The recorder's identity poses make the true motion look like a mover; either way, some pixels were masked.
+  EXPECT_GT(masked_before, 0u) << "relocalise passed the unmasked frame through";
+}
