@@ -47,9 +47,10 @@ RecoveringTracker::RecoveringTracker(std::unique_ptr<Tracker> inner, const Track
     fail("recovery.max_refinement_translation and max_refinement_rotation_deg must be > 0");
   if (!(ro.doubt_inlier_fraction >= 0.0 && ro.doubt_inlier_fraction < 1.0))
     fail("recovery.doubt_inlier_fraction must be in [0, 1) (got {})", ro.doubt_inlier_fraction);
-  if (!(ro.doubt_rotation_deg >= 0.0) || !(ro.doubt_translation >= 0.0) || !std::isfinite(ro.doubt_rotation_deg) ||
-      !std::isfinite(ro.doubt_translation))
-    fail("recovery.doubt_rotation_deg and doubt_translation must be finite and >= 0");
+  for (auto [key, v] : {std::pair{"doubt_rotation_deg", ro.doubt_rotation_deg}, {"doubt_translation", ro.doubt_translation},
+                         {"doubt_motion_rotation_deg", ro.doubt_motion_rotation_deg},
+                         {"doubt_motion_translation", ro.doubt_motion_translation}})
+    if (!(v >= 0.0) || !std::isfinite(v)) fail("recovery.{} must be finite and >= 0 (got {})", key, v);
   if (ro.doubt_window < 1) fail("recovery.doubt_window must be >= 1 (got {})", ro.doubt_window);
   if (ro.max_failures_before_rekey < 1)
     fail("recovery.max_failures_before_rekey must be >= 1 (got {})", ro.max_failures_before_rekey);
@@ -172,6 +173,13 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
     if ((ro.doubt_rotation_deg > 0.0 && dr_deg > ro.doubt_rotation_deg) ||
         (ro.doubt_translation > 0.0 && dt_m > ro.doubt_translation))
       doubt = fmt::format("the estimate is {:.3f} m, {:.2f} deg from the motion prior", dt_m, dr_deg);
+  }
+  if (last_health_.healthy && doubt.empty() && keyframe_) {
+    const Eigen::Isometry3d predicted_motion = T_world_keyframe_.inverse() * T_world_predicted;
+    const double mt = predicted_motion.translation().norm(), mr = so3::angle(predicted_motion.linear()) * 180.0 / M_PI;
+    if ((ro.doubt_motion_rotation_deg > 0.0 && mr > ro.doubt_motion_rotation_deg) ||
+        (ro.doubt_motion_translation > 0.0 && mt > ro.doubt_motion_translation))
+      doubt = fmt::format("fast motion: the prior predicts {:.3f} m, {:.2f} deg since the last accepted frame", mt, mr);
   }
   if (last_health_.healthy && doubt.empty()) return r;
 

@@ -93,7 +93,9 @@ json robustToJson(const RobustTrackingOptions& r) {
                 {"doubt_inlier_fraction", c.doubt_inlier_fraction},
                 {"doubt_window", c.doubt_window},
                 {"doubt_rotation_deg", c.doubt_rotation_deg},
-                {"doubt_translation", c.doubt_translation}}},
+                {"doubt_translation", c.doubt_translation},
+                {"doubt_motion_rotation_deg", c.doubt_motion_rotation_deg},
+                {"doubt_motion_translation", c.doubt_motion_translation}}},
               {"kalman",
                {{"measurement_sigma_translation", k.measurement_sigma_translation},
                 {"measurement_sigma_rotation_deg", k.measurement_sigma_rotation_deg},
@@ -130,6 +132,8 @@ void robustFromJson(const json& j, RobustTrackingOptions& r) {
   c.at("doubt_window").get_to(r.recovery.doubt_window);
   c.at("doubt_rotation_deg").get_to(r.recovery.doubt_rotation_deg);
   c.at("doubt_translation").get_to(r.recovery.doubt_translation);
+  c.at("doubt_motion_rotation_deg").get_to(r.recovery.doubt_motion_rotation_deg);
+  c.at("doubt_motion_translation").get_to(r.recovery.doubt_motion_translation);
   const json& k = j.at("kalman");
   k.at("measurement_sigma_translation").get_to(r.kalman.measurement_sigma_translation);
   k.at("measurement_sigma_rotation_deg").get_to(r.kalman.measurement_sigma_rotation_deg);

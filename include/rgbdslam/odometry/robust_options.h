@@ -45,6 +45,12 @@ struct RecoveryOptions {
   /// at every 4th frame: median 3.8 deg). 0 = no such check.
   double doubt_rotation_deg = 3.0;
   double doubt_translation = 0.06;  ///< m
+  /// ... or whenever the motion prior itself predicts a fast motion since the last accepted frame (more than this
+  /// per frame): then the prior is unreliable, and the alignment may stay stuck near it in a wrong basin (fr1/rpy
+  /// at every 4th frame: ~10 deg per frame, the camera reversing; at 30 Hz fr1_rpy_100 turns at most 3.6 deg,
+  /// 7scenes_500 1.4 deg per frame). 0 = no such check.
+  double doubt_motion_rotation_deg = 4.5;
+  double doubt_motion_translation = 0.05;  ///< m
 };
 
 struct RobustTrackingOptions {
