@@ -8,7 +8,25 @@ PACKAGES=(
   libeigen3-dev libceres-dev libopencv-dev libtbb-dev libnanoflann-dev
   libyaml-cpp-dev libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  nodejs chromium
+  python3-dev python3-pybind11 pybind11-dev python3-numpy python3-pytest
 )
+# npm: Debian's package, unless a nodejs that bundles npm (NodeSource's, which conflicts with Debian's npm) is there.
+command -v npm >/dev/null 2>&1 || PACKAGES+=(npm)
+
+# three.js for report.html (docs/report.md), from the npm registry at the version pinned in
+# third_party/package-lock.json, into third_party/node_modules (git-ignored). Re-run only when the lock changed.
+install_node_modules() {
+  local dir
+  dir="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)/third_party"
+  if [ -f "$dir/node_modules/.package-lock.json" ] && cmp -s <(sed -n '/"node_modules\/three"/,/}/p' "$dir/package-lock.json") \
+       <(sed -n '/"node_modules\/three"/,/}/p' "$dir/node_modules/.package-lock.json"); then
+    echo "setup: three.js already installed in $dir/node_modules"
+    return
+  fi
+  echo "setup: npm ci in $dir (three.js for report.html)"
+  (cd "$dir" && npm ci --ignore-scripts --no-audit --no-fund --loglevel=error)
+}
 
 missing=()
 for p in "${PACKAGES[@]}"; do
@@ -17,6 +35,7 @@ done
 
 if [ ${#missing[@]} -eq 0 ]; then
   echo "setup: all ${#PACKAGES[@]} packages already installed"
+  install_node_modules
   exit 0
 fi
 
@@ -26,3 +45,4 @@ echo "setup: installing ${missing[*]}"
 export DEBIAN_FRONTEND=noninteractive
 $SUDO apt-get update -qq
 $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+install_node_modules

@@ -1,6 +1,7 @@
 // `rgbdslam run`: track a sequence and write trajectory.txt, run.json and plots.
 #include <spdlog/spdlog.h>
 
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -9,6 +10,7 @@
 #include "commands.h"
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/pipeline/odometry_pipeline.h"
+#include "rgbdslam/report/report.h"
 
 namespace rgbdslam::app {
 namespace {
@@ -20,6 +22,7 @@ struct RunFlags {
   bool no_backend = false, sync = false;
   bool mask_moving = false;
   bool synthetic_write = false;
+  bool no_report = false;
 };
 
 std::string readFile(const std::string& path) {
@@ -68,7 +71,20 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
   else if (summary.ate_rmse)
     std::cout << " (no RPE: the sequence is shorter than the RPE interval, see run.json)";
   if (summary.ate_rmse) std::cout << "\n";
-  std::cout << "outputs in " << options.out << " (trajectory.txt, run.json)\n";
+  std::string report_note;
+  if (!flags.no_report) {
+    // OUT/report.html (docs/report.md). A missing three.js or an unreadable output skips it; the run stands.
+    try {
+      ReportOptions report;
+      report.runs = {options.out};
+      report.out = (std::filesystem::path(options.out) / "report.html").string();
+      writeReport(report);
+      report_note = ", report.html";
+    } catch (const Error& e) {
+      spdlog::warn("report.html skipped: {}", e.what());
+    }
+  }
+  std::cout << "outputs in " << options.out << " (trajectory.txt, run.json" << report_note << ")\n";
 }
 
 }  // namespace
@@ -94,6 +110,7 @@ void registerRunCommand(CLI::App& root) {
   cmd->add_flag("--sync", flags->sync, "Run the back-end's handlers on the main thread (bit-identical runs)");
   cmd->add_flag("--mask-moving", flags->mask_moving,
                 "Mask moving people/objects out of tracking (tracker.mask_moving); writes targets.txt");
+  cmd->add_flag("--no-report", flags->no_report, "Do not write OUT/report.html (the offline HTML report)");
   cmd->add_flag("--print-config", flags->print_config, "Print the resolved configuration as YAML and exit");
   cmd->add_flag("--list-trackers", flags->list_trackers, "Print the tracker names --tracker accepts and exit");
   cmd->callback([cmd, flags] { execute(*cmd, *flags); });
