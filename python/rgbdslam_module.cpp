@@ -264,8 +264,8 @@ PYBIND11_MODULE(rgbdslam, m) {
       .def_property_readonly("depth_invalid", [](const SensorConfig& s) { return s.depth.invalid; })
       .def_property_readonly("colour_registered", [](const SensorConfig& s) { return s.colour_registered; })
       .def_property_readonly("distortion", [](const SensorConfig& s) {
-        std::vector<double> d(s.camera.distortion.data(), s.camera.distortion.data() + s.camera.distortion.size());
-        return d;
+        const Distortion& d = s.camera.distortion;
+        return std::vector<double>{d.k1, d.k2, d.p1, d.p2, d.k3};
       })
       .def("__repr__", [](const SensorConfig& s) {
         return fmt::format("Camera({}, {}x{}, fx={:g}, fy={:g}, cx={:g}, cy={:g}, depth_scale={:g})", s.name, s.camera.width,

@@ -144,7 +144,7 @@ try {
     if (box.isEmpty()) box.copy(extent.isEmpty() ? new THREE.Box3(new THREE.Vector3(-1, -1, -1), new THREE.Vector3(1, 1, 1)) : extent);
     const centre = box.getCenter(new THREE.Vector3());
     const radius = Math.max(0.1, box.getSize(new THREE.Vector3()).length() / 2);
-    const dist = radius / Math.tan(THREE.MathUtils.degToRad(camera.fov / 2)) * 0.9;
+    const dist = (radius / Math.tan(THREE.MathUtils.degToRad(camera.fov / 2))) * 0.7;
     // From behind the first camera and above it (its view is +z, up is -y).
     camera.position.copy(centre).add(new THREE.Vector3(0.35, -0.75, -1).normalize().multiplyScalar(dist));
     camera.near = dist / 200;
