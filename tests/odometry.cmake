@@ -19,3 +19,7 @@ rgbdslam_add_test(test_recovery_pipeline
 rgbdslam_add_test(test_motion_mask
   SOURCES test_motion_mask.cpp
   DEPS rgbdslam::odometry rgbdslam::synth rgbdslam::eval)
+rgbdslam_add_test(test_simd
+  SOURCES test_simd.cpp
+  DEPS rgbdslam::odometry rgbdslam::synth)
+target_include_directories(test_simd PRIVATE ${PROJECT_SOURCE_DIR}/src)  # the plain-data kernel headers

@@ -2,6 +2,9 @@ rgbdslam_add_module(odometry
   SOURCES motion_model.cpp projective_icp.cpp frame_to_frame_icp.cpp frame_to_frame_registration.cpp
           tracker_factory.cpp depth_contours.cpp distance_map.cpp hypothesis_grid.cpp grid_tracker.cpp
           features.cpp feature_tracker.cpp kalman_motion.cpp tracking_health.cpp recovery.cpp frame_to_model.cpp
+          grid_simd.cpp
           motion_mask.cpp masking_tracker.cpp
   DEPS rgbdslam_mapping rgbdslam_registration rgbdslam_preprocess rgbdslam_io
-       opencv_core opencv_imgproc opencv_features2d opencv_objdetect)
+       opencv_core opencv_imgproc opencv_features2d opencv_objdetect hwy::hwy)
+# Highway kernels include themselves by a path below src/ (HWY_TARGET_INCLUDE).
+target_include_directories(rgbdslam_odometry PRIVATE ${PROJECT_SOURCE_DIR}/src)

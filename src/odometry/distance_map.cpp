@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstdlib>
 
+#include "odometry/grid_kernels.h"
 #include "rgbdslam/core/error.h"
 
 namespace rgbdslam {
@@ -77,6 +78,25 @@ DistanceMap computeDistanceMap(const Image<std::uint8_t>& features, const Distan
   DistanceMap m = initialise(features);
   const int W = m.width, H = m.height;
   if (W == 0 || H == 0) return m;
+  if (options.row_steps) {
+    // The same two scans, each row in two steps: the vertical neighbours (independent in u, vectorised) and
+    // the horizontal chain. Equal to the raster scan's relaxations in another order, so the same distances.
+    std::int32_t* d = m.distance.data();
+    std::int32_t* f = m.nearest.data();
+    grid_kernels::relaxAlongRowForward(d, f, W);
+    for (int v = 1; v < H; ++v) {
+      const std::size_t row = std::size_t(v) * W;
+      grid_kernels::relaxFromRow(d + row, f + row, d + row - W, f + row - W, W);
+      grid_kernels::relaxAlongRowForward(d + row, f + row, W);
+    }
+    grid_kernels::relaxAlongRowBackward(d + std::size_t(H - 1) * W, f + std::size_t(H - 1) * W, W);
+    for (int v = H - 2; v >= 0; --v) {
+      const std::size_t row = std::size_t(v) * W;
+      grid_kernels::relaxFromRow(d + row, f + row, d + row + W, f + row + W, W);
+      grid_kernels::relaxAlongRowBackward(d + row, f + row, W);
+    }
+    return m;
+  }
   if (!options.parallel) {
     forwardTile(m, 0, H, 0, W + H);
     backwardTile(m, 0, H, 0, W + H);

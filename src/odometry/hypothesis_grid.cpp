@@ -2,31 +2,24 @@
 
 #include <tbb/parallel_for.h>
 
-#if defined(__x86_64__) || defined(__i386__)
-#include <immintrin.h>
-#endif
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
 
+#include "odometry/grid_kernels.h"
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/parallel.h"
+#include "rgbdslam/core/simd.h"
 #include "rgbdslam/core/timer.h"
 
 namespace rgbdslam {
 namespace {
 
-constexpr float kMinDepth = 0.05f;  // points nearer than this to the reference camera cannot be projected
-
-/// The constants of one scoring pass.
-struct Projection {
-  float fx, fy, cx, cy, max_u, max_v;
-  int width;
-  const float* nearest;  // 4 floats per pixel: x, y, z, 0
-  float cap;
-};
+using grid_kernels::kMinDepth;
+using grid_kernels::Projection;
+using grid_kernels::fastExpNonPositive;
 
 Projection projectionOf(const GridFeatures& reference, const GridOptions& options) {
   const PinholeCamera& c = reference.camera;
@@ -71,22 +64,6 @@ void sampleDistances(const float* __restrict zx,
   }
 }
 
-/// exp(x) for x <= 0, vectorisable (2^k * polynomial(2^f)); relative error below 2e-7 on [-80, 0].
-inline float fastExpNonPositive(float x) {
-  x = std::max(x, -80.0f) * 1.44269504088896341f;  // to base 2
-  const float k = std::floor(x);
-  const float f = x - k;  // [0, 1)
-  const float p =
-      1.0f + f * (0.693147182f + f * (0.240226507f + f * (0.0555041087f + f * (0.00961812911f +
-                                                                                f * (0.00133335581f + f * 0.000154034659f)))));
-  std::int32_t bits;
-  std::memcpy(&bits, &p, 4);
-  bits += std::int32_t(k) << 23;
-  float r;
-  std::memcpy(&r, &bits, 4);
-  return r;
-}
-
 struct Accumulated {
   double likelihood = 0, mean_distance = 0, inlier_ratio = 0;
 };
@@ -109,84 +86,6 @@ Accumulated combineSamples(const GridFeatures& cur, const float* d, const GridOp
   if (length <= 0) return {};
   return {total / length, weighted / length, inliers / length};
 }
-
-#if defined(__x86_64__) || defined(__i386__)
-#define RGBDSLAM_GRID_AVX2 1
-/// L(theta) of Eq. (1) for the rotated samples shifted by o, eight samples per instruction: the per-sample
-/// distance, its arc-length weighting per contour (contours are padded to multiples of 8 with zero weights)
-/// and Eq. (3) per contour. `s` receives the per-contour integrals (scratch, one float per contour, padded to 8).
-__attribute__((target("avx2,fma"))) double likelihoodAvx2(const GridFeatures& cur, const float* zx, const float* zy,
-                                                          const float* zz, float ox, float oy, float oz,
-                                                          const Projection& p, float alpha, float* s) {
-  const __m256 vox = _mm256_set1_ps(ox), voy = _mm256_set1_ps(oy), voz = _mm256_set1_ps(oz);
-  const __m256 fx = _mm256_set1_ps(p.fx), fy = _mm256_set1_ps(p.fy), cx = _mm256_set1_ps(p.cx + 0.5f),
-               cy = _mm256_set1_ps(p.cy + 0.5f);
-  const __m256 zero = _mm256_setzero_ps(), mu = _mm256_set1_ps(p.max_u + 0.5f), mv = _mm256_set1_ps(p.max_v + 0.5f);
-  const __m256 cap = _mm256_set1_ps(p.cap), zmin = _mm256_set1_ps(kMinDepth), one = _mm256_set1_ps(1.0f);
-  const __m256i width = _mm256_set1_epi32(p.width);
-  const int contours = int(cur.contour_length.size());
-  for (int c = 0; c < contours; ++c) {
-    __m256 acc = zero;
-    for (int j = cur.contour_begin[c]; j < cur.contour_begin[c + 1]; j += 8) {
-      const __m256 qx = _mm256_add_ps(_mm256_loadu_ps(zx + j), vox);
-      const __m256 qy = _mm256_add_ps(_mm256_loadu_ps(zy + j), voy);
-      const __m256 qz = _mm256_add_ps(_mm256_loadu_ps(zz + j), voz);
-      const __m256 ok = _mm256_cmp_ps(qz, zmin, _CMP_GT_OQ);
-      // 1 / qz by the reciprocal estimate and one Newton step (~1e-7 relative, a fraction of the div's cost).
-      const __m256 z = _mm256_blendv_ps(one, qz, ok);
-      const __m256 rcp = _mm256_rcp_ps(z);
-      const __m256 inv = _mm256_mul_ps(rcp, _mm256_fnmadd_ps(z, rcp, _mm256_set1_ps(2.0f)));
-      // +0.5 folded into cx, cy: truncation then rounds to the nearest pixel.
-      const __m256 u = _mm256_min_ps(_mm256_max_ps(_mm256_fmadd_ps(_mm256_mul_ps(fx, qx), inv, cx), _mm256_set1_ps(0.5f)), mu);
-      const __m256 v = _mm256_min_ps(_mm256_max_ps(_mm256_fmadd_ps(_mm256_mul_ps(fy, qy), inv, cy), _mm256_set1_ps(0.5f)), mv);
-      const __m256i idx = _mm256_slli_epi32(
-          _mm256_add_epi32(_mm256_mullo_epi32(_mm256_cvttps_epi32(v), width), _mm256_cvttps_epi32(u)), 2);
-      // Eight 16-byte loads of (x, y, z, 0) and a 4x4 transpose per 128-bit lane: measured 1.6-2x faster than
-      // three vgatherdps on this CPU.
-      alignas(32) std::int32_t at[8];
-      _mm256_store_si256(reinterpret_cast<__m256i*>(at), idx);
-      const float* b = p.nearest;
-      const __m256 r0 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[0])), _mm_load_ps(b + at[4]), 1);
-      const __m256 r1 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[1])), _mm_load_ps(b + at[5]), 1);
-      const __m256 r2 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[2])), _mm_load_ps(b + at[6]), 1);
-      const __m256 r3 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[3])), _mm_load_ps(b + at[7]), 1);
-      const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpacklo_ps(r2, r3);
-      const __m256 t2 = _mm256_unpackhi_ps(r0, r1), t3 = _mm256_unpackhi_ps(r2, r3);
-      const __m256 nx = _mm256_shuffle_ps(t0, t1, 0x44);
-      const __m256 ny = _mm256_shuffle_ps(t0, t1, 0xEE);
-      const __m256 nz = _mm256_shuffle_ps(t2, t3, 0x44);
-      const __m256 dx = _mm256_sub_ps(nx, qx), dy = _mm256_sub_ps(ny, qy), dz = _mm256_sub_ps(nz, qz);
-      const __m256 d2 = _mm256_fmadd_ps(dx, dx, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dz, dz)));
-      const __m256 d = _mm256_min_ps(_mm256_sqrt_ps(d2), cap);
-      const __m256 valid = _mm256_and_ps(ok, _mm256_cmp_ps(nz, zero, _CMP_GT_OQ));
-      acc = _mm256_fmadd_ps(_mm256_loadu_ps(cur.weight.data() + j), _mm256_blendv_ps(cap, d, valid), acc);
-    }
-    const __m128 h = _mm_add_ps(_mm256_castps256_ps128(acc), _mm256_extractf128_ps(acc, 1));
-    const __m128 h2 = _mm_add_ps(h, _mm_movehl_ps(h, h));
-    s[c] = _mm_cvtss_f32(_mm_add_ss(h2, _mm_shuffle_ps(h2, h2, 1)));
-  }
-  // Eq. (3) summed over the contours, eight at a time (s and the lengths are padded with zero / one).
-  __m256 total = zero;
-  const __m256 log2e = _mm256_set1_ps(1.44269504088896341f), lo = _mm256_set1_ps(-80.0f * 1.44269504088896341f);
-  for (int c = 0; c < contours; c += 8) {
-    const __m256 len = _mm256_loadu_ps(cur.contour_length_padded.data() + c);
-    const __m256 x = _mm256_max_ps(
-        _mm256_mul_ps(_mm256_mul_ps(_mm256_set1_ps(-alpha), _mm256_div_ps(_mm256_loadu_ps(s + c), len)), log2e), lo);
-    const __m256 k = _mm256_floor_ps(x), f = _mm256_sub_ps(x, k);
-    __m256 poly = _mm256_set1_ps(0.000154034659f);
-    for (const float coef : {0.00133335581f, 0.00961812911f, 0.0555041087f, 0.240226507f, 0.693147182f, 1.0f})
-      poly = _mm256_fmadd_ps(poly, f, _mm256_set1_ps(coef));
-    const __m256 e = _mm256_castsi256_ps(
-        _mm256_add_epi32(_mm256_castps_si256(poly), _mm256_slli_epi32(_mm256_cvtps_epi32(k), 23)));
-    const __m256 in_range = _mm256_castsi256_ps(
-        _mm256_cmpgt_epi32(_mm256_set1_epi32(contours), _mm256_add_epi32(_mm256_set1_epi32(c), _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7))));
-    total = _mm256_add_ps(total, _mm256_and_ps(in_range, _mm256_mul_ps(len, e)));
-  }
-  alignas(32) float t[8];
-  _mm256_store_ps(t, total);
-  return (double(t[0]) + t[1] + t[2] + t[3] + t[4] + t[5] + t[6] + t[7]) / cur.total_length;
-}
-#endif
 
 /// Eq. (2) on the Bresenham pixels joining consecutive projected samples; q0, q1 are in the reference camera.
 Accumulated bresenhamScore(const GridFeatures& cur, const float* qx, const float* qy, const float* qz,
@@ -358,9 +257,10 @@ GridSearchResult searchHypothesisGrid(const GridFeatures& current, const GridFea
     fail("grid: reference features are inconsistent ({}x{} map for a {}x{} camera)", reference.map.width,
          reference.map.height, reference.camera.width, reference.camera.height);
   const Projection p = projectionOf(reference, options);
-#ifdef RGBDSLAM_GRID_AVX2
-  const bool avx2 = options.simd && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-#endif
+  const bool vector = options.simd && !simd::scalar();
+  const grid_kernels::Samples samples{current.weight.data(), current.contour_begin.data(),
+                                      current.contour_length_padded.data(), int(current.contour_length.size()),
+                                      current.total_length};
   std::array<double, 3> t_half = options.translation_range, r_half;
   for (int a = 0; a < 3; ++a) r_half[a] = options.rotation_range_deg[a] * M_PI / 180.0;
   const auto& ts = options.translation_steps;
@@ -403,11 +303,9 @@ GridSearchResult searchHypothesisGrid(const GridFeatures& current, const GridFea
           if (options.bresenham) {
             for (int j = 0; j < n; ++j) qx[j] = zx[j] + ox, qy[j] = zy[j] + oy, qz[j] = zz[j] + oz;
             likelihood = bresenhamScore(current, qx.data(), qy.data(), qz.data(), p, options).likelihood;
-#ifdef RGBDSLAM_GRID_AVX2
-          } else if (avx2) {
-            likelihood = likelihoodAvx2(current, zx.data(), zy.data(), zz.data(), ox, oy, oz, p, float(options.alpha),
-                                        s.data());
-#endif
+          } else if (vector) {
+            likelihood = grid_kernels::likelihood(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p,
+                                                  float(options.alpha), s.data());
           } else {
             sampleDistances(zx.data(), zy.data(), zz.data(), n, ox, oy, oz, p, d.data());
             likelihood = combineSamples(current, d.data(), options).likelihood;

@@ -1,3 +1,7 @@
 rgbdslam_add_module(preprocess
-  SOURCES frame_pyramid.cpp filters.cpp colour.cpp landmarks.cpp
-  DEPS rgbdslam_core rgbdslam_io)
+  SOURCES frame_pyramid.cpp filters.cpp colour.cpp landmarks.cpp preprocess_simd.cpp
+  DEPS rgbdslam_core rgbdslam_io hwy::hwy)
+# Highway kernels include themselves by a path below src/ (HWY_TARGET_INCLUDE); no FMA contraction, so the
+# vector kernels stay bit-identical to the scalar ones.
+target_include_directories(rgbdslam_preprocess PRIVATE ${PROJECT_SOURCE_DIR}/src)
+set_source_files_properties(preprocess_simd.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)

@@ -2,13 +2,61 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "rgbdslam/core/error.h"
+#include "preprocess/preprocess_kernels.h"
 #include "rgbdslam/core/parallel.h"
 
 namespace rgbdslam {
+namespace {
+
+/// The range-weight table of the bilateral filter over |d - d0| in [0, 4 sigma] (beyond: weight 0): exp()
+/// per tap is the filter's whole cost otherwise.
+constexpr int kRangeBins = 256;
+std::vector<float> rangeWeights(const BilateralOptions& options) {
+  const float range_limit = 4.0f * options.sigma_depth;
+  const float bins_per_metre = (kRangeBins - 1) / range_limit;
+  std::vector<float> range_weight(kRangeBins);
+  for (int i = 0; i < kRangeBins; ++i) {
+    const float diff = i / bins_per_metre;
+    range_weight[i] = std::exp(-diff * diff / (2.0f * options.sigma_depth * options.sigma_depth));
+  }
+  return range_weight;
+}
+
+/// The radius-1 filter with clipping to [min_depth, max_depth] folded in (one pass over the raw image),
+/// row by row through the dispatched kernel (preprocess_simd.cpp).
+DepthImage bilateral3Clipped(const DepthImage& raw, const BilateralOptions& options, float min_depth,
+                             float max_depth) {
+  const std::vector<float> range_weight = rangeWeights(options);
+  preprocess_kernels::Bilateral3 k{};
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx)
+      k.spatial[(dy + 1) * 3 + dx + 1] =
+          std::exp(-(dx * dx + dy * dy) / (2.0f * options.sigma_space * options.sigma_space));
+  k.range_weight = range_weight.data();
+  k.range_bins = kRangeBins;
+  k.range_limit = 4.0f * options.sigma_depth;
+  k.bins_per_metre = (kRangeBins - 1) / k.range_limit;
+  k.min_depth = min_depth, k.max_depth = max_depth;
+  const int w = raw.width(), h = raw.height();
+  DepthImage out(w, h);
+  parallelFor(0, h, [&](int v) { preprocess_kernels::bilateral3Row(raw.data(), w, h, v, k, out.row(v)); }, 8);
+  return out;
+}
+
+}  // namespace
 
 DepthImage bilateralFilterDepth(const DepthImage& depth, const BilateralOptions& options) {
+  if (options.radius <= 0) return depth;
+  if (options.radius == 1)  // every valid (> 0) depth kept: the smallest positive float up to +inf
+    return bilateral3Clipped(depth, options, std::numeric_limits<float>::denorm_min(),
+                             std::numeric_limits<float>::infinity());
+  return bilateralFilterDepthReference(depth, options);
+}
+
+DepthImage bilateralFilterDepthReference(const DepthImage& depth, const BilateralOptions& options) {
   if (options.radius <= 0) return depth;
   const int w = depth.width(), h = depth.height(), r = options.radius;
   // Spatial weights are the same for every pixel: tabulate them once.
@@ -17,16 +65,9 @@ DepthImage bilateralFilterDepth(const DepthImage& depth, const BilateralOptions&
     for (int dx = -r; dx <= r; ++dx)
       spatial[(dy + r) * (2 * r + 1) + dx + r] =
           std::exp(-(dx * dx + dy * dy) / (2.0f * options.sigma_space * options.sigma_space));
-  // Range weights from a table over |d - d0| in [0, 4 sigma] (beyond: weight 0): exp() per tap is the
-  // filter's whole cost otherwise.
-  constexpr int kRangeBins = 256;
   const float range_limit = 4.0f * options.sigma_depth;
   const float bins_per_metre = (kRangeBins - 1) / range_limit;
-  std::vector<float> range_weight(kRangeBins);
-  for (int i = 0; i < kRangeBins; ++i) {
-    const float diff = i / bins_per_metre;
-    range_weight[i] = std::exp(-diff * diff / (2.0f * options.sigma_depth * options.sigma_depth));
-  }
+  const std::vector<float> range_weight = rangeWeights(options);
   DepthImage out(w, h, 0.0f);
   parallelFor(0, h, [&](int v) {
     for (int u = 0; u < w; ++u) {
@@ -115,14 +156,18 @@ FramePyramid buildFramePyramid(const DepthImage& depth, const PinholeCamera& cam
   if (options.levels < 1) fail("pyramid needs at least one level (got {})", options.levels);
   if (depth.width() != camera.width || depth.height() != camera.height)
     fail("depth image is {}x{} but the camera is {}x{}", depth.width(), depth.height(), camera.width, camera.height);
-  DepthImage clipped = depth;
-  for (std::size_t i = 0; i < clipped.size(); ++i)
-    if (clipped[i] < options.min_depth || clipped[i] > options.max_depth || !std::isfinite(clipped[i])) clipped[i] = 0;
-
   FramePyramid pyramid;
   pyramid.levels.resize(options.levels);
   pyramid.levels[0].camera = camera.ideal();
-  pyramid.levels[0].depth = bilateralFilterDepth(clipped, options.bilateral);
+  if (options.bilateral.radius == 1) {  // clipping folded into the filter's pass
+    pyramid.levels[0].depth = bilateral3Clipped(depth, options.bilateral, options.min_depth, options.max_depth);
+  } else {
+    DepthImage clipped = depth;
+    for (std::size_t i = 0; i < clipped.size(); ++i)
+      if (clipped[i] < options.min_depth || clipped[i] > options.max_depth || !std::isfinite(clipped[i]))
+        clipped[i] = 0;
+    pyramid.levels[0].depth = bilateralFilterDepth(clipped, options.bilateral);
+  }
   for (int l = 1; l < options.levels; ++l) {
     // Coarser pixels see larger depth steps on the same slanted surface: the threshold doubles per level.
     pyramid.levels[l].depth = downsampleDepth(pyramid.levels[l - 1].depth, options.max_depth_jump * float(1 << (l - 1)));

@@ -1,0 +1,163 @@
+// Highway kernels of the hypothesis grid (seed 001): the distance map's vertical row step and the likelihood of
+// one hypothesis. Compiled once per x86 target; grid_kernels.h has the scalar references and the interface.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "odometry/grid_simd.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include "odometry/grid_kernels.h"
+#include "rgbdslam/core/simd.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace rgbdslam::grid_kernels {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
+
+/// relaxFromRowScalar, N pixels at a time (the borders u = 0 and W - 1 by the scalar body).
+void RelaxFromRow(std::int32_t* d, std::int32_t* f, const std::int32_t* od, const std::int32_t* of, int W) {
+  const hn::ScalableTag<std::int32_t> di;
+  const int N = int(hn::Lanes(di));
+  if (W < N + 2) return relaxFromRowScalar(d, f, od, of, W);
+  const auto one = hn::Set(di, 1);
+  auto edge = [&](int u) {
+    std::int32_t best = od[u], nearest = of[u];
+    if (u > 0 && od[u - 1] < best) best = od[u - 1], nearest = of[u - 1];
+    if (u + 1 < W && od[u + 1] < best) best = od[u + 1], nearest = of[u + 1];
+    if (best + 1 < d[u]) d[u] = best + 1, f[u] = nearest;
+  };
+  edge(0);
+  int u = 1;
+  auto body = [&](int at) {
+    auto best = hn::LoadU(di, od + at), nearest = hn::LoadU(di, of + at);
+    const auto l = hn::LoadU(di, od + at - 1), r = hn::LoadU(di, od + at + 1);
+    auto m = hn::Lt(l, best);
+    best = hn::IfThenElse(m, l, best), nearest = hn::IfThenElse(m, hn::LoadU(di, of + at - 1), nearest);
+    m = hn::Lt(r, best);
+    best = hn::IfThenElse(m, r, best), nearest = hn::IfThenElse(m, hn::LoadU(di, of + at + 1), nearest);
+    const auto cand = hn::Add(best, one), cur = hn::LoadU(di, d + at);
+    m = hn::Lt(cand, cur);
+    hn::StoreU(hn::IfThenElse(m, cand, cur), di, d + at);
+    hn::StoreU(hn::IfThenElse(m, nearest, hn::LoadU(di, f + at)), di, f + at);
+  };
+  for (; u + N <= W - 1; u += N) body(u);
+  if (u < W - 1) body(W - 1 - N);  // the last full vector overlaps: relaxing twice is idempotent
+  edge(W - 1);
+}
+
+/// Loads (x, y, z) of the 4-float records at element offsets idx (multiples of 4) of b.
+template <class D, class VI>
+HWY_INLINE void GatherPoints(D d, const float* HWY_RESTRICT b, VI idx, hn::Vec<D>& nx, hn::Vec<D>& ny,
+                             hn::Vec<D>& nz) {
+#if (HWY_TARGET == HWY_AVX2 || HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL)
+  if constexpr (hn::MaxLanes(D()) == 8) {
+    // Eight 16-byte loads and a 4x4 transpose per 128-bit lane: 1.6-2x faster than three vgatherdps on AMD.
+    alignas(32) std::int32_t at[8];
+    hn::Store(idx, hn::RebindToSigned<D>(), at);
+    const __m256 r0 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[0])), _mm_load_ps(b + at[4]), 1);
+    const __m256 r1 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[1])), _mm_load_ps(b + at[5]), 1);
+    const __m256 r2 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[2])), _mm_load_ps(b + at[6]), 1);
+    const __m256 r3 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[3])), _mm_load_ps(b + at[7]), 1);
+    const __m256 t0 = _mm256_unpacklo_ps(r0, r1), t1 = _mm256_unpacklo_ps(r2, r3);
+    const __m256 t2 = _mm256_unpackhi_ps(r0, r1), t3 = _mm256_unpackhi_ps(r2, r3);
+    nx = hn::Vec<D>{_mm256_shuffle_ps(t0, t1, 0x44)};
+    ny = hn::Vec<D>{_mm256_shuffle_ps(t0, t1, 0xEE)};
+    nz = hn::Vec<D>{_mm256_shuffle_ps(t2, t3, 0x44)};
+    return;
+  }
+#endif
+  nx = hn::GatherIndex(d, b, idx);
+  ny = hn::GatherIndex(d, b + 1, idx);
+  nz = hn::GatherIndex(d, b + 2, idx);
+}
+
+double Likelihood(const Samples& cur, const float* HWY_RESTRICT zx, const float* HWY_RESTRICT zy,
+                  const float* HWY_RESTRICT zz, float ox, float oy, float oz, const Projection& p, float alpha,
+                  float* HWY_RESTRICT s) {
+  // At most 8 lanes: contours are padded to multiples of 8 (an AVX-512 CPU runs the 256-bit AVX3 ops here).
+  const hn::CappedTag<float, 8> d;
+  const hn::RebindToSigned<decltype(d)> di;
+  const int N = int(hn::Lanes(d));
+  const auto vox = hn::Set(d, ox), voy = hn::Set(d, oy), voz = hn::Set(d, oz);
+  const auto fx = hn::Set(d, p.fx), fy = hn::Set(d, p.fy);
+  const auto cx = hn::Set(d, p.cx + 0.5f), cy = hn::Set(d, p.cy + 0.5f);  // +0.5: truncation rounds
+  const auto zero = hn::Zero(d), half = hn::Set(d, 0.5f), mu = hn::Set(d, p.max_u + 0.5f),
+             mv = hn::Set(d, p.max_v + 0.5f), cap = hn::Set(d, p.cap), zmin = hn::Set(d, kMinDepth),
+             one = hn::Set(d, 1.0f), two = hn::Set(d, 2.0f);
+  const auto width = hn::Set(di, p.width);
+  for (int c = 0; c < cur.contours; ++c) {
+    auto acc = zero;
+    for (int j = cur.contour_begin[c]; j < cur.contour_begin[c + 1]; j += N) {
+      const auto qx = hn::Add(hn::LoadU(d, zx + j), vox);
+      const auto qy = hn::Add(hn::LoadU(d, zy + j), voy);
+      const auto qz = hn::Add(hn::LoadU(d, zz + j), voz);
+      const auto ok = hn::Gt(qz, zmin);
+      // 1 / qz by the reciprocal estimate and one Newton step (~1e-7 relative, a fraction of a division).
+      const auto z = hn::IfThenElse(ok, qz, one);
+      const auto rcp = hn::ApproximateReciprocal(z);
+      const auto inv = hn::Mul(rcp, hn::NegMulAdd(z, rcp, two));
+      const auto u = hn::Min(hn::Max(hn::MulAdd(hn::Mul(fx, qx), inv, cx), half), mu);
+      const auto v = hn::Min(hn::Max(hn::MulAdd(hn::Mul(fy, qy), inv, cy), half), mv);
+      const auto idx = hn::ShiftLeft<2>(hn::Add(hn::Mul(hn::ConvertTo(di, v), width), hn::ConvertTo(di, u)));
+      hn::Vec<decltype(d)> nx, ny, nz;
+      GatherPoints(d, p.nearest, idx, nx, ny, nz);
+      const auto dx = hn::Sub(nx, qx), dy = hn::Sub(ny, qy), dz = hn::Sub(nz, qz);
+      const auto d2 = hn::MulAdd(dx, dx, hn::MulAdd(dy, dy, hn::Mul(dz, dz)));
+      const auto dist = hn::Min(hn::Sqrt(d2), cap);
+      const auto valid = hn::And(ok, hn::Gt(nz, zero));
+      acc = hn::MulAdd(hn::LoadU(d, cur.weight + j), hn::IfThenElse(valid, dist, cap), acc);
+    }
+    s[c] = hn::GetLane(hn::SumOfLanes(d, acc));
+  }
+  // Eq. (3) summed over the contours (s and the lengths are padded with zero / one).
+  auto total = zero;
+  const auto log2e = hn::Set(d, 1.44269504088896341f), lo = hn::Set(d, -80.0f * 1.44269504088896341f);
+  const auto neg_alpha = hn::Set(d, -alpha);
+  const auto lane = hn::Iota(di, 0);
+  for (int c = 0; c < cur.contours; c += N) {
+    const auto len = hn::LoadU(d, cur.contour_length_padded + c);
+    const auto x = hn::Max(hn::Mul(hn::Mul(neg_alpha, hn::Div(hn::LoadU(d, s + c), len)), log2e), lo);
+    const auto k = hn::Floor(x), f = hn::Sub(x, k);
+    auto poly = hn::Set(d, 0.000154034659f);
+    for (const float coef : {0.00133335581f, 0.00961812911f, 0.0555041087f, 0.240226507f, 0.693147182f, 1.0f})
+      poly = hn::MulAdd(poly, f, hn::Set(d, coef));
+    const auto e = hn::BitCast(d, hn::Add(hn::BitCast(di, poly), hn::ShiftLeft<23>(hn::NearestInt(k))));
+    const auto in_range = hn::RebindMask(d, hn::Lt(hn::Add(hn::Set(di, c), lane), hn::Set(di, cur.contours)));
+    total = hn::Add(total, hn::IfThenElseZero(in_range, hn::Mul(len, e)));
+  }
+  alignas(64) float t[8];
+  hn::Store(total, d, t);
+  double sum = 0;
+  for (int i = 0; i < N; ++i) sum += t[i];
+  return sum / cur.total_length;
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace rgbdslam::grid_kernels
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace rgbdslam::grid_kernels {
+HWY_EXPORT(TargetName);
+HWY_EXPORT(RelaxFromRow);
+HWY_EXPORT(Likelihood);
+
+void relaxFromRow(std::int32_t* d, std::int32_t* f, const std::int32_t* od, const std::int32_t* of, int W) {
+  if (simd::scalar()) return relaxFromRowScalar(d, f, od, of, W);
+  HWY_DYNAMIC_DISPATCH(RelaxFromRow)(d, f, od, of, W);
+}
+
+double likelihood(const Samples& cur, const float* zx, const float* zy, const float* zz, float ox, float oy,
+                  float oz, const Projection& p, float alpha, float* s) {
+  return HWY_DYNAMIC_DISPATCH(Likelihood)(cur, zx, zy, zz, ox, oy, oz, p, alpha, s);
+}
+
+std::string target() { return simd::scalar() ? "scalar" : HWY_DYNAMIC_DISPATCH(TargetName)(); }
+
+namespace {
+const simd::KernelRegistration kDistanceMap("grid.distance_map", &target);
+const simd::KernelRegistration kScoring("grid.hypothesis_scoring", &target);
+}  // namespace
+}  // namespace rgbdslam::grid_kernels
+#endif  // HWY_ONCE

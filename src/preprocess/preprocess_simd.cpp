@@ -1,0 +1,71 @@
+// Highway versions of preprocess_kernels.h. Compiled with -ffp-contract=off (src/preprocess/CMakeLists.txt) and
+// the scalar operation order, so the results are bit-identical to the scalar kernels.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "preprocess/preprocess_simd.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include "preprocess/preprocess_kernels.h"
+#include "rgbdslam/core/simd.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace rgbdslam::preprocess_kernels {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
+
+void Bilateral3Row(const float* HWY_RESTRICT raw, int w, int h, int v, const Bilateral3& k, float* HWY_RESTRICT out) {
+  const hn::ScalableTag<float> d;
+  const hn::RebindToSigned<decltype(d)> di;
+  const int N = int(hn::Lanes(d));
+  if (v == 0 || v + 1 >= h || w < N + 2) return bilateral3RowScalar(raw, w, h, v, k, out);
+  const auto lo = hn::Set(d, k.min_depth), hi = hn::Set(d, k.max_depth), zero = hn::Zero(d);
+  const auto limit = hn::Set(d, k.range_limit), bpm = hn::Set(d, k.bins_per_metre), half = hn::Set(d, 0.5f);
+  auto clip = [&](hn::Vec<decltype(d)> x) { return hn::IfThenElseZero(hn::And(hn::Ge(x, lo), hn::Le(x, hi)), x); };
+  const float* rows[3] = {raw + std::size_t(v - 1) * w, raw + std::size_t(v) * w, raw + std::size_t(v + 1) * w};
+  out[0] = bilateral3Pixel(raw, w, h, 0, v, k);
+  auto body = [&](int u) {
+    const auto d0 = clip(hn::LoadU(d, rows[1] + u));
+    auto sum = zero, weight = zero;
+    for (int dy = 0; dy < 3; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        const auto dd = clip(hn::LoadU(d, rows[dy] + u + dx));
+        const auto diff = hn::Abs(hn::Sub(dd, d0));
+        const auto use = hn::And(hn::Gt(dd, zero), hn::Lt(diff, limit));
+        // Bins of unused taps are clamped to 0 so the gather stays inside the table.
+        const auto bin = hn::ConvertTo(di, hn::IfThenElseZero(use, hn::Add(hn::Mul(diff, bpm), half)));
+        const auto rw = hn::GatherIndex(d, k.range_weight, bin);
+        const auto wgt = hn::IfThenElseZero(use, hn::Mul(hn::Set(d, k.spatial[dy * 3 + dx + 1]), rw));
+        sum = hn::Add(sum, hn::Mul(wgt, dd));
+        weight = hn::Add(weight, wgt);
+      }
+    hn::StoreU(hn::IfThenElseZero(hn::Gt(d0, zero), hn::Div(sum, weight)), d, out + u);
+  };
+  int u = 1;
+  for (; u + N <= w - 1; u += N) body(u);
+  if (u < w - 1) body(w - 1 - N);  // overlapping last vector: same values again
+  out[w - 1] = bilateral3Pixel(raw, w, h, w - 1, v, k);
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace rgbdslam::preprocess_kernels
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace rgbdslam::preprocess_kernels {
+HWY_EXPORT(TargetName);
+HWY_EXPORT(Bilateral3Row);
+
+void bilateral3Row(const float* raw, int w, int h, int v, const Bilateral3& k, float* out) {
+  if (simd::scalar()) return bilateral3RowScalar(raw, w, h, v, k, out);
+  HWY_DYNAMIC_DISPATCH(Bilateral3Row)(raw, w, h, v, k, out);
+}
+
+std::string target() { return simd::scalar() ? "scalar" : HWY_DYNAMIC_DISPATCH(TargetName)(); }
+
+namespace {
+const simd::KernelRegistration kBilateral("preprocess.bilateral_depth", &target);
+}  // namespace
+}  // namespace rgbdslam::preprocess_kernels
+#endif  // HWY_ONCE
