@@ -11,6 +11,7 @@
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/camera.h"
 #include "rgbdslam/core/simd.h"
+#include "preprocess/preprocess_kernels.h"
 #include "rgbdslam/preprocess/frame_pyramid.h"
 #include "rgbdslam/odometry/distance_map.h"
 #include "rgbdslam/odometry/grid_tracker.h"
@@ -76,8 +77,9 @@ TEST(Simd, DistanceMapRowStepsEqualTheRasterScansOnEveryPath) {
     for (const auto& [w, h] : std::vector<std::pair<int, int>>{{203, 151}, {640, 480}, {9, 5}, {1, 7}}) {
       const auto features = randomFeatures(w, h, density, unsigned(w * 7 + density * 1e4));
       DistanceMapOptions raster;
-      raster.row_steps = false, raster.parallel = false;
+      raster.parallel = false;
       const DistanceMap ref = computeDistanceMap(features, raster);
+      ASSERT_EQ(grid_kernels::computeDistanceMapTiled(features, {7, 13, true}).distance, ref.distance);
       std::vector<simd::Path> paths = vectorPaths();
       paths.push_back(simd::Path::Scalar);
       for (simd::Path p : paths) {
@@ -243,4 +245,28 @@ TEST(Simd, UndistortionGathersEqualThePerPixelRounding) {
       ASSERT_EQ(c[i], wc) << u << "," << v;
     }
   EXPECT_GT(outside, 0);  // the distortion pulls some ideal pixels outside the raw image
+}
+
+TEST(Simd, NearestPointTableRowsAreBitIdenticalOnEveryPath) {
+  RestoreAuto restore;
+  for (const int W : {640, 13, 3}) {
+    const int H = 9;
+    const auto features = randomFeatures(W, H, 0.05, unsigned(W));
+    const DistanceMap m = computeDistanceMap(features);
+    DepthImage depth(W, H);
+    for (std::size_t i = 0; i < depth.size(); ++i) depth[i] = 0.5f + 0.37f * float(i % 11);
+    const grid_kernels::NearestPointTable t{m.nearest.data(), depth.data(), W, 525.0f, 524.0f, 319.5f, 239.5f};
+    std::vector<float> want(4 * std::size_t(W)), got(want.size());
+    std::vector<simd::Path> paths = vectorPaths();
+    paths.push_back(simd::Path::Scalar);
+    for (int v = 0; v < H; ++v) {
+      grid_kernels::nearestPointsRowScalar(t, v, want.data());
+      for (simd::Path p : paths) {
+        simd::setPath(p);
+        std::fill(got.begin(), got.end(), -1.0f);
+        grid_kernels::nearestPointsRow(t, v, got.data());
+        ASSERT_EQ(std::memcmp(got.data(), want.data(), got.size() * 4), 0) << simd::pathName(p) << " row " << v;
+      }
+    }
+  }
 }

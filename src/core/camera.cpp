@@ -101,6 +101,23 @@ SensorConfig sensorPreset(std::string_view name) {
 
 std::vector<std::string> sensorPresetNames() { return {"tum_fr1", "tum_fr2", "tum_fr3", "7scenes", "icl_nuim"}; }
 
+UndistortMap makeUndistortMap(const PinholeCamera& camera) {
+  UndistortMap m;
+  m.width = camera.width;
+  m.height = camera.height;
+  m.map_u.resize(static_cast<std::size_t>(camera.width) * camera.height);
+  m.map_v.resize(m.map_u.size());
+  parallelFor(0, camera.height, [&](int v) {
+    for (int u = 0; u < camera.width; ++u) {
+      const Eigen::Vector2d raw = camera.projectDistorted(camera.backproject(u, v, 1.0));
+      const std::size_t i = static_cast<std::size_t>(v) * camera.width + u;
+      m.map_u[i] = static_cast<float>(raw.x());
+      m.map_v[i] = static_cast<float>(raw.y());
+    }
+  });
+  return m;
+}
+
 namespace {
 /// floor() without a libm call (the build does not assume SSE4.1); exact for the image coordinate range.
 inline int floorInt(float x) {
@@ -109,77 +126,43 @@ inline int floorInt(float x) {
 }
 }  // namespace
 
-UndistortMap makeUndistortMap(const PinholeCamera& camera) {
-  UndistortMap m;
-  m.width = camera.width;
-  m.height = camera.height;
-  const std::size_t n = static_cast<std::size_t>(camera.width) * camera.height;
-  m.map_u.resize(n), m.map_v.resize(n);
-  m.depth_source.resize(n), m.colour_source.resize(n), m.colour_ax.resize(n), m.colour_ay.resize(n);
-  const int W = camera.width, H = camera.height;
-  parallelFor(0, camera.height, [&](int v) {
-    for (int u = 0; u < camera.width; ++u) {
-      const Eigen::Vector2d raw = camera.projectDistorted(camera.backproject(u, v, 1.0));
-      const std::size_t i = static_cast<std::size_t>(v) * camera.width + u;
-      const float mu = static_cast<float>(raw.x()), mv = static_cast<float>(raw.y());
-      m.map_u[i] = mu, m.map_v[i] = mv;
-      // Depth: the nearest raw pixel, rounding half away from zero (as std::lround).
+DepthImage undistortDepth(const DepthImage& raw, const UndistortMap& map) {
+  if (raw.width() != map.width || raw.height() != map.height)
+    fail("undistortDepth: image is {}x{}, map is {}x{}", raw.width(), raw.height(), map.width, map.height);
+  DepthImage out(map.width, map.height, 0.0f);
+  parallelFor(0, map.height, [&](int v) {
+    for (int u = 0; u < map.width; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * map.width + u;
+      // Round half away from zero, as std::lround (a libm call per pixel was a tenth of the stage).
+      const float mu = map.map_u[i], mv = map.map_v[i];
       const int su = mu >= 0.0f ? static_cast<int>(mu + 0.5f) : -static_cast<int>(0.5f - mu);
       const int sv = mv >= 0.0f ? static_cast<int>(mv + 0.5f) : -static_cast<int>(0.5f - mv);
-      m.depth_source[i] = (su >= 0 && sv >= 0 && su < W && sv < H) ? sv * W + su : -1;
-      // Colour: the bilinear cell (x0, y0)-(x0 + 1, y0 + 1) and the weights of its far column / row.
-      const int x0 = floorInt(mu), y0 = floorInt(mv);
-      const bool inside = x0 >= 0 && y0 >= 0 && x0 + 1 < W && y0 + 1 < H;
-      m.colour_source[i] = inside ? y0 * W + x0 : -1;
-      m.colour_ax[i] = mu - float(x0), m.colour_ay[i] = mv - float(y0);
+      if (raw.inside(su, sv)) out(u, v) = raw(su, sv);
     }
   });
-  return m;
-}
-
-namespace {
-void checkMap(const char* what, int width, int height, const UndistortMap& map) {
-  if (width != map.width || height != map.height)
-    fail("{}: image is {}x{}, map is {}x{}", what, width, height, map.width, map.height);
-  if (map.depth_source.size() != std::size_t(map.width) * map.height)
-    fail("{}: the undistortion map was not made by makeUndistortMap", what);
-}
-}  // namespace
-
-// Per-pixel bodies on plain data (gathers through the precomputed sources), called row by row.
-DepthImage undistortDepth(const DepthImage& raw, const UndistortMap& map) {
-  checkMap("undistortDepth", raw.width(), raw.height(), map);
-  DepthImage out(map.width, map.height);
-  const float* in = raw.data();
-  parallelFor(0, map.height, [&](int v) {
-    const std::size_t row = static_cast<std::size_t>(v) * map.width;
-    const std::int32_t* src = map.depth_source.data() + row;
-    float* o = out.data() + row;
-    for (int u = 0; u < map.width; ++u) o[u] = src[u] >= 0 ? in[src[u]] : 0.0f;
-  }, 16);
   return out;
 }
 
 ColourImage undistortColour(const ColourImage& raw, const UndistortMap& map) {
-  checkMap("undistortColour", raw.width(), raw.height(), map);
+  if (raw.width() != map.width || raw.height() != map.height)
+    fail("undistortColour: image is {}x{}, map is {}x{}", raw.width(), raw.height(), map.width, map.height);
   ColourImage out(map.width, map.height);
-  const Rgb8* in = raw.data();
-  const int W = raw.width();
   parallelFor(0, map.height, [&](int v) {
-    const std::size_t row = static_cast<std::size_t>(v) * map.width;
     for (int u = 0; u < map.width; ++u) {
-      const std::int32_t s = map.colour_source[row + u];
-      if (s < 0) continue;
-      const float ax = map.colour_ax[row + u], ay = map.colour_ay[row + u];
-      const Rgb8 *top = in + s, *bottom = in + s + W;
-      auto mix = [&](std::uint8_t Rgb8::*channel) {
-        const float t = (1 - ax) * float(top[0].*channel) + ax * float(top[1].*channel);
-        const float b = (1 - ax) * float(bottom[0].*channel) + ax * float(bottom[1].*channel);
-        return static_cast<std::uint8_t>((1 - ay) * t + ay * b + 0.5f);  // >= 0: as std::lround
+      const std::size_t i = static_cast<std::size_t>(v) * map.width + u;
+      const float x = map.map_u[i], y = map.map_v[i];
+      const int x0 = floorInt(x), y0 = floorInt(y);
+      if (x0 < 0 || y0 < 0 || x0 + 1 >= raw.width() || y0 + 1 >= raw.height()) continue;
+      const float ax = x - x0, ay = y - y0;
+      auto mix = [&](auto channel) {
+        const float top = (1 - ax) * channel(raw(x0, y0)) + ax * channel(raw(x0 + 1, y0));
+        const float bottom = (1 - ax) * channel(raw(x0, y0 + 1)) + ax * channel(raw(x0 + 1, y0 + 1));
+        return static_cast<std::uint8_t>((1 - ay) * top + ay * bottom + 0.5f);  // >= 0: as std::lround
       };
-      out[row + u] = {mix(&Rgb8::r), mix(&Rgb8::g), mix(&Rgb8::b)};
+      out(u, v) = {mix([](const Rgb8& c) { return float(c.r); }), mix([](const Rgb8& c) { return float(c.g); }),
+                   mix([](const Rgb8& c) { return float(c.b); })};
     }
-  }, 16);
+  });
   return out;
 }
 

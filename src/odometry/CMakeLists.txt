@@ -5,6 +5,10 @@ rgbdslam_add_module(odometry
           grid_simd.cpp
           motion_mask.cpp masking_tracker.cpp
   DEPS rgbdslam_mapping rgbdslam_registration rgbdslam_preprocess rgbdslam_io
-       opencv_core opencv_imgproc opencv_features2d opencv_objdetect hwy::hwy)
+       opencv_core opencv_imgproc opencv_features2d opencv_objdetect)
+target_link_libraries(rgbdslam_odometry PRIVATE hwy::hwy)
 # Highway kernels include themselves by a path below src/ (HWY_TARGET_INCLUDE).
 target_include_directories(rgbdslam_odometry PRIVATE ${PROJECT_SOURCE_DIR}/src)
+# No FMA contraction: the table and distance-map kernels stay bit-identical to their scalar twins (the
+# likelihood kernel asks for its FMAs explicitly).
+set_source_files_properties(grid_simd.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)

@@ -78,7 +78,7 @@ DistanceMap computeDistanceMap(const Image<std::uint8_t>& features, const Distan
   DistanceMap m = initialise(features);
   const int W = m.width, H = m.height;
   if (W == 0 || H == 0) return m;
-  if (options.row_steps) {
+  if (options.parallel) {
     // The same two scans, each row in two steps: the vertical neighbours (independent in u, vectorised) and
     // the horizontal chain. Equal to the raster scan's relaxations in another order, so the same distances.
     std::int32_t* d = m.distance.data();
@@ -97,6 +97,17 @@ DistanceMap computeDistanceMap(const Image<std::uint8_t>& features, const Distan
     }
     return m;
   }
+  forwardTile(m, 0, H, 0, W + H);
+  backwardTile(m, 0, H, 0, W + H);
+  return m;
+}
+
+DistanceMap grid_kernels::computeDistanceMapTiled(const Image<std::uint8_t>& features, const DistanceMapOptions& options) {
+  if (options.tile_rows < 1 || options.tile_columns < 1)
+    fail("distance map: tile sizes must be positive ({} x {})", options.tile_rows, options.tile_columns);
+  DistanceMap m = initialise(features);
+  const int W = m.width, H = m.height;
+  if (W == 0 || H == 0) return m;
   if (!options.parallel) {
     forwardTile(m, 0, H, 0, W + H);
     backwardTile(m, 0, H, 0, W + H);

@@ -8,6 +8,8 @@
 #include <cstring>
 #include <string>
 
+#include "rgbdslam/odometry/distance_map.h"
+
 namespace rgbdslam::grid_kernels {
 
 constexpr float kMinDepth = 0.05f;  // points nearer than this to the reference camera cannot be projected
@@ -55,6 +57,43 @@ inline void relaxAlongRowBackward(std::int32_t* d, std::int32_t* f, int W) {
 
 /// The vector version of relaxFromRowScalar (dispatched; the scalar one under RGBDSLAM_SIMD=scalar).
 void relaxFromRow(std::int32_t* d, std::int32_t* f, const std::int32_t* od, const std::int32_t* of, int W);
+
+/// The distance map by the tiled wavefront of seed 001 Fig. 2 (pixel-by-pixel raster scans on skewed tiles,
+/// TBB over each anti-diagonal; `parallel` false: one plain raster scan). computeDistanceMap() now runs the
+/// row steps above by default (vectorised; on 2 cores faster than the wavefront) and the plain raster scans with
+/// `parallel` false; this is kept as a twin for the tests.
+DistanceMap computeDistanceMapTiled(const Image<std::uint8_t>& features, const DistanceMapOptions& options);
+
+/// N1 as a table (Sect. 3.3, "texture memory"): for pixels [u0, u1) of row v, the camera-frame point
+/// (x, y, z, 0) of each pixel's nearest feature pixel (all zero without one). nearest: the distance map's
+/// v * W + u of that feature; depth: the image the features came from. Scalar reference.
+struct NearestPointTable {
+  const std::int32_t* nearest;
+  const float* depth;
+  int width;
+  float fx, fy, cx, cy;
+};
+inline void nearestPointsRowScalar(const NearestPointTable& t, int v, float* out) {
+  const int W = t.width;
+  const float inv_w = 1.0f / float(W);
+  const std::int32_t* nearest = t.nearest + std::size_t(v) * W;
+  for (int u = 0; u < W; ++u) {
+    float* o = out + 4 * std::size_t(u);
+    const std::int32_t n = nearest[u];
+    if (n < 0) {
+      o[0] = o[1] = o[2] = o[3] = 0.0f;
+      continue;
+    }
+    int nv = int(float(n) * inv_w);  // n / W without an integer division per pixel, corrected to be exact
+    if (nv * W > n) --nv;
+    if ((nv + 1) * W <= n) ++nv;
+    const int nu = n - nv * W;
+    const float z = t.depth[n];
+    o[0] = (float(nu) - t.cx) / t.fx * z, o[1] = (float(nv) - t.cy) / t.fy * z, o[2] = z, o[3] = 0.0f;
+  }
+}
+/// The same, vectorised (dispatched). Bit-identical (no FMA contraction in grid_simd.cpp).
+void nearestPointsRow(const NearestPointTable& t, int v, float* out);
 
 /// The constants of one scoring pass (reference camera, N1 table, cap).
 struct Projection {

@@ -46,6 +46,45 @@ void RelaxFromRow(std::int32_t* d, std::int32_t* f, const std::int32_t* od, cons
   edge(W - 1);
 }
 
+void NearestPointsRow(const NearestPointTable& t, int v, float* HWY_RESTRICT out) {
+  const hn::ScalableTag<float> d;
+  const hn::RebindToSigned<decltype(d)> di;
+  const int N = int(hn::Lanes(d)), W = t.width;
+  const std::int32_t* HWY_RESTRICT nearest = t.nearest + std::size_t(v) * W;
+  const auto inv_w = hn::Set(d, 1.0f / float(W)), fx = hn::Set(d, t.fx), fy = hn::Set(d, t.fy),
+             cx = hn::Set(d, t.cx), cy = hn::Set(d, t.cy), zero = hn::Zero(d);
+  const auto wi = hn::Set(di, W), one = hn::Set(di, 1), none = hn::Zero(di);
+  int u = 0;
+  for (; u + N <= W; u += N) {
+    const auto n = hn::LoadU(di, nearest + u);
+    const auto has = hn::Ge(n, none);
+    const auto nn = hn::IfThenElseZero(has, n);  // a safe index where there is no feature
+    auto nv = hn::ConvertTo(di, hn::Mul(hn::ConvertTo(d, nn), inv_w));
+    nv = hn::IfThenElse(hn::Gt(hn::Mul(nv, wi), nn), hn::Sub(nv, one), nv);
+    nv = hn::IfThenElse(hn::Le(hn::Mul(hn::Add(nv, one), wi), nn), hn::Add(nv, one), nv);
+    const auto nu = hn::Sub(nn, hn::Mul(nv, wi));
+    const auto fhas = hn::RebindMask(d, has);
+    const auto z = hn::IfThenElseZero(fhas, hn::GatherIndex(d, t.depth, nn));
+    const auto x = hn::IfThenElseZero(fhas, hn::Mul(hn::Div(hn::Sub(hn::ConvertTo(d, nu), cx), fx), z));
+    const auto y = hn::IfThenElseZero(fhas, hn::Mul(hn::Div(hn::Sub(hn::ConvertTo(d, nv), cy), fy), z));
+    hn::StoreInterleaved4(x, y, z, zero, d, out + 4 * std::size_t(u));
+  }
+  for (; u < W; ++u) {  // the tail by the scalar body
+    const std::int32_t n = nearest[u];
+    float* o = out + 4 * std::size_t(u);
+    if (n < 0) {
+      o[0] = o[1] = o[2] = o[3] = 0.0f;
+      continue;
+    }
+    int nv = int(float(n) * (1.0f / float(W)));
+    if (nv * W > n) --nv;
+    if ((nv + 1) * W <= n) ++nv;
+    const int nu = n - nv * W;
+    const float z = t.depth[n];
+    o[0] = (float(nu) - t.cx) / t.fx * z, o[1] = (float(nv) - t.cy) / t.fy * z, o[2] = z, o[3] = 0.0f;
+  }
+}
+
 /// Loads (x, y, z) of the 4-float records at element offsets idx (multiples of 4) of b.
 template <class D, class VI>
 HWY_INLINE void GatherPoints(D d, const float* HWY_RESTRICT b, VI idx, hn::Vec<D>& nx, hn::Vec<D>& ny,
@@ -142,6 +181,12 @@ namespace rgbdslam::grid_kernels {
 HWY_EXPORT(TargetName);
 HWY_EXPORT(RelaxFromRow);
 HWY_EXPORT(Likelihood);
+HWY_EXPORT(NearestPointsRow);
+
+void nearestPointsRow(const NearestPointTable& t, int v, float* out) {
+  if (simd::scalar()) return nearestPointsRowScalar(t, v, out);
+  HWY_DYNAMIC_DISPATCH(NearestPointsRow)(t, v, out);
+}
 
 void relaxFromRow(std::int32_t* d, std::int32_t* f, const std::int32_t* od, const std::int32_t* of, int W) {
   if (simd::scalar()) return relaxFromRowScalar(d, f, od, of, W);

@@ -181,25 +181,11 @@ GridFeatures buildGridFeatures(const DepthImage& depth, const PinholeCamera& cam
   f.scans_ms = timer.elapsedMs();
   // N1 as a table: the 3-D point of each pixel's nearest feature pixel (Sect. 3.3, "texture memory").
   f.nearest_point.resize(f.map.nearest.size());
-  const int W = camera.width;
-  const float inv_w = 1.0f / float(W), fx = float(camera.fx), fy = float(camera.fy), cx = float(camera.cx),
-              cy = float(camera.cy);
+  const grid_kernels::NearestPointTable table{f.map.nearest.data(), depth.data(), camera.width, float(camera.fx),
+                                              float(camera.fy), float(camera.cx), float(camera.cy)};
+  float* out = reinterpret_cast<float*>(f.nearest_point.data());
   parallelFor(0, camera.height, [&](int v) {
-    Eigen::Vector4f* out = f.nearest_point.data() + std::size_t(v) * W;
-    const std::int32_t* nearest = f.map.nearest.data() + std::size_t(v) * W;
-    for (int u = 0; u < W; ++u) {
-      const std::int32_t n = nearest[u];
-      if (n == DistanceMap::kNone) {
-        out[u].setZero();
-        continue;
-      }
-      int nv = int(float(n) * inv_w);  // n / W without an integer division per pixel, corrected to be exact
-      if (nv * W > n) --nv;
-      if ((nv + 1) * W <= n) ++nv;
-      const int nu = n - nv * W;
-      const float z = depth(nu, nv);
-      out[u] = Eigen::Vector4f((float(nu) - cx) / fx * z, (float(nv) - cy) / fy * z, z, 0.0f);
-    }
+    grid_kernels::nearestPointsRow(table, v, out + 4 * std::size_t(v) * camera.width);
   }, 16);
   f.distance_map_ms = timer.elapsedMs();
   // Each contour's samples padded to a multiple of 8 with zero-weight copies of its last sample (SIMD blocks).

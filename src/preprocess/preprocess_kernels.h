@@ -5,6 +5,8 @@
 #include <cstdint>
 #include <string>
 
+#include "rgbdslam/preprocess/frame_pyramid.h"
+
 namespace rgbdslam::preprocess_kernels {
 
 /// The 3x3 bilateral filter (KinectFusion Sect. 3.2) with the depth clipping folded in: a raw depth outside
@@ -53,3 +55,10 @@ void bilateral3Row(const float* raw, int w, int h, int v, const Bilateral3& k, f
 std::string target();
 
 }  // namespace rgbdslam::preprocess_kernels
+
+namespace rgbdslam {
+/// The plain per-pixel bilateral loop (any radius): the scalar twin the vector kernel is tested against.
+/// bilateralFilterDepth() runs the vector kernel for radius 1 (bit-identical).
+DepthImage bilateralFilterDepthReference(const DepthImage& depth, const BilateralOptions& options);
+
+}  // namespace rgbdslam

@@ -77,10 +77,6 @@ std::vector<std::string> sensorPresetNames();
 struct UndistortMap {
   int width = 0, height = 0;
   std::vector<float> map_u, map_v;  ///< raw-image coordinates for each ideal pixel
-  // Derived once by makeUndistortMap, so the per-frame passes are plain gathers (no rounding, no bounds tests):
-  std::vector<std::int32_t> depth_source;   ///< raw index of the nearest pixel, -1 outside the raw image
-  std::vector<std::int32_t> colour_source;  ///< raw index of the bilinear cell's top-left pixel, -1 outside
-  std::vector<float> colour_ax, colour_ay;  ///< the bilinear weights of the right column / bottom row
 };
 UndistortMap makeUndistortMap(const PinholeCamera& camera);
 /// Nearest-neighbour resampling: never blends depths across edges.

@@ -30,9 +30,6 @@ struct DistanceMapOptions {
   int tile_rows = 64;      ///< tile height in pixels
   int tile_columns = 128;  ///< tile width in skewed columns (u + v)
   bool parallel = true;    ///< false: the plain sequential two scans
-  /// Default: each scan row by row, the vertical step vectorised (grid_simd.cpp) and the horizontal chain
-  /// scalar; sequential, no tiles. false: the pixel-by-pixel raster scans (tiled when `parallel`).
-  bool row_steps = true;
 };
 
 /// Distance map of the non-zero pixels of `features`.

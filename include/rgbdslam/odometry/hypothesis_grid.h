@@ -34,7 +34,7 @@ struct GridOptions {
   double alpha = 1.0;      ///< Eq. (3)
   double max_distance = 0.3;  ///< pseudo-distances are capped here (m); also the cost of an unprojectable point
   bool bresenham = false;     ///< integrate on the Bresenham pixels between samples instead of on the samples
-  bool simd = true;           ///< vector scoring (grid_simd.cpp, RGBDSLAM_SIMD; false: the portable loop, same to 1e-6)
+  bool simd = true;           ///< AVX2 scoring when the CPU has it (false: the portable loop, same results to 1e-6)
   int level = 0;              ///< pyramid level whose depth gives the contours and the distance map
   double inlier_distance = 0.03;  ///< reported inlier ratio: share of the arc length whose distance is below this
   ContourOptions contours;

@@ -23,10 +23,7 @@ struct BilateralOptions {
 };
 
 /// Edge-preserving bilateral filter of a depth image; invalid pixels stay invalid and are never used.
-/// Radius 1 runs the vector kernel (preprocess_simd.cpp, bit-identical to the reference below).
 DepthImage bilateralFilterDepth(const DepthImage& depth, const BilateralOptions& options);
-/// The plain per-pixel loop (any radius): the scalar twin the vector kernel is tested against.
-DepthImage bilateralFilterDepthReference(const DepthImage& depth, const BilateralOptions& options);
 
 /// Halves resolution: each output pixel averages the valid pixels of its 2x2 block whose depth lies within
 /// max_relative_jump x depth of the block's first valid pixel, so depth edges are not blurred into
