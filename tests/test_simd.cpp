@@ -111,7 +111,7 @@ TEST(Simd, GridLikelihoodOfEveryPathMatchesTheScalarLoop) {
   grid.translation_steps = {3, 3, 3}, grid.rotation_steps = {3, 3, 3}, grid.refinements = 1;
   const Eigen::Isometry3d T_world_ref = gen.groundTruth()[0].T_world_cam;
   Eigen::Isometry3d T_ref_cur = Eigen::Isometry3d::Identity();
-  T_ref_cur.translation() = {0.03, -0.02, 0.02};
+  T_ref_cur.translation() = Eigen::Vector3d(0.03, -0.02, 0.02);
   T_ref_cur.linear() = so3::exp(Eigen::Vector3d(0.03, -0.02, 0.04));
   const GridFrame ref = prepareGridFrame(gen.renderAt(T_world_ref).depth, camera, PyramidOptions{}, grid);
   const GridFrame cur = prepareGridFrame(gen.renderAt(T_world_ref * T_ref_cur).depth, camera, PyramidOptions{}, grid);
@@ -151,6 +151,7 @@ TEST(Simd, GridLikelihoodKernelMatchesScoreHypothesisAtManyShifts) {
   std::uniform_real_distribution<float> shift(-0.2f, 0.2f);
   for (simd::Path path : vectorPaths()) {
     simd::setPath(path);
+    int close = 0;
     for (int k = 0; k < 20; ++k) {
       const float ox = shift(rng), oy = shift(rng), oz = k == 0 ? -10.0f : shift(rng);  // k = 0: all behind
       Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
@@ -158,8 +159,13 @@ TEST(Simd, GridLikelihoodKernelMatchesScoreHypothesisAtManyShifts) {
       const double want = scoreHypothesis(f, f, T, grid).likelihood;
       const double got = grid_kernels::likelihood(samples, f.x.data(), f.y.data(), f.z.data(), ox, oy, oz, p,
                                                   float(grid.alpha), s.data());
-      EXPECT_NEAR(got, want, 2e-5 * want + 1e-12) << simd::pathName(path) << " shift " << k;
+      // scoreHypothesis maps the samples in double and divides; the kernel adds float offsets and uses a
+      // refined reciprocal, so a sample on a pixel boundary may round to the neighbouring pixel (measured: one
+      // shift in 20 differs by 1e-4 relative, the others by < 1e-6).
+      EXPECT_NEAR(got, want, 1e-3 * want + 1e-12) << simd::pathName(path) << " shift " << k;
+      close += std::abs(got - want) <= 1e-5 * want + 1e-12;
     }
+    EXPECT_GE(close, 16) << simd::pathName(path);
   }
 }
 

@@ -106,9 +106,11 @@ std::string cpuModel() {
 nlohmann::json simdReport() {
   readEnvironment();
   nlohmann::json cpu = nlohmann::json::array();
-  // What the CPU supports, regardless of RGBDSLAM_SIMD (the mask is restored below).
+  // What the CPU supports among the targets the kernels are compiled for, regardless of RGBDSLAM_SIMD (the
+  // mask is restored below).
   hwy::DisableTargets(0);
-  for (std::int64_t t = hwy::SupportedTargets(); t != 0; t &= t - 1) cpu.push_back(hwy::TargetName(t & -t));
+  for (std::int64_t t = hwy::SupportedTargets() & HWY_TARGETS; t != 0; t &= t - 1)
+    cpu.push_back(hwy::TargetName(t & -t));
   apply(path());
   nlohmann::json kernels = nlohmann::json::object();
   {

@@ -183,13 +183,25 @@ TriangleMesh TsdfVolume::extractMesh() const {
             mesh.vertices.push_back({key, p * vs, Rgb8{mix(k0.r, k1.r), mix(k0.g, k1.g), mix(k0.b, k1.b)}});
           }
         }
+    // Up to four cubes of this block share an edge vertex: keep one per key here, so the merge below holds
+    // about a third of the triangle-corner count (the peak of extractMesh was these copies, 24 B each).
+    std::sort(mesh.vertices.begin(), mesh.vertices.end(),
+              [](const EdgeVertex& a, const EdgeVertex& b) { return a.key < b.key; });
+    mesh.vertices.erase(std::unique(mesh.vertices.begin(), mesh.vertices.end(),
+                                    [](const EdgeVertex& a, const EdgeVertex& b) { return a.key == b.key; }),
+                        mesh.vertices.end());
+    mesh.vertices.shrink_to_fit();
+    mesh.corners.shrink_to_fit();
   });
   // Merge: one vertex per edge key (the same edge computed from either side gives the same position).
   std::vector<EdgeVertex> all;
   std::size_t total = 0, total_corners = 0;
   for (const auto& m : meshes) total += m.vertices.size(), total_corners += m.corners.size();
   all.reserve(total);
-  for (auto& m : meshes) all.insert(all.end(), m.vertices.begin(), m.vertices.end());
+  for (auto& m : meshes) {
+    all.insert(all.end(), m.vertices.begin(), m.vertices.end());
+    std::vector<EdgeVertex>().swap(m.vertices);  // freed as it goes: no second full copy
+  }
   tbb::parallel_sort(all.begin(), all.end(), [](const EdgeVertex& a, const EdgeVertex& b) { return a.key < b.key; });
   all.erase(std::unique(all.begin(), all.end(), [](const EdgeVertex& a, const EdgeVertex& b) { return a.key == b.key; }),
             all.end());

@@ -53,15 +53,15 @@ void NearestPointsRow(const NearestPointTable& t, int v, float* HWY_RESTRICT out
   const std::int32_t* HWY_RESTRICT nearest = t.nearest + std::size_t(v) * W;
   const auto inv_w = hn::Set(d, 1.0f / float(W)), fx = hn::Set(d, t.fx), fy = hn::Set(d, t.fy),
              cx = hn::Set(d, t.cx), cy = hn::Set(d, t.cy), zero = hn::Zero(d);
-  const auto wi = hn::Set(di, W), one = hn::Set(di, 1), none = hn::Zero(di);
+  const auto wi = hn::Set(di, W), one = hn::Set(di, 1), minus_one = hn::Set(di, -1);
   int u = 0;
   for (; u + N <= W; u += N) {
     const auto n = hn::LoadU(di, nearest + u);
-    const auto has = hn::Ge(n, none);
+    const auto has = hn::Gt(n, minus_one);  // (Highway 1.0 has no integer >=)
     const auto nn = hn::IfThenElseZero(has, n);  // a safe index where there is no feature
     auto nv = hn::ConvertTo(di, hn::Mul(hn::ConvertTo(d, nn), inv_w));
     nv = hn::IfThenElse(hn::Gt(hn::Mul(nv, wi), nn), hn::Sub(nv, one), nv);
-    nv = hn::IfThenElse(hn::Le(hn::Mul(hn::Add(nv, one), wi), nn), hn::Add(nv, one), nv);
+    nv = hn::IfThenElse(hn::Lt(nn, hn::Mul(hn::Add(nv, one), wi)), nv, hn::Add(nv, one));
     const auto nu = hn::Sub(nn, hn::Mul(nv, wi));
     const auto fhas = hn::RebindMask(d, has);
     const auto z = hn::IfThenElseZero(fhas, hn::GatherIndex(d, t.depth, nn));

@@ -32,7 +32,7 @@ struct KernelRegistration {
 };
 
 /// {"cpu_model", "requested" (RGBDSLAM_SIMD or "auto"), "cpu_targets" (what the CPU supports, best first),
-///  "kernels": {name: instruction set}} for run.json.
+///  "kernels": {name: instruction set}} for run.json. cpu_targets: the compiled targets the CPU runs, best first.
 nlohmann::json simdReport();
 
 /// The CPU model line of /proc/cpuinfo ("unknown" when it cannot be read).
