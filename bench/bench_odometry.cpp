@@ -1,11 +1,15 @@
 // Kernel benchmarks of the projective tracker on a real VGA frame pair (TUM fr1/xyz) when ../shared/data is
 // present, else on the analytic test scene. Run with --benchmark_repetitions=5 for medians; the
 // "_stride2" variant is the in-process baseline ratio for subsampling the finest level.
+// The */path: variants force each SIMD path in-process (0 scalar, 1 sse4, 2 avx2, 3 avx512; a CPU without the
+// asked-for set runs its best lower one; the context line "simd" says what the CPU has).
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
 
+#include "rgbdslam/core/simd.h"
 #include "rgbdslam/io/dataset.h"
+#include "rgbdslam/odometry/distance_map.h"
 #include "rgbdslam/odometry/projective_icp.h"
 #include "scene_fixture.h"
 
@@ -46,7 +50,31 @@ void BM_BuildFramePyramid(benchmark::State& state) {
   options.bilateral.radius = int(state.range(0));
   for (auto _ : state) benchmark::DoNotOptimize(buildFramePyramid(p.depth0, p.camera, options));
 }
-BENCHMARK(BM_BuildFramePyramid)->Arg(0)->Arg(2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_BuildFramePyramid)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+
+constexpr simd::Path kPaths[] = {simd::Path::Scalar, simd::Path::Sse4, simd::Path::Avx2, simd::Path::Avx512};
+
+/// The default pyramid (radius-1 bilateral with the clipping folded in) on each SIMD path.
+void BM_BuildFramePyramidPath(benchmark::State& state) {
+  const Pair& p = framePair();
+  simd::setPath(kPaths[state.range(0)]);
+  for (auto _ : state) benchmark::DoNotOptimize(buildFramePyramid(p.depth0, p.camera, {}));
+  simd::setPath(simd::Path::Auto);
+}
+BENCHMARK(BM_BuildFramePyramidPath)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
+
+/// The grid's distance map of the frame's depth edges (a 5 cm step between neighbours), on each path.
+void BM_DistanceMapPath(benchmark::State& state) {
+  const Pair& p = framePair();
+  Image<std::uint8_t> edges(p.depth0.width(), p.depth0.height(), 0);
+  for (int v = 0; v < edges.height(); ++v)
+    for (int u = 1; u < edges.width(); ++u)
+      edges(u, v) = std::abs(p.depth0(u, v) - p.depth0(u - 1, v)) > 0.05f;
+  simd::setPath(kPaths[state.range(0)]);
+  for (auto _ : state) benchmark::DoNotOptimize(computeDistanceMap(edges));
+  simd::setPath(simd::Path::Auto);
+}
+BENCHMARK(BM_DistanceMapPath)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
 
 void BM_ProjectiveIcp(benchmark::State& state) {
   const Pair& p = framePair();
@@ -66,4 +94,11 @@ BENCHMARK(BM_ProjectiveIcp)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  benchmark::AddCustomContext("simd", simd::simdReport().dump());
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
