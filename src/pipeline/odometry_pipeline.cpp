@@ -13,6 +13,7 @@
 #include <opencv2/core/version.hpp>
 
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/core/simd.h"
 #include "rgbdslam/eval/tum_tools.h"
 #include "rgbdslam/core/timer.h"
 #include "rgbdslam/eval/metrics.h"
@@ -134,6 +135,7 @@ RunSummary runOdometry(const RunOptions& options) {
   nlohmann::json& report = summary.report;
   report["status"] = "running";
   report["versions"] = versions();
+  report["simd"] = simd::simdReport();  // CPU model, the instruction sets this build runs, what each kernel ran
   report["config"] = configToJson(options);
 
   std::error_code ec;
