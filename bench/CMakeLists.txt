@@ -16,7 +16,7 @@ target_link_libraries(bench_pose_graph PRIVATE rgbdslam_backend benchmark::bench
 target_include_directories(bench_pose_graph PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 rgbdslam_set_warnings(bench_pose_graph)
 add_executable(bench_pairs bench_pairs.cpp)
-target_link_libraries(bench_pairs PRIVATE rgbdslam_odometry rgbdslam_io spdlog::spdlog)
+target_link_libraries(bench_pairs PRIVATE rgbdslam_odometry rgbdslam_io rgbdslam_eval spdlog::spdlog)
 rgbdslam_set_warnings(bench_pairs)
 
 add_executable(bench_mapping bench_mapping.cpp)

@@ -4,11 +4,23 @@
 // (io/trajectory.h interpolatePose). Prints one row per tracker: median / mean / max rotation (deg) and
 // translation (m) error, failures, and the median time per pair. See docs/recovery.md.
 //   bench_pairs DATASET_DIR [TRACKER ...]   (default: icp-p2l-projective features features+icp)
+// Sequence mode (the landmark-ICP study of docs/registration_benchmark.md): every frame tracked in order by one
+// tracker (motion prior, frame-to-frame reference), scored by the ATE (Horn-aligned, like `rgbdslam eval`) and the
+// per-pair relative errors, with landmark / registration options set on the command line:
+//   bench_pairs DATASET_DIR --sequence [--max-frames N] [--set key=value ...] TRACKER ...
+// keys: alpha, unit (photogeometric_unit, m), delta (m), max_distance (m), normal_angle (deg), iterations,
+// kernel (none|huber|tukey), kernel_scale, metric, solver, landmarks, reference_landmarks, border, sampling,
+// overlap, representatives, motion (none|constant-velocity|...).
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <cstdio>
+#include <cstring>
+#include <string>
 #include <vector>
+
+#include "rgbdslam/eval/metrics.h"
+#include "rgbdslam/odometry/frame_to_frame_registration.h"
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/timer.h"
@@ -32,10 +44,109 @@ double mean(const std::vector<double>& v) {
   return v.empty() ? 0 : s / v.size();
 }
 
+/// Applies one "key=value" to the landmark-ICP options (the tracker name's defaults are applied first).
+void applySetting(const std::string& kv, TrackerConfig& c) {
+  const auto eq = kv.find('=');
+  if (eq == std::string::npos) fail("--set {}: expected key=value", kv);
+  const std::string k = kv.substr(0, eq), v = kv.substr(eq + 1);
+  RegistrationOptions& r = c.registration;
+  LandmarkOptions& l = c.landmarks;
+  if (k == "alpha") r.alpha = std::stof(v);
+  else if (k == "unit") r.photogeometric_unit = std::stof(v);
+  else if (k == "delta") r.delta = std::stof(v);
+  else if (k == "max_distance") r.max_distance = std::stof(v);
+  else if (k == "normal_angle") r.max_normal_angle = std::stof(v) * float(M_PI) / 180.0f;
+  else if (k == "iterations") r.max_iterations = std::stoi(v);
+  else if (k == "kernel") r.kernel = parseRobustKernel(v);
+  else if (k == "kernel_scale") r.kernel_scale = std::stod(v);
+  else if (k == "metric") r.metric = parseRegistrationMetric(v);
+  else if (k == "solver") r.solver = parseRegistrationSolver(v);
+  else if (k == "overlap") r.search_options.overlap = std::stof(v);
+  else if (k == "representatives") r.search_options.representatives = std::stoi(v);
+  else if (k == "search") r.search = v;
+  else if (k == "landmarks") l.count = std::stoi(v);
+  else if (k == "reference_landmarks") l.reference_count = std::stoi(v);
+  else if (k == "border") l.border_fraction = std::stod(v);
+  else if (k == "sampling") l.sampling = v;
+  else if (k == "min_inlier_ratio") c.min_inlier_ratio = std::stod(v);
+  else if (k == "motion") c.motion_model = parseMotionModel(v);
+  else fail("--set {}: unknown key '{}'", kv, k);
+}
+
+/// Whole-sequence tracking with one tracker: ATE, per-pair relative errors, median ms per frame.
+int runSequence(const TumDataset& dataset, const std::string& tracker_name, const std::vector<std::string>& sets,
+                std::size_t max_frames) {
+  TrackerConfig config;
+  config.name = tracker_name;
+  if (!configureRegistrationTracker(config.name, config.registration) && !sets.empty())
+    fail("--set applies to the landmark ICP trackers only, not '{}'", tracker_name);
+  applyLandmarkTrackerDefaults(config);
+  for (const auto& kv : sets) applySetting(kv, config);
+  const PinholeCamera& camera = dataset.sensor().camera;
+  const bool undistort = !camera.distortion.isZero();
+  const UndistortMap map = undistort ? makeUndistortMap(camera) : UndistortMap{};
+  auto tracker = sets.empty() ? makeTracker(config, camera)
+                              : std::unique_ptr<Tracker>(std::make_unique<FrameToFrameRegistrationTracker>(config, camera));
+  Trajectory est;
+  std::vector<double> ms, rot, trans;
+  Eigen::Isometry3d previous_est, previous_gt;
+  bool have_previous = false;
+  int failed = 0;
+  const std::size_t n = max_frames > 0 ? std::min(max_frames, dataset.size()) : dataset.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    RgbdFrame f = dataset.load(i);
+    if (undistort) {
+      f.depth = undistortDepth(f.depth, map);
+      if (!f.colour.empty() && dataset.sensor().colour_registered) f.colour = undistortColour(f.colour, map);
+    }
+    Timer timer;
+    const TrackingResult r = tracker->track(f);
+    ms.push_back(timer.elapsedMs());
+    if (!r.tracked) ++failed;
+    est.push_back({f.timestamp, r.T_world_cam});
+    Eigen::Isometry3d T_gt;
+    if (interpolatePose(*dataset.groundTruth(), f.timestamp, T_gt)) {
+      if (have_previous) {
+        const Eigen::Isometry3d E = (previous_gt.inverse() * T_gt).inverse() * (previous_est.inverse() * r.T_world_cam);
+        rot.push_back(so3::angle(E.linear()) * 180.0 / M_PI);
+        trans.push_back(E.translation().norm());
+      }
+      previous_gt = T_gt;
+      previous_est = r.T_world_cam;
+      have_previous = true;
+    } else {
+      have_previous = false;
+    }
+  }
+  const AteResult ate = computeAte(*dataset.groundTruth(), est);
+  std::string label = tracker_name;
+  for (const auto& kv : sets) label += " " + kv;
+  std::printf("| %s | %.4f | %.3f | %.3f | %.4f | %.4f | %d/%zu | %.1f |\n", label.c_str(), ate.error.rmse,
+              median(rot), mean(rot), median(trans), mean(trans), failed, n, median(ms));
+  std::fflush(stdout);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) try {
   spdlog::set_level(spdlog::level::warn);
+  if (argc >= 3 && std::strcmp(argv[2], "--sequence") == 0) {
+    const TumDataset dataset(argv[1]);
+    if (!dataset.groundTruth()) fail("{}: no groundtruth.txt", argv[1]);
+    std::vector<std::string> sets, names;
+    std::size_t max_frames = 0;
+    for (int i = 3; i < argc; ++i) {
+      if (std::strcmp(argv[i], "--set") == 0 && i + 1 < argc) sets.push_back(argv[++i]);
+      else if (std::strcmp(argv[i], "--max-frames") == 0 && i + 1 < argc) max_frames = std::stoul(argv[++i]);
+      else names.push_back(argv[i]);
+    }
+    if (names.empty()) names = {"icp-photogeo-rbc-approx"};
+    std::printf("| tracker, settings | ATE rmse (m) | rot median (deg) | rot mean | trans median (m) | trans mean | failed | ms/frame |\n");
+    std::printf("|---|---|---|---|---|---|---|---|\n");
+    for (const auto& name : names) runSequence(dataset, name, sets, max_frames);
+    return 0;
+  }
   if (argc < 2) {
     std::fprintf(stderr, "usage: bench_pairs DATASET_DIR [TRACKER ...]\n");
     return 2;

@@ -9,3 +9,7 @@ find_package(fmt REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(Ceres REQUIRED)
+# Google Highway (libhwy-dev): portable SIMD with run-time dispatch (issue 13). Guarded: other modules find it too.
+if(NOT TARGET hwy::hwy)
+  find_package(hwy REQUIRED)
+endif()

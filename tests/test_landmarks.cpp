@@ -193,6 +193,18 @@ TEST(Landmarks, PackingReproducesEquation4) {
     }
   }
   EXPECT_THROW(packPhotogeometric(l, 1.5f), Error);
+  // Geometry in millimetres (seed 000's unit): the geometric term is 1e6 times larger, the colour term unchanged.
+  const std::vector<float> mm = packPhotogeometric(l, 0.8f, 0.001f);
+  for (std::size_t i = 0; i + 1 < l.size(); ++i) {
+    const std::size_t j = i + 1;
+    const double geometric = std::pow(l.x[i] - l.x[j], 2) + std::pow(l.y[i] - l.y[j], 2) + std::pow(l.z[i] - l.z[j], 2);
+    const double photometric = std::pow(l.r[i] - l.r[j], 2) + std::pow(l.g[i] - l.g[j], 2) + std::pow(l.b[i] - l.b[j], 2);
+    double packed = 0;
+    for (int d = 0; d < 6; ++d) packed += std::pow(mm[6 * i + d] - mm[6 * j + d], 2);
+    const double expected = 0.2 * 1e6 * geometric + 0.8 * photometric;
+    ASSERT_NEAR(packed, expected, 1e-5 * expected + 1e-6);
+  }
+  EXPECT_THROW(packPhotogeometric(l, 0.8f, 0.0f), Error);
 }
 
 TEST(Landmarks, BadInputIsAClearError) {

@@ -303,38 +303,69 @@ TEST(SearchRealFrames, ExactBackendsAndApproximateErrorOnTumPair) {
   EXPECT_LT(s6.mean_extra, 0.005);  // measured 1.8e-3
 }
 
-TEST(SearchKernels, VectorAndPortableKernelsAgreeBitForBit) {
-  // Sizes around the 16- and 32-point blocks of the AVX-512 kernel, lattice ties, a radius limit, k = 1 and k > 1.
-  if (!searchVectorKernelsAvailable()) GTEST_SKIP() << "no AVX-512 on this CPU: only the portable kernel runs";
-  for (int n : {1, 15, 16, 17, 31, 32, 33, 100, 1000}) {
-    const auto fixed = latticePoints<6>(n, 40 + n), queries = latticePoints<6>(97, 41);
-    const auto random_fixed = test::randomPoints<6>(n, 42 + n), random_queries = test::randomPoints<6>(97, 43);
+/// Every backend's answers with the kernels of `path` (the scans of each RBC tier, the construction's mapping,
+/// brute force, the distance buffers of rbc-exact and k > 1).
+template <int D>
+std::vector<std::vector<Neighbour>> answersWithPath(const std::string& path, const std::string& backend, int n,
+                                                    float overlap) {
+  const auto fixed = latticePoints<D>(n, 40 + n), queries = latticePoints<D>(97, 41);
+  const auto random_fixed = test::randomPoints<D>(n, 42 + n), random_queries = test::randomPoints<D>(97, 43);
+  SearchOptions options;
+  options.overlap = overlap;
+  auto search = makeNearestNeighbourSearch<D>(backend, options);
+  setSearchSimdPath(path);
+  std::vector<std::vector<Neighbour>> results;
+  search->build(fixed);
+  results.push_back(search->knn(queries, 1));
+  results.push_back(search->knn(queries, 3, 2.5f));
+  search->build(random_fixed);
+  results.push_back(search->knn(random_queries, 1));
+  results.push_back(search->knn(random_queries, 1, 0.3f));
+  results.push_back(search->knn(random_queries, 2));
+  setSearchSimdPath("best");
+  return results;
+}
+
+template <int D>
+void expectEveryPathMatchesScalar() {
+  const std::vector<std::string> paths = searchSimdPaths();
+  if (paths.size() < 2) GTEST_SKIP() << "no vector path on this CPU: only the scalar kernel runs";
+  // Sizes around the 4-, 8- and 16-lane blocks (and their interleaved pairs) of the vector kernels, lattice ties,
+  // a radius limit, k = 1 and k > 1.
+  for (int n : {1, 3, 4, 5, 7, 8, 9, 15, 16, 17, 31, 32, 33, 100, 1000}) {
     for (const auto& backend : searchBackendNames()) {
       for (float overlap : {0.0f, 0.7f}) {
-        SCOPED_TRACE(backend + " n=" + std::to_string(n) + " overlap=" + std::to_string(overlap));
-        SearchOptions options;
-        options.overlap = overlap;
-        auto search = makeNearestNeighbourSearch<6>(backend, options);
-        std::vector<std::vector<Neighbour>> results[2];
-        for (int vector = 0; vector < 2; ++vector) {
-          setSearchVectorKernelsEnabled(vector == 1);
-          search->build(fixed);
-          results[vector].push_back(search->knn(queries, 1));
-          results[vector].push_back(search->knn(queries, 3, 2.5f));
-          search->build(random_fixed);
-          results[vector].push_back(search->knn(random_queries, 1));
-          results[vector].push_back(search->knn(random_queries, 1, 0.3f));
-          results[vector].push_back(search->knn(random_queries, 2));
+        const auto reference = answersWithPath<D>("scalar", backend, n, overlap);
+        for (std::size_t p = 1; p < paths.size(); ++p) {
+          SCOPED_TRACE(paths[p] + " " + backend + " D=" + std::to_string(D) + " n=" + std::to_string(n) +
+                       " overlap=" + std::to_string(overlap));
+          const auto got = answersWithPath<D>(paths[p], backend, n, overlap);
+          ASSERT_EQ(got.size(), reference.size());
+          for (std::size_t r = 0; r < reference.size(); ++r)
+            for (std::size_t i = 0; i < reference[r].size(); ++i) {
+              ASSERT_EQ(reference[r][i].index, got[r][i].index) << "result " << r << " slot " << i;
+              ASSERT_EQ(reference[r][i].squared_distance, got[r][i].squared_distance) << "result " << r;
+            }
         }
-        setSearchVectorKernelsEnabled(true);
-        for (std::size_t r = 0; r < results[0].size(); ++r)
-          for (std::size_t i = 0; i < results[0][r].size(); ++i) {
-            ASSERT_EQ(results[0][r][i].index, results[1][r][i].index) << "result " << r << " slot " << i;
-            ASSERT_EQ(results[0][r][i].squared_distance, results[1][r][i].squared_distance) << "result " << r;
-          }
       }
     }
   }
+}
+
+TEST(SearchKernels, EveryVectorPathMatchesTheScalarTwinBitForBit3D) { expectEveryPathMatchesScalar<3>(); }
+TEST(SearchKernels, EveryVectorPathMatchesTheScalarTwinBitForBit6D) { expectEveryPathMatchesScalar<6>(); }
+
+TEST(SearchKernels, SimdPathCanBeForcedAndReported) {
+  const std::vector<std::string> paths = searchSimdPaths();
+  ASSERT_FALSE(paths.empty());
+  EXPECT_EQ(paths.front(), "scalar");
+  for (const auto& p : paths) {
+    setSearchSimdPath(p);
+    EXPECT_EQ(searchSimdPath(), p);
+  }
+  setSearchSimdPath("best");
+  EXPECT_EQ(searchSimdPath(), paths.back());
+  EXPECT_THROW(setSearchSimdPath("avx9000"), Error);
 }
 
 TEST(RandomBallCover, OverlapListsHoldTheMarginAndStaySorted) {

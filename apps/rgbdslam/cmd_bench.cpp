@@ -26,7 +26,7 @@ namespace {
 struct BenchIcpFlags {
   std::string dataset, json, nn = "rbc-approx", metric = "point-to-point", solver = "horn";
   int landmarks = 16384, representatives = 0, iterations = 20, pairs = 0, threads = 0;
-  float alpha = 0.8f, max_distance = 0.1f, overlap = 0.0f;
+  float alpha = 0.8f, max_distance = 0.1f, overlap = 0.0f, unit = RegistrationOptions{}.photogeometric_unit;
   bool mapping_error = true;
 };
 
@@ -36,6 +36,18 @@ double processCpuMs() {
   timespec t{};
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
   return 1e3 * double(t.tv_sec) + 1e-6 * double(t.tv_nsec);
+}
+
+/// "model name" of /proc/cpuinfo (empty where there is none), for the timing's context.
+std::string cpuModel() {
+  std::ifstream in("/proc/cpuinfo");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("model name", 0) == 0) {
+      const auto colon = line.find(':');
+      return colon == std::string::npos ? line : line.substr(colon + 2);
+    }
+  return "";
 }
 
 /// numpy's median (tum::median), 0 for no samples so reports never hold NaN.
@@ -84,13 +96,16 @@ void runBenchIcp(const BenchIcpFlags& f) {
   ro.search_options.representatives = f.representatives;
   ro.search_options.overlap = f.overlap;
   ro.alpha = sensor.colour_registered ? f.alpha : 0.0f;
+  ro.photogeometric_unit = f.unit;
   ro.max_distance = f.max_distance;
   ro.max_iterations = f.iterations;
   ro.min_translation_step = 0.0;  // always run the stated number of iterations, as Table 1 does
   ro.min_rotation_step = 0.0;
   validate(ro);
+  // The reference: the same ICP with an exact search. For the exact backends too the error is measured, not
+  // assumed (ties and float rounding may still differ): against the k-d tree, and the k-d tree against brute force.
   RegistrationOptions exact = ro;
-  exact.search = "kdtree";  // exact, and identical to brute force (test_search)
+  exact.search = ro.search == "kdtree" ? "bf" : "kdtree";
 
   const std::size_t pairs = f.pairs > 0 ? std::min<std::size_t>(f.pairs, dataset.size() - 1) : dataset.size() - 1;
   std::vector<double> construction, iteration, association, total, cpu, mapping, prepare_ms;
@@ -106,10 +121,7 @@ void runBenchIcp(const BenchIcpFlags& f) {
     for (double ms : r.iteration_ms) iteration.push_back(ms);
     for (double ms : r.association_ms) association.push_back(ms);
     total.push_back(r.total_ms);
-    if (!f.mapping_error) {
-    } else if (ro.search == "kdtree" || ro.search == "bf" || ro.search == "rbc-exact") {
-      mapping.push_back(0.0);
-    } else {
+    if (f.mapping_error) {
       const RegistrationResult e = registerClouds(current, previous, Eigen::Isometry3d::Identity(), exact);
       mapping.push_back(mappingErrorMm(current, r.T_target_source, e.T_target_source));
     }
@@ -122,6 +134,7 @@ void runBenchIcp(const BenchIcpFlags& f) {
                             {"metric", f.metric},
                             {"solver", f.solver},
                             {"alpha", ro.alpha},
+                            {"photogeometric_unit", ro.photogeometric_unit},
                             {"landmarks", f.landmarks},
                             {"representatives", f.representatives},
                             {"overlap", f.overlap},
@@ -135,15 +148,18 @@ void runBenchIcp(const BenchIcpFlags& f) {
                             {"threads", f.threads},
                             {"mapping_error_mm_per_pair", mapping},
                             {"prepare_ms", median(prepare_ms)},
-                            {"mapping_error_mm", mean_mapping}};
+                            {"mapping_error_mm", mean_mapping},
+                            {"mapping_reference", exact.search},
+                            {"simd", searchSimdPath()},
+                            {"cpu_model", cpuModel()}};
   if (!f.mapping_error) j["mapping_error_mm"] = nullptr;  // not computed (--no-mapping-error), not zero
   std::cout << fmt::format(
       "{} pairs, {} landmarks, nn {}, R {}, {} iterations: construction {:.2f} ms, iteration {:.2f} ms (of which "
       "association {:.2f} ms), total {:.2f} ms per pair, CPU {:.2f} ms per pair (medians; landmark preparation {:.2f} ms "
-      "not included); mapping error vs exact {}\n",
+      "not included); mapping error vs exact ({}) {}; SIMD path {}\n",
       pairs, f.landmarks, f.nn, f.representatives, f.iterations, median(construction), median(iteration),
-      median(association), median(total), median(cpu), median(prepare_ms),
-      f.mapping_error ? fmt::format("{:.4f} mm", mean_mapping) : std::string("not computed"));
+      median(association), median(total), median(cpu), median(prepare_ms), exact.search,
+      f.mapping_error ? fmt::format("{:.4f} mm", mean_mapping) : std::string("not computed"), searchSimdPath());
   if (!f.json.empty()) writeFileAtomic(f.json, j.dump(2) + "\n");
 }
 
@@ -164,6 +180,7 @@ void registerBenchCommand(CLI::App& root) {
   icp->add_option("--metric", f->metric, "point-to-point | point-to-plane | gicp | nicp (point-to-point)");
   icp->add_option("--solver", f->solver, "horn | gauss-newton | levenberg-marquardt (horn)");
   icp->add_option("--alpha", f->alpha, "Eq. 4 colour weight (0.8; 0 when colour is not registered)");
+  icp->add_option("--unit", f->unit, "Metres per unit of Eq. 4's geometric term (0.001 = mm, seed 000)");
   icp->add_option("--max-distance", f->max_distance, "d_max in metres (0.1)");
   icp->add_option("--threads", f->threads, "Worker threads (0 = all cores; 1 makes the CPU time the work)");
   icp->add_flag("!--no-mapping-error", f->mapping_error, "Skip the exact reference registration (profiling)");

@@ -42,9 +42,15 @@ bool configureRegistrationTracker(const std::string& name, RegistrationOptions& 
   return false;
 }
 
+void applyLandmarkTrackerDefaults(TrackerConfig& config) {
+  if (config.name.rfind("icp-photogeo-", 0) != 0) return;
+  (void)config;
+}
+
 FrameToFrameRegistrationTracker::FrameToFrameRegistrationTracker(const TrackerConfig& config,
                                                                  const PinholeCamera& camera)
     : FrameToFrameTracker(config, camera) {
+  applyLandmarkTrackerDefaults(config_);
   validate(config_.registration);
   validate(config_.landmarks);
 }

@@ -137,9 +137,11 @@ Landmarks extractLandmarks(const DepthImage& depth, const ColourImage& colour, c
   return out;
 }
 
-std::vector<float> packPhotogeometric(const Landmarks& landmarks, float alpha) {
+std::vector<float> packPhotogeometric(const Landmarks& landmarks, float alpha, float length_unit) {
   if (!(alpha >= 0.0f && alpha <= 1.0f)) fail("photogeometric weight alpha {} must lie in [0, 1] (Eq. 4)", alpha);
-  const float wg = std::sqrt(1.0f - alpha), wp = std::sqrt(alpha);
+  if (!(length_unit > 0.0f) || !std::isfinite(length_unit))
+    fail("photogeometric length unit {} must be a positive number of metres", length_unit);
+  const float wg = std::sqrt(1.0f - alpha) / length_unit, wp = std::sqrt(alpha);
   std::vector<float> rows(landmarks.size() * 6);
   for (std::size_t k = 0; k < landmarks.size(); ++k) {
     float* row = &rows[6 * k];

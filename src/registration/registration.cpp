@@ -141,6 +141,8 @@ void validate(const RegistrationOptions& o) {
   if (o.solver == RegistrationSolver::Horn && o.metric != RegistrationMetric::PointToPoint)
     fail("registration: the horn solver is closed-form point-to-point only, not {}", toString(o.metric));
   if (!(o.delta > 0.0f)) fail("registration: delta = {} must be positive", o.delta);
+  if (!(o.photogeometric_unit > 0.0f) || !std::isfinite(o.photogeometric_unit))
+    fail("registration: photogeometric_unit = {} must be a positive number of metres", o.photogeometric_unit);
   if (!(o.max_distance > 0.0f)) fail("registration: max_distance = {} must be positive", o.max_distance);
   if (!(o.max_normal_angle >= 0.0f)) fail("registration: max_normal_angle = {} must be >= 0", o.max_normal_angle);
   if (o.max_iterations < 1) fail("registration: max_iterations = {} must be at least 1", o.max_iterations);
@@ -458,7 +460,7 @@ class Associator {
       for (std::size_t i = 0; i < target.size(); ++i)
         points[i] = Point(target.landmarks.x[i], target.landmarks.y[i], target.landmarks.z[i]);
     } else {
-      const std::vector<float> rows = packPhotogeometric(target.landmarks, o.alpha);
+      const std::vector<float> rows = packPhotogeometric(target.landmarks, o.alpha, o.photogeometric_unit);
       for (std::size_t i = 0; i < target.size(); ++i) points[i] = Eigen::Map<const Point>(rows.data() + D * i);
     }
     const Timer timer;
@@ -472,7 +474,8 @@ class Associator {
   std::vector<Pair> associate(const Eigen::Isometry3d& T) {
     const Eigen::Isometry3f Tf = T.cast<float>();
     const Landmarks& s = source_.landmarks;
-    const float geometry_weight = std::sqrt(1.0f - o_.alpha), colour_weight = std::sqrt(o_.alpha);
+    const float geometry_weight = std::sqrt(1.0f - o_.alpha) / (D == 6 ? o_.photogeometric_unit : 1.0f),
+                colour_weight = std::sqrt(o_.alpha);
     const int n = static_cast<int>(source_.size());
     constexpr int kGrain = 1024;  // points per task of the per-point loops below
     parallelFor(0, (n + kGrain - 1) / kGrain, [&](int b) {
@@ -493,7 +496,9 @@ class Associator {
       }
     });
     // delta bounds the Eq. 4 distance (Sect. 4.1); in 3-D it coincides with a second d_max.
-    search_->knn(std::span<const Point>(queries_), 1, neighbours_, std::isfinite(o_.delta) ? o_.delta : Search::kNoLimit);
+    // In 6-D the search space's lengths are in units of photogeometric_unit; delta is given in metres.
+    const float delta = D == 6 ? o_.delta / o_.photogeometric_unit : o_.delta;
+    search_->knn(std::span<const Point>(queries_), 1, neighbours_, std::isfinite(delta) ? delta : Search::kNoLimit);
     const bool check_normals = o_.max_normal_angle > 0.0f && source_.hasNormals() && target_.hasNormals();
     const double min_cos = std::cos(static_cast<double>(o_.max_normal_angle));
     const bool check_curvature = o_.metric == RegistrationMetric::Nicp && o_.nicp_max_curvature_ratio > 0.0f &&

@@ -1,6 +1,5 @@
-// The 1-NN scan kernels (see nearest_kernel.h): a portable one and an AVX-512 one selected at run time. The
-// AVX-512 code sits in functions with a target attribute, so the rest of the build stays baseline x86-64 and the
-// binary still runs on CPUs without AVX-512.
+// The 1-NN scan kernels (see nearest_kernel.h): the portable ones, and the dispatch to the Highway ones of
+// nearest_kernel_hwy.cpp (SSE4 / AVX2 / AVX-512 chosen at run time, or forced by RGBDSLAM_SIMD).
 #include "nearest_kernel.h"
 
 #include <algorithm>
@@ -10,16 +9,14 @@
 #include "rgbdslam/search/nearest_neighbour.h"
 #include "scan.h"
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#include <immintrin.h>
-// GCC 12's AVX-512 headers build unmasked intrinsics from _mm512_undefined_*(), which -Wuninitialized flags at
-// every use (GCC bug 105593); the warning is about the header, not this code.
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#define RGBDSLAM_HAVE_AVX512_KERNELS 1
-#else
-#define RGBDSLAM_HAVE_AVX512_KERNELS 0
-#endif
+#include <hwy/targets.h>
+
+#include <cctype>
+#include <cstdlib>
+#include <iterator>
+#include <string>
+
+#include "rgbdslam/core/error.h"
 
 namespace rgbdslam::search_detail {
 namespace {
@@ -66,184 +63,103 @@ int withinPortable(const float* query, const float* const* rows, int count, floa
   return found;
 }
 
-#if RGBDSLAM_HAVE_AVX512_KERNELS
+/// Which SIMD path runs: "scalar" (the portable kernels) or a Highway target. The CPU's own set is read once,
+/// before any forcing (SetSupportedTargetsForTest changes what hwy::SupportedTargets() reports).
+struct SimdTarget {
+  const char* name;
+  std::int64_t target;
+};
+constexpr SimdTarget kSimdTargets[] = {{"avx512", HWY_AVX3}, {"avx2", HWY_AVX2}, {"sse4", HWY_SSE4}};
 
-template <int D>
-__attribute__((target("avx512f"))) inline __m512 distances16(const __m512* q, const float* const* rows, int j,
-                                                             __mmask16 lanes) {
-  __m512 t = _mm512_sub_ps(q[0], _mm512_maskz_loadu_ps(lanes, rows[0] + j));
-  __m512 acc = _mm512_mul_ps(t, t);  // = 0 + t * t exactly, as squaredDistance() starts
-#pragma GCC unroll 16
-  for (int d = 1; d < D; ++d) {
-    t = _mm512_sub_ps(q[d], _mm512_maskz_loadu_ps(lanes, rows[d] + j));
-    acc = _mm512_add_ps(acc, _mm512_mul_ps(t, t));
-  }
-  return acc;
+std::int64_t cpuTargets() {
+  static const std::int64_t targets = hwy::SupportedTargets();
+  return targets;
 }
 
-/// Per lane, the nearer of two (distance, position) candidates; the lower position on equal distances.
-__attribute__((target("avx512f"))) inline void mergeLanes(__m512& best, __m512i& position, __m512 other,
-                                                         __m512i other_position) {
-  const __mmask16 take = _mm512_cmp_ps_mask(other, best, _CMP_LT_OQ) |
-                         (_mm512_cmp_ps_mask(other, best, _CMP_EQ_OQ) &
-                          _mm512_cmplt_epi32_mask(other_position, position));
-  best = _mm512_mask_mov_ps(best, take, other);
-  position = _mm512_mask_mov_epi32(position, take, other_position);
+bool cpuHasVector() {
+  for (const SimdTarget& t : kSimdTargets)
+    if (cpuTargets() & t.target) return true;
+  return false;
 }
 
-/// Two interleaved sets of 16 lanes (even and odd 16-point blocks, so the compare / select chains of consecutive
-/// blocks do not wait on each other) each keep the first strict minimum of their points; the answer is the
-/// minimum over the lanes with the lowest position. Lanes start at the next float above max_squared, so
-/// "< start" means "<= max_squared".
-template <int D>
-__attribute__((target("avx512f"))) NearestInRange nearestAvx512(const float* query, const float* const* rows,
-                                                                 int count, float max_squared) {
-  __m512 q[D];
-  for (int d = 0; d < D; ++d) q[d] = _mm512_set1_ps(query[d]);
-  const float start = nextFloatUp(max_squared);
-  __m512 best = _mm512_set1_ps(start), best_odd = best;
-  __m512i best_position = _mm512_set1_epi32(-1), best_position_odd = best_position;
-  __m512i position = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  const __m512i step = _mm512_set1_epi32(16), step2 = _mm512_set1_epi32(32);
-  int j = 0;
-  for (; j + 32 <= count; j += 32) {
-    const __m512 acc = distances16<D>(q, rows, j, 0xFFFF);
-    const __m512 acc_odd = distances16<D>(q, rows, j + 16, 0xFFFF);
-    const __mmask16 nearer = _mm512_cmp_ps_mask(acc, best, _CMP_LT_OQ);
-    const __mmask16 nearer_odd = _mm512_cmp_ps_mask(acc_odd, best_odd, _CMP_LT_OQ);
-    best = _mm512_mask_mov_ps(best, nearer, acc);
-    best_odd = _mm512_mask_mov_ps(best_odd, nearer_odd, acc_odd);
-    best_position = _mm512_mask_mov_epi32(best_position, nearer, position);
-    best_position_odd = _mm512_mask_mov_epi32(best_position_odd, nearer_odd, _mm512_add_epi32(position, step));
-    position = _mm512_add_epi32(position, step2);
+void applySimdPath(const std::string& name) {
+  const std::int64_t cpu = cpuTargets();
+  if (name == "scalar") {
+    g_vector_enabled.store(false);
+    hwy::SetSupportedTargetsForTest(HWY_STATIC_TARGET);
+    hwy::GetChosenTarget().Update(hwy::SupportedTargets());
+    return;
   }
-  for (; j < count; j += 16) {
-    const __mmask16 lanes = count - j >= 16 ? __mmask16(0xFFFF) : static_cast<__mmask16>((1u << (count - j)) - 1u);
-    const __m512 acc = distances16<D>(q, rows, j, lanes);
-    const __mmask16 nearer = _mm512_mask_cmp_ps_mask(lanes, acc, best, _CMP_LT_OQ);
-    best = _mm512_mask_mov_ps(best, nearer, acc);
-    best_position = _mm512_mask_mov_epi32(best_position, nearer, position);
-    position = _mm512_add_epi32(position, step);
+  if (name == "best" || name.empty()) {
+    g_vector_enabled.store(true);
+    hwy::SetSupportedTargetsForTest(0);  // the CPU's own set
+    hwy::GetChosenTarget().Update(hwy::SupportedTargets());
+    return;
   }
-  mergeLanes(best, best_position, best_odd, best_position_odd);
-  // Horizontal minima by shuffles (GCC 12's _mm512_reduce_* intrinsics trip -Wuninitialized).
-  __m512 all_min = _mm512_min_ps(best, _mm512_shuffle_f32x4(best, best, _MM_SHUFFLE(1, 0, 3, 2)));
-  all_min = _mm512_min_ps(all_min, _mm512_shuffle_f32x4(all_min, all_min, _MM_SHUFFLE(2, 3, 0, 1)));
-  all_min = _mm512_min_ps(all_min, _mm512_permute_ps(all_min, _MM_SHUFFLE(1, 0, 3, 2)));
-  all_min = _mm512_min_ps(all_min, _mm512_permute_ps(all_min, _MM_SHUFFLE(2, 3, 0, 1)));
-  const float minimum = _mm512_cvtss_f32(all_min);
-  if (!(minimum < start)) {
-    // Nothing within the limit -- or, with no limit, only infinite distances, which "<= +inf" keeps: the
-    // portable kernel settles that rare case.
-    if (std::isinf(max_squared) && count > 0) return nearestPortable<D>(query, rows, count, max_squared);
-    return {};
+  std::string known = "scalar, best";
+  for (const SimdTarget& t : kSimdTargets) {
+    known += std::string(", ") + t.name;
+    if (name != t.name) continue;
+    if (!(cpu & t.target)) {
+      std::string have = "scalar";
+      for (const SimdTarget& u : kSimdTargets)
+        if (cpu & u.target) have += std::string(", ") + u.name;
+      fail("RGBDSLAM_SIMD / SIMD path '{}': this CPU does not support it (available: {})", name, have);
+    }
+    g_vector_enabled.store(true);
+    hwy::SetSupportedTargetsForTest(t.target);
+    hwy::GetChosenTarget().Update(hwy::SupportedTargets());
+    return;
   }
-  const __mmask16 at_minimum = _mm512_cmp_ps_mask(best, all_min, _CMP_EQ_OQ);
-  if ((at_minimum & (at_minimum - 1)) == 0) {
-    // One lane holds the minimum (the usual case): read its position directly.
-    alignas(64) int positions[16];
-    _mm512_store_si512(positions, best_position);
-    return {positions[__builtin_ctz(at_minimum)], minimum};
-  }
-  __m512i p = _mm512_mask_mov_epi32(_mm512_set1_epi32(std::numeric_limits<int>::max()), at_minimum, best_position);
-  p = _mm512_min_epi32(p, _mm512_shuffle_i32x4(p, p, _MM_SHUFFLE(1, 0, 3, 2)));
-  p = _mm512_min_epi32(p, _mm512_shuffle_i32x4(p, p, _MM_SHUFFLE(2, 3, 0, 1)));
-  p = _mm512_min_epi32(p, _mm512_shuffle_epi32(p, _MM_PERM_BADC));
-  p = _mm512_min_epi32(p, _mm512_shuffle_epi32(p, _MM_PERM_CDAB));
-  return {_mm_cvtsi128_si32(_mm512_castsi512_si128(p)), minimum};
+  fail("RGBDSLAM_SIMD / SIMD path '{}' is unknown (known: {})", name, known);
 }
 
-template <int D>
-__attribute__((target("avx512f"))) void squaredDistancesAvx512(const float* query, const float* const* rows,
-                                                               int count, float* out) {
-  __m512 q[D];
-  for (int d = 0; d < D; ++d) q[d] = _mm512_set1_ps(query[d]);
-  int j = 0;
-  for (; j + 16 <= count; j += 16) _mm512_storeu_ps(out + j, distances16<D>(q, rows, j, 0xFFFF));
-  if (j < count) {
-    const __mmask16 lanes = static_cast<__mmask16>((1u << (count - j)) - 1u);
-    _mm512_mask_storeu_ps(out + j, lanes, distances16<D>(q, rows, j, lanes));
-  }
+/// RGBDSLAM_SIMD=scalar|sse4|avx2|avx512|best, applied once before the first scan.
+bool simdPathFromEnvironment() {
+  (void)cpuTargets();
+  if (const char* env = std::getenv("RGBDSLAM_SIMD"); env != nullptr && *env != '\0') applySimdPath(env);
+  return true;
 }
 
-template <int D>
-__attribute__((target("avx512f"))) int withinAvx512(const float* query, const float* const* rows, int count,
-                                                    float max_squared, int* out) {
-  __m512 q[D];
-  for (int d = 0; d < D; ++d) q[d] = _mm512_set1_ps(query[d]);
-  const __m512 limit = _mm512_set1_ps(max_squared);
-  __m512i position = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  const __m512i step = _mm512_set1_epi32(16);
-  int found = 0;
-  for (int j = 0; j < count; j += 16) {
-    const __mmask16 lanes = count - j >= 16 ? __mmask16(0xFFFF) : static_cast<__mmask16>((1u << (count - j)) - 1u);
-    const __mmask16 inside = _mm512_mask_cmp_ps_mask(lanes, distances16<D>(q, rows, j, lanes), limit, _CMP_LE_OQ);
-    _mm512_mask_compressstoreu_epi32(out + found, inside, position);
-    found += __builtin_popcount(inside);
-    position = _mm512_add_epi32(position, step);
-  }
-  return found;
+bool useVector() {
+  static const bool initialised = simdPathFromEnvironment();
+  (void)initialised;
+  return g_vector_enabled.load(std::memory_order_relaxed) && cpuHasVector();
 }
-
-bool cpuHasAvx512() {
-  static const bool has = __builtin_cpu_supports("avx512f");
-  return has;
-}
-
-#else
-
-template <int D>
-__attribute__((target("avx512f"))) int withinAvx512(const float* query, const float* const* rows, int count,
-                                                    float max_squared, int* out) {
-  __m512 q[D];
-  for (int d = 0; d < D; ++d) q[d] = _mm512_set1_ps(query[d]);
-  const __m512 limit = _mm512_set1_ps(max_squared);
-  __m512i position = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-  const __m512i step = _mm512_set1_epi32(16);
-  int found = 0;
-  for (int j = 0; j < count; j += 16) {
-    const __mmask16 lanes = count - j >= 16 ? __mmask16(0xFFFF) : static_cast<__mmask16>((1u << (count - j)) - 1u);
-    const __mmask16 inside = _mm512_mask_cmp_ps_mask(lanes, distances16<D>(q, rows, j, lanes), limit, _CMP_LE_OQ);
-    _mm512_mask_compressstoreu_epi32(out + found, inside, position);
-    found += __builtin_popcount(inside);
-    position = _mm512_add_epi32(position, step);
-  }
-  return found;
-}
-
-bool cpuHasAvx512() { return false; }
-
-#endif
-
-bool useVector() { return cpuHasAvx512() && g_vector_enabled.load(std::memory_order_relaxed); }
 
 }  // namespace
 
+constexpr bool vectorised(int D) { return D == 3 || D == 6; }
+
 template <int D>
 NearestInRange nearestInRows(const float* query, const float* const* rows, int count, float max_squared) {
-#if RGBDSLAM_HAVE_AVX512_KERNELS
-  if (useVector()) return nearestAvx512<D>(query, rows, count, max_squared);
-#endif
+  if constexpr (vectorised(D)) {
+    if (useVector()) {
+      bool undecided = false;
+      const NearestInRange r = hwyNearest<D>(query, rows, count, max_squared, &undecided);
+      if (!undecided) return r;
+    }
+  }
   return nearestPortable<D>(query, rows, count, max_squared);
 }
 
 template <int D>
 void squaredDistancesInRows(const float* query, const float* const* rows, int count, float* out) {
-#if RGBDSLAM_HAVE_AVX512_KERNELS
-  if (useVector()) return squaredDistancesAvx512<D>(query, rows, count, out);
-#endif
+  if constexpr (vectorised(D)) {
+    if (useVector()) return hwyDistances<D>(query, rows, count, out);
+  }
   squaredDistancesPortable<D>(query, rows, count, out);
 }
 
 template <int D>
 int withinInRows(const float* query, const float* const* rows, int count, float max_squared, int* out) {
-#if RGBDSLAM_HAVE_AVX512_KERNELS
-  if (useVector()) return withinAvx512<D>(query, rows, count, max_squared, out);
-#endif
+  if constexpr (vectorised(D)) {
+    if (useVector()) return hwyWithin<D>(query, rows, count, max_squared, out);
+  }
   return withinPortable<D>(query, rows, count, max_squared, out);
 }
 
-bool vectorKernelsAvailable() { return cpuHasAvx512(); }
+bool vectorKernelsAvailable() { return cpuHasVector(); }
 bool vectorKernelsEnabled() { return useVector(); }
 void setVectorKernelsEnabled(bool enabled) { g_vector_enabled.store(enabled); }
 
@@ -258,4 +174,24 @@ RGBDSLAM_SEARCH_DIMENSIONS(RGBDSLAM_KERNEL_INSTANTIATE)
 namespace rgbdslam {
 bool searchVectorKernelsAvailable() { return search_detail::vectorKernelsAvailable(); }
 void setSearchVectorKernelsEnabled(bool enabled) { search_detail::setVectorKernelsEnabled(enabled); }
+
+std::vector<std::string> searchSimdPaths() {
+  std::vector<std::string> paths{"scalar"};
+  // Ascending: the best last (kSimdTargets lists the best first).
+  for (auto t = std::rbegin(search_detail::kSimdTargets); t != std::rend(search_detail::kSimdTargets); ++t)
+    if (search_detail::cpuTargets() & t->target) paths.emplace_back(t->name);
+  return paths;
+}
+
+void setSearchSimdPath(const std::string& path) {
+  (void)search_detail::useVector();  // the environment first, so a later call wins
+  search_detail::applySimdPath(path);
+}
+
+std::string searchSimdPath() {
+  if (!search_detail::useVector()) return "scalar";
+  std::string t = search_detail::hwyDispatchedTarget();
+  for (auto& c : t) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return t == "avx3" ? "avx512" : t;
+}
 }  // namespace rgbdslam

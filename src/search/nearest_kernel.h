@@ -1,14 +1,17 @@
 #pragma once
 // The 1-NN scan kernel of the brute-force runs in seed 000 Sect. 3.3 / 4.2 (first tier: nearest representative;
 // second tier: nearest entry of one contiguous list of the permuted database; also the construction's
-// landmark-to-representative mapping and the plain brute force). An AVX-512 version (16 points per step, the
-// running minimum kept in registers, no distance buffer) is chosen at run time when the CPU has it; a portable
-// version otherwise. Both perform exactly squaredDistance()'s operations (subtract, multiply, add, coordinate
-// by coordinate; the module is compiled with -ffp-contract=off so no multiply-add is fused), so every kernel
-// returns the same point and the same distance bit for bit.
+// landmark-to-representative mapping and the plain brute force). Vector versions (Google Highway, one source
+// compiled for SSE4, AVX2 and AVX-512, the best the CPU has chosen at run time; the running minimum kept in
+// registers, no distance buffer) serve D = 3 and 6; a portable version the rest, and any D when the path is
+// forced to "scalar" (RGBDSLAM_SIMD=scalar). All perform exactly squaredDistance()'s operations (subtract,
+// multiply, add, coordinate by coordinate; the module is compiled with -ffp-contract=off so no multiply-add is
+// fused), so every kernel returns the same point and the same distance bit for bit.
 #include <bit>
 #include <cstdint>
 #include <limits>
+#include <string>
+#include <vector>
 
 namespace rgbdslam::search_detail {
 
@@ -39,9 +42,21 @@ void squaredDistancesInRows(const float* query, const float* const* rows, int co
 template <int D>
 int withinInRows(const float* query, const float* const* rows, int count, float max_squared, int* out);
 
-/// Which kernel runs: true = the AVX-512 one where the CPU supports it. Tests switch it off to compare the two.
+/// Which kernel runs: true = a vector one (any Highway target above the baseline). Tests switch it off to compare.
 bool vectorKernelsAvailable();
 bool vectorKernelsEnabled();
 void setVectorKernelsEnabled(bool enabled);
+
+/// The Highway kernels (nearest_kernel_hwy.cpp), D = 3 and 6 only. *undecided: the vector scan found nothing below
+/// an infinite limit (only infinite distances), which the portable kernel settles.
+template <int D>
+NearestInRange hwyNearest(const float* query, const float* const* rows, int count, float max_squared,
+                          bool* undecided);
+template <int D>
+void hwyDistances(const float* query, const float* const* rows, int count, float* out);
+template <int D>
+int hwyWithin(const float* query, const float* const* rows, int count, float max_squared, int* out);
+/// Highway's name of the target a dispatched call runs now ("AVX2", "AVX3" = AVX-512, "SSE4", "EMU128", ...).
+std::string hwyDispatchedTarget();
 
 }  // namespace rgbdslam::search_detail

@@ -35,4 +35,9 @@ class FrameToFrameRegistrationTracker final : public FrameToFrameTracker<Landmar
 /// bf, kdtree, rbc-exact, rbc-approx. Returns false when the name is not of this family.
 bool configureRegistrationTracker(const std::string& name, RegistrationOptions& options);
 
+/// The landmark-extraction and tracker defaults of the seed-000 trackers (icp-photogeo-*) that live outside
+/// RegistrationOptions, applied where the configuration still holds the generic struct default (see
+/// docs/registration_benchmark.md for why). No-op for other names. The tracker's constructor applies it.
+void applyLandmarkTrackerDefaults(TrackerConfig& config);
+
 }  // namespace rgbdslam

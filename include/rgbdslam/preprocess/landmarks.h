@@ -53,7 +53,10 @@ inline Landmarks extractLandmarks(const RgbdFrame& frame, const PinholeCamera& c
 /// Row-major size() x 6 rows for the 6-D nearest-neighbour search, scaled so that the squared Euclidean
 /// distance of two rows is exactly Eq. 4's (1 - alpha) |f_g - m_g|^2 + alpha |f_p - m_p|^2:
 ///   [sqrt(1 - alpha) x, sqrt(1 - alpha) y, sqrt(1 - alpha) z, sqrt(alpha) r, sqrt(alpha) g, sqrt(alpha) b].
-/// alpha = 0 gives the geometric distance Eq. 3. Throws Error for alpha outside [0, 1].
-std::vector<float> packPhotogeometric(const Landmarks& landmarks, float alpha);
+/// alpha = 0 gives the geometric distance Eq. 3. length_unit: metres per unit of the geometric part (Eq. 4 is not
+/// unit-free: seed 000 measures f_g - m_g in millimetres, length_unit = 0.001; 1 = metres); the rows' geometric
+/// coordinates are then sqrt(1 - alpha) x / length_unit. Throws Error for alpha outside [0, 1] or a
+/// non-positive length_unit.
+std::vector<float> packPhotogeometric(const Landmarks& landmarks, float alpha, float length_unit = 1.0f);
 
 }  // namespace rgbdslam

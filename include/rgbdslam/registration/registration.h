@@ -66,7 +66,13 @@ struct RegistrationOptions {
   std::string search = "kdtree";  ///< "bf", "kdtree", "rbc-exact", "rbc-approx"
   SearchOptions search_options;
   float alpha = 0.0f;  ///< Eq. 4 weight of colour: 0 = 3-D geometric search, (0, 1] = 6-D photogeometric
-  float delta = std::numeric_limits<float>::infinity();  ///< reject pairs whose Eq. 4 distance (sqrt) exceeds it
+  /// Metres per unit of Eq. 4's geometric term (6-D search only). Eq. 4 adds squared lengths to squared
+  /// chromaticities, so its balance depends on the length unit: seed 000 works in millimetres (0.001, its
+  /// delta = 3 mm); in metres (1) a chromaticity difference of 0.1 weighs like 20 cm and colour decides the match.
+  float photogeometric_unit = 0.001f;
+  /// reject pairs whose Eq. 4 distance (sqrt) exceeds it, expressed in metres (divided by photogeometric_unit for
+  /// the 6-D search)
+  float delta = std::numeric_limits<float>::infinity();
   float max_distance = 0.1f;       ///< d_max: reject pairs farther apart than this in 3-D (metres)
   float max_normal_angle = 0.0f;   ///< > 0: reject pairs whose normals differ by more (radians); needs normals
   int max_iterations = 20;

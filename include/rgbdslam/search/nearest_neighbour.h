@@ -141,10 +141,19 @@ class NearestNeighbourSearch {
 /// "bf", "kdtree", "rbc-exact", "rbc-approx".
 std::vector<std::string> searchBackendNames();
 
-/// The scans run an AVX-512 kernel when the CPU has it (chosen at run time), else a portable one; both give the
-/// same results bit for bit. Switching the vector kernel off (process-wide) lets tests compare the two.
+/// The scans (D = 3 and 6) run a vector kernel (Google Highway: SSE4, AVX2 or AVX-512, the best the CPU has,
+/// chosen at run time), else a portable one; all give the same results bit for bit. Switching the vector kernel
+/// off (process-wide) lets tests compare them.
 bool searchVectorKernelsAvailable();
 void setSearchVectorKernelsEnabled(bool enabled);
+/// SIMD paths this CPU can run: "scalar" first, then those of "sse4", "avx2", "avx512" it supports.
+std::vector<std::string> searchSimdPaths();
+/// The path the scans take now ("scalar", "sse4", "avx2", "avx512"). The environment variable
+/// RGBDSLAM_SIMD=scalar|sse4|avx2|avx512|best forces one at the first scan (process-wide: it also selects the
+/// target of every other Highway-dispatched kernel); an unknown or unsupported one is an Error.
+std::string searchSimdPath();
+/// Forces a path like RGBDSLAM_SIMD ("best" = the CPU's best). Throws Error for an unknown or unsupported path.
+void setSearchSimdPath(const std::string& path);
 
 /// A backend by name; throws Error naming the unknown backend and the valid names, or a bad option.
 template <int D>
