@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,12 @@ double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   const std::size_t n = v.size();
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+/// CPU time of the whole process (all threads), ms: the work per frame, whatever the load of a shared machine.
+double processCpuMs() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return 1e3 * double(t.tv_sec) + 1e-6 * double(t.tv_nsec);
 }
 double mean(const std::vector<double>& v) {
   double s = 0;
@@ -88,7 +95,7 @@ int runSequence(const TumDataset& dataset, const std::string& tracker_name, cons
   auto tracker = sets.empty() ? makeTracker(config, camera)
                               : std::unique_ptr<Tracker>(std::make_unique<FrameToFrameRegistrationTracker>(config, camera));
   Trajectory est;
-  std::vector<double> ms, rot, trans;
+  std::vector<double> ms, cpu_ms, rot, trans, preprocess_ms, track_ms, iterations;
   Eigen::Isometry3d previous_est, previous_gt;
   bool have_previous = false;
   int failed = 0;
@@ -100,8 +107,12 @@ int runSequence(const TumDataset& dataset, const std::string& tracker_name, cons
       if (!f.colour.empty() && dataset.sensor().colour_registered) f.colour = undistortColour(f.colour, map);
     }
     Timer timer;
+    const double cpu_start = processCpuMs();
     const TrackingResult r = tracker->track(f);
     ms.push_back(timer.elapsedMs());
+    cpu_ms.push_back(processCpuMs() - cpu_start);
+    for (const auto& [stage, t] : r.stage_ms) (stage == "preprocess" ? preprocess_ms : track_ms).push_back(t);
+    if (i > 0) iterations.push_back(r.iterations);
     if (!r.tracked) ++failed;
     est.push_back({f.timestamp, r.T_world_cam});
     Eigen::Isometry3d T_gt;
@@ -121,8 +132,9 @@ int runSequence(const TumDataset& dataset, const std::string& tracker_name, cons
   const AteResult ate = computeAte(*dataset.groundTruth(), est);
   std::string label = tracker_name;
   for (const auto& kv : sets) label += " " + kv;
-  std::printf("| %s | %.4f | %.3f | %.3f | %.4f | %.4f | %d/%zu | %.1f |\n", label.c_str(), ate.error.rmse,
-              median(rot), mean(rot), median(trans), mean(trans), failed, n, median(ms));
+  std::printf("| %s | %.4f | %.3f | %.3f | %.4f | %.4f | %d/%zu | %.1f | %.1f | %.1f | %.1f | %.1f |\n",
+              label.c_str(), ate.error.rmse, median(rot), mean(rot), median(trans), mean(trans), failed, n,
+              median(ms), median(cpu_ms), median(preprocess_ms), median(track_ms), mean(iterations));
   std::fflush(stdout);
   return 0;
 }
@@ -142,8 +154,8 @@ int main(int argc, char** argv) try {
       else names.push_back(argv[i]);
     }
     if (names.empty()) names = {"icp-photogeo-rbc-approx"};
-    std::printf("| tracker, settings | ATE rmse (m) | rot median (deg) | rot mean | trans median (m) | trans mean | failed | ms/frame |\n");
-    std::printf("|---|---|---|---|---|---|---|---|\n");
+    std::printf("| tracker, settings | ATE rmse (m) | rot median (deg) | rot mean | trans median (m) | trans mean | failed | ms/frame | CPU ms/frame | preprocess ms | track ms | iterations |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (const auto& name : names) runSequence(dataset, name, sets, max_frames);
     return 0;
   }

@@ -3,6 +3,12 @@
 
 namespace rgbdslam {
 
+namespace {
+/// RegistrationOptions' d_max and the seed-000 trackers' (docs/registration_benchmark.md, "Seed 000 on real data").
+constexpr float kGenericMaxDistance = 0.1f;
+constexpr float kPhotogeometricMaxDistance = 0.02f;
+}  // namespace
+
 bool configureRegistrationTracker(const std::string& name, RegistrationOptions& o) {
   if (name == "gicp" || name == "nicp") {
     o.metric = name == "gicp" ? RegistrationMetric::Generalized : RegistrationMetric::Nicp;
@@ -31,10 +37,17 @@ bool configureRegistrationTracker(const std::string& name, RegistrationOptions& 
         o.metric = RegistrationMetric::PointToPlane;
         o.solver = RegistrationSolver::LevenbergMarquardt;
         break;
-      default:  // seed 000: point-to-point Horn with correspondences in the photogeometric space, alpha 0.8
-        o.metric = RegistrationMetric::PointToPoint;
-        o.solver = RegistrationSolver::Horn;
+      default:
+        // Seed 000: correspondences by 6-D nearest neighbours in the photogeometric space (Eq. 4, alpha 0.8) on
+        // the random ball cover, minimised with the point-to-plane metric of Eq. 7 by a nonlinear (Gauss-Newton)
+        // solver. Point-to-point (Eq. 6, Horn) is the paper's other choice; on real frames its random-sample
+        // bias makes it 1.5-2x worse (docs/registration_benchmark.md), so point-to-plane is the default.
+        o.metric = RegistrationMetric::PointToPlane;
+        o.solver = RegistrationSolver::GaussNewton;
         if (o.alpha <= 0.0f) o.alpha = 0.8f;
+        // Colour picks the neighbour among the points within d_max, so d_max is the geometric gate of the 6-D
+        // match (Sect. 4.1's low-grade-pair rejection): 0.1 m admits colour matches far from the true point.
+        if (o.max_distance == kGenericMaxDistance) o.max_distance = kPhotogeometricMaxDistance;
         break;
     }
     return true;

@@ -31,7 +31,7 @@ class FrameToFrameRegistrationTracker final : public FrameToFrameTracker<Landmar
 };
 
 /// Fills config.registration from a tracker name: icp-p2p-<nn>, icp-p2l-<nn>, icp-p2l-lm-<nn>,
-/// icp-photogeo-<nn> (point-to-point in the 6-D space of Eq. 4, alpha 0.8), gicp, nicp; <nn> is one of
+/// icp-photogeo-<nn> (6-D photogeometric correspondences of Eq. 4, alpha 0.8, point-to-plane Eq. 7), gicp, nicp; <nn> is one of
 /// bf, kdtree, rbc-exact, rbc-approx. Returns false when the name is not of this family.
 bool configureRegistrationTracker(const std::string& name, RegistrationOptions& options);
 

@@ -67,9 +67,11 @@ struct RegistrationOptions {
   SearchOptions search_options;
   float alpha = 0.0f;  ///< Eq. 4 weight of colour: 0 = 3-D geometric search, (0, 1] = 6-D photogeometric
   /// Metres per unit of Eq. 4's geometric term (6-D search only). Eq. 4 adds squared lengths to squared
-  /// chromaticities, so its balance depends on the length unit: seed 000 works in millimetres (0.001, its
-  /// delta = 3 mm); in metres (1) a chromaticity difference of 0.1 weighs like 20 cm and colour decides the match.
-  float photogeometric_unit = 0.001f;
+  /// chromaticities, so its balance depends on the length unit: seed 000 quotes its thresholds in millimetres
+  /// (0.001), where at alpha 0.8 a chromaticity difference of 0.1 weighs like 0.2 mm and colour is inert; in
+  /// metres (1, the default) it weighs like 20 cm and colour decides the match within d_max. Measured on real
+  /// data in docs/registration_benchmark.md (metres best).
+  float photogeometric_unit = 1.0f;
   /// reject pairs whose Eq. 4 distance (sqrt) exceeds it, expressed in metres (divided by photogeometric_unit for
   /// the 6-D search)
   float delta = std::numeric_limits<float>::infinity();
