@@ -1,12 +1,17 @@
 #include "rgbdslam/odometry/frame_to_frame_registration.h"
 
+#include <algorithm>
+#include <optional>
+
 
 namespace rgbdslam {
 
 namespace {
-/// RegistrationOptions' d_max and the seed-000 trackers' (docs/registration_benchmark.md, "Seed 000 on real data").
-constexpr float kGenericMaxDistance = 0.1f;
+/// The seed-000 trackers' d_max (docs/registration_benchmark.md, "Seed 000 on real data"), applied where the
+/// configuration holds RegistrationOptions' generic one.
 constexpr float kPhotogeometricMaxDistance = 0.02f;
+/// Iterations of the coarse stage (generic d_max) before a tight gate refines (align()).
+constexpr int kCoarseIterations = 5;
 }  // namespace
 
 bool configureRegistrationTracker(const std::string& name, RegistrationOptions& o) {
@@ -47,7 +52,7 @@ bool configureRegistrationTracker(const std::string& name, RegistrationOptions& 
         if (o.alpha <= 0.0f) o.alpha = 0.8f;
         // Colour picks the neighbour among the points within d_max, so d_max is the geometric gate of the 6-D
         // match (Sect. 4.1's low-grade-pair rejection): 0.1 m admits colour matches far from the true point.
-        if (o.max_distance == kGenericMaxDistance) o.max_distance = kPhotogeometricMaxDistance;
+        if (o.max_distance == RegistrationOptions{}.max_distance) o.max_distance = kPhotogeometricMaxDistance;
         break;
     }
     return true;
@@ -86,9 +91,35 @@ LandmarkFrame FrameToFrameRegistrationTracker::prepare(const RgbdFrame& frame) c
 
 AlignmentOutcome FrameToFrameRegistrationTracker::align(const LandmarkFrame& current, const LandmarkFrame& reference,
                                                         const Eigen::Isometry3d& T_ref_cur_init) const {
-  const RegistrationResult r =
-      registerClouds(current.moving, reference.fixedSet(), T_ref_cur_init, config_.registration);
-  return {r.T_target_source, r.valid, r.failure, r.inlier_ratio, r.rmse, r.iterations, r.information};
+  const RegistrationOptions& o = config_.registration;
+  const float coarse_gate = RegistrationOptions{}.max_distance;
+  Eigen::Isometry3d T_init = T_ref_cur_init;
+  int coarse_iterations = 0;
+  std::optional<RegistrationResult> coarse;
+  if (o.max_distance < coarse_gate) {
+    // A tight d_max (the seed-000 trackers' 2 cm) loses pairs when the motion prior is off by more than the gate
+    // (fast motion, dropped frames): a few iterations with the generic 10 cm gate first bring the pose within
+    // reach, then the tight gate refines it. Falls back to the coarse estimate if the refinement fails.
+    RegistrationOptions c = o;
+    c.max_distance = coarse_gate;
+    c.max_iterations = std::max(1, std::min(o.max_iterations, kCoarseIterations));
+    coarse = registerClouds(current.moving, reference.fixedSet(), T_ref_cur_init, c);
+    if (coarse->valid) T_init = coarse->T_target_source;
+    coarse_iterations = coarse->iterations;
+  }
+  RegistrationResult r = registerClouds(current.moving, reference.fixedSet(), T_init, o);
+  if (!r.valid && o.metric == RegistrationMetric::PointToPlane && o.alpha > 0.0f &&
+      r.failure.rfind("degenerate", 0) == 0) {
+    // Seed 000 Fig. 1's case: on a flat wall point-to-plane cannot see in-plane motion (J^T J is rank-deficient),
+    // while the colour-matched pairs can; point-to-point (Eq. 6, Horn) on the same 6-D correspondences uses them.
+    RegistrationOptions p2p = o;
+    p2p.metric = RegistrationMetric::PointToPoint;
+    p2p.solver = RegistrationSolver::Horn;
+    r = registerClouds(current.moving, reference.fixedSet(), T_init, p2p);
+  }
+  if (!r.valid && coarse && coarse->valid) r = *coarse;
+  return {r.T_target_source, r.valid, r.failure, r.inlier_ratio, r.rmse, r.iterations + coarse_iterations,
+          r.information};
 }
 
 }  // namespace rgbdslam
