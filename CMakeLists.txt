@@ -13,7 +13,9 @@ option(RGBDSLAM_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(RGBDSLAM_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(RGBDSLAM_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(RGBDSLAM_NATIVE "Optimise for the build machine's CPU (-march=native)" OFF)
-option(RGBDSLAM_PYTHON "Build the Python module rgbdslam into build/python (needs pybind11-dev, python3-dev)" ON)
+# Off by default for now: the module needs every library compiled -fPIC (a whole rebuild), and it has not yet been
+# built and tested here (docs/report.md). -DRGBDSLAM_PYTHON=ON builds it.
+option(RGBDSLAM_PYTHON "Build the Python module rgbdslam into build/python (needs pybind11-dev, python3-dev)" OFF)
 option(RGBDSLAM_CCACHE "Compile through ccache when it is installed (rebuilds of other checkouts hit the cache)" ON)
 if(RGBDSLAM_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
   find_program(RGBDSLAM_CCACHE_PROGRAM ccache)
