@@ -1,0 +1,139 @@
+#pragma once
+// Per-row and per-hypothesis kernels of the hypothesis grid (seed 001) on plain data (pointers, sizes,
+// intrinsics), so that a GPU backend can reuse the bodies. The vector versions (grid_simd.cpp, Highway with
+// run-time dispatch) are tested against the scalar ones here.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <string>
+
+#include "rgbdslam/odometry/distance_map.h"
+
+namespace rgbdslam::grid_kernels {
+
+constexpr float kMinDepth = 0.05f;  // points nearer than this to the reference camera cannot be projected
+
+/// Pixel i takes neighbour n's feature when that is nearer than its own (distance d_n + 1).
+inline void relax(std::int32_t* d, std::int32_t* f, std::size_t i, std::size_t n) {
+  const std::int32_t candidate = d[n] + 1;
+  if (candidate < d[i]) d[i] = candidate, f[i] = f[n];
+}
+
+/// The vertical half of one chamfer step (Rosenfeld & Pfaltz, unit 8-neighbour weights): every pixel u of the
+/// row (d, f: distance, nearest feature) against pixels u-1, u, u+1 of the finished row (od, of) above it
+/// (forward scan) or below it (backward scan). Rows are independent in u, so this vectorises.
+inline void relaxFromRowScalar(std::int32_t* d, std::int32_t* f, const std::int32_t* od, const std::int32_t* of,
+                               int W) {
+  for (int u = 0; u < W; ++u) {
+    std::int32_t best = od[u], nearest = of[u];
+    if (u > 0 && od[u - 1] < best) best = od[u - 1], nearest = of[u - 1];
+    if (u + 1 < W && od[u + 1] < best) best = od[u + 1], nearest = of[u + 1];
+    if (best + 1 < d[u]) d[u] = best + 1, f[u] = nearest;
+  }
+}
+
+/// The horizontal half: left to right (forward) or right to left (backward) along one row. A serial chain.
+inline void relaxAlongRowForward(std::int32_t* d, std::int32_t* f, int W) {
+  std::int32_t prev = d[0], prev_f = f[0];
+  for (int u = 1; u < W; ++u) {
+    const std::int32_t c = prev + 1;
+    const bool take = c < d[u];
+    prev = take ? c : d[u];
+    prev_f = take ? prev_f : f[u];
+    d[u] = prev, f[u] = prev_f;
+  }
+}
+inline void relaxAlongRowBackward(std::int32_t* d, std::int32_t* f, int W) {
+  std::int32_t prev = d[W - 1], prev_f = f[W - 1];
+  for (int u = W - 2; u >= 0; --u) {
+    const std::int32_t c = prev + 1;
+    const bool take = c < d[u];
+    prev = take ? c : d[u];
+    prev_f = take ? prev_f : f[u];
+    d[u] = prev, f[u] = prev_f;
+  }
+}
+
+/// The vector version of relaxFromRowScalar (dispatched; the scalar one under RGBDSLAM_SIMD=scalar).
+void relaxFromRow(std::int32_t* d, std::int32_t* f, const std::int32_t* od, const std::int32_t* of, int W);
+
+/// The distance map by the tiled wavefront of seed 001 Fig. 2 (pixel-by-pixel raster scans on skewed tiles,
+/// TBB over each anti-diagonal; `parallel` false: one plain raster scan). computeDistanceMap() now runs the
+/// row steps above by default (vectorised; on 2 cores faster than the wavefront) and the plain raster scans with
+/// `parallel` false; this is kept as a twin for the tests.
+DistanceMap computeDistanceMapTiled(const Image<std::uint8_t>& features, const DistanceMapOptions& options);
+
+/// N1 as a table (Sect. 3.3, "texture memory"): for pixels [u0, u1) of row v, the camera-frame point
+/// (x, y, z, 0) of each pixel's nearest feature pixel (all zero without one). nearest: the distance map's
+/// v * W + u of that feature; depth: the image the features came from. Scalar reference.
+struct NearestPointTable {
+  const std::int32_t* nearest;
+  const float* depth;
+  int width;
+  float fx, fy, cx, cy;
+};
+inline void nearestPointsRowScalar(const NearestPointTable& t, int v, float* out) {
+  const int W = t.width;
+  const float inv_w = 1.0f / float(W);
+  const std::int32_t* nearest = t.nearest + std::size_t(v) * W;
+  for (int u = 0; u < W; ++u) {
+    float* o = out + 4 * std::size_t(u);
+    const std::int32_t n = nearest[u];
+    if (n < 0) {
+      o[0] = o[1] = o[2] = o[3] = 0.0f;
+      continue;
+    }
+    int nv = int(float(n) * inv_w);  // n / W without an integer division per pixel, corrected to be exact
+    if (nv * W > n) --nv;
+    if ((nv + 1) * W <= n) ++nv;
+    const int nu = n - nv * W;
+    const float z = t.depth[n];
+    o[0] = (float(nu) - t.cx) / t.fx * z, o[1] = (float(nv) - t.cy) / t.fy * z, o[2] = z, o[3] = 0.0f;
+  }
+}
+/// The same, vectorised (dispatched). Bit-identical (no FMA contraction in grid_simd.cpp).
+void nearestPointsRow(const NearestPointTable& t, int v, float* out);
+
+/// The constants of one scoring pass (reference camera, N1 table, cap).
+struct Projection {
+  float fx, fy, cx, cy, max_u, max_v;
+  int width;
+  const float* nearest;  // 4 floats per pixel: x, y, z, 0 (16-byte aligned)
+  float cap;
+};
+
+/// The current frame's samples (structure of arrays, each contour padded to a multiple of 8 with zero weights).
+struct Samples {
+  const float* weight;
+  const int* contour_begin;  // contours + 1 entries
+  const float* contour_length_padded;  // padded with ones to a multiple of 8
+  int contours;
+  double total_length;
+};
+
+/// exp(x) for x <= 0, vectorisable (2^k * polynomial(2^f)); relative error below 2e-7 on [-80, 0].
+inline float fastExpNonPositive(float x) {
+  x = std::max(x, -80.0f) * 1.44269504088896341f;  // to base 2
+  const float k = std::floor(x);
+  const float f = x - k;  // [0, 1)
+  const float p = 1.0f + f * (0.693147182f + f * (0.240226507f + f * (0.0555041087f + f * (0.00961812911f +
+                                                                     f * (0.00133335581f + f * 0.000154034659f)))));
+  std::int32_t bits;
+  std::memcpy(&bits, &p, 4);
+  bits += std::int32_t(k) << 23;
+  float r;
+  std::memcpy(&r, &bits, 4);
+  return r;
+}
+
+/// L(theta) of Eq. (1) for the rotated samples z* shifted by o: per-sample pseudo-distance (Eq. 2's
+/// integrand), weighted per contour, Eq. (3) per contour. `s` is scratch (one float per padded contour).
+/// Vector version, dispatched.
+double likelihood(const Samples& cur, const float* zx, const float* zy, const float* zz, float ox, float oy,
+                  float oz, const Projection& p, float alpha, float* s);
+
+/// Instruction set the grid kernels dispatch to ("scalar" under RGBDSLAM_SIMD=scalar).
+std::string target();
+
+}  // namespace rgbdslam::grid_kernels
