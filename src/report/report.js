@@ -53,6 +53,8 @@
     ['ms/frame (median)', (r) => num(get(r.run, 'timing.median_ms_per_frame'), 2), true],
     ['ms/frame (mean)', (r) => num(get(r.run, 'timing.mean_ms_per_frame'), 2), true],
     ['Wall fps', (r) => {
+      const fps = get(r.run, 'timing.wall_fps');
+      if (typeof fps === 'number') return fps.toFixed(1);
       const n = get(r.run, 'frames'), w = get(r.run, 'timing.wall_s');
       return typeof n === 'number' && typeof w === 'number' && w > 0 ? (n / w).toFixed(1) : '\u2014';
     }, true],
