@@ -184,3 +184,63 @@ TEST(PoseGraph, BadInputIsAnError) {
   o.loop_loss = "tukey";
   EXPECT_NE(test::errorOf([&] { validate(o); }).find("tukey"), std::string::npos);
 }
+
+// Issue 17, "never worse": with neither a robust loss nor outlier rounds, a wrong loop pulls the graph off; the
+// consistency gate sees the odometry edges leave their covariance, drops that loop, re-optimises from the poses before
+// the call, and the result equals the optimisation without the wrong loop. A graph whose only loop is wrong and too
+// weak to strain the odometry beyond its covariance cannot worsen it by much.
+TEST(PoseGraph, ConsistencyGateRejectsAnOptimisationThatWouldRaiseTheError) {
+  test::RingGraph ring = test::makeRing(60, 0.01, 0.01, 11);
+  PoseGraphOptimizerOptions plain;
+  plain.loop_loss = "none";
+  plain.outlier_chi2 = 0;
+  test::RingGraph clean = ring;
+  const ConsistentOptimisationReport rc = optimizePoseGraphConsistent(clean.graph, plain);
+  EXPECT_TRUE(rc.applied);
+  EXPECT_TRUE(rc.gate_dropped.empty());
+  EXPECT_LT(rc.loop_chi2_after, rc.loop_chi2_before);
+  const double clean_error = test::meanPositionError(clean.graph, ring.T_world_true);
+  const double chain_error = test::meanPositionError(ring.graph, ring.T_world_true);
+  EXPECT_LT(clean_error, 0.5 * chain_error);  // the true loops help and are kept
+
+  PoseGraphEdge wrong;
+  wrong.from = 10;
+  wrong.to = 30;
+  wrong.kind = EdgeKind::Loop;
+  wrong.T_from_to.translation() = Eigen::Vector3d(0.5, 0, 0);
+  wrong.information = ring.graph.edges.back().information;
+  test::RingGraph bad = ring;
+  bad.graph.edges.push_back(wrong);
+  // Plain least squares with the wrong loop: the error rises far above the chain's.
+  test::RingGraph ungated = bad;
+  optimizePoseGraph(ungated.graph, plain);
+  EXPECT_GT(test::meanPositionError(ungated.graph, ring.T_world_true), chain_error + 0.1);
+  const ConsistentOptimisationReport r = optimizePoseGraphConsistent(bad.graph, plain);
+  ASSERT_EQ(r.gate_dropped.size(), 1u);
+  EXPECT_EQ(r.gate_dropped[0], bad.graph.edges.size() - 1);
+  EXPECT_FALSE(bad.graph.edges.back().active);
+  EXPECT_TRUE(r.applied);
+  EXPECT_LE(r.max_sequential_chi2, ConsistencyGateOptions{}.sequential_chi2_max);
+  for (std::size_t i = 0; i < ring.T_world_true.size(); ++i)
+    EXPECT_LT((bad.graph.T_world_node[i].translation() - clean.graph.T_world_node[i].translation()).norm(), 1e-6)
+        << i;
+
+  // Only a wrong loop: every round fails until it is dropped; the poses are the chain's again.
+  test::RingGraph only_wrong = ring;
+  only_wrong.graph.edges.erase(only_wrong.graph.edges.begin() + 59, only_wrong.graph.edges.end());
+  only_wrong.graph.edges.push_back(wrong);
+  const auto before = only_wrong.graph.T_world_node;
+  const ConsistentOptimisationReport r2 = optimizePoseGraphConsistent(only_wrong.graph, plain);
+  EXPECT_EQ(r2.gate_dropped.size(), 1u);
+  for (std::size_t i = 0; i < before.size(); ++i)
+    EXPECT_LT((only_wrong.graph.T_world_node[i].translation() - before[i].translation()).norm(), 1e-6) << i;
+
+  // With the gate disabled the same call applies the damaging result.
+  test::RingGraph off = bad;
+  for (auto& e : off.graph.edges) e.active = true;
+  off.graph.T_world_node = ring.graph.T_world_node;
+  ConsistencyGateOptions disabled;
+  disabled.enabled = false;
+  EXPECT_TRUE(optimizePoseGraphConsistent(off.graph, plain, disabled).applied);
+  EXPECT_GT(test::meanPositionError(off.graph, ring.T_world_true), chain_error + 0.1);
+}

@@ -12,6 +12,7 @@
 #include "rgbdslam/eval/metrics.h"
 #include "rgbdslam/core/se3.h"
 #include "rgbdslam/synth/generator.h"
+#include "scene_fixture.h"
 #include "test_util.h"
 
 using namespace rgbdslam;
@@ -141,7 +142,7 @@ BackendResult runBackend(const BackendOptions& o, const Sequence& s, const std::
 
 std::size_t acceptedLoops(const BackendResult& r) {
   std::size_t n = 0;
-  for (const auto& l : r.loops) n += l.accepted && !l.deactivated && l.reason != "injected";
+  for (const auto& l : r.loops) n += l.accepted && !l.deactivated && !l.confirming && l.reason != "injected";
   return n;
 }
 
@@ -311,4 +312,66 @@ TEST(SlamBackend, BadInputIsAnError) {
   const BackendResult r = b.finish();  // no frames: empty but valid
   EXPECT_TRUE(r.trajectory.empty());
   EXPECT_THROW(b.finish(), Error);
+}
+
+namespace {
+
+/// A view of the planes with a grey texture fixed to the world (period ~0.2 m), as an RgbdFrame.
+RgbdFrame texturedView(const PinholeCamera& cam, const Eigen::Isometry3d& T_world_cam,
+                       const std::vector<test::Plane>& planes) {
+  RgbdFrame f;
+  f.depth = test::renderPlanes(cam, T_world_cam, planes);
+  f.colour = ColourImage(cam.width, cam.height);
+  for (int v = 0; v < cam.height; ++v)
+    for (int u = 0; u < cam.width; ++u) {
+      const float z = f.depth(u, v);
+      if (!(z > 0)) continue;
+      const Eigen::Vector3d p = T_world_cam * cam.backproject(u, v, z);
+      const double g = 128 + 100 * std::sin(30 * p.x() + 7 * p.z()) * std::cos(30 * p.y() - 5 * p.z());
+      const auto c = std::uint8_t(std::clamp(g, 0.0, 255.0));
+      f.colour(u, v) = {c, c, c};
+    }
+  return f;
+}
+
+}  // namespace
+
+// Issue 17's loop verification: two views of the box room 10 cm / 6 deg apart agree once aligned by the true
+// transform; 8 cm along the view direction puts surfaces in the other view's free space; a 5 cm slide along a single
+// flat wall is invisible to the depth test but not to the grey correlation.
+TEST(SlamBackend, ViewConsistencySeparatesTrueFromWrongAlignments) {
+  const PinholeCamera cam = test::testCamera();
+  Eigen::Isometry3d T_world_a = Eigen::Isometry3d::Identity(), T_world_b = Eigen::Isometry3d::Identity();
+  T_world_b.translation() = Eigen::Vector3d(0.08, -0.03, 0.05);
+  T_world_b.linear() = Eigen::AngleAxisd(6 * M_PI / 180, Eigen::Vector3d(0.2, 1, 0.1).normalized()).toRotationMatrix();
+  const auto room = test::boxRoom();
+  const CompactView a = makeCompactView(texturedView(cam, T_world_a, room), cam, 4);
+  const CompactView b = makeCompactView(texturedView(cam, T_world_b, room), cam, 4);
+  EXPECT_EQ(a.depth.width(), 80);
+  const Eigen::Isometry3d T_a_b = T_world_a.inverse() * T_world_b;
+  const ViewConsistency good = viewConsistency(b, a, T_a_b, 0.02, 0.01);
+  EXPECT_GT(good.overlap, 0.8);
+  EXPECT_GT(good.consistent, 0.95);
+  EXPECT_LT(good.free_space, 0.02);
+  EXPECT_GT(good.ncc, 0.8);
+  Eigen::Isometry3d forward = Eigen::Isometry3d::Identity();
+  forward.translation().z() = 0.08;
+  const ViewConsistency pushed = viewConsistency(b, a, forward * T_a_b, 0.02, 0.01);
+  EXPECT_LT(pushed.consistent, 0.6);
+  EXPECT_GT(pushed.free_space, 0.2);
+
+  const std::vector<test::Plane> wall = {{{0, 0, 1}, 2.0}};
+  const CompactView wa = makeCompactView(texturedView(cam, T_world_a, wall), cam, 4);
+  const CompactView wb = makeCompactView(texturedView(cam, T_world_b, wall), cam, 4);
+  Eigen::Isometry3d slide = Eigen::Isometry3d::Identity();
+  slide.translation().x() = 0.05;
+  const ViewConsistency w_good = viewConsistency(wb, wa, T_a_b, 0.02, 0.01);
+  const ViewConsistency w_slid = viewConsistency(wb, wa, slide * T_a_b, 0.02, 0.01);
+  EXPECT_GT(w_good.ncc, 0.8);
+  EXPECT_GT(w_slid.consistent, 0.95);  // geometry cannot tell
+  EXPECT_LT(w_slid.ncc, 0.3);
+  // Without colour the photometric test is off (ncc = -2), never a rejection.
+  RgbdFrame no_colour = texturedView(cam, T_world_b, room);
+  no_colour.colour = {};
+  EXPECT_EQ(viewConsistency(makeCompactView(no_colour, cam, 4), a, T_a_b, 0.02, 0.01).ncc, -2);
 }

@@ -2,6 +2,7 @@
 
 #include <ceres/ceres.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <fstream>
@@ -196,6 +197,62 @@ Vector6d edgeError(const PoseGraph& graph, const PoseGraphEdge& edge) {
 double edgeChi2(const PoseGraph& graph, const PoseGraphEdge& edge) {
   const Vector6d e = edgeError(graph, edge);
   return e.dot(edge.information * e);
+}
+
+ConsistentOptimisationReport optimizePoseGraphConsistent(PoseGraph& graph, const PoseGraphOptimizerOptions& options,
+                                                         const ConsistencyGateOptions& gate) {
+  ConsistentOptimisationReport out;
+  const std::vector<Eigen::Isometry3d> before = graph.T_world_node;
+  PoseGraph at_before;
+  at_before.T_world_node = before;
+  for (int round = 0;; ++round) {
+    graph.T_world_node = before;
+    const PoseGraphReport rep = optimizePoseGraph(graph, options);
+    if (round == 0) out.optimisation.initial_cost = rep.initial_cost;
+    out.optimisation.final_cost = rep.final_cost;
+    out.optimisation.iterations += rep.iterations;
+    out.optimisation.rounds += rep.rounds;
+    out.optimisation.converged = rep.converged;
+    out.optimisation.ms += rep.ms;
+    out.optimisation.deactivated.insert(out.optimisation.deactivated.end(), rep.deactivated.begin(),
+                                        rep.deactivated.end());
+    out.rounds = round + 1;
+    double loop_before = 0, loop_after = 0, seq_max = 0, worst_chi2 = -1;
+    std::size_t worst = graph.edges.size(), active_loops = 0;
+    for (std::size_t k = 0; k < graph.edges.size(); ++k) {
+      const PoseGraphEdge& e = graph.edges[k];
+      if (!e.active) continue;
+      const double chi2 = edgeChi2(graph, e);
+      if (e.kind == EdgeKind::Sequential) {
+        seq_max = std::max(seq_max, chi2);
+      } else {
+        ++active_loops;
+        loop_after += chi2;
+        loop_before += edgeChi2(at_before, e);
+        if (chi2 > worst_chi2) worst_chi2 = chi2, worst = k;
+      }
+    }
+    out.loop_chi2_before = loop_before, out.loop_chi2_after = loop_after, out.max_sequential_chi2 = seq_max;
+    const bool finite = std::all_of(graph.T_world_node.begin(), graph.T_world_node.end(),
+                                    [](const Eigen::Isometry3d& T) { return T.matrix().allFinite(); });
+    std::string why;
+    if (!finite) why = "non-finite pose";
+    else if (seq_max > gate.sequential_chi2_max)
+      why = fmt::format("a sequential edge's chi2 {:.1f} > {:.1f}", seq_max, gate.sequential_chi2_max);
+    else if (loop_after > loop_before + gate.loop_chi2_tolerance)
+      why = fmt::format("the loops' chi2 rose from {:.2f} to {:.2f}", loop_before, loop_after);
+    if (!gate.enabled || why.empty()) {
+      out.applied = true;
+      return out;
+    }
+    out.reason = why;
+    if (active_loops == 0 || round >= gate.max_rounds) break;
+    graph.edges[worst].active = false;  // the loop fighting the odometry most
+    out.gate_dropped.push_back(worst);
+  }
+  graph.T_world_node = before;
+  out.applied = false;
+  return out;
 }
 
 Matrix6d leftToRightInformation(const Eigen::Isometry3d& T, const Matrix6d& information_left) {

@@ -1,5 +1,8 @@
 #include "rgbdslam/backend/slam_backend.h"
 
+#include "rgbdslam/backend/diagnostics.h"
+#include "rgbdslam/backend/tsdf_submap_model.h"
+
 #include <spdlog/spdlog.h>
 
 #include <Eigen/Eigenvalues>
@@ -16,19 +19,6 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 constexpr std::size_t kNoRecord = std::numeric_limits<std::size_t>::max();
-
-/// Largest standard deviations (translation m, rotation deg) of the covariance information^-1; infinite when the
-/// information is singular.
-std::pair<double, double> largestSigmas(const Matrix6d& information) {
-  const Eigen::LDLT<Matrix6d> ldlt(information);
-  if (ldlt.info() != Eigen::Success || !ldlt.isPositive() || !information.allFinite())
-    return {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
-  const Matrix6d cov = ldlt.solve(Matrix6d::Identity());
-  if (!cov.allFinite()) return {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> t(cov.topLeftCorner<3, 3>()), r(cov.bottomRightCorner<3, 3>());
-  return {std::sqrt(std::max(0.0, t.eigenvalues().maxCoeff())),
-          std::sqrt(std::max(0.0, r.eigenvalues().maxCoeff())) / kDeg};
-}
 
 /// Covariance of a left-perturbation twist of T_target_source expressed for the right perturbation of
 /// T_a_target * T_target_source: d_left(a) = Ad(T_a_target) d_left(target), d_right = Ad(T_edge)^-1 d_left(a).
@@ -75,6 +65,103 @@ RegistrationResult registerOverlap(const RegistrationCloud& source, const Regist
   const RegistrationCloud s = overlapCloud(source, T_target_source, camera, margin);
   const RegistrationCloud t = overlapCloud(target, T_target_source.inverse(), camera, margin);
   return registerClouds(s, t, T_target_source, options);
+}
+
+CompactView makeCompactView(const RgbdFrame& frame, const PinholeCamera& camera, int factor) {
+  factor = std::max(1, factor);
+  CompactView v;
+  const int w = frame.depth.width() / factor, h = frame.depth.height() / factor;
+  // Pixel x of the view is pixel factor * x + factor / 2 of the frame (the depth sampled there).
+  v.camera = camera;
+  v.camera.width = w, v.camera.height = h;
+  v.camera.fx = camera.fx / factor, v.camera.fy = camera.fy / factor;
+  v.camera.cx = (camera.cx - factor / 2) / factor, v.camera.cy = (camera.cy - factor / 2) / factor;
+  v.depth = DepthImage(w, h, 0.0f);
+  const bool colour = !frame.colour.empty() && frame.colour.width() == frame.depth.width() &&
+                      frame.colour.height() == frame.depth.height();
+  if (colour) v.grey = GreyImage(w, h, 0.0f);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const int u0 = x * factor, v0 = y * factor;
+      const float z = frame.depth(u0 + factor / 2, v0 + factor / 2);
+      v.depth(x, y) = std::isfinite(z) && z > 0 ? z : 0.0f;
+      if (!colour) continue;
+      float sum = 0;
+      for (int dv = 0; dv < factor; ++dv)
+        for (int du = 0; du < factor; ++du) {
+          const Rgb8 c = frame.colour(u0 + du, v0 + dv);
+          sum += 0.299f * c.r + 0.587f * c.g + 0.114f * c.b;
+        }
+      v.grey(x, y) = sum / float(factor * factor);
+    }
+  return v;
+}
+
+namespace {
+
+struct OneWayConsistency {
+  std::size_t valid = 0, overlap = 0, consistent = 0, free_space = 0;
+  std::vector<std::pair<float, float>> grey;  ///< consistent pairs' (source, target) grey
+};
+
+/// Pixels of `source` mapped by T_target_source into `target` (the depth test of a z-buffer).
+OneWayConsistency oneWay(const CompactView& source, const CompactView& target, const Eigen::Isometry3d& T,
+                         double tolerance, double tolerance_quadratic) {
+  OneWayConsistency c;
+  const bool grey = !source.grey.empty() && !target.grey.empty();
+  for (int y = 0; y < source.depth.height(); ++y)
+    for (int x = 0; x < source.depth.width(); ++x) {
+      const float z = source.depth(x, y);
+      if (!(z > 0)) continue;
+      ++c.valid;
+      const Eigen::Vector3d p = T * source.camera.backproject(x, y, z);
+      if (!(p.z() > 0.05)) continue;
+      const Eigen::Vector2d uv = target.camera.project(p);
+      const int u = int(std::lround(uv.x())), v = int(std::lround(uv.y()));
+      if (!target.depth.inside(u, v)) continue;
+      const float zt = target.depth(u, v);
+      if (!(zt > 0)) continue;
+      ++c.overlap;
+      const double tau = tolerance + tolerance_quadratic * zt * zt;
+      if (std::abs(p.z() - zt) <= tau) {
+        ++c.consistent;
+        if (grey) c.grey.push_back({source.grey(x, y), target.grey(u, v)});
+      } else if (p.z() < zt - tau) {
+        ++c.free_space;  // the target saw through the place where the source has a surface
+      }
+    }
+  return c;
+}
+
+double ncc(const std::vector<std::pair<float, float>>& pairs) {
+  if (pairs.size() < 20) return -1;
+  double ma = 0, mb = 0;
+  for (const auto& [a, b] : pairs) ma += a, mb += b;
+  ma /= pairs.size(), mb /= pairs.size();
+  double sab = 0, saa = 0, sbb = 0;
+  for (const auto& [a, b] : pairs) sab += (a - ma) * (b - mb), saa += (a - ma) * (a - ma), sbb += (b - mb) * (b - mb);
+  return saa > 0 && sbb > 0 ? sab / std::sqrt(saa * sbb) : -1;
+}
+
+}  // namespace
+
+ViewConsistency viewConsistency(const CompactView& source, const CompactView& target,
+                                const Eigen::Isometry3d& T_target_source, double tolerance,
+                                double tolerance_quadratic) {
+  const OneWayConsistency a = oneWay(source, target, T_target_source, tolerance, tolerance_quadratic);
+  const OneWayConsistency b = oneWay(target, source, T_target_source.inverse(), tolerance, tolerance_quadratic);
+  ViewConsistency out;
+  auto frac = [](std::size_t n, std::size_t d) { return d ? double(n) / double(d) : 0.0; };
+  out.overlap = std::min(frac(a.overlap, a.valid), frac(b.overlap, b.valid));
+  out.consistent = std::min(frac(a.consistent, a.overlap), frac(b.consistent, b.overlap));
+  out.free_space = std::max(frac(a.free_space, a.overlap), frac(b.free_space, b.overlap));
+  out.pairs = a.consistent + b.consistent;
+  if (!source.grey.empty() && !target.grey.empty()) {
+    std::vector<std::pair<float, float>> all = a.grey;
+    for (const auto& [t, s2] : b.grey) all.push_back({s2, t});
+    out.ncc = ncc(all);
+  }
+  return out;
 }
 
 RegistrationOptions BackendOptions::defaultRegistration() {
@@ -136,6 +223,19 @@ void validate(const BackendOptions& o) {
     fail("backend.loop_seed_turn_deg must be > 0 (got {})", o.loop_seed_turn_deg);
   if (!std::isfinite(o.loop_overlap_margin))
     fail("backend.loop_overlap_margin must be finite (got {})", o.loop_overlap_margin);
+  if (o.view_factor < 1 || o.view_factor > 16) fail("backend.view_factor must be in [1, 16] (got {})", o.view_factor);
+  for (const auto& [name, v] : {std::pair{"loop_consistency_tolerance", o.loop_consistency_tolerance},
+                                {"loop_consistency_tolerance_quadratic", o.loop_consistency_tolerance_quadratic},
+                                {"loop_min_overlap", o.loop_min_overlap},
+                                {"loop_min_consistent", o.loop_min_consistent},
+                                {"loop_max_free_space", o.loop_max_free_space}})
+    if (!(v >= 0) || !std::isfinite(v)) fail("backend.{} must be finite and >= 0 (got {})", name, v);
+  if (!(o.loop_min_innovation_chi2 >= 0)) fail("backend.loop_min_innovation_chi2 must be >= 0 (got {})", o.loop_min_innovation_chi2);
+  if (!std::isfinite(o.loop_min_ncc)) fail("backend.loop_min_ncc must be finite (got {})", o.loop_min_ncc);
+  if (!(o.loop_covariance_scale > 0) || !std::isfinite(o.loop_covariance_scale))
+    fail("backend.loop_covariance_scale must be > 0 (got {})", o.loop_covariance_scale);
+  if (!(o.gate.sequential_chi2_max > 0) || o.gate.max_rounds < 0 || !(o.gate.loop_chi2_tolerance >= 0))
+    fail("backend.gate_sequential_chi2_max must be > 0 (got {})", o.gate.sequential_chi2_max);
   validate(o.registration);
   validate(o.landmarks);
   validate(o.optimizer);
@@ -288,6 +388,8 @@ SlamBackend::RegisteredSubmap SlamBackend::registrationStep(std::shared_ptr<Subm
   const Timer timer;
   RegisteredSubmap out;
   out.first_cloud = std::make_shared<const RegistrationCloud>(makeBackendCloud(submap->first.frame, camera_, options_));
+  out.first_view =
+      std::make_shared<const CompactView>(makeCompactView(submap->first.frame, camera_, options_.view_factor));
   const bool single_frame = submap->frame_indices.size() == 1;
   auto last_cloud = single_frame
                         ? out.first_cloud
@@ -353,6 +455,7 @@ void SlamBackend::graphStep(RegisteredSubmap item) {
   }
   submaps_.push_back(item.submap);
   first_clouds_.push_back(item.first_cloud);
+  first_views_.push_back(item.first_view);
   // The images of the sub-map's first and last frames have served their registrations; the clouds stay.
   bool added_loop = false;
   {
@@ -443,6 +546,26 @@ void SlamBackend::graphStep(RegisteredSubmap item) {
       rec.reason = fmt::format("rotation sigma {:.3f} deg > {:.3f} deg", sigma_r, options_.loop_max_sigma_rotation_deg);
     else
       rec.accepted = true;
+    if (r.valid && finitePose(r.T_target_source) && options_.loop_check_views && item.first_view &&
+        first_views_[j]) {
+      // Issue 17: the registration's own rmse / covariance do not tell a slide along a wall from the truth; the two
+      // views must agree once aligned (depth test both ways, no surface in seen-through space, grey correlation).
+      rec.views = viewConsistency(*item.first_view, *first_views_[j], r.T_target_source,
+                                  options_.loop_consistency_tolerance, options_.loop_consistency_tolerance_quadratic);
+      rec.views_checked = true;
+      const ViewConsistency& v = rec.views;
+      if (!rec.accepted) {
+      } else if (v.overlap < options_.loop_min_overlap)
+        rec.accepted = false, rec.reason = fmt::format("view overlap {:.3f} < {:.3f}", v.overlap, options_.loop_min_overlap);
+      else if (v.consistent < options_.loop_min_consistent)
+        rec.accepted = false,
+        rec.reason = fmt::format("consistent depth {:.3f} < {:.3f}", v.consistent, options_.loop_min_consistent);
+      else if (v.free_space > options_.loop_max_free_space)
+        rec.accepted = false,
+        rec.reason = fmt::format("free-space violation {:.3f} > {:.3f}", v.free_space, options_.loop_max_free_space);
+      else if (v.ncc > -1.5 && options_.loop_min_ncc >= -1 && v.ncc < options_.loop_min_ncc)
+        rec.accepted = false, rec.reason = fmt::format("grey NCC {:.3f} < {:.3f}", v.ncc, options_.loop_min_ncc);
+    }
     if (rec.accepted) {
       PoseGraphEdge edge;
       edge.from = j;
@@ -450,30 +573,59 @@ void SlamBackend::graphStep(RegisteredSubmap item) {
       edge.kind = EdgeKind::Loop;
       edge.T_from_to = r.T_target_source;
       // The loop's own floor (not the sequential one): loops are what pulls the drifted chain back.
-      const Matrix6d cov = rightCovariance(Eigen::Isometry3d::Identity(), edge.T_from_to, r.information) +
+      const Matrix6d cov = options_.loop_covariance_scale *
+                               rightCovariance(Eigen::Isometry3d::Identity(), edge.T_from_to, r.information) +
                            floorCovariance(options_.loop_sigma_floor_translation,
                                            options_.loop_sigma_floor_rotation_deg);
       edge.information = symmetricInverse(cov);
+      // Issue 17: a loop that agrees with the graph's estimate within its own noise confirms it and carries no
+      // correction, only its measurement noise (on real data heavy-tailed: 1-6 cm); with a front-end whose odometry
+      // does not drift like a random walk (the tracker's global volume ties the way back to the way out) such
+      // loops only added that noise. It is kept in the graph, inactive, and reported.
+      rec.innovation_chi2 = edgeChi2(graph_, edge);
+      if (rec.innovation_chi2 < options_.loop_min_innovation_chi2) {
+        edge.active = false;
+        rec.confirming = true;
+        rec.reason = fmt::format("confirms the graph: innovation chi2 {:.2f} < {:.2f} (not used)",
+                                 rec.innovation_chi2, options_.loop_min_innovation_chi2);
+      }
       graph_.edges.push_back(edge);
       loops_.push_back(rec);
       loop_record_of_edge_.push_back(loops_.size() - 1);
-      added_loop = true;
+      added_loop = added_loop || edge.active;
     } else {
       loops_.push_back(rec);
     }
   }
   loop_search_ms_.add(search.elapsedMs());
-  if (added_loop && options_.optimise_on_loop) {
-    const PoseGraphReport rep = optimizePoseGraph(graph_, options_.optimizer);
-    optimisation_ms_.add(rep.ms);
-    for (std::size_t k : rep.deactivated)
-      if (loop_record_of_edge_[k] != kNoRecord) loops_[loop_record_of_edge_[k]].deactivated = true;
-    optimisations_.push_back(rep);
-  }
+  if (added_loop && options_.optimise_on_loop) optimise("loop");
   // Free the sub-map's images: the first/last frames are only needed for the registrations done by now.
   item.submap->first.frame = {};
   item.submap->last.frame = {};
   latency_ms_.add(clock_.elapsedMs() - item.submap->closed_at_ms);
+}
+
+void SlamBackend::optimise(const char* when) {
+  ConsistentOptimisationReport rep;
+  if (options_.gate.enabled) {
+    rep = optimizePoseGraphConsistent(graph_, options_.optimizer, options_.gate);
+  } else {
+    rep.optimisation = optimizePoseGraph(graph_, options_.optimizer);
+    rep.applied = true;
+  }
+  optimisation_ms_.add(rep.optimisation.ms);
+  for (std::size_t k : rep.optimisation.deactivated)
+    if (loop_record_of_edge_[k] != kNoRecord) loops_[loop_record_of_edge_[k]].deactivated = true;
+  for (std::size_t k : rep.gate_dropped)
+    if (loop_record_of_edge_[k] != kNoRecord) {
+      loops_[loop_record_of_edge_[k]].deactivated = true;
+      loops_[loop_record_of_edge_[k]].reason = "dropped by the consistency gate: " + rep.reason;
+    }
+  rep.reason = rep.applied && rep.gate_dropped.empty() ? "" : rep.reason;
+  rep.optimisation.ms = rep.optimisation.ms;
+  optimisations_.push_back(rep.optimisation);
+  gate_reports_.push_back(rep);
+  (void)when;
 }
 
 void SlamBackend::registrationLoop() {
@@ -517,15 +669,9 @@ BackendResult SlamBackend::finish() {
 
   BackendResult result;
   // Sect. III-4 / V: the map is optimised once more when all loops are known.
-  if (!graph_.T_world_node.empty()) {
-    const PoseGraphReport rep = optimizePoseGraph(graph_, options_.optimizer);
-    optimisation_ms_.add(rep.ms);
-    for (std::size_t k : rep.deactivated)
-      if (loop_record_of_edge_[k] != kNoRecord) loops_[loop_record_of_edge_[k]].deactivated = true;
-    optimisations_.push_back(rep);
-  }
+  if (!graph_.T_world_node.empty()) optimise("final");
   for (std::size_t k = 0; k < graph_.edges.size(); ++k)
-    if (!graph_.edges[k].active && loop_record_of_edge_[k] != kNoRecord)
+    if (!graph_.edges[k].active && loop_record_of_edge_[k] != kNoRecord && !loops_[loop_record_of_edge_[k]].confirming)
       loops_[loop_record_of_edge_[k]].deactivated = true;
 
   for (std::size_t i = 0; i < submaps_.size(); ++i) {
@@ -537,34 +683,65 @@ BackendResult SlamBackend::finish() {
   const Timer map_timer;
   PointCloud cloud;
   std::size_t model_bytes = 0;
-  for (std::size_t i = 0; i < submaps_.size(); ++i) {
-    submaps_[i]->model->appendCloud(graph_.T_world_node[i], cloud);
-    submaps_[i]->model->appendMesh(graph_.T_world_node[i], result.mesh);
-    model_bytes += submaps_[i]->model->memoryBytes();
+  // Issue 17: the map follows the graph. TSDF sub-maps are resampled at their optimised poses into one volume
+  // (overlaps averaged into one surface) and meshed once; other models are overlaid.
+  std::vector<const TsdfSubmapModel*> tsdf_models;
+  for (const auto& s : submaps_)
+    if (const auto* m = dynamic_cast<const TsdfSubmapModel*>(s->model.get())) tsdf_models.push_back(m);
+  const bool fuse = options_.fuse_submaps && !submaps_.empty() && tsdf_models.size() == submaps_.size();
+  std::size_t fused_voxels = 0;
+  if (fuse) {
+    TsdfVolume global(tsdf_models.front()->volume().options());
+    for (std::size_t i = 0; i < submaps_.size(); ++i) {
+      fused_voxels += fuseVolumeInto(tsdf_models[i]->volume(), graph_.T_world_node[i], global);
+      model_bytes += submaps_[i]->model->memoryBytes();
+    }
+    result.mesh = global.extractMesh();
+    cloud = meshVertexCloud(result.mesh);
+  } else {
+    for (std::size_t i = 0; i < submaps_.size(); ++i) {
+      submaps_[i]->model->appendCloud(graph_.T_world_node[i], cloud);
+      submaps_[i]->model->appendMesh(graph_.T_world_node[i], result.mesh);
+      model_bytes += submaps_[i]->model->memoryBytes();
+    }
   }
   result.cloud = cloud.points.empty() ? cloud : voxelDownsample(cloud, options_.cloud.voxel_size);
   TimingStats map_ms;
   map_ms.add(map_timer.elapsedMs());
 
-  std::size_t accepted = 0, rejected = 0, deactivated = 0;
+  std::size_t accepted = 0, rejected = 0, deactivated = 0, confirming = 0;
   nlohmann::json loops = nlohmann::json::array();
   for (const LoopRecord& l : loops_) {
-    accepted += l.accepted && !l.deactivated;
+    accepted += l.accepted && !l.deactivated && !l.confirming;
     rejected += !l.accepted;
     deactivated += l.accepted && l.deactivated;
-    nlohmann::json j = {{"from", l.from}, {"to", l.to}, {"accepted", l.accepted && !l.deactivated},
+    confirming += l.accepted && l.confirming;
+    nlohmann::json j = {{"from", l.from}, {"to", l.to}, {"accepted", l.accepted && !l.deactivated && !l.confirming},
+                        {"verified", l.accepted}, {"confirming", l.confirming}, {"innovation_chi2", l.innovation_chi2},
                         {"inlier_ratio", l.inlier_ratio}, {"rmse", l.rmse}};
     if (std::isfinite(l.sigma_translation)) j["sigma_translation"] = l.sigma_translation;
     if (std::isfinite(l.sigma_rotation_deg)) j["sigma_rotation_deg"] = l.sigma_rotation_deg;
     if (!l.reason.empty()) j["reason"] = l.reason;
     if (l.deactivated) j["deactivated_by_optimisation"] = true;
+    if (l.views_checked)
+      j["views"] = {{"overlap", l.views.overlap}, {"consistent", l.views.consistent},
+                    {"free_space", l.views.free_space}, {"ncc", l.views.ncc}, {"pairs", l.views.pairs}};
     loops.push_back(j);
   }
   nlohmann::json opt = nlohmann::json::array();
-  for (const auto& r : optimisations_)
-    opt.push_back({{"ms", r.ms}, {"iterations", r.iterations}, {"rounds", r.rounds}, {"converged", r.converged},
-                   {"initial_cost", r.initial_cost}, {"final_cost", r.final_cost},
-                   {"deactivated_edges", r.deactivated}});
+  std::size_t not_applied = 0;
+  for (const auto& g : gate_reports_) {
+    const PoseGraphReport& r = g.optimisation;
+    not_applied += !g.applied;
+    nlohmann::json o = {{"ms", r.ms}, {"iterations", r.iterations}, {"rounds", r.rounds}, {"converged", r.converged},
+                        {"initial_cost", r.initial_cost}, {"final_cost", r.final_cost},
+                        {"deactivated_edges", r.deactivated}, {"applied", g.applied},
+                        {"gate_dropped_edges", g.gate_dropped}, {"gate_rounds", g.rounds},
+                        {"loop_chi2_before", g.loop_chi2_before}, {"loop_chi2_after", g.loop_chi2_after},
+                        {"max_sequential_chi2", g.max_sequential_chi2}};
+    if (!g.reason.empty()) o["reason"] = g.reason;
+    opt.push_back(o);
+  }
   result.report = {
       {"mode", options_.sync ? "sync" : "threads"},
       {"submaps", submaps_.size()},
@@ -572,8 +749,10 @@ BackendResult SlamBackend::finish() {
                  {"loop_edges_active", accepted}}},
       {"sequential_registration_failures", registration_failures_},
       {"loops", {{"candidates", loops_.size()}, {"accepted", accepted}, {"rejected_by_verification", rejected},
-                 {"rejected_by_optimisation", deactivated}, {"list", loops}}},
+                 {"rejected_by_optimisation", deactivated},
+                 {"confirming_not_used", confirming}, {"list", loops}}},
       {"optimisations", opt},
+      {"optimisations_not_applied", not_applied},
       {"timing",
        {{"note", "seed 002 Table II: tracking per frame, fusion per frame, front-end = both, registration per "
                  "sub-map pair (clouds + NICP), loop search per node (candidates + verification), optimisation "
@@ -598,6 +777,8 @@ BackendResult SlamBackend::finish() {
           {"deferred_pushes", deferred_pushes_}}}}},
       {"latency", latency_ms_.toJson()},
       {"map", {{"model", submaps_.empty() ? "" : submaps_.front()->model->name()},
+               {"fused", fuse},
+               {"fused_voxel_updates", fused_voxels},
                {"points", result.cloud.points.size()},
                {"model_memory_mb", double(model_bytes) / (1024.0 * 1024.0)}}}};
   result.report["latency"]["note"] =

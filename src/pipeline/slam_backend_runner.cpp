@@ -4,6 +4,7 @@
 
 #include <filesystem>
 
+#include "rgbdslam/backend/diagnostics.h"
 #include "rgbdslam/backend/tsdf_submap_model.h"
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/eval/evaluate.h"
@@ -14,6 +15,69 @@
 namespace fs = std::filesystem;
 
 namespace rgbdslam {
+
+namespace {
+
+/// ATE rmse of `est` against the truth, or a negative value when it cannot be computed.
+double ateRmse(const Trajectory& truth, const Trajectory& est) {
+  if (est.size() < 3) return -1;
+  try {
+    return computeAte(truth, est).error.rmse;
+  } catch (const Error&) {
+    return -1;
+  }
+}
+
+/// Issue 17's diagnosis, when the ground truth is known: every edge's and loop candidate's measurement against the
+/// ground truth (chi2 under its claimed information), the ATE of the back-end's chain of sequential edges alone
+/// (its own odometry) and of the frames at the true node poses (the floor set by the in-sub-map odometry).
+void groundTruthDiagnostics(const BackendResult& result, const Trajectory& truth, nlohmann::json& j) {
+  const std::size_t n = result.graph.T_world_node.size();
+  if (n == 0 || result.submap_first_frame.size() != n) return;
+  std::vector<double> node_stamps;
+  for (std::size_t first : result.submap_first_frame) node_stamps.push_back(result.trajectory.at(first).timestamp);
+  const auto node_truth = nodeTruth(truth, node_stamps);
+  j["edges"] = toJson(checkEdgesAgainstTruth(result.graph, node_truth));
+  // The chain of sequential edges alone, and the frames placed at the true node poses.
+  std::vector<Eigen::Isometry3d> chain(n, result.graph.T_world_node[0]);
+  for (const PoseGraphEdge& e : result.graph.edges)
+    if (e.kind == EdgeKind::Sequential && e.to == e.from + 1) chain[e.to] = chain[e.from] * e.T_from_to;
+  // Loop candidates (accepted or not) against the truth: what verification should have decided.
+  nlohmann::json& list = j["loops"]["list"];
+  std::size_t confusion[2][2] = {{0, 0}, {0, 0}};  // [truth good][accepted]
+  for (std::size_t k = 0; k < result.loops.size() && k < list.size(); ++k) {
+    const LoopRecord& l = result.loops[k];
+    if (!node_truth.at(l.from) || !node_truth.at(l.to)) continue;
+    const auto [et, er] = relativePoseError(l.T_from_to, node_truth[l.from]->inverse() * *node_truth[l.to]);
+    const bool good = et <= kLoopTruthTranslation && er <= kLoopTruthRotationDeg;
+    list[k]["truth_error_translation"] = et;
+    list[k]["truth_error_rotation_deg"] = er;
+    list[k]["truth_good"] = good;
+    const auto [ct, cr] = relativePoseError(chain[l.from].inverse() * chain[l.to],
+                                            node_truth[l.from]->inverse() * *node_truth[l.to]);
+    list[k]["chain_error_translation"] = ct;  // what the odometry alone knew about this pair
+    list[k]["chain_error_rotation_deg"] = cr;
+    ++confusion[good][list[k]["accepted"].get<bool>()];
+  }
+  j["loops"]["truth_confusion"] = {
+      {"note", "a candidate is good when its measured relative pose is within 2 cm and 1 deg of the truth"},
+      {"good_accepted", confusion[1][1]}, {"good_rejected", confusion[1][0]},
+      {"bad_accepted", confusion[0][1]}, {"bad_rejected", confusion[0][0]}};
+  Trajectory chain_traj, true_node_traj;
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t end = i + 1 < n ? result.submap_first_frame[i + 1] : result.trajectory.size();
+    const Eigen::Isometry3d T_node_world = result.graph.T_world_node[i].inverse();
+    for (std::size_t f = result.submap_first_frame[i]; f < end; ++f) {
+      const Eigen::Isometry3d T_submap_cam = T_node_world * result.trajectory[f].T_world_cam;
+      chain_traj.push_back({result.trajectory[f].timestamp, chain[i] * T_submap_cam});
+      if (node_truth[i]) true_node_traj.push_back({result.trajectory[f].timestamp, *node_truth[i] * T_submap_cam});
+    }
+  }
+  j["chain_ate_rmse"] = ateRmse(truth, chain_traj);
+  j["true_nodes_ate_rmse"] = ateRmse(truth, true_node_traj);
+}
+
+}  // namespace
 
 SlamBackendRunner::SlamBackendRunner(const RunOptions& options, const PinholeCamera& camera)
     : out_(options.out), write_mesh_(options.tracker.mapping.write_mesh) {
@@ -63,6 +127,7 @@ bool SlamBackendRunner::finish(Trajectory& trajectory, const std::optional<Traje
     j["timing"]["map_creation"]["mesh_write_ms"] = mesh_timer.elapsedMs();
     j["outputs"]["mesh"] = mesh_path;
   }
+  if (ground_truth) groundTruthDiagnostics(result, *ground_truth, j);
   if (ground_truth && trajectory.size() >= 3) {
     try {
       const AteResult ate = computeAte(*ground_truth, trajectory);
@@ -127,7 +192,17 @@ nlohmann::json backendConfigToJson(const BackendOptions& o) {
           {"cloud_voxel", o.cloud.voxel_size},
           {"cloud_stride", o.cloud.stride},
           {"cloud_max_depth", o.cloud.max_depth},
-          {"submap_model", toString(o.submap_model)}};
+          {"submap_model", toString(o.submap_model)},
+          {"loop_check_views", o.loop_check_views},
+          {"loop_min_overlap", o.loop_min_overlap},
+          {"loop_min_consistent", o.loop_min_consistent},
+          {"loop_max_free_space", o.loop_max_free_space},
+          {"loop_min_ncc", o.loop_min_ncc},
+          {"loop_covariance_scale", o.loop_covariance_scale},
+          {"consistency_gate", o.gate.enabled},
+          {"gate_sequential_chi2_max", o.gate.sequential_chi2_max},
+          {"fuse_submaps", o.fuse_submaps},
+          {"loop_min_innovation_chi2", o.loop_min_innovation_chi2}};
 }
 
 void backendConfigFromJson(const nlohmann::json& j, BackendOptions& o) {
@@ -168,6 +243,16 @@ void backendConfigFromJson(const nlohmann::json& j, BackendOptions& o) {
   j.at("cloud_stride").get_to(o.cloud.stride);
   j.at("cloud_max_depth").get_to(o.cloud.max_depth);
   o.submap_model = parseSubmapModelKind(j.at("submap_model").get<std::string>());
+  j.at("loop_check_views").get_to(o.loop_check_views);
+  j.at("loop_min_overlap").get_to(o.loop_min_overlap);
+  j.at("loop_min_consistent").get_to(o.loop_min_consistent);
+  j.at("loop_max_free_space").get_to(o.loop_max_free_space);
+  j.at("loop_min_ncc").get_to(o.loop_min_ncc);
+  j.at("loop_covariance_scale").get_to(o.loop_covariance_scale);
+  j.at("consistency_gate").get_to(o.gate.enabled);
+  j.at("gate_sequential_chi2_max").get_to(o.gate.sequential_chi2_max);
+  j.at("fuse_submaps").get_to(o.fuse_submaps);
+  j.at("loop_min_innovation_chi2").get_to(o.loop_min_innovation_chi2);
   validate(o);
 }
 

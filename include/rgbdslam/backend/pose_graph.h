@@ -70,6 +70,32 @@ void validate(const PoseGraphOptimizerOptions& options);
 /// the edge). Node 0 is held fixed. Nodes without any active edge keep their pose.
 PoseGraphReport optimizePoseGraph(PoseGraph& graph, const PoseGraphOptimizerOptions& options = {});
 
+/// The "never worse" gate of issue 17: an optimisation is applied only when it is consistent, i.e. every active
+/// sequential (odometry) edge stays within its covariance (chi2 <= sequential_chi2_max, the 99.9 % quantile of
+/// chi2(6)) and the accepted loops' summed chi2 does not rise (it drops when a new loop is closed). When it is not,
+/// the loop edge that disagrees most with the optimised graph is deactivated and the graph re-optimised from the
+/// poses it had before (so a bad edge's pull is undone, not optimised away from), up to max_rounds; a graph that
+/// stays inconsistent keeps its poses from before the call.
+struct ConsistencyGateOptions {
+  bool enabled = true;
+  double sequential_chi2_max = 22.458;
+  double loop_chi2_tolerance = 0.5;  ///< absolute slack on "the loops' chi2 does not rise"
+  int max_rounds = 10;
+};
+
+struct ConsistentOptimisationReport {
+  PoseGraphReport optimisation;          ///< summed over the rounds; deactivated = the outlier rounds' drops
+  bool applied = false;                  ///< false: the poses are the ones from before the call
+  std::string reason;                    ///< why a round (or the result) was rejected
+  std::vector<std::size_t> gate_dropped;  ///< loop edges deactivated by the gate
+  double loop_chi2_before = 0, loop_chi2_after = 0;  ///< active loops (final set), before / after
+  double max_sequential_chi2 = 0;        ///< after, over active sequential edges
+  int rounds = 0;
+};
+
+ConsistentOptimisationReport optimizePoseGraphConsistent(PoseGraph& graph, const PoseGraphOptimizerOptions& options,
+                                                         const ConsistencyGateOptions& gate = {});
+
 /// g2o text: "VERTEX_SE3:QUAT id x y z qx qy qz qw" per node, "FIX 0", then "EDGE_SE3:QUAT a b x y z qx qy qz qw"
 /// + the 21 upper-triangular entries (row-major) of the information in g2o's (t, vec q) coordinates per active
 /// edge. Inactive (rejected) edges are kept as comment lines "# REJECTED EDGE_SE3:QUAT ...", which g2o skips.

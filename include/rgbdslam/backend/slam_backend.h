@@ -62,8 +62,8 @@ struct BackendOptions {
   /// sigma_t^2 per metre travelled and sigma_r^2 per radian turned inside the sub-map (a random walk), plus
   /// a floor. The paper sets this covariance to zero (InfiniTAM's model-based tracking); a frame-to-frame front-end
   /// drifts, and without it loops could not pull the graph.
-  double odometry_sigma_translation = 0.02;  ///< m per sqrt(m)
-  double odometry_sigma_rotation_deg = 1.0;  ///< deg per sqrt(rad)
+  double odometry_sigma_translation = 0.03;  ///< m per sqrt(m)
+  double odometry_sigma_rotation_deg = 3.0;  ///< deg per sqrt(rad)
   double odometry_sigma_floor_translation = 0.002;  ///< m
   double odometry_sigma_floor_rotation_deg = 0.1;    ///< deg
   // Loops (Sect. III-4).
@@ -87,11 +87,35 @@ struct BackendOptions {
                                              ///< the graph's estimate (a slide along a flat wall moves it far)
   double loop_sigma_floor_translation = 0.01;  ///< added to a loop's covariance (registration is overconfident)
   double loop_sigma_floor_rotation_deg = 0.5;
+  /// Loop verification after the registration (issue 17): the two sub-maps' first views, at 1/view_factor
+  /// resolution, must agree once aligned, in both directions: of the pixels of one view that land on measured depth
+  /// in the other, at least loop_min_consistent are within loop_consistency_tolerance (+ loop_consistency_
+  /// tolerance_quadratic * z^2, Kinect noise) of it, at most loop_max_free_space lie in front of it (in space the
+  /// other view saw through), and the grey values of the consistent pairs correlate (NCC >= loop_min_ncc).
+  bool loop_check_views = true;
+  int view_factor = 4;
+  double loop_consistency_tolerance = 0.02;            ///< m
+  double loop_consistency_tolerance_quadratic = 0.01;  ///< m per m^2
+  double loop_min_overlap = 0.6;       ///< fraction of valid pixels landing on the other view's valid depth
+  double loop_min_consistent = 0.6;
+  double loop_max_free_space = 0.1;
+  double loop_min_ncc = 0.85;          ///< < -1 disables the photometric test (no colour)
+  /// Multiplies a loop registration's covariance (ICP's J^T W J / sigma^2 treats thousands of correlated landmark
+  /// residuals as independent, so it is over-confident) before its floor is added.
+  double loop_covariance_scale = 1.0;
+  /// A verified loop is used only when it disagrees with the graph's current estimate by more than its own noise:
+  /// chi2 under its information >= this (the 95 % quantile of chi2(6)); otherwise it confirms the estimate and is
+  /// kept inactive (0 = use every verified loop).
+  double loop_min_innovation_chi2 = 12.592;
   PoseGraphOptimizerOptions optimizer;  ///< robust loss on loop edges, outlier rejection
+  ConsistencyGateOptions gate;          ///< "never worse": an inconsistent optimisation is not applied
   bool optimise_on_loop = true;         ///< optimise whenever a loop is accepted (always once at the end)
   // The map.
   PointCloudModelOptions cloud;  ///< the point-cloud sub-map model and the global cloud's voxel
   SubmapModelKind submap_model = SubmapModelKind::Tsdf;  ///< the model `rgbdslam run` gives its factory
+  /// TSDF sub-maps: mesh.ply / cloud.ply from one volume into which every sub-map is resampled at its optimised
+  /// pose (overlaps fused into one surface); false: the sub-maps' meshes overlaid.
+  bool fuse_submaps = true;
 
   static RegistrationOptions defaultRegistration();
   static LandmarkOptions defaultLandmarks();
@@ -108,8 +132,33 @@ struct TimingStats {
   nlohmann::json toJson() const;
 };
 
+/// A sub-map's first view at reduced resolution (depth in metres, 0 = none; grey 0-255, empty without colour),
+/// kept for the loop consistency test.
+struct CompactView {
+  PinholeCamera camera;
+  DepthImage depth;
+  GreyImage grey;
+};
+/// Every factor-th pixel's depth (nearest, no averaging across edges) and the mean grey of its factor x factor block.
+CompactView makeCompactView(const RgbdFrame& frame, const PinholeCamera& camera, int factor);
+
+struct ViewConsistency {
+  double overlap = 0;     ///< of the valid source pixels, the fraction landing on valid target depth (min of both ways)
+  double consistent = 0;  ///< of those, the fraction within the tolerance (min of both ways)
+  double free_space = 0;  ///< of those, the fraction in front of the other view's surface (max of both ways)
+  double ncc = -2;        ///< normalised cross-correlation of the consistent pairs' grey values (-2: no colour)
+  std::size_t pairs = 0;  ///< consistent pairs, both ways
+};
+/// Geometric and photometric agreement of two views related by T_target_source (issue 17's loop verification).
+ViewConsistency viewConsistency(const CompactView& source, const CompactView& target,
+                                const Eigen::Isometry3d& T_target_source, double tolerance, double tolerance_quadratic);
+
 struct LoopRecord {
   int from = 0, to = 0;  ///< candidate node (older) and new node
+  ViewConsistency views;  ///< the verification's view test (when it ran)
+  bool views_checked = false;
+  bool confirming = false;    ///< verified, but within its noise of the graph's estimate: kept inactive
+  double innovation_chi2 = 0;  ///< chi2 of the verified loop at the graph's estimate before it was added
   bool accepted = false;
   bool deactivated = false;  ///< accepted by verification, later rejected by the optimisation as an outlier
   std::string reason;        ///< why it was rejected
@@ -167,6 +216,7 @@ class SlamBackend {
   struct RegisteredSubmap {
     std::shared_ptr<Submap> submap;
     std::shared_ptr<const RegistrationCloud> first_cloud;
+    std::shared_ptr<const CompactView> first_view;
     std::optional<PoseGraphEdge> edge;  ///< to the previous sub-map (none for the first)
     bool registration_valid = true;
   };
@@ -210,6 +260,9 @@ class SlamBackend {
   PoseGraph graph_;
   std::vector<std::shared_ptr<Submap>> submaps_;
   std::vector<std::shared_ptr<const RegistrationCloud>> first_clouds_;
+  std::vector<std::shared_ptr<const CompactView>> first_views_;
+  std::vector<ConsistentOptimisationReport> gate_reports_;
+  void optimise(const char* when);
   std::vector<LoopRecord> loops_;
   std::vector<std::size_t> loop_record_of_edge_;  ///< edge index -> loops_ index (npos for sequential/injected)
   TimingStats loop_search_ms_, optimisation_ms_, latency_ms_;

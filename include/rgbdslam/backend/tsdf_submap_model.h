@@ -53,4 +53,12 @@ class TsdfSubmapModel final : public SubmapModel {
 
 SubmapModelFactory tsdfModelFactory(const TsdfSubmapOptions& options);
 
+/// Fuses a sub-map's volume, placed at T_world_sub, into `global` (same voxel size and truncation): every voxel of
+/// `global` within the mapped sub-map takes the sub-map's trilinear TSDF and colour there (all 8 corners observed;
+/// the weight is their smallest) and is averaged with what `global` already holds, weighted by the observation
+/// weights (the running average of KinectFusion Eq. 11-13, capped at max_weight). Overlapping sub-maps thus become
+/// one surface, not layers (issue 17). Returns the number of global voxels updated. Throws Error when the voxel
+/// sizes or truncations differ.
+std::size_t fuseVolumeInto(const TsdfVolume& sub, const Eigen::Isometry3d& T_world_sub, TsdfVolume& global);
+
 }  // namespace rgbdslam

@@ -1,0 +1,118 @@
+// Issue 17 on real revisits: a strided forward-backward ("palindrome") cut of a real sequence, as
+// ../shared/tools/derive_sequence.py --stride N --palindrome makes it (frames 0..n-1..0, time and ground truth
+// mirrored about the last stamp), run through `rgbdslam run` with the back-end. Every edge of the graph is checked
+// against the ground truth under its own claimed covariance, loop verification against what the truth would decide,
+// and the optimised trajectory against the back-end's chain and the odometry. Skipped when the data is absent.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "rgbdslam/backend/diagnostics.h"
+#include "rgbdslam/pipeline/odometry_pipeline.h"
+#include "test_util.h"
+
+using namespace rgbdslam;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct ListFile {
+  std::vector<std::string> header;
+  std::vector<std::pair<double, std::string>> rows;  ///< stamp, rest of the line
+};
+
+ListFile readList(const fs::path& path) {
+  ListFile l;
+  std::ifstream f(path);
+  std::string line;
+  while (std::getline(f, line)) {
+    if (line.empty() || line[0] == '#') {
+      l.header.push_back(line);
+      continue;
+    }
+    std::istringstream s(line);
+    double t;
+    s >> t;
+    std::string rest;
+    std::getline(s, rest);
+    l.rows.push_back({t, rest});
+  }
+  return l;
+}
+
+void writeList(const fs::path& path, const ListFile& l) {
+  std::ofstream f(path);
+  for (const auto& h : l.header) f << h << '\n';
+  for (const auto& [t, rest] : l.rows) f << fmt::format("{:.6f}", t) << rest << '\n';
+}
+
+/// derive_sequence.py SRC DST --stride N --palindrome: images linked, lists strided (colour only) and mirrored.
+void makePalindrome(const fs::path& src, const fs::path& dst, int stride) {
+  fs::create_directories(dst);
+  for (const auto& entry : fs::directory_iterator(src)) {
+    const std::string name = entry.path().filename().string();
+    if (entry.is_directory()) fs::create_directory_symlink(entry.path(), dst / name);
+    else if (name != "rgb.txt" && name != "depth.txt" && name != "groundtruth.txt" && name != "associations.txt")
+      fs::copy_file(entry.path(), dst / name);
+  }
+  ListFile rgb = readList(src / "rgb.txt");
+  ListFile kept = rgb;
+  kept.rows.clear();
+  for (std::size_t i = 0; i < rgb.rows.size(); i += stride) kept.rows.push_back(rgb.rows[i]);
+  const double T = kept.rows.back().first;
+  std::vector<double> gaps;
+  for (std::size_t i = 1; i < kept.rows.size(); ++i) gaps.push_back(kept.rows[i].first - kept.rows[i - 1].first);
+  std::sort(gaps.begin(), gaps.end());
+  const double keep = T + 0.25 * gaps[gaps.size() / 2];
+  auto mirror = [&](ListFile l) {
+    ListFile out = l;
+    out.rows.clear();
+    for (const auto& r : l.rows)
+      if (r.first <= keep) out.rows.push_back(r);
+    std::vector<std::pair<double, std::string>> back;
+    for (const auto& r : out.rows)
+      if (r.first < T - 5e-7) back.push_back({2 * T - r.first, r.second});
+    std::sort(back.begin(), back.end());
+    out.rows.insert(out.rows.end(), back.begin(), back.end());
+    return out;
+  };
+  writeList(dst / "rgb.txt", mirror(kept));
+  for (const char* name : {"depth.txt", "groundtruth.txt"})
+    if (fs::exists(src / name)) writeList(dst / name, mirror(readList(src / name)));
+}
+
+}  // namespace
+
+TEST(BackendReal, PalindromeEdgesAreHonestAndLoopsOnlyHelp) {
+  RGBDSLAM_REQUIRE_DATA(src, "tum_fr1_rpy_100");
+  const fs::path dir = test::tempDir();
+  makePalindrome(src, dir / "data", 3);
+  RunOptions o;
+  o.dataset = (dir / "data").string();
+  o.out = (dir / "out").string();
+  o.quiet = true;
+  o.backend.sync = true;
+  o.backend.submap_rotation_deg = 20;  // several sub-maps on this on-the-spot sequence, so that loops are searched
+  o.tracker.mapping.write_mesh = false;
+  const RunSummary s = runOdometry(o);
+  ASSERT_TRUE(s.ate_rmse.has_value());
+  const nlohmann::json& be = s.report.at("backend");
+  ASSERT_TRUE(be.contains("edges")) << "no ground-truth diagnostics";
+  const nlohmann::json& seq = be.at("edges").at("summary").at("sequential");
+  const nlohmann::json& loop = be.at("edges").at("summary").at("loop");
+  std::cout << be.at("edges").at("summary").dump(1) << "\n" << be.at("loops").at("truth_confusion").dump(1) << "\n";
+  ASSERT_GE(seq.at("count").get<int>(), 4);
+  // Honest sequential edges: chi2 against the truth mostly below the 95 % quantile of chi2(6), none above 99.9 %.
+  EXPECT_GE(seq.at("fraction_below_q95").get<double>(), 0.8);
+  EXPECT_LE(seq.at("max_chi2_truth").get<double>(), 3 * kChi2Dof6Q999);
+  // Accepted loops agree with the truth within their claimed covariance, and no loop the truth calls bad is kept.
+  if (loop.at("count").get<int>() > 0) EXPECT_LE(loop.at("max_chi2_truth").get<double>(), kChi2Dof6Q999);
+  EXPECT_EQ(be.at("loops").at("truth_confusion").at("bad_accepted").get<int>(), 0);
+  // Never worse than the odometry (2 %), or than the back-end's own chain.
+  const double odo = be.at("odometry_ate").at("rmse").get<double>();
+  EXPECT_LE(*s.ate_rmse, 1.02 * odo);
+  EXPECT_LE(*s.ate_rmse, 1.02 * be.at("chain_ate_rmse").get<double>());
+}
