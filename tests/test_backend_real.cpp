@@ -50,7 +50,7 @@ void writeList(const fs::path& path, const ListFile& l) {
 }
 
 /// derive_sequence.py SRC DST --stride N --palindrome: images linked, lists strided (colour only) and mirrored.
-void makePalindrome(const fs::path& src, const fs::path& dst, int stride) {
+void makePalindrome(const fs::path& src, const fs::path& dst, int stride, std::size_t max_source_frames) {
   fs::create_directories(dst);
   for (const auto& entry : fs::directory_iterator(src)) {
     const std::string name = entry.path().filename().string();
@@ -61,12 +61,11 @@ void makePalindrome(const fs::path& src, const fs::path& dst, int stride) {
   ListFile rgb = readList(src / "rgb.txt");
   ListFile kept = rgb;
   kept.rows.clear();
-  for (std::size_t i = 0; i < rgb.rows.size(); i += stride) kept.rows.push_back(rgb.rows[i]);
+  for (std::size_t i = 0; i < std::min(rgb.rows.size(), max_source_frames); i += stride) kept.rows.push_back(rgb.rows[i]);
   const double T = kept.rows.back().first;
-  std::vector<double> gaps;
-  for (std::size_t i = 1; i < kept.rows.size(); ++i) gaps.push_back(kept.rows[i].first - kept.rows[i - 1].first);
-  std::sort(gaps.begin(), gaps.end());
-  const double keep = T + 0.25 * gaps[gaps.size() / 2];
+  // Rows after the last colour frame would interleave with the mirrored ones (the python tool keeps a quarter
+  // frame gap and can then emit unsorted lists at stride 8): keep none.
+  const double keep = T + 1e-6;
   auto mirror = [&](ListFile l) {
     ListFile out = l;
     out.rows.clear();
@@ -87,15 +86,14 @@ void makePalindrome(const fs::path& src, const fs::path& dst, int stride) {
 }  // namespace
 
 TEST(BackendReal, PalindromeEdgesAreHonestAndLoopsOnlyHelp) {
-  RGBDSLAM_REQUIRE_DATA(src, "tum_fr1_rpy_100");
+  RGBDSLAM_REQUIRE_DATA(src, "7scenes_500");
   const fs::path dir = test::tempDir();
-  makePalindrome(src, dir / "data", 3);
+  makePalindrome(src, dir / "data", 4, 200);  // frames 0, 4, ..., 196 and back: 99 frames, ~0.8 m out and back
   RunOptions o;
   o.dataset = (dir / "data").string();
   o.out = (dir / "out").string();
   o.quiet = true;
   o.backend.sync = true;
-  o.backend.submap_rotation_deg = 20;  // several sub-maps on this on-the-spot sequence, so that loops are searched
   o.tracker.mapping.write_mesh = false;
   const RunSummary s = runOdometry(o);
   ASSERT_TRUE(s.ate_rmse.has_value());
@@ -109,7 +107,9 @@ TEST(BackendReal, PalindromeEdgesAreHonestAndLoopsOnlyHelp) {
   EXPECT_GE(seq.at("fraction_below_q95").get<double>(), 0.8);
   EXPECT_LE(seq.at("max_chi2_truth").get<double>(), 3 * kChi2Dof6Q999);
   // Accepted loops agree with the truth within their claimed covariance, and no loop the truth calls bad is kept.
-  if (loop.at("count").get<int>() > 0) EXPECT_LE(loop.at("max_chi2_truth").get<double>(), kChi2Dof6Q999);
+  if (loop.at("count").get<int>() > 0) {
+    EXPECT_LE(loop.at("max_chi2_truth").get<double>(), kChi2Dof6Q999);
+  }
   EXPECT_EQ(be.at("loops").at("truth_confusion").at("bad_accepted").get<int>(), 0);
   // Never worse than the odometry (2 %), or than the back-end's own chain.
   const double odo = be.at("odometry_ate").at("rmse").get<double>();

@@ -337,7 +337,7 @@ RgbdFrame texturedView(const PinholeCamera& cam, const Eigen::Isometry3d& T_worl
 }  // namespace
 
 // Issue 17's loop verification: two views of the box room 10 cm / 6 deg apart agree once aligned by the true
-// transform; 8 cm along the view direction puts surfaces in the other view's free space; a 5 cm slide along a single
+// transform; 8 cm along the view direction (tolerance 2 cm + 0.3 cm/m^2 z^2) puts surfaces in the other view's free space; a 5 cm slide along a single
 // flat wall is invisible to the depth test but not to the grey correlation.
 TEST(SlamBackend, ViewConsistencySeparatesTrueFromWrongAlignments) {
   const PinholeCamera cam = test::testCamera();
@@ -349,14 +349,14 @@ TEST(SlamBackend, ViewConsistencySeparatesTrueFromWrongAlignments) {
   const CompactView b = makeCompactView(texturedView(cam, T_world_b, room), cam, 4);
   EXPECT_EQ(a.depth.width(), 80);
   const Eigen::Isometry3d T_a_b = T_world_a.inverse() * T_world_b;
-  const ViewConsistency good = viewConsistency(b, a, T_a_b, 0.02, 0.01);
+  const ViewConsistency good = viewConsistency(b, a, T_a_b, 0.02, 0.003);
   EXPECT_GT(good.overlap, 0.8);
   EXPECT_GT(good.consistent, 0.95);
   EXPECT_LT(good.free_space, 0.02);
   EXPECT_GT(good.ncc, 0.8);
   Eigen::Isometry3d forward = Eigen::Isometry3d::Identity();
   forward.translation().z() = 0.08;
-  const ViewConsistency pushed = viewConsistency(b, a, forward * T_a_b, 0.02, 0.01);
+  const ViewConsistency pushed = viewConsistency(b, a, forward * T_a_b, 0.02, 0.003);
   EXPECT_LT(pushed.consistent, 0.6);
   EXPECT_GT(pushed.free_space, 0.2);
 
