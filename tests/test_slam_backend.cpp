@@ -142,7 +142,7 @@ BackendResult runBackend(const BackendOptions& o, const Sequence& s, const std::
 
 std::size_t acceptedLoops(const BackendResult& r) {
   std::size_t n = 0;
-  for (const auto& l : r.loops) n += l.accepted && !l.deactivated && !l.confirming && l.reason != "injected";
+  for (const auto& l : r.loops) n += l.accepted && !l.deactivated && l.reason != "injected";  // incl. confirming
   return n;
 }
 
@@ -227,6 +227,10 @@ TEST(SlamBackend, LoopClosureLowersTheAteAndSyncIsBitIdentical) {
   const Sequence& s = alongTrackDrift();
   BackendOptions o;
   o.sync = true;
+  // The synthetic odometry's drift (a fixed per-frame bias) is modelled by the drift sigmas of before issue 17;
+  // the defaults are calibrated on real data (docs/backend.md).
+  o.odometry_sigma_translation = 0.02;
+  o.odometry_sigma_rotation_deg = 1.0;
   const BackendResult a = runBackend(o, s);
   const double ate_odometry = ate(s.truth, s.odometry);
   const double ate_backend = ate(s.truth, a.trajectory);
@@ -235,7 +239,9 @@ TEST(SlamBackend, LoopClosureLowersTheAteAndSyncIsBitIdentical) {
   if (std::getenv("RGBDSLAM_DEBUG_BACKEND")) debugReport(o, s, a);
   ASSERT_EQ(a.trajectory.size(), s.frames.size());
   EXPECT_GT(ate_odometry, 0.02) << "the odometry should drift enough for the test to mean something";
-  EXPECT_GE(acceptedLoops(a), 4u);
+  // Issue 17: the two loops 130 mm off that verification used to accept (and the optimisation deactivated) are
+  // now rejected by the view test; the three good ones remain (one only confirms the graph).
+  EXPECT_GE(acceptedLoops(a), 3u);
   EXPECT_LE(ate_backend, 0.75 * ate_odometry);
   expectCalibratedEdges(a, s.truth);
   EXPECT_EQ(a.graph.T_world_node.size(), a.submaps);
@@ -277,6 +283,8 @@ TEST(SlamBackend, LoopClosureHalvesTheAteOfARotationalDrift) {
   const Sequence& s = rotationalDrift();
   BackendOptions o;
   o.sync = true;
+  o.odometry_sigma_translation = 0.02;  // the synthetic drift's model, as above
+  o.odometry_sigma_rotation_deg = 1.0;
   const BackendResult a = runBackend(o, s);
   const double ate_odometry = ate(s.truth, s.odometry), ate_backend = ate(s.truth, a.trajectory);
   std::cout << "odometry ATE " << ate_odometry << " m, with loop closure " << ate_backend << " m; " << a.submaps
@@ -284,7 +292,8 @@ TEST(SlamBackend, LoopClosureHalvesTheAteOfARotationalDrift) {
   if (std::getenv("RGBDSLAM_DEBUG_BACKEND")) debugReport(o, s, a);
   ASSERT_EQ(a.trajectory.size(), s.frames.size());
   EXPECT_GT(ate_odometry, 0.03);
-  EXPECT_GE(acceptedLoops(a), 3u);
+  // Issue 17: 0->11 (100 mm off) and 0->12 (260 mm off) are now rejected by the view test.
+  EXPECT_GE(acceptedLoops(a), 1u);
   EXPECT_LE(ate_backend, 0.5 * ate_odometry);
   expectCalibratedEdges(a, s.truth);
   expectThreadedMatchesSync(o, s, a);
