@@ -147,6 +147,37 @@ std::optional<RecoveringTracker::Verified> RecoveringTracker::verify(const RgbdF
   return Verified{std::move(check)};
 }
 
+namespace {
+
+/// True when `motion` moves more than max_translation (m) or turns more than max_rotation_deg (0 = no limit).
+bool beyond(const Eigen::Isometry3d& motion, double max_translation, double max_rotation_deg, double& t_m,
+            double& r_deg) {
+  t_m = motion.translation().norm();
+  r_deg = so3::angle(motion.linear()) * 180.0 / M_PI;
+  return (max_rotation_deg > 0.0 && r_deg > max_rotation_deg) || (max_translation > 0.0 && t_m > max_translation);
+}
+
+}  // namespace
+
+std::string RecoveringTracker::doubtAbout(const TrackingResult& r, const Eigen::Isometry3d& T_world_predicted) const {
+  const RecoveryOptions& ro = config_.robust.recovery;
+  if (ro.doubt_inlier_fraction > 0.0 && int(recent_inliers_.size()) >= std::min(3, ro.doubt_window)) {
+    std::vector<double> recent(recent_inliers_.begin(), recent_inliers_.end());
+    std::nth_element(recent.begin(), recent.begin() + recent.size() / 2, recent.end());
+    const double reference = recent[recent.size() / 2];
+    if (r.inlier_ratio < ro.doubt_inlier_fraction * reference)
+      return fmt::format("inlier ratio {:.3f} < {:.2f} x {:.3f} (recent median)", r.inlier_ratio,
+                         ro.doubt_inlier_fraction, reference);
+  }
+  double t = 0, deg = 0;
+  if (beyond(T_world_predicted.inverse() * r.T_world_cam, ro.doubt_translation, ro.doubt_rotation_deg, t, deg))
+    return fmt::format("the estimate is {:.3f} m, {:.2f} deg from the motion prior", t, deg);
+  if (keyframe_ && beyond(T_world_keyframe_.inverse() * T_world_predicted, ro.doubt_motion_translation,
+                          ro.doubt_motion_rotation_deg, t, deg))
+    return fmt::format("fast motion: the prior predicts {:.3f} m, {:.2f} deg since the last accepted frame", t, deg);
+  return {};
+}
+
 TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
   const Eigen::Isometry3d T_world_predicted = motion_.predict(frame.timestamp);
   const double dt = frame.timestamp - last_stamp_;
@@ -155,32 +186,9 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
   pending_inlier_ratio_ = r.inlier_ratio;
   if (first_) return r;  // the first frame defines the world: nothing to judge
   last_health_ = checkTrackingHealth(r, &T_world_predicted, dt, config_.robust.health);
-  const RecoveryOptions& ro = config_.robust.recovery;
-  // Doubt: a healthy estimate with far fewer inliers than the last accepted frames is likely a wrong convergence
-  // from a wrong motion prior (fast motion); the recovery candidates compete with it before anything is committed.
-  std::string doubt;
-  if (last_health_.healthy && ro.doubt_inlier_fraction > 0.0 && int(recent_inliers_.size()) >= std::min(3, ro.doubt_window)) {
-    std::vector<double> recent(recent_inliers_.begin(), recent_inliers_.end());
-    std::nth_element(recent.begin(), recent.begin() + recent.size() / 2, recent.end());
-    const double reference = recent[recent.size() / 2];
-    if (r.inlier_ratio < ro.doubt_inlier_fraction * reference)
-      doubt = fmt::format("inlier ratio {:.3f} < {:.2f} x {:.3f} (recent median)", r.inlier_ratio,
-                          ro.doubt_inlier_fraction, reference);
-  }
-  if (last_health_.healthy && doubt.empty()) {
-    const Eigen::Isometry3d deviation = T_world_predicted.inverse() * r.T_world_cam;
-    const double dt_m = deviation.translation().norm(), dr_deg = so3::angle(deviation.linear()) * 180.0 / M_PI;
-    if ((ro.doubt_rotation_deg > 0.0 && dr_deg > ro.doubt_rotation_deg) ||
-        (ro.doubt_translation > 0.0 && dt_m > ro.doubt_translation))
-      doubt = fmt::format("the estimate is {:.3f} m, {:.2f} deg from the motion prior", dt_m, dr_deg);
-  }
-  if (last_health_.healthy && doubt.empty() && keyframe_) {
-    const Eigen::Isometry3d predicted_motion = T_world_keyframe_.inverse() * T_world_predicted;
-    const double mt = predicted_motion.translation().norm(), mr = so3::angle(predicted_motion.linear()) * 180.0 / M_PI;
-    if ((ro.doubt_motion_rotation_deg > 0.0 && mr > ro.doubt_motion_rotation_deg) ||
-        (ro.doubt_motion_translation > 0.0 && mt > ro.doubt_motion_translation))
-      doubt = fmt::format("fast motion: the prior predicts {:.3f} m, {:.2f} deg since the last accepted frame", mt, mr);
-  }
+  // Doubt: a healthy estimate may still be a wrong convergence from a wrong motion prior (fast motion); the
+  // recovery candidates then compete with it before anything is committed.
+  const std::string doubt = last_health_.healthy ? doubtAbout(r, T_world_predicted) : std::string();
   if (last_health_.healthy && doubt.empty()) return r;
 
   // Find the motion again before anything is committed (seed 003 Sect. VI-A). Every relocaliser proposes a pose

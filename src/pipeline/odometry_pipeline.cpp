@@ -5,11 +5,9 @@
 
 #include <Eigen/Core>
 #include <algorithm>
-#include <cstring>
-#include <malloc.h>
 #include <filesystem>
-#include <fstream>
-#include <map>
+#include <chrono>
+#include <thread>
 #include <opencv2/core/version.hpp>
 
 #include "rgbdslam/core/error.h"
@@ -20,16 +18,13 @@
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/io/file_io.h"
 #include "rgbdslam/io/frame_source.h"
-#include "rgbdslam/pipeline/slam_backend_runner.h"
-#include "rgbdslam/pipeline/source_factory.h"
-#include "rgbdslam/pipeline/run_reporter.h"
-#include "rgbdslam/pipeline/slam.h"
 #include "rgbdslam/backend/bounded_queue.h"
 #include "rgbdslam/odometry/frame_to_model.h"
-#include <chrono>
-#include <thread>
-#include "rgbdslam/odometry/recovery.h"
 #include "rgbdslam/odometry/masking_tracker.h"
+#include "rgbdslam/pipeline/run_reporter.h"
+#include "rgbdslam/pipeline/slam.h"
+#include "rgbdslam/pipeline/slam_backend_runner.h"
+#include "rgbdslam/pipeline/source_factory.h"
 #include "rgbdslam/synth/generator.h"
 #include "rgbdslam/synth/synthetic_source.h"
 #include "map_outputs.h"
@@ -147,7 +142,6 @@ RunSummary runOdometry(const RunOptions& options) {
   const std::string& folder = dataset.name();
   const SensorConfig& sensor = dataset.sensor();
   Slam slam(sensor, slamOptions(options));
-  const bool undistort = options.undistort && !sensor.camera.distortion.isZero();
   report["dataset"] = {{"folder", folder},
                        {"frames_available", dataset.size()},
                        {"camera_source", dataset.sensorSource()},
@@ -159,10 +153,10 @@ RunSummary runOdometry(const RunOptions& options) {
                          {"fy", sensor.camera.fy},
                          {"cx", sensor.camera.cx},
                          {"cy", sensor.camera.cy},
-                         {"undistorted", undistort},
+                         {"undistorted", slam.undistorts()},
                          {"depth_scale", sensor.depth.scale},
                          {"colour_registered", sensor.colour_registered}}}};
-  if (slam.options().tracker.mapping.photometric_weight != options.tracker.mapping.photometric_weight)
+  if (slam.photometricDisabled())
     report["photometric_term"] = "off: colour not registered to depth";
   report["tracker"] = slam.trackerName();
   const std::size_t n = options.max_frames > 0 ? std::min<std::size_t>(dataset.size(), options.max_frames)

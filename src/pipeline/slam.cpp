@@ -29,6 +29,7 @@ Slam::Slam(const SensorConfig& sensor, const SlamOptions& options)
     spdlog::warn("the colour images are not registered to depth (colour_registered: false): the tracker's "
                  "photometric term (tracker.mapping.photometric_weight) is off");
     options_.tracker.mapping.photometric_weight = 0.0f;
+    photometric_disabled_ = true;
   }
   undistort_ = options_.undistort && !sensor_.camera.distortion.isZero();
   if (undistort_) undistort_map_ = makeUndistortMap(sensor_.camera);

@@ -112,6 +112,8 @@ class RecoveringTracker final : public Tracker {
   std::optional<Verified> verify(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_candidate, std::string& why,
                                  bool bounded);
   void rememberInliers();
+  /// Why a healthy estimate is still doubted (recovery.doubt_*), or "" when it is not.
+  std::string doubtAbout(const TrackingResult& r, const Eigen::Isometry3d& T_world_predicted) const;
   void setKeyframe(const std::shared_ptr<const RgbdFrame>& frame, const Eigen::Isometry3d& T_world_cam);
 
   std::unique_ptr<Tracker> inner_;

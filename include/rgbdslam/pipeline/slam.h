@@ -94,6 +94,10 @@ class Slam {
   /// The moving-object masking stage, or nullptr without tracker.mask_moving.
   const MaskingTracker* masking() const { return masking_; }
   bool backendEnabled() const;
+  /// Whether frames are undistorted here (options.undistort and a camera with distortion).
+  bool undistorts() const { return undistort_; }
+  /// Whether the photometric term was switched off because colour is not registered to depth.
+  bool photometricDisabled() const { return photometric_disabled_; }
 
  private:
   void build();
@@ -102,6 +106,7 @@ class Slam {
   PinholeCamera camera_;
   SlamOptions options_;
   bool undistort_ = false;
+  bool photometric_disabled_ = false;
   UndistortMap undistort_map_;
   std::unique_ptr<Tracker> tracker_;
   const FrameToModelTracker* mapper_ = nullptr;
