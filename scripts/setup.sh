@@ -8,6 +8,7 @@ PACKAGES=(
   libeigen3-dev libceres-dev libopencv-dev libtbb-dev libnanoflann-dev
   libyaml-cpp-dev libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  clang-16 libclang-rt-16-dev
 )
 
 missing=()

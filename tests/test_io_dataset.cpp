@@ -133,10 +133,13 @@ TEST(ListFile, BadListsNameFileAndLine) {
 
 // ---- camera.yaml and detection ----
 
-TEST(CameraYaml, ParsesCommentsAndKeepsDefaultsForMissingKeys) {
+TEST(CameraYaml, ParsesCommentsAndKeepsDefaultsForOptionalKeys) {
+  // depth_scale, width, height, fx, fy, cx, cy are required (issue 15: a missing depth_scale read 7-Scenes
+  // depth 5x wrong); distortion, depth_invalid and colour_registered have defaults.
   const auto dir = test::tempDir();
   writeText(dir / "camera.yaml",
-            "# a camera\nwidth: 320   # pixels\nheight: 240\nfx: 300.5\nfy: 301\ncx: 159.5  # centre\ncy: 119.5\n");
+            "# a camera\nwidth: 320   # pixels\nheight: 240\nfx: 300.5\nfy: 301\ncx: 159.5  # centre\ncy: 119.5\n"
+            "depth_scale: 5000\n");
   const SensorConfig s = readCameraYaml((dir / "camera.yaml").string());
   EXPECT_EQ(s.camera.width, 320);
   EXPECT_EQ(s.camera.height, 240);
@@ -178,7 +181,7 @@ TEST(CameraYaml, ReadsSharedFilesAndRoundTrips) {
 
 TEST(CameraYaml, BadFilesNameFileAndKey) {
   const auto dir = test::tempDir();
-  const std::string base = "width: 640\nheight: 480\nfx: 500\nfy: 500\ncx: 320\ncy: 240\n";
+  const std::string base = "width: 640\nheight: 480\nfx: 500\nfy: 500\ncx: 320\ncy: 240\n";  // + depth_scale
   auto read = [&](const char* name, const std::string& text) {
     writeText(dir / name, text);
     readCameraYaml((dir / name).string());

@@ -8,6 +8,8 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <ctime>
 #include <iostream>
 #include <memory>
@@ -26,11 +28,16 @@
 namespace rgbdslam::app {
 namespace {
 
+constexpr int kUnsetInt = std::numeric_limits<int>::min();
+constexpr double kUnsetDouble = -std::numeric_limits<double>::max();
+
 struct BenchGridFlags {
   std::string dataset, json, pairs_report, precision;
   int pairs = 0, precision_frames = 30, gap = 1;
-  double translation_range = -1, rotation_range_deg = -1;  // < 0: GridOptions' defaults
-  int translation_steps = 0, rotation_steps = 0, refinements = -1;
+  // kUnset*: not given, GridOptions' default. Any given value is used (and validate() refuses a bad one),
+  // so that `--translation-steps 0` is an error instead of being silently ignored.
+  double translation_range = kUnsetDouble, rotation_range_deg = kUnsetDouble;
+  int translation_steps = kUnsetInt, rotation_steps = kUnsetInt, refinements = kUnsetInt;
   unsigned seed = 1;
   bool bresenham = false;
 };
@@ -63,14 +70,20 @@ struct Loader {
 GridOptions gridOptions(const BenchGridFlags& f) {
   GridOptions g;
   for (int a = 0; a < 3; ++a) {
-    if (f.translation_range >= 0) g.translation_range[a] = f.translation_range;
-    if (f.rotation_range_deg >= 0) g.rotation_range_deg[a] = f.rotation_range_deg;
-    if (f.translation_steps > 0) g.translation_steps[a] = f.translation_steps;
-    if (f.rotation_steps > 0) g.rotation_steps[a] = f.rotation_steps;
+    if (f.translation_range != kUnsetDouble) g.translation_range[a] = f.translation_range;
+    if (f.rotation_range_deg != kUnsetDouble) g.rotation_range_deg[a] = f.rotation_range_deg;
+    if (f.translation_steps != kUnsetInt) g.translation_steps[a] = f.translation_steps;
+    if (f.rotation_steps != kUnsetInt) g.rotation_steps[a] = f.rotation_steps;
   }
-  if (f.refinements >= 0) g.refinements = f.refinements;
+  if (f.refinements != kUnsetInt) g.refinements = f.refinements;
+  for (double v : {g.translation_range[0], g.rotation_range_deg[0]})
+    if (!std::isfinite(v)) fail("bench grid: --translation-range and --rotation-range-deg must be finite (got {})", v);
   g.bresenham = f.bresenham;
   validate(g);
+  std::int64_t hypotheses = 1;
+  for (int a = 0; a < 3; ++a) hypotheses *= std::int64_t(g.translation_steps[a]) * g.rotation_steps[a];
+  if (hypotheses > 10'000'000)
+    fail("bench grid: {} hypotheses per round (--translation-steps^3 x --rotation-steps^3) is more than 10^7", hypotheses);
   return g;
 }
 
@@ -107,18 +120,20 @@ nlohmann::json pairsReport(const Loader& loader, const std::vector<GridFrame>& f
                          rotationErrorDeg(g.T_ref_cur, gt),           translationError(g.T_ref_cur, gt),
                          rotationErrorDeg(gi.T_ref_cur, gt),          translationError(gi.T_ref_cur, gt)};
     auto ok = [&](int k) { return e[2 * k] < kSuccessDeg && e[2 * k + 1] < kSuccessM; };
-    ok_icp += ok(0) && icp.valid, ok_grid += ok(1), ok_gi += ok(2), ++n;
+    // An invalid result is a failure whatever its pose happens to be (it is the start pose or a guess).
+    ok_icp += ok(0) && icp.valid, ok_grid += ok(1) && g.valid, ok_gi += ok(2) && gi.valid, ++n;
     const double gt_rot = so3::angle(gt.linear()) * 180 / M_PI, gt_trans = gt.translation().norm();
-    markdown += fmt::format("| {}-{} | {:.1f} | {:.3f} | {:.2f}{} | {:.3f} | {:.2f} | {:.3f} | {:.2f} | {:.3f} |\n", ref, ref + gap,
-                            gt_rot, gt_trans, e[0], icp.valid ? "" : " (invalid)", e[1], e[2], e[3], e[4], e[5]);
+    markdown += fmt::format("| {}-{} | {:.1f} | {:.3f} | {:.2f}{} | {:.3f} | {:.2f}{} | {:.3f} | {:.2f}{} | {:.3f} |\n", ref,
+                            ref + gap, gt_rot, gt_trans, e[0], icp.valid ? "" : " (invalid)", e[1], e[2],
+                            g.valid ? "" : " (invalid)", e[3], e[4], gi.valid ? "" : " (invalid)", e[5]);
     const std::size_t i = ref + gap;
     rows.push_back({{"pair", {ref, i}},
                     {"gt_rotation_deg", gt_rot},
                     {"gt_translation_m", gt_trans},
                     {"icp", {{"rotation_error_deg", e[0]}, {"translation_error_m", e[1]}, {"valid", icp.valid}}},
-                    {"grid", {{"rotation_error_deg", e[2]}, {"translation_error_m", e[3]}, {"likelihood", g.likelihood}}},
+                    {"grid", {{"rotation_error_deg", e[2]}, {"translation_error_m", e[3]}, {"likelihood", g.likelihood}, {"valid", g.valid}}},
                     {"grid_icp",
-                     {{"rotation_error_deg", e[4]}, {"translation_error_m", e[5]}, {"refined", gi.refined}, {"likelihood", gi.likelihood}}}});
+                     {{"rotation_error_deg", e[4]}, {"translation_error_m", e[5]}, {"refined", gi.refined}, {"likelihood", gi.likelihood}, {"valid", gi.valid}}}});
   }
   markdown += fmt::format(
       "\nPairs within {} deg and {} m: icp-p2l-projective {}/{}, grid {}/{}, grid+icp {}/{} (all from the identity).\n",
@@ -207,6 +222,14 @@ nlohmann::json precisionReport(const Loader& loader, const BenchGridFlags& f, co
 }
 
 void runBenchGrid(const BenchGridFlags& f) {
+  if (f.pairs < 0) fail("bench grid: --pairs must be >= 0 (0 = all), got {}", f.pairs);
+  if (f.gap < 1) fail("bench grid: --gap must be >= 1, got {}", f.gap);
+  if (f.precision_frames < 1) fail("bench grid: --precision-frames must be >= 1, got {}", f.precision_frames);
+  const GridOptions checked = gridOptions(f);  // bad grid flags fail before the dataset is read
+  (void)checked;
+  for (const std::string* out : {&f.json, &f.pairs_report, &f.precision})
+    if (!out->empty())
+      if (const std::string problem = writeProblem(*out); !problem.empty()) fail("bench grid: '{}' {}", *out, problem);
   const TumDataset dataset(f.dataset);
   if (dataset.size() < 2) fail("bench grid: {} has fewer than 2 frames", f.dataset);
   const SensorConfig& sensor = dataset.sensor();
@@ -304,7 +327,7 @@ void runBenchGrid(const BenchGridFlags& f) {
       median(scan_ms), median(map_sequential_ms), median(contour_ms), median(contours), median(padded));
   if (!f.pairs_report.empty()) {
     std::string md;
-    j["pairs_report"] = pairsReport(loader, frames, grid, tracker, std::size_t(std::max(1, f.gap)), md);
+    j["pairs_report"] = pairsReport(loader, frames, grid, tracker, std::size_t(f.gap), md);
     writeFileAtomic(f.pairs_report, md);
     std::cout << md;
   }

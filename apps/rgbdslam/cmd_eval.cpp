@@ -4,12 +4,14 @@
 #include <spdlog/spdlog.h>
 
 #include <cmath>
+#include <filesystem>
 #include <memory>
 #include <string>
 
 #include "commands.h"
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/eval/evaluate.h"
+#include "rgbdslam/io/file_io.h"
 
 namespace rgbdslam::app {
 namespace {
@@ -31,6 +33,15 @@ void runEval(const EvalArgs& args) {
     fail("--max-difference must be a positive number of seconds, got {}", args.max_difference);
   if (!std::isfinite(args.offset)) fail("--offset must be finite, got {}", args.offset);
   if (!(std::isfinite(args.scale) && args.scale > 0)) fail("--scale must be a positive number, got {}", args.scale);
+
+  // Output paths are checked before anything is computed, with the reason (not errno's last word).
+  if (!args.json.empty())
+    if (const std::string problem = writeProblem(args.json); !problem.empty()) fail("--json '{}' {}", args.json, problem);
+  if (!args.plot_dir.empty()) {
+    std::error_code ec;
+    if (std::filesystem::exists(args.plot_dir, ec) && !std::filesystem::is_directory(args.plot_dir, ec))
+      fail("--plot-dir '{}' is a file, not a folder", args.plot_dir);
+  }
 
   EvaluateFilesOptions options;
   options.gt_path = args.gt;

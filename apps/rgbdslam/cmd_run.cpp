@@ -8,7 +8,8 @@
 
 #include "commands.h"
 #include "rgbdslam/core/error.h"
-#include "rgbdslam/pipeline/odometry_pipeline.h"
+#include "rgbdslam/io/file_io.h"
+#include "rgbdslam/pipeline/config.h"
 
 namespace rgbdslam::app {
 namespace {
@@ -22,17 +23,10 @@ struct RunFlags {
   bool synthetic_write = false;
 };
 
-std::string readFile(const std::string& path) {
-  std::ifstream f(path);
-  if (!f) fail("configuration file {} not found or unreadable", path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
 
 void execute(CLI::App& cmd, const RunFlags& flags) {
   RunOptions options;
-  if (!flags.config_file.empty()) applyYamlConfig(readFile(flags.config_file), flags.config_file, options);
+  if (!flags.config_file.empty()) applyYamlConfig(readTextFile(flags.config_file, "configuration file"), flags.config_file, options);
   // Flags given on the command line override the file.
   if (cmd.count("--dataset")) options.dataset = flags.dataset;
   if (cmd.count("--out")) options.out = flags.out;
@@ -52,6 +46,8 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
   if (flags.no_backend) options.backend.enabled = false;
   if (flags.sync) options.backend.sync = true;
   if (flags.mask_moving) options.tracker.mask_moving = true;
+  // The flags are checked exactly like the file's keys (range, finiteness), before anything runs.
+  validate(options);
   if (flags.print_config) {
     std::cout << configToYaml(options);
     return;

@@ -14,6 +14,7 @@ namespace {
 
 struct SynthArgs {
   synth::SynthOptions options;
+  long long seed = 0;  ///< read signed so that a negative seed is an error instead of wrapping
   std::string out;
   bool list = false;
 };
@@ -27,15 +28,17 @@ void listNames() {
              "Kinect v1 model: disparity quantisation, Nguyen et al. 2012 axial noise, dropouts, colour noise");
 }
 
-void runSynth(const SynthArgs& args) {
+void runSynth(SynthArgs args) {
   if (args.list) {
     listNames();
     return;
   }
+  if (args.seed < 0) fail("synth: --seed must be >= 0, got {}", args.seed);
   if (args.out.empty()) fail("synth: --out DIR is required (or --list to see the scenes and trajectories)");
+  synth::SynthOptions o = args.options;
+  o.seed = static_cast<std::uint64_t>(args.seed);
   const Timer timer;
-  synth::writeSequence(args.options, args.out);
-  const synth::SynthOptions& o = args.options;
+  synth::writeSequence(o, args.out);
   fmt::print("wrote {} frames of scene '{}' (trajectory {}, seed {}, noise {}, {} fps) to {} in {:.1f} s\n", o.frames,
              o.scene, o.trajectory, o.seed, o.noise, o.fps, args.out, timer.elapsedMs() / 1000.0);
 }
@@ -51,7 +54,7 @@ void registerSynthCommand(CLI::App& root) {
   cmd->add_option("--trajectory", args->options.trajectory, "handheld | fast-rotation | loop")->capture_default_str();
   cmd->add_option("--frames", args->options.frames, "number of frames")->capture_default_str();
   cmd->add_option("--out", args->out, "output folder (created)");
-  cmd->add_option("--seed", args->options.seed, "seed for textures, motion and noise")->capture_default_str();
+  cmd->add_option("--seed", args->seed, "seed for textures, motion and noise")->capture_default_str();
   cmd->add_option("--noise", args->options.noise, "none | kinect")->capture_default_str();
   cmd->add_option("--fps", args->options.fps, "frame rate; frame k is stamped 1.0 + k / fps")->capture_default_str();
   cmd->add_flag("--list", args->list, "list the scenes, trajectories and noise models");

@@ -99,6 +99,25 @@ SensorConfig sensorPreset(std::string_view name) {
   fail("unknown camera preset '{}' (known: tum_fr1, tum_fr2, tum_fr3, 7scenes, icl_nuim)", name);
 }
 
+void validateSensor(const SensorConfig& sensor, const std::string& source) {
+  const PinholeCamera& c = sensor.camera;
+  if (c.width < kMinImageSide || c.height < kMinImageSide || c.width > kMaxCameraSide || c.height > kMaxCameraSide)
+    fail("{}: the image size {}x{} is outside {}..{} pixels per side (smaller images are too small for the "
+         "tracker's image pyramid and filters)",
+         source, c.width, c.height, kMinImageSide, kMaxCameraSide);
+  for (const auto& [name, v] : {std::pair{"fx", c.fx}, {"fy", c.fy}})
+    if (!std::isfinite(v) || !(v > 0) || v > 1e6) fail("{}: {} must be a finite focal length in (0, 1e6] pixels (got {})", source, name, v);
+  if (!std::isfinite(c.cx) || c.cx < -c.width || c.cx > 2.0 * c.width)
+    fail("{}: cx must be finite and within [-width, 2 width] (got {} for width {})", source, c.cx, c.width);
+  if (!std::isfinite(c.cy) || c.cy < -c.height || c.cy > 2.0 * c.height)
+    fail("{}: cy must be finite and within [-height, 2 height] (got {} for height {})", source, c.cy, c.height);
+  const Distortion& d = c.distortion;
+  for (double k : {d.k1, d.k2, d.p1, d.p2, d.k3})
+    if (!std::isfinite(k)) fail("{}: the distortion coefficients must be finite (got {})", source, k);
+  if (!std::isfinite(sensor.depth.scale) || !(sensor.depth.scale > 0) || sensor.depth.scale > 1e6)
+    fail("{}: depth_scale must be in (0, 1e6] raw units per metre (got {})", source, sensor.depth.scale);
+}
+
 std::vector<std::string> sensorPresetNames() { return {"tum_fr1", "tum_fr2", "tum_fr3", "7scenes", "icl_nuim"}; }
 
 UndistortMap makeUndistortMap(const PinholeCamera& camera) {

@@ -3,12 +3,17 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <array>
+#include <cmath>
+#include <set>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <regex>
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/io/dataset.h"
+#include "rgbdslam/io/file_io.h"
 #include "rgbdslam/io/image_io.h"
 
 namespace rgbdslam {
@@ -32,7 +37,7 @@ std::string joined(const std::vector<std::string>& names) {
 }  // namespace
 
 SensorConfig readCameraYaml(const std::string& path, const SensorConfig& defaults) {
-  const std::string text = readFileBytes(path);
+  const std::string text = readTextFile(path, "camera file", 1 << 20);
   YAML::Node root;
   try {
     root = YAML::Load(text);
@@ -43,21 +48,38 @@ SensorConfig readCameraYaml(const std::string& path, const SensorConfig& default
 
   SensorConfig s = defaults;
   PinholeCamera& c = s.camera;
+  std::set<std::string> seen;
+  auto number = [&](const YAML::Node& value, const std::string& key) {
+    const double v = get<double>(value, path, key);
+    if (!std::isfinite(v))
+      fail("camera file '{}': {} must be a finite number (line {}: '{}')", path, key, value.Mark().line + 1,
+           printable(value.Scalar()));
+    return v;
+  };
   for (const auto& item : root) {
     const std::string key = get<std::string>(item.first, path, "(a key)");
     const YAML::Node& value = item.second;
+    if (!seen.insert(key).second)
+      fail("camera file '{}': key '{}' is given twice (line {})", path, printable(key), item.first.Mark().line + 1);
     if (key == "name") s.name = get<std::string>(value, path, key);
     else if (key == "width") c.width = get<int>(value, path, key);
     else if (key == "height") c.height = get<int>(value, path, key);
-    else if (key == "fx") c.fx = get<double>(value, path, key);
-    else if (key == "fy") c.fy = get<double>(value, path, key);
-    else if (key == "cx") c.cx = get<double>(value, path, key);
-    else if (key == "cy") c.cy = get<double>(value, path, key);
+    else if (key == "fx") c.fx = number(value, key);
+    else if (key == "fy") c.fy = number(value, key);
+    else if (key == "cx") c.cx = number(value, key);
+    else if (key == "cy") c.cy = number(value, key);
     else if (key == "distortion") {
-      const auto d = get<std::vector<double>>(value, path, key);
-      if (d.size() != 5) fail("camera file '{}': distortion needs 5 values [k1, k2, p1, p2, k3], got {}", path, d.size());
+      if (!value.IsSequence() || value.size() != 5)
+        fail("camera file '{}': distortion needs 5 values [k1, k2, p1, p2, k3], got {}", path,
+             value.IsSequence() ? std::to_string(value.size()) : "'" + printable(value.Scalar()) + "'");
+      std::array<double, 5> d{};
+      for (std::size_t i = 0; i < 5; ++i) {
+        d[i] = number(value[i], "distortion");
+        if (std::abs(d[i]) > 1e4)
+          fail("camera file '{}': distortion coefficient {} is {}, not a lens (|k| <= 1e4)", path, i + 1, d[i]);
+      }
       c.distortion = {d[0], d[1], d[2], d[3], d[4]};
-    } else if (key == "depth_scale") s.depth.scale = get<double>(value, path, key);
+    } else if (key == "depth_scale") s.depth.scale = number(value, key);
     else if (key == "depth_invalid") {
       s.depth.invalid.clear();
       for (int raw : get<std::vector<int>>(value, path, key)) {
@@ -67,12 +89,17 @@ SensorConfig readCameraYaml(const std::string& path, const SensorConfig& default
     } else if (key == "colour_registered") s.colour_registered = get<bool>(value, path, key);
     else
       fail("camera file '{}': unknown key '{}' (known: name width height fx fy cx cy distortion depth_scale "
-           "depth_invalid colour_registered)", path, key);
+           "depth_invalid colour_registered)", path, printable(key));
   }
-  if (!c.valid())
-    fail("camera file '{}': width, height, fx and fy must all be given and positive (got {}x{}, fx {}, fy {})", path,
-         c.width, c.height, c.fx, c.fy);
-  if (!(s.depth.scale > 0)) fail("camera file '{}': depth_scale must be positive, got {}", path, s.depth.scale);
+  // Nothing that decides the geometry or the depth units is defaulted: a missing depth_scale would read
+  // 7-Scenes depth (1000 per metre) 5x too near.
+  for (const char* key : {"width", "height", "fx", "fy", "cx", "cy", "depth_scale"})
+    if (!seen.count(key))
+      fail("camera file '{}': '{}' is missing{}", path, key,
+           std::string(key) == "depth_scale"
+               ? " (raw depth units per metre: 5000 for TUM, 1000 for 7-Scenes and most Kinect v2 / RealSense data)"
+               : "");
+  validateSensor(s, "camera file '" + path + "'");
   return s;
 }
 
@@ -94,14 +121,14 @@ void writeCameraYaml(const std::string& path, const SensorConfig& sensor) {
 SensorConfig resolveCamera(const std::string& preset_or_file) {
   const auto presets = sensorPresetNames();
   if (std::find(presets.begin(), presets.end(), preset_or_file) != presets.end()) return sensorPreset(preset_or_file);
-  std::error_code ec;
-  if (std::filesystem::is_regular_file(preset_or_file, ec)) return readCameraYaml(preset_or_file);
-  fail("--camera '{}' is neither a preset ({}) nor an existing camera.yaml file", preset_or_file, joined(presets));
+  const std::string problem = pathProblem(preset_or_file);
+  if (problem.empty()) return readCameraYaml(preset_or_file);
+  fail("--camera '{}' is not a preset ({}), and as a camera.yaml file it {}", printable(preset_or_file),
+       joined(presets), problem);
 }
 
 std::optional<SensorConfig> detectTumCamera(const std::string& list_path) {
-  std::ifstream in(list_path);
-  if (!in) fail("cannot open list file '{}'", list_path);
+  std::istringstream in(readTextFile(list_path, "list file"));
   // TUM lists start with "# file: 'rgbd_dataset_freiburg1_rpy.bag'"; only comment lines are searched.
   static const std::regex freiburg("freiburg([123])");
   std::string line;

@@ -8,10 +8,12 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <numeric>
 #include <tuple>
 
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/io/file_io.h"
 #include "rgbdslam/io/image_io.h"
 
 namespace rgbdslam {
@@ -41,16 +43,17 @@ double parseStamp(const std::string& field, const std::string& path, int line_nu
   double value = 0.0;
   const auto [end, ec] = std::from_chars(field.data(), field.data() + field.size(), value);
   if (ec != std::errc() || end != field.data() + field.size() || !std::isfinite(value))
-    fail("'{}' line {}: '{}' is not a timestamp", path, line_number, field);
+    fail("'{}' line {}: '{}' is not a timestamp", path, line_number, printable(field));
   return value;
 }
 
-std::ifstream openList(const std::string& path) {
+/// The whole list (bounded, BOM dropped, binary content refused; messages say what is wrong with the path).
+std::istringstream openList(const std::string& path) { return std::istringstream(readTextFile(path, "list file")); }
+
+/// Whether something is at `path` at all (a symlink loop or a folder counts: reading it then says what it is).
+bool present(const std::string& path) {
   std::error_code ec;
-  if (!fs::exists(path, ec)) fail("list file '{}' is missing", path);
-  std::ifstream in(path);
-  if (!in) fail("cannot open list file '{}'", path);
-  return in;
+  return fs::exists(fs::symlink_status(path, ec));
 }
 
 void checkOrder(double stamp, double previous, bool first, const std::string& path, int line_number) {
@@ -61,7 +64,7 @@ void checkOrder(double stamp, double previous, bool first, const std::string& pa
 
 /// associations.txt: "t_rgb rgb_path t_depth depth_path" per line, sorted by t_rgb.
 std::vector<FramePair> readAssociations(const std::string& path) {
-  std::ifstream in = openList(path);
+  std::istringstream in = openList(path);
   std::vector<FramePair> pairs;
   std::string line;
   for (int line_number = 1; std::getline(in, line); ++line_number) {
@@ -82,14 +85,15 @@ std::vector<FramePair> readAssociations(const std::string& path) {
 }  // namespace
 
 std::vector<ListEntry> readListFile(const std::string& path) {
-  std::ifstream in = openList(path);
+  std::istringstream in = openList(path);
   std::vector<ListEntry> entries;
   std::string line;
   for (int line_number = 1; std::getline(in, line); ++line_number) {
     const auto fields = splitFields(line);
     if (fields.empty()) continue;
     // associate.py silently drops one-field lines; a damaged list deserves an error instead.
-    if (fields.size() < 2) fail("'{}' line {}: expected 'timestamp path', got '{}'", path, line_number, line);
+    if (fields.size() < 2)
+      fail("'{}' line {}: expected 'timestamp path', got '{}'", path, line_number, printable(line));
     ListEntry e{parseStamp(fields[0], path, line_number), fields[1]};
     checkOrder(e.timestamp, entries.empty() ? 0.0 : entries.back().timestamp, entries.empty(), path, line_number);
     entries.push_back(std::move(e));
@@ -140,7 +144,10 @@ std::vector<std::pair<std::size_t, std::size_t>> associateStamps(const std::vect
 TumDataset::TumDataset(const std::string& folder, const DatasetOptions& options)
     : folder_(folder), options_(options) {
   std::error_code ec;
-  if (!fs::is_directory(folder, ec)) fail("dataset folder '{}' does not exist (or is not a folder)", folder);
+  if (!fs::is_directory(folder, ec)) {
+    const std::string problem = pathProblem(folder);
+    fail("dataset folder '{}' {}", folder, problem.empty() ? "is a file, not a folder" : problem);
+  }
   const fs::path dir(folder);
   const std::string rgb_list = (dir / "rgb.txt").string(), depth_list = (dir / "depth.txt").string();
   const std::string associations = (dir / "associations.txt").string();
@@ -148,8 +155,8 @@ TumDataset::TumDataset(const std::string& folder, const DatasetOptions& options)
   // rgb.txt + depth.txt are the benchmark's primary lists and are associated exactly as associate.py does;
   // associations.txt is only a fallback for folders without them (a stale associations.txt -- 7-Scenes'
   // lists three pairs whose colour images are absent -- must not override the lists).
-  const bool have_lists = fs::exists(rgb_list, ec) && fs::exists(depth_list, ec);
-  if (!have_lists && fs::exists(associations, ec)) {
+  const bool have_lists = present(rgb_list) && present(depth_list);
+  if (!have_lists && present(associations)) {
     frames_ = readAssociations(associations);
   } else {
     const auto rgb = readListFile(rgb_list);
@@ -172,12 +179,12 @@ TumDataset::TumDataset(const std::string& folder, const DatasetOptions& options)
   if (!options.camera.empty()) {
     sensor_ = resolveCamera(options.camera);
     sensor_source_ = "--camera " + options.camera;
-  } else if (fs::exists(camera_yaml, ec)) {
+  } else if (present(camera_yaml)) {
     sensor_ = readCameraYaml(camera_yaml);
     sensor_source_ = "camera.yaml";
   } else {
     for (const auto& list : {rgb_list, depth_list, associations}) {
-      if (!fs::exists(list, ec)) continue;
+      if (!present(list)) continue;
       if (auto detected = detectTumCamera(list)) {
         sensor_ = *detected;
         sensor_source_ = fmt::format("preset {} (from {} header)", sensor_.name, fs::path(list).filename().string());
@@ -191,7 +198,8 @@ TumDataset::TumDataset(const std::string& folder, const DatasetOptions& options)
   }
 
   const std::string groundtruth = (dir / "groundtruth.txt").string();
-  if (fs::exists(groundtruth, ec)) ground_truth_ = readTumTrajectory(groundtruth);
+  if (present(groundtruth)) ground_truth_ = readTumTrajectory(groundtruth);
+  validateSensor(sensor_, fmt::format("dataset '{}', camera from {}", folder, sensor_source_));
 }
 
 RgbdFrame TumDataset::load(std::size_t i) const {

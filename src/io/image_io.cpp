@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/io/file_io.h"
 
 namespace rgbdslam {
 namespace {
@@ -43,8 +44,39 @@ std::string describeType(const cv::Mat& m) {
   return fmt::format("{} {}-channel", bits, m.channels());
 }
 
+std::uint32_t bigEndian(const std::string& b, std::size_t at, int bytes) {
+  std::uint32_t v = 0;
+  for (int i = 0; i < bytes; ++i) v = (v << 8) | static_cast<unsigned char>(b[at + i]);
+  return v;
+}
+
+/// Width and height from a PNG IHDR or a JPEG start-of-frame, read before decoding so that a header claiming
+/// a huge image is refused instead of allocated. 0 x 0 when the header does not say (other formats).
+std::pair<std::uint32_t, std::uint32_t> headerSize(const std::string& bytes) {
+  if (startsWith(bytes, kPngSignature) && bytes.size() >= 24 && bytes.compare(12, 4, "IHDR") == 0)
+    return {bigEndian(bytes, 16, 4), bigEndian(bytes, 20, 4)};
+  if (startsWith(bytes, "\xff\xd8")) {
+    std::size_t i = 2;
+    while (i + 9 < bytes.size()) {
+      if (static_cast<unsigned char>(bytes[i]) != 0xff) return {0, 0};
+      const unsigned marker = static_cast<unsigned char>(bytes[i + 1]);
+      if (marker == 0xff) { ++i; continue; }
+      const std::uint32_t length = bigEndian(bytes, i + 2, 2);
+      const bool sof = marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 && marker != 0xcc;
+      if (sof) return {bigEndian(bytes, i + 7, 2), bigEndian(bytes, i + 5, 2)};
+      if (marker == 0xda || length < 2) return {0, 0};
+      i += 2 + length;
+    }
+  }
+  return {0, 0};
+}
+
 cv::Mat decode(const std::string& path, const std::string& bytes) {
   if (bytes.empty()) fail("image '{}' is empty (0 bytes)", path);
+  const auto [w, h] = headerSize(bytes);
+  if (w > kMaxImageSide || h > kMaxImageSide || std::uint64_t(w) * h > kMaxImagePixels)
+    fail("image '{}' claims to be {}x{} pixels; at most {}x{} and {} Mpixel are read", path, w, h, kMaxImageSide,
+         kMaxImageSide, kMaxImagePixels >> 20);
   if (!looksComplete(bytes)) fail("image '{}' is truncated (no end marker)", path);
   cv::Mat image;
   try {
@@ -54,6 +86,8 @@ cv::Mat decode(const std::string& path, const std::string& bytes) {
     fail("image '{}' is corrupt or truncated: {}", path, e.what());
   }
   if (image.empty()) fail("image '{}' is corrupt or truncated (cannot be decoded)", path);
+  if (image.cols > int(kMaxImageSide) || image.rows > int(kMaxImageSide))
+    fail("image '{}' is {}x{} pixels; at most {}x{} are read", path, image.cols, image.rows, kMaxImageSide, kMaxImageSide);
   return image;
 }
 
@@ -71,40 +105,8 @@ std::string encode(const std::string& path, const cv::Mat& image) {
 
 }  // namespace
 
-std::string readFileBytes(const std::string& path) {
-  std::error_code ec;
-  if (!fs::exists(path, ec)) fail("file '{}' is missing", path);
-  if (fs::is_directory(path, ec)) fail("'{}' is a folder, not a file", path);
-  std::ifstream in(path, std::ios::binary);
-  if (!in) fail("cannot open '{}' for reading", path);
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) fail("error while reading '{}'", path);
-  return bytes;
-}
-
-void writeFileAtomic(const std::string& path, std::string_view bytes) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) fail("cannot open '{}' for writing", tmp);
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    out.close();
-    if (!out) {
-      std::error_code ec;
-      fs::remove(tmp, ec);
-      fail("error while writing '{}' (disk full?)", tmp);
-    }
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    fail("cannot rename '{}' to '{}': {}", tmp, path, ec.message());
-  }
-}
-
 DepthImage readDepth(const std::string& path, const DepthEncoding& encoding) {
-  const std::string bytes = readFileBytes(path);
+  const std::string bytes = readFileBytes(path, kMaxImageFileBytes);
   if (!bytes.empty() && !startsWith(bytes, kPngSignature))
     fail("depth image '{}' is not a PNG (depth must be a 16-bit single-channel PNG)", path);
   const cv::Mat raw = decode(path, bytes);
@@ -122,7 +124,7 @@ DepthImage readDepth(const std::string& path, const DepthEncoding& encoding) {
 }
 
 ColourImage readColour(const std::string& path) {
-  const cv::Mat image = decode(path, readFileBytes(path));
+  const cv::Mat image = decode(path, readFileBytes(path, kMaxImageFileBytes));
   if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3 && image.channels() != 4))
     fail("colour image '{}' is {}, expected 8-bit grey, BGR or BGRA", path, describeType(image));
   ColourImage colour(image.cols, image.rows);

@@ -141,7 +141,7 @@ class Reader {
 };
 
 PlyData readPly(const std::string& path) {
-  const std::string bytes = readFileBytes(path);
+  const std::string bytes = readFileBytes(path);  // bounded (1 GiB)
   const std::size_t end = bytes.find("end_header");
   const std::size_t body = end == std::string::npos ? end : bytes.find('\n', end);
   if (bytes.rfind("ply", 0) != 0 || body == std::string::npos) fail("'{}' is not a PLY file (no 'ply' ... 'end_header')", path);
@@ -155,12 +155,12 @@ PlyData readPly(const std::string& path) {
     std::istringstream fields(line);
     std::string keyword;
     fields >> keyword;
-    auto bad = [&]() { fail("PLY file '{}' header line {}: cannot parse '{}'", path, line_number, line); };
+    auto bad = [&]() { fail("PLY file '{}' header line {}: cannot parse '{}'", path, line_number, printable(line)); };
     if (keyword == "format") {
       std::string format;
       fields >> format;
       if (format != "binary_little_endian")
-        fail("PLY file '{}' is '{}'; only binary_little_endian is supported", path, format);
+        fail("PLY file '{}' is '{}'; only binary_little_endian is supported", path, printable(format));
       has_format = true;
     } else if (keyword == "element") {
       Element e;
@@ -207,6 +207,7 @@ PlyData readPly(const std::string& path) {
     if (is_vertex && (!x || !y || !z)) fail("PLY file '{}': vertex element lacks x, y or z", path);
     const bool has_normals = is_vertex && nx && ny && nz, has_colours = is_vertex && red && green && blue;
     if (!e.properties.empty() && e.count > in.remaining()) fail("PLY file '{}' is truncated ({} {} elements declared)", path, e.count, e.name);
+    if (e.properties.empty()) continue;  // nothing to read (a huge count must not spin)
     for (std::size_t row = 0; row < e.count; ++row) {
       Eigen::Vector3f point = Eigen::Vector3f::Zero(), normal = Eigen::Vector3f::Zero();
       double rgb[3] = {0, 0, 0};
@@ -238,6 +239,8 @@ PlyData readPly(const std::string& path) {
           rgb[&p == red ? 0 : &p == green ? 1 : 2] = float_type ? v * 255.0 : v;  // float colours are 0..1
       }
       if (!is_vertex) continue;
+      if (!point.allFinite() || !normal.allFinite())
+        fail("PLY file '{}': vertex {} has a non-finite coordinate or normal", path, row);
       data.points.push_back(point);
       if (has_normals) data.normals.push_back(normal);
       if (has_colours) {

@@ -66,21 +66,10 @@ Eigen::Matrix3d rotationFromQuaternion(double qx, double qy, double qz, double q
   return R;
 }
 
-std::string readWholeFile(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) fail("trajectory file '{}' does not exist", path);
-  if (std::filesystem::is_directory(path, ec)) fail("trajectory file '{}' is a directory", path);
-  std::ifstream in(path, std::ios::binary);
-  if (!in) fail("cannot open trajectory file '{}'", path);
-  std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) fail("cannot read trajectory file '{}'", path);
-  return data;
-}
-
 }  // namespace
 
 Trajectory readTumTrajectory(const std::string& path) {
-  std::string data = readWholeFile(path);
+  std::string data = readTextFile(path, "trajectory file");
   // data.replace(","," ").replace("\t"," ").split("\n")
   std::replace(data.begin(), data.end(), ',', ' ');
   std::replace(data.begin(), data.end(), '\t', ' ');
@@ -116,7 +105,7 @@ Trajectory readTumTrajectory(const std::string& path) {
     for (int k = 0; k < 8; ++k) {
       if (!parseDouble(fields[k], v[k]))
         fail("trajectory file '{}', line {}: field {} '{}' is not a number", path, line_number, k + 1,
-             std::string(fields[k]));
+             printable(fields[k]));
       if (!std::isfinite(v[k]))
         fail("trajectory file '{}', line {}: field {} '{}' is not finite", path, line_number, k + 1,
              std::string(fields[k]));

@@ -1,10 +1,15 @@
-// Configuration <-> JSON/YAML. One table of keys (toJson/fromJson below) serves run.json, --print-config
-// and the YAML reader, so documentation, defaults and parsing cannot drift apart.
+// Configuration <-> JSON/YAML. Each options struct has ONE key table (bind* below): the same function writes
+// the struct to JSON (run.json, --print-config) and reads it back (YAML, JSON), so keys, defaults and parsing
+// cannot drift apart. docs/configuration.md documents every key; tests/test_config.cpp checks both directions.
+#include "rgbdslam/pipeline/config.h"
+
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
+#include <functional>
 #include <limits>
+#include <set>
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/odometry/tracking_health.h"
@@ -16,368 +21,571 @@ namespace {
 
 using nlohmann::json;
 
-/// tracker.grid.* (the hypothesis-grid trackers grid / grid+icp, seed 001).
-json gridToJson(const GridOptions& g) {
-  return json{{"translation_range", g.translation_range},
-              {"rotation_range_deg", g.rotation_range_deg},
-              {"translation_steps", g.translation_steps},
-              {"rotation_steps", g.rotation_steps},
-              {"refinements", g.refinements},
-              {"alpha", g.alpha},
-              {"max_distance", g.max_distance},
-              {"bresenham", g.bresenham},
-              {"simd", g.simd},
-              {"level", g.level},
-              {"inlier_distance", g.inlier_distance},
-              {"contours",
-               {{"relative_gradient_threshold", g.contours.relative_gradient_threshold},
-                {"min_length_pixels", g.contours.min_length_pixels},
-                {"max_link_jump", g.contours.max_link_jump},
-                {"sample_spacing", g.contours.sample_spacing},
-                {"max_samples", g.contours.max_samples}}}};
+/// Binds struct fields to JSON keys in one direction or the other: writing (struct -> JSON) or reading
+/// (JSON -> struct, every key required: the YAML reader merges the file over the defaults first).
+class Keys {
+ public:
+  static Keys writer(json& out, std::string path = "") { return Keys(nullptr, &out, std::move(path)); }
+  static Keys reader(const json& in, std::string path = "") { return Keys(&in, nullptr, std::move(path)); }
+
+  /// A field stored as it is written.
+  template <class T>
+  void operator()(const char* key, T& field) {
+    if (in_) {
+      try {
+        at(key).get_to(field);
+      } catch (const json::exception& e) {
+        fail("{}: {}", where(key), e.what());
+      }
+    } else {
+      (*out_)[key] = field;
+    }
+  }
+  /// A field written through `to` and read back through `from` (units, enums, sentinels).
+  template <class T, class To, class From>
+  void convert(const char* key, T& field, To to, From from) {
+    if (in_) {
+      try {
+        field = from(at(key));
+      } catch (const json::exception& e) {
+        fail("{}: {}", where(key), e.what());
+      }
+    } else {
+      (*out_)[key] = to(field);
+    }
+  }
+  /// An angle kept in radians, written in degrees (key ends in _deg).
+  template <class T>
+  void degrees(const char* key, T& radians) {
+    convert(
+        key, radians, [](T r) { return double(r) * 180.0 / M_PI; },
+        [](const json& j) { return T(j.get<double>() * M_PI / 180.0); });
+  }
+  /// A nested map.
+  template <class F>
+  void section(const char* key, F&& body) {
+    if (in_) {
+      Keys sub(&at(key), nullptr, where(key));
+      body(sub);
+    } else {
+      Keys sub(nullptr, &(*out_)[key], where(key));
+      body(sub);
+    }
+  }
+
+ private:
+  Keys(const json* in, json* out, std::string path) : in_(in), out_(out), path_(std::move(path)) {}
+  std::string where(const char* key) const { return path_.empty() ? key : path_ + "." + key; }
+  const json& at(const char* key) const {
+    if (!in_->is_object() || !in_->contains(key)) fail("configuration: '{}' is missing", where(key));
+    return in_->at(key);
+  }
+  const json* in_;
+  json* out_;
+  std::string path_;
+};
+
+template <class E>
+auto enumKey(std::string (*to)(E), E (*parse)(const std::string&)) {
+  return std::pair{[to](E e) { return to(e); }, [parse](const json& j) { return parse(j.get<std::string>()); }};
 }
 
-void gridFromJson(const json& j, GridOptions& g) {
-  for (const char* key : {"translation_range", "rotation_range_deg", "translation_steps", "rotation_steps"})
-    if (!j.at(key).is_array() || j.at(key).size() != 3) fail("tracker.grid.{} needs 3 values (x, y, z)", key);
-  j.at("translation_range").get_to(g.translation_range);
-  j.at("rotation_range_deg").get_to(g.rotation_range_deg);
-  j.at("translation_steps").get_to(g.translation_steps);
-  j.at("rotation_steps").get_to(g.rotation_steps);
-  j.at("refinements").get_to(g.refinements);
-  j.at("alpha").get_to(g.alpha);
-  j.at("max_distance").get_to(g.max_distance);
-  j.at("bresenham").get_to(g.bresenham);
-  j.at("simd").get_to(g.simd);
-  j.at("level").get_to(g.level);
-  j.at("inlier_distance").get_to(g.inlier_distance);
-  const json& c = j.at("contours");
-  c.at("relative_gradient_threshold").get_to(g.contours.relative_gradient_threshold);
-  c.at("min_length_pixels").get_to(g.contours.min_length_pixels);
-  c.at("max_link_jump").get_to(g.contours.max_link_jump);
-  c.at("sample_spacing").get_to(g.contours.sample_spacing);
-  c.at("max_samples").get_to(g.contours.max_samples);
-  validate(g);
+// ---- one key table per options struct
+
+void bind(Keys& k, BilateralOptions& o) {
+  k("radius", o.radius);
+  k("sigma_space", o.sigma_space);
+  k("sigma_depth", o.sigma_depth);
 }
 
-/// tracker.robust: features, health check, recovery and Kalman prior (odometry/robust_options.h).
-json robustToJson(const RobustTrackingOptions& r) {
-  const auto& f = r.features;
-  const auto& h = r.health;
-  const auto& c = r.recovery;
-  const auto& k = r.kalman;
-  return json{{"features",
-               {{"detector", f.detector},
-                {"max_features", f.max_features},
-                {"ratio", f.ratio},
-                {"cross_check", f.cross_check},
-                {"ransac_iterations", f.ransac_iterations},
-                {"inlier_threshold", f.inlier_threshold},
-                {"min_inliers", f.min_inliers},
-                {"min_depth", f.min_depth},
-                {"max_depth", f.max_depth}}},
-              {"health",
-               {{"min_inlier_ratio", h.min_inlier_ratio},
-                {"max_rmse", h.max_rmse},
-                {"max_translation_std", h.max_translation_std},
-                {"max_rotation_std_deg", h.max_rotation_std_deg},
-                {"max_velocity_change", h.max_velocity_change},
-                {"max_angular_velocity_change_deg", h.max_angular_velocity_change_deg}}},
-              {"recovery",
-               {{"enabled", c.enabled},
-                {"widening", c.widening},
-                {"widened_ratio", c.widened_ratio},
-                {"max_refinement_translation", c.max_refinement_translation},
-                {"max_refinement_rotation_deg", c.max_refinement_rotation_deg},
-                {"max_failures_before_rekey", c.max_failures_before_rekey}}},
-              {"kalman",
-               {{"measurement_sigma_translation", k.measurement_sigma_translation},
-                {"measurement_sigma_rotation_deg", k.measurement_sigma_rotation_deg},
-                {"acceleration_sigma", k.acceleration_sigma},
-                {"angular_acceleration_sigma_deg", k.angular_acceleration_sigma_deg}}}};
+void bind(Keys& k, PyramidOptions& o) {
+  k("levels", o.levels);
+  k("max_depth_jump", o.max_depth_jump);
+  k("min_depth", o.min_depth);
+  k("max_depth", o.max_depth);
+  k.section("bilateral", [&](Keys& s) { bind(s, o.bilateral); });
 }
 
-void robustFromJson(const json& j, RobustTrackingOptions& r) {
-  const json& f = j.at("features");
-  f.at("detector").get_to(r.features.detector);
-  f.at("max_features").get_to(r.features.max_features);
-  f.at("ratio").get_to(r.features.ratio);
-  f.at("cross_check").get_to(r.features.cross_check);
-  f.at("ransac_iterations").get_to(r.features.ransac_iterations);
-  f.at("inlier_threshold").get_to(r.features.inlier_threshold);
-  f.at("min_inliers").get_to(r.features.min_inliers);
-  f.at("min_depth").get_to(r.features.min_depth);
-  f.at("max_depth").get_to(r.features.max_depth);
-  const json& h = j.at("health");
-  h.at("min_inlier_ratio").get_to(r.health.min_inlier_ratio);
-  h.at("max_rmse").get_to(r.health.max_rmse);
-  h.at("max_translation_std").get_to(r.health.max_translation_std);
-  h.at("max_rotation_std_deg").get_to(r.health.max_rotation_std_deg);
-  h.at("max_velocity_change").get_to(r.health.max_velocity_change);
-  h.at("max_angular_velocity_change_deg").get_to(r.health.max_angular_velocity_change_deg);
-  const json& c = j.at("recovery");
-  c.at("enabled").get_to(r.recovery.enabled);
-  c.at("widening").get_to(r.recovery.widening);
-  c.at("widened_ratio").get_to(r.recovery.widened_ratio);
-  c.at("max_refinement_translation").get_to(r.recovery.max_refinement_translation);
-  c.at("max_refinement_rotation_deg").get_to(r.recovery.max_refinement_rotation_deg);
-  c.at("max_failures_before_rekey").get_to(r.recovery.max_failures_before_rekey);
-  const json& k = j.at("kalman");
-  k.at("measurement_sigma_translation").get_to(r.kalman.measurement_sigma_translation);
-  k.at("measurement_sigma_rotation_deg").get_to(r.kalman.measurement_sigma_rotation_deg);
-  k.at("acceleration_sigma").get_to(r.kalman.acceleration_sigma);
-  k.at("angular_acceleration_sigma_deg").get_to(r.kalman.angular_acceleration_sigma_deg);
-  validate(r.features);
-  validate(r.health);
-  validate(r.kalman);
+void bind(Keys& k, ProjectiveIcpOptions& o) {
+  k("iterations", o.iterations);
+  k("max_distance", o.max_distance);
+  k("max_normal_angle_deg", o.max_normal_angle_deg);
+  k("stop_translation", o.stop_translation);
+  k("stop_rotation_deg", o.stop_rotation_deg);
+  k("min_inliers", o.min_inliers);
+  k("min_eigenvalue", o.min_eigenvalue);
+  k("huber_delta", o.huber_delta);
+  k("depth_weight_power", o.depth_weight_power);
+  k("finest_level_stride", o.finest_level_stride);
+  k("level_strides", o.level_strides);
+  k("photometric_huber", o.photometric_huber);
+  k("photometric_levels", o.photometric_levels);
+  // photometric_weight is tracker.mapping.photometric_weight (the tsdf tracker sets it; no other tracker has
+  // the model colour the term needs).
 }
 
-json toJson(const RunOptions& o) {
-  const auto& t = o.tracker;
-  const auto& p = t.pyramid;
+/// The landmark ICP family's options (tracker.registration.*; the back-end's registration has its own keys).
+void bind(Keys& k, RegistrationOptions& o) {
+  k("search_representatives", o.search_options.representatives);
+  k("search_overlap", o.search_options.overlap);
+  k("alpha", o.alpha);
+  // 0 = off (infinity inside: JSON has no infinity).
+  k.convert(
+      "delta", o.delta, [](float d) { return std::isfinite(d) ? double(d) : 0.0; },
+      [](const json& j) {
+        const double d = j.get<double>();
+        return d > 0.0 ? float(d) : d == 0.0 ? std::numeric_limits<float>::infinity() : float(d);
+      });
+  k("max_distance", o.max_distance);
+  k.degrees("max_normal_angle_deg", o.max_normal_angle);
+  k("max_iterations", o.max_iterations);
+  k("min_translation_step", o.min_translation_step);
+  k.degrees("min_rotation_step_deg", o.min_rotation_step);
+  const auto [kernel_to, kernel_from] = enumKey<RobustKernel>(&toString, &parseRobustKernel);
+  k.convert("kernel", o.kernel, kernel_to, kernel_from);
+  k("kernel_scale", o.kernel_scale);
+  k("gicp_epsilon", o.gicp_epsilon);
+  k("nicp_normal_weight", o.nicp_normal_weight);
+  k("nicp_max_curvature_ratio", o.nicp_max_curvature_ratio);
+  k("min_inliers", o.min_inliers);
+  k("min_eigenvalue_ratio", o.min_eigenvalue_ratio);
+  k("lm_initial_lambda", o.lm_initial_lambda);
+}
+
+void bind(Keys& k, MappingOptions& o) {
+  auto& v = o.volume;
+  k("voxel_size", v.voxel_size);
+  k("truncation", v.truncation);
+  k("max_weight", v.max_weight);
+  k("min_depth", v.min_depth);
+  k("max_depth", v.max_depth);
+  k("allocation_stride", v.allocation_stride);
+  k("integrate_colour", v.integrate_colour);
+  k("inactive_frames", v.inactive_frames);
+  k("memory_budget_mb", v.memory_budget_mb);
+  k("swap_dir", v.swap_dir);
+  k("raycast_scale", o.raycast_scale);
+  k("raycast_max_depth", o.raycast_max_depth);
+  k("icp_max_distance", o.icp_max_distance);
+  k("icp_iterations", o.icp_iterations);
+  k("icp_strides", o.icp_strides);
+  k("raycast_depth_hint", o.raycast_depth_hint);
+  k("photometric_weight", o.photometric_weight);
+  k("render_views", o.render_views);
+  k("write_mesh", o.write_mesh);
+}
+
+void bind(Keys& k, LandmarkOptions& o) {
+  k("count", o.count);
+  k("reference_count", o.reference_count);
+  k("border_fraction", o.border_fraction);
+  k("sampling", o.sampling);
+  k("seed", o.seed);
+  k("foreground_depth", o.foreground_depth);
+}
+
+void bind(Keys& k, ContourOptions& o) {
+  k("relative_gradient_threshold", o.relative_gradient_threshold);
+  k("min_length_pixels", o.min_length_pixels);
+  k("max_link_jump", o.max_link_jump);
+  k("sample_spacing", o.sample_spacing);
+  k("max_samples", o.max_samples);
+}
+
+void bind(Keys& k, DistanceMapOptions& o) {
+  k("tile_rows", o.tile_rows);
+  k("tile_columns", o.tile_columns);
+  k("parallel", o.parallel);
+}
+
+void bind(Keys& k, GridOptions& o) {
+  k("translation_range", o.translation_range);
+  k("rotation_range_deg", o.rotation_range_deg);
+  k("translation_steps", o.translation_steps);
+  k("rotation_steps", o.rotation_steps);
+  k("refinements", o.refinements);
+  k("alpha", o.alpha);
+  k("max_distance", o.max_distance);
+  k("bresenham", o.bresenham);
+  k("simd", o.simd);
+  k("level", o.level);
+  k("inlier_distance", o.inlier_distance);
+  k.section("contours", [&](Keys& s) { bind(s, o.contours); });
+  k.section("distance_map", [&](Keys& s) { bind(s, o.distance_map); });
+}
+
+void bind(Keys& k, FeatureOptions& o) {
+  k("detector", o.detector);
+  k("max_features", o.max_features);
+  k("ratio", o.ratio);
+  k("cross_check", o.cross_check);
+  k("ransac_iterations", o.ransac_iterations);
+  k("inlier_threshold", o.inlier_threshold);
+  k("min_inliers", o.min_inliers);
+  k("min_depth", o.min_depth);
+  k("max_depth", o.max_depth);
+}
+
+void bind(Keys& k, HealthOptions& o) {
+  k("min_inlier_ratio", o.min_inlier_ratio);
+  k("max_rmse", o.max_rmse);
+  k("max_translation_std", o.max_translation_std);
+  k("max_rotation_std_deg", o.max_rotation_std_deg);
+  k("max_velocity_change", o.max_velocity_change);
+  k("max_angular_velocity_change_deg", o.max_angular_velocity_change_deg);
+}
+
+void bind(Keys& k, RecoveryOptions& o) {
+  k("enabled", o.enabled);
+  k("widening", o.widening);
+  k("widened_ratio", o.widened_ratio);
+  k("max_refinement_translation", o.max_refinement_translation);
+  k("max_refinement_rotation_deg", o.max_refinement_rotation_deg);
+  k("max_failures_before_rekey", o.max_failures_before_rekey);
+}
+
+void bind(Keys& k, KalmanOptions& o) {
+  k("measurement_sigma_translation", o.measurement_sigma_translation);
+  k("measurement_sigma_rotation_deg", o.measurement_sigma_rotation_deg);
+  k("acceleration_sigma", o.acceleration_sigma);
+  k("angular_acceleration_sigma_deg", o.angular_acceleration_sigma_deg);
+}
+
+void bind(Keys& k, RobustTrackingOptions& o) {
+  k.section("features", [&](Keys& s) { bind(s, o.features); });
+  k.section("health", [&](Keys& s) { bind(s, o.health); });
+  k.section("recovery", [&](Keys& s) { bind(s, o.recovery); });
+  k.section("kalman", [&](Keys& s) { bind(s, o.kalman); });
+}
+
+void bind(Keys& k, MotionMaskOptions& o) {
+  k("reference_gaps", o.reference_gaps);
+  k("residual_sigmas", o.residual_sigmas);
+  k("min_residual", o.min_residual);
+  k("reference_window", o.reference_window);
+  k("window_per_frame", o.window_per_frame);
+  k("min_seed_area", o.min_seed_area);
+  k("min_seed_fraction", o.min_seed_fraction);
+  k("grow_step", o.grow_step);
+  k("grow_band", o.grow_band);
+  k("grow_margin", o.grow_margin);
+  k("min_area", o.min_area);
+  k("dilate_px", o.dilate_px);
+  k("predict_dilate_px", o.predict_dilate_px);
+  k("hog", o.hog);
+  k("hog_depth_band", o.hog_depth_band);
+  k("target_accel_sigma", o.target_accel_sigma);
+  k("target_meas_sigma", o.target_meas_sigma);
+  k("target_gate", o.target_gate);
+  k("target_max_missed", o.target_max_missed);
+}
+
+void bind(Keys& k, TrackerConfig& o) {
+  k("name", o.name);
+  const auto [motion_to, motion_from] = enumKey<MotionModelKind>(&toString, &parseMotionModel);
+  k.convert("motion_model", o.motion_model, motion_to, motion_from);
+  k("min_inlier_ratio", o.min_inlier_ratio);
+  k.section("pyramid", [&](Keys& s) { bind(s, o.pyramid); });
+  k.section("icp", [&](Keys& s) { bind(s, o.icp); });
+  k.section("registration", [&](Keys& s) { bind(s, o.registration); });
+  k.section("mapping", [&](Keys& s) { bind(s, o.mapping); });
+  k.section("landmarks", [&](Keys& s) { bind(s, o.landmarks); });
+  k.section("grid", [&](Keys& s) { bind(s, o.grid); });
+  k.section("robust", [&](Keys& s) { bind(s, o.robust); });
+  k("mask_moving", o.mask_moving);
+  k.section("mask", [&](Keys& s) { bind(s, o.mask); });
+}
+
+/// backend.* keeps the flat key names of its first version (registration and sub-map model options inline).
+void bind(Keys& k, BackendOptions& o) {
+  k("enabled", o.enabled);
+  k("sync", o.sync);
+  k("submap_translation", o.submap_translation);
+  k("submap_rotation_deg", o.submap_rotation_deg);
+  k("queue_capacity", o.queue_capacity);
+  const auto [metric_to, metric_from] = enumKey<RegistrationMetric>(&toString, &parseRegistrationMetric);
+  k.convert("metric", o.registration.metric, metric_to, metric_from);
+  k("alpha", o.registration.alpha);
+  k("max_distance", o.registration.max_distance);
+  k("landmarks", o.landmarks.count);
+  k("min_inlier_ratio", o.min_inlier_ratio);
+  k("registration_sigma_floor_translation", o.registration_sigma_floor_translation);
+  k("registration_sigma_floor_rotation_deg", o.registration_sigma_floor_rotation_deg);
+  k("frame_sigma_translation", o.frame_sigma_translation);
+  k("frame_sigma_rotation_deg", o.frame_sigma_rotation_deg);
+  k("odometry_sigma_translation", o.odometry_sigma_translation);
+  k("odometry_sigma_rotation_deg", o.odometry_sigma_rotation_deg);
+  k("odometry_sigma_floor_translation", o.odometry_sigma_floor_translation);
+  k("odometry_sigma_floor_rotation_deg", o.odometry_sigma_floor_rotation_deg);
+  k("loop_distance", o.loop_distance);
+  k("loop_angle_deg", o.loop_angle_deg);
+  k("loop_exclude_recent", o.loop_exclude_recent);
+  k("loop_max_candidates", o.loop_max_candidates);
+  k("loop_min_inlier_ratio", o.loop_min_inlier_ratio);
+  k("loop_max_sigma_translation", o.loop_max_sigma_translation);
+  k("loop_max_sigma_rotation_deg", o.loop_max_sigma_rotation_deg);
+  k("loop_max_rmse", o.loop_max_rmse);
+  k("loop_max_correction", o.loop_max_correction);
+  k("loop_sigma_floor_translation", o.loop_sigma_floor_translation);
+  k("loop_sigma_floor_rotation_deg", o.loop_sigma_floor_rotation_deg);
+  k("loop_alpha", o.loop_alpha);
+  k("loop_overlap_margin", o.loop_overlap_margin);
+  k("loop_seed_turns", o.loop_seed_turns);
+  k("loop_seed_turn_deg", o.loop_seed_turn_deg);
+  k("loop_loss", o.optimizer.loop_loss);
+  k("loop_loss_scale", o.optimizer.loop_loss_scale);
+  k("outlier_chi2", o.optimizer.outlier_chi2);
+  k("max_outlier_rounds", o.optimizer.max_outlier_rounds);
+  k("optimizer_max_iterations", o.optimizer.max_iterations);
+  k("optimise_on_loop", o.optimise_on_loop);
+  k("cloud_voxel", o.cloud.voxel_size);
+  k("cloud_stride", o.cloud.stride);
+  k("cloud_min_depth", o.cloud.min_depth);
+  k("cloud_max_depth", o.cloud.max_depth);
+  const auto [model_to, model_from] = enumKey<SubmapModelKind>(&toString, &parseSubmapModelKind);
+  k.convert("submap_model", o.submap_model, model_to, model_from);
+}
+
+void bind(Keys& k, RunOptions& o) {
+  k("dataset", o.dataset);
+  k("out", o.out);
+  k("camera", o.camera);
+  k("max_frames", o.max_frames);
+  k("skip_bad_frames", o.skip_bad_frames);
+  k("quiet", o.quiet);
+  k("undistort", o.undistort);
+  k("rpe_delta", o.rpe_delta);
+  k.section("synthetic", [&](Keys& s) {
+    s("frames", o.synthetic_frames);
+    s("noise", o.synthetic_noise);
+    s("write", o.synthetic_write);
+  });
+  k.section("backend", [&](Keys& s) { bind(s, o.backend); });
+  k.section("tracker", [&](Keys& s) { bind(s, o.tracker); });
+}
+
+template <class T>
+json toJsonVia(const T& options) {
+  json out = json::object();
+  Keys k = Keys::writer(out);
+  bind(k, const_cast<T&>(options));  // the writer only reads the fields
+  return out;
+}
+
+// ---- range checks of the structs whose modules have no validate() of their own, and the run itself
+
+void check(bool ok, const std::string& message) {
+  if (!ok) throw Error(message);
+}
+
+bool finitePositive(double v) { return std::isfinite(v) && v > 0; }
+bool finiteNonNegative(double v) { return std::isfinite(v) && v >= 0; }
+
+void validatePyramid(const PyramidOptions& p, const std::string& at) {
+  check(p.levels >= 1 && p.levels <= 6, fmt::format("{}.levels must be in 1..6 (got {})", at, p.levels));
+  check(finitePositive(p.max_depth_jump), fmt::format("{}.max_depth_jump must be > 0 (got {})", at, p.max_depth_jump));
+  check(finiteNonNegative(p.min_depth) && std::isfinite(p.max_depth) && p.min_depth < p.max_depth,
+        fmt::format("{}: need 0 <= min_depth < max_depth (got {}, {})", at, p.min_depth, p.max_depth));
+  check(p.bilateral.radius >= 0 && p.bilateral.radius <= 10,
+        fmt::format("{}.bilateral.radius must be in 0..10 (got {})", at, p.bilateral.radius));
+  check(finitePositive(p.bilateral.sigma_space) && finitePositive(p.bilateral.sigma_depth),
+        fmt::format("{}.bilateral.sigma_space and sigma_depth must be > 0 (got {}, {})", at, p.bilateral.sigma_space,
+                    p.bilateral.sigma_depth));
+}
+
+void validateCounts(const std::vector<int>& counts, int levels, bool allow_empty, int min_value, const char* key,
+                    const char* what) {
+  if (counts.empty() && allow_empty) return;
+  check(int(counts.size()) >= levels,
+        fmt::format("{} needs one {} per pyramid level{} ({} given, {} levels)", key, what,
+                    allow_empty ? " or none" : "", counts.size(), levels));
+  for (int c : counts)
+    check(c >= min_value && c <= 1000, fmt::format("{}: each {} must be in {}..1000 (got {})", key, what, min_value, c));
+}
+
+void validateTracker(const TrackerConfig& t) {
+  validatePyramid(t.pyramid, "tracker.pyramid");
   const auto& i = t.icp;
-  return json{
-      {"dataset", o.dataset},
-      {"out", o.out},
-      {"camera", o.camera},
-      {"max_frames", o.max_frames},
-      {"skip_bad_frames", o.skip_bad_frames},
-      {"quiet", o.quiet},
-      {"undistort", o.undistort},
-      {"rpe_delta", o.rpe_delta},
-      {"synthetic", {{"frames", o.synthetic_frames}, {"noise", o.synthetic_noise}, {"write", o.synthetic_write}}},
-      {"backend", backendConfigToJson(o.backend)},
-      {"tracker",
-       {{"name", t.name},
-        {"motion_model", toString(t.motion_model)},
-        {"min_inlier_ratio", t.min_inlier_ratio},
-        {"pyramid",
-         {{"levels", p.levels},
-          {"max_depth_jump", p.max_depth_jump},
-          {"min_depth", p.min_depth},
-          {"max_depth", p.max_depth},
-          {"bilateral",
-           {{"radius", p.bilateral.radius},
-            {"sigma_space", p.bilateral.sigma_space},
-            {"sigma_depth", p.bilateral.sigma_depth}}}}},
-        {"icp",
-         {{"iterations", i.iterations},
-          {"max_distance", i.max_distance},
-          {"max_normal_angle_deg", i.max_normal_angle_deg},
-          {"stop_translation", i.stop_translation},
-          {"stop_rotation_deg", i.stop_rotation_deg},
-          {"min_inliers", i.min_inliers},
-          {"min_eigenvalue", i.min_eigenvalue},
-          {"huber_delta", i.huber_delta},
-          {"depth_weight_power", i.depth_weight_power},
-          {"finest_level_stride", i.finest_level_stride}}},
-        {"registration",
-         {{"search_representatives", t.registration.search_options.representatives},
-          {"search_overlap", t.registration.search_options.overlap},
-          {"alpha", t.registration.alpha},
-          {"delta", std::isfinite(t.registration.delta) ? double(t.registration.delta) : 0.0},
-          {"max_distance", t.registration.max_distance},
-          {"max_normal_angle_deg", t.registration.max_normal_angle * 180.0 / M_PI},
-          {"max_iterations", t.registration.max_iterations},
-          {"kernel", toString(t.registration.kernel)},
-          {"kernel_scale", t.registration.kernel_scale}}},
-        {"mapping",
-         {{"voxel_size", t.mapping.volume.voxel_size},
-          {"truncation", t.mapping.volume.truncation},
-          {"max_weight", t.mapping.volume.max_weight},
-          {"min_depth", t.mapping.volume.min_depth},
-          {"max_depth", t.mapping.volume.max_depth},
-          {"allocation_stride", t.mapping.volume.allocation_stride},
-          {"integrate_colour", t.mapping.volume.integrate_colour},
-          {"inactive_frames", t.mapping.volume.inactive_frames},
-          {"memory_budget_mb", t.mapping.volume.memory_budget_mb},
-          {"swap_dir", t.mapping.volume.swap_dir},
-          {"raycast_scale", t.mapping.raycast_scale},
-          {"raycast_max_depth", t.mapping.raycast_max_depth},
-          {"icp_max_distance", t.mapping.icp_max_distance},
-          {"icp_iterations", t.mapping.icp_iterations},
-          {"icp_strides", t.mapping.icp_strides},
-          {"raycast_depth_hint", t.mapping.raycast_depth_hint},
-          {"photometric_weight", t.mapping.photometric_weight},
-          {"render_views", t.mapping.render_views},
-          {"write_mesh", t.mapping.write_mesh}}},
-        {"landmarks",
-         {{"count", t.landmarks.count},
-          {"reference_count", t.landmarks.reference_count},
-          {"border_fraction", t.landmarks.border_fraction},
-          {"sampling", t.landmarks.sampling},
-          {"seed", t.landmarks.seed},
-          {"foreground_depth", t.landmarks.foreground_depth}}},
-        {"grid", gridToJson(t.grid)},
-        {"robust", robustToJson(t.robust)},
-        {"mask_moving", t.mask_moving},
-        {"mask",
-         {{"reference_gaps", t.mask.reference_gaps},
-          {"residual_sigmas", t.mask.residual_sigmas},
-          {"min_residual", t.mask.min_residual},
-          {"reference_window", t.mask.reference_window},
-          {"window_per_frame", t.mask.window_per_frame},
-          {"min_seed_area", t.mask.min_seed_area},
-          {"min_seed_fraction", t.mask.min_seed_fraction},
-          {"grow_step", t.mask.grow_step},
-          {"grow_band", t.mask.grow_band},
-          {"grow_margin", t.mask.grow_margin},
-          {"min_area", t.mask.min_area},
-          {"dilate_px", t.mask.dilate_px},
-          {"predict_dilate_px", t.mask.predict_dilate_px},
-          {"hog", t.mask.hog},
-          {"hog_depth_band", t.mask.hog_depth_band},
-          {"target_accel_sigma", t.mask.target_accel_sigma},
-          {"target_meas_sigma", t.mask.target_meas_sigma},
-          {"target_gate", t.mask.target_gate},
-          {"target_max_missed", t.mask.target_max_missed}}}}}};
+  validateCounts(i.iterations, t.pyramid.levels, false, 0, "tracker.icp.iterations", "iteration count");
+  check(finitePositive(i.max_distance), fmt::format("tracker.icp.max_distance must be > 0 (got {})", i.max_distance));
+  check(i.max_normal_angle_deg > 0 && i.max_normal_angle_deg <= 180,
+        fmt::format("tracker.icp.max_normal_angle_deg must be in (0, 180] (got {})", i.max_normal_angle_deg));
+  check(finiteNonNegative(i.stop_translation) && finiteNonNegative(i.stop_rotation_deg),
+        "tracker.icp.stop_translation and stop_rotation_deg must be >= 0");
+  check(i.min_inliers >= 6, fmt::format("tracker.icp.min_inliers must be >= 6 (got {})", i.min_inliers));
+  check(finiteNonNegative(i.min_eigenvalue), fmt::format("tracker.icp.min_eigenvalue must be >= 0 (got {})", i.min_eigenvalue));
+  check(finiteNonNegative(i.huber_delta), fmt::format("tracker.icp.huber_delta must be >= 0 (got {})", i.huber_delta));
+  check(finiteNonNegative(i.depth_weight_power) && i.depth_weight_power <= 10,
+        fmt::format("tracker.icp.depth_weight_power must be in [0, 10] (got {})", i.depth_weight_power));
+  check(i.finest_level_stride >= 1 && i.finest_level_stride <= 64,
+        fmt::format("tracker.icp.finest_level_stride must be in 1..64 (got {})", i.finest_level_stride));
+  validateCounts(i.level_strides, t.pyramid.levels, true, 1, "tracker.icp.level_strides", "stride");
+  check(finitePositive(i.photometric_huber),
+        fmt::format("tracker.icp.photometric_huber must be > 0 (got {})", i.photometric_huber));
+  check(i.photometric_levels >= 0, fmt::format("tracker.icp.photometric_levels must be >= 0 (got {})", i.photometric_levels));
+  check(t.min_inlier_ratio >= 0 && t.min_inlier_ratio <= 1,
+        fmt::format("tracker.min_inlier_ratio must be in [0, 1] (got {})", t.min_inlier_ratio));
+  {
+    auto r = t.registration;  // the tracker name fills in metric, solver and search; check the rest
+    r.search = "kdtree";
+    r.metric = RegistrationMetric::PointToPlane;
+    r.solver = RegistrationSolver::GaussNewton;
+    check(r.search_options.overlap >= 0.0f && std::isfinite(r.search_options.overlap),
+          fmt::format("tracker.registration.search_overlap must be >= 0 (got {})", r.search_options.overlap));
+    check(r.search_options.representatives >= 0,
+          fmt::format("tracker.registration.search_representatives must be >= 0 (got {})",
+                      r.search_options.representatives));
+    try {
+      validate(r);
+    } catch (const Error& e) {
+      fail("tracker.{}", e.what());
+    }
+  }
+  const auto& m = t.mapping;
+  const auto& v = m.volume;
+  // Bounds on the map's work and memory: blocks per ray grow as truncation / voxel, blocks per surface area as
+  // 1 / voxel^2. Below 2 mm a VGA frame alone allocates ~1 GB of blocks (docs/configuration.md).
+  check(v.voxel_size >= 0.002f && v.voxel_size <= 1.0f,
+        fmt::format("tracker.mapping.voxel_size must be in [0.002, 1] m (got {}): smaller voxels need more memory "
+                    "than a machine has (about 1 GB per frame below 2 mm)",
+                    v.voxel_size));
+  check(v.truncation >= v.voxel_size && v.truncation <= 32 * v.voxel_size,
+        fmt::format("tracker.mapping.truncation must be 1 to 32 voxels (got {} m for {} m voxels)", v.truncation,
+                    v.voxel_size));
+  check(v.max_weight >= 1 && v.max_weight <= 255,
+        fmt::format("tracker.mapping.max_weight must be in 1..255 (got {})", v.max_weight));
+  check(finiteNonNegative(v.min_depth) && std::isfinite(v.max_depth) && v.min_depth < v.max_depth,
+        fmt::format("tracker.mapping: need 0 <= min_depth < max_depth (got {}, {})", v.min_depth, v.max_depth));
+  check(v.allocation_stride >= 1 && v.allocation_stride <= 64,
+        fmt::format("tracker.mapping.allocation_stride must be in 1..64 (got {})", v.allocation_stride));
+  check(v.inactive_frames >= 0, fmt::format("tracker.mapping.inactive_frames must be >= 0 (got {})", v.inactive_frames));
+  check(finiteNonNegative(v.memory_budget_mb),
+        fmt::format("tracker.mapping.memory_budget_mb must be >= 0 (got {})", v.memory_budget_mb));
+  check(m.raycast_scale >= 0.05 && m.raycast_scale <= 2.0,
+        fmt::format("tracker.mapping.raycast_scale must be in [0.05, 2] (got {})", m.raycast_scale));
+  check(finitePositive(m.raycast_max_depth) && m.raycast_max_depth <= 100,
+        fmt::format("tracker.mapping.raycast_max_depth must be in (0, 100] m (got {})", m.raycast_max_depth));
+  check(finiteNonNegative(m.icp_max_distance),
+        fmt::format("tracker.mapping.icp_max_distance must be >= 0 (got {})", m.icp_max_distance));
+  validateCounts(m.icp_iterations, t.pyramid.levels, true, 0, "tracker.mapping.icp_iterations", "count");
+  validateCounts(m.icp_strides, t.pyramid.levels, true, 1, "tracker.mapping.icp_strides", "stride");
+  check(finiteNonNegative(m.photometric_weight),
+        fmt::format("tracker.mapping.photometric_weight must be >= 0 (got {})", m.photometric_weight));
+  check(m.render_views >= 0 && m.render_views <= 100,
+        fmt::format("tracker.mapping.render_views must be in 0..100 (got {})", m.render_views));
+  validate(t.landmarks);
+  validate(t.grid);
+  const auto& g = t.grid;
+  std::int64_t hypotheses = 1;
+  for (int a = 0; a < 3; ++a) hypotheses *= std::int64_t(g.translation_steps[a]) * g.rotation_steps[a];
+  check(hypotheses <= 10'000'000,
+        fmt::format("tracker.grid: {} hypotheses per round (product of the six step counts) is more than 10^7",
+                    hypotheses));
+  check(finitePositive(g.inlier_distance),
+        fmt::format("tracker.grid.inlier_distance must be > 0 (got {})", g.inlier_distance));
+  const auto& c = g.contours;
+  check(finitePositive(c.relative_gradient_threshold) && finitePositive(c.max_link_jump),
+        "tracker.grid.contours.relative_gradient_threshold and max_link_jump must be > 0");
+  check(c.min_length_pixels >= 1 && c.sample_spacing >= 1 && c.max_samples >= 0,
+        "tracker.grid.contours: min_length_pixels and sample_spacing must be >= 1, max_samples >= 0");
+  check(g.distance_map.tile_rows >= 1 && g.distance_map.tile_columns >= 1,
+        "tracker.grid.distance_map.tile_rows and tile_columns must be >= 1");
+  validate(t.robust.features);
+  validate(t.robust.health);
+  validate(t.robust.kalman);
+  const auto& rc = t.robust.recovery;
+  check(rc.widening >= 1 && rc.widening <= 10,
+        fmt::format("tracker.robust.recovery.widening must be in [1, 10] (got {})", rc.widening));
+  check(rc.widened_ratio > 0 && rc.widened_ratio <= 1,
+        fmt::format("tracker.robust.recovery.widened_ratio must be in (0, 1] (got {})", rc.widened_ratio));
+  check(finitePositive(rc.max_refinement_translation) && finitePositive(rc.max_refinement_rotation_deg),
+        "tracker.robust.recovery.max_refinement_translation and _rotation_deg must be > 0");
+  check(rc.max_failures_before_rekey >= 1,
+        fmt::format("tracker.robust.recovery.max_failures_before_rekey must be >= 1 (got {})",
+                    rc.max_failures_before_rekey));
+  const auto& k = t.mask;
+  check(!k.reference_gaps.empty(), "tracker.mask.reference_gaps must name at least one gap");
+  for (int gap : k.reference_gaps)
+    check(gap >= 1 && gap <= 1000, fmt::format("tracker.mask.reference_gaps: each gap must be in 1..1000 (got {})", gap));
+  for (const auto& [name, value] :
+       {std::pair{"residual_sigmas", k.residual_sigmas}, {"min_residual", k.min_residual},
+        {"window_per_frame", k.window_per_frame}, {"min_seed_fraction", k.min_seed_fraction},
+        {"grow_step", k.grow_step}, {"grow_band", k.grow_band}, {"grow_margin", k.grow_margin},
+        {"hog_depth_band", k.hog_depth_band}, {"target_accel_sigma", k.target_accel_sigma},
+        {"target_meas_sigma", k.target_meas_sigma}, {"target_gate", k.target_gate}})
+    check(finiteNonNegative(value), fmt::format("tracker.mask.{} must be finite and >= 0 (got {})", name, value));
+  for (const auto& [name, value] :
+       {std::pair{"reference_window", k.reference_window}, {"min_seed_area", k.min_seed_area},
+        {"min_area", k.min_area}, {"dilate_px", k.dilate_px}, {"predict_dilate_px", k.predict_dilate_px},
+        {"target_max_missed", k.target_max_missed}})
+    check(value >= 0 && value <= 10000, fmt::format("tracker.mask.{} must be in 0..10000 (got {})", name, value));
 }
 
-void fromJson(const json& j, RunOptions& o) {
-  j.at("dataset").get_to(o.dataset);
-  j.at("out").get_to(o.out);
-  j.at("camera").get_to(o.camera);
-  j.at("max_frames").get_to(o.max_frames);
-  j.at("skip_bad_frames").get_to(o.skip_bad_frames);
-  j.at("quiet").get_to(o.quiet);
-  j.at("undistort").get_to(o.undistort);
-  j.at("rpe_delta").get_to(o.rpe_delta);
-  j.at("synthetic").at("frames").get_to(o.synthetic_frames);
-  j.at("synthetic").at("noise").get_to(o.synthetic_noise);
-  j.at("synthetic").at("write").get_to(o.synthetic_write);
-  backendConfigFromJson(j.at("backend"), o.backend);
-  const json& t = j.at("tracker");
-  t.at("name").get_to(o.tracker.name);
-  o.tracker.motion_model = parseMotionModel(t.at("motion_model").get<std::string>());
-  t.at("min_inlier_ratio").get_to(o.tracker.min_inlier_ratio);
-  const json& p = t.at("pyramid");
-  auto& po = o.tracker.pyramid;
-  p.at("levels").get_to(po.levels);
-  p.at("max_depth_jump").get_to(po.max_depth_jump);
-  p.at("min_depth").get_to(po.min_depth);
-  p.at("max_depth").get_to(po.max_depth);
-  p.at("bilateral").at("radius").get_to(po.bilateral.radius);
-  p.at("bilateral").at("sigma_space").get_to(po.bilateral.sigma_space);
-  p.at("bilateral").at("sigma_depth").get_to(po.bilateral.sigma_depth);
-  const json& i = t.at("icp");
-  auto& io = o.tracker.icp;
-  i.at("iterations").get_to(io.iterations);
-  i.at("max_distance").get_to(io.max_distance);
-  i.at("max_normal_angle_deg").get_to(io.max_normal_angle_deg);
-  i.at("stop_translation").get_to(io.stop_translation);
-  i.at("stop_rotation_deg").get_to(io.stop_rotation_deg);
-  i.at("min_inliers").get_to(io.min_inliers);
-  i.at("min_eigenvalue").get_to(io.min_eigenvalue);
-  i.at("huber_delta").get_to(io.huber_delta);
-  i.at("depth_weight_power").get_to(io.depth_weight_power);
-  i.at("finest_level_stride").get_to(io.finest_level_stride);
-  const json& r = t.at("registration");
-  auto& ro = o.tracker.registration;
-  r.at("search_representatives").get_to(ro.search_options.representatives);
-  r.at("search_overlap").get_to(ro.search_options.overlap);
-  if (!(ro.search_options.overlap >= 0.0f))
-    fail("tracker.registration.search_overlap must be >= 0 (got {})", ro.search_options.overlap);
-  r.at("alpha").get_to(ro.alpha);
-  const double delta = r.at("delta").get<double>();
-  ro.delta = delta > 0.0 ? float(delta) : std::numeric_limits<float>::infinity();
-  r.at("max_distance").get_to(ro.max_distance);
-  ro.max_normal_angle = float(r.at("max_normal_angle_deg").get<double>() * M_PI / 180.0);
-  r.at("max_iterations").get_to(ro.max_iterations);
-  ro.kernel = parseRobustKernel(r.at("kernel").get<std::string>());
-  r.at("kernel_scale").get_to(ro.kernel_scale);
-  const json& m = t.at("mapping");
-  auto& mo = o.tracker.mapping;
-  m.at("voxel_size").get_to(mo.volume.voxel_size);
-  m.at("truncation").get_to(mo.volume.truncation);
-  m.at("max_weight").get_to(mo.volume.max_weight);
-  m.at("min_depth").get_to(mo.volume.min_depth);
-  m.at("max_depth").get_to(mo.volume.max_depth);
-  m.at("allocation_stride").get_to(mo.volume.allocation_stride);
-  m.at("integrate_colour").get_to(mo.volume.integrate_colour);
-  m.at("inactive_frames").get_to(mo.volume.inactive_frames);
-  m.at("memory_budget_mb").get_to(mo.volume.memory_budget_mb);
-  m.at("swap_dir").get_to(mo.volume.swap_dir);
-  m.at("raycast_scale").get_to(mo.raycast_scale);
-  m.at("raycast_max_depth").get_to(mo.raycast_max_depth);
-  m.at("icp_max_distance").get_to(mo.icp_max_distance);
-  m.at("icp_iterations").get_to(mo.icp_iterations);
-  m.at("icp_strides").get_to(mo.icp_strides);
-  m.at("raycast_depth_hint").get_to(mo.raycast_depth_hint);
-  m.at("photometric_weight").get_to(mo.photometric_weight);
-  m.at("render_views").get_to(mo.render_views);
-  m.at("write_mesh").get_to(mo.write_mesh);
-  const json& l = t.at("landmarks");
-  auto& lo = o.tracker.landmarks;
-  l.at("count").get_to(lo.count);
-  l.at("reference_count").get_to(lo.reference_count);
-  l.at("border_fraction").get_to(lo.border_fraction);
-  l.at("sampling").get_to(lo.sampling);
-  l.at("seed").get_to(lo.seed);
-  l.at("foreground_depth").get_to(lo.foreground_depth);
-  gridFromJson(t.at("grid"), o.tracker.grid);
-  robustFromJson(t.at("robust"), o.tracker.robust);
-  t.at("mask_moving").get_to(o.tracker.mask_moving);
-  const json& k = t.at("mask");
-  auto& mk = o.tracker.mask;
-  k.at("reference_gaps").get_to(mk.reference_gaps);
-  k.at("residual_sigmas").get_to(mk.residual_sigmas);
-  k.at("min_residual").get_to(mk.min_residual);
-  k.at("reference_window").get_to(mk.reference_window);
-  k.at("window_per_frame").get_to(mk.window_per_frame);
-  k.at("min_seed_area").get_to(mk.min_seed_area);
-  k.at("min_seed_fraction").get_to(mk.min_seed_fraction);
-  k.at("grow_step").get_to(mk.grow_step);
-  k.at("grow_band").get_to(mk.grow_band);
-  k.at("grow_margin").get_to(mk.grow_margin);
-  k.at("min_area").get_to(mk.min_area);
-  k.at("dilate_px").get_to(mk.dilate_px);
-  k.at("predict_dilate_px").get_to(mk.predict_dilate_px);
-  k.at("hog").get_to(mk.hog);
-  k.at("hog_depth_band").get_to(mk.hog_depth_band);
-  k.at("target_accel_sigma").get_to(mk.target_accel_sigma);
-  k.at("target_meas_sigma").get_to(mk.target_meas_sigma);
-  k.at("target_gate").get_to(mk.target_gate);
-  k.at("target_max_missed").get_to(mk.target_max_missed);
-  if (po.levels < 1 || po.levels > 6) fail("tracker.pyramid.levels must be in 1..6 (got {})", po.levels);
-  if (int(io.iterations.size()) < po.levels)
-    fail("tracker.icp.iterations needs one count per pyramid level ({} given, {} levels)", io.iterations.size(),
-         po.levels);
-  if (!mo.icp_iterations.empty() && int(mo.icp_iterations.size()) < po.levels)
-    fail("tracker.mapping.icp_iterations needs one count per pyramid level or none ({} given, {} levels)",
-         mo.icp_iterations.size(), po.levels);
-  if (o.max_frames < 0) fail("max_frames must be >= 0 (got {})", o.max_frames);
+// ---- YAML
+
+std::string shown(const std::string& s) {
+  std::string out;
+  for (unsigned char ch : s) {
+    if (ch >= 0x20 && ch < 0x7f) out += char(ch);
+    else out += fmt::format("\\x{:02x}", ch);
+  }
+  return out;
 }
 
-/// YAML scalar/sequence/map -> JSON, with scalars typed like the default they replace.
+/// YAML scalar/sequence/map -> JSON, with scalars typed like the default they replace. Duplicate keys and
+/// non-finite numbers are errors (yaml-cpp would keep the last and read .inf / .nan as numbers).
 json yamlToJson(const YAML::Node& node, const json& like, const std::string& key_path, const std::string& source) {
   try {
     if (node.IsMap()) {
       if (!like.is_object()) fail("{}: '{}' must be a value, not a map", source, key_path);
       json out = like;
+      std::set<std::string> seen;
       for (const auto& kv : node) {
+        if (!kv.first.IsScalar()) fail("{}: a key under '{}' is not a plain name", source, key_path);
         const std::string key = kv.first.as<std::string>();
         const std::string path = key_path.empty() ? key : key_path + "." + key;
-        if (!like.contains(key)) fail("{}: unknown configuration key '{}'", source, path);
+        if (!like.contains(key)) fail("{}: unknown configuration key '{}'", source, shown(path));
+        if (!seen.insert(key).second) fail("{}: key '{}' is given twice", source, path);
         out[key] = yamlToJson(kv.second, like.at(key), path, source);
       }
       return out;
     }
     if (node.IsSequence()) {
       if (!like.is_array()) fail("{}: '{}' must not be a list", source, key_path);
-      // Items are typed like the default list's first item (all lists so far hold integers).
+      // Items are typed like the default list's first item; an empty default list holds integers.
       const json item_like = like.empty() ? json(0) : like.front();
       json out = json::array();
-      for (const auto& item : node) out.push_back(yamlToJson(item, item_like, key_path + "[]", source));
+      for (const auto& item : node) {
+        if (out.size() >= 1000) fail("{}: '{}' has more than 1000 items", source, key_path);
+        out.push_back(yamlToJson(item, item_like, key_path + "[]", source));
+      }
+      if (like.size() == 3 && key_path.rfind("tracker.grid.", 0) == 0 && out.size() != 3)
+        fail("{}: {} needs 3 values (x, y, z), got {}", source, key_path, out.size());
       return out;
     }
     if (node.IsNull()) return like;
+    if (!like.is_primitive()) fail("{}: '{}' must be a map or list, not '{}'", source, key_path, shown(node.Scalar()));
     if (like.is_boolean()) return node.as<bool>();
+    if (like.is_number_unsigned()) {
+      const long long v = node.as<long long>();
+      if (v < 0) fail("{}: '{}' must be >= 0 (got {})", source, key_path, v);
+      return static_cast<std::uint64_t>(v);
+    }
     if (like.is_number_integer()) return node.as<int>();
-    if (like.is_number()) return node.as<double>();
+    if (like.is_number()) {
+      const double v = node.as<double>();
+      if (!std::isfinite(v)) fail("{}: '{}' must be a finite number (got '{}')", source, key_path, shown(node.Scalar()));
+      return v;
+    }
     if (like.is_string()) return node.as<std::string>();
-    fail("{}: '{}' must be a map or list", source, key_path);
+    fail("{}: '{}' has an unexpected value", source, key_path);
   } catch (const YAML::Exception& e) {
-    fail("{}: bad value for '{}': {}", source, key_path, e.what());
+    fail("{}: bad value for '{}': {}", source, key_path,
+         node.IsScalar() ? fmt::format("'{}' is not a {}", shown(node.Scalar()),
+                                       like.is_boolean() ? "boolean (true/false)"
+                                       : like.is_number_integer() ? "whole number in range"
+                                       : like.is_number() ? "number" : "string")
+                         : e.what());
   }
 }
 
@@ -395,6 +603,8 @@ void emitYaml(YAML::Emitter& out, const json& j) {
     out << YAML::EndSeq;
   } else if (j.is_boolean()) {
     out << j.get<bool>();
+  } else if (j.is_number_unsigned()) {
+    out << j.get<unsigned long long>();
   } else if (j.is_number_integer()) {
     out << j.get<long long>();
   } else if (j.is_number()) {
@@ -419,13 +629,55 @@ json withShortFloats(json j) {
   return j;
 }
 
+void flattenKeys(const json& j, const std::string& prefix, std::vector<std::string>& out) {
+  for (const auto& [k, v] : j.items()) {
+    const std::string path = prefix.empty() ? k : prefix + "." + k;
+    if (v.is_object()) flattenKeys(v, path, out);
+    else out.push_back(path);
+  }
+}
+
 }  // namespace
 
-nlohmann::json configToJson(const RunOptions& options) { return withShortFloats(toJson(options)); }
+void validate(const RunOptions& o) {
+  check(o.max_frames >= 0, fmt::format("max_frames must be >= 0 (got {}; 0 = all)", o.max_frames));
+  check(o.synthetic_frames >= 1 && o.synthetic_frames <= kMaxSyntheticFrames,
+        fmt::format("synthetic.frames must be in 1..{} (got {})", kMaxSyntheticFrames, o.synthetic_frames));
+  check(o.synthetic_noise == "none" || o.synthetic_noise == "kinect",
+        fmt::format("synthetic.noise must be none or kinect (got '{}')", shown(o.synthetic_noise)));
+  check(std::isfinite(o.rpe_delta) && o.rpe_delta > 0,
+        fmt::format("rpe_delta must be a positive number of seconds (got {})", o.rpe_delta));
+  check(!o.out.empty(), "out must name an output folder (got an empty string)");
+  validateTracker(o.tracker);
+  validate(o.backend);
+}
+
+nlohmann::json backendConfigToJson(const BackendOptions& options) { return toJsonVia(options); }
+
+void backendConfigFromJson(const nlohmann::json& j, BackendOptions& options) {
+  Keys k = Keys::reader(j, "backend");
+  bind(k, options);
+  validate(options);
+}
+
+nlohmann::json configToJson(const RunOptions& options) { return withShortFloats(toJsonVia(options)); }
+
+void configFromJson(const nlohmann::json& j, RunOptions& options) {
+  Keys k = Keys::reader(j);
+  bind(k, options);
+  validate(options);
+}
+
+std::vector<std::string> configKeys() {
+  std::vector<std::string> keys;
+  const RunOptions defaults;
+  flattenKeys(toJsonVia(defaults), "", keys);
+  return keys;
+}
 
 std::string configToYaml(const RunOptions& options) {
   YAML::Emitter out;
-  emitYaml(out, withShortFloats(toJson(options)));
+  emitYaml(out, withShortFloats(toJsonVia(options)));
   return std::string(out.c_str()) + "\n";
 }
 
@@ -438,10 +690,10 @@ void applyYamlConfig(const std::string& yaml_text, const std::string& source_nam
   }
   if (root.IsNull()) return;  // an empty file changes nothing
   if (!root.IsMap()) fail("{}: the configuration must be a YAML map", source_name);
-  const json merged = yamlToJson(root, toJson(options), "", source_name);
+  const json merged = yamlToJson(root, toJsonVia(options), "", source_name);
   try {
-    fromJson(merged, options);
-  } catch (const nlohmann::json::exception& e) {
+    configFromJson(merged, options);
+  } catch (const Error& e) {
     fail("{}: {}", source_name, e.what());
   }
 }

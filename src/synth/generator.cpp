@@ -62,8 +62,10 @@ Generator::Generator(const SynthOptions& options) : options_(options), sensor_(s
     fail("synth: unknown trajectory '{}' (choose {})", options.trajectory, joined(trajectoryNames()));
   if (!contains(noiseNames(), options.noise))
     fail("synth: unknown noise model '{}' (choose {})", options.noise, joined(noiseNames()));
-  if (options.frames < 1) fail("synth: --frames must be at least 1, got {}", options.frames);
-  if (!(options.fps > 0) || !std::isfinite(options.fps)) fail("synth: --fps must be positive, got {}", options.fps);
+  if (options.frames < 1 || options.frames > kMaxFrames)
+    fail("synth: --frames must be in 1..{}, got {}", kMaxFrames, options.frames);
+  if (!(options.fps > 0) || !std::isfinite(options.fps) || options.fps > 1e6)
+    fail("synth: --fps must be positive and at most 1e6, got {}", options.fps);
 
   std::vector<double> stamps(static_cast<std::size_t>(options.frames));
   for (int k = 0; k < options.frames; ++k)

@@ -32,6 +32,16 @@ void writeSequence(const SynthOptions& options, const std::string& out_dir) {
   }
 
   const int n = generator.frames();
+  // Refuse up front what cannot fit: a frame's two PNGs take at least ~200 KB (measured 0.4-0.9 MB for the
+  // built-in scenes), so a sequence needing more than the free space would only fill the disk.
+  {
+    std::error_code ec;
+    const fs::space_info space = fs::space(root, ec);
+    const std::uintmax_t needed = std::uintmax_t(n) * (200u << 10);
+    if (!ec && space.available < needed)
+      fail("synth: {} frames need at least {} MiB, but {} has {} MiB free", n, needed >> 20, out_dir,
+           space.available >> 20);
+  }
   const std::string what = fmt::format("rgbdslam synth: scene {}, trajectory {}, {} frames, seed {}, noise {}, fps {}",
                                        options.scene, options.trajectory, n, options.seed, options.noise, options.fps);
   // Frames are independent: render and encode them in parallel (each render is itself parallel over rows).

@@ -73,6 +73,15 @@ struct SensorConfig {
 SensorConfig sensorPreset(std::string_view name);
 std::vector<std::string> sensorPresetNames();
 
+/// Smallest and largest image side the pipeline accepts: below 32 pixels the coarsest pyramid level, the
+/// filters' windows and the feature detectors have nothing to work on (OpenCV asserts instead of failing).
+inline constexpr int kMinImageSide = 32;
+inline constexpr int kMaxCameraSide = 16384;
+/// Throws Error naming `source` (e.g. "camera file 'x/camera.yaml'") for a camera or depth encoding no sensor
+/// has: non-finite numbers, a size outside [kMinImageSide, kMaxCameraSide], fx or fy not in (0, 1e6], a
+/// principal point off the image by more than its size, a depth scale not in (0, 1e6].
+void validateSensor(const SensorConfig& sensor, const std::string& source);
+
 /// Precomputed per-pixel lookup from the ideal (undistorted) image to the raw image.
 struct UndistortMap {
   int width = 0, height = 0;

@@ -1,5 +1,6 @@
 #pragma once
 // Image files <-> rgbdslam images, through OpenCV's codecs. Every failure is an Error naming the file.
+#include <cstdint>
 #include <string>
 #include <string_view>
 
@@ -8,6 +9,11 @@
 #include "rgbdslam/io/file_io.h"
 
 namespace rgbdslam {
+
+/// Bounds of what the readers accept (a bigger header or file is an Error before anything is allocated).
+inline constexpr std::uint32_t kMaxImageSide = 16384;
+inline constexpr std::uint64_t kMaxImagePixels = std::uint64_t(64) << 20;  ///< 64 Mpixel
+inline constexpr std::uint64_t kMaxImageFileBytes = std::uint64_t(512) << 20;
 
 /// Reads a 16-bit single-channel PNG and converts to metres (invalid raw values -> 0).
 /// Errors: missing file, undecodable/truncated file, not 16-bit, not single-channel.

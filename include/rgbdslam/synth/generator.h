@@ -15,6 +15,10 @@
 
 namespace rgbdslam::synth {
 
+/// Most frames a sequence may have (a million: over 9 hours at 30 fps); more is refused before anything is
+/// allocated or written.
+inline constexpr int kMaxFrames = 1'000'000;
+
 struct SynthOptions {
   std::string scene = "room";           ///< room | poster | corridor | room-mover
   std::string trajectory = "handheld";  ///< handheld | fast-rotation | loop

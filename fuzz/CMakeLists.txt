@@ -1,0 +1,30 @@
+# Fuzz targets (issue 15), one per parser.
+#  - RGBDSLAM_FUZZ=ON (preset `fuzz`: clang-16, the whole tree with -fsanitize=fuzzer-no-link,address,undefined):
+#    libFuzzer binaries; scripts/fuzz.sh [seconds] runs each in turn.
+#  - otherwise (the test suite, GCC): the same targets linked with replay_main.cpp, and one ctest per target
+#    that feeds it its seed corpus (fuzz/corpus/<target>) once -- seconds, also under the asan preset.
+set(RGBDSLAM_FUZZ_TARGETS list camera_yaml trajectory image ply config g2o)
+set(fuzz_deps_list rgbdslam::io)
+set(fuzz_deps_camera_yaml rgbdslam::io)
+set(fuzz_deps_trajectory rgbdslam::io)
+set(fuzz_deps_image rgbdslam::io)
+set(fuzz_deps_ply rgbdslam::io)
+set(fuzz_deps_config rgbdslam::pipeline)
+set(fuzz_deps_g2o rgbdslam::backend)
+foreach(t ${RGBDSLAM_FUZZ_TARGETS})
+  if(RGBDSLAM_FUZZ)
+    add_executable(fuzz_${t} fuzz_${t}.cpp)
+    target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
+  else()
+    add_executable(fuzz_${t} fuzz_${t}.cpp replay_main.cpp)
+  endif()
+  target_link_libraries(fuzz_${t} PRIVATE ${fuzz_deps_${t}})
+  if(RGBDSLAM_BUILD_TESTS)
+    if(RGBDSLAM_FUZZ)
+      add_test(NAME fuzz_${t}_corpus COMMAND fuzz_${t} -runs=0 -rss_limit_mb=2048 ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t})
+    else()
+      add_test(NAME fuzz_${t}_corpus COMMAND fuzz_${t} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t})
+    endif()
+    set_tests_properties(fuzz_${t}_corpus PROPERTIES TIMEOUT 60)
+  endif()
+endforeach()
