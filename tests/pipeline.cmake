@@ -8,6 +8,6 @@ rgbdslam_add_test(test_pipeline_synthetic
   SOURCES test_pipeline_synthetic.cpp
   DEPS rgbdslam::pipeline)
 rgbdslam_add_test(test_config
-  SOURCES test_config.cpp
+  SOURCES test_config.cpp test_cli_hardening.cpp
   DEPS rgbdslam::pipeline yaml-cpp)
 target_compile_definitions(test_config PRIVATE RGBDSLAM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

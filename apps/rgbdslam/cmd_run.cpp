@@ -1,7 +1,10 @@
 // `rgbdslam run`: track a sequence and write trajectory.txt, run.json and plots.
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -9,10 +12,18 @@
 #include "commands.h"
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/io/file_io.h"
+#include "rgbdslam/io/output_folder.h"
 #include "rgbdslam/pipeline/config.h"
 
 namespace rgbdslam::app {
 namespace {
+
+/// Files `rgbdslam run` may write into its output folder (view_* = view_0.png, ...); a new run removes them,
+/// and whatever the previous run.json lists under "outputs", before it starts.
+const std::vector<std::string> kRunOutputNames = {
+    "trajectory.txt", "odometry_trajectory.txt", "groundtruth.txt", "run.json",   "mesh.ply",
+    "odometry_mesh.ply", "cloud.ply",           "graph.g2o",       "targets.txt", "trajectory.svg",
+    "errors.svg",     "view_*"};
 
 struct RunFlags {
   std::string config_file, dataset, out, tracker, camera, noise;
@@ -53,6 +64,11 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
     return;
   }
   if (options.quiet) spdlog::set_level(spdlog::level::warn);
+  // The output folder is proved writable before any frame is read, and the previous run's files go first, so
+  // that a failed run cannot leave an earlier run's mesh, views or trajectory looking like its own.
+  OutputFolder out(options.out);
+  for (const auto& removed : out.removePreviousRun(kRunOutputNames))
+    spdlog::debug("removed the previous run's {}", removed);
   const RunSummary summary = runOdometry(options);
   std::cout << "frames " << summary.frames << ", tracking failures " << summary.tracking_failures
             << ", skipped " << summary.skipped << ", median " << fmt::format("{:.2f}", summary.median_ms_per_frame)
@@ -64,7 +80,24 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
   else if (summary.ate_rmse)
     std::cout << " (no RPE: the sequence is shorter than the RPE interval, see run.json)";
   if (summary.ate_rmse) std::cout << "\n";
-  std::cout << "outputs in " << options.out << " (trajectory.txt, run.json)\n";
+  // Only what this run wrote and what is there (run.json "outputs").
+  std::vector<std::string> names;
+  std::function<void(const nlohmann::json&)> collect = [&](const nlohmann::json& j) {
+    if (j.is_string()) {
+      std::error_code ec;
+      const std::filesystem::path p(j.get<std::string>());
+      if (std::filesystem::is_regular_file(p, ec) &&
+          std::find(names.begin(), names.end(), p.filename().string()) == names.end())
+        names.push_back(p.filename().string());
+    } else if (j.is_array() || j.is_object()) {
+      for (const auto& v : j) collect(v);
+    }
+  };
+  if (summary.report.contains("outputs")) collect(summary.report.at("outputs"));
+  if (std::filesystem::is_regular_file(out.file("run.json"))) names.push_back("run.json");
+  std::string list;
+  for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
+  std::cout << "outputs in " << options.out << " (" << (list.empty() ? "none" : list) << ")\n";
 }
 
 }  // namespace
