@@ -146,7 +146,8 @@ TumDataset::TumDataset(const std::string& folder, const DatasetOptions& options)
   std::error_code ec;
   if (!fs::is_directory(folder, ec)) {
     const std::string problem = pathProblem(folder);
-    fail("dataset folder '{}' {}", folder, problem.empty() ? "is a file, not a folder" : problem);
+    fail("dataset folder '{}' {}", folder,
+         problem.empty() ? "is a file, not a folder" : problem == "is missing" ? "does not exist" : problem);
   }
   const fs::path dir(folder);
   const std::string rgb_list = (dir / "rgb.txt").string(), depth_list = (dir / "depth.txt").string();
