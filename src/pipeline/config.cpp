@@ -242,6 +242,10 @@ void bind(Keys& k, RecoveryOptions& o) {
   k("max_refinement_translation", o.max_refinement_translation);
   k("max_refinement_rotation_deg", o.max_refinement_rotation_deg);
   k("max_failures_before_rekey", o.max_failures_before_rekey);
+  k("doubt_inlier_fraction", o.doubt_inlier_fraction);
+  k("doubt_window", o.doubt_window);
+  k("doubt_rotation_deg", o.doubt_rotation_deg);
+  k("doubt_translation", o.doubt_translation);
 }
 
 void bind(Keys& k, KalmanOptions& o) {
@@ -355,6 +359,8 @@ void bind(Keys& k, RunOptions& o) {
   k("quiet", o.quiet);
   k("undistort", o.undistort);
   k("rpe_delta", o.rpe_delta);
+  k("realtime", o.realtime);
+  k("realtime_slack", o.realtime_slack);
   k.section("synthetic", [&](Keys& s) {
     s("frames", o.synthetic_frames);
     s("noise", o.synthetic_noise);
@@ -648,6 +654,8 @@ void validate(const RunOptions& o) {
   check(std::isfinite(o.rpe_delta) && o.rpe_delta > 0,
         fmt::format("rpe_delta must be a positive number of seconds (got {})", o.rpe_delta));
   check(!o.out.empty(), "out must name an output folder (got an empty string)");
+  check(std::isfinite(o.realtime_slack) && o.realtime_slack >= 0,
+        fmt::format("realtime_slack must be finite and >= 0 (got {})", o.realtime_slack));
   validateTracker(o.tracker);
   validate(o.backend);
 }
