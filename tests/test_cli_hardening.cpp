@@ -117,4 +117,29 @@ TEST_F(Cli, ReusedOutKeepsOnlyThisRunsFiles) {
     EXPECT_FALSE(fs::exists(out / name)) << name;
 }
 
+TEST_F(Cli, SigtermWritesTheTrajectorySoFarAndRunJsonSaysInterrupted) {
+  const fs::path out = dir / "sig";
+  // Far more frames than 5 s can track: SIGTERM arrives mid-run (timeout sends it).
+  const std::string cmd = "timeout -s TERM 5 " + binary.string() +
+                          " run --quiet --no-backend --tracker icp-p2l-projective --synthetic-frames 100000 --out " +
+                          out.string() + " > " + (dir / "sig.log").string() + " 2>&1";
+  const int status = std::system(cmd.c_str());
+  std::ifstream log(dir / "sig.log");
+  const std::string text((std::istreambuf_iterator<char>(log)), {});
+  EXPECT_EQ(WEXITSTATUS(status), 128 + 15) << text;  // 143: ended by SIGTERM, after writing
+  std::ifstream j(out / "run.json");
+  ASSERT_TRUE(j.good()) << text;
+  const std::string report((std::istreambuf_iterator<char>(j)), {});
+  EXPECT_NE(report.find("\"status\": \"interrupted\""), std::string::npos);
+  EXPECT_NE(report.find("SIGTERM"), std::string::npos);
+  std::ifstream t(out / "trajectory.txt");
+  ASSERT_TRUE(t.good()) << text;
+  int poses = 0;
+  for (std::string line; std::getline(t, line);) poses += !line.empty() && line[0] != '#';
+  EXPECT_GT(poses, 0);
+  EXPECT_LT(poses, 100000);
+  for (const auto& e : fs::directory_iterator(out))  // no half-written file under any name
+    EXPECT_NE(e.path().extension(), ".tmp") << e.path();
+}
+
 }  // namespace

@@ -2,6 +2,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -11,6 +12,7 @@
 
 #include "commands.h"
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/core/interrupt.h"
 #include "rgbdslam/io/file_io.h"
 #include "rgbdslam/io/output_folder.h"
 #include "rgbdslam/pipeline/config.h"
@@ -99,6 +101,11 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
   std::string list;
   for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
   std::cout << "outputs in " << options.out << " (" << (list.empty() ? "none" : list) << ")\n";
+  if (interruptRequested()) {  // partial results written; exit like a process ended by that signal
+    std::cout << "interrupted by " << interruptSignalName() << " after " << summary.frames << " frames\n";
+    std::cout.flush();
+    std::exit(128 + interruptSignal());
+  }
 }
 
 }  // namespace

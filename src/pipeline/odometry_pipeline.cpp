@@ -32,6 +32,7 @@
 #include "rgbdslam/synth/generator.h"
 #include "rgbdslam/synth/synthetic_source.h"
 #include "map_outputs.h"
+#include "rgbdslam/core/interrupt.h"
 
 namespace fs = std::filesystem;
 
@@ -176,9 +177,13 @@ RunSummary runOdometry(const RunOptions& options) {
   Timer wall, progress_timer;
   std::optional<double> first_stamp;  ///< real-time mode: the sequence clock starts at the first frame
   std::string error;
+  // issue 15: SIGINT / SIGTERM end the loop after the frame in hand; the outputs below are still written.
+  clearInterrupt();
+  const InterruptGuard interrupt_guard;
   try {
     FrameReader reader(dataset, n, options.realtime ? 2 : 4);
     while (std::optional<FrameReader::Item> item = reader.next()) {
+      if (interruptRequested()) break;  // issue 15
       if (item->fatal) fail("{}", item->error);
       if (!item->frame) {
         if (!options.skip_bad_frames) fail("{}", item->error);
@@ -258,7 +263,8 @@ RunSummary runOdometry(const RunOptions& options) {
   }
   if (error.empty() && dataset.groundTruth() && summary.trajectory.size() >= 3)
     evaluateRun(*dataset.groundTruth(), summary, options, report);
-  report["status"] = error.empty() ? "completed" : "failed";
+  report["status"] = !error.empty() ? "failed" : interruptRequested() ? "interrupted" : "completed";
+  if (interruptRequested()) report["interrupted_by"] = interruptSignalName();  // issue 15
   if (!error.empty()) report["error"] = error;
   writeFileAtomic((fs::path(options.out) / "run.json").string(), report.dump(2) + "\n");
   if (!error.empty()) fail("{} (the {} poses before it are in {})", error, summary.frames, trajectory_path);
