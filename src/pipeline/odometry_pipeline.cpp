@@ -224,13 +224,23 @@ RunSummary runOdometry(const RunOptions& options) {
   summary.tracking_failures = reporter.trackingFailures();
   if (!summary.trajectory.empty()) writeTumTrajectory(trajectory_path, summary.trajectory, header);
   report["outputs"] = {{"trajectory", trajectory_path}};
-  if (result.backend && error.empty()) {
+  // issue 15: the trajectory (primary) is on disk; a secondary output failing (disk full) is recorded and the
+  // run fails, but run.json is still written below.
+  auto secondary = [&](const char* what, auto&& write) {
+    try {
+      write();
+    } catch (const Error& e) {
+      report["output_errors"].push_back(fmt::format("{}: {}", what, e.what()));
+      if (error.empty()) error = fmt::format("writing the {} failed: {}", what, e.what());
+    }
+  };
+  if (result.backend && error.empty()) secondary("back-end outputs", [&] {
     SlamBackendRunner::writeOutputs(*result.backend, result.odometry, options.tracker.mapping.write_mesh, options.out,
                                     dataset.groundTruth(), options.rpe_delta, report);
     if (result.trajectory.size() != result.odometry.size())
       report["backend"]["warning"] = "the back-end's trajectory has a different length; trajectory.txt holds the odometry";
     report["outputs"]["backend"] = report["backend"]["outputs"];
-  }
+  });
   reporter.write(report, summary.frames, loop_s);
   summary.median_ms_per_frame = report["timing"]["median_ms_per_frame"].get<double>();
   if (synth::isSyntheticSpec(options.dataset) && !options.synthetic_write && dataset.groundTruth()) {
@@ -239,8 +249,9 @@ RunSummary runOdometry(const RunOptions& options) {
     writeTumTrajectory(groundtruth_path, *dataset.groundTruth(), "ground truth of " + folder);
     report["outputs"]["groundtruth"] = groundtruth_path;
   }
-  if (mapper && error.empty())
+  if (mapper && error.empty()) secondary("map outputs", [&] {
     writeMapOutputs(*mapper, options.tracker.mapping, summary.trajectory, sensor.camera, options.out, report);
+  });
   // Whole process (images, tracker, map, back-end, outputs); the map's own RAM is in report["map"].
   report["memory"] = {{"peak_rss_mb", peakRssMb()},
                       {"peak_rss_mb_frames", peak_rss_frames_mb},
