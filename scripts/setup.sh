@@ -10,6 +10,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev libhwy-dev
   nodejs chromium
   python3-dev python3-pybind11 pybind11-dev python3-numpy python3-pytest
+  clang-16 libclang-rt-16-dev
 )
 # npm: Debian's package, unless a nodejs that bundles npm (NodeSource's, which conflicts with Debian's npm) is there.
 command -v npm >/dev/null 2>&1 || PACKAGES+=(npm)

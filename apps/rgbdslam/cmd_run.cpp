@@ -1,8 +1,11 @@
 // `rgbdslam run`: track a sequence and write trajectory.txt, run.json and plots.
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -11,9 +14,20 @@
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/pipeline/odometry_pipeline.h"
 #include "rgbdslam/report/report.h"
+#include "rgbdslam/core/interrupt.h"
+#include "rgbdslam/io/file_io.h"
+#include "rgbdslam/io/output_folder.h"
+#include "rgbdslam/pipeline/config.h"
 
 namespace rgbdslam::app {
 namespace {
+
+/// Files `rgbdslam run` may write into its output folder (view_* = view_0.png, ...); a new run removes them,
+/// and whatever the previous run.json lists under "outputs", before it starts.
+const std::vector<std::string> kRunOutputNames = {
+    "trajectory.txt", "odometry_trajectory.txt", "groundtruth.txt", "run.json",   "mesh.ply",
+    "odometry_mesh.ply", "cloud.ply",           "graph.g2o",       "targets.txt", "trajectory.svg",
+    "errors.svg",     "report.html", "view_*"};
 
 struct RunFlags {
   std::string config_file, dataset, out, tracker, camera, noise;
@@ -25,17 +39,10 @@ struct RunFlags {
   bool no_report = false;
 };
 
-std::string readFile(const std::string& path) {
-  std::ifstream f(path);
-  if (!f) fail("configuration file {} not found or unreadable", path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
 
 void execute(CLI::App& cmd, const RunFlags& flags) {
   RunOptions options;
-  if (!flags.config_file.empty()) applyYamlConfig(readFile(flags.config_file), flags.config_file, options);
+  if (!flags.config_file.empty()) applyYamlConfig(readTextFile(flags.config_file, "configuration file"), flags.config_file, options);
   // Flags given on the command line override the file.
   if (cmd.count("--dataset")) options.dataset = flags.dataset;
   if (cmd.count("--out")) options.out = flags.out;
@@ -56,11 +63,18 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
   if (flags.sync) options.backend.sync = true;
   if (flags.mask_moving) options.tracker.mask_moving = true;
   if (flags.realtime) options.realtime = true;
+  // The flags are checked exactly like the file's keys (range, finiteness), before anything runs.
+  validate(options);
   if (flags.print_config) {
     std::cout << configToYaml(options);
     return;
   }
   if (options.quiet) spdlog::set_level(spdlog::level::warn);
+  // The output folder is proved writable before any frame is read, and the previous run's files go first, so
+  // that a failed run cannot leave an earlier run's mesh, views or trajectory looking like its own.
+  OutputFolder out(options.out);
+  for (const auto& removed : out.removePreviousRun(kRunOutputNames))
+    spdlog::debug("removed the previous run's {}", removed);
   const RunSummary summary = runOdometry(options);
   std::cout << "frames " << summary.frames << ", tracking failures " << summary.tracking_failures
             << ", skipped " << summary.skipped << ", median " << fmt::format("{:.2f}", summary.median_ms_per_frame)
@@ -85,7 +99,30 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
       spdlog::warn("report.html skipped: {}", e.what());
     }
   }
-  std::cout << "outputs in " << options.out << " (trajectory.txt, run.json" << report_note << ")\n";
+  // Only what this run wrote and what is there (run.json "outputs").
+  std::vector<std::string> names;
+  std::function<void(const nlohmann::json&)> collect = [&](const nlohmann::json& j) {
+    if (j.is_string()) {
+      std::error_code ec;
+      const std::filesystem::path p(j.get<std::string>());
+      if (std::filesystem::is_regular_file(p, ec) &&
+          std::find(names.begin(), names.end(), p.filename().string()) == names.end())
+        names.push_back(p.filename().string());
+    } else if (j.is_array() || j.is_object()) {
+      for (const auto& v : j) collect(v);
+    }
+  };
+  if (summary.report.contains("outputs")) collect(summary.report.at("outputs"));
+  if (std::filesystem::is_regular_file(out.file("run.json"))) names.push_back("run.json");
+  if (!report_note.empty()) names.push_back("report.html");
+  std::string list;
+  for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
+  std::cout << "outputs in " << options.out << " (" << (list.empty() ? "none" : list) << ")\n";
+  if (interruptRequested()) {  // partial results written; exit like a process ended by that signal
+    std::cout << "interrupted by " << interruptSignalName() << " after " << summary.frames << " frames\n";
+    std::cout.flush();
+    std::exit(128 + interruptSignal());
+  }
 }
 
 }  // namespace
