@@ -350,6 +350,17 @@ void bind(Keys& k, BackendOptions& o) {
   k("cloud_max_depth", o.cloud.max_depth);
   const auto [model_to, model_from] = enumKey<SubmapModelKind>(&toString, &parseSubmapModelKind);
   k.convert("submap_model", o.submap_model, model_to, model_from);
+  // Loop verification by view consistency, the optimisation gate and the fused map (issue 17, docs/backend.md).
+  k("loop_check_views", o.loop_check_views);
+  k("loop_min_overlap", o.loop_min_overlap);
+  k("loop_min_consistent", o.loop_min_consistent);
+  k("loop_max_free_space", o.loop_max_free_space);
+  k("loop_min_ncc", o.loop_min_ncc);
+  k("loop_covariance_scale", o.loop_covariance_scale);
+  k("loop_min_innovation_chi2", o.loop_min_innovation_chi2);
+  k("consistency_gate", o.gate.enabled);
+  k("gate_sequential_chi2_max", o.gate.sequential_chi2_max);
+  k("fuse_submaps", o.fuse_submaps);
 }
 
 void bind(Keys& k, RunOptions& o) {
