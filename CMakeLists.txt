@@ -39,6 +39,9 @@ endif()
 
 add_subdirectory(src)
 add_subdirectory(apps)
+if(RGBDSLAM_HAVE_ROSCPP)
+  add_subdirectory(ros)  # rgbdslam_node (cmake/Robot.cmake)
+endif()
 
 if(RGBDSLAM_BUILD_TESTS)
   enable_testing()

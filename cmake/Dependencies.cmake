@@ -9,3 +9,4 @@ find_package(fmt REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(Ceres REQUIRED)
+include(${CMAKE_CURRENT_LIST_DIR}/Robot.cmake)  # optional: ROS bags and node, libfreenect, OpenNI2

@@ -18,6 +18,6 @@ function(rgbdslam_add_test name)
 endfunction()
 
 rgbdslam_add_test(test_core SOURCES test_se3.cpp test_camera.cpp DEPS rgbdslam::core)
-foreach(area io eval synth preprocess search registration mapping odometry backend pipeline)
+foreach(area io eval synth preprocess search registration mapping odometry backend pipeline ros)
   include(${CMAKE_CURRENT_SOURCE_DIR}/${area}.cmake)
 endforeach()

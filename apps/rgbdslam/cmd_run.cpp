@@ -14,7 +14,7 @@ namespace rgbdslam::app {
 namespace {
 
 struct RunFlags {
-  std::string config_file, dataset, out, tracker, camera, noise;
+  std::string config_file, dataset, out, tracker, camera, noise, rgb_topic, depth_topic, groundtruth;
   int max_frames = 0, synthetic_frames = 0;
   bool skip_bad_frames = false, quiet = false, no_undistort = false, print_config = false, list_trackers = false;
   bool no_backend = false, sync = false;
@@ -38,6 +38,9 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
   if (cmd.count("--out")) options.out = flags.out;
   if (cmd.count("--tracker")) options.tracker.name = flags.tracker;
   if (cmd.count("--camera")) options.camera = flags.camera;
+  if (cmd.count("--rgb-topic")) options.rgb_topic = flags.rgb_topic;
+  if (cmd.count("--depth-topic")) options.depth_topic = flags.depth_topic;
+  if (cmd.count("--groundtruth")) options.groundtruth = flags.groundtruth;
   if (cmd.count("--max-frames")) options.max_frames = flags.max_frames;
   if (cmd.count("--synthetic-frames")) options.synthetic_frames = flags.synthetic_frames;
   if (cmd.count("--synthetic-noise")) options.synthetic_noise = flags.noise;
@@ -77,7 +80,13 @@ void registerRunCommand(CLI::App& root) {
   auto flags = std::make_shared<RunFlags>();
   CLI::App* cmd = root.add_subcommand("run", "Track an RGB-D sequence; writes trajectory.txt, run.json and plots");
   cmd->add_option("--dataset", flags->dataset,
-                  "TUM-layout folder, or synthetic[:scene[:trajectory]] (default: synthetic = room, handheld)");
+                  "TUM-layout folder, synthetic[:scene[:trajectory]] (default: synthetic = room, handheld), FILE.bag "
+                  "(ROS 1, TUM layout), freenect://N (Kinect v1) or openni2://[URI] (OpenNI2 device or .oni)");
+  cmd->add_option("--rgb-topic", flags->rgb_topic, "Colour topic of a bag (default /camera/rgb/image_color)");
+  cmd->add_option("--depth-topic", flags->depth_topic,
+                  "Depth topic of a bag, 32FC1 metres or 16UC1 millimetres (default /camera/depth/image)");
+  cmd->add_option("--groundtruth", flags->groundtruth,
+                  "TUM trajectory for ATE/RPE in run.json (replaces the folder's groundtruth.txt; bags have none)");
   cmd->add_option("--out", flags->out, "Output folder (default: out)");
   cmd->add_option("--config", flags->config_file, "YAML configuration (see --print-config); flags override it");
   cmd->add_option("--tracker", flags->tracker, "Tracker name (default: tsdf)");

@@ -8,6 +8,7 @@ void registerRunCommand(CLI::App& root);
 void registerEvalCommand(CLI::App& root);
 void registerSynthCommand(CLI::App& root);
 void registerBenchCommand(CLI::App& root);
+void registerConvertCommand(CLI::App& root);  ///< `convert`: folder <-> bag, fakenect dumps
 void registerBenchGridCommand(CLI::App& bench);  ///< `bench grid`, called from registerBenchCommand
 
 }  // namespace rgbdslam::app

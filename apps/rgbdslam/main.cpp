@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   rgbdslam::app::registerEvalCommand(app);
   rgbdslam::app::registerSynthCommand(app);
   rgbdslam::app::registerBenchCommand(app);
+  rgbdslam::app::registerConvertCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -24,3 +24,26 @@ DepthImage quantiseDepth(const DepthImage& depth, const DepthEncoding& encoding)
 }
 
 }  // namespace rgbdslam
+
+namespace rgbdslam {
+
+std::optional<RgbdFrame> FrameSource::next() {
+  if (next_index_ >= size()) return std::nullopt;
+  const std::size_t i = next_index_++;  // advance first: after a throw the next call moves on
+  return load(i);
+}
+
+std::optional<std::size_t> FrameSource::knownSize() const {
+  if (!randomAccess()) return std::nullopt;
+  return size();
+}
+
+std::size_t FrameSource::size() const {
+  fail("{}: a streaming source (live sensor) has no frame count; read it with next()", name());
+}
+
+RgbdFrame FrameSource::load(std::size_t i) const {
+  fail("{}: a streaming source (live sensor) has no random access (frame {} asked); read it with next()", name(), i);
+}
+
+}  // namespace rgbdslam

@@ -14,7 +14,11 @@ namespace rgbdslam {
 /// Everything `rgbdslam run` can be told, with defaults. YAML keys mirror the field names (see
 /// docs/configuration.md and `rgbdslam run --print-config`).
 struct RunOptions {
-  std::string dataset = "synthetic";  ///< a TUM-layout folder, or "synthetic[:scene[:trajectory]]"
+  std::string dataset = "synthetic";  ///< a TUM-layout folder, "synthetic[:scene[:trajectory]]", FILE.bag,
+                                       ///< freenect://N or openni2://[URI] (pipeline/source_factory.h)
+  std::string rgb_topic = "/camera/rgb/image_color";  ///< colour topic of a bag (rgb8 / bgr8)
+  std::string depth_topic = "/camera/depth/image";    ///< depth topic of a bag (32FC1 metres or 16UC1 mm)
+  std::string groundtruth;             ///< TUM trajectory for ATE/RPE, overriding the source's own (bags have none)
   std::string out = "out";             ///< output folder (created)
   std::string camera;                  ///< preset or camera.yaml overriding the dataset's camera
   int max_frames = 0;                  ///< 0 = all
