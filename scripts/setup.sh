@@ -8,6 +8,12 @@ PACKAGES=(
   libeigen3-dev libceres-dev libopencv-dev libtbb-dev libnanoflann-dev
   libyaml-cpp-dev libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  # Robot side (issue 14; optional in the build, cmake/Robot.cmake): ROS 1 bags and rgbdslam_node, roscore /
+  # roslaunch / rosbag for scripts/ros_demo.sh, python3-rosbag for the independent bag writer in the tests,
+  # libfreenect (+ fakenect) and OpenNI2 for live sensors.
+  ros-core librosbag-dev libroscpp-dev libmessage-filters-dev libtf2-ros-dev libsensor-msgs-dev libnav-msgs-dev
+  libstd-srvs-dev python3-rosbag python3-sensor-msgs python3-pil python3-numpy python3-yaml
+  libfreenect-dev libfreenect-bin libopenni2-dev iproute2
 )
 
 missing=()
@@ -24,5 +30,7 @@ SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 echo "setup: installing ${missing[*]}"
 export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+# env: sudo drops DEBIAN_FRONTEND; the lock timeout waits for another apt run instead of failing.
+$SUDO env DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=600 update -qq
+$SUDO env DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=600 install -y -qq --no-install-recommends \
+  "${missing[@]}"

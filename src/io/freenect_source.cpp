@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <vector>
 
 #include "rgbdslam/core/error.h"
@@ -30,6 +31,16 @@ class FreenectFrameSource final : public FrameSource {
     const long index = number.empty() ? 0 : std::strtol(number.c_str(), &end, 10);
     if (!number.empty() && (*end != '\0' || index < 0)) fail("{}: expected freenect://N with a device number N >= 0", spec);
     replay_ = std::getenv("FAKENECT_PATH") != nullptr;
+    if (replay_) {
+      // fakenect 0.5 knows only the 11-bit mode and hands the recorded bytes through unchanged: a dump written by
+      // `rgbdslam convert --to-fakenect` (marked by rgbdslam_dump.txt) holds registered millimetres, one recorded
+      // by fakenect-record from a Kinect holds 11-bit disparity (converted below, not registered to colour).
+      const std::string marker = std::string(std::getenv("FAKENECT_PATH")) + "/rgbdslam_dump.txt";
+      replay_disparity_ = !std::ifstream(marker).good();
+      if (replay_disparity_)
+        spdlog::warn("{}: {} has no rgbdslam_dump.txt: reading 11-bit disparity, depth not registered to colour",
+                     spec, std::getenv("FAKENECT_PATH"));
+    }
     if (freenect_init(&ctx_, nullptr) < 0 || !ctx_) fail("{}: no device found (libfreenect cannot initialise USB)", spec);
     freenect_set_log_level(ctx_, FREENECT_LOG_ERROR);
     freenect_select_subdevices(ctx_, FREENECT_DEVICE_CAMERA);
@@ -50,7 +61,8 @@ class FreenectFrameSource final : public FrameSource {
     freenect_set_user(dev_, this);
     depth_buffer_.resize(640 * 480);
     video_buffer_.resize(640 * 480 * 3);
-    const freenect_frame_mode depth_mode = freenect_find_depth_mode(FREENECT_RESOLUTION_MEDIUM, FREENECT_DEPTH_REGISTERED);
+    const freenect_frame_mode depth_mode = freenect_find_depth_mode(
+        FREENECT_RESOLUTION_MEDIUM, replay_ ? FREENECT_DEPTH_11BIT : FREENECT_DEPTH_REGISTERED);
     const freenect_frame_mode video_mode = freenect_find_video_mode(FREENECT_RESOLUTION_MEDIUM, FREENECT_VIDEO_RGB);
     if (freenect_set_depth_mode(dev_, depth_mode) < 0 || freenect_set_video_mode(dev_, video_mode) < 0) {
       close();
@@ -126,8 +138,12 @@ class FreenectFrameSource final : public FrameSource {
     frame.timestamp = hostSeconds();
     frame.depth = DepthImage(640, 480);
     for (std::size_t i = 0; i < depth_buffer_.size(); ++i) {
-      const std::uint16_t mm = depth_buffer_[i];
-      frame.depth.data()[i] = mm == FREENECT_DEPTH_MM_NO_VALUE || mm > FREENECT_DEPTH_MM_MAX_VALUE ? 0.0f : mm * 0.001f;
+      const std::uint16_t raw = depth_buffer_[i];
+      if (replay_disparity_)  // Kinect v1 disparity -> metres (the OpenKinect calibration fit); 2047 = none
+        frame.depth.data()[i] = raw >= 2047 ? 0.0f : static_cast<float>(1.0 / (raw * -0.0030711016 + 3.3309495161));
+      else
+        frame.depth.data()[i] = raw == FREENECT_DEPTH_MM_NO_VALUE || raw > FREENECT_DEPTH_MM_MAX_VALUE ? 0.0f : raw * 0.001f;
+      if (!(frame.depth.data()[i] > 0.0f && frame.depth.data()[i] < 10.0f)) frame.depth.data()[i] = 0.0f;
     }
     frame.colour = ColourImage(640, 480);
     std::memcpy(static_cast<void*>(frame.colour.data()), video_buffer_.data(), video_buffer_.size());
@@ -155,7 +171,7 @@ class FreenectFrameSource final : public FrameSource {
 
   std::string spec_;
   LiveOptions options_;
-  bool replay_ = false, ended_ = false;
+  bool replay_ = false, replay_disparity_ = false, ended_ = false;
   freenect_context* ctx_ = nullptr;
   freenect_device* dev_ = nullptr;
   std::vector<std::uint16_t> depth_buffer_;

@@ -99,6 +99,11 @@ std::size_t writeFakenectDump(FrameSource& source, const std::string& dir, std::
   }
   index.close();
   if (!index) fail("fakenect dump {}: cannot write {}", dir, index_path);
+  // Tells the freenect source that depth is registered millimetres (fakenect-record dumps hold 11-bit disparity).
+  std::ofstream marker(fs::path(dir) / "rgbdslam_dump.txt");
+  marker << "written by rgbdslam convert --to-fakenect from " << source.name()
+         << "\ndepth: registered, millimetres, 16-bit little-endian\ncolour: RGB\n";
+  if (!marker) fail("fakenect dump {}: cannot write rgbdslam_dump.txt", dir);
   if (n == 0) fail("fakenect dump {}: {} has no frames", dir, source.name());
   spdlog::info("fakenect dump {}: {} frames from {}", dir, n, source.name());
   return n;

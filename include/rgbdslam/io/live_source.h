@@ -30,9 +30,10 @@ std::unique_ptr<FrameSource> openOpenni2Source(const std::string& spec, const Li
 /// depth in millimetres: the fallback when neither --camera nor the device gives intrinsics.
 SensorConfig kinectV1Nominal();
 
-/// Writes a fakenect dump (INDEX.txt, d-*.pgm, r-*.ppm) of `source`, for replaying it through the freenect
-/// source under fakenect: depth in millimetres, 16-bit little-endian as libfreenect delivers registered depth
-/// (fakenect 0.5 passes the recorded bytes through unchanged), colour RGB. Record times are the colour stamps,
+/// Writes a fakenect dump (INDEX.txt, d-*.pgm, r-*.ppm, rgbdslam_dump.txt) of `source`, for replaying it through
+/// the freenect source under fakenect: depth in millimetres, 16-bit little-endian as libfreenect delivers registered
+/// depth (fakenect 0.5 passes the recorded bytes through unchanged), colour RGB. rgbdslam_dump.txt marks the depth
+/// as millimetres; a dump without it (fakenect-record's) is read as 11-bit disparity. Record times are the colour stamps,
 /// so fakenect replays at the recorded rate. The frames must be 640x480. Returns the number of frames written.
 std::size_t writeFakenectDump(FrameSource& source, const std::string& dir, std::size_t max_frames = 0);
 
