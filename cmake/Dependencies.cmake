@@ -20,3 +20,4 @@ if(NOT TARGET hwy::hwy)
     target_link_libraries(hwy::hwy INTERFACE PkgConfig::RGBDSLAM_HWY)
   endif()
 endif()
+include(${CMAKE_CURRENT_LIST_DIR}/Robot.cmake)  # optional: ROS bags and node, libfreenect, OpenNI2

@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   rgbdslam::app::registerSynthCommand(app);
   rgbdslam::app::registerBenchCommand(app);
   rgbdslam::app::registerReportCommand(app);
+  rgbdslam::app::registerConvertCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
