@@ -374,6 +374,9 @@ void bind(Keys& k, RunOptions& o) {
   k("rpe_delta", o.rpe_delta);
   k("realtime", o.realtime);
   k("realtime_slack", o.realtime_slack);
+  k("rgb_topic", o.rgb_topic);
+  k("depth_topic", o.depth_topic);
+  k("groundtruth", o.groundtruth);
   k.section("synthetic", [&](Keys& s) {
     s("frames", o.synthetic_frames);
     s("noise", o.synthetic_noise);
