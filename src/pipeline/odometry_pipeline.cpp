@@ -96,7 +96,8 @@ class FrameReader {
     bool fatal = false;  ///< not a skippable frame error: the run stops
     double io_ms = 0;
   };
-  FrameReader(const FrameSource& source, std::size_t n, std::size_t capacity)
+  /// Streams at most n frames of `source` (n = 0: until it ends).
+  FrameReader(FrameSource& source, std::size_t n, std::size_t capacity)
       : source_(source), n_(n), queue_(capacity), thread_([this] { run(); }) {}
   ~FrameReader() {
     queue_.close();
@@ -106,12 +107,13 @@ class FrameReader {
 
  private:
   void run() {
-    for (std::size_t i = 0; i < n_; ++i) {
+    for (std::size_t i = 0; n_ == 0 || i < n_; ++i) {
       Item item;
       item.index = i;
       Timer t;
       try {
-        item.frame = source_.load(i);
+        item.frame = source_.next();  // a live sensor or a bag streams; a folder loads frame i
+        if (!item.frame) break;         // the end of the sequence
       } catch (const Error& e) {
         item.error = e.what();
       } catch (const std::exception& e) {
@@ -123,7 +125,7 @@ class FrameReader {
     }
     queue_.close();
   }
-  const FrameSource& source_;
+  FrameSource& source_;
   std::size_t n_;
   BoundedQueue<Item> queue_;
   std::thread thread_;
@@ -144,13 +146,13 @@ RunSummary runOdometry(const RunOptions& options) {
   if (ec) fail("cannot create output folder {}: {}", options.out, ec.message());
 
   const std::unique_ptr<FrameSource> source = openFrameSource(options, report);
-  const FrameSource& dataset = *source;
+  FrameSource& dataset = *source;
   const std::string& folder = dataset.name();
   const SensorConfig& sensor = dataset.sensor();
   Slam slam(sensor, slamOptions(options));
   const bool undistort = options.undistort && !sensor.camera.distortion.isZero();
   report["dataset"] = {{"folder", folder},
-                       {"frames_available", dataset.size()},
+                       {"frames_available", dataset.knownSize() ? nlohmann::json(*dataset.knownSize()) : nlohmann::json()},
                        {"camera_source", dataset.sensorSource()},
                        {"camera",
                         {{"name", sensor.name},
@@ -166,8 +168,10 @@ RunSummary runOdometry(const RunOptions& options) {
   if (slam.options().tracker.mapping.photometric_weight != options.tracker.mapping.photometric_weight)
     report["photometric_term"] = "off: colour not registered to depth";
   report["tracker"] = slam.trackerName();
-  const std::size_t n = options.max_frames > 0 ? std::min<std::size_t>(dataset.size(), options.max_frames)
-                                                 : dataset.size();
+  // 0 = until a streaming source ends.
+  const std::optional<std::size_t> available = dataset.knownSize();
+  const std::size_t n = options.max_frames > 0 ? std::min<std::size_t>(available.value_or(options.max_frames), options.max_frames)
+                                                 : available.value_or(0);
   spdlog::info("{}: {} frames, camera {} ({}), tracker {}", folder, n, sensor.name, dataset.sensorSource(),
                slam.trackerName());
 
