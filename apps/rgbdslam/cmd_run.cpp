@@ -1,8 +1,11 @@
 // `rgbdslam run`: track a sequence and write trajectory.txt, run.json and plots.
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -11,12 +14,23 @@
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/pipeline/odometry_pipeline.h"
 #include "rgbdslam/report/report.h"
+#include "rgbdslam/core/interrupt.h"
+#include "rgbdslam/io/file_io.h"
+#include "rgbdslam/io/output_folder.h"
+#include "rgbdslam/pipeline/config.h"
 
 namespace rgbdslam::app {
 namespace {
 
+/// Files `rgbdslam run` may write into its output folder (view_* = view_0.png, ...); a new run removes them,
+/// and whatever the previous run.json lists under "outputs", before it starts.
+const std::vector<std::string> kRunOutputNames = {
+    "trajectory.txt", "odometry_trajectory.txt", "groundtruth.txt", "run.json",   "mesh.ply",
+    "odometry_mesh.ply", "cloud.ply",           "graph.g2o",       "targets.txt", "trajectory.svg",
+    "errors.svg",     "report.html", "view_*"};
+
 struct RunFlags {
-  std::string config_file, dataset, out, tracker, camera, noise;
+  std::string config_file, dataset, out, tracker, camera, noise, rgb_topic, depth_topic, groundtruth;
   int max_frames = 0, synthetic_frames = 0;
   bool skip_bad_frames = false, quiet = false, no_undistort = false, print_config = false, list_trackers = false;
   bool no_backend = false, sync = false;
@@ -25,22 +39,18 @@ struct RunFlags {
   bool no_report = false;
 };
 
-std::string readFile(const std::string& path) {
-  std::ifstream f(path);
-  if (!f) fail("configuration file {} not found or unreadable", path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
 
 void execute(CLI::App& cmd, const RunFlags& flags) {
   RunOptions options;
-  if (!flags.config_file.empty()) applyYamlConfig(readFile(flags.config_file), flags.config_file, options);
+  if (!flags.config_file.empty()) applyYamlConfig(readTextFile(flags.config_file, "configuration file"), flags.config_file, options);
   // Flags given on the command line override the file.
   if (cmd.count("--dataset")) options.dataset = flags.dataset;
   if (cmd.count("--out")) options.out = flags.out;
   if (cmd.count("--tracker")) options.tracker.name = flags.tracker;
   if (cmd.count("--camera")) options.camera = flags.camera;
+  if (cmd.count("--rgb-topic")) options.rgb_topic = flags.rgb_topic;
+  if (cmd.count("--depth-topic")) options.depth_topic = flags.depth_topic;
+  if (cmd.count("--groundtruth")) options.groundtruth = flags.groundtruth;
   if (cmd.count("--max-frames")) options.max_frames = flags.max_frames;
   if (cmd.count("--synthetic-frames")) options.synthetic_frames = flags.synthetic_frames;
   if (cmd.count("--synthetic-noise")) options.synthetic_noise = flags.noise;
@@ -56,11 +66,18 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
   if (flags.sync) options.backend.sync = true;
   if (flags.mask_moving) options.tracker.mask_moving = true;
   if (flags.realtime) options.realtime = true;
+  // The flags are checked exactly like the file's keys (range, finiteness), before anything runs.
+  validate(options);
   if (flags.print_config) {
     std::cout << configToYaml(options);
     return;
   }
   if (options.quiet) spdlog::set_level(spdlog::level::warn);
+  // The output folder is proved writable before any frame is read, and the previous run's files go first, so
+  // that a failed run cannot leave an earlier run's mesh, views or trajectory looking like its own.
+  OutputFolder out(options.out);
+  for (const auto& removed : out.removePreviousRun(kRunOutputNames))
+    spdlog::debug("removed the previous run's {}", removed);
   const RunSummary summary = runOdometry(options);
   std::cout << "frames " << summary.frames << ", tracking failures " << summary.tracking_failures
             << ", skipped " << summary.skipped << ", median " << fmt::format("{:.2f}", summary.median_ms_per_frame)
@@ -85,7 +102,30 @@ void execute(CLI::App& cmd, const RunFlags& flags) {
       spdlog::warn("report.html skipped: {}", e.what());
     }
   }
-  std::cout << "outputs in " << options.out << " (trajectory.txt, run.json" << report_note << ")\n";
+  // Only what this run wrote and what is there (run.json "outputs").
+  std::vector<std::string> names;
+  std::function<void(const nlohmann::json&)> collect = [&](const nlohmann::json& j) {
+    if (j.is_string()) {
+      std::error_code ec;
+      const std::filesystem::path p(j.get<std::string>());
+      if (std::filesystem::is_regular_file(p, ec) &&
+          std::find(names.begin(), names.end(), p.filename().string()) == names.end())
+        names.push_back(p.filename().string());
+    } else if (j.is_array() || j.is_object()) {
+      for (const auto& v : j) collect(v);
+    }
+  };
+  if (summary.report.contains("outputs")) collect(summary.report.at("outputs"));
+  if (std::filesystem::is_regular_file(out.file("run.json"))) names.push_back("run.json");
+  if (!report_note.empty()) names.push_back("report.html");
+  std::string list;
+  for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
+  std::cout << "outputs in " << options.out << " (" << (list.empty() ? "none" : list) << ")\n";
+  if (interruptRequested()) {  // partial results written; exit like a process ended by that signal
+    std::cout << "interrupted by " << interruptSignalName() << " after " << summary.frames << " frames\n";
+    std::cout.flush();
+    std::exit(128 + interruptSignal());
+  }
 }
 
 }  // namespace
@@ -94,7 +134,13 @@ void registerRunCommand(CLI::App& root) {
   auto flags = std::make_shared<RunFlags>();
   CLI::App* cmd = root.add_subcommand("run", "Track an RGB-D sequence; writes trajectory.txt, run.json and plots");
   cmd->add_option("--dataset", flags->dataset,
-                  "TUM-layout folder, or synthetic[:scene[:trajectory]] (default: synthetic = room, handheld)");
+                  "TUM-layout folder, synthetic[:scene[:trajectory]] (default: synthetic = room, handheld), FILE.bag "
+                  "(ROS 1, TUM layout), freenect://N (Kinect v1) or openni2://[URI] (OpenNI2 device or .oni)");
+  cmd->add_option("--rgb-topic", flags->rgb_topic, "Colour topic of a bag (default /camera/rgb/image_color)");
+  cmd->add_option("--depth-topic", flags->depth_topic,
+                  "Depth topic of a bag, 32FC1 metres or 16UC1 millimetres (default /camera/depth/image)");
+  cmd->add_option("--groundtruth", flags->groundtruth,
+                  "TUM trajectory for ATE/RPE in run.json (replaces the folder's groundtruth.txt; bags have none)");
   cmd->add_option("--out", flags->out, "Output folder (default: out)");
   cmd->add_option("--config", flags->config_file, "YAML configuration (see --print-config); flags override it");
   cmd->add_option("--tracker", flags->tracker, "Tracker name (default: tsdf)");

@@ -28,6 +28,7 @@
 #include "rgbdslam/synth/generator.h"
 #include "rgbdslam/synth/synthetic_source.h"
 #include "map_outputs.h"
+#include "rgbdslam/core/interrupt.h"
 
 namespace fs = std::filesystem;
 
@@ -90,7 +91,8 @@ class FrameReader {
     bool fatal = false;  ///< not a skippable frame error: the run stops
     double io_ms = 0;
   };
-  FrameReader(const FrameSource& source, std::size_t n, std::size_t capacity)
+  /// Streams at most n frames of `source` (n = 0: until it ends).
+  FrameReader(FrameSource& source, std::size_t n, std::size_t capacity)
       : source_(source), n_(n), queue_(capacity), thread_([this] { run(); }) {}
   ~FrameReader() {
     queue_.close();
@@ -100,12 +102,13 @@ class FrameReader {
 
  private:
   void run() {
-    for (std::size_t i = 0; i < n_; ++i) {
+    for (std::size_t i = 0; n_ == 0 || i < n_; ++i) {
       Item item;
       item.index = i;
       Timer t;
       try {
-        item.frame = source_.load(i);
+        item.frame = source_.next();  // a live sensor or a bag streams; a folder loads frame i
+        if (!item.frame) break;         // the end of the sequence
       } catch (const Error& e) {
         item.error = e.what();
       } catch (const std::exception& e) {
@@ -117,7 +120,7 @@ class FrameReader {
     }
     queue_.close();
   }
-  const FrameSource& source_;
+  FrameSource& source_;
   std::size_t n_;
   BoundedQueue<Item> queue_;
   std::thread thread_;
@@ -138,12 +141,12 @@ RunSummary runOdometry(const RunOptions& options) {
   if (ec) fail("cannot create output folder {}: {}", options.out, ec.message());
 
   const std::unique_ptr<FrameSource> source = openFrameSource(options, report);
-  const FrameSource& dataset = *source;
+  FrameSource& dataset = *source;
   const std::string& folder = dataset.name();
   const SensorConfig& sensor = dataset.sensor();
   Slam slam(sensor, slamOptions(options));
   report["dataset"] = {{"folder", folder},
-                       {"frames_available", dataset.size()},
+                       {"frames_available", dataset.knownSize() ? nlohmann::json(*dataset.knownSize()) : nlohmann::json()},
                        {"camera_source", dataset.sensorSource()},
                        {"camera",
                         {{"name", sensor.name},
@@ -159,8 +162,10 @@ RunSummary runOdometry(const RunOptions& options) {
   if (slam.photometricDisabled())
     report["photometric_term"] = "off: colour not registered to depth";
   report["tracker"] = slam.trackerName();
-  const std::size_t n = options.max_frames > 0 ? std::min<std::size_t>(dataset.size(), options.max_frames)
-                                                 : dataset.size();
+  // 0 = until a streaming source ends.
+  const std::optional<std::size_t> available = dataset.knownSize();
+  const std::size_t n = options.max_frames > 0 ? std::min<std::size_t>(available.value_or(options.max_frames), options.max_frames)
+                                                 : available.value_or(0);
   spdlog::info("{}: {} frames, camera {} ({}), tracker {}", folder, n, sensor.name, dataset.sensorSource(),
                slam.trackerName());
 
@@ -172,9 +177,13 @@ RunSummary runOdometry(const RunOptions& options) {
   Timer wall, progress_timer;
   std::optional<double> first_stamp;  ///< real-time mode: the sequence clock starts at the first frame
   std::string error;
+  // issue 15: SIGINT / SIGTERM end the loop after the frame in hand; the outputs below are still written.
+  clearInterrupt();
+  const InterruptGuard interrupt_guard;
   try {
     FrameReader reader(dataset, n, options.realtime ? 2 : 4);
     while (std::optional<FrameReader::Item> item = reader.next()) {
+      if (interruptRequested()) break;  // issue 15
       if (item->fatal) fail("{}", item->error);
       if (!item->frame) {
         if (!options.skip_bad_frames) fail("{}", item->error);
@@ -215,13 +224,23 @@ RunSummary runOdometry(const RunOptions& options) {
   summary.tracking_failures = reporter.trackingFailures();
   if (!summary.trajectory.empty()) writeTumTrajectory(trajectory_path, summary.trajectory, header);
   report["outputs"] = {{"trajectory", trajectory_path}};
-  if (result.backend && error.empty()) {
+  // issue 15: the trajectory (primary) is on disk; a secondary output failing (disk full) is recorded and the
+  // run fails, but run.json is still written below.
+  auto secondary = [&](const char* what, auto&& write) {
+    try {
+      write();
+    } catch (const Error& e) {
+      report["output_errors"].push_back(fmt::format("{}: {}", what, e.what()));
+      if (error.empty()) error = fmt::format("writing the {} failed: {}", what, e.what());
+    }
+  };
+  if (result.backend && error.empty()) secondary("back-end outputs", [&] {
     SlamBackendRunner::writeOutputs(*result.backend, result.odometry, options.tracker.mapping.write_mesh, options.out,
                                     dataset.groundTruth(), options.rpe_delta, report);
     if (result.trajectory.size() != result.odometry.size())
       report["backend"]["warning"] = "the back-end's trajectory has a different length; trajectory.txt holds the odometry";
     report["outputs"]["backend"] = report["backend"]["outputs"];
-  }
+  });
   reporter.write(report, summary.frames, loop_s);
   summary.median_ms_per_frame = report["timing"]["median_ms_per_frame"].get<double>();
   if (synth::isSyntheticSpec(options.dataset) && !options.synthetic_write && dataset.groundTruth()) {
@@ -230,8 +249,9 @@ RunSummary runOdometry(const RunOptions& options) {
     writeTumTrajectory(groundtruth_path, *dataset.groundTruth(), "ground truth of " + folder);
     report["outputs"]["groundtruth"] = groundtruth_path;
   }
-  if (mapper && error.empty())
+  if (mapper && error.empty()) secondary("map outputs", [&] {
     writeMapOutputs(*mapper, options.tracker.mapping, summary.trajectory, sensor.camera, options.out, report);
+  });
   // Whole process (images, tracker, map, back-end, outputs); the map's own RAM is in report["map"].
   report["memory"] = {{"peak_rss_mb", peakRssMb()},
                       {"peak_rss_mb_frames", peak_rss_frames_mb},
@@ -254,7 +274,8 @@ RunSummary runOdometry(const RunOptions& options) {
   }
   if (error.empty() && dataset.groundTruth() && summary.trajectory.size() >= 3)
     evaluateRun(*dataset.groundTruth(), summary, options, report);
-  report["status"] = error.empty() ? "completed" : "failed";
+  report["status"] = !error.empty() ? "failed" : interruptRequested() ? "interrupted" : "completed";
+  if (interruptRequested()) report["interrupted_by"] = interruptSignalName();  // issue 15
   if (!error.empty()) report["error"] = error;
   writeFileAtomic((fs::path(options.out) / "run.json").string(), report.dump(2) + "\n");
   if (!error.empty()) fail("{} (the {} poses before it are in {})", error, summary.frames, trajectory_path);
