@@ -15,9 +15,9 @@ option(RGBDSLAM_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitiz
 option(RGBDSLAM_TSAN "Build with ThreadSanitizer (preset tsan)" OFF)
 option(RGBDSLAM_FUZZ "Build the libFuzzer targets in fuzz/ (clang; preset fuzz)" OFF)
 option(RGBDSLAM_NATIVE "Optimise for the build machine's CPU (-march=native)" OFF)
-# Off by default for now: the module needs every library compiled -fPIC (a whole rebuild), and it has not yet been
-# built and tested here (docs/report.md). -DRGBDSLAM_PYTHON=ON builds it.
-option(RGBDSLAM_PYTHON "Build the Python module rgbdslam into build/python (needs pybind11-dev, python3-dev)" OFF)
+# On by default: every library is then compiled -fPIC for the module (Debian's GCC builds PIE executables anyway,
+# so little changes for them; not timed separately). Without pybind11 the module is left out with a message.
+option(RGBDSLAM_PYTHON "Build the Python module rgbdslam into build/python (needs pybind11-dev, python3-dev)" ON)
 option(RGBDSLAM_CCACHE "Compile through ccache when it is installed (rebuilds of other checkouts hit the cache)" ON)
 if(RGBDSLAM_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
   find_program(RGBDSLAM_CCACHE_PROGRAM ccache)

@@ -55,7 +55,8 @@ rosparam get /run_id > /dev/null 2>&1 || { echo "ros_demo: roscore did not start
 
 # The recorder first, so it sees the first pose.
 rostopic echo -p /rgbdslam_node/odom > "$OUT/odom.csv" 2> "$OUT/echo.log" &
-pids+=($!)
+echo_pid=$!
+pids+=($echo_pid)
 # shellcheck disable=SC2086
 roslaunch --wait rgbdslam rgbdslam.launch queue_size:="$QUEUE" mesh_path:="$OUT/mesh.ply" ${ROS_DEMO_ARGS:-} \
   > "$OUT/node.log" 2>&1 &
@@ -67,8 +68,10 @@ for _ in $(seq 150); do
   rec=$(rostopic info /rgbdslam_node/odom 2> /dev/null | grep -A5 Subscribers | grep -c rostopic || true)
   [ "$subs" -ge 1 ] && [ "$rec" -ge 1 ] && break
   kill -0 $node_pid 2> /dev/null || { echo "ros_demo: roslaunch exited (see $OUT/node.log)" >&2; exit 1; }
+  kill -0 $echo_pid 2> /dev/null || { echo "ros_demo: the recorder (rostopic echo) exited: $(tail -1 "$OUT/echo.log")" >&2; exit 1; }
   sleep 0.2
 done
+[ "$subs" -ge 1 ] && [ "$rec" -ge 1 ] || { echo "ros_demo: the node or the recorder did not subscribe in time" >&2; exit 1; }
 echo "$PORT" > "$OUT/master_port.txt"
 ss -ltn 2> /dev/null | awk 'NR > 1 {print $4}' > "$OUT/listening.txt" || true
 

@@ -12,10 +12,11 @@ PACKAGES=(
   python3-dev python3-pybind11 pybind11-dev python3-numpy python3-pytest
   clang-16 libclang-rt-16-dev
   # Robot side (issue 14; optional in the build, cmake/Robot.cmake): ROS 1 bags and rgbdslam_node, roscore /
-  # roslaunch / rosbag for scripts/ros_demo.sh, python3-rosbag for the independent bag writer in the tests,
+  # roslaunch / rosbag for scripts/ros_demo.sh, python3-rosbag for the independent bag writer in the tests, the Python
+  # message classes rostopic and rosservice need (nav_msgs, std_srvs),
   # libfreenect (+ fakenect) and OpenNI2 for live sensors.
   ros-core librosbag-dev libroscpp-dev libmessage-filters-dev libtf2-ros-dev libsensor-msgs-dev libnav-msgs-dev
-  libstd-srvs-dev python3-rosbag python3-sensor-msgs python3-pil python3-numpy python3-yaml
+  libstd-srvs-dev python3-rosbag python3-sensor-msgs python3-nav-msgs python3-std-srvs python3-pil python3-numpy python3-yaml
   libfreenect-dev libfreenect-bin libopenni2-dev iproute2
 )
 # npm: Debian's package, unless a nodejs that bundles npm (NodeSource's, which conflicts with Debian's npm) is there.

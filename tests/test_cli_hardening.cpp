@@ -120,7 +120,7 @@ TEST_F(Cli, ReusedOutKeepsOnlyThisRunsFiles) {
 TEST_F(Cli, SigtermWritesTheTrajectorySoFarAndRunJsonSaysInterrupted) {
   const fs::path out = dir / "sig";
   // Far more frames than 5 s can track: SIGTERM arrives mid-run (timeout sends it).
-  const std::string cmd = "timeout -s TERM 5 " + binary.string() +
+  const std::string cmd = "timeout --preserve-status -s TERM 5 " + binary.string() +
                           " run --quiet --no-backend --tracker icp-p2l-projective --synthetic-frames 100000 --out " +
                           out.string() + " > " + (dir / "sig.log").string() + " 2>&1";
   const int status = std::system(cmd.c_str());

@@ -215,12 +215,12 @@ TEST(BagSource, ErrorsNameTheTopicAndWhatWasFound) {
   {
     rosraw::BagWriter w(mono);
     rosraw::CameraInfo info;
-    info.width = 1, info.height = 1;
+    info.width = 1, info.height = 1, info.stamp = 1.0;
     info.K = {100, 0, 0, 0, 100, 0, 0, 0, 1};
     rosraw::Image rgb;
-    rgb.width = rgb.height = 1, rgb.step = 1, rgb.encoding = "mono8", rgb.data = {7};
+    rgb.width = rgb.height = 1, rgb.step = 1, rgb.encoding = "mono8", rgb.data = {7}, rgb.stamp = 1.0;
     rosraw::Image depth;
-    depth.width = depth.height = 1, depth.step = 4, depth.encoding = "32FC1", depth.data = {0, 0, 0x80, 0x3f};
+    depth.width = depth.height = 1, depth.step = 4, depth.encoding = "32FC1", depth.data = {0, 0, 0x80, 0x3f}, depth.stamp = 1.0;
     w.write("/camera/rgb/image_color", rgb, 0);
     w.write("/camera/rgb/camera_info", info, 0);
     w.write("/camera/depth/image", depth, 0);

@@ -32,10 +32,10 @@ TEST(RosNode, PublishesPosesOfAConvertedBag) {
   const fs::path dir = test::tempDir();
   const std::string bag = (dir / "rpy.bag").string(), out = (dir / "demo").string();
   ASSERT_EQ(run(RGBDSLAM_BIN_DIR "/rgbdslam convert --from " + folder + " --to " + bag + " > /dev/null"), 0);
-  // Half speed: the node must keep up on a loaded 2-core CI machine; frames it cannot take are dropped and
+  // Quarter speed (7.5 Hz): the node must keep up on a loaded 2-core CI machine; frames it cannot take are dropped and
   // counted (node.log), and the test asks for >= 90 of the 100.
   const std::string cmd = "cd " RGBDSLAM_SOURCE_DIR " && RGBDSLAM_ROS_PACKAGE_PATH=" RGBDSLAM_BIN_DIR
-                          "/../ros_package ROS_DEMO_RATE=0.5 scripts/ros_demo.sh " + bag + " " + out + " > " + out +
+                          "/../ros_package ROS_DEMO_RATE=0.25 scripts/ros_demo.sh " + bag + " " + out + " > " + out +
                           ".log 2>&1";
   const int rc = run(cmd);
   std::ifstream log(out + ".log");

@@ -84,8 +84,8 @@ TEST(TumTrajectoryRead, ParsesPythonFloatForms) {
 TEST(TumTrajectoryRead, BadInputIsAnErrorNamingFileAndLine) {
   const auto dir = test::tempDir();
   EXPECT_NE(errorOf((dir / "missing.txt").string()).find("missing.txt"), std::string::npos);
-  EXPECT_NE(errorOf((dir / "missing.txt").string()).find("does not exist"), std::string::npos);
-  EXPECT_NE(errorOf(dir.string()).find("directory"), std::string::npos);
+  EXPECT_NE(errorOf((dir / "missing.txt").string()).find("is missing"), std::string::npos);
+  EXPECT_NE(errorOf(dir.string()).find("is a folder, not a file"), std::string::npos);
 
   const std::string empty = writeText(dir, "empty.txt", "");
   EXPECT_NE(errorOf(empty).find("holds no pose"), std::string::npos);
