@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <iostream>
 #include <set>
 
 #include "rgbdslam/eval/metrics.h"
@@ -263,4 +264,63 @@ TEST(SlamFacade, SurvivesFastMotionOnRealData) {
   const AteResult ate = computeAte(*source.groundTruth(), result.trajectory);
   EXPECT_EQ(failures, 0u);
   EXPECT_LT(ate.error.rmse, 0.03);
+}
+
+namespace {
+
+/// Runs the synthetic room through the facade with the back-end (sync) and returns the final trajectory's ATE.
+/// With track_submap it also checks, frame by frame, that the tracker ray-casts the open sub-map and that each
+/// frame is fused there exactly once (the sub-map's integration count grows by one per frame, from the seeds).
+double syntheticRunAte(bool track_submap, int frames, std::size_t* submaps_out) {
+  const synth::Generator gen = roomGenerator(frames);
+  SlamOptions o;
+  o.backend.enabled = true;
+  o.backend.sync = true;
+  o.backend.track_submap = track_submap;
+  o.backend.submap_translation = 0.04;  // several sub-maps in a short run
+  o.backend.submap_seed_frames = 2;
+  Slam slam(gen.sensor(), o);
+  EXPECT_EQ(slam.tracksSubmap(), track_submap);
+  const TsdfVolume* last_volume = nullptr;
+  int count_at_start = 0, frames_in_submap = 0;
+  for (int k = 0; k < frames; ++k) {
+    const FrameResult r = slam.process(gen.render(k));
+    EXPECT_TRUE(r.committed) << k;
+    const TsdfVolume& v = slam.mapper()->volume();
+    if (!track_submap) {
+      EXPECT_EQ(v.integratedFrames(), k + 1);
+      continue;
+    }
+    if (&v != last_volume) {  // a sub-map started on this frame: its seeds, then this frame
+      EXPECT_EQ(v.integratedFrames(), (k == 0 ? 0 : std::min(k, 2)) + 1) << k;
+      count_at_start = v.integratedFrames() - 1;
+      frames_in_submap = 0;
+      last_volume = &v;
+    }
+    ++frames_in_submap;
+    EXPECT_EQ(v.integratedFrames(), count_at_start + frames_in_submap) << "frame " << k << " fused more than once";
+  }
+  const SlamResult& result = slam.finish();
+  EXPECT_TRUE(result.backend.has_value());
+  if (submaps_out) *submaps_out = result.backend ? result.backend->submaps : 0;
+  EXPECT_FALSE(slam.mesh().vertices.empty());
+  Trajectory truth;
+  for (int k = 0; k < frames; ++k) truth.push_back(gen.groundTruth()[k]);
+  return computeAte(truth, result.trajectory).error.rmse;
+}
+
+}  // namespace
+
+TEST(SlamFacade, TrackSubmapFusesEachFrameOnceAndTracksAsWell) {
+  // Issue 12.2: the tracker's model is the back-end's open sub-map, seeded at each start. On the noiseless room it
+  // must track about as well as with its own world volume (measured: both under 2 mm; bound 3 mm and 2x + 1 mm).
+  std::size_t submaps = 0;
+  const double world = syntheticRunAte(false, 24, nullptr);
+  const double sub = syntheticRunAte(true, 24, &submaps);
+  EXPECT_GE(submaps, 2u) << "the run must cross a sub-map boundary";
+  EXPECT_LT(world, 0.003);
+  EXPECT_LT(sub, 0.003);
+  EXPECT_LT(sub, 2.0 * world + 0.001);
+  std::cout << "synthetic room ATE: world volume " << world << " m, open sub-map " << sub << " m (" << submaps
+            << " sub-maps)\n";
 }

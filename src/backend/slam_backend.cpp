@@ -193,6 +193,8 @@ void validate(const BackendOptions& o) {
   if (!(o.submap_translation > 0)) fail("backend.submap_translation must be > 0 (got {})", o.submap_translation);
   if (!(o.submap_rotation_deg > 0)) fail("backend.submap_rotation_deg must be > 0 (got {})", o.submap_rotation_deg);
   if (o.queue_capacity < 1) fail("backend.queue_capacity must be >= 1 (got {})", o.queue_capacity);
+  if (o.submap_seed_frames < 0 || o.submap_seed_frames > 100)
+    fail("backend.submap_seed_frames must be in [0, 100] (got {})", o.submap_seed_frames);
   if (!(o.registration_sigma_floor_translation > 0) || !(o.registration_sigma_floor_rotation_deg > 0))
     fail("backend.registration_sigma_floor_translation and _rotation_deg must be > 0");
   if (!(o.frame_sigma_translation > 0) || !(o.frame_sigma_rotation_deg > 0))
@@ -331,21 +333,54 @@ void SlamBackend::flushPending(bool wait) {
   }
 }
 
-void SlamBackend::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms) {
-  if (finished_) fail("backend: addFrame after finish");
+SlamBackend::OpenSubmap SlamBackend::openSubmapFor(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) {
+  if (finished_) fail("backend: openSubmapFor after finish");
   if (!finitePose(T_world_cam)) fail("backend: frame {} has a non-finite or non-rigid pose", frame.index);
   rethrowIfFailed();
-  const Timer timer;
+  bool started = false;
   if (current_) {
     const Eigen::Isometry3d T_submap_cam = current_->T_world_submap_odometry.inverse() * T_world_cam;
     // Sect. III-1: the boundary depends only on the motion, never on how far behind the back-end is.
-    if (submapLimitReached(T_submap_cam, options_.submap_translation, options_.submap_rotation_deg * kDeg))
-      closeCurrentSubmap();
+    if (submapLimitReached(T_submap_cam, options_.submap_translation, options_.submap_rotation_deg * kDeg)) {
+      if (options_.track_submap && options_.submap_seed_previous) {
+        // The hand-over for a tracker that tracks the open sub-map: the new sub-map starts with the previous one's
+        // surface resampled into its frame (while the previous one is still open here), then the previous closes.
+        std::shared_ptr<Submap> previous = current_;
+        const Eigen::Isometry3d last_T = last_T_submap_cam_;
+        startSubmap(frame, T_world_cam);
+        std::shared_ptr<Submap> next = current_;
+        const auto* from = dynamic_cast<const TsdfSubmapModel*>(previous->model.get());
+        auto* to = dynamic_cast<TsdfSubmapModel*>(next->model.get());
+        if (from && to) {
+          const Timer seed;
+          fuseVolumeInto(from->volume(), next->T_world_submap_odometry.inverse() * previous->T_world_submap_odometry,
+                         to->openVolume());
+          seed_ms_.add(seed.elapsedMs());
+        }
+        current_ = std::move(previous);
+        last_T_submap_cam_ = last_T;
+        closeCurrentSubmap();
+        current_ = std::move(next);
+        last_T_submap_cam_ = Eigen::Isometry3d::Identity();
+        started = true;
+      } else {
+        closeCurrentSubmap();
+      }
+    }
   }
   if (!pending_.empty()) flushPending(false);
-  if (!current_) startSubmap(frame, T_world_cam);
+  if (!current_) {
+    startSubmap(frame, T_world_cam);
+    started = true;
+  }
+  return {current_->model.get(), current_->T_world_submap_odometry, started};
+}
+
+void SlamBackend::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms, bool fused) {
+  const Timer timer;
+  const OpenSubmap open = openSubmapFor(frame, T_world_cam);
   Submap& s = *current_;
-  const Eigen::Isometry3d T_submap_cam = s.T_world_submap_odometry.inverse() * T_world_cam;
+  const Eigen::Isometry3d T_submap_cam = open.T_world_submap.inverse() * T_world_cam;
   if (!s.T_submap_cam.empty()) {
     const Eigen::Isometry3d step = s.T_submap_cam.back().inverse() * T_submap_cam;
     s.path_length += step.translation().norm();
@@ -354,9 +389,11 @@ void SlamBackend::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_wo
   s.frame_indices.push_back(frame.index);
   s.timestamps.push_back(frame.timestamp);
   s.T_submap_cam.push_back(T_submap_cam);
-  const Timer fusion;
-  s.model->integrate(frame, T_submap_cam);
-  fusion_ms_.add(fusion.elapsedMs());
+  if (!fused) {
+    const Timer fusion;
+    s.model->integrate(frame, T_submap_cam);
+    fusion_ms_.add(fusion.elapsedMs());
+  }
   last_frame_ = frame;
   last_T_submap_cam_ = T_submap_cam;
   tracking_ms_.add(tracking_ms);
@@ -705,12 +742,13 @@ BackendResult SlamBackend::finish() {
   const bool fuse = options_.fuse_submaps && !submaps_.empty() && tsdf_models.size() == submaps_.size();
   std::size_t fused_voxels = 0;
   if (fuse) {
-    TsdfVolume global(tsdf_models.front()->volume().options());
+    auto global = std::make_shared<TsdfVolume>(tsdf_models.front()->volume().options());
     for (std::size_t i = 0; i < submaps_.size(); ++i) {
-      fused_voxels += fuseVolumeInto(tsdf_models[i]->volume(), graph_.T_world_node[i], global);
+      fused_voxels += fuseVolumeInto(tsdf_models[i]->volume(), graph_.T_world_node[i], *global);
       model_bytes += submaps_[i]->model->memoryBytes();
     }
-    result.mesh = global.extractMesh();
+    result.mesh = global->extractMesh();
+    result.fused_volume = std::move(global);
     cloud = meshVertexCloud(result.mesh);
   } else {
     for (std::size_t i = 0; i < submaps_.size(); ++i) {
@@ -773,6 +811,7 @@ BackendResult SlamBackend::finish() {
                  "per run, map creation once"},
         {"tracking", tracking_ms_.toJson()},
         {"fusion", fusion_ms_.toJson()},
+        {"submap_seed", seed_ms_.toJson()},
         {"frontend", frontend_ms_.toJson()},
         {"registration", registration_ms_.toJson()},
         {"loop_search", loop_search_ms_.toJson()},

@@ -27,6 +27,10 @@ void TsdfSubmapModel::integrate(const RgbdFrame& frame, const Eigen::Isometry3d&
   volume_->integrate(depth, colour ? frame.colour : ColourImage{}, camera_, T_submap_cam);
 }
 
+TsdfVolume& TsdfSubmapModel::openVolume() {
+  if (closed_) fail("TSDF sub-map model: openVolume() after the sub-map was closed");
+  return *volume_;
+}
 
 void TsdfSubmapModel::appendCloud(const Eigen::Isometry3d& T_world_submap, PointCloud& out) const {
   TriangleMesh mesh = volume_->extractMesh();

@@ -28,6 +28,28 @@ FrameToModelTracker::FrameToModelTracker(const TrackerConfig& config, const Pinh
     fail("tracker.mapping.photometric_weight must be >= 0 (got {})", config_.mapping.photometric_weight);
   config_.icp.photometric_weight = config_.mapping.photometric_weight;
   volume_ = std::make_unique<TsdfVolume>(config_.mapping.volume);
+  active_ = volume_.get();
+}
+
+void FrameToModelTracker::setModelVolume(TsdfVolume* volume, const Eigen::Isometry3d& T_world_volume) {
+  if (!volume) volume = volume_.get();
+  if (!T_world_volume.matrix().allFinite()) fail("tracker '{}': non-finite model volume pose", name());
+  const bool changed = volume != active_;
+  active_ = volume;
+  T_world_active_ = volume == volume_.get() ? Eigen::Isometry3d::Identity() : T_world_volume;
+  if (!changed || volume == volume_.get()) return;
+  // The hand-over: the new sub-map starts with the surface the camera saw last, fused at the same poses.
+  const Eigen::Isometry3d T_volume_world = T_world_active_.inverse();
+  for (const auto& [frame, T_world_cam] : recent_) {
+    active_->integrate(frame->depth, frame->colour, camera_, T_volume_world * T_world_cam);
+    ++seeded_frames_;
+  }
+}
+
+void FrameToModelTracker::setSeedFrames(int n) {
+  if (n < 0) fail("tracker '{}': seed frames must be >= 0 (got {})", name(), n);
+  seed_frames_ = n;
+  while (int(recent_.size()) > seed_frames_) recent_.pop_front();
 }
 
 void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam, const DepthImage& fused_depth) {
@@ -43,7 +65,8 @@ void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam, con
   // The frame just fused at this pose bounds where each ray meets the surface: start there (mapping.md).
   if (config_.mapping.raycast_depth_hint) ro.depth_hint = &fused_depth;
   ro.colour = photometric();
-  volume_->raycastInto(model_camera_, T_world_cam, ro, model_);
+  // The model's vertices and normals are in the ray-cast camera's frame, so ICP is the same in any volume frame.
+  active_->raycastInto(model_camera_, T_world_active_.inverse() * T_world_cam, ro, model_);
   model_pyramid_.levels.resize(std::max(1, po.levels));
   PyramidLevel& base = model_pyramid_.levels[0];
   base.camera = model_camera_;
@@ -116,7 +139,11 @@ StageTimes FrameToModelTracker::commit(const std::shared_ptr<const RgbdFrame>& f
     return stages;
   }
   Timer timer;
-  volume_->integrate(frame->depth, frame->colour, camera_, T_world_cam);
+  active_->integrate(frame->depth, frame->colour, camera_, T_world_active_.inverse() * T_world_cam);
+  if (seed_frames_ > 0) {
+    recent_.emplace_back(frame, T_world_cam);
+    if (int(recent_.size()) > seed_frames_) recent_.pop_front();
+  }
   stages.emplace_back("integrate", timer.elapsedMs());
   timer.reset();
   predictModel(T_world_cam, frame->depth);

@@ -361,6 +361,9 @@ void bind(Keys& k, BackendOptions& o) {
   k("consistency_gate", o.gate.enabled);
   k("gate_sequential_chi2_max", o.gate.sequential_chi2_max);
   k("fuse_submaps", o.fuse_submaps);
+  k("track_submap", o.track_submap);
+  k("submap_seed_frames", o.submap_seed_frames);
+  k("submap_seed_previous", o.submap_seed_previous);
 }
 
 void bind(Keys& k, RunOptions& o) {

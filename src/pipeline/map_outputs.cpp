@@ -12,11 +12,12 @@ namespace fs = std::filesystem;
 
 namespace rgbdslam {
 
-void writeMapOutputs(const FrameToModelTracker& tracker, const MappingOptions& options, const Trajectory& trajectory,
-                     const PinholeCamera& camera, const std::string& out_dir, nlohmann::json& report) {
-  const TsdfVolume& volume = tracker.volume();
+void writeMapOutputs(const TsdfVolume& volume, bool fused_submaps, const MappingOptions& options,
+                     const Trajectory& trajectory, const PinholeCamera& camera, const std::string& out_dir,
+                     nlohmann::json& report) {
   const TsdfStats stats = volume.stats();
-  nlohmann::json map = {{"integrated_frames", volume.integratedFrames()},
+  nlohmann::json map = {{"source", fused_submaps ? "back-end sub-maps fused at their optimised poses" : "tracker"},
+                        {"integrated_frames", volume.integratedFrames()},
                         {"blocks_active", stats.active_blocks},
                         {"blocks_host", stats.host_blocks},
                         {"blocks_disk", stats.disk_blocks},
@@ -24,7 +25,7 @@ void writeMapOutputs(const FrameToModelTracker& tracker, const MappingOptions& o
                         {"blocks_read_from_disk", stats.blocks_read_from_disk},
                         {"voxel_ram_mb", stats.ram_bytes / 1048576.0},
                         {"voxel_ram_peak_mb", stats.peak_ram_bytes / 1048576.0}};
-  if (options.write_mesh) {
+  if (options.write_mesh && !fused_submaps) {
     Timer timer;
     const TriangleMesh mesh = volume.extractMesh();
     // mesh.ply is the run's final map: the back-end's, when it wrote one (the TSDF sub-maps at their optimised

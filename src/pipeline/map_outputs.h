@@ -8,10 +8,13 @@
 
 namespace rgbdslam {
 
-/// Writes OUT/mesh.ply (when mapping.write_mesh; OUT/odometry_mesh.ply when the back-end wrote mesh.ply from its
-/// sub-maps, report["backend"]["outputs"]["mesh"]) and OUT/view_<k>.png (mapping.render_views views ray-cast
-/// at poses spread over the trajectory), and fills report["map"] and report["outputs"].
-void writeMapOutputs(const FrameToModelTracker& tracker, const MappingOptions& options, const Trajectory& trajectory,
-                     const PinholeCamera& camera, const std::string& out_dir, nlohmann::json& report);
+/// The map outputs of `volume`: OUT/mesh.ply (when mapping.write_mesh; OUT/odometry_mesh.ply when the back-end
+/// wrote mesh.ply from its sub-maps, report["backend"]["outputs"]["mesh"]) and OUT/view_<k>.png (mapping.render_views
+/// views ray-cast at poses spread over the trajectory), and fills report["map"] and report["outputs"].
+/// fused_submaps: `volume` is the back-end's sub-maps fused at their optimised poses (BackendResult::fused_volume,
+/// when the tracker had no world volume of its own): views and statistics only, mesh.ply is the back-end's.
+void writeMapOutputs(const TsdfVolume& volume, bool fused_submaps, const MappingOptions& options,
+                     const Trajectory& trajectory, const PinholeCamera& camera, const std::string& out_dir,
+                     nlohmann::json& report);
 
 }  // namespace rgbdslam

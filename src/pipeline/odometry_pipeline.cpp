@@ -249,8 +249,14 @@ RunSummary runOdometry(const RunOptions& options) {
     writeTumTrajectory(groundtruth_path, *dataset.groundTruth(), "ground truth of " + folder);
     report["outputs"]["groundtruth"] = groundtruth_path;
   }
-  if (mapper && error.empty()) secondary("map outputs", [&] {
-    writeMapOutputs(*mapper, options.tracker.mapping, summary.trajectory, sensor.camera, options.out, report);
+  // The map: the tracker's world volume, or (it tracked the back-end's sub-maps) the sub-maps fused.
+  const TsdfVolume* map_volume = !mapper                                   ? nullptr
+                                 : !slam.tracksSubmap()                     ? &mapper->volume()
+                                 : result.backend && result.backend->fused_volume ? result.backend->fused_volume.get()
+                                                                             : nullptr;
+  if (map_volume && error.empty()) secondary("map outputs", [&] {
+    writeMapOutputs(*map_volume, slam.tracksSubmap(), options.tracker.mapping, summary.trajectory, sensor.camera,
+                    options.out, report);
   });
   // Whole process (images, tracker, map, back-end, outputs); the map's own RAM is in report["map"].
   report["memory"] = {{"peak_rss_mb", peakRssMb()},

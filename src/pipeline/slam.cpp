@@ -41,7 +41,7 @@ Slam::~Slam() = default;
 void Slam::build() {
   // The stack, inside out: tracker -> masking (seed 003 Sect. III-E) -> health check and recovery (Sect. VI-A).
   std::unique_ptr<Tracker> tracker = makeTracker(options_.tracker, sensor_.camera);
-  mapper_ = dynamic_cast<const FrameToModelTracker*>(tracker.get());
+  mapper_ = dynamic_cast<FrameToModelTracker*>(tracker.get());
   masking_ = nullptr;
   if (options_.tracker.mask_moving) {
     auto wrapped = std::make_unique<MaskingTracker>(std::move(tracker), sensor_.camera, options_.tracker.mask);
@@ -51,6 +51,11 @@ void Slam::build() {
   tracker_ = withRecovery(std::move(tracker), options_.tracker, sensor_.camera);
   // Seed 002's back-end (sub-maps, pose graph, loops) on its own threads; a no-op when disabled.
   backend_ = std::make_unique<SlamBackendRunner>(options_.backend, options_.tracker.mapping, sensor_.camera);
+  // Issue 12.2: one fusion per frame. The tracker's model is the back-end's open TSDF sub-map (seed 002 Sect.
+  // III-1); a new sub-map is seeded with the last committed frames so that tracking does not go blind.
+  tracks_submap_ = mapper_ && backend_->enabled() && options_.backend.track_submap &&
+                   options_.backend.submap_model == SubmapModelKind::Tsdf;
+  if (tracks_submap_) mapper_->setSeedFrames(options_.backend.submap_seed_frames);
   odometry_.clear();
   result_.reset();
   processed_ = 0;
@@ -90,6 +95,14 @@ FrameResult Slam::process(RgbdFrame frame) {
   const CommitKind kind = !r.tracked ? CommitKind::Rejected : r.recovered ? CommitKind::Recovered : CommitKind::Tracked;
   // Commit: only an accepted pose reaches the map (a rejected frame only advances the motion prior).
   const auto shared = std::make_shared<const RgbdFrame>(std::move(frame));
+  if (tracks_submap_ && kind != CommitKind::Rejected) {
+    // The sub-map this frame goes into (a new one at the motion limits, seeded by the tracker), before it is fused.
+    Timer t;
+    const auto open = backend_->openTsdfSubmapFor(*shared, r.T_world_cam);
+    if (!open) fail("the back-end has no open TSDF sub-map for frame {}", shared->index);
+    mapper_->setModelVolume(open->volume, open->T_world_submap);
+    out.stage_ms.emplace_back("submap", t.elapsedMs());
+  }
   StageTimes commit_stages = tracker_->commit(shared, r.T_world_cam, kind);
   for (auto& s : r.stage_ms) out.stage_ms.push_back(std::move(s));
   for (auto& s : commit_stages) out.stage_ms.push_back(std::move(s));
@@ -103,7 +116,7 @@ FrameResult Slam::process(RgbdFrame frame) {
   out.frame_ms = frame_timer.elapsedMs();
   odometry_.push_back({out.timestamp, out.T_world_cam});
   // The back-end gets the accepted frames to fuse into its sub-maps, and the rejected ones as poses only.
-  if (out.committed) backend_->addFrame(*shared, out.T_world_cam, out.frame_ms);
+  if (out.committed) backend_->addFrame(*shared, out.T_world_cam, out.frame_ms, /*fused=*/tracks_submap_);
   else backend_->addRejectedFrame(*shared, out.T_world_cam, out.frame_ms);
   return out;
 }
@@ -112,6 +125,8 @@ const SlamResult& Slam::finish() {
   if (result_) return *result_;
   SlamResult result;
   result.odometry = odometry_;
+  // The back-end closes the open sub-map: the tracker lets go of it first.
+  if (tracks_submap_) mapper_->setModelVolume(nullptr, Eigen::Isometry3d::Identity());
   result.backend = backend_->finishBackend();
   if (result.backend && result.backend->trajectory.size() == odometry_.size()) {
     result.trajectory = result.backend->trajectory;
@@ -127,8 +142,12 @@ const SlamResult& Slam::finish() {
 
 TriangleMesh Slam::mesh() const {
   if (result_ && result_->backend && !result_->backend->mesh.vertices.empty()) return result_->backend->mesh;
-  if (mapper_) return mapper_->volume().extractMesh();
-  return {};
+  if (!mapper_) return {};
+  TriangleMesh mesh = mapper_->volume().extractMesh();
+  const Eigen::Isometry3f T = mapper_->volumePose().cast<float>();
+  if (!T.matrix().isIdentity())
+    for (Eigen::Vector3f& v : mesh.vertices) v = T * v;
+  return mesh;
 }
 
 }  // namespace rgbdslam

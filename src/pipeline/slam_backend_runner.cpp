@@ -97,8 +97,18 @@ SlamBackendRunner::SlamBackendRunner(const BackendOptions& backend, const Mappin
 
 SlamBackendRunner::~SlamBackendRunner() = default;
 
-void SlamBackendRunner::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms) {
-  if (backend_) backend_->addFrame(frame, T_world_cam, tracking_ms);
+void SlamBackendRunner::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms,
+                                 bool fused) {
+  if (backend_) backend_->addFrame(frame, T_world_cam, tracking_ms, fused);
+}
+
+std::optional<SlamBackendRunner::OpenTsdf> SlamBackendRunner::openTsdfSubmapFor(const RgbdFrame& frame,
+                                                                                const Eigen::Isometry3d& T_world_cam) {
+  if (!backend_) return std::nullopt;
+  const SlamBackend::OpenSubmap open = backend_->openSubmapFor(frame, T_world_cam);
+  auto* tsdf = dynamic_cast<TsdfSubmapModel*>(open.model);
+  if (!tsdf) return std::nullopt;
+  return OpenTsdf{&tsdf->openVolume(), open.T_world_submap};
 }
 
 void SlamBackendRunner::addRejectedFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam,

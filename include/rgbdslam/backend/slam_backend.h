@@ -36,6 +36,8 @@
 
 namespace rgbdslam {
 
+class TsdfVolume;  // mapping/tsdf_volume.h
+
 struct BackendOptions {
   bool enabled = true;   ///< `rgbdslam run` runs the back-end (--no-backend turns it off)
   bool sync = false;     ///< all three handlers on the caller's thread (deterministic)
@@ -116,6 +118,18 @@ struct BackendOptions {
   /// TSDF sub-maps: mesh.ply / cloud.ply from one volume into which every sub-map is resampled at its optimised
   /// pose (overlaps fused into one surface); false: the sub-maps' meshes overlaid.
   bool fuse_submaps = true;
+  /// Issue 12.2, one fusion per frame: the `tsdf` tracker ray-casts the open TSDF sub-map and fuses each frame there
+  /// only, instead of into a world volume of its own as well (seed 002 Sect. III-1). Off by default: measured less
+  /// accurate than the world volume (fr1_rpy_100 ATE 0.0171 vs 0.0169 m, 7scenes_500 0.0349 vs 0.0310 m with the
+  /// resampled hand-over; 0.0197 / 0.0581 m with 10 seed frames only) and not faster (the hand-over's resample,
+  /// ~290 ms per sub-map, costs what the second fusion did); docs/backend.md.
+  bool track_submap = false;
+  /// The hand-over at a sub-map start when the tracker tracks the open sub-map: the last this many committed
+  /// frames are fused into the new sub-map ...
+  int submap_seed_frames = 0;
+  /// ... and the previous sub-map's surface is resampled into it (fuseVolumeInto), so the tracker keeps the map
+  /// it had. Each sub-map then holds the surface of those before it as well.
+  bool submap_seed_previous = true;
 
   static RegistrationOptions defaultRegistration();
   static LandmarkOptions defaultLandmarks();
@@ -172,6 +186,9 @@ struct BackendResult {
   std::vector<LoopRecord> loops;
   PointCloud cloud;       ///< all sub-maps at their optimised poses, voxel-downsampled
   TriangleMesh mesh;      ///< all sub-maps' meshes at their optimised poses (empty for the point-cloud model)
+  /// The TSDF sub-maps fused into one volume at their optimised poses (fuse_submaps), the volume `mesh` came from
+  /// (map views are ray-cast from it); null otherwise.
+  std::shared_ptr<const TsdfVolume> fused_volume;
   std::size_t submaps = 0;
   std::vector<std::size_t> submap_first_frame;  ///< index into `trajectory` of each sub-map's first frame
   nlohmann::json report;  ///< timings (Table II), queues, latency, loops, optimisation
@@ -203,7 +220,20 @@ class SlamBackend {
   /// sub-map and closes it when its motion limits are reached. Never waits on the back-end unless options.sync.
   /// tracking_ms: the tracker's time for the frame (reported with the fusion time as the front-end's time).
   /// Throws Error for a non-finite pose or for an error raised earlier by a back-end thread.
-  void addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms = 0.0);
+  /// fused: the caller already fused the frame into the open sub-map (openSubmapFor), so it is only recorded.
+  void addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms = 0.0,
+                bool fused = false);
+  /// The open sub-map that an accepted frame at T_world_cam goes into: the current one, or a new one started on
+  /// this frame when the motion limits are reached (the same decision addFrame takes, so addFrame on the same
+  /// frame and pose then keeps it). For a tracker that tracks against the open sub-map and fuses into it itself
+  /// (seed 002 Sect. III-1: each sub-map is the tracker's scene; issue 12.2, one fusion per frame); it may touch
+  /// the model only until the next call. `started`: this frame begins the sub-map.
+  struct OpenSubmap {
+    SubmapModel* model = nullptr;
+    Eigen::Isometry3d T_world_submap = Eigen::Isometry3d::Identity();
+    bool started = false;
+  };
+  OpenSubmap openSubmapFor(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam);
   /// A frame the front-end rejected (tracking lost, not recovered): its pose (the motion model's) joins the current
   /// sub-map's trajectory so that every frame gets an optimised pose, but nothing is fused, no sub-map starts or
   /// ends on it, and it is never a sub-map's first or last frame.
@@ -251,7 +281,7 @@ class SlamBackend {
   std::deque<std::shared_ptr<Submap>> pending_;  ///< closed, not yet in the (full) registration queue
   std::size_t deferred_pushes_ = 0;   ///< closed sub-maps that had to wait in pending_
   std::size_t max_pending_ = 0;
-  TimingStats tracking_ms_, fusion_ms_, frontend_ms_;
+  TimingStats tracking_ms_, fusion_ms_, frontend_ms_, seed_ms_;
   bool finished_ = false;
 
   // Registration handler state.

@@ -40,6 +40,9 @@ class TsdfSubmapModel final : public SubmapModel {
   void onClosed() override;
 
   const TsdfVolume& volume() const { return *volume_; }
+  /// The volume of the open sub-map, for a tracker that fuses into it and ray-casts it (SlamBackend::openSubmapFor).
+  /// Throws Error once the sub-map is closed.
+  TsdfVolume& openVolume();
   bool closed() const { return closed_; }
 
  private:

@@ -4,7 +4,9 @@
 // surface ray-cast from the TSDF at the last pose, then fused into the TSDF, then the model is ray-cast at
 // the new pose for the next frame. The motion model seeds the ICP; a failed frame keeps the prediction and is
 // not integrated (a bad pose would corrupt the map).
+#include <deque>
 #include <memory>
+#include <utility>
 
 #include "rgbdslam/mapping/tsdf_volume.h"
 #include "rgbdslam/odometry/tracker.h"
@@ -27,8 +29,22 @@ class FrameToModelTracker final : public Tracker {
   /// Restarts the motion prior at T_world_cam; fuses nothing.
   bool relocalise(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) override;
 
-  /// The map, in the frame of the first camera (the world frame).
-  const TsdfVolume& volume() const { return *volume_; }
+  /// Issue 12.2, one fusion per frame (seed 002 Sect. III-1: each sub-map is the tracker's scene): the model is
+  /// `volume`, placed in the world at T_world_volume (the back-end's open sub-map); commit() fuses into it and
+  /// ray-casts it, and the tracker's own volume stays empty. When `volume` is not the one of the last call (a
+  /// sub-map starts), the last seedFrames() committed frames are fused into it first, so that tracking does not go
+  /// blind at the hand-over. Call before every commit(); nullptr goes back to the tracker's own world volume.
+  void setModelVolume(TsdfVolume* volume, const Eigen::Isometry3d& T_world_volume);
+  /// How many recent committed frames seed a new model volume (they are kept, shared, until then).
+  void setSeedFrames(int n);
+  /// Frames fused into model volumes as seeds so far (counted once per seed fusion).
+  std::size_t seededFrames() const { return seeded_frames_; }
+
+  /// The map the tracker ray-casts: its own volume in the frame of the first camera (the world frame), or the
+  /// volume given to setModelVolume.
+  const TsdfVolume& volume() const { return *active_; }
+  /// The pose of volume() in the world (identity for the tracker's own volume).
+  const Eigen::Isometry3d& volumePose() const { return T_world_active_; }
   /// The last model prediction (tracking resolution) and the pose it was cast from.
   const RaycastResult& modelRaycast() const { return model_; }
   /// The model prediction as the tracker aligns against it (raycast at modelCamera(), then halvings).
@@ -47,7 +63,12 @@ class FrameToModelTracker final : public Tracker {
   TrackerConfig config_;
   PinholeCamera camera_;        ///< of the input frames (ideal pinhole)
   PinholeCamera model_camera_;  ///< of the ray-cast model (camera_ scaled by raycast_scale)
-  std::unique_ptr<TsdfVolume> volume_;
+  std::unique_ptr<TsdfVolume> volume_;  ///< the tracker's own world volume
+  TsdfVolume* active_ = nullptr;         ///< the volume fused and ray-cast: volume_ or setModelVolume's
+  Eigen::Isometry3d T_world_active_ = Eigen::Isometry3d::Identity();
+  int seed_frames_ = 0;
+  std::deque<std::pair<std::shared_ptr<const RgbdFrame>, Eigen::Isometry3d>> recent_;  ///< committed, T_world_cam
+  std::size_t seeded_frames_ = 0;
   MotionModel motion_;
   RaycastResult model_;
   FramePyramid model_pyramid_;

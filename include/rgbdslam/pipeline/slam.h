@@ -80,8 +80,9 @@ class Slam {
 
   /// The front-end poses so far (the optimised ones come from finish()).
   const Trajectory& odometry() const { return odometry_; }
-  /// The map as a coloured triangle mesh: after finish() with TSDF sub-maps, the sub-maps at their optimised
-  /// poses; otherwise the tracker's own volume (empty for trackers without a dense map).
+  /// The map as a coloured triangle mesh in the world frame: after finish() with TSDF sub-maps, the sub-maps at
+  /// their optimised poses; before, the volume the tracker ray-casts (its world volume, or with tracksSubmap() the
+  /// open sub-map only); empty for trackers without a dense map.
   TriangleMesh mesh() const;
 
   std::string trackerName() const;
@@ -96,6 +97,9 @@ class Slam {
   bool backendEnabled() const;
   /// Whether frames are undistorted here (options.undistort and a camera with distortion).
   bool undistorts() const { return undistort_; }
+  /// Whether the tracker tracks against the back-end's open sub-map and fuses each frame there only (issue 12.2:
+  /// backend.track_submap with the `tsdf` tracker and TSDF sub-maps); otherwise it keeps its own world volume.
+  bool tracksSubmap() const { return tracks_submap_; }
   /// Whether the photometric term was switched off because colour is not registered to depth.
   bool photometricDisabled() const { return photometric_disabled_; }
 
@@ -109,7 +113,8 @@ class Slam {
   bool photometric_disabled_ = false;
   UndistortMap undistort_map_;
   std::unique_ptr<Tracker> tracker_;
-  const FrameToModelTracker* mapper_ = nullptr;
+  FrameToModelTracker* mapper_ = nullptr;
+  bool tracks_submap_ = false;
   MaskingTracker* masking_ = nullptr;
   std::unique_ptr<SlamBackendRunner> backend_;
   Trajectory odometry_;

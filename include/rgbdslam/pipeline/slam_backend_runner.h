@@ -23,7 +23,15 @@ class SlamBackendRunner {
   SlamBackendRunner(const BackendOptions& backend, const MappingOptions& mapping, const PinholeCamera& camera);
   ~SlamBackendRunner();
   bool enabled() const { return backend_ != nullptr; }
-  void addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms);
+  /// fused: the frame is already in the open sub-map (openTsdfSubmapFor); it is only recorded.
+  void addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms, bool fused = false);
+  /// Issue 12.2: the open TSDF sub-map that an accepted frame at T_world_cam goes into (SlamBackend::openSubmapFor),
+  /// for the tracker to fuse it and ray-cast there; nullopt when the back-end is off or its sub-maps are not TSDFs.
+  struct OpenTsdf {
+    TsdfVolume* volume = nullptr;
+    Eigen::Isometry3d T_world_submap = Eigen::Isometry3d::Identity();
+  };
+  std::optional<OpenTsdf> openTsdfSubmapFor(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam);
   /// A rejected frame: its pose only (SlamBackend::addRejectedFrame).
   void addRejectedFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms);
   /// Joins the back-end and optimises (SlamBackend::finish); nullopt when disabled. Writes nothing.
