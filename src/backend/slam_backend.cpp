@@ -307,7 +307,7 @@ void SlamBackend::startSubmap(const RgbdFrame& frame, const Eigen::Isometry3d& T
 
 void SlamBackend::closeCurrentSubmap() {
   // The last frame is the one before the frame starting the next sub-map.
-  current_->last = {std::move(*last_frame_), last_T_submap_cam_};
+  current_->last = {*last_frame_, last_T_submap_cam_};  // one copy per sub-map, not per frame
   last_frame_.reset();
   current_->closed_at_ms = clock_.elapsedMs();
   if (options_.sync) {
@@ -377,6 +377,13 @@ SlamBackend::OpenSubmap SlamBackend::openSubmapFor(const RgbdFrame& frame, const
 }
 
 void SlamBackend::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms, bool fused) {
+  addFrame(std::make_shared<const RgbdFrame>(frame), T_world_cam, tracking_ms, fused);
+}
+
+void SlamBackend::addFrame(std::shared_ptr<const RgbdFrame> shared, const Eigen::Isometry3d& T_world_cam,
+                           double tracking_ms, bool fused) {
+  if (!shared) fail("backend: addFrame of a null frame");
+  const RgbdFrame& frame = *shared;
   const Timer timer;
   const OpenSubmap open = openSubmapFor(frame, T_world_cam);
   Submap& s = *current_;
@@ -394,7 +401,7 @@ void SlamBackend::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_wo
     s.model->integrate(frame, T_submap_cam);
     fusion_ms_.add(fusion.elapsedMs());
   }
-  last_frame_ = frame;
+  last_frame_ = std::move(shared);
   last_T_submap_cam_ = T_submap_cam;
   tracking_ms_.add(tracking_ms);
   frontend_ms_.add(tracking_ms + timer.elapsedMs());

@@ -116,7 +116,7 @@ FrameResult Slam::process(RgbdFrame frame) {
   out.frame_ms = frame_timer.elapsedMs();
   odometry_.push_back({out.timestamp, out.T_world_cam});
   // The back-end gets the accepted frames to fuse into its sub-maps, and the rejected ones as poses only.
-  if (out.committed) backend_->addFrame(*shared, out.T_world_cam, out.frame_ms, /*fused=*/tracks_submap_);
+  if (out.committed) backend_->addFrame(shared, out.T_world_cam, out.frame_ms, /*fused=*/tracks_submap_);
   else backend_->addRejectedFrame(*shared, out.T_world_cam, out.frame_ms);
   return out;
 }

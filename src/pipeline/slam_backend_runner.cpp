@@ -97,9 +97,9 @@ SlamBackendRunner::SlamBackendRunner(const BackendOptions& backend, const Mappin
 
 SlamBackendRunner::~SlamBackendRunner() = default;
 
-void SlamBackendRunner::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms,
-                                 bool fused) {
-  if (backend_) backend_->addFrame(frame, T_world_cam, tracking_ms, fused);
+void SlamBackendRunner::addFrame(std::shared_ptr<const RgbdFrame> frame, const Eigen::Isometry3d& T_world_cam,
+                                 double tracking_ms, bool fused) {
+  if (backend_) backend_->addFrame(std::move(frame), T_world_cam, tracking_ms, fused);
 }
 
 std::optional<SlamBackendRunner::OpenTsdf> SlamBackendRunner::openTsdfSubmapFor(const RgbdFrame& frame,

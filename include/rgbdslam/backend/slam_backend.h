@@ -223,6 +223,9 @@ class SlamBackend {
   /// fused: the caller already fused the frame into the open sub-map (openSubmapFor), so it is only recorded.
   void addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms = 0.0,
                 bool fused = false);
+  /// The same for a shared frame: it is kept (as the sub-map's candidate last frame) without a copy.
+  void addFrame(std::shared_ptr<const RgbdFrame> frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms = 0.0,
+                bool fused = false);
   /// The open sub-map that an accepted frame at T_world_cam goes into: the current one, or a new one started on
   /// this frame when the motion limits are reached (the same decision addFrame takes, so addFrame on the same
   /// frame and pose then keeps it). For a tracker that tracks against the open sub-map and fuses into it itself
@@ -275,7 +278,7 @@ class SlamBackend {
 
   // Front-end state (caller's thread).
   std::shared_ptr<Submap> current_;
-  std::optional<RgbdFrame> last_frame_;
+  std::shared_ptr<const RgbdFrame> last_frame_;  ///< the open sub-map's last accepted frame, shared
   Eigen::Isometry3d last_T_submap_cam_ = Eigen::Isometry3d::Identity();
   int next_submap_id_ = 0;
   std::deque<std::shared_ptr<Submap>> pending_;  ///< closed, not yet in the (full) registration queue
