@@ -129,6 +129,7 @@ void bind(Keys& k, RegistrationOptions& o) {
   k("search_representatives", o.search_options.representatives);
   k("search_overlap", o.search_options.overlap);
   k("alpha", o.alpha);
+  k("photogeometric_unit", o.photogeometric_unit);
   // 0 = off (infinity inside: JSON has no infinity).
   k.convert(
       "delta", o.delta, [](float d) { return std::isfinite(d) ? double(d) : 0.0; },
