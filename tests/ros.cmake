@@ -13,3 +13,7 @@ if(TARGET rgbdslam_node)
 else()
   add_dependencies(test_ros_node rgbdslam)
 endif()
+# The node's worker and queue without ROS (built with the node).
+if(TARGET rgbdslam_node_core)
+  rgbdslam_add_test(test_node_core SOURCES test_node_core.cpp DEPS rgbdslam_node_core rgbdslam::synth)
+endif()

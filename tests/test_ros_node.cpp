@@ -32,10 +32,12 @@ TEST(RosNode, PublishesPosesOfAConvertedBag) {
   const fs::path dir = test::tempDir();
   const std::string bag = (dir / "rpy.bag").string(), out = (dir / "demo").string();
   ASSERT_EQ(run(RGBDSLAM_BIN_DIR "/rgbdslam convert --from " + folder + " --to " + bag + " > /dev/null"), 0);
-  // Quarter speed (7.5 Hz): the node must keep up on a loaded 2-core CI machine; frames it cannot take are dropped and
-  // counted (node.log), and the test asks for >= 90 of the 100.
+  // Quarter speed (7.5 Hz) and a queue that holds the whole bag: on a loaded 2-core CI machine (ctest -j2) the
+  // node fell behind and dropped bursts of frames (38 of 100 processed once, with fuzzers running alongside), and
+  // the gaps left are beyond what tracking should be asked to bridge here. This test is about the node's wiring
+  // (sync, worker, topics, tf, services) and its poses; node.log counts dropped frames when the queue is small.
   const std::string cmd = "cd " RGBDSLAM_SOURCE_DIR " && RGBDSLAM_ROS_PACKAGE_PATH=" RGBDSLAM_BIN_DIR
-                          "/../ros_package ROS_DEMO_RATE=0.25 scripts/ros_demo.sh " + bag + " " + out + " > " + out +
+                          "/../ros_package ROS_DEMO_RATE=0.25 ROS_DEMO_QUEUE=128 scripts/ros_demo.sh " + bag + " " + out + " > " + out +
                           ".log 2>&1";
   const int rc = run(cmd);
   std::ifstream log(out + ".log");
