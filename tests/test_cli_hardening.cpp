@@ -143,3 +143,16 @@ TEST_F(Cli, SigtermWritesTheTrajectorySoFarAndRunJsonSaysInterrupted) {
 }
 
 }  // namespace
+
+TEST_F(Cli, AFailureBeforeTheFirstPoseDoesNotClaimATrajectory) {
+  // The first depth image is a device: the run fails before any pose. The message must not point at a
+  // trajectory.txt that was never written (it once said "the 0 poses before it are in .../trajectory.txt").
+  const fs::path d = dataset("device", kCamera + "depth_scale: 5000\n");
+  fs::create_directories(d / "depth");
+  fs::create_symlink("/dev/zero", d / "depth" / "1.png");
+  const fs::path out = dir / "out_device";
+  EXPECT_EXIT2_MENTIONING("run --quiet --no-report --dataset " + d.string() + " --out " + out.string(), "1.png",
+                          "not a regular file", "no pose was estimated");
+  EXPECT_FALSE(fs::exists(out / "trajectory.txt"));
+  EXPECT_TRUE(fs::exists(out / "run.json"));
+}

@@ -284,7 +284,11 @@ RunSummary runOdometry(const RunOptions& options) {
   if (interruptRequested()) report["interrupted_by"] = interruptSignalName();  // issue 15
   if (!error.empty()) report["error"] = error;
   writeFileAtomic((fs::path(options.out) / "run.json").string(), report.dump(2) + "\n");
-  if (!error.empty()) fail("{} (the {} poses before it are in {})", error, summary.frames, trajectory_path);
+  if (!error.empty()) {
+    if (summary.frames == 0) fail("{} (no pose was estimated, so no trajectory was written; {} says so)", error,
+                                  (fs::path(options.out) / "run.json").string());
+    fail("{} (the {} poses before it are in {})", error, summary.frames, trajectory_path);
+  }
   return summary;
 }
 
