@@ -14,7 +14,13 @@ function(rgbdslam_add_test name)
     RGBDSLAM_DATA_DIR="${RGBDSLAM_DATA_DIR}"
     RGBDSLAM_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
   rgbdslam_set_warnings(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  if(RGBDSLAM_TSAN)
+    # Listed when ctest runs (with the tsan preset's TSAN_OPTIONS and suppressions), not at build time: the
+    # uninstrumented system libraries report at load time (libOpenNI2's static initialisers).
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 DISCOVERY_MODE PRE_TEST PROPERTIES TIMEOUT 600)
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  endif()
 endfunction()
 
 rgbdslam_add_test(test_core SOURCES test_se3.cpp test_camera.cpp DEPS rgbdslam::core)
