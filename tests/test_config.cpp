@@ -182,3 +182,17 @@ TEST(Config, ValidateCatchesWhatFlagsSet) {  // class 3: the flag path is checke
 
 }  // namespace
 }  // namespace rgbdslam
+
+TEST(Config, StringValuesMustBeText) {  // found by fuzz_config: bytes that are not UTF-8 did not round-trip
+  const std::string e = errorOf("dataset: synthetic:poster\xff\xff\n");
+  EXPECT_NE(e.find("'dataset' must be UTF-8 text"), std::string::npos) << e;
+  EXPECT_NE(e.find("\\xff"), std::string::npos) << e;
+  EXPECT_NE(errorOf("out: \"a\\tb\"\n").find("'out' must be UTF-8 text"), std::string::npos);
+  EXPECT_NE(errorOf("out: \"\xc0\xaf\"\n").find("must be UTF-8 text"), std::string::npos);  // overlong '/'
+  RunOptions o;
+  applyYamlConfig("out: \"r\xc3\xa9sultats/\xe2\x82\xac\"\n", "utf8.yaml", o);  // real UTF-8 is fine
+  EXPECT_EQ(o.out, "r\xc3\xa9sultats/\xe2\x82\xac");
+  RunOptions back;
+  applyYamlConfig(configToYaml(o), "printed", back);
+  EXPECT_EQ(back.out, o.out);
+}

@@ -558,6 +558,23 @@ std::string shown(const std::string& s) {
   return out;
 }
 
+/// Whether `s` is well-formed UTF-8 without control characters (paths, names, topics: text a person typed).
+bool isPlainText(const std::string& s) {
+  for (std::size_t i = 0; i < s.size();) {
+    const unsigned char c = static_cast<unsigned char>(s[i]);
+    if (c < 0x20 || c == 0x7f) return false;
+    const int extra = c < 0x80 ? 0 : (c >> 5) == 0x6 ? 1 : (c >> 4) == 0xe ? 2 : (c >> 3) == 0x1e ? 3 : -1;
+    if (extra < 0 || i + std::size_t(extra) >= s.size() + (extra == 0)) return false;  // bad lead byte, cut short
+    for (int k = 1; k <= extra; ++k)
+      if ((static_cast<unsigned char>(s[i + k]) & 0xc0) != 0x80) return false;
+    if ((extra == 1 && c < 0xc2) || (extra == 2 && c == 0xe0 && static_cast<unsigned char>(s[i + 1]) < 0xa0) ||
+        (extra == 3 && (c > 0xf4 || (c == 0xf0 && static_cast<unsigned char>(s[i + 1]) < 0x90))))
+      return false;  // overlong forms and code points beyond U+10FFFF
+    i += std::size_t(extra) + 1;
+  }
+  return true;
+}
+
 /// YAML scalar/sequence/map -> JSON, with scalars typed like the default they replace. Duplicate keys and
 /// non-finite numbers are errors (yaml-cpp would keep the last and read .inf / .nan as numbers).
 json yamlToJson(const YAML::Node& node, const json& like, const std::string& key_path, const std::string& source) {
@@ -603,7 +620,13 @@ json yamlToJson(const YAML::Node& node, const json& like, const std::string& key
       if (!std::isfinite(v)) fail("{}: '{}' must be a finite number (got '{}')", source, key_path, shown(node.Scalar()));
       return v;
     }
-    if (like.is_string()) return node.as<std::string>();
+    if (like.is_string()) {
+      // The configuration is printed back (run.json, configToYaml): bytes that are not text would not survive.
+      const std::string text = node.as<std::string>();
+      if (!isPlainText(text))
+        fail("{}: '{}' must be UTF-8 text without control characters (got '{}')", source, key_path, shown(text));
+      return text;
+    }
     fail("{}: '{}' has an unexpected value", source, key_path);
   } catch (const YAML::Exception& e) {
     fail("{}: bad value for '{}': {}", source, key_path,

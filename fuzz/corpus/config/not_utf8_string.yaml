@@ -1,0 +1,1 @@
+dataset: synthetic:posterÿÿÿ,St13runtime_errorÿÿÿÿÿÿÿÿÿÿackr
