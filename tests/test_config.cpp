@@ -180,9 +180,6 @@ TEST(Config, ValidateCatchesWhatFlagsSet) {  // class 3: the flag path is checke
   EXPECT_NO_THROW(validate(RunOptions{}));
 }
 
-}  // namespace
-}  // namespace rgbdslam
-
 TEST(Config, StringValuesMustBeText) {  // found by fuzz_config: bytes that are not UTF-8 did not round-trip
   const std::string e = errorOf("dataset: synthetic:poster\xff\xff\n");
   EXPECT_NE(e.find("'dataset' must be UTF-8 text"), std::string::npos) << e;
@@ -196,3 +193,6 @@ TEST(Config, StringValuesMustBeText) {  // found by fuzz_config: bytes that are 
   applyYamlConfig(configToYaml(o), "printed", back);
   EXPECT_EQ(back.out, o.out);
 }
+
+}  // namespace
+}  // namespace rgbdslam
