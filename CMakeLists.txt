@@ -40,6 +40,7 @@ if(RGBDSLAM_SANITIZE)
 endif()
 if(RGBDSLAM_TSAN)
   add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_compile_definitions(RGBDSLAM_TSAN=1)  # core/parallel.h: TBB on the calling thread only
   add_link_options(-fsanitize=thread)
 endif()
 if(RGBDSLAM_FUZZ)

@@ -1,6 +1,8 @@
 // PLY: exact round trips of clouds and meshes, the header layout other tools rely on, and errors.
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -128,6 +130,14 @@ TEST(Ply, BadInputIsAnErrorNamingTheFile) {
   EXPECT_NE(cut.find("truncated"), std::string::npos);
   writeFileAtomic(path("ascii.ply"), "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n");
   EXPECT_NE(errorOf([&] { readPlyPoints(path("ascii.ply")); }).find("ascii.ply"), std::string::npos);
+  // A list whose count type is float, with a NaN count (found by fuzz_ply: undefined behaviour before).
+  std::string nan_list = "ply\nformat binary_little_endian 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
+                         "property float z\nelement face 1\nproperty list float int vertex_indices\nend_header\n";
+  const float nan = std::numeric_limits<float>::quiet_NaN(), half = 2.5f;
+  writeFileAtomic(path("nan_list.ply"), nan_list + std::string(reinterpret_cast<const char*>(&nan), 4));
+  EXPECT_NE(errorOf([&] { readPlyMesh(path("nan_list.ply")); }).find("list of length nan"), std::string::npos);
+  writeFileAtomic(path("half_list.ply"), nan_list + std::string(reinterpret_cast<const char*>(&half), 4));
+  EXPECT_NE(errorOf([&] { readPlyMesh(path("half_list.ply")); }).find("list of length 2.5"), std::string::npos);
   writeFileAtomic(path("text.ply"), "hello");
   EXPECT_NE(errorOf([&] { readPlyPoints(path("text.ply")); }).find("text.ply"), std::string::npos);
 }

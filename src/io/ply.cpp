@@ -214,7 +214,9 @@ PlyData readPly(const std::string& path) {
       for (const Property& p : e.properties) {
         if (p.count_type) {
           const double n = in.scalar(*p.count_type);
-          if (n < 0 || n > 1e6) fail("PLY file '{}': {} list of length {} in {} {}", path, p.name, n, e.name, row);
+          // A float count type can hold NaN or a fraction (found by fuzz_ply): only whole numbers in range count.
+          if (!(n >= 0 && n <= 1e6) || n != std::floor(n))
+            fail("PLY file '{}': {} list of length {} in {} {}", path, p.name, n, e.name, row);
           std::vector<int> items(static_cast<std::size_t>(n));
           for (auto& item : items) {
             const double index = in.scalar(p.type);

@@ -5,8 +5,19 @@
 #include <tbb/parallel_reduce.h>
 
 #include <utility>
+#ifdef RGBDSLAM_TSAN
+#include <tbb/global_control.h>
+#endif
 
 namespace rgbdslam {
+
+#ifdef RGBDSLAM_TSAN
+/// ThreadSanitizer builds (preset tsan) run TBB's loops on the calling thread: Debian's TBB is not instrumented,
+/// so TSan cannot see the synchronisation of its joins and reports the data-parallel loop bodies as races with
+/// whatever reuses their memory afterwards. What TSan then checks is our own threading: the back-end's handler
+/// threads, the bounded queues, the frame reader, the ROS node's worker.
+inline tbb::global_control tsan_serial_tbb{tbb::global_control::max_allowed_parallelism, 1};
+#endif
 
 /// Calls body(i) for i in [begin, end), in parallel.
 template <class Body>
