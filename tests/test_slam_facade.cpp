@@ -219,11 +219,13 @@ TEST(SlamFacade, MaskingRelocaliseKeepsTheMoverOut) {
     bool relocalise(const RgbdFrame& frame, const Eigen::Isometry3d&) override {
       std::size_t zeros = 0;
       for (std::size_t i = 0; i < frame.depth.size(); ++i) zeros += frame.depth[i] == 0.0f;
-      zeros_seen = zeros;
+      *zeros_seen = zeros;
       return true;
     }
     std::unique_ptr<Tracker> clone() const override { return std::make_unique<Recorder>(*this); }
-    std::size_t zeros_seen = 0;
+    // Shared with the clones: MaskingTracker replaces its inner tracker by a copy when it re-estimates (a raw
+    // pointer to the first one dangled; ThreadSanitizer found the use after free).
+    std::shared_ptr<std::size_t> zeros_seen = std::make_shared<std::size_t>(0);
   };
   synth::SynthOptions so;
   so.scene = "room-mover";
@@ -231,7 +233,7 @@ TEST(SlamFacade, MaskingRelocaliseKeepsTheMoverOut) {
   so.noise = "none";
   const synth::Generator gen(so);
   auto inner = std::make_unique<Recorder>();
-  Recorder* recorder = inner.get();
+  const std::shared_ptr<std::size_t> zeros_seen = inner->zeros_seen;
   MotionMaskOptions mo;
   MaskingTracker masking(std::move(inner), gen.sensor().camera, mo);
   std::size_t masked_before = 0;
@@ -241,8 +243,8 @@ TEST(SlamFacade, MaskingRelocaliseKeepsTheMoverOut) {
     std::size_t zeros = 0;
     for (std::size_t i = 0; i < f.depth.size(); ++i) zeros += f.depth[i] == 0.0f;
     masking.relocalise(f, gen.groundTruth()[k].T_world_cam);
-    EXPECT_GE(recorder->zeros_seen, zeros);
-    masked_before = std::max(masked_before, recorder->zeros_seen - zeros);
+    EXPECT_GE(*zeros_seen, zeros);
+    masked_before = std::max(masked_before, *zeros_seen - zeros);
     masking.commit(std::make_shared<const RgbdFrame>(f), gen.groundTruth()[k].T_world_cam, CommitKind::Tracked);
   }
   // The recorder's identity poses make the true motion look like a mover; either way, some pixels were masked.
