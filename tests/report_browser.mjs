@@ -143,7 +143,13 @@ function finish() {
   finished = true;
   clearTimeout(timer);
   try { proc.kill('SIGKILL'); } catch (e) { /* gone */ }
-  fs.rmSync(profile, { recursive: true, force: true });
+  // Chromium's helper processes may still be writing the profile after the main process was killed (ENOTEMPTY
+  // once in CI): retry, and never let the clean-up decide the test.
+  try {
+    fs.rmSync(profile, { recursive: true, force: true, maxRetries: 10, retryDelay: 200 });
+  } catch (e) {
+    console.error(`note: the Chromium profile ${profile} was not removed (${e.code})`);
+  }
   if (failures.length) {
     if (stderr) console.error(`chromium stderr (tail):\n${stderr.slice(-3000)}`);
     console.error(`${failures.length} failure(s)`);
