@@ -19,10 +19,6 @@ static_assert(sizeof(rgbdslam::Rgb8) == 3, "colour rows are copied as packed RGB
 namespace rgbdslam {
 namespace {
 
-double hostSeconds() {
-  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
-
 class FreenectFrameSource final : public FrameSource {
  public:
   FreenectFrameSource(const std::string& spec, const LiveOptions& options) : spec_(spec), options_(options) {

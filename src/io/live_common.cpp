@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 
@@ -14,6 +15,10 @@ namespace rgbdslam {
 
 bool isFreenectSpec(const std::string& spec) { return spec.rfind("freenect://", 0) == 0; }
 bool isOpenni2Spec(const std::string& spec) { return spec.rfind("openni2://", 0) == 0; }
+
+double hostSeconds() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
 
 SensorConfig kinectV1Nominal() {
   SensorConfig s;

@@ -29,6 +29,8 @@ std::unique_ptr<FrameSource> openOpenni2Source(const std::string& spec, const Li
 /// Kinect v1 as the OpenNI driver describes its registered 640x480 image (fx = fy = 525, centre 319.5, 239.5),
 /// depth in millimetres: the fallback when neither --camera nor the device gives intrinsics.
 SensorConfig kinectV1Nominal();
+/// The host clock in seconds since the epoch: live frames are stamped with it when the pair is complete.
+double hostSeconds();
 
 /// Writes a fakenect dump (INDEX.txt, d-*.pgm, r-*.ppm, rgbdslam_dump.txt) of `source`, for replaying it through
 /// the freenect source under fakenect: depth in millimetres, 16-bit little-endian as libfreenect delivers registered
