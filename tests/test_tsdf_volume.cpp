@@ -220,6 +220,57 @@ TEST(TsdfVolume, RaycastOfIntegratedSyntheticFramesReproducesTheirDepth) {
   }
 }
 
+namespace {
+
+bool sameRaycast(const RaycastResult& a, const RaycastResult& b) {
+  return std::memcmp(a.depth.data(), b.depth.data(), a.depth.size() * sizeof(float)) == 0 &&
+         a.vertices.size() == b.vertices.size() && a.normals.size() == b.normals.size() &&
+         std::equal(a.vertices.data(), a.vertices.data() + a.vertices.size(), b.vertices.data()) &&
+         std::equal(a.normals.data(), a.normals.data() + a.normals.size(), b.normals.data()) &&
+         a.colour.size() == b.colour.size() &&
+         std::memcmp(a.colour.data(), b.colour.data(), a.colour.size() * sizeof(Rgb8)) == 0;
+}
+
+}  // namespace
+
+TEST(TsdfVolume, RaycastThroughTheDenseBlockGridEqualsTheHashedOneBitForBit) {
+  synth::SynthOptions so;
+  so.frames = 6;
+  const synth::Generator gen(so);
+  TsdfOptions o;
+  o.max_depth = 3.5f;
+  TsdfVolume volume(o);
+  const PinholeCamera cam = gen.sensor().camera;
+  for (int k = 0; k < so.frames; ++k) {
+    const RgbdFrame f = gen.render(k);
+    volume.integrate(f.depth, f.colour, cam, gen.groundTruth()[k].T_world_cam);
+  }
+  ASSERT_GT(volume.stats().active_blocks, 600u);  // more than one huge-page region of the pool
+  const RgbdFrame f = gen.render(3);
+  std::size_t hits = 0;
+  const auto compare = [&](const char* what) {
+    for (const double scale : {1.0, 0.5})
+      for (const bool with_hint : {false, true}) {
+        RaycastOptions dense;
+        dense.colour = true;
+        if (with_hint) dense.depth_hint = &f.depth;
+        RaycastOptions hashed = dense;
+        hashed.dense_block_lookup = false;
+        const PinholeCamera c = cam.scaled(scale);
+        const RaycastResult a = volume.raycast(c, gen.groundTruth()[3].T_world_cam, dense);
+        const RaycastResult b = volume.raycast(c, gen.groundTruth()[3].T_world_cam, hashed);
+        for (std::size_t i = 0; i < a.depth.size(); ++i) hits += a.depth[i] > 0.0f;
+        EXPECT_TRUE(sameRaycast(a, b)) << what << ", scale " << scale << ", hint " << with_hint;
+      }
+  };
+  compare("compact active region");
+  EXPECT_GT(hits, 100000u);
+  // A block far away makes the active region's bounding box too large for the grid: the ray cast falls back to
+  // hashing and still agrees.
+  volume.activateBlock(BlockCoord(4000, -4000, 4000));
+  compare("scattered active region");
+}
+
 TEST(TsdfVolume, SwapOutAndInRoundTripsVoxelsBitForBit) {
   synth::SynthOptions so;
   so.frames = 2;

@@ -120,23 +120,6 @@ void validateSensor(const SensorConfig& sensor, const std::string& source) {
 
 std::vector<std::string> sensorPresetNames() { return {"tum_fr1", "tum_fr2", "tum_fr3", "7scenes", "icl_nuim"}; }
 
-UndistortMap makeUndistortMap(const PinholeCamera& camera) {
-  UndistortMap m;
-  m.width = camera.width;
-  m.height = camera.height;
-  m.map_u.resize(static_cast<std::size_t>(camera.width) * camera.height);
-  m.map_v.resize(m.map_u.size());
-  parallelFor(0, camera.height, [&](int v) {
-    for (int u = 0; u < camera.width; ++u) {
-      const Eigen::Vector2d raw = camera.projectDistorted(camera.backproject(u, v, 1.0));
-      const std::size_t i = static_cast<std::size_t>(v) * camera.width + u;
-      m.map_u[i] = static_cast<float>(raw.x());
-      m.map_v[i] = static_cast<float>(raw.y());
-    }
-  });
-  return m;
-}
-
 namespace {
 /// floor() without a libm call (the build does not assume SSE4.1); exact for the image coordinate range.
 inline int floorInt(float x) {
@@ -145,18 +128,50 @@ inline int floorInt(float x) {
 }
 }  // namespace
 
+UndistortMap makeUndistortMap(const PinholeCamera& camera) {
+  UndistortMap m;
+  m.width = camera.width;
+  m.height = camera.height;
+  const std::size_t n = static_cast<std::size_t>(camera.width) * camera.height;
+  m.map_u.resize(n);
+  m.map_v.resize(n);
+  m.nearest.resize(n);
+  m.bilinear.resize(n);
+  const int W = camera.width, H = camera.height;
+  parallelFor(0, camera.height, [&](int v) {
+    for (int u = 0; u < camera.width; ++u) {
+      const Eigen::Vector2d raw = camera.projectDistorted(camera.backproject(u, v, 1.0));
+      const std::size_t i = static_cast<std::size_t>(v) * camera.width + u;
+      const float x = static_cast<float>(raw.x()), y = static_cast<float>(raw.y());
+      m.map_u[i] = x;
+      m.map_v[i] = y;
+      // Nearest: round half away from zero, as std::lround.
+      const int su = x >= 0.0f ? static_cast<int>(x + 0.5f) : -static_cast<int>(0.5f - x);
+      const int sv = y >= 0.0f ? static_cast<int>(y + 0.5f) : -static_cast<int>(0.5f - y);
+      m.nearest[i] = su >= 0 && sv >= 0 && su < W && sv < H ? sv * W + su : -1;
+      const int x0 = floorInt(x), y0 = floorInt(y);
+      if (x0 < 0 || y0 < 0 || x0 + 1 >= W || y0 + 1 >= H) continue;
+      UndistortMap::Bilinear& b = m.bilinear[i];
+      b.corner = y0 * W + x0;
+      b.wx = static_cast<std::uint16_t>(std::lround((x - static_cast<float>(x0)) * 256.0f));
+      b.wy = static_cast<std::uint16_t>(std::lround((y - static_cast<float>(y0)) * 256.0f));
+    }
+  });
+  return m;
+}
+
 DepthImage undistortDepth(const DepthImage& raw, const UndistortMap& map) {
   if (raw.width() != map.width || raw.height() != map.height)
     fail("undistortDepth: image is {}x{}, map is {}x{}", raw.width(), raw.height(), map.width, map.height);
-  DepthImage out(map.width, map.height, 0.0f);
+  DepthImage out(map.width, map.height);
+  const float* src = raw.data();
+  const std::int32_t* nearest = map.nearest.data();
   parallelFor(0, map.height, [&](int v) {
+    const std::size_t row = static_cast<std::size_t>(v) * map.width;
+    float* dst = out.row(v);
     for (int u = 0; u < map.width; ++u) {
-      const std::size_t i = static_cast<std::size_t>(v) * map.width + u;
-      // Round half away from zero, as std::lround (a libm call per pixel was a tenth of the stage).
-      const float mu = map.map_u[i], mv = map.map_v[i];
-      const int su = mu >= 0.0f ? static_cast<int>(mu + 0.5f) : -static_cast<int>(0.5f - mu);
-      const int sv = mv >= 0.0f ? static_cast<int>(mv + 0.5f) : -static_cast<int>(0.5f - mv);
-      if (raw.inside(su, sv)) out(u, v) = raw(su, sv);
+      const std::int32_t s = nearest[row + u];
+      dst[u] = s >= 0 ? src[s] : 0.0f;
     }
   });
   return out;
@@ -166,20 +181,25 @@ ColourImage undistortColour(const ColourImage& raw, const UndistortMap& map) {
   if (raw.width() != map.width || raw.height() != map.height)
     fail("undistortColour: image is {}x{}, map is {}x{}", raw.width(), raw.height(), map.width, map.height);
   ColourImage out(map.width, map.height);
+  const Rgb8* src = raw.data();
+  const int W = raw.width();
   parallelFor(0, map.height, [&](int v) {
+    const UndistortMap::Bilinear* cells = map.bilinear.data() + static_cast<std::size_t>(v) * map.width;
+    Rgb8* dst = out.row(v);
     for (int u = 0; u < map.width; ++u) {
-      const std::size_t i = static_cast<std::size_t>(v) * map.width + u;
-      const float x = map.map_u[i], y = map.map_v[i];
-      const int x0 = floorInt(x), y0 = floorInt(y);
-      if (x0 < 0 || y0 < 0 || x0 + 1 >= raw.width() || y0 + 1 >= raw.height()) continue;
-      const float ax = x - x0, ay = y - y0;
-      auto mix = [&](auto channel) {
-        const float top = (1 - ax) * channel(raw(x0, y0)) + ax * channel(raw(x0 + 1, y0));
-        const float bottom = (1 - ax) * channel(raw(x0, y0 + 1)) + ax * channel(raw(x0 + 1, y0 + 1));
-        return static_cast<std::uint8_t>((1 - ay) * top + ay * bottom + 0.5f);  // >= 0: as std::lround
+      const UndistortMap::Bilinear b = cells[u];
+      if (b.corner < 0) {
+        dst[u] = Rgb8{};
+        continue;
+      }
+      // Weights in 1/65536: the four sum to 2^16, so the rounded shift is the bilinear mix to within one level.
+      const std::uint32_t wx = b.wx, wy = b.wy;
+      const std::uint32_t w00 = (256 - wx) * (256 - wy), w10 = wx * (256 - wy), w01 = (256 - wx) * wy, w11 = wx * wy;
+      const Rgb8 &c00 = src[b.corner], &c10 = src[b.corner + 1], &c01 = src[b.corner + W], &c11 = src[b.corner + W + 1];
+      const auto mix = [&](std::uint32_t a, std::uint32_t bb, std::uint32_t c, std::uint32_t d) {
+        return static_cast<std::uint8_t>((w00 * a + w10 * bb + w01 * c + w11 * d + 32768u) >> 16);
       };
-      out(u, v) = {mix([](const Rgb8& c) { return float(c.r); }), mix([](const Rgb8& c) { return float(c.g); }),
-                   mix([](const Rgb8& c) { return float(c.b); })};
+      dst[u] = Rgb8{mix(c00.r, c10.r, c01.r, c11.r), mix(c00.g, c10.g, c01.g, c11.g), mix(c00.b, c10.b, c01.b, c11.b)};
     }
   });
   return out;

@@ -26,7 +26,8 @@ struct RangeImage {
 }  // namespace
 
 std::optional<float> TsdfVolume::signedDistance(const Eigen::Vector3f& p_volume) const {
-  VoxelReader reader(active_, *pool_);
+  const HashBlockLookup lookup(active_, *pool_);
+  BasicVoxelReader reader(lookup);
   float sdf = 0.0f;
   if (!reader.trilinear(p_volume / options_.voxel_size, sdf)) return std::nullopt;
   return sdf * options_.truncation;
@@ -153,93 +154,73 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
           if (std::isfinite(t)) h = t;
         }
   }
-  parallelFor(0, H, [&](int v) {
-    VoxelReader reader(active_, *pool_);
-    const float* hint_row = hint ? ray_hint.data() + std::size_t(v) * W : nullptr;
-    float* drow = out.depth.row(v);
-    Eigen::Vector3f* vrow = out.vertices.row(v);
-    Rgb8* crow = want_colour ? out.colour.row(v) : nullptr;
-    for (int u = 0; u < W; ++u) {
-      drow[u] = 0.0f;
-      vrow[u].setZero();
-      if (crow) crow[u] = Rgb8{};
-      float z = options.min_depth, z_end = options.max_depth;
-      if (use_range) {
-        const std::size_t t = std::size_t(v / range.tile) * range.tiles_x + u / range.tile;
-        z = std::max(z, range.near[t]);
-        z_end = std::min(z_end, range.far[t]);
-        if (!(z <= z_end)) continue;
+  // A ray's march is a chain of dependent voxel reads (each step's length is the last read's distance), so a
+  // row's rays are marched a few at a time in lockstep: the reads of different rays overlap in the CPU instead
+  // of waiting on each other. Each ray takes exactly the steps it would alone; only the order differs.
+  struct Ray {
+    int u = 0, step = 0;
+    float z = 0.0f, z_end = 0.0f, block_dz = 0.0f, mu_dz = 0.0f, voxel_dz = 0.0f, prev_z = 0.0f;
+    bool prev_valid = false;
+    Eigen::Vector3f dir = Eigen::Vector3f::Zero(), dir_g = Eigen::Vector3f::Zero();
+  };
+  enum class March { On, Hit, Miss };
+  const auto cast = [&](const auto& lookup) {
+    using Reader = BasicVoxelReader<std::decay_t<decltype(lookup)>>;
+    // One step of the march (Sect. 3.4: step by the stored distance in free space, stop at the +/- crossing).
+    const auto advance = [&](Ray& r, Reader& reader) -> March {
+      if (!(r.step < 2048 && r.z <= r.z_end)) return March::Miss;
+      ++r.step;
+      const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + r.dir_g * zz; };
+      const Eigen::Vector3f g = at(r.z);
+      const Voxel* vox = reader.voxel(fastFloor(g.x() + 0.5f), fastFloor(g.y() + 0.5f), fastFloor(g.z() + 0.5f));
+      if (!vox) {  // unallocated block: nothing within it
+        r.prev_valid = false;
+        r.z += r.block_dz;
+        return March::On;
       }
-      const Eigen::Vector3f dir((float(u) - cx) / fx, (float(v) - cy) / fy, 1.0f);
-      const float inv_len = 1.0f / dir.norm();
-      // Steps are given along the ray in metres; convert them to increments of z.
-      const float block_dz = bs * inv_len, mu_dz = mu * inv_len, voxel_dz = vs * inv_len;
-      if (hint_row) {
-        const float h = hint_row[u];
-        if (h == 0.0f) continue;  // the frame shows nothing near this ray (see RaycastOptions::depth_hint)
-        z = std::max(z, h - hint_margin * mu_dz);
+      if (vox->weight == 0) {  // unobserved voxel: treated as free space beyond mu (InfiniTAM)
+        r.prev_valid = false;
+        r.z += r.mu_dz;
+        return March::On;
       }
-      const Eigen::Vector3f dir_g = R_g * dir;
-      const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + dir_g * zz; };
-      bool prev_valid = false;
-      float prev_z = 0.0f;
-      bool hit = false;
-      for (int step = 0; step < 2048 && z <= z_end; ++step) {
-        const Eigen::Vector3f g = at(z);
-        const int ix = fastFloor(g.x() + 0.5f), iy = fastFloor(g.y() + 0.5f), iz = fastFloor(g.z() + 0.5f);
-        const Voxel* vox = reader.voxel(ix, iy, iz);
-        if (!vox) {  // unallocated block: nothing within it
-          prev_valid = false;
-          z += block_dz;
-          continue;
-        }
-        if (vox->weight == 0) {  // unobserved voxel: treated as free space beyond mu (InfiniTAM)
-          prev_valid = false;
-          z += mu_dz;
-          continue;
-        }
-        const float sdf = vox->tsdf;
-        if (sdf < 0.0f) {
-          if (prev_valid) {
-            hit = true;
-            break;
-          }
-          if (sdf > -1.0f) {
-            // A block-sized stride landed behind the surface, inside its band: walk back to the front side.
-            float zb = z;
-            for (int back = 0; back < max_back_steps; ++back) {
-              zb -= voxel_dz;
-              const Eigen::Vector3f gb = at(zb);
-              const Voxel* vb = reader.voxel(fastFloor(gb.x() + 0.5f), fastFloor(gb.y() + 0.5f), fastFloor(gb.z() + 0.5f));
-              if (!vb || vb->weight == 0) break;
-              if (vb->tsdf >= 0.0f) {
-                prev_valid = true;
-                prev_z = zb;
-                break;
-              }
-            }
-            if (prev_valid) {
-              hit = true;
-              break;
+      const float sdf = vox->tsdf;
+      if (sdf < 0.0f) {
+        if (r.prev_valid) return March::Hit;
+        if (sdf > -1.0f) {
+          // A block-sized stride landed behind the surface, inside its band: walk back to the front side.
+          float zb = r.z;
+          for (int back = 0; back < max_back_steps; ++back) {
+            zb -= r.voxel_dz;
+            const Eigen::Vector3f gb = at(zb);
+            const Voxel* vb = reader.voxel(fastFloor(gb.x() + 0.5f), fastFloor(gb.y() + 0.5f), fastFloor(gb.z() + 0.5f));
+            if (!vb || vb->weight == 0) break;
+            if (vb->tsdf >= 0.0f) {
+              r.prev_valid = true;
+              r.prev_z = zb;
+              return March::Hit;
             }
           }
-          z += voxel_dz;  // inside or behind a surface without a front crossing: keep looking
-          continue;
         }
-        prev_valid = true;
-        prev_z = z;
-        z += std::max(voxel_dz, sdf * mu_dz);
+        r.z += r.voxel_dz;  // inside or behind a surface without a front crossing: keep looking
+        return March::On;
       }
-      if (!hit) continue;
+      r.prev_valid = true;
+      r.prev_z = r.z;
+      r.z += std::max(r.voxel_dz, sdf * r.mu_dz);
+      return March::On;
+    };
+    // The crossing of a ray that hit, written to its pixel of row v.
+    const auto finish = [&](const Ray& r, Reader& reader, int v) {
+      const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + r.dir_g * zz; };
       // Bracket [a, b] with trilinear values sa > 0 > sb (nearest-voxel signs and trilinear ones can differ by
       // up to a voxel), then false position.
-      float a = prev_z, b = z, sa = 0.0f, sb = 0.0f;
+      float a = r.prev_z, b = r.z, sa = 0.0f, sb = 0.0f;
       int tries = 0;
-      while (!(reader.trilinear(at(b), sb) && sb < 0.0f) && ++tries < 4) b += voxel_dz;
-      if (tries == 4) continue;
+      while (!(reader.trilinear(at(b), sb) && sb < 0.0f) && ++tries < 4) b += r.voxel_dz;
+      if (tries == 4) return;
       tries = 0;
-      while (!(reader.trilinear(at(a), sa) && sa > 0.0f) && ++tries < 4) a -= voxel_dz;
-      if (tries == 4) continue;
+      while (!(reader.trilinear(at(a), sa) && sa > 0.0f) && ++tries < 4) a -= r.voxel_dz;
+      if (tries == 4) return;
       // One false-position step on the bracket (it spans at most a few voxels, where the field is near linear).
       // The colour comes from that evaluation too: the second estimate moves by a small fraction of a voxel,
       // well within the colour's own smoothing, and a fourth trilinear read per ray costs ~5 % of the ray cast.
@@ -254,13 +235,71 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
         zs = a + (b - a) * sa / (sa - sb);
       }
       if (want_colour && !have_colour && !reader.trilinear(at(zs), ss, &c)) c.setZero();
-      drow[u] = zs;
-      vrow[u] = dir * zs;
-      if (crow) crow[u] = Rgb8{std::uint8_t(std::clamp(c.x() + 0.5f, 0.0f, 255.0f)),
-                               std::uint8_t(std::clamp(c.y() + 0.5f, 0.0f, 255.0f)),
-                               std::uint8_t(std::clamp(c.z() + 0.5f, 0.0f, 255.0f))};
-    }
-  });
+      out.depth.row(v)[r.u] = zs;
+      out.vertices.row(v)[r.u] = r.dir * zs;
+      if (want_colour)
+        out.colour.row(v)[r.u] = Rgb8{std::uint8_t(std::clamp(c.x() + 0.5f, 0.0f, 255.0f)),
+                                      std::uint8_t(std::clamp(c.y() + 0.5f, 0.0f, 255.0f)),
+                                      std::uint8_t(std::clamp(c.z() + 0.5f, 0.0f, 255.0f))};
+    };
+    parallelFor(0, H, [&](int v) {
+      const float* hint_row = hint ? ray_hint.data() + std::size_t(v) * W : nullptr;
+      float* drow = out.depth.row(v);
+      Eigen::Vector3f* vrow = out.vertices.row(v);
+      Rgb8* crow = want_colour ? out.colour.row(v) : nullptr;
+      static thread_local std::vector<Ray> rays;
+      rays.clear();
+      for (int u = 0; u < W; ++u) {
+        drow[u] = 0.0f;
+        vrow[u].setZero();
+        if (crow) crow[u] = Rgb8{};
+        Ray r;
+        r.u = u;
+        r.z = options.min_depth, r.z_end = options.max_depth;
+        if (use_range) {
+          const std::size_t t = std::size_t(v / range.tile) * range.tiles_x + u / range.tile;
+          r.z = std::max(r.z, range.near[t]);
+          r.z_end = std::min(r.z_end, range.far[t]);
+          if (!(r.z <= r.z_end)) continue;
+        }
+        r.dir = Eigen::Vector3f((float(u) - cx) / fx, (float(v) - cy) / fy, 1.0f);
+        const float inv_len = 1.0f / r.dir.norm();
+        // Steps are given along the ray in metres; convert them to increments of z.
+        r.block_dz = bs * inv_len, r.mu_dz = mu * inv_len, r.voxel_dz = vs * inv_len;
+        if (hint_row) {
+          const float h = hint_row[u];
+          if (h == 0.0f) continue;  // the frame shows nothing near this ray (see RaycastOptions::depth_hint)
+          r.z = std::max(r.z, h - hint_margin * r.mu_dz);
+        }
+        r.dir_g = R_g * r.dir;
+        rays.push_back(r);
+      }
+      constexpr int kLanes = 4;
+      Ray lane[kLanes];
+      Reader readers[kLanes] = {Reader(lookup), Reader(lookup), Reader(lookup), Reader(lookup)};
+      bool live[kLanes] = {};
+      std::size_t next = 0;
+      for (int k = 0; k < kLanes && next < rays.size(); ++k) lane[k] = rays[next++], live[k] = true;
+      for (bool any = true; any;) {
+        any = false;
+        for (int k = 0; k < kLanes; ++k) {
+          if (!live[k]) continue;
+          any = true;
+          const March m = advance(lane[k], readers[k]);
+          if (m == March::On) continue;
+          if (m == March::Hit) finish(lane[k], readers[k], v);
+          if (next < rays.size()) lane[k] = rays[next++];
+          else live[k] = false;
+        }
+      }
+    });
+  };
+  // The dense grid of the active blocks (voxel_reader.h) unless its bounding box is huge (a scattered active
+  // region): 4 Mi cells, 32 MiB of pointers.
+  constexpr std::size_t kMaxDenseCells = std::size_t(1) << 22;
+  static thread_local DenseBlockLookup dense;
+  if (options.dense_block_lookup && dense.build(*pool_, kMaxDenseCells)) cast(dense);
+  else cast(HashBlockLookup(active_, *pool_));
   if (options.normals) out.normals = computeNormalMap(out.vertices, options.max_normal_jump);
 }
 

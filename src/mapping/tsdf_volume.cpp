@@ -135,7 +135,8 @@ void TsdfVolume::makeRoom() {
 
 std::int32_t TsdfVolume::acquireSlot() {
   if (budget_blocks_ > 0 && pool_->used >= budget_blocks_) makeRoom();
-  return pool_->acquire();
+  return pool_->acquire(budget_blocks_ == 0 ||
+                        pool_->capacity() + std::size_t(Pool::kRegionChunks) * Pool::kChunk <= budget_blocks_);
 }
 
 std::int32_t TsdfVolume::activate(const BlockCoord& coord) {

@@ -1,6 +1,11 @@
 #pragma once
 // Private storage of TsdfVolume: the block pool shared by the active and host tiers, and the swap file.
+#include <sys/mman.h>
+
 #include <cstdint>
+#include <cstdlib>
+#include <new>
+#include <type_traits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -9,10 +14,18 @@
 
 namespace rgbdslam {
 
-/// Voxel blocks in chunks (addresses stay valid as the pool grows), with a free list and per-slot metadata.
+/// Voxel blocks in chunks of 64 (addresses stay valid as the pool grows), with a free list and per-slot metadata.
+/// A large pool grows by 2 MiB regions aligned to 2 MiB and marked for transparent huge pages: a block is 4 KiB,
+/// a page of its own otherwise, and the ray caster's march hops between thousands of blocks per frame, so with
+/// 4 KiB pages most block changes cost a TLB miss (a page walk, nested under a hypervisor).
 struct TsdfVolume::Pool {
-  static constexpr int kChunk = 64;  // 256 KiB of blocks per allocation
-  std::vector<std::unique_ptr<VoxelBlock[]>> chunks;
+  static constexpr int kChunk = 64;  // 256 KiB of blocks
+  static constexpr int kRegionChunks = 8;  // 2 MiB: one huge page
+  struct FreeDeleter {
+    void operator()(VoxelBlock* p) const { std::free(p); }
+  };
+  std::vector<std::unique_ptr<VoxelBlock, FreeDeleter>> regions;  ///< owns the chunks' memory
+  std::vector<VoxelBlock*> chunks;    ///< kChunk blocks each
   std::vector<BlockCoord> coord;      ///< per slot
   std::vector<int> last_seen;         ///< frame that last touched the slot
   std::vector<std::uint8_t> tier;     ///< kFree, kActive or kHost
@@ -23,15 +36,10 @@ struct TsdfVolume::Pool {
   std::size_t capacity() const { return chunks.size() * kChunk; }
   VoxelBlock& block(std::int32_t slot) { return chunks[slot / kChunk][slot % kChunk]; }
   const VoxelBlock& block(std::int32_t slot) const { return chunks[slot / kChunk][slot % kChunk]; }
-  std::int32_t acquire() {
-    if (free_slots.empty()) {
-      const std::int32_t first = std::int32_t(capacity());
-      chunks.emplace_back(new VoxelBlock[kChunk]);
-      coord.resize(capacity(), BlockCoord::Zero());
-      last_seen.resize(capacity(), 0);
-      tier.resize(capacity(), kFree);
-      for (int i = kChunk - 1; i >= 0; --i) free_slots.push_back(first + i);
-    }
+  /// A free slot; when none is left the pool grows by one chunk, or by a huge-page region of kRegionChunks when
+  /// `region_allowed` (the memory budget has room) and the pool already holds a region's worth.
+  std::int32_t acquire(bool region_allowed = true) {
+    if (free_slots.empty()) grow(region_allowed && chunks.size() >= kRegionChunks ? kRegionChunks : 1);
     const std::int32_t slot = free_slots.back();
     free_slots.pop_back();
     ++used;
@@ -42,7 +50,28 @@ struct TsdfVolume::Pool {
     free_slots.push_back(slot);
     --used;
   }
+
+ private:
+  void grow(int n_chunks) {
+    const std::size_t bytes = std::size_t(n_chunks) * kChunk * sizeof(VoxelBlock);
+    const std::size_t align = n_chunks == kRegionChunks ? bytes : 4096;
+    void* memory = std::aligned_alloc(align, bytes);
+    if (!memory) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+    if (n_chunks == kRegionChunks) ::madvise(memory, bytes, MADV_HUGEPAGE);  // a hint: no huge pages is fine too
+#endif
+    auto* blocks = static_cast<VoxelBlock*>(memory);
+    std::uninitialized_default_construct_n(blocks, std::size_t(n_chunks) * kChunk);  // fresh voxels
+    regions.emplace_back(blocks);
+    const std::int32_t first = std::int32_t(capacity());
+    for (int c = 0; c < n_chunks; ++c) chunks.push_back(blocks + std::size_t(c) * kChunk);
+    coord.resize(capacity(), BlockCoord::Zero());
+    last_seen.resize(capacity(), 0);
+    tier.resize(capacity(), kFree);
+    for (std::int32_t i = std::int32_t(capacity()) - 1; i >= first; --i) free_slots.push_back(i);
+  }
 };
+static_assert(std::is_trivially_destructible_v<VoxelBlock>, "the pool frees its regions without destructors");
 
 /// Fixed-size block records in an unlinked temporary file (it vanishes with the process).
 struct TsdfVolume::SwapFile {

@@ -4,6 +4,7 @@
 #include <Eigen/Core>
 #include <climits>
 #include <cmath>
+#include <vector>
 
 #include "rgbdslam/mapping/tsdf_volume.h"
 #include "volume_storage.h"
@@ -16,17 +17,77 @@ inline int fastFloor(float x) {
   return i - (x < float(i));
 }
 
-class VoxelReader {
+/// Block lookup through the active hash table: any extent, a hash and a probe per lookup.
+class HashBlockLookup {
  public:
-  VoxelReader(const BlockHashTable& table, const TsdfVolume::Pool& pool) : table_(table), pool_(pool) {}
+  HashBlockLookup(const BlockHashTable& table, const TsdfVolume::Pool& pool) : table_(table), pool_(pool) {}
+  const VoxelBlock* find(const BlockCoord& b) const {
+    const std::int32_t slot = table_.find(b);
+    return slot == BlockHashTable::kNotFound ? nullptr : &pool_.block(slot);
+  }
 
+ private:
+  const BlockHashTable& table_;
+  const TsdfVolume::Pool& pool_;
+};
+
+/// Block lookup through a dense grid of block pointers over the bounding box of the active blocks, built once
+/// per ray cast: a bounds check and one load instead of a hash, a probe and the pool's chunk table. A ray's
+/// march is a chain of dependent lookups, so their latency is the ray cast's cost (InfiniTAM's CPU ray caster
+/// keeps a per-ray block cache for the same reason). The active region is bounded by the swapping policy, so
+/// the grid stays small (7k active blocks on fr1/rpy: a few hundred KiB).
+class DenseBlockLookup {
+ public:
+  /// Builds the grid; false (and the caller keeps hashing) when the bounding box holds more than `max_cells`.
+  bool build(const TsdfVolume::Pool& pool, std::size_t max_cells) {
+    const int slots = int(pool.capacity());
+    BlockCoord lo = BlockCoord::Constant(INT_MAX), hi = BlockCoord::Constant(INT_MIN);
+    bool any = false;
+    for (int s = 0; s < slots; ++s)
+      if (pool.tier[s] == TsdfVolume::Pool::kActive) {
+        lo = lo.cwiseMin(pool.coord[s]);
+        hi = hi.cwiseMax(pool.coord[s]);
+        any = true;
+      }
+    if (!any) lo = hi = BlockCoord::Zero();
+    const Eigen::Vector3d dims = (hi.cast<double>() - lo.cast<double>()).array() + 1.0;
+    if (dims.prod() > double(max_cells)) return false;
+    origin_ = lo;
+    nx_ = unsigned(dims.x()), ny_ = unsigned(dims.y()), nz_ = unsigned(dims.z());
+    cells_.assign(std::size_t(nx_) * ny_ * nz_, nullptr);
+    if (any)
+      for (int s = 0; s < slots; ++s)
+        if (pool.tier[s] == TsdfVolume::Pool::kActive) {
+          const BlockCoord c = pool.coord[s] - origin_;
+          cells_[(std::size_t(c.z()) * ny_ + unsigned(c.y())) * nx_ + unsigned(c.x())] = &pool.block(s);
+        }
+    return true;
+  }
+  const VoxelBlock* find(const BlockCoord& b) const {
+    // Unsigned wrap-around folds the lower bounds into the upper ones.
+    const unsigned x = unsigned(b.x() - origin_.x()), y = unsigned(b.y() - origin_.y()), z = unsigned(b.z() - origin_.z());
+    if (x >= nx_ || y >= ny_ || z >= nz_) return nullptr;
+    return cells_[(std::size_t(z) * ny_ + y) * nx_ + x];
+  }
+
+ private:
+  BlockCoord origin_ = BlockCoord::Zero();
+  unsigned nx_ = 0, ny_ = 0, nz_ = 0;
+  std::vector<const VoxelBlock*> cells_;
+};
+
+/// Voxel reads through `Lookup` (HashBlockLookup or DenseBlockLookup): both give the same blocks, so a ray cast
+/// through either is bit-identical.
+template <class Lookup>
+class BasicVoxelReader {
+ public:
+  explicit BasicVoxelReader(const Lookup& lookup) : lookup_(lookup) {}
   /// Block holding global voxel (x, y, z), nullptr when unallocated (C++20: >> is an arithmetic shift).
   const VoxelBlock* block(int x, int y, int z) {
     const BlockCoord b(x >> 3, y >> 3, z >> 3);
     if (b != cached_) {
       cached_ = b;
-      const std::int32_t slot = table_.find(b);
-      block_ = slot == BlockHashTable::kNotFound ? nullptr : &pool_.block(slot);
+      block_ = lookup_.find(b);
     }
     return block_;
   }
@@ -74,8 +135,7 @@ class VoxelReader {
   }
 
  private:
-  const BlockHashTable& table_;
-  const TsdfVolume::Pool& pool_;
+  const Lookup& lookup_;
   BlockCoord cached_{INT_MIN, INT_MIN, INT_MIN};
   const VoxelBlock* block_ = nullptr;
 };

@@ -82,15 +82,24 @@ inline constexpr int kMaxCameraSide = 16384;
 /// principal point off the image by more than its size, a depth scale not in (0, 1e6].
 void validateSensor(const SensorConfig& sensor, const std::string& source);
 
-/// Precomputed per-pixel lookup from the ideal (undistorted) image to the raw image.
+/// Precomputed per-pixel lookup from the ideal (undistorted) image to the raw image (of the same size).
 struct UndistortMap {
   int width = 0, height = 0;
   std::vector<float> map_u, map_v;  ///< raw-image coordinates for each ideal pixel
+  /// What the resampling passes read, so that they do no arithmetic on coordinates: the raw pixel nearest to
+  /// (map_u, map_v) (-1: outside), and the top-left raw pixel of its bilinear cell (-1: the cell is not inside)
+  /// with the fractional offsets in 1/256 pixel.
+  struct Bilinear {
+    std::int32_t corner = -1;
+    std::uint16_t wx = 0, wy = 0;
+  };
+  std::vector<std::int32_t> nearest;
+  std::vector<Bilinear> bilinear;
 };
 UndistortMap makeUndistortMap(const PinholeCamera& camera);
 /// Nearest-neighbour resampling: never blends depths across edges.
 DepthImage undistortDepth(const DepthImage& raw, const UndistortMap& map);
-/// Bilinear resampling for colour.
+/// Bilinear resampling for colour, in 8-bit fixed point (within one level of the float formula).
 ColourImage undistortColour(const ColourImage& raw, const UndistortMap& map);
 
 }  // namespace rgbdslam

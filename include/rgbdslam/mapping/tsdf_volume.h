@@ -25,7 +25,8 @@
 
 namespace rgbdslam {
 
-class VoxelReader;
+class HashBlockLookup;
+class DenseBlockLookup;
 
 struct TsdfOptions {
   float voxel_size = 0.01f;       ///< metres
@@ -75,6 +76,9 @@ struct RaycastOptions {
   /// In units of the truncation distance mu. The fused band starts mu before the hint, so 1 mu reaches it;
   /// 2 mu cost one more stride per ray for no change in ATE (docs/mapping.md).
   float hint_margin = 1.0f;
+  /// Block lookups through a dense grid over the active blocks' bounding box (false: through the hash table,
+  /// the reference twin; both give the same result bit for bit).
+  bool dense_block_lookup = true;
 };
 
 struct RaycastResult {
@@ -139,7 +143,8 @@ class TsdfVolume {
   int integratedFrames() const { return frame_; }
 
  private:
-  friend class VoxelReader;
+  friend class HashBlockLookup;  // the ray caster's block lookups (voxel_reader.h)
+  friend class DenseBlockLookup;
   struct Pool;
   struct SwapFile;
   std::int32_t acquireSlot();
