@@ -11,6 +11,7 @@
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/camera.h"
 #include "rgbdslam/core/simd.h"
+#include "mapping/integrate_kernels.h"
 #include "preprocess/preprocess_kernels.h"
 #include "rgbdslam/preprocess/frame_pyramid.h"
 #include "rgbdslam/odometry/distance_map.h"
@@ -184,6 +185,78 @@ DepthImage randomDepth(int w, int h, unsigned seed) {
   return d;
 }
 }  // namespace
+
+TEST(Simd, TsdfIntegrationOfABlockIsBitIdenticalOnEveryPath) {
+  RestoreAuto restore;
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+  for (const auto& [w, h] : std::vector<std::pair<int, int>>{{640, 480}, {7, 5}}) {
+    // Depths around 1-2 m with holes, NaNs and out-of-range values; random colours.
+    DepthImage depth(w, h);
+    ColourImage colour(w, h);
+    for (std::size_t i = 0; i < depth.size(); ++i) {
+      const float r = unit(rng);
+      depth[i] = r < 0.05f ? 0.0f : r < 0.07f ? std::numeric_limits<float>::quiet_NaN() : r < 0.09f ? 9.0f : 1.0f + unit(rng);
+      colour[i] = {std::uint8_t(rng()), std::uint8_t(rng()), std::uint8_t(rng())};
+    }
+    integrate_kernels::FrameView f;
+    f.depth = depth.data();
+    f.w = w, f.h = h;
+    f.fx = f.fy = 0.8f * float(w), f.cx = 0.5f * float(w), f.cy = 0.5f * float(h);
+    f.min_depth = 0.2f, f.max_depth = 4.0f, f.mu = 0.04f, f.inv_mu = 1.0f / 0.04f, f.max_weight = 100;
+    int updated = 0, last_pixel_hits = 0;
+    for (int trial = 0; trial < 300; ++trial) {
+      // A block 0.5-2.5 m ahead, anywhere across (and beyond) the view, in a random orientation; some behind.
+      const Eigen::Matrix3f R = Eigen::Quaternionf::UnitRandom().toRotationMatrix();
+      integrate_kernels::BlockInCamera b;
+      const float z = trial % 10 == 0 ? -0.05f : 0.5f + 2.0f * unit(rng);
+      const float x = (unit(rng) - 0.5f) * 1.6f * z, y = (unit(rng) - 0.5f) * 1.4f * z;
+      const float vs = 0.01f + 0.02f * unit(rng);
+      for (int c = 0; c < 3; ++c) {
+        b.origin[c] = c == 0 ? x : c == 1 ? y : z;
+        b.step_x[c] = R(c, 0) * vs, b.step_y[c] = R(c, 1) * vs, b.step_z[c] = R(c, 2) * vs;
+      }
+      VoxelBlock start;
+      for (Voxel& v : start.voxels) {
+        const float r = unit(rng);
+        v.weight = r < 0.3f ? 0 : r < 0.4f ? 100 : std::uint8_t(rng() % 100);
+        v.tsdf = v.weight == 0 ? 1.0f : 2.0f * unit(rng) - 1.0f;
+        v.colour = {std::uint8_t(rng()), std::uint8_t(rng()), std::uint8_t(rng())};
+      }
+      for (const bool with_colour : {true, false}) {
+        f.colour = with_colour ? colour.data() : nullptr;
+        VoxelBlock want = start;
+        integrate_kernels::integrateBlockScalar(want.voxels.data(), b, f);
+        for (int i = 0; i < kBlockVoxels; ++i)
+          updated += std::memcmp(&want.voxels[i], &start.voxels[i], sizeof(Voxel)) != 0;
+        std::vector<simd::Path> paths = vectorPaths();
+        paths.push_back(simd::Path::Scalar);
+        for (simd::Path p : paths) {
+          simd::setPath(p);
+          VoxelBlock got = start;
+          integrate_kernels::integrateBlock(got.voxels.data(), b, f);
+          for (int i = 0; i < kBlockVoxels; ++i)
+            ASSERT_EQ(std::memcmp(&got.voxels[i], &want.voxels[i], sizeof(Voxel)), 0)
+                << simd::pathName(p) << " " << w << "x" << h << " trial " << trial << " voxel " << i << " colour "
+                << with_colour;
+        }
+        simd::setPath(simd::Path::Auto);
+      }
+      // How often the bottom-right pixel (read one byte early) was used, to know the test covers it.
+      for (int i = 0; i < kBlockVoxels; ++i) {
+        const int x = i & 7, y = (i >> 3) & 7, zz = i >> 6;
+        const float X = b.origin[0] + b.step_x[0] * x + b.step_y[0] * y + b.step_z[0] * zz;
+        const float Y = b.origin[1] + b.step_x[1] * x + b.step_y[1] * y + b.step_z[1] * zz;
+        const float Z = b.origin[2] + b.step_x[2] * x + b.step_y[2] * y + b.step_z[2] * zz;
+        if (Z > 0 && int(f.fx * X / Z + f.cx + 0.5f) == w - 1 && int(f.fy * Y / Z + f.cy + 0.5f) == h - 1) ++last_pixel_hits;
+      }
+    }
+    std::printf("integrate %dx%d: %d voxel updates compared, ~%d voxels on the last pixel\n", w, h, updated,
+                last_pixel_hits);
+    EXPECT_GT(updated, 1000);
+    if (w < 10) EXPECT_GT(last_pixel_hits, 10);
+  }
+}
 
 TEST(Simd, BilateralFilterWithFoldedClippingIsBitIdenticalOnEveryPath) {
   RestoreAuto restore;

@@ -11,6 +11,7 @@
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/parallel.h"
+#include "mapping/integrate_kernels.h"
 #include "volume_storage.h"
 
 namespace rgbdslam {
@@ -309,54 +310,22 @@ void TsdfVolume::integrate(const DepthImage& depth, const ColourImage& colour, c
   const Eigen::Matrix3f R_cv = T_cam_volume.linear();
   const Eigen::Vector3f t_cv = T_cam_volume.translation();
   const Eigen::Vector3f step_x = R_cv.col(0) * vs, step_y = R_cv.col(1) * vs, step_z = R_cv.col(2) * vs;
-  const float inv_mu = 1.0f / mu;
-  const int max_weight = options_.max_weight;
+  integrate_kernels::FrameView view;
+  view.depth = depth.data();
+  view.colour = use_colour ? colour.data() : nullptr;
+  view.w = w, view.h = h;
+  view.fx = fx, view.fy = fy, view.cx = cx, view.cy = cy;
+  view.min_depth = min_d, view.max_depth = max_d;
+  view.mu = mu, view.inv_mu = 1.0f / mu;
+  view.max_weight = options_.max_weight;
   parallelFor(0, int(frame_blocks_.size()), [&](int i) {
     const std::int32_t slot = frame_blocks_[i];
-    VoxelBlock& block = pool_->block(slot);
     const Eigen::Vector3f origin = (pool_->coord[slot] * kBlockSide).cast<float>() * vs;
     const Eigen::Vector3f pc_block = R_cv * origin + t_cv;
-    Voxel* voxel = block.voxels.data();
-    const float* depth_px = depth.data();
-    const Rgb8* colour_px = use_colour ? colour.data() : nullptr;
-    for (int z = 0; z < kBlockSide; ++z)
-      for (int y = 0; y < kBlockSide; ++y) {
-        const Eigen::Vector3f pc_row = pc_block + step_z * float(z) + step_y * float(y);
-        // A row's eight voxels are projected first, without branches, so the compiler vectorises the divisions
-        // (they were the loop's critical path); the updates below run only where a pixel was hit.
-        float voxel_z[kBlockSide];
-        int pixel[kBlockSide];
-        for (int x = 0; x < kBlockSide; ++x) {
-          const float X = pc_row.x() + step_x.x() * float(x), Y = pc_row.y() + step_x.y() * float(x);
-          const float Z = pc_row.z() + step_x.z() * float(x);
-          const float inv_z = 1.0f / (Z > 0.0f ? Z : 1.0f);
-          const float fu = fx * X * inv_z + cx + 0.5f, fv = fy * Y * inv_z + cy + 0.5f;
-          const bool inside = Z > 0.0f && fu >= 0.0f && fv >= 0.0f && fu < float(w) && fv < float(h);
-          // Truncation of a non-negative value: round to nearest; outside, a harmless 0 before the select.
-          const int pu = int(inside ? fu : 0.0f), pv = int(inside ? fv : 0.0f);
-          pixel[x] = inside ? pv * w + pu : -1;
-          voxel_z[x] = Z;
-        }
-        for (int x = 0; x < kBlockSide; ++x, ++voxel) {
-          if (pixel[x] < 0) continue;
-          const float d = depth_px[pixel[x]];
-          if (!(d >= min_d && d <= max_d)) continue;
-          const float eta = d - voxel_z[x];
-          if (eta < -mu) continue;  // far behind the surface: occluded, no information
-          const float sdf = std::min(1.0f, eta * inv_mu);
-          const int weight = voxel->weight;
-          const float inv_new = 1.0f / float(weight + 1);
-          voxel->tsdf = (voxel->tsdf * float(weight) + sdf) * inv_new;
-          if (use_colour) {
-            const Rgb8 c = colour_px[pixel[x]];
-            Rgb8& m = voxel->colour;
-            m.r = std::uint8_t((float(m.r) * float(weight) + float(c.r)) * inv_new + 0.5f);
-            m.g = std::uint8_t((float(m.g) * float(weight) + float(c.g)) * inv_new + 0.5f);
-            m.b = std::uint8_t((float(m.b) * float(weight) + float(c.b)) * inv_new + 0.5f);
-          }
-          voxel->weight = std::uint8_t(std::min(weight + 1, max_weight));
-        }
-      }
+    integrate_kernels::BlockInCamera b;
+    for (int c = 0; c < 3; ++c)
+      b.origin[c] = pc_block[c], b.step_x[c] = step_x[c], b.step_y[c] = step_y[c], b.step_z[c] = step_z[c];
+    integrate_kernels::integrateBlock(pool_->block(slot).voxels.data(), b, view);
   }, 4);
 
   // 3. Swapping (InfiniTAM step 4): the blocks out of view for a while leave the active table.

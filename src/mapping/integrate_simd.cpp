@@ -1,0 +1,120 @@
+// Highway version of integrate_kernels.h. Compiled with -ffp-contract=off (src/mapping/CMakeLists.txt) and the
+// scalar operation order, so the voxels come out bit-identical to the scalar kernel's.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "mapping/integrate_simd.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include "mapping/integrate_kernels.h"
+#include "rgbdslam/core/simd.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace rgbdslam::integrate_kernels {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
+
+// A voxel is 8 bytes: the float TSDF, then weight, r, g, b. Lanes hold consecutive voxels of the block (one or
+// more x-rows), read and written as two interleaved 32-bit words: the TSDF bits and weight | r << 8 | ...
+void IntegrateBlock(Voxel* HWY_RESTRICT voxels, const BlockInCamera& b, const FrameView& f) {
+  const hn::ScalableTag<float> d;
+  const hn::RebindToSigned<decltype(d)> di;
+  const hn::RebindToUnsigned<decltype(d)> du;
+  const int N = int(hn::Lanes(d));
+  if (N < 4 || kBlockVoxels % N != 0) return integrateBlockScalar(voxels, b, f);
+  const auto zero = hn::Zero(d), one = hn::Set(d, 1.0f), half = hn::Set(d, 0.5f);
+  const auto fx = hn::Set(d, f.fx), fy = hn::Set(d, f.fy), cx = hn::Set(d, f.cx), cy = hn::Set(d, f.cy);
+  const auto wf = hn::Set(d, float(f.w)), hf = hn::Set(d, float(f.h));
+  const auto min_d = hn::Set(d, f.min_depth), max_d = hn::Set(d, f.max_depth);
+  const auto neg_mu = hn::Set(d, -f.mu), inv_mu = hn::Set(d, f.inv_mu);
+  const auto wi = hn::Set(di, f.w);
+  const auto max_weight = hn::Set(di, f.max_weight);
+  const auto byte = hn::Set(du, 0xFFu);
+  const bool colour = f.colour != nullptr;
+  const auto* colour_bytes = reinterpret_cast<const std::uint8_t*>(f.colour);
+  // A colour is read as the 32-bit word at its first byte; the last pixel's word would end past the image, so
+  // it is read one byte early and shifted.
+  const int last_pixel = f.w * f.h - 1;
+  const auto last = hn::Set(di, last_pixel);
+  auto* words = reinterpret_cast<std::uint32_t*>(voxels);
+  const auto lane = hn::Iota(di, 0);
+  for (int i0 = 0; i0 < kBlockVoxels; i0 += N) {
+    const auto index = hn::Add(lane, hn::Set(di, i0));
+    const auto xf = hn::ConvertTo(d, hn::And(index, hn::Set(di, 7)));
+    const auto yf = hn::ConvertTo(d, hn::And(hn::ShiftRight<3>(index), hn::Set(di, 7)));
+    const auto zf = hn::ConvertTo(d, hn::ShiftRight<6>(index));
+    const auto coord = [&](int c) {
+      const auto row = hn::Add(hn::Add(hn::Set(d, b.origin[c]), hn::Mul(hn::Set(d, b.step_z[c]), zf)),
+                               hn::Mul(hn::Set(d, b.step_y[c]), yf));
+      return hn::Add(row, hn::Mul(hn::Set(d, b.step_x[c]), xf));
+    };
+    const auto X = coord(0), Y = coord(1), Z = coord(2);
+    const auto in_front = hn::Gt(Z, zero);
+    const auto inv_z = hn::Div(one, hn::IfThenElse(in_front, Z, one));
+    const auto fu = hn::Add(hn::Add(hn::Mul(hn::Mul(fx, X), inv_z), cx), half);
+    const auto fv = hn::Add(hn::Add(hn::Mul(hn::Mul(fy, Y), inv_z), cy), half);
+    auto inside = hn::And(in_front, hn::And(hn::And(hn::Ge(fu, zero), hn::Ge(fv, zero)), hn::And(hn::Lt(fu, wf), hn::Lt(fv, hf))));
+    if (hn::AllFalse(d, inside)) continue;
+    const auto inside_i = hn::RebindMask(di, inside);
+    const auto pixel = hn::IfThenElseZero(
+        inside_i, hn::Add(hn::Mul(hn::ConvertTo(di, hn::IfThenElseZero(inside, fv)), wi),
+                          hn::ConvertTo(di, hn::IfThenElseZero(inside, fu))));
+    const auto depth = hn::GatherIndex(d, f.depth, pixel);
+    const auto eta = hn::Sub(depth, Z);
+    const auto update = hn::And(inside, hn::And(hn::And(hn::Ge(depth, min_d), hn::Le(depth, max_d)), hn::Ge(eta, neg_mu)));
+    if (hn::AllFalse(d, update)) continue;
+    hn::Vec<decltype(du)> tsdf_bits, meta;
+    hn::LoadInterleaved2(du, words + 2 * i0, tsdf_bits, meta);
+    const auto tsdf = hn::BitCast(d, tsdf_bits);
+    const auto sdf = hn::Min(one, hn::Mul(eta, inv_mu));
+    const auto weight_i = hn::BitCast(di, hn::And(meta, byte));
+    const auto weight = hn::ConvertTo(d, weight_i);
+    const auto inv_new = hn::Div(one, hn::ConvertTo(d, hn::Add(weight_i, hn::Set(di, 1))));
+    const auto new_tsdf = hn::Mul(hn::Add(hn::Mul(tsdf, weight), sdf), inv_new);
+    auto new_meta = hn::BitCast(du, hn::Min(hn::Add(weight_i, hn::Set(di, 1)), max_weight));
+    if (colour) {
+      const auto update_i = hn::RebindMask(di, update);
+      const auto at_last = hn::And(update_i, hn::Eq(pixel, last));
+      const auto offset = hn::Sub(hn::Mul(hn::IfThenElseZero(update_i, pixel), hn::Set(di, 3)),
+                                  hn::IfThenElseZero(at_last, hn::Set(di, 1)));
+      auto word = hn::BitCast(du, hn::GatherOffset(di, reinterpret_cast<const std::int32_t*>(colour_bytes), offset));
+      word = hn::IfThenElse(hn::RebindMask(du, at_last), hn::ShiftRight<8>(word), word);
+      for (int c = 0; c < 3; ++c) {
+        const int shift = 8 * c;
+        const auto stored = hn::ConvertTo(d, hn::BitCast(di, hn::And(hn::ShiftRightSame(meta, shift + 8), byte)));
+        const auto seen = hn::ConvertTo(d, hn::BitCast(di, hn::And(hn::ShiftRightSame(word, shift), byte)));
+        const auto mixed = hn::Add(hn::Mul(hn::Add(hn::Mul(stored, weight), seen), inv_new), half);
+        const auto value = hn::And(hn::BitCast(du, hn::ConvertTo(di, mixed)), byte);
+        new_meta = hn::Or(new_meta, hn::ShiftLeftSame(value, shift + 8));
+      }
+    } else {
+      new_meta = hn::Or(new_meta, hn::And(meta, hn::Set(du, 0xFFFFFF00u)));
+    }
+    const auto update_u = hn::RebindMask(du, update);
+    hn::StoreInterleaved2(hn::IfThenElse(update_u, hn::BitCast(du, new_tsdf), tsdf_bits),
+                          hn::IfThenElse(update_u, new_meta, meta), du, words + 2 * i0);
+  }
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace rgbdslam::integrate_kernels
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace rgbdslam::integrate_kernels {
+HWY_EXPORT(TargetName);
+HWY_EXPORT(IntegrateBlock);
+
+void integrateBlock(Voxel* voxels, const BlockInCamera& b, const FrameView& f) {
+  if (simd::scalar()) return integrateBlockScalar(voxels, b, f);
+  HWY_DYNAMIC_DISPATCH(IntegrateBlock)(voxels, b, f);
+}
+
+std::string target() { return simd::scalar() ? "scalar" : HWY_DYNAMIC_DISPATCH(TargetName)(); }
+
+namespace {
+const simd::KernelRegistration kIntegrate("mapping.integrate", &target);
+}  // namespace
+}  // namespace rgbdslam::integrate_kernels
+#endif  // HWY_ONCE
