@@ -258,6 +258,39 @@ TEST(Simd, TsdfIntegrationOfABlockIsBitIdenticalOnEveryPath) {
   }
 }
 
+TEST(Simd, NormalMapIsBitIdenticalToThePlainLoopOnEveryPath) {
+  RestoreAuto restore;
+  for (const auto& [w, h] : std::vector<std::pair<int, int>>{{640, 480}, {37, 11}, {3, 3}, {9, 2}, {2, 9}}) {
+    // A bumpy slanted surface with holes and depth steps, back-projected.
+    std::mt19937 rng(unsigned(w * 31 + h));
+    std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+    DepthImage depth(w, h);
+    for (int v = 0; v < h; ++v)
+      for (int u = 0; u < w; ++u) {
+        const float r = unit(rng);
+        depth(u, v) = r < 0.05f ? 0.0f : 1.0f + 0.002f * float(u) + 0.01f * unit(rng) + (r > 0.97f ? 0.3f : 0.0f);
+      }
+    PinholeCamera cam;
+    cam.width = w, cam.height = h, cam.fx = cam.fy = 500, cam.cx = w / 2.0, cam.cy = h / 2.0;
+    const VertexMap vertices = computeVertexMap(depth, cam);
+    const NormalMap want = computeNormalMapReference(vertices, 0.04f);
+    std::size_t valid = 0;
+    for (std::size_t i = 0; i < want.size(); ++i) valid += validNormal(want[i]);
+    if (w > 100) EXPECT_GT(valid, want.size() / 2);
+    std::vector<simd::Path> paths = vectorPaths();
+    paths.insert(paths.begin(), simd::Path::Scalar);
+    for (simd::Path p : paths) {
+      simd::setPath(p);
+      const NormalMap got = computeNormalMap(vertices, 0.04f);
+      ASSERT_EQ(got.size(), want.size());
+      for (std::size_t i = 0; i < want.size(); ++i)
+        ASSERT_EQ(std::memcmp(got[i].data(), want[i].data(), sizeof(Eigen::Vector3f)), 0)
+            << simd::pathName(p) << " " << w << "x" << h << " pixel " << i << ": " << got[i].transpose() << " vs "
+            << want[i].transpose();
+    }
+  }
+}
+
 TEST(Simd, BilateralFilterWithFoldedClippingIsBitIdenticalOnEveryPath) {
   RestoreAuto restore;
   PyramidOptions po;

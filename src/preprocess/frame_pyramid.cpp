@@ -130,7 +130,19 @@ VertexMap computeVertexMap(const DepthImage& depth, const PinholeCamera& camera)
 NormalMap computeNormalMap(const VertexMap& vertices, float max_relative_jump) {
   const int w = vertices.width(), h = vertices.height();
   NormalMap normals(w, h, Eigen::Vector3f::Zero());
+  static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float), "vertex and normal maps are packed xyz");
+  const float* in = vertices.data() ? vertices.data()->data() : nullptr;
+  float* out = normals.data() ? normals.data()->data() : nullptr;
   parallelFor(1, h - 1, [&](int v) {
+    preprocess_kernels::normalRow(in, w, v, max_relative_jump, out + std::size_t(v) * w * 3);
+  });
+  return normals;
+}
+
+NormalMap computeNormalMapReference(const VertexMap& vertices, float max_relative_jump) {
+  const int w = vertices.width(), h = vertices.height();
+  NormalMap normals(w, h, Eigen::Vector3f::Zero());
+  for (int v = 1; v < h - 1; ++v)
     for (int u = 1; u < w - 1; ++u) {
       const Eigen::Vector3f& c = vertices(u, v);
       if (!validVertex(c)) continue;
@@ -148,7 +160,6 @@ NormalMap computeNormalMap(const VertexMap& vertices, float max_relative_jump) {
       if (n.dot(c) > 0.0f) n = -n;  // face the camera
       normals(u, v) = n;
     }
-  });
   return normals;
 }
 

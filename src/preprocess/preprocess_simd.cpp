@@ -48,6 +48,46 @@ void Bilateral3Row(const float* HWY_RESTRICT raw, int w, int h, int v, const Bil
   out[w - 1] = bilateral3Pixel(raw, w, h, w - 1, v, k);
 }
 
+void NormalRow(const float* HWY_RESTRICT vertices, int w, int v, float max_relative_jump, float* HWY_RESTRICT out) {
+  const hn::ScalableTag<float> d;
+  const int N = int(hn::Lanes(d));
+  if (w - 2 < N) return normalRowScalar(vertices, w, v, max_relative_jump, out);
+  const float* row = vertices + std::size_t(v) * w * 3;
+  const float* up = row - std::size_t(w) * 3;
+  const float* down = row + std::size_t(w) * 3;
+  const auto zero = hn::Zero(d), rel = hn::Set(d, max_relative_jump);
+  auto body = [&](int u) {
+    hn::Vec<decltype(d)> cx, cy, cz, lx, ly, lz, rx, ry, rz, tx, ty, tz, bx_, by_, bz_;
+    hn::LoadInterleaved3(d, row + 3 * u, cx, cy, cz);
+    hn::LoadInterleaved3(d, row + 3 * (u - 1), lx, ly, lz);
+    hn::LoadInterleaved3(d, row + 3 * (u + 1), rx, ry, rz);
+    hn::LoadInterleaved3(d, up + 3 * u, tx, ty, tz);
+    hn::LoadInterleaved3(d, down + 3 * u, bx_, by_, bz_);
+    auto ok = hn::And(hn::And(hn::Gt(cz, zero), hn::Gt(lz, zero)),
+                      hn::And(hn::And(hn::Gt(rz, zero), hn::Gt(tz, zero)), hn::Gt(bz_, zero)));
+    const auto jump = hn::Mul(rel, cz);
+    const auto near = [&](hn::Vec<decltype(d)> z) { return hn::Not(hn::Gt(hn::Abs(hn::Sub(z, cz)), jump)); };
+    ok = hn::And(ok, hn::And(hn::And(near(lz), near(rz)), hn::And(near(tz), near(bz_))));
+    const auto ax = hn::Sub(rx, lx), ay = hn::Sub(ry, ly), az = hn::Sub(rz, lz);
+    const auto bx = hn::Sub(bx_, tx), by = hn::Sub(by_, ty), bz = hn::Sub(bz_, tz);
+    auto nx = hn::Sub(hn::Mul(ay, bz), hn::Mul(az, by));
+    auto ny = hn::Sub(hn::Mul(az, bx), hn::Mul(ax, bz));
+    auto nz = hn::Sub(hn::Mul(ax, by), hn::Mul(ay, bx));
+    const auto norm = hn::Sqrt(hn::Add(hn::Mul(nx, nx), hn::Add(hn::Mul(ny, ny), hn::Mul(nz, nz))));
+    ok = hn::And(ok, hn::Gt(norm, zero));
+    const auto safe = hn::IfThenElse(ok, norm, hn::Set(d, 1.0f));
+    nx = hn::Div(nx, safe), ny = hn::Div(ny, safe), nz = hn::Div(nz, safe);
+    const auto flip = hn::Gt(hn::Add(hn::Mul(nx, cx), hn::Add(hn::Mul(ny, cy), hn::Mul(nz, cz))), zero);
+    nx = hn::IfThenElse(flip, hn::Neg(nx), nx), ny = hn::IfThenElse(flip, hn::Neg(ny), ny);
+    nz = hn::IfThenElse(flip, hn::Neg(nz), nz);
+    hn::StoreInterleaved3(hn::IfThenElseZero(ok, nx), hn::IfThenElseZero(ok, ny), hn::IfThenElseZero(ok, nz), d,
+                          out + 3 * u);
+  };
+  int u = 1;
+  for (; u + N <= w - 1; u += N) body(u);
+  if (u < w - 1) body(w - 1 - N);  // overlapping last vector: same values again
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace rgbdslam::preprocess_kernels
 HWY_AFTER_NAMESPACE();
@@ -56,6 +96,12 @@ HWY_AFTER_NAMESPACE();
 namespace rgbdslam::preprocess_kernels {
 HWY_EXPORT(TargetName);
 HWY_EXPORT(Bilateral3Row);
+HWY_EXPORT(NormalRow);
+
+void normalRow(const float* vertices, int w, int v, float max_relative_jump, float* out) {
+  if (simd::scalar()) return normalRowScalar(vertices, w, v, max_relative_jump, out);
+  HWY_DYNAMIC_DISPATCH(NormalRow)(vertices, w, v, max_relative_jump, out);
+}
 
 void bilateral3Row(const float* raw, int w, int h, int v, const Bilateral3& k, float* out) {
   if (simd::scalar()) return bilateral3RowScalar(raw, w, h, v, k, out);

@@ -37,6 +37,8 @@ VertexMap computeVertexMap(const DepthImage& depth, const PinholeCamera& camera)
 /// A normal is invalid where a neighbour is missing or differs by more than max_relative_jump x depth
 /// (relative, because the depth step between pixels on a slanted surface grows with distance).
 NormalMap computeNormalMap(const VertexMap& vertices, float max_relative_jump);
+/// The plain Eigen loop computeNormalMap's row kernels are tested against (bit-identical).
+NormalMap computeNormalMapReference(const VertexMap& vertices, float max_relative_jump);
 
 struct PyramidOptions {
   int levels = 3;                 ///< level 0 is full resolution
