@@ -12,6 +12,7 @@
 #include "rgbdslam/core/camera.h"
 #include "rgbdslam/core/simd.h"
 #include "mapping/integrate_kernels.h"
+#include "odometry/icp_kernels.h"
 #include "preprocess/preprocess_kernels.h"
 #include "rgbdslam/preprocess/frame_pyramid.h"
 #include "rgbdslam/odometry/distance_map.h"
@@ -289,6 +290,69 @@ TEST(Simd, NormalMapIsBitIdenticalToThePlainLoopOnEveryPath) {
             << want[i].transpose();
     }
   }
+}
+
+TEST(Simd, ProjectiveIcpRowSumsMatchTheScalarLoopOnEveryPath) {
+  RestoreAuto restore;
+  synth::SynthOptions so;
+  so.frames = 3;
+  const synth::Generator gen(so);
+  const PinholeCamera cam = gen.sensor().camera;
+  PyramidOptions po;
+  const FramePyramid source = buildFramePyramid(gen.render(0).depth, cam, po);
+  const FramePyramid target = buildFramePyramid(gen.render(2).depth, cam, po);
+  const Eigen::Isometry3d T = gen.groundTruth()[2].T_world_cam.inverse() * gen.groundTruth()[0].T_world_cam *
+                              Eigen::Isometry3d(Eigen::AngleAxisd(0.01, Eigen::Vector3d::UnitY()));
+  const auto view = [](const PyramidLevel& l) {
+    icp_kernels::LevelView v;
+    v.vertices = l.vertices.data()->data(), v.normals = l.normals.data()->data();
+    v.w = l.vertices.width(), v.h = l.vertices.height();
+    v.fx = float(l.camera.fx), v.fy = float(l.camera.fy), v.cx = float(l.camera.cx), v.cy = float(l.camera.cy);
+    return v;
+  };
+  for (int level = 0; level < 3; ++level)
+    for (const int stride : {1, 3}) {
+      icp_kernels::PairGates g;
+      for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) g.R[3 * i + j] = float(T.linear()(i, j));
+        g.t[i] = float(T.translation()[i]);
+      }
+      g.max_d2 = 0.05f * 0.05f, g.min_cos = std::cos(0.5f), g.huber = 0.01f, g.depth_power = 2.0f;
+      const icp_kernels::LevelView src = view(source.levels[level]), dst = view(target.levels[level]);
+      std::vector<icp_kernels::Pair> want_pairs(std::size_t(src.w)), got_pairs(std::size_t(src.w));
+      std::vector<simd::Path> paths = vectorPaths();
+      paths.push_back(simd::Path::Scalar);
+      int total_pairs = 0;
+      for (int v = 0; v < src.h; v += 5) {
+        icp_kernels::RowSums want;
+        int n_want = 0;
+        icp_kernels::accumulateRowScalar(src, dst, g, v, stride, want, want_pairs.data(), &n_want);
+        total_pairs += n_want;
+        for (simd::Path p : paths) {
+          simd::setPath(p);
+          icp_kernels::RowSums got;
+          int n_got = 0;
+          icp_kernels::accumulateRow(src, dst, g, v, stride, got, got_pairs.data(), &n_got);
+          const std::string where = std::string(simd::pathName(p)) + " level " + std::to_string(level) + " stride " +
+                                    std::to_string(stride) + " row " + std::to_string(v);
+          // Fused multiply-adds may move a pair across a gate only when it lies on it to float rounding.
+          ASSERT_LE(std::abs(got.count - want.count), 1) << where;
+          ASSERT_EQ(got.valid, want.valid) << where;
+          ASSERT_EQ(n_got, got.count) << where;
+          if (got.count != want.count) continue;
+          for (int k = 0; k < n_got; ++k) {
+            ASSERT_EQ(got_pairs[k].u, want_pairs[k].u) << where;
+            for (int c = 0; c < 3; ++c) ASSERT_NEAR(got_pairs[k].q[c], want_pairs[k].q[c], 1e-5f) << where;
+          }
+          const auto close = [&](float a, float b) { return std::abs(a - b) <= 1e-4f * (1.0f + std::abs(b)) * 10.0f; };
+          for (int i = 0; i < 21; ++i) ASSERT_TRUE(close(got.JtJ[i], want.JtJ[i])) << where << " JtJ " << i << ": " << got.JtJ[i] << " vs " << want.JtJ[i];
+          for (int i = 0; i < 6; ++i) ASSERT_TRUE(close(got.Jtr[i], want.Jtr[i])) << where << " Jtr " << i << ": " << got.Jtr[i] << " vs " << want.Jtr[i];
+          ASSERT_TRUE(close(got.r2, want.r2)) << where;
+        }
+        simd::setPath(simd::Path::Auto);
+      }
+      EXPECT_GT(total_pairs, level == 2 ? 100 : 1000) << "level " << level;
+    }
 }
 
 TEST(Simd, BilateralFilterWithFoldedClippingIsBitIdenticalOnEveryPath) {

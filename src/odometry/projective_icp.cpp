@@ -4,7 +4,9 @@
 #include <Eigen/Eigenvalues>
 #include <array>
 #include <cmath>
+#include <vector>
 
+#include "odometry/icp_kernels.h"
 #include "rgbdslam/core/parallel.h"
 
 namespace rgbdslam {
@@ -42,55 +44,40 @@ struct NormalEquations {
   Vector6d gradient() const { return Eigen::Map<const Vector6d>(Jtr.data()); }
 };
 
-/// The same sums over one image row in float (a row holds at most a few hundred pairs, so float keeps ~6
-/// digits; rows are summed in double). Float products vectorise; the double ones were the ICP's hot spot.
-struct RowSums {
-  float JtJ[21] = {};
-  float Jtr[6] = {};
-  float r2 = 0.0f;
-  int count = 0;
-  void add(const float J[6], float r, float w) {
-    addPhotometric(J, r, w);
-    r2 += w * r * r;
-    ++count;
-  }
-  /// A row into the normal equations only. Photometric rows go here: count and r2 stay geometric, so the inlier
-  /// ratio and the residual-based sigma of the information matrix keep their meaning.
-  void addPhotometric(const float J[6], float r, float w) {
-    int k = 0;
-    for (int i = 0; i < 6; ++i) {
-      const float wJi = w * J[i];
-      for (int j = i; j < 6; ++j) JtJ[k++] += wJi * J[j];
-      Jtr[i] += wJi * r;
-    }
-  }
-};
-
-/// z^-power, without a libm call for the default power 2.
-inline float depthWeight(float z, float power) {
-  if (power == 2.0f) return 1.0f / (z * z);
-  return std::pow(z, -power);
+icp_kernels::LevelView levelView(const PyramidLevel& level) {
+  static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float), "vertex and normal maps are packed xyz");
+  icp_kernels::LevelView view;
+  view.vertices = level.vertices.data() ? level.vertices.data()->data() : nullptr;
+  view.normals = level.normals.data() ? level.normals.data()->data() : nullptr;
+  view.w = level.vertices.width(), view.h = level.vertices.height();
+  view.fx = float(level.camera.fx), view.fy = float(level.camera.fy);
+  view.cx = float(level.camera.cx), view.cy = float(level.camera.cy);
+  return view;
 }
 
 NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, const Eigen::Isometry3d& T_dst_src,
                            const ProjectiveIcpOptions& options, int level, int stride, int* valid_source) {
+  icp_kernels::PairGates gates;
   const Eigen::Matrix3f R = T_dst_src.linear().cast<float>();
   const Eigen::Vector3f t = T_dst_src.translation().cast<float>();
-  const float fx = float(dst.camera.fx), fy = float(dst.camera.fy);
-  const float cx = float(dst.camera.cx), cy = float(dst.camera.cy);
-  const int dw = dst.vertices.width(), dh = dst.vertices.height();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) gates.R[3 * i + j] = R(i, j);
+    gates.t[i] = t[i];
+  }
   // A coarse pixel spans 2^level fine ones, so on slanted surfaces projective pairs lie further apart:
   // the gate grows with the level, or coarse levels would lose exactly the grazing floor and walls that
   // constrain the motion.
   const float max_distance = options.max_distance * float(1 << level);
-  const float max_d2 = max_distance * max_distance;
-  const float min_cos = std::cos(options.max_normal_angle_deg * float(M_PI) / 180.0f);
-  const float huber = options.huber_delta;
-  const float depth_power = options.depth_weight_power;
+  gates.max_d2 = max_distance * max_distance;
+  gates.min_cos = std::cos(options.max_normal_angle_deg * float(M_PI) / 180.0f);
+  gates.huber = options.huber_delta;
+  gates.depth_power = options.depth_weight_power;
+  const icp_kernels::LevelView src_view = levelView(src), dst_view = levelView(dst);
   const int rows = (src.vertices.height() + stride - 1) / stride;
   const bool photometric = options.photometric_weight > 0.0f && !src.intensity.empty() && !dst.intensity.empty() &&
                            level < options.photometric_levels;
   const float lambda = options.photometric_weight, huber_c = options.photometric_huber;
+  const int row_pairs = (src.vertices.width() + stride - 1) / stride;
 
   struct Partial {
     NormalEquations eq;
@@ -100,40 +87,23 @@ NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, con
       0, rows, Partial{},
       [&](int row, Partial& acc) {
         const int v = row * stride;
-        const Eigen::Vector3f* vrow = src.vertices.row(v);
-        const Eigen::Vector3f* nrow = src.normals.row(v);
-        RowSums row_sums;
-        int valid = 0;  // counted locally: a store through `acc` could alias the captured options for the compiler
-        for (int u = 0; u < src.vertices.width(); u += stride) {
-          const Eigen::Vector3f& p = vrow[u];
-          if (!validVertex(p) || !validNormal(nrow[u])) continue;
-          ++valid;
-          const Eigen::Vector3f q = R * p + t;  // source point in the target camera
-          if (q.z() <= 0.0f) continue;
-          const float inv_z = 1.0f / q.z();
-          const float fu = fx * q.x() * inv_z + cx + 0.5f, fv = fy * q.y() * inv_z + cy + 0.5f;
-          if (!(fu >= 0.0f && fv >= 0.0f && fu < float(dw) && fv < float(dh))) continue;
-          const int pu = int(fu), pv = int(fv);  // truncation of a non-negative value: round to nearest
-          const Eigen::Vector3f& m = dst.vertices(pu, pv);
-          const Eigen::Vector3f& n = dst.normals(pu, pv);
-          if (!validVertex(m) || !validNormal(n)) continue;
-          const Eigen::Vector3f diff = q - m;
-          if (diff.squaredNorm() > max_d2) continue;
-          if ((R * nrow[u]).dot(n) < min_cos) continue;
-          const float r = n.dot(diff);
-          const Eigen::Matrix<float, 1, 6> J = pointToPlaneJacobian(q, n);
-          float w = (huber > 0.0f && std::abs(r) > huber) ? huber / std::abs(r) : 1.0f;
-          // Structured-light depth noise grows as z^2 (Khoshelham & Elberink 2012): weight by z^-power.
-          if (depth_power != 0.0f) w *= depthWeight(m.z(), depth_power);
-          row_sums.add(J.data(), r, w);
+        icp_kernels::RowSums row_sums;
+        static thread_local std::vector<icp_kernels::Pair> pairs;
+        int n_pairs = 0;
+        if (photometric) pairs.resize(std::size_t(row_pairs));
+        icp_kernels::accumulateRow(src_view, dst_view, gates, v, stride, row_sums, photometric ? pairs.data() : nullptr,
+                                   &n_pairs);
+        // The photometric term on the geometric pairs (Sect. 3 of seed 003's colour variant).
+        for (int k = 0; k < n_pairs; ++k) {
+          const icp_kernels::Pair& p = pairs[std::size_t(k)];
           float rc = 0.0f, Jc[6];
-          if (photometric && photometricResidual(dst, q, src.intensity(u, v), rc, Jc)) {
+          if (photometricResidual(dst, Eigen::Vector3f(p.q[0], p.q[1], p.q[2]), src.intensity(p.u, v), rc, Jc)) {
             const float wc = lambda * ((huber_c > 0.0f && std::abs(rc) > huber_c) ? huber_c / std::abs(rc) : 1.0f);
-            row_sums.addPhotometric(Jc, rc, wc);
+            row_sums.addRow(Jc, rc, wc);
           }
         }
         acc.eq.addSums(row_sums);
-        acc.valid += valid;
+        acc.valid += row_sums.valid;
       },
       [](Partial a, const Partial& b) {
         a.eq += b.eq;

@@ -1,0 +1,130 @@
+// Highway version of icp_kernels.h: lanes are a row's source pixels (every stride-th), the target's maps are
+// gathered, and the 28 sums are kept per lane and reduced once per row.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "odometry/icp_simd.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include "odometry/icp_kernels.h"
+#include "rgbdslam/core/simd.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace rgbdslam::icp_kernels {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
+
+void AccumulateRow(const LevelView& src, const LevelView& dst, const PairGates& g, int v, int stride, RowSums& sums,
+                   Pair* HWY_RESTRICT pairs, int* n_pairs) {
+  const hn::ScalableTag<float> d;
+  const hn::RebindToSigned<decltype(d)> di;
+  using V = hn::Vec<decltype(d)>;
+  const int N = int(hn::Lanes(d));
+  const int lanes_total = (src.w + stride - 1) / stride;
+  if (N < 4 || (g.depth_power != 0.0f && g.depth_power != 2.0f))
+    return accumulateRowScalar(src, dst, g, v, stride, sums, pairs, n_pairs);
+  const auto zero = hn::Zero(d), one = hn::Set(d, 1.0f), half = hn::Set(d, 0.5f), threshold = hn::Set(d, 0.5f);
+  const auto fx = hn::Set(d, dst.fx), fy = hn::Set(d, dst.fy), cx = hn::Set(d, dst.cx), cy = hn::Set(d, dst.cy);
+  const auto wf = hn::Set(d, float(dst.w)), hf = hn::Set(d, float(dst.h));
+  const auto max_d2 = hn::Set(d, g.max_d2), min_cos = hn::Set(d, g.min_cos), huber = hn::Set(d, g.huber);
+  V R[9], t[3];
+  for (int i = 0; i < 9; ++i) R[i] = hn::Set(d, g.R[i]);
+  for (int i = 0; i < 3; ++i) t[i] = hn::Set(d, g.t[i]);
+  V acc[28];
+  for (V& a : acc) a = zero;
+  int valid = 0, count = 0, n = 0;
+  const float* vrow = src.vertices + std::size_t(v) * src.w * 3;
+  const float* nrow = src.normals + std::size_t(v) * src.w * 3;
+  const auto lane = hn::Iota(di, 0);
+  const auto dst_w = hn::Set(di, dst.w);
+  HWY_ALIGN float qbuf[3][HWY_MAX_BYTES / sizeof(float)];
+  for (int k0 = 0; k0 < lanes_total; k0 += N) {
+    const auto in_row = hn::RebindMask(d, hn::Lt(hn::Add(lane, hn::Set(di, k0)), hn::Set(di, lanes_total)));
+    // Source pixel u = (k0 + lane) * stride: its floats start at 3 u (lanes past the row read pixel 0).
+    const auto idx = hn::IfThenElseZero(hn::RebindMask(di, in_row), hn::Mul(hn::Add(lane, hn::Set(di, k0)), hn::Set(di, 3 * stride)));
+    const V px = hn::GatherIndex(d, vrow, idx), py = hn::GatherIndex(d, vrow + 1, idx), pz = hn::GatherIndex(d, vrow + 2, idx);
+    const V nx = hn::GatherIndex(d, nrow, idx), ny = hn::GatherIndex(d, nrow + 1, idx), nz = hn::GatherIndex(d, nrow + 2, idx);
+    auto ok = hn::And(in_row, hn::And(hn::Gt(pz, zero), hn::Gt(hn::MulAdd(nx, nx, hn::MulAdd(ny, ny, hn::Mul(nz, nz))), threshold)));
+    valid += int(hn::CountTrue(d, ok));
+    if (hn::AllFalse(d, ok)) continue;
+    const V qx = hn::Add(hn::MulAdd(R[0], px, hn::MulAdd(R[1], py, hn::Mul(R[2], pz))), t[0]);
+    const V qy = hn::Add(hn::MulAdd(R[3], px, hn::MulAdd(R[4], py, hn::Mul(R[5], pz))), t[1]);
+    const V qz = hn::Add(hn::MulAdd(R[6], px, hn::MulAdd(R[7], py, hn::Mul(R[8], pz))), t[2]);
+    ok = hn::And(ok, hn::Gt(qz, zero));
+    const V inv_z = hn::Div(one, hn::IfThenElse(ok, qz, one));
+    const V fu = hn::Add(hn::MulAdd(hn::Mul(fx, qx), inv_z, cx), half);
+    const V fv = hn::Add(hn::MulAdd(hn::Mul(fy, qy), inv_z, cy), half);
+    ok = hn::And(ok, hn::And(hn::And(hn::Ge(fu, zero), hn::Ge(fv, zero)), hn::And(hn::Lt(fu, wf), hn::Lt(fv, hf))));
+    if (hn::AllFalse(d, ok)) continue;
+    const auto ok_i = hn::RebindMask(di, ok);
+    const auto tpix = hn::IfThenElseZero(ok_i, hn::Add(hn::Mul(hn::ConvertTo(di, hn::IfThenElseZero(ok, fv)), dst_w),
+                                                       hn::ConvertTo(di, hn::IfThenElseZero(ok, fu))));
+    const auto tidx = hn::Mul(tpix, hn::Set(di, 3));
+    const V mx = hn::GatherIndex(d, dst.vertices, tidx), my = hn::GatherIndex(d, dst.vertices + 1, tidx);
+    const V mz = hn::GatherIndex(d, dst.vertices + 2, tidx);
+    const V mnx = hn::GatherIndex(d, dst.normals, tidx), mny = hn::GatherIndex(d, dst.normals + 1, tidx);
+    const V mnz = hn::GatherIndex(d, dst.normals + 2, tidx);
+    ok = hn::And(ok, hn::And(hn::Gt(mz, zero), hn::Gt(hn::MulAdd(mnx, mnx, hn::MulAdd(mny, mny, hn::Mul(mnz, mnz))), threshold)));
+    const V dx = hn::Sub(qx, mx), dy = hn::Sub(qy, my), dz = hn::Sub(qz, mz);
+    ok = hn::And(ok, hn::Not(hn::Gt(hn::MulAdd(dx, dx, hn::MulAdd(dy, dy, hn::Mul(dz, dz))), max_d2)));
+    const V rnx = hn::MulAdd(R[0], nx, hn::MulAdd(R[1], ny, hn::Mul(R[2], nz)));
+    const V rny = hn::MulAdd(R[3], nx, hn::MulAdd(R[4], ny, hn::Mul(R[5], nz)));
+    const V rnz = hn::MulAdd(R[6], nx, hn::MulAdd(R[7], ny, hn::Mul(R[8], nz)));
+    ok = hn::And(ok, hn::Not(hn::Lt(hn::MulAdd(rnx, mnx, hn::MulAdd(rny, mny, hn::Mul(rnz, mnz))), min_cos)));
+    if (hn::AllFalse(d, ok)) continue;
+    const V r = hn::MulAdd(mnx, dx, hn::MulAdd(mny, dy, hn::Mul(mnz, dz)));
+    const V J[6] = {mnx, mny, mnz, hn::NegMulAdd(qz, mny, hn::Mul(qy, mnz)), hn::NegMulAdd(qx, mnz, hn::Mul(qz, mnx)),
+                    hn::NegMulAdd(qy, mnx, hn::Mul(qx, mny))};
+    const V abs_r = hn::Abs(r);
+    V w = g.huber > 0.0f ? hn::IfThenElse(hn::Gt(abs_r, huber), hn::Div(huber, hn::IfThenElse(hn::Gt(abs_r, huber), abs_r, one)), one) : one;
+    if (g.depth_power == 2.0f) w = hn::Div(w, hn::Mul(hn::IfThenElse(ok, mz, one), hn::IfThenElse(ok, mz, one)));
+    w = hn::IfThenElseZero(ok, w);
+    int k = 0;
+    for (int i = 0; i < 6; ++i) {
+      const V wJi = hn::Mul(w, J[i]);
+      for (int j = i; j < 6; ++j, ++k) acc[k] = hn::MulAdd(wJi, J[j], acc[k]);
+      acc[21 + i] = hn::MulAdd(wJi, r, acc[21 + i]);
+    }
+    acc[27] = hn::MulAdd(hn::Mul(w, r), r, acc[27]);
+    count += int(hn::CountTrue(d, ok));
+    if (pairs) {
+      hn::Store(qx, d, qbuf[0]);
+      hn::Store(qy, d, qbuf[1]);
+      hn::Store(qz, d, qbuf[2]);
+      alignas(8) std::uint8_t bits[8] = {};
+      hn::StoreMaskBits(d, ok, bits);
+      for (int l = 0; l < N; ++l)
+        if (bits[l / 8] >> (l % 8) & 1) pairs[n++] = Pair{(k0 + l) * stride, {qbuf[0][l], qbuf[1][l], qbuf[2][l]}};
+    }
+  }
+  for (int i = 0; i < 21; ++i) sums.JtJ[i] += hn::GetLane(hn::SumOfLanes(d, acc[i]));
+  for (int i = 0; i < 6; ++i) sums.Jtr[i] += hn::GetLane(hn::SumOfLanes(d, acc[21 + i]));
+  sums.r2 += hn::GetLane(hn::SumOfLanes(d, acc[27]));
+  sums.count += count;
+  sums.valid += valid;
+  if (n_pairs) *n_pairs = n;
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace rgbdslam::icp_kernels
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace rgbdslam::icp_kernels {
+HWY_EXPORT(TargetName);
+HWY_EXPORT(AccumulateRow);
+
+void accumulateRow(const LevelView& src, const LevelView& dst, const PairGates& g, int v, int stride, RowSums& sums,
+                   Pair* pairs, int* n_pairs) {
+  if (simd::scalar()) return accumulateRowScalar(src, dst, g, v, stride, sums, pairs, n_pairs);
+  HWY_DYNAMIC_DISPATCH(AccumulateRow)(src, dst, g, v, stride, sums, pairs, n_pairs);
+}
+
+std::string target() { return simd::scalar() ? "scalar" : HWY_DYNAMIC_DISPATCH(TargetName)(); }
+
+namespace {
+const simd::KernelRegistration kIcp("odometry.projective_icp", &target);
+}  // namespace
+}  // namespace rgbdslam::icp_kernels
+#endif  // HWY_ONCE
