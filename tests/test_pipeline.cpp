@@ -59,6 +59,12 @@ TEST(Pipeline, WritesTrajectoryAndRunJsonWithMetrics) {
   EXPECT_GT(j.at("timing").at("median_ms_per_frame").get<double>(), 0.0);
   for (const char* stage : {"io", "preprocess", "track", "integrate", "raycast"})
     EXPECT_TRUE(j.at("timing").at("stages").at(stage).contains("median_ms")) << stage;
+  // The back-end's fusion into its sub-map runs on the frame's thread: it is a stage of the frame, and the frame's
+  // time covers it.
+  ASSERT_TRUE(j.at("timing").at("stages").contains("submap_fusion"));
+  const auto& per_frame = j.at("timing").at("per_frame");
+  for (std::size_t k = 0; k < per_frame.at("frame").size(); ++k)
+    EXPECT_GE(per_frame.at("frame")[k].get<double>(), per_frame.at("submap_fusion")[k].get<double>()) << k;
   // The median of each frame's track + integrate + raycast is at least the median of any one of them.
   const double tir = j.at("timing").at("median_ms_track_integrate_raycast").get<double>();
   for (const char* stage : {"track", "integrate", "raycast"})

@@ -395,7 +395,7 @@ TEST(Simd, UndistortionGathersEqualThePerPixelRounding) {
     colour[i] = {std::uint8_t(i * 7), std::uint8_t(i * 13 + 5), std::uint8_t(255 - i % 256)};
   const DepthImage d = undistortDepth(raw, map);
   const ColourImage c = undistortColour(colour, map);
-  int outside = 0, differs_from_float = 0;
+  int outside = 0;
   for (int v = 0; v < 120; ++v)
     for (int u = 0; u < 160; ++u) {
       const std::size_t i = std::size_t(v) * 160 + u;
@@ -418,25 +418,9 @@ TEST(Simd, UndistortionGathersEqualThePerPixelRounding) {
       };
       const Rgb8 wc{mix([](Rgb8 p) { return float(p.r); }), mix([](Rgb8 p) { return float(p.g); }),
                     mix([](Rgb8 p) { return float(p.b); })};
-      // The pass mixes in 8-bit fixed point: within one level of the float formula...
-      ASSERT_LE(std::abs(int(c[i].r) - int(wc.r)), 1) << u << "," << v;
-      ASSERT_LE(std::abs(int(c[i].g) - int(wc.g)), 1) << u << "," << v;
-      ASSERT_LE(std::abs(int(c[i].b) - int(wc.b)), 1) << u << "," << v;
-      // ...and exactly its own formula, with weights from the same offsets.
-      const long wx = std::lround((mu - float(x0)) * 256.0f), wy = std::lround((mv - float(y0)) * 256.0f);
-      auto fixed = [&](auto ch) {
-        const long sum = (256 - wx) * (256 - wy) * ch(colour(x0, y0)) + wx * (256 - wy) * ch(colour(x0 + 1, y0)) +
-                         (256 - wx) * wy * ch(colour(x0, y0 + 1)) + wx * wy * ch(colour(x0 + 1, y0 + 1));
-        return std::uint8_t((sum + 32768) >> 16);
-      };
-      const Rgb8 wf{fixed([](Rgb8 p) { return long(p.r); }), fixed([](Rgb8 p) { return long(p.g); }),
-                    fixed([](Rgb8 p) { return long(p.b); })};
-      ASSERT_EQ(c[i], wf) << u << "," << v;
-      ++differs_from_float;
-      if (c[i] == wc) --differs_from_float;
+      ASSERT_EQ(c[i], wc) << u << "," << v;
     }
   EXPECT_GT(outside, 0);  // the distortion pulls some ideal pixels outside the raw image
-  std::printf("undistortColour: %d of %d pixels one level off the float formula\n", differs_from_float, 160 * 120);
 }
 
 TEST(Simd, NearestPointTableRowsAreBitIdenticalOnEveryPath) {

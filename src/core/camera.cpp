@@ -153,8 +153,8 @@ UndistortMap makeUndistortMap(const PinholeCamera& camera) {
       if (x0 < 0 || y0 < 0 || x0 + 1 >= W || y0 + 1 >= H) continue;
       UndistortMap::Bilinear& b = m.bilinear[i];
       b.corner = y0 * W + x0;
-      b.wx = static_cast<std::uint16_t>(std::lround((x - static_cast<float>(x0)) * 256.0f));
-      b.wy = static_cast<std::uint16_t>(std::lround((y - static_cast<float>(y0)) * 256.0f));
+      b.ax = x - static_cast<float>(x0);
+      b.ay = y - static_cast<float>(y0);
     }
   });
   return m;
@@ -192,12 +192,14 @@ ColourImage undistortColour(const ColourImage& raw, const UndistortMap& map) {
         dst[u] = Rgb8{};
         continue;
       }
-      // Weights in 1/65536: the four sum to 2^16, so the rounded shift is the bilinear mix to within one level.
-      const std::uint32_t wx = b.wx, wy = b.wy;
-      const std::uint32_t w00 = (256 - wx) * (256 - wy), w10 = wx * (256 - wy), w01 = (256 - wx) * wy, w11 = wx * wy;
+      // The float bilinear mix, exactly as computed from the coordinates (features on the colour image are
+      // sensitive to single levels: an 8-bit fixed-point mix moved a RANSAC pose on a real fr1 pair).
+      const float ax = b.ax, ay = b.ay;
       const Rgb8 &c00 = src[b.corner], &c10 = src[b.corner + 1], &c01 = src[b.corner + W], &c11 = src[b.corner + W + 1];
-      const auto mix = [&](std::uint32_t a, std::uint32_t bb, std::uint32_t c, std::uint32_t d) {
-        return static_cast<std::uint8_t>((w00 * a + w10 * bb + w01 * c + w11 * d + 32768u) >> 16);
+      const auto mix = [&](float p00, float p10, float p01, float p11) {
+        const float top = (1 - ax) * p00 + ax * p10;
+        const float bottom = (1 - ax) * p01 + ax * p11;
+        return static_cast<std::uint8_t>((1 - ay) * top + ay * bottom + 0.5f);  // >= 0: as std::lround
       };
       dst[u] = Rgb8{mix(c00.r, c10.r, c01.r, c11.r), mix(c00.g, c10.g, c01.g, c11.g), mix(c00.b, c10.b, c01.b, c11.b)};
     }

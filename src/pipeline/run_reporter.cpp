@@ -122,7 +122,8 @@ void RunReporter::write(nlohmann::json& report, std::size_t frames, double loop_
       // Frames through the whole loop (reading included, on its own thread) per second of wall clock.
       {"wall_fps", loop_s > 0.0 ? double(processed_) / loop_s : 0.0},
       {"realtime_fps_bound", median_ms > 0.0 ? 1000.0 / median_ms : 0.0},
-      {"note", "per-frame time excludes reading images from disk (stage 'io', on a reader thread ahead of tracking); "
+      {"note", "per-frame time excludes reading images from disk (stage 'io', on a reader thread ahead of tracking) "
+               "and includes the back-end's fusion of the frame into its sub-map (stage 'submap_fusion'); "
                "wall_fps: processed frames per second of the frame loop's wall time; per_frame: ms of each stage "
                "(0 where it did not run) and of the whole frame, in processing order"},
       {"stages", stages},

@@ -113,11 +113,15 @@ FrameResult Slam::process(RgbdFrame frame) {
   out.inlier_ratio = r.inlier_ratio;
   out.rmse = r.rmse;
   out.message = std::move(r.message);
-  out.frame_ms = frame_timer.elapsedMs();
+  const double tracking_ms = frame_timer.elapsedMs();
   odometry_.push_back({out.timestamp, out.T_world_cam});
-  // The back-end gets the accepted frames to fuse into its sub-maps, and the rejected ones as poses only.
-  if (out.committed) backend_->addFrame(shared, out.T_world_cam, out.frame_ms, /*fused=*/tracks_submap_);
-  else backend_->addRejectedFrame(*shared, out.T_world_cam, out.frame_ms);
+  // The back-end gets the accepted frames to fuse into its sub-maps, and the rejected ones as poses only. That
+  // fusion runs here, on this thread, so it is a stage of the frame ("submap_fusion") and counts in frame_ms.
+  Timer backend_timer;
+  if (out.committed) backend_->addFrame(shared, out.T_world_cam, tracking_ms, /*fused=*/tracks_submap_);
+  else backend_->addRejectedFrame(*shared, out.T_world_cam, tracking_ms);
+  if (backend_->enabled()) out.stage_ms.emplace_back("submap_fusion", backend_timer.elapsedMs());
+  out.frame_ms = frame_timer.elapsedMs();
   return out;
 }
 

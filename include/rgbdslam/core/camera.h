@@ -88,10 +88,10 @@ struct UndistortMap {
   std::vector<float> map_u, map_v;  ///< raw-image coordinates for each ideal pixel
   /// What the resampling passes read, so that they do no arithmetic on coordinates: the raw pixel nearest to
   /// (map_u, map_v) (-1: outside), and the top-left raw pixel of its bilinear cell (-1: the cell is not inside)
-  /// with the fractional offsets in 1/256 pixel.
+  /// with the fractional offsets.
   struct Bilinear {
     std::int32_t corner = -1;
-    std::uint16_t wx = 0, wy = 0;
+    float ax = 0.0f, ay = 0.0f;
   };
   std::vector<std::int32_t> nearest;
   std::vector<Bilinear> bilinear;
@@ -99,7 +99,7 @@ struct UndistortMap {
 UndistortMap makeUndistortMap(const PinholeCamera& camera);
 /// Nearest-neighbour resampling: never blends depths across edges.
 DepthImage undistortDepth(const DepthImage& raw, const UndistortMap& map);
-/// Bilinear resampling for colour, in 8-bit fixed point (within one level of the float formula).
+/// Bilinear resampling for colour.
 ColourImage undistortColour(const ColourImage& raw, const UndistortMap& map);
 
 }  // namespace rgbdslam
