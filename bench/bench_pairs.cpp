@@ -76,6 +76,9 @@ void applySetting(const std::string& kv, TrackerConfig& c) {
   else if (k == "border") l.border_fraction = std::stod(v);
   else if (k == "sampling") l.sampling = v;
   else if (k == "min_inlier_ratio") c.min_inlier_ratio = std::stod(v);
+  else if (k == "keyframe_translation") c.keyframe_translation = std::stod(v);
+  else if (k == "keyframe_rotation_deg") c.keyframe_rotation_deg = std::stod(v);
+  else if (k == "keyframe_min_inlier_ratio") c.keyframe_min_inlier_ratio = std::stod(v);
   else if (k == "motion") c.motion_model = parseMotionModel(v);
   else fail("--set {}: unknown key '{}'", kv, k);
 }

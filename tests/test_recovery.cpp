@@ -349,6 +349,76 @@ TEST(Recovery, AddedRelocalisersAreVerifiedBeforeUse) {
   EXPECT_LT(transErr(truth, out.estimate.back().T_world_cam), 0.02);
 }
 
+// A frame-to-frame tracker's doubted estimate is verified by the same alignment as every candidate; confirmed
+// (moved by no more than a candidate may be), it stands as it is and no relocaliser runs. Every estimate is
+// doubted here (a zero-width motion-prior test) on the frames before the injected jump.
+TEST(Recovery, ConfirmedDoubtOfAFrameToFrameTrackerKeepsItsEstimate) {
+  synth::SynthOptions so;
+  so.frames = 12;
+  so.trajectory = "handheld";
+  so.noise = "kinect";
+  so.seed = 3;
+  const synth::Generator gen(so);
+  std::vector<Shot> head;
+  for (int k = 0; k < so.frames; ++k) head.push_back({k, gen.timestamp(k)});
+  TrackerConfig config;
+  config.name = "icp-p2l-projective";
+  config.robust.recovery.doubt_rotation_deg = 1e-9;
+  config.robust.recovery.doubt_translation = 1e-12;
+  RecoveringTracker tracker(makeTracker(config, gen.sensor().camera), config, gen.sensor().camera);
+  ASSERT_FALSE(tracker.estimatesOnly());
+  auto liar = std::make_unique<FixedRelocaliser>("liar", Eigen::Isometry3d::Identity());
+  FixedRelocaliser* liar_ptr = liar.get();
+  tracker.addRelocaliser(std::move(liar));
+  const RunOutcome doubted = runInjected(tracker, gen, head);
+  auto plain = makeTracker(config, gen.sensor().camera);
+  const RunOutcome alone = runInjected(*plain, gen, head);
+  EXPECT_EQ(doubted.recovered, 0);
+  EXPECT_EQ(doubted.failures, 0);
+  EXPECT_EQ(liar_ptr->calls, 0);
+  ASSERT_EQ(doubted.estimate.size(), alone.estimate.size());
+  for (std::size_t i = 0; i < alone.estimate.size(); ++i)  // the tracker's own estimates, unchanged
+    EXPECT_TRUE(doubted.estimate[i].T_world_cam.isApprox(alone.estimate[i].T_world_cam, 1e-12)) << i;
+}
+
+TEST(MotionModel, CorrectReplacesTheLastSampleAndMeasuresTheVelocityFromIt) {
+  Vector6d nu;
+  nu << 0.2, 0.1, -0.1, 0.2, -0.3, 0.1;
+  const double dt = 1.0 / 30;
+  auto truth = [&](int k) { return startPose() * se3::exp(nu * (k * dt)); };
+  MotionModel model(MotionModelKind::ConstantVelocity);
+  for (int k = 0; k < 4; ++k) model.update(k * dt, truth(k));
+  Vector6d off;
+  off << 0.02, 0, 0, 0, 0.05, 0;
+  model.update(4 * dt, truth(4) * se3::exp(off));  // a slightly wrong estimate of frame 4
+  model.correct(4 * dt, truth(4));                  // the recovery's pose for it
+  EXPECT_LT(transErr(truth(5), model.predict(5 * dt)), 1e-9);
+  EXPECT_LT(rotErrDeg(truth(5), model.predict(5 * dt)), 1e-7);
+  // Against a velocity that changed at frame 4, correct() follows the new motion, relocalise() the old one.
+  Vector6d nu2 = 2.0 * nu;
+  auto bent = [&](int k) { return k <= 3 ? truth(k) : truth(3) * se3::exp(nu2 * ((k - 3) * dt)); };
+  MotionModel corrected, relocalised;
+  for (int k = 0; k < 4; ++k) {
+    corrected.update(k * dt, bent(k));
+    relocalised.update(k * dt, bent(k));
+  }
+  corrected.update(4 * dt, bent(4) * se3::exp(off));
+  relocalised.update(4 * dt, bent(4) * se3::exp(off));
+  corrected.correct(4 * dt, bent(4));
+  relocalised.relocalise(4 * dt, bent(4));
+  EXPECT_LT(transErr(bent(5), corrected.predict(5 * dt)), 1e-9);
+  EXPECT_GT(transErr(bent(5), relocalised.predict(5 * dt)), 1e-3);
+  // No sample at that stamp: the same as relocalise().
+  MotionModel a, b;
+  for (int k = 0; k < 4; ++k) {
+    a.update(k * dt, truth(k));
+    b.update(k * dt, truth(k));
+  }
+  a.correct(5 * dt, truth(5));
+  b.relocalise(5 * dt, truth(5));
+  EXPECT_TRUE(a.predict(6 * dt).isApprox(b.predict(6 * dt), 1e-12));
+}
+
 TEST(Recovery, DisabledMeansTheTrackerItself) {
   TrackerConfig config;
   const PinholeCamera camera = synth::Generator(synth::SynthOptions{}).sensor().camera;

@@ -243,6 +243,73 @@ INSTANTIATE_TEST_SUITE_P(
       return name;
     });
 
+// The fused point-to-plane sums (rank-1 upper triangle per pair) against the generic per-pair 6x6 block path,
+// with the Gauss-Newton and Levenberg-Marquardt solvers, a robust kernel, and the 6-D search.
+TEST(Registration, FusedPointToPlaneSumsMatchTheGenericBlocks) {
+  std::mt19937 rng(31);
+  const RegistrationCloud source = cornerCloud(4000, 5);
+  for (int trial = 0; trial < 4; ++trial) {
+    const Eigen::Isometry3d T_true = randomMotion(rng, 3.0 * kDeg, 0.02);
+    const RegistrationCloud target = transformed(source, T_true, 0.002, 300 + trial);
+    RegistrationOptions o;
+    o.metric = RegistrationMetric::PointToPlane;
+    o.solver = trial % 2 ? RegistrationSolver::LevenbergMarquardt : RegistrationSolver::GaussNewton;
+    o.kernel = trial >= 2 ? RobustKernel::Huber : RobustKernel::None;
+    o.kernel_scale = 0.003;
+    o.alpha = trial == 3 ? 0.8f : 0.0f;
+    o.search = "kdtree";
+    const RegistrationResult fused = registerClouds(source, target, Eigen::Isometry3d::Identity(), o);
+    setGenericNormalEquationsForTest(true);
+    const RegistrationResult generic = registerClouds(source, target, Eigen::Isometry3d::Identity(), o);
+    setGenericNormalEquationsForTest(false);
+    ASSERT_TRUE(fused.valid) << fused.failure;
+    ASSERT_TRUE(generic.valid) << generic.failure;
+    EXPECT_EQ(fused.iterations, generic.iterations) << "trial " << trial;
+    EXPECT_EQ(fused.inliers, generic.inliers) << "trial " << trial;
+    EXPECT_LT(translationError(fused.T_target_source, generic.T_target_source), 1e-9) << "trial " << trial;
+    EXPECT_LT(rotationErrorDeg(fused.T_target_source, generic.T_target_source), 1e-7) << "trial " << trial;
+    EXPECT_NEAR(fused.sigma2, generic.sigma2, 1e-9 * generic.sigma2) << "trial " << trial;
+    EXPECT_LT((fused.information - generic.information).norm(), 1e-8 * generic.information.norm())
+        << "trial " << trial;
+  }
+}
+
+// The two-stage gate in one registration: from an initial guess off by more than the tight gate, the tight gate
+// alone loses the pairs; a few coarse iterations first bring the pose within its reach. The result is judged
+// with the tight gate, and a one-stage run with coarse_iterations = 0 is unchanged by the coarse gate's value.
+TEST(Registration, CoarseGateStageBringsThePoseWithinTheTightGate) {
+  std::mt19937 rng(41);
+  const RegistrationCloud source = cornerCloud(4000, 6);
+  const Eigen::Isometry3d T_true = randomMotion(rng, 4.0 * kDeg, 0.06);
+  const RegistrationCloud target = transformed(source, T_true, 0.001, 17);
+  RegistrationOptions tight;
+  tight.metric = RegistrationMetric::PointToPlane;
+  tight.search = "kdtree";
+  tight.max_distance = 0.01f;
+  tight.min_inliers = 2000;  // half the cloud: a pose off by centimetres has far fewer pairs within 1 cm
+  const RegistrationResult alone = registerClouds(source, target, Eigen::Isometry3d::Identity(), tight);
+  EXPECT_FALSE(alone.valid && translationError(T_true, alone.T_target_source) < 1e-3);
+  RegistrationOptions staged = tight;
+  staged.coarse_iterations = 5;
+  staged.coarse_max_distance = 0.15f;
+  const RegistrationResult r = registerClouds(source, target, Eigen::Isometry3d::Identity(), staged);
+  ASSERT_TRUE(r.valid) << r.failure;
+  EXPECT_LT(translationError(T_true, r.T_target_source), 1e-3);
+  EXPECT_LT(rotationErrorDeg(T_true, r.T_target_source), 0.05);
+  EXPECT_GT(r.inlier_ratio, 0.9);
+  // One stage: coarse_max_distance is not used.
+  RegistrationOptions one = tight;
+  one.coarse_max_distance = 0.5f;
+  const RegistrationResult same = registerClouds(source, target, Eigen::Isometry3d::Identity(), one);
+  EXPECT_EQ(same.valid, alone.valid);
+  EXPECT_EQ(same.iterations, alone.iterations);
+  EXPECT_TRUE(same.T_target_source.isApprox(alone.T_target_source, 0.0));
+  // Invalid coarse options are errors.
+  RegistrationOptions bad = tight;
+  bad.coarse_iterations = -1;
+  EXPECT_THROW(validate(bad), Error);
+}
+
 TEST(Registration, RobustKernelsRejectOutliers) {
   std::mt19937 rng(13);
   RegistrationCloud source = cornerCloud(3000, 3);

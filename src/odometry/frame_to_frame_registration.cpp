@@ -91,23 +91,17 @@ LandmarkFrame FrameToFrameRegistrationTracker::prepare(const RgbdFrame& frame) c
 
 AlignmentOutcome FrameToFrameRegistrationTracker::align(const LandmarkFrame& current, const LandmarkFrame& reference,
                                                         const Eigen::Isometry3d& T_ref_cur_init) const {
-  const RegistrationOptions& o = config_.registration;
+  RegistrationOptions o = config_.registration;
   const float coarse_gate = RegistrationOptions{}.max_distance;
-  Eigen::Isometry3d T_init = T_ref_cur_init;
-  int coarse_iterations = 0;
-  std::optional<RegistrationResult> coarse;
-  if (o.max_distance < coarse_gate) {
+  if (o.max_distance < coarse_gate && o.coarse_iterations == 0) {
     // A tight d_max (the seed-000 trackers' 2 cm) loses pairs when the motion prior is off by more than the gate
     // (fast motion, dropped frames): a few iterations with the generic 10 cm gate first bring the pose within
-    // reach, then the tight gate refines it. Falls back to the coarse estimate if the refinement fails.
-    RegistrationOptions c = o;
-    c.max_distance = coarse_gate;
-    c.max_iterations = std::max(1, std::min(o.max_iterations, kCoarseIterations));
-    coarse = registerClouds(current.moving, reference.fixedSet(), T_ref_cur_init, c);
-    if (coarse->valid) T_init = coarse->T_target_source;
-    coarse_iterations = coarse->iterations;
+    // reach, then the tight gate refines it, on the same search structure (RegistrationOptions::coarse_*; the
+    // coarse pose stands if the refinement fails).
+    o.coarse_max_distance = coarse_gate;
+    o.coarse_iterations = std::max(1, std::min(o.max_iterations, kCoarseIterations));
   }
-  RegistrationResult r = registerClouds(current.moving, reference.fixedSet(), T_init, o);
+  RegistrationResult r = registerClouds(current.moving, reference.fixedSet(), T_ref_cur_init, o);
   if (!r.valid && o.metric == RegistrationMetric::PointToPlane && o.alpha > 0.0f &&
       r.failure.rfind("degenerate", 0) == 0) {
     // Seed 000 Fig. 1's case: on a flat wall point-to-plane cannot see in-plane motion (J^T J is rank-deficient),
@@ -115,11 +109,11 @@ AlignmentOutcome FrameToFrameRegistrationTracker::align(const LandmarkFrame& cur
     RegistrationOptions p2p = o;
     p2p.metric = RegistrationMetric::PointToPoint;
     p2p.solver = RegistrationSolver::Horn;
-    r = registerClouds(current.moving, reference.fixedSet(), T_init, p2p);
+    const int failed_iterations = r.iterations;
+    r = registerClouds(current.moving, reference.fixedSet(), T_ref_cur_init, p2p);
+    r.iterations += failed_iterations;
   }
-  if (!r.valid && coarse && coarse->valid) r = *coarse;
-  return {r.T_target_source, r.valid, r.failure, r.inlier_ratio, r.rmse, r.iterations + coarse_iterations,
-          r.information};
+  return {r.T_target_source, r.valid, r.failure, r.inlier_ratio, r.rmse, r.iterations, r.information};
 }
 
 }  // namespace rgbdslam

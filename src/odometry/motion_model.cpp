@@ -41,6 +41,14 @@ void MotionModel::relocalise(double timestamp, const Eigen::Isometry3d& T_world_
   last_ = Sample{timestamp, T_world_cam};
 }
 
+void MotionModel::correct(double timestamp, const Eigen::Isometry3d& T_world_cam) {
+  if (kind_ == MotionModelKind::Kalman || !last_ || last_->t != timestamp) {
+    relocalise(timestamp, T_world_cam);
+    return;
+  }
+  last_->T_world_cam = T_world_cam;
+}
+
 Eigen::Isometry3d MotionModel::predict(double timestamp) const {
   if (!last_) return Eigen::Isometry3d::Identity();
   if (kind_ == MotionModelKind::Kalman) return kalman_.predict(timestamp);

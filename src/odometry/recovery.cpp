@@ -199,7 +199,27 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
   Timer timer;
   std::optional<Verified> best;
   std::string attempts, by;
-  if (!doubt.empty()) best = Verified{r};
+  // A frame-to-frame tracker's own inlier ratio (landmark pairs within its gate) and the verifying ICP's
+  // (projective pairs against the keyframe) are different measures: the doubted estimate cannot compete with
+  // the verified candidates on its own ratio. It is verified first by the same alignment that verifies every
+  // candidate; when that moves it by no more than a candidate may be moved (max_refinement_*), the estimate is
+  // confirmed and stands as it is, without the relocalisers. Trackers with a model (estimatesOnly) verify by
+  // their own alignment, so their doubted estimate competes directly, as before.
+  const bool frame_to_frame = !inner_->estimatesOnly();
+  std::optional<TrackingResult> doubted;
+  if (!doubt.empty()) {
+    if (!frame_to_frame) {
+      best = Verified{r};
+    } else if (keyframe_) {
+      std::string why;
+      if (verify(frame, r.T_world_cam, why, /*bounded=*/true)) {
+        r.stage_ms.emplace_back("recovery", timer.elapsedMs());
+        return r;
+      }
+      attempts = "estimate: " + why;
+      doubted = r;  // stands if no candidate verifies (healthy, only doubted)
+    }
+  }
   auto consider = [&](const std::string& name, std::optional<Verified> verified, const std::string& why) {
     std::string outcome = why;
     if (verified) {
@@ -234,7 +254,7 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
     r.recovered = true;
     r.message = fmt::format("recovered by {} against the keyframe at {:.6f} after: {} ({})", by, keyframe_->timestamp,
                             doubt.empty() ? last_health_.reason : doubt, attempts);
-  } else if (best) {
+  } else if (best || doubted) {
     r.message.clear();  // doubted, but no candidate did better: the estimate stands
   } else {
     r.T_world_cam = T_world_predicted;
@@ -243,7 +263,9 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
   }
   for (auto& s : r.stage_ms) stages.emplace_back("recovery_" + s.first, s.second);
   r.stage_ms = std::move(stages);
-  pending_inlier_ratio_ = r.inlier_ratio;
+  // The doubt test compares the tracker's own ratios only (a frame-to-frame tracker's recovered frames carry the
+  // verifying ICP's, see above, and are not remembered).
+  if (!frame_to_frame) pending_inlier_ratio_ = r.inlier_ratio;
   return r;
 }
 
@@ -269,9 +291,18 @@ StageTimes RecoveringTracker::commit(const std::shared_ptr<const RgbdFrame>& fra
       motion_.update(frame->timestamp, T_world_cam);
       break;
     case CommitKind::Recovered:
-      rememberInliers();
       setKeyframe(frame, T_world_cam);
-      motion_.relocalise(frame->timestamp, T_world_cam);
+      if (inner_->estimatesOnly()) {
+        rememberInliers();
+        motion_.relocalise(frame->timestamp, T_world_cam);
+      } else if (consecutive_failures_ == 0) {
+        // A frame-to-frame tracker's recovered pose directly after an accepted frame is a measurement of the
+        // motion since it: the velocity follows it (relocalise would keep the velocity of before the doubted
+        // frame, and a run of doubted frames would then judge every estimate against an ever older motion).
+        motion_.update(frame->timestamp, T_world_cam);
+      } else {
+        motion_.relocalise(frame->timestamp, T_world_cam);
+      }
       consecutive_failures_ = 0;
       ++recovered_;
       break;

@@ -292,6 +292,9 @@ void bind(Keys& k, TrackerConfig& o) {
   const auto [motion_to, motion_from] = enumKey<MotionModelKind>(&toString, &parseMotionModel);
   k.convert("motion_model", o.motion_model, motion_to, motion_from);
   k("min_inlier_ratio", o.min_inlier_ratio);
+  k("keyframe_translation", o.keyframe_translation);
+  k("keyframe_rotation_deg", o.keyframe_rotation_deg);
+  k("keyframe_min_inlier_ratio", o.keyframe_min_inlier_ratio);
   k.section("pyramid", [&](Keys& s) { bind(s, o.pyramid); });
   k.section("icp", [&](Keys& s) { bind(s, o.icp); });
   k.section("registration", [&](Keys& s) { bind(s, o.registration); });
@@ -451,6 +454,11 @@ void validateTracker(const TrackerConfig& t) {
   check(i.photometric_levels >= 0, fmt::format("tracker.icp.photometric_levels must be >= 0 (got {})", i.photometric_levels));
   check(t.min_inlier_ratio >= 0 && t.min_inlier_ratio <= 1,
         fmt::format("tracker.min_inlier_ratio must be in [0, 1] (got {})", t.min_inlier_ratio));
+  check(t.keyframe_translation >= 0 && t.keyframe_rotation_deg >= 0 && t.keyframe_min_inlier_ratio >= 0 &&
+            t.keyframe_min_inlier_ratio <= 1,
+        fmt::format("tracker.keyframe_translation, keyframe_rotation_deg must be >= 0 and keyframe_min_inlier_ratio "
+                    "in [0, 1] (got {}, {}, {})",
+                    t.keyframe_translation, t.keyframe_rotation_deg, t.keyframe_min_inlier_ratio));
   {
     auto r = t.registration;  // the tracker name fills in metric, solver and search; check the rest
     r.search = "kdtree";

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <memory>
 
 #include "rgbdslam/core/error.h"
@@ -144,6 +145,9 @@ void validate(const RegistrationOptions& o) {
   if (!(o.photogeometric_unit > 0.0f) || !std::isfinite(o.photogeometric_unit))
     fail("registration: photogeometric_unit = {} must be a positive number of metres", o.photogeometric_unit);
   if (!(o.max_distance > 0.0f)) fail("registration: max_distance = {} must be positive", o.max_distance);
+  if (o.coarse_iterations < 0) fail("registration: coarse_iterations = {} must be >= 0", o.coarse_iterations);
+  if (o.coarse_iterations > 0 && !(o.coarse_max_distance > 0.0f))
+    fail("registration: coarse_max_distance = {} must be positive", o.coarse_max_distance);
   if (!(o.max_normal_angle >= 0.0f)) fail("registration: max_normal_angle = {} must be >= 0", o.max_normal_angle);
   if (o.max_iterations < 1) fail("registration: max_iterations = {} must be at least 1", o.max_iterations);
   if (!(o.min_translation_step >= 0.0) || !(o.min_rotation_step >= 0.0))
@@ -203,6 +207,8 @@ Vector6d nicpResidual(const Eigen::Vector3d& q, const Eigen::Vector3d& rotated_s
 }
 
 namespace {
+
+bool g_generic_normal_equations = false;  ///< setGenericNormalEquationsForTest
 
 struct Pair {
   int source;
@@ -401,9 +407,65 @@ class Engine {
         [](PointSums a, const PointSums& b) { return a += b; });
   }
 
+  /// Point-to-plane (Eq. 7) normal equations by fused sums: r = n . (q - t), J = [n, q x n] per pair, H += w J J^T
+  /// on the upper triangle only (mirrored at the end), g += w r J; the same pairs, the same deterministic blocks
+  /// as the generic path (tested against it), without a 6x6 block per pair.
+  NormalEquations planeSums(const Eigen::Isometry3d& T, const std::vector<Pair>& pairs, const std::vector<double>& w,
+                            bool with_jacobian) const {
+    struct Sums {
+      double h[21] = {};
+      double g[6] = {};
+      double cost = 0.0;
+      int rows = 0;
+    };
+    const Eigen::Matrix3d R = T.linear();
+    const Eigen::Vector3d tr = T.translation();
+    const Sums total = tbb::parallel_deterministic_reduce(
+        tbb::blocked_range<int>(0, static_cast<int>(pairs.size()), 512), Sums{},
+        [&](const tbb::blocked_range<int>& range, Sums acc) {
+          for (int k = range.begin(); k != range.end(); ++k) {
+            const double wk = w[k];
+            if (wk <= 0.0) continue;
+            const Eigen::Vector3d q = R * source_points_[pairs[k].source] + tr;
+            const Eigen::Vector3d& n = target_normals_[pairs[k].target];
+            const double r = n.dot(q - target_points_[pairs[k].target]);
+            acc.cost += wk * r * r;
+            acc.rows += 1;
+            if (!with_jacobian) continue;
+            const Eigen::Vector3d c = q.cross(n);
+            const double J[6] = {n.x(), n.y(), n.z(), c.x(), c.y(), c.z()};
+            int e = 0;
+            for (int a = 0; a < 6; ++a) {
+              const double wa = wk * J[a];
+              acc.g[a] += wa * r;
+              for (int b = a; b < 6; ++b) acc.h[e++] += wa * J[b];
+            }
+          }
+          return acc;
+        },
+        [](Sums a, const Sums& b) {
+          for (int e = 0; e < 21; ++e) a.h[e] += b.h[e];
+          for (int e = 0; e < 6; ++e) a.g[e] += b.g[e];
+          a.cost += b.cost;
+          a.rows += b.rows;
+          return a;
+        });
+    NormalEquations ne;
+    int e = 0;
+    for (int a = 0; a < 6; ++a) {
+      ne.g[a] = total.g[a];
+      for (int b = a; b < 6; ++b) ne.H(a, b) = ne.H(b, a) = total.h[e++];
+    }
+    ne.cost = total.cost;
+    ne.rows = total.rows;
+    return ne;
+  }
+
   NormalEquations accumulate(const Eigen::Isometry3d& T, const std::vector<Pair>& pairs, const std::vector<double>& w,
                              bool with_jacobian) const {
     if (o_.metric == RegistrationMetric::PointToPoint) return pointSums(T, pairs, w).normalEquations();
+    if (o_.metric == RegistrationMetric::PointToPlane && !g_generic_normal_equations)
+      return planeSums(T, pairs, w, with_jacobian);
     // Deterministic reduction (fixed blocks, fixed join tree): the same pairs give bit-identical systems on every
     // run and thread count, so exact search backends reproduce brute force exactly.
     const auto add = [&](int k, NormalEquations& acc) {
@@ -471,7 +533,7 @@ class Associator {
 
   double constructionMs() const { return construction_ms_; }
 
-  std::vector<Pair> associate(const Eigen::Isometry3d& T) {
+  std::vector<Pair> associate(const Eigen::Isometry3d& T, float max_distance) {
     const Eigen::Isometry3f Tf = T.cast<float>();
     const Landmarks& s = source_.landmarks;
     const float geometry_weight = std::sqrt(1.0f - o_.alpha) / (D == 6 ? o_.photogeometric_unit : 1.0f),
@@ -504,7 +566,7 @@ class Associator {
     const bool check_curvature = o_.metric == RegistrationMetric::Nicp && o_.nicp_max_curvature_ratio > 0.0f &&
                                  source_.curvature.size() == source_.size() &&
                                  target_.curvature.size() == target_.size();
-    const double max_d2 = static_cast<double>(o_.max_distance) * o_.max_distance;
+    const double max_d2 = static_cast<double>(max_distance) * max_distance;
     // Rejection tests in parallel into per-point flags, then an ordered compaction (same pairs, same order).
     keep_.resize(source_.size());
     parallelFor(0, (n + kGrain - 1) / kGrain, [&](int b) {
@@ -601,83 +663,112 @@ RegistrationResult registerWith(const RegistrationCloud& source, const Registrat
   double lambda = -1.0;  // LM damping, set from the first system
   std::vector<Pair> pairs;
   std::vector<double> w;
-  for (int iteration = 0; iteration < o.max_iterations; ++iteration) {
-    const Timer timer;
-    pairs = associator.associate(T);
-    result.association_ms.push_back(timer.elapsedMs());
-    if (static_cast<int>(pairs.size()) < o.min_inliers)
-      return finish(fmt::format("{} correspondences at iteration {}, fewer than min_inliers = {}", pairs.size(),
-                                iteration, o.min_inliers));
-    w = engine.weights(T, pairs);
-    Eigen::Isometry3d dT = Eigen::Isometry3d::Identity();
-    // Horn: one pass gives both the system (for the degeneracy test) and the closed form's sums.
-    PointSums sums;
-    if (o.solver == RegistrationSolver::Horn) sums = engine.pointSums(T, pairs, w);
-    const NormalEquations ne =
-        o.solver == RegistrationSolver::Horn ? sums.normalEquations() : engine.accumulate(T, pairs, w, true);
-    if (degenerate(ne.H, o.min_eigenvalue_ratio))
-      return finish(fmt::format("degenerate geometry at iteration {}: J^T W J is rank-deficient for {}", iteration,
-                                toString(o.metric)));
-    if (o.solver == RegistrationSolver::Horn) {
-      dT = hornIncrement(sums);
-    } else if (o.solver == RegistrationSolver::GaussNewton) {
-      const Vector6d step = -ne.H.ldlt().solve(ne.g);
-      dT = se3::exp(step);
-    } else {
-      // Levenberg-Marquardt on the fixed pairs and weights (seed 003 Sect. III-B, LSQICP): damp the diagonal,
-      // accept a step only if it lowers the cost, adapt lambda by factors of 10.
-      if (lambda < 0.0) lambda = o.lm_initial_lambda;
-      bool accepted = false;
-      for (int attempt = 0; attempt < 10 && !accepted; ++attempt) {
-        Matrix6d A = ne.H;
-        A.diagonal() += lambda * ne.H.diagonal();
-        const Vector6d step = -A.ldlt().solve(ne.g);
-        const Eigen::Isometry3d candidate = se3::exp(step);
-        const double cost = engine.accumulate(candidate * T, pairs, w, false).cost;
-        if (std::isfinite(cost) && cost <= ne.cost) {
-          dT = candidate;
-          accepted = true;
-          lambda = std::max(lambda / 10.0, 1e-12);
-        } else {
-          lambda *= 10.0;
+  // One stage of iterations rejecting by `gate`; "" or why it failed. T, result.iterations and result.converged
+  // follow it; `pairs` holds the last association.
+  const auto iterate = [&](float gate, int max_iterations) -> std::string {
+    result.converged = false;
+    for (int iteration = 0; iteration < max_iterations; ++iteration) {
+      const Timer timer;
+      pairs = associator.associate(T, gate);
+      result.association_ms.push_back(timer.elapsedMs());
+      if (static_cast<int>(pairs.size()) < o.min_inliers)
+        return fmt::format("{} correspondences at iteration {}, fewer than min_inliers = {}", pairs.size(),
+                           result.iterations, o.min_inliers);
+      w = engine.weights(T, pairs);
+      Eigen::Isometry3d dT = Eigen::Isometry3d::Identity();
+      // Horn: one pass gives both the system (for the degeneracy test) and the closed form's sums.
+      PointSums sums;
+      if (o.solver == RegistrationSolver::Horn) sums = engine.pointSums(T, pairs, w);
+      const NormalEquations ne =
+          o.solver == RegistrationSolver::Horn ? sums.normalEquations() : engine.accumulate(T, pairs, w, true);
+      if (degenerate(ne.H, o.min_eigenvalue_ratio))
+        return fmt::format("degenerate geometry at iteration {}: J^T W J is rank-deficient for {}", result.iterations,
+                           toString(o.metric));
+      if (o.solver == RegistrationSolver::Horn) {
+        dT = hornIncrement(sums);
+      } else if (o.solver == RegistrationSolver::GaussNewton) {
+        const Vector6d step = -ne.H.ldlt().solve(ne.g);
+        dT = se3::exp(step);
+      } else {
+        // Levenberg-Marquardt on the fixed pairs and weights (seed 003 Sect. III-B, LSQICP): damp the diagonal,
+        // accept a step only if it lowers the cost, adapt lambda by factors of 10.
+        if (lambda < 0.0) lambda = o.lm_initial_lambda;
+        bool accepted = false;
+        for (int attempt = 0; attempt < 10 && !accepted; ++attempt) {
+          Matrix6d A = ne.H;
+          A.diagonal() += lambda * ne.H.diagonal();
+          const Vector6d step = -A.ldlt().solve(ne.g);
+          const Eigen::Isometry3d candidate = se3::exp(step);
+          const double cost = engine.accumulate(candidate * T, pairs, w, false).cost;
+          if (std::isfinite(cost) && cost <= ne.cost) {
+            dT = candidate;
+            accepted = true;
+            lambda = std::max(lambda / 10.0, 1e-12);
+          } else {
+            lambda *= 10.0;
+          }
         }
       }
+      if (!se3::isValid(dT, 1e-4)) return fmt::format("non-finite increment at iteration {}", result.iterations);
+      T = se3::orthonormalize(dT * T);  // Eq. 8, accumulated on the left
+      result.T_target_source = T;
+      ++result.iterations;
+      result.iteration_ms.push_back(timer.elapsedMs());
+      if (dT.translation().norm() < o.min_translation_step && so3::angle(dT.linear()) < o.min_rotation_step) {
+        result.converged = true;
+        break;
+      }
     }
-    if (!se3::isValid(dT, 1e-4)) return finish(fmt::format("non-finite increment at iteration {}", iteration));
-    T = se3::orthonormalize(dT * T);  // Eq. 8, accumulated on the left
-    result.T_target_source = T;
-    result.iterations = iteration + 1;
-    result.iteration_ms.push_back(timer.elapsedMs());
-    if (dT.translation().norm() < o.min_translation_step && so3::angle(dT.linear()) < o.min_rotation_step) {
-      result.converged = true;
-      break;
+    return {};
+  };
+
+  // Quality at the final pose with `gate`: inliers, RMS distance, and the information of the estimate. After
+  // convergence the last step moved the pose by < 0.01 mm, so the last pairs stand (one nearest-neighbour pass
+  // saved); otherwise associate again at the final pose.
+  const auto judge = [&](float gate, bool fresh) -> std::string {
+    if (fresh || !result.converged) pairs = associator.associate(T, gate);
+    result.inliers = static_cast<int>(pairs.size());
+    result.inlier_ratio = source.size() > 0 ? double(pairs.size()) / double(source.size()) : 0.0;
+    if (static_cast<int>(pairs.size()) < o.min_inliers)
+      return fmt::format("{} correspondences at the final pose, fewer than min_inliers = {}", pairs.size(),
+                         o.min_inliers);
+    double sum_d2 = 0.0;
+    for (const Pair& p : pairs)
+      sum_d2 += (T * engine.sourcePoints()[p.source] - engine.targetPoints()[p.target]).squaredNorm();
+    result.rmse = std::sqrt(sum_d2 / pairs.size());
+    w = engine.weights(T, pairs);
+    const NormalEquations ne = engine.accumulate(T, pairs, w, true);
+    // Floor of (1 micrometre)^2: noise-free synthetic data must not give an infinite information.
+    result.sigma2 = std::max(ne.cost / std::max(1, ne.rows - 6), 1e-12);
+    result.information = ne.H / result.sigma2;
+    if (degenerate(ne.H, o.min_eigenvalue_ratio))
+      return fmt::format("degenerate geometry at the final pose for {}", toString(o.metric));
+    return {};
+  };
+
+  // Two-stage gate (RegistrationOptions::coarse_*): a wide gate brings the pose within reach of the tight one on
+  // the same search structure; a failed coarse stage restarts the tight one from the initial guess, a failed tight
+  // stage falls back to the coarse pose.
+  std::optional<Eigen::Isometry3d> T_coarse;
+  if (o.coarse_iterations > 0 && o.coarse_max_distance > o.max_distance) {
+    if (iterate(o.coarse_max_distance, o.coarse_iterations).empty()) {
+      T_coarse = T;
+    } else {
+      T = T_init;
+      result.T_target_source = T;
     }
   }
-
-  // Quality at the final pose: inliers, RMS distance, and the information of the estimate. After convergence the
-  // last step moved the pose by < 0.01 mm, so the last pairs stand (one nearest-neighbour pass saved); otherwise
-  // associate again at the final pose.
-  if (!result.converged) pairs = associator.associate(T);
-  result.inliers = static_cast<int>(pairs.size());
-  result.inlier_ratio = source.size() > 0 ? double(pairs.size()) / double(source.size()) : 0.0;
-  if (static_cast<int>(pairs.size()) < o.min_inliers)
-    return finish(fmt::format("{} correspondences at the final pose, fewer than min_inliers = {}", pairs.size(),
-                              o.min_inliers));
-  double sum_d2 = 0.0;
-  for (const Pair& p : pairs)
-    sum_d2 += (T * engine.sourcePoints()[p.source] - engine.targetPoints()[p.target]).squaredNorm();
-  result.rmse = std::sqrt(sum_d2 / pairs.size());
-  w = engine.weights(T, pairs);
-  const NormalEquations ne = engine.accumulate(T, pairs, w, true);
-  // Floor of (1 micrometre)^2: noise-free synthetic data must not give an infinite information.
-  result.sigma2 = std::max(ne.cost / std::max(1, ne.rows - 6), 1e-12);
-  result.information = ne.H / result.sigma2;
-  if (degenerate(ne.H, o.min_eigenvalue_ratio))
-    return finish(fmt::format("degenerate geometry at the final pose for {}", toString(o.metric)));
-  return finish("");
+  const std::string failure = iterate(o.max_distance, o.max_iterations);
+  if (failure.empty()) return finish(judge(o.max_distance, false));
+  if (!T_coarse) return finish(failure);
+  T = *T_coarse;
+  result.T_target_source = T;
+  return finish(judge(o.coarse_max_distance, true));
 }
 
 }  // namespace
+
+void setGenericNormalEquationsForTest(bool generic) { g_generic_normal_equations = generic; }
 
 RegistrationResult registerClouds(const RegistrationCloud& source, const RegistrationCloud& target,
                                   const Eigen::Isometry3d& T_target_source_init, const RegistrationOptions& options) {

@@ -64,18 +64,35 @@ class FrameToFrameTracker : public Tracker {
     // After a failure the last good frame stays the reference (a blank or corrupt frame must not poison the
     // next registration), unless failures persist: then the scene has changed and the new frame takes over.
     consecutive_failures_ = result.tracked ? 0 : consecutive_failures_ + 1;
-    if (result.tracked || consecutive_failures_ > kMaxKeptReferenceFailures) {
+    if (result.tracked && keepReference(result)) {
+      untaken_ = std::move(current);
+      untaken_stamp_ = frame.timestamp;
+    } else if (result.tracked || consecutive_failures_ > kMaxKeptReferenceFailures) {
       reference_ = std::move(current);
       T_world_reference_ = result.T_world_cam;
+      reference_stamp_ = frame.timestamp;
+      untaken_.reset();
+    } else {
+      untaken_ = std::move(current);  // kept for relocalise() of this same frame (no second preparation)
+      untaken_stamp_ = frame.timestamp;
     }
     return result;
   }
 
+  /// Makes `frame` the reference at T_world_cam. For the frame just tracked (a recovery that decided another
+  /// pose for it) the prepared data of track() is reused and the motion model's sample of that frame is corrected,
+  /// so the velocity follows the decided pose instead of staying at its value from before (MotionModel::correct).
   bool relocalise(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam) override {
-    reference_ = prepare(frame);
+    if (untaken_ && untaken_stamp_ == frame.timestamp) {
+      reference_ = std::move(untaken_);
+    } else if (!(reference_ && reference_stamp_ == frame.timestamp)) {
+      reference_ = prepare(frame);
+    }
+    untaken_.reset();
+    reference_stamp_ = frame.timestamp;
     T_world_reference_ = T_world_cam;
     consecutive_failures_ = 0;
-    motion_.relocalise(frame.timestamp, T_world_cam);
+    motion_.correct(frame.timestamp, T_world_cam);
     return true;
   }
 
@@ -94,9 +111,23 @@ class FrameToFrameTracker : public Tracker {
   PinholeCamera camera_;  ///< ideal pinhole of the (undistorted) images
 
  private:
+  /// The keyframe policy (TrackerConfig::keyframe_*): keep the reference after this tracked frame?
+  bool keepReference(const TrackingResult& result) const {
+    if (!(config_.keyframe_translation > 0.0) && !(config_.keyframe_rotation_deg > 0.0)) return false;
+    const Eigen::Isometry3d T_ref_cur = T_world_reference_.inverse() * result.T_world_cam;
+    if (config_.keyframe_translation > 0.0 && T_ref_cur.translation().norm() >= config_.keyframe_translation)
+      return false;
+    if (config_.keyframe_rotation_deg > 0.0 &&
+        Eigen::AngleAxisd(T_ref_cur.linear()).angle() * 180.0 / M_PI >= config_.keyframe_rotation_deg)
+      return false;
+    return result.inlier_ratio >= config_.keyframe_min_inlier_ratio;
+  }
+
   static constexpr int kMaxKeptReferenceFailures = 5;
   MotionModel motion_;
   std::optional<Prepared> reference_;
+  std::optional<Prepared> untaken_;  ///< the last frame prepared but not made the reference (its tracking failed)
+  double reference_stamp_ = -1, untaken_stamp_ = -1;
   Eigen::Isometry3d T_world_reference_ = Eigen::Isometry3d::Identity();
   int consecutive_failures_ = 0;
 };

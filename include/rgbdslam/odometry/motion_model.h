@@ -27,6 +27,10 @@ class MotionModel {
   /// Re-anchors the model at a recovered pose for `timestamp`: a sample already recorded at that stamp (the
   /// failed frame's) is dropped, the velocity from before it is kept and continues from the new pose.
   void relocalise(double timestamp, const Eigen::Isometry3d& T_world_cam);
+  /// Replaces the pose recorded for `timestamp` (the last sample) by a corrected one -- a recovery that verified
+  /// a better pose for the frame just tracked -- so the velocity is measured from the corrected pose. Without a
+  /// sample at that stamp, and for the Kalman kind, the same as relocalise().
+  void correct(double timestamp, const Eigen::Isometry3d& T_world_cam);
 
  private:
   struct Sample {

@@ -55,6 +55,13 @@ struct TrackerConfig {
   GridOptions grid;                          ///< hypothesis-grid odometry (grid, grid+icp; seed 001)
   MotionModelKind motion_model = MotionModelKind::ConstantVelocity;  ///< initial guess for each frame
   double min_inlier_ratio = 0.15;  ///< below this the frame is reported as a tracking failure
+  /// Reference policy of the frame-to-frame trackers: the last reference stays while the tracked motion since it
+  /// is below both keyframe_translation (m) and keyframe_rotation_deg, and the inlier ratio against it is at
+  /// least keyframe_min_inlier_ratio; otherwise the frame becomes the reference. 0 / 0 = every frame (frame to
+  /// frame).
+  double keyframe_translation = 0.0;
+  double keyframe_rotation_deg = 0.0;
+  double keyframe_min_inlier_ratio = 0.0;
   RobustTrackingOptions robust;    ///< features, health check, recovery, Kalman prior (robust_options.h)
   MappingOptions mapping;          ///< the TSDF model of the frame-to-model tracker ("tsdf")
   bool mask_moving = false;        ///< wrap the tracker in MaskingTracker (seed 003 Sect. III-E)

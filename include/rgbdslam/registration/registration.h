@@ -76,6 +76,11 @@ struct RegistrationOptions {
   /// the 6-D search)
   float delta = std::numeric_limits<float>::infinity();
   float max_distance = 0.1f;       ///< d_max: reject pairs farther apart than this in 3-D (metres)
+  /// Two-stage gate in one registration (one search structure): the first coarse_iterations iterations (or fewer,
+  /// until they converge) reject by coarse_max_distance instead, then max_iterations more by max_distance. If the
+  /// tight stage fails, the result is the coarse stage's pose judged with the coarse gate. 0 = one stage.
+  int coarse_iterations = 0;
+  float coarse_max_distance = 0.1f;
   float max_normal_angle = 0.0f;   ///< > 0: reject pairs whose normals differ by more (radians); needs normals
   int max_iterations = 20;
   double min_translation_step = 1e-5;                 ///< 0.01 mm (seed 000 Sect. 4.1)
@@ -118,6 +123,9 @@ struct RegistrationResult {
 RegistrationResult registerClouds(const RegistrationCloud& source, const RegistrationCloud& target,
                                   const Eigen::Isometry3d& T_target_source_init, const RegistrationOptions& options);
 
+/// For the tests: true makes the point-to-plane normal equations go through the generic per-pair 6x6 block path
+/// instead of the fused rank-1 sums (the fast path's twin). Not thread-safe; default false.
+void setGenericNormalEquationsForTest(bool generic);
 // ---- Residuals and their analytic Jacobians w.r.t. a left perturbation exp(delta) T of T_target_source,
 // exposed for the tests. q is the source point already mapped into the target frame, q = T p.
 
