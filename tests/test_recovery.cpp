@@ -370,15 +370,24 @@ TEST(Recovery, ConfirmedDoubtOfAFrameToFrameTrackerKeepsItsEstimate) {
   auto liar = std::make_unique<FixedRelocaliser>("liar", Eigen::Isometry3d::Identity());
   FixedRelocaliser* liar_ptr = liar.get();
   tracker.addRelocaliser(std::move(liar));
-  const RunOutcome doubted = runInjected(tracker, gen, head);
+  // Rendered here, not through cachedRender(), whose cache holds the fast-rotation generator's frames.
+  std::vector<RgbdFrame> frames;
+  for (const Shot& shot : head) {
+    frames.push_back(gen.render(shot.k));
+    frames.back().timestamp = shot.stamp;
+  }
   auto plain = makeTracker(config, gen.sensor().camera);
-  const RunOutcome alone = runInjected(*plain, gen, head);
-  EXPECT_EQ(doubted.recovered, 0);
-  EXPECT_EQ(doubted.failures, 0);
+  int recovered = 0, failures = 0;
+  for (const RgbdFrame& f : frames) {
+    const TrackingResult d = trackAndCommit(tracker, f);
+    const TrackingResult a = trackAndCommit(*plain, f);
+    recovered += d.recovered;
+    failures += !d.tracked;
+    EXPECT_TRUE(d.T_world_cam.isApprox(a.T_world_cam, 1e-12)) << f.timestamp;  // the tracker's own estimate
+  }
+  EXPECT_EQ(recovered, 0);
+  EXPECT_EQ(failures, 0);
   EXPECT_EQ(liar_ptr->calls, 0);
-  ASSERT_EQ(doubted.estimate.size(), alone.estimate.size());
-  for (std::size_t i = 0; i < alone.estimate.size(); ++i)  // the tracker's own estimates, unchanged
-    EXPECT_TRUE(doubted.estimate[i].T_world_cam.isApprox(alone.estimate[i].T_world_cam, 1e-12)) << i;
 }
 
 TEST(MotionModel, CorrectReplacesTheLastSampleAndMeasuresTheVelocityFromIt) {

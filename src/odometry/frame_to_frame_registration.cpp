@@ -12,6 +12,9 @@ namespace {
 constexpr float kPhotogeometricMaxDistance = 0.02f;
 /// Iterations of the coarse stage (generic d_max) before a tight gate refines (align()).
 constexpr int kCoarseIterations = 5;
+/// The seed-000 trackers' keyframe policy (TrackerConfig::keyframe_*): a new reference after 10 cm or 10 deg of
+/// motion since the last one, or when fewer than 30 % of the landmarks find a pair against it.
+constexpr double kKeyframeTranslation = 0.1, kKeyframeRotationDeg = 10.0, kKeyframeMinInlierRatio = 0.3;
 }  // namespace
 
 bool configureRegistrationTracker(const std::string& name, RegistrationOptions& o) {
@@ -62,7 +65,18 @@ bool configureRegistrationTracker(const std::string& name, RegistrationOptions& 
 
 void applyLandmarkTrackerDefaults(TrackerConfig& config) {
   if (config.name.rfind("icp-photogeo-", 0) != 0) return;
-  (void)config;
+  // Frame to keyframe (docs/registration_benchmark.md, "keyframe reference"): registering against the last
+  // keyframe instead of the previous frame removes most of the frame-to-frame drift (7scenes_500: 0.077 ->
+  // 0.032 m). Applied where the configuration holds the generic frame-to-frame policy (0 / 0); a
+  // keyframe_min_inlier_ratio of 1 makes every frame the reference again.
+  const TrackerConfig generic;
+  if (config.keyframe_translation == generic.keyframe_translation &&
+      config.keyframe_rotation_deg == generic.keyframe_rotation_deg &&
+      config.keyframe_min_inlier_ratio == generic.keyframe_min_inlier_ratio) {
+    config.keyframe_translation = kKeyframeTranslation;
+    config.keyframe_rotation_deg = kKeyframeRotationDeg;
+    config.keyframe_min_inlier_ratio = kKeyframeMinInlierRatio;
+  }
 }
 
 FrameToFrameRegistrationTracker::FrameToFrameRegistrationTracker(const TrackerConfig& config,

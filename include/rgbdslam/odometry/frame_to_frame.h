@@ -113,6 +113,7 @@ class FrameToFrameTracker : public Tracker {
  private:
   /// The keyframe policy (TrackerConfig::keyframe_*): keep the reference after this tracked frame?
   bool keepReference(const TrackingResult& result) const {
+    if (!reference_) return false;  // the first frame always becomes the reference
     if (!(config_.keyframe_translation > 0.0) && !(config_.keyframe_rotation_deg > 0.0)) return false;
     const Eigen::Isometry3d T_ref_cur = T_world_reference_.inverse() * result.T_world_cam;
     if (config_.keyframe_translation > 0.0 && T_ref_cur.translation().norm() >= config_.keyframe_translation)
