@@ -169,6 +169,55 @@ TEST(Simd, GridLikelihoodKernelMatchesScoreHypothesisAtManyShifts) {
   }
 }
 
+TEST(Simd, GridLikelihoodKernelIsBitIdenticalToItsScalarTwinOnEveryPath) {
+  RestoreAuto restore;
+  synth::SynthOptions so;
+  so.frames = 1;
+  const synth::Generator gen(so);
+  const PinholeCamera camera = gen.sensor().camera;
+  GridOptions grid;
+  const Eigen::Isometry3d T_world_ref = gen.groundTruth()[0].T_world_cam;
+  const GridFrame ref = prepareGridFrame(gen.renderAt(T_world_ref).depth, camera, PyramidOptions{}, grid);
+  const GridFeatures& f = ref.features;
+  ASSERT_GT(f.samples, 100);
+  const grid_kernels::Samples samples{f.weight.data(), f.contour_begin.data(), f.contour_length_padded.data(),
+                                      int(f.contour_length.size()), f.total_length};
+  const PinholeCamera& c = f.camera;
+  const grid_kernels::Projection p{float(c.fx), float(c.fy), float(c.cx), float(c.cy), float(c.width - 1),
+                                   float(c.height - 1), c.width,
+                                   reinterpret_cast<const float*>(f.nearest_point.data()), float(grid.max_distance)};
+  const std::size_t n = f.x.size();
+  std::vector<float> zx(n), zy(n), zz(n), s(f.contour_length_padded.size()), s_twin(s.size());
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> shift(-0.3f, 0.3f), angle(-0.3f, 0.3f);
+  for (simd::Path path : vectorPaths()) {
+    simd::setPath(path);
+    const grid_kernels::KernelShape shape = grid_kernels::likelihoodShape();
+    int distinct = 0;
+    double last = -1;
+    for (int k = 0; k < 60; ++k) {
+      // Rotated samples (as the grid search feeds them), shifted: in front, partly behind (k % 10 == 0: z - 1.5 m),
+      // partly outside the image (the clamped border).
+      const Eigen::Matrix3f R = so3::exp(Eigen::Vector3d(angle(rng), angle(rng), angle(rng))).cast<float>();
+      for (std::size_t j = 0; j < n; ++j) {
+        const Eigen::Vector3f z = R * Eigen::Vector3f(f.x[j], f.y[j], f.z[j]);
+        zx[j] = z.x(), zy[j] = z.y(), zz[j] = z.z();
+      }
+      const float ox = shift(rng), oy = shift(rng), oz = k % 10 == 0 ? -1.5f : shift(rng);
+      const double got = grid_kernels::likelihood(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p,
+                                                  float(grid.alpha), s.data());
+      const double want = grid_kernels::likelihoodScalar(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p,
+                                                         float(grid.alpha), s_twin.data(), shape);
+      ASSERT_EQ(got, want) << simd::pathName(path) << " (" << shape.lanes << " lanes) at shift " << k;
+      for (int ci = 0; ci < samples.contours; ++ci) ASSERT_EQ(s[ci], s_twin[ci]) << simd::pathName(path) << " contour " << ci;
+      ASSERT_GT(got, 0.0);
+      ASSERT_LE(got, 1.0);
+      distinct += got != last, last = got;
+    }
+    EXPECT_GT(distinct, 50) << simd::pathName(path);  // the shifts really moved the score
+  }
+}
+
 namespace {
 DepthImage randomDepth(int w, int h, unsigned seed) {
   std::mt19937 rng(seed);

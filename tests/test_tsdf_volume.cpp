@@ -332,3 +332,82 @@ TEST(TsdfVolume, KinectNoiseRoomMeshIsWithinSixMillimetres) {
   EXPECT_LT(e.mean, 0.006);
   EXPECT_GT(e.verified_fraction, 0.8);
 }
+
+namespace {
+
+/// A mesh as a sorted list of triangles, each its three (position, colour) corners rotated to start at the
+/// smallest: independent of vertex numbering and of triangle order.
+std::vector<std::array<std::array<float, 6>, 3>> trianglesByCorners(const TriangleMesh& m) {
+  std::vector<std::array<std::array<float, 6>, 3>> out;
+  for (const auto& t : m.triangles) {
+    std::array<std::array<float, 6>, 3> c;
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3f& p = m.vertices[t[k]];
+      const Rgb8 col = m.colours[t[k]];
+      c[k] = {p.x(), p.y(), p.z(), float(col.r), float(col.g), float(col.b)};
+    }
+    std::rotate(c.begin(), std::min_element(c.begin(), c.end()), c.end());
+    out.push_back(c);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace
+
+TEST(TsdfVolume, MeshWrittenBlockByBlockEqualsTheExtractedMesh) {
+  // Blocks in every tier (a small budget sends some to disk), coordinates on both sides of zero.
+  synth::SynthOptions so;
+  so.trajectory = "loop";
+  so.frames = 12;
+  const synth::Generator gen(so);
+  TsdfOptions o;
+  o.voxel_size = 0.02f;
+  o.truncation = 0.06f;
+  o.inactive_frames = 2;
+  o.max_depth = 2.6f;
+  o.memory_budget_mb = 1.0;
+  TsdfVolume volume(o);
+  for (int k = 0; k < so.frames; ++k) {
+    const RgbdFrame f = gen.render(k);
+    volume.integrate(f.depth, f.colour, gen.sensor().camera, gen.groundTruth()[k].T_world_cam);
+  }
+  const TsdfStats stats = volume.stats();
+  EXPECT_GT(stats.disk_blocks, 0u);
+  EXPECT_GT(stats.host_blocks + stats.active_blocks, 0u);
+  const TriangleMesh mesh = volume.extractMesh();
+  ASSERT_GT(mesh.triangles.size(), 1000u);
+  bool negative = false, positive = false;
+  for (const BlockCoord& c : volume.blockCoords()) negative |= c.z() < 0, positive |= c.z() > 0;
+  EXPECT_TRUE(negative && positive);
+  const std::string path = ::testing::TempDir() + "/streamed_mesh.ply";
+  const auto [vertices, triangles] = volume.writeMeshPly(path);
+  EXPECT_EQ(vertices, mesh.vertices.size());
+  EXPECT_EQ(triangles, mesh.triangles.size());
+  const TriangleMesh back = readPlyMesh(path);
+  ASSERT_EQ(back.vertices.size(), mesh.vertices.size());
+  ASSERT_EQ(back.colours.size(), mesh.colours.size());
+  EXPECT_EQ(trianglesByCorners(back), trianglesByCorners(mesh));
+  // writePly of the in-memory mesh (streamed too) reads back as the same mesh.
+  const std::string whole = ::testing::TempDir() + "/whole_mesh.ply";
+  writePly(whole, mesh);
+  const TriangleMesh again = readPlyMesh(whole);
+  EXPECT_EQ(again.vertices, mesh.vertices);
+  EXPECT_EQ(again.triangles, mesh.triangles);
+  std::remove(path.c_str());
+  std::remove(whole.c_str());
+  EXPECT_THROW(volume.writeMeshPly("/nonexistent_dir_rgbdslam/mesh.ply"), Error);
+}
+
+TEST(TsdfVolume, PlyMeshWriterRejectsBadIndicesAndLeavesNoFile) {
+  const std::string path = ::testing::TempDir() + "/bad_mesh.ply";
+  {
+    PlyMeshWriter writer(path);
+    writer.addVertex({0, 0, 0}, {1, 2, 3});
+    writer.addVertex({1, 0, 0}, {1, 2, 3});
+    EXPECT_THROW(writer.addTriangle(0, 1, 2), Error);  // vertex 2 does not exist
+  }
+  FILE* f = std::fopen(path.c_str(), "rb");
+  EXPECT_EQ(f, nullptr);  // never finished: nothing at the path
+  if (f) std::fclose(f);
+}

@@ -753,6 +753,10 @@ BackendResult SlamBackend::finish() {
     for (std::size_t i = 0; i < submaps_.size(); ++i) {
       fused_voxels += fuseVolumeInto(tsdf_models[i]->volume(), graph_.T_world_node[i], *global);
       model_bytes += submaps_[i]->model->memoryBytes();
+      // The fused blocks leave the active table, so the volume's memory budget can send them to disk while the
+      // next sub-maps are fused (meshing reads every tier). Not when the tracker tracked the sub-maps: the run's
+      // views are then ray-cast in this volume, which sees the active table only.
+      if (!options_.track_submap && i + 1 < submaps_.size()) global->swapOutAll(BlockTier::Host);
     }
     result.mesh = global->extractMesh();
     result.fused_volume = std::move(global);
@@ -765,6 +769,7 @@ BackendResult SlamBackend::finish() {
     }
   }
   result.cloud = cloud.points.empty() ? cloud : voxelDownsample(cloud, options_.cloud.voxel_size);
+  cloud = PointCloud{};  // the full-resolution cloud is not needed any more
   TimingStats map_ms;
   map_ms.add(map_timer.elapsedMs());
 

@@ -101,16 +101,23 @@ std::size_t fuseVolumeInto(const TsdfVolume& sub, const Eigen::Isometry3d& T_wor
   if (std::abs(vs - global.options().voxel_size) > 1e-7f || std::abs(sub.options().truncation - global.options().truncation) > 1e-7f)
     fail("fuseVolumeInto: voxel size / truncation differ ({} / {} vs {} / {})", vs, sub.options().truncation,
          global.options().voxel_size, global.options().truncation);
-  // The sub-map's blocks, read once from whichever tier holds them.
-  std::unordered_map<BlockCoord, VoxelBlock, CoordHash> local;
-  for (const BlockCoord& c : sub.blockCoords())
-    if (auto b = sub.readBlock(c)) local.emplace(c, *b);
+  // The sub-map's blocks, read once from whichever tier holds them, in one array (one allocation, returned whole
+  // when done, rather than a heap node per block) with an index by coordinate.
+  std::vector<VoxelBlock> local_blocks;
+  std::unordered_map<BlockCoord, std::size_t, CoordHash> local;
+  {
+    const std::vector<BlockCoord> coords = sub.blockCoords();
+    local_blocks.reserve(coords.size());
+    local.reserve(coords.size());
+    for (const BlockCoord& c : coords)
+      if (auto b = sub.readBlock(c)) local.emplace(c, local_blocks.size()), local_blocks.push_back(*b);
+  }
   if (local.empty()) return 0;
   // The global blocks the mapped sub-map blocks overlap (each block's 8 corners, bounding box).
   const Eigen::Isometry3f T_ws = T_world_sub.cast<float>(), T_sw = T_world_sub.inverse().cast<float>();
   const float bs = vs * kBlockSide;
   std::set<BlockCoord, BlockCoordLess> targets;
-  for (const auto& [c, block] : local) {
+  for (const auto& [c, index] : local) {
     Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = -lo;
     for (int k = 0; k < 8; ++k) {
       const Eigen::Vector3f corner = (c.cast<float>() + Eigen::Vector3f(k & 1, (k >> 1) & 1, (k >> 2) & 1)) * bs;
@@ -123,77 +130,85 @@ std::size_t fuseVolumeInto(const TsdfVolume& sub, const Eigen::Isometry3d& T_wor
         for (int x = a.x(); x <= b.x(); ++x) targets.insert(BlockCoord(x, y, z));
   }
   const std::vector<BlockCoord> order(targets.begin(), targets.end());
-  // Resample per global block in parallel (into scratch blocks), merge serially.
-  std::vector<VoxelBlock> samples(order.size());
-  std::vector<char> any(order.size(), 0);
-  parallelFor(0, int(order.size()), [&](int i) {
-    VoxelBlock& out = samples[i];
-    const BlockCoord& gc = order[i];
-    const VoxelBlock* cached = nullptr;
-    BlockCoord cached_coord(INT32_MIN, 0, 0);
-    auto voxelAt = [&](int x, int y, int z) -> const Voxel* {
-      const BlockCoord bc(floorDiv(x, kBlockSide), floorDiv(y, kBlockSide), floorDiv(z, kBlockSide));
-      if (bc != cached_coord) {
-        const auto it = local.find(bc);
-        cached = it == local.end() ? nullptr : &it->second;
-        cached_coord = bc;
-      }
-      if (!cached) return nullptr;
-      return &cached->voxels[VoxelBlock::index(x - bc.x() * kBlockSide, y - bc.y() * kBlockSide,
-                                               z - bc.z() * kBlockSide)];
-    };
-    for (int z = 0; z < kBlockSide; ++z)
-      for (int y = 0; y < kBlockSide; ++y)
-        for (int x = 0; x < kBlockSide; ++x) {
-          Voxel& o = out.voxels[VoxelBlock::index(x, y, z)];
-          o = Voxel{};
-          const Eigen::Vector3f p_world = (gc * kBlockSide + Eigen::Vector3i(x, y, z)).cast<float>() * vs;
-          const Eigen::Vector3f g = (T_sw * p_world) / vs;
-          const Eigen::Vector3i i0 = g.array().floor().cast<int>();
-          const Eigen::Vector3f f = g - i0.cast<float>();
-          float d = 0, r = 0, gg = 0, b = 0;
-          int w = 255;
-          bool ok = true;
-          for (int k = 0; k < 8 && ok; ++k) {
-            const int dx = k & 1, dy = (k >> 1) & 1, dz = (k >> 2) & 1;
-            const Voxel* v = voxelAt(i0.x() + dx, i0.y() + dy, i0.z() + dz);
-            if (!v || v->weight == 0) {
-              ok = false;
-              break;
-            }
-            const float c = (dx ? f.x() : 1 - f.x()) * (dy ? f.y() : 1 - f.y()) * (dz ? f.z() : 1 - f.z());
-            d += c * v->tsdf;
-            r += c * v->colour.r, gg += c * v->colour.g, b += c * v->colour.b;
-            w = std::min<int>(w, v->weight);
-          }
-          if (!ok) continue;
-          o.tsdf = d;
-          o.weight = std::uint8_t(w);
-          o.colour = {std::uint8_t(std::lround(r)), std::uint8_t(std::lround(gg)), std::uint8_t(std::lround(b))};
-          any[i] = 1;
-        }
-  });
+  std::set<BlockCoord, BlockCoordLess>().swap(targets);
+  // Resample per global block in parallel (into scratch blocks), merge serially, a batch of blocks at a time: the
+  // scratch is 4 MiB instead of one block per target (the rotated bounding boxes cover 2-3x the sub-map's blocks,
+  // which made the fusion at the end of a run its memory peak). Same blocks in the same order: the same map.
+  constexpr std::size_t kBatch = 1024;
+  std::vector<VoxelBlock> samples(std::min(kBatch, order.size()));
+  std::vector<char> any(samples.size(), 0);
   const int max_weight = global.options().max_weight;
   std::size_t updated = 0;
-  for (std::size_t i = 0; i < order.size(); ++i) {
-    if (!any[i]) continue;
-    VoxelBlock& target = global.activateBlock(order[i]);
-    for (int k = 0; k < kBlockVoxels; ++k) {
-      const Voxel& s = samples[i].voxels[k];
-      if (s.weight == 0) continue;
-      Voxel& t = target.voxels[k];
-      ++updated;
-      if (t.weight == 0) {
-        t = s;
-        t.weight = std::uint8_t(std::min<int>(s.weight, max_weight));
-        continue;
+  for (std::size_t first = 0; first < order.size(); first += kBatch) {
+    const std::size_t count = std::min(kBatch, order.size() - first);
+    std::fill(any.begin(), any.end(), 0);
+    parallelFor(0, int(count), [&](int i) {
+      VoxelBlock& out = samples[i];
+      const BlockCoord& gc = order[first + i];
+      const VoxelBlock* cached = nullptr;
+      BlockCoord cached_coord(INT32_MIN, 0, 0);
+      auto voxelAt = [&](int x, int y, int z) -> const Voxel* {
+        const BlockCoord bc(floorDiv(x, kBlockSide), floorDiv(y, kBlockSide), floorDiv(z, kBlockSide));
+        if (bc != cached_coord) {
+          const auto it = local.find(bc);
+          cached = it == local.end() ? nullptr : &local_blocks[it->second];
+          cached_coord = bc;
+        }
+        if (!cached) return nullptr;
+        return &cached->voxels[VoxelBlock::index(x - bc.x() * kBlockSide, y - bc.y() * kBlockSide,
+                                                 z - bc.z() * kBlockSide)];
+      };
+      for (int z = 0; z < kBlockSide; ++z)
+        for (int y = 0; y < kBlockSide; ++y)
+          for (int x = 0; x < kBlockSide; ++x) {
+            Voxel& o = out.voxels[VoxelBlock::index(x, y, z)];
+            o = Voxel{};
+            const Eigen::Vector3f p_world = (gc * kBlockSide + Eigen::Vector3i(x, y, z)).cast<float>() * vs;
+            const Eigen::Vector3f g = (T_sw * p_world) / vs;
+            const Eigen::Vector3i i0 = g.array().floor().cast<int>();
+            const Eigen::Vector3f f = g - i0.cast<float>();
+            float d = 0, r = 0, gg = 0, b = 0;
+            int w = 255;
+            bool ok = true;
+            for (int k = 0; k < 8 && ok; ++k) {
+              const int dx = k & 1, dy = (k >> 1) & 1, dz = (k >> 2) & 1;
+              const Voxel* v = voxelAt(i0.x() + dx, i0.y() + dy, i0.z() + dz);
+              if (!v || v->weight == 0) {
+                ok = false;
+                break;
+              }
+              const float c = (dx ? f.x() : 1 - f.x()) * (dy ? f.y() : 1 - f.y()) * (dz ? f.z() : 1 - f.z());
+              d += c * v->tsdf;
+              r += c * v->colour.r, gg += c * v->colour.g, b += c * v->colour.b;
+              w = std::min<int>(w, v->weight);
+            }
+            if (!ok) continue;
+            o.tsdf = d;
+            o.weight = std::uint8_t(w);
+            o.colour = {std::uint8_t(std::lround(r)), std::uint8_t(std::lround(gg)), std::uint8_t(std::lround(b))};
+            any[i] = 1;
+          }
+    });
+    for (std::size_t i = 0; i < count; ++i) {
+      if (!any[i]) continue;
+      VoxelBlock& target = global.activateBlock(order[first + i]);
+      for (int k = 0; k < kBlockVoxels; ++k) {
+        const Voxel& s = samples[i].voxels[k];
+        if (s.weight == 0) continue;
+        Voxel& t = target.voxels[k];
+        ++updated;
+        if (t.weight == 0) {
+          t = s;
+          t.weight = std::uint8_t(std::min<int>(s.weight, max_weight));
+          continue;
+        }
+        const float wt = t.weight, ws = s.weight, inv = 1.0f / (wt + ws);
+        t.tsdf = (wt * t.tsdf + ws * s.tsdf) * inv;
+        t.colour = {std::uint8_t((wt * t.colour.r + ws * s.colour.r) * inv + 0.5f),
+                    std::uint8_t((wt * t.colour.g + ws * s.colour.g) * inv + 0.5f),
+                    std::uint8_t((wt * t.colour.b + ws * s.colour.b) * inv + 0.5f)};
+        t.weight = std::uint8_t(std::min<int>(int(wt + ws), max_weight));
       }
-      const float wt = t.weight, ws = s.weight, inv = 1.0f / (wt + ws);
-      t.tsdf = (wt * t.tsdf + ws * s.tsdf) * inv;
-      t.colour = {std::uint8_t((wt * t.colour.r + ws * s.colour.r) * inv + 0.5f),
-                  std::uint8_t((wt * t.colour.g + ws * s.colour.g) * inv + 0.5f),
-                  std::uint8_t((wt * t.colour.b + ws * s.colour.b) * inv + 0.5f)};
-      t.weight = std::uint8_t(std::min<int>(int(wt + ws), max_weight));
     }
   }
   return updated;

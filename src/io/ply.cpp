@@ -9,12 +9,15 @@
 #include <bit>
 #include <charconv>
 #include <cmath>
+#include <cerrno>
 #include <climits>
+#include <cstdio>
 #include <cstring>
 #include <optional>
 #include <sstream>
 
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/io/file_io.h"
 #include "rgbdslam/io/image_io.h"
 
 namespace rgbdslam {
@@ -287,6 +290,13 @@ void writePly(const std::string& path, const PointCloud& cloud) {
 void writePly(const std::string& path, const TriangleMesh& mesh) {
   const std::size_t n = mesh.vertices.size();
   checkCount(path, "colours", mesh.colours.size(), n);
+  if (!mesh.colours.empty()) {  // streamed: no second copy of the mesh as one string
+    PlyMeshWriter writer(path);
+    for (std::size_t i = 0; i < n; ++i) writer.addVertex(mesh.vertices[i], mesh.colours[i]);
+    for (const auto& t : mesh.triangles) writer.addTriangle(t[0], t[1], t[2]);
+    writer.finish();
+    return;
+  }
   std::string out = header(n, false, !mesh.colours.empty(), mesh.triangles.size(), true);
   appendVertices(out, mesh.vertices, {}, mesh.colours);
   for (const auto& t : mesh.triangles) {
@@ -298,6 +308,96 @@ void writePly(const std::string& path, const TriangleMesh& mesh) {
     }
   }
   writeFileAtomic(path, out);
+}
+
+// ---- streaming mesh writer ----
+
+namespace {
+std::size_t reservedHeaderBytes() {
+  // The longest header (20-digit counts) plus an empty comment line ("comment \n") that pads the real one.
+  return header(std::size_t(-1), false, true, std::size_t(-1), true).size() + 9;
+}
+}  // namespace
+
+PlyMeshWriter::PlyMeshWriter(std::string path) : path_(std::move(path)), tmp_(path_ + ".tmp"), faces_path_(path_ + ".faces.tmp") {
+  if (const std::string problem = writeProblem(path_); !problem.empty()) fail("'{}' {}", path_, problem);
+  out_ = std::fopen(tmp_.c_str(), "wb");
+  if (!out_) fail("cannot open '{}' for writing: {}", tmp_, std::strerror(errno));
+  faces_ = std::fopen(faces_path_.c_str(), "wb+");
+  if (!faces_) {
+    const int err = errno;
+    std::fclose(out_), out_ = nullptr;
+    std::remove(tmp_.c_str());
+    fail("cannot open '{}' for writing: {}", faces_path_, std::strerror(err));
+  }
+  std::setvbuf(out_, nullptr, _IOFBF, 1 << 20);
+  std::setvbuf(faces_, nullptr, _IOFBF, 1 << 20);
+  const std::string room(reservedHeaderBytes(), ' ');
+  put(out_, tmp_, room.data(), room.size());
+}
+
+PlyMeshWriter::~PlyMeshWriter() {
+  if (out_) std::fclose(out_), std::remove(tmp_.c_str());
+  if (faces_) std::fclose(faces_), std::remove(faces_path_.c_str());
+}
+
+void PlyMeshWriter::put(std::FILE* f, const std::string& name, const void* data, std::size_t bytes) {
+  if (std::fwrite(data, 1, bytes, f) != bytes)
+    fail("error while writing '{}': {}{}", name, std::strerror(errno), errno == ENOSPC ? " (disk full)" : "");
+}
+
+std::int32_t PlyMeshWriter::addVertex(const Eigen::Vector3f& position, Rgb8 colour) {
+  if (!out_) fail("PlyMeshWriter: addVertex after finish ('{}')", path_);
+  if (vertices_ >= std::size_t(INT32_MAX)) fail("cannot write '{}': more than {} vertices", path_, INT32_MAX);
+  char record[15];
+  std::memcpy(record, position.data(), 12);
+  record[12] = char(colour.r), record[13] = char(colour.g), record[14] = char(colour.b);
+  put(out_, tmp_, record, sizeof(record));
+  return std::int32_t(vertices_++);
+}
+
+void PlyMeshWriter::addTriangle(std::int32_t a, std::int32_t b, std::int32_t c) {
+  if (!faces_) fail("PlyMeshWriter: addTriangle after finish ('{}')", path_);
+  for (const std::int32_t i : {a, b, c})
+    if (i < 0 || std::size_t(i) >= vertices_)
+      fail("cannot write '{}': triangle index {} is outside the {} vertices", path_, i, vertices_);
+  char record[13];
+  record[0] = 3;
+  const std::int32_t t[3] = {a, b, c};
+  std::memcpy(record + 1, t, 12);
+  put(faces_, faces_path_, record, sizeof(record));
+  ++triangles_;
+}
+
+void PlyMeshWriter::finish() {
+  if (!out_) fail("PlyMeshWriter: finish called twice ('{}')", path_);
+  // The faces after the vertices.
+  if (std::fflush(faces_) != 0 || std::fseek(faces_, 0, SEEK_SET) != 0)
+    fail("error while reading back '{}': {}", faces_path_, std::strerror(errno));
+  std::vector<char> buffer(1 << 20);
+  for (std::size_t n; (n = std::fread(buffer.data(), 1, buffer.size(), faces_)) > 0;) put(out_, tmp_, buffer.data(), n);
+  if (std::ferror(faces_)) fail("error while reading back '{}': {}", faces_path_, std::strerror(errno));
+  std::fclose(faces_), faces_ = nullptr;
+  std::remove(faces_path_.c_str());
+  // The real header, padded to the reserved room by a comment line.
+  std::string h = header(vertices_, false, true, triangles_, true);
+  const std::size_t room = reservedHeaderBytes();
+  const std::string first = "comment written by rgbdslam\n";
+  h.insert(h.find(first) + first.size(), "comment " + std::string(room - h.size() - 9, 'x') + "\n");
+  if (std::fseek(out_, 0, SEEK_SET) != 0) fail("error while writing '{}': {}", tmp_, std::strerror(errno));
+  put(out_, tmp_, h.data(), h.size());
+  const int closed = std::fclose(out_);
+  out_ = nullptr;
+  if (closed != 0) {
+    const int err = errno;
+    std::remove(tmp_.c_str());
+    fail("error while closing '{}': {}", tmp_, std::strerror(err));
+  }
+  if (std::rename(tmp_.c_str(), path_.c_str()) != 0) {
+    const int err = errno;
+    std::remove(tmp_.c_str());
+    fail("cannot rename '{}' to '{}': {}", tmp_, path_, std::strerror(err));
+  }
 }
 
 PointCloud readPlyPoints(const std::string& path) {

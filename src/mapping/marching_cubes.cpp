@@ -4,10 +4,13 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <tuple>
+#include <unordered_map>
 #include <cmath>
 #include <vector>
 
 #include "rgbdslam/core/parallel.h"
+#include "rgbdslam/io/ply.h"
 #include "rgbdslam/mapping/tsdf_volume.h"
 #include "volume_storage.h"
 
@@ -126,73 +129,77 @@ struct BlockMesh {
   std::vector<std::uint64_t> corners;  // 3 edge keys per triangle
 };
 
+/// Marching cubes over one block (and the first voxel layer of its +x, +y, +z neighbours): its triangles as
+/// edge keys and one vertex per key. find(coord, scratch) returns the block at coord from any tier (or null).
+template <class Find>
+void meshBlock(const BlockCoord& bc, float vs, Find&& find, BlockMesh& mesh) {
+  const auto& cases = mc::cubeCases();
+  constexpr int N = kBlockSide + 1;  // a block plus the first layer of its +x, +y, +z neighbours
+  std::vector<Voxel> grid(N * N * N);
+  std::vector<std::uint8_t> present(N * N * N, 0);
+  VoxelBlock scratch;
+  for (int dz = 0; dz < 2; ++dz)
+    for (int dy = 0; dy < 2; ++dy)
+      for (int dx = 0; dx < 2; ++dx) {
+        const VoxelBlock* b = find(bc + BlockCoord(dx, dy, dz), scratch);
+        if (!b) continue;
+        for (int z = 0; z < (dz ? 1 : kBlockSide); ++z)
+          for (int y = 0; y < (dy ? 1 : kBlockSide); ++y)
+            for (int x = 0; x < (dx ? 1 : kBlockSide); ++x) {
+              const int gi = ((z + dz * kBlockSide) * N + (y + dy * kBlockSide)) * N + (x + dx * kBlockSide);
+              grid[gi] = b->voxels[VoxelBlock::index(x, y, z)];
+              present[gi] = 1;
+            }
+      }
+  const BlockCoord base = bc * kBlockSide;
+  for (int z = 0; z < kBlockSide; ++z)
+    for (int y = 0; y < kBlockSide; ++y)
+      for (int x = 0; x < kBlockSide; ++x) {
+        const Voxel* corner[8];
+        int mask = 0;
+        bool ok = true;
+        for (int i = 0; i < 8 && ok; ++i) {
+          const int gi = ((z + ((i >> 2) & 1)) * N + (y + ((i >> 1) & 1))) * N + (x + (i & 1));
+          ok = present[gi] && grid[gi].weight > 0;
+          corner[i] = &grid[gi];
+          if (ok && grid[gi].tsdf < 0.0f) mask |= 1 << i;
+        }
+        if (!ok || mask == 0 || mask == 255) continue;
+        const mc::CubeCase& cc = cases[mask];
+        for (int t = 0; t < cc.triangle_count * 3; ++t) {
+          const int e = cc.edges[t];
+          const int c0 = mc::kEdgeCorners[e][0], c1 = mc::kEdgeCorners[e][1];
+          const int gx = base.x() + x + (c0 & 1), gy = base.y() + y + ((c0 >> 1) & 1), gz = base.z() + z + ((c0 >> 2) & 1);
+          const std::uint64_t key = edgeKey(gx, gy, gz, mc::kEdgeAxis[e]);
+          mesh.corners.push_back(key);
+          const float s0 = corner[c0]->tsdf, s1 = corner[c1]->tsdf;
+          const float a = s0 / (s0 - s1);
+          Eigen::Vector3f p{float(gx), float(gy), float(gz)};
+          p[mc::kEdgeAxis[e]] += a;
+          const Rgb8 k0 = corner[c0]->colour, k1 = corner[c1]->colour;
+          const auto mix = [&](std::uint8_t p0, std::uint8_t p1) { return std::uint8_t(float(p0) + a * (float(p1) - float(p0)) + 0.5f); };
+          mesh.vertices.push_back({key, p * vs, Rgb8{mix(k0.r, k1.r), mix(k0.g, k1.g), mix(k0.b, k1.b)}});
+        }
+      }
+  // Up to four cubes of this block share an edge vertex: keep one per key here, so the merge below holds
+  // about a third of the triangle-corner count (the peak of extractMesh was these copies, 24 B each).
+  std::sort(mesh.vertices.begin(), mesh.vertices.end(),
+            [](const EdgeVertex& a, const EdgeVertex& b) { return a.key < b.key; });
+  mesh.vertices.erase(std::unique(mesh.vertices.begin(), mesh.vertices.end(),
+                                  [](const EdgeVertex& a, const EdgeVertex& b) { return a.key == b.key; }),
+                      mesh.vertices.end());
+  mesh.vertices.shrink_to_fit();
+  mesh.corners.shrink_to_fit();
+}
+
 }  // namespace
 
 TriangleMesh TsdfVolume::extractMesh() const {
   const std::vector<BlockCoord> coords = blockCoords();
-  const auto& cases = mc::cubeCases();
   const float vs = options_.voxel_size;
-  constexpr int N = kBlockSide + 1;  // a block plus the first layer of its +x, +y, +z neighbours
+  const auto find = [this](const BlockCoord& c, VoxelBlock& scratch) { return findBlockAnyTier(c, scratch); };
   std::vector<BlockMesh> meshes(coords.size());
-  parallelFor(0, int(coords.size()), [&](int bi) {
-    const BlockCoord& bc = coords[bi];
-    std::vector<Voxel> grid(N * N * N);
-    std::vector<std::uint8_t> present(N * N * N, 0);
-    VoxelBlock scratch;
-    for (int dz = 0; dz < 2; ++dz)
-      for (int dy = 0; dy < 2; ++dy)
-        for (int dx = 0; dx < 2; ++dx) {
-          const VoxelBlock* b = findBlockAnyTier(bc + BlockCoord(dx, dy, dz), scratch);
-          if (!b) continue;
-          for (int z = 0; z < (dz ? 1 : kBlockSide); ++z)
-            for (int y = 0; y < (dy ? 1 : kBlockSide); ++y)
-              for (int x = 0; x < (dx ? 1 : kBlockSide); ++x) {
-                const int gi = ((z + dz * kBlockSide) * N + (y + dy * kBlockSide)) * N + (x + dx * kBlockSide);
-                grid[gi] = b->voxels[VoxelBlock::index(x, y, z)];
-                present[gi] = 1;
-              }
-        }
-    BlockMesh& mesh = meshes[bi];
-    const BlockCoord base = bc * kBlockSide;
-    for (int z = 0; z < kBlockSide; ++z)
-      for (int y = 0; y < kBlockSide; ++y)
-        for (int x = 0; x < kBlockSide; ++x) {
-          const Voxel* corner[8];
-          int mask = 0;
-          bool ok = true;
-          for (int i = 0; i < 8 && ok; ++i) {
-            const int gi = ((z + ((i >> 2) & 1)) * N + (y + ((i >> 1) & 1))) * N + (x + (i & 1));
-            ok = present[gi] && grid[gi].weight > 0;
-            corner[i] = &grid[gi];
-            if (ok && grid[gi].tsdf < 0.0f) mask |= 1 << i;
-          }
-          if (!ok || mask == 0 || mask == 255) continue;
-          const mc::CubeCase& cc = cases[mask];
-          for (int t = 0; t < cc.triangle_count * 3; ++t) {
-            const int e = cc.edges[t];
-            const int c0 = mc::kEdgeCorners[e][0], c1 = mc::kEdgeCorners[e][1];
-            const int gx = base.x() + x + (c0 & 1), gy = base.y() + y + ((c0 >> 1) & 1), gz = base.z() + z + ((c0 >> 2) & 1);
-            const std::uint64_t key = edgeKey(gx, gy, gz, mc::kEdgeAxis[e]);
-            mesh.corners.push_back(key);
-            const float s0 = corner[c0]->tsdf, s1 = corner[c1]->tsdf;
-            const float a = s0 / (s0 - s1);
-            Eigen::Vector3f p{float(gx), float(gy), float(gz)};
-            p[mc::kEdgeAxis[e]] += a;
-            const Rgb8 k0 = corner[c0]->colour, k1 = corner[c1]->colour;
-            const auto mix = [&](std::uint8_t p0, std::uint8_t p1) { return std::uint8_t(float(p0) + a * (float(p1) - float(p0)) + 0.5f); };
-            mesh.vertices.push_back({key, p * vs, Rgb8{mix(k0.r, k1.r), mix(k0.g, k1.g), mix(k0.b, k1.b)}});
-          }
-        }
-    // Up to four cubes of this block share an edge vertex: keep one per key here, so the merge below holds
-    // about a third of the triangle-corner count (the peak of extractMesh was these copies, 24 B each).
-    std::sort(mesh.vertices.begin(), mesh.vertices.end(),
-              [](const EdgeVertex& a, const EdgeVertex& b) { return a.key < b.key; });
-    mesh.vertices.erase(std::unique(mesh.vertices.begin(), mesh.vertices.end(),
-                                    [](const EdgeVertex& a, const EdgeVertex& b) { return a.key == b.key; }),
-                        mesh.vertices.end());
-    mesh.vertices.shrink_to_fit();
-    mesh.corners.shrink_to_fit();
-  });
+  parallelFor(0, int(coords.size()), [&](int bi) { meshBlock(coords[bi], vs, find, meshes[bi]); });
   // Merge: one vertex per edge key (the same edge computed from either side gives the same position).
   std::vector<EdgeVertex> all;
   std::size_t total = 0, total_corners = 0;
@@ -224,6 +231,43 @@ TriangleMesh TsdfVolume::extractMesh() const {
       out.triangles.push_back(tri);
     }
   return out;
+}
+
+std::pair<std::size_t, std::size_t> TsdfVolume::writeMeshPly(const std::string& path) const {
+  std::vector<BlockCoord> coords = blockCoords();
+  std::sort(coords.begin(), coords.end(), [](const BlockCoord& a, const BlockCoord& b) {
+    return std::make_tuple(a.z(), a.y(), a.x()) < std::make_tuple(b.z(), b.y(), b.x());
+  });
+  const float vs = options_.voxel_size;
+  const auto find = [this](const BlockCoord& c, VoxelBlock& scratch) { return findBlockAnyTier(c, scratch); };
+  PlyMeshWriter writer(path);
+  // Edge key -> vertex index. A block's cubes reach the first voxel layer of the next block, so a vertex whose
+  // edge starts at voxel z is used by the blocks of slabs floor((z - 1) / 8) and floor(z / 8) only: after slab k
+  // the vertices below z = 8 (k + 1) are done and leave the table.
+  std::unordered_map<std::uint64_t, std::int32_t> index;
+  const auto keyZ = [](std::uint64_t key) { return std::int32_t(std::uint32_t(key >> 2) << 12) >> 12; };  // 20-bit signed
+  std::vector<BlockMesh> meshes;
+  for (std::size_t first = 0; first < coords.size();) {
+    std::size_t last = first;
+    while (last < coords.size() && coords[last].z() == coords[first].z()) ++last;
+    meshes.assign(last - first, BlockMesh{});
+    parallelFor(0, int(last - first), [&](int i) { meshBlock(coords[first + i], vs, find, meshes[i]); });
+    for (BlockMesh& m : meshes) {
+      for (const EdgeVertex& v : m.vertices)  // the same edge from either side gives the same vertex: first wins
+        if (index.find(v.key) == index.end()) index.emplace(v.key, writer.addVertex(v.position, v.colour));
+      for (std::size_t t = 0; t + 2 < m.corners.size(); t += 3) {
+        const std::int32_t a = index.at(m.corners[t]), b = index.at(m.corners[t + 1]), c = index.at(m.corners[t + 2]);
+        if (a == b || b == c || a == c) continue;  // a corner exactly on the surface (as extractMesh)
+        writer.addTriangle(a, b, c);
+      }
+      m = BlockMesh{};
+    }
+    const std::int32_t done_below = (coords[first].z() + 1) * kBlockSide;
+    for (auto it = index.begin(); it != index.end();) it = keyZ(it->first) < done_below ? index.erase(it) : std::next(it);
+    first = last;
+  }
+  writer.finish();
+  return {writer.vertices(), writer.triangles()};
 }
 
 PointCloud TsdfVolume::extractPointCloud() const { return meshVertexCloud(extractMesh()); }

@@ -120,7 +120,8 @@ void TsdfVolume::makeRoom() {
   std::vector<std::int32_t> host, active;
   for (std::int32_t s = 0; s < std::int32_t(pool_->capacity()); ++s) {
     if (pool_->tier[s] == Pool::kHost) host.push_back(s);
-    else if (pool_->tier[s] == Pool::kActive && pool_->last_seen[s] != frame_) active.push_back(s);
+    else if (options_.spill_active && pool_->tier[s] == Pool::kActive && pool_->last_seen[s] != frame_)
+      active.push_back(s);
   }
   const auto older = [&](std::int32_t a, std::int32_t b) { return pool_->last_seen[a] < pool_->last_seen[b]; };
   std::sort(host.begin(), host.end(), older);
@@ -130,7 +131,8 @@ void TsdfVolume::makeRoom() {
       if (pool_->used <= target) return;
       moveToDisk(pool_->coord[s], s);
     }
-  // Everything left was touched by this frame: the pool grows past the budget rather than lose data.
+  // Everything left was touched by this frame (or is active, spill_active false): the pool grows past the budget
+  // rather than lose data.
 }
 
 std::int32_t TsdfVolume::acquireSlot() {

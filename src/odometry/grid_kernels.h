@@ -133,6 +133,20 @@ inline float fastExpNonPositive(float x) {
 double likelihood(const Samples& cur, const float* zx, const float* zy, const float* zz, float ox, float oy,
                   float oz, const Projection& p, float alpha, float* s);
 
+/// What decides likelihood()'s exact result on a target: its lanes (8, or 4 on SSE4 / SSSE3) and whether its
+/// multiply-adds are fused.
+struct KernelShape {
+  int lanes = 8;
+  bool fma = true;
+};
+/// The shape of the target likelihood() dispatches to now.
+KernelShape likelihoodShape();
+
+/// likelihood()'s scalar twin, lane by lane: the same operations in the same order for a target of the given
+/// shape, so the result is bit-identical to the vector kernel's (tested on every path).
+double likelihoodScalar(const Samples& cur, const float* zx, const float* zy, const float* zz, float ox, float oy,
+                        float oz, const Projection& p, float alpha, float* s, KernelShape shape);
+
 /// Instruction set the grid kernels dispatch to ("scalar" under RGBDSLAM_SIMD=scalar).
 std::string target();
 

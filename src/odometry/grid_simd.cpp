@@ -6,6 +6,7 @@
 #include <hwy/highway.h>
 
 #include "odometry/grid_kernels.h"
+#include "rgbdslam/core/error.h"
 #include "rgbdslam/core/simd.h"
 
 HWY_BEFORE_NAMESPACE();
@@ -92,8 +93,11 @@ HWY_INLINE void GatherPoints(D d, const float* HWY_RESTRICT b, VI idx, hn::Vec<D
 #if (HWY_TARGET == HWY_AVX2 || HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL)
   if constexpr (hn::MaxLanes(D()) == 8) {
     // Eight 16-byte loads and a 4x4 transpose per 128-bit lane: 1.6-2x faster than three vgatherdps on AMD.
-    alignas(32) std::int32_t at[8];
-    hn::Store(idx, hn::RebindToSigned<D>(), at);
+    alignas(32) std::int32_t at_store[8];
+    hn::Store(idx, hn::RebindToSigned<D>(), at_store);
+    // Read back through memory: one store and eight plain loads beat eight vpextrd (two uops each), which the
+    // compiler would otherwise turn the reads into.
+    const volatile std::int32_t* at = at_store;
     const __m256 r0 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[0])), _mm_load_ps(b + at[4]), 1);
     const __m256 r1 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[1])), _mm_load_ps(b + at[5]), 1);
     const __m256 r2 = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_load_ps(b + at[2])), _mm_load_ps(b + at[6]), 1);
@@ -111,6 +115,52 @@ HWY_INLINE void GatherPoints(D d, const float* HWY_RESTRICT b, VI idx, hn::Vec<D
   nz = hn::GatherIndex(d, b + 2, idx);
 }
 
+/// float -> int32 by truncation for values known to be in range (here: pixel coordinates clamped to the image),
+/// without the out-of-range fix-ups of hn::ConvertTo (five ops instead of one on x86).
+template <class DI, class V>
+HWY_INLINE hn::Vec<DI> TruncateInRange(DI di, V v) {
+#if (HWY_TARGET == HWY_AVX2 || HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL)
+  if constexpr (hn::MaxLanes(DI()) == 8) return hn::Vec<DI>{_mm256_cvttps_epi32(v.raw)};
+#endif
+#if HWY_ARCH_X86
+  if constexpr (hn::MaxLanes(DI()) == 4 && sizeof(v.raw) == 16) return hn::Vec<DI>{_mm_cvttps_epi32(v.raw)};
+#endif
+  return hn::ConvertTo(di, v);
+}
+
+/// The lanes' sum in the order of likelihoodScalar: ((a0 + a4) + (a2 + a6)) + ((a1 + a5) + (a3 + a7)) for 8
+/// lanes, (a0 + a2) + (a1 + a3) for 4 (SumOfLanes' order is the target's own).
+template <class D, class V>
+HWY_INLINE float SumInFixedOrder(D d, V acc) {
+#if HWY_TARGET != HWY_SCALAR
+  if constexpr (hn::MaxLanes(D()) == 8) {
+    const hn::Half<D> dh;
+    const auto b = hn::Add(hn::LowerHalf(dh, acc), hn::UpperHalf(dh, acc));
+    const auto c = hn::Add(b, hn::Shuffle1032(b));
+    return hn::GetLane(hn::Add(c, hn::Shuffle2301(c)));
+  } else if constexpr (hn::MaxLanes(D()) == 4) {
+    const auto c = hn::Add(acc, hn::Shuffle1032(acc));
+    return hn::GetLane(hn::Add(c, hn::Shuffle2301(c)));
+  } else
+#endif
+  {
+    alignas(64) float a[hn::MaxLanes(D())];
+    hn::Store(acc, d, a);
+    float sum = 0;
+    for (std::size_t i = 0; i < hn::Lanes(d); ++i) sum += a[i];
+    return sum;
+  }
+}
+
+KernelShape Shape() {
+  const hn::CappedTag<float, 8> d;
+#if HWY_NATIVE_FMA
+  return {int(hn::Lanes(d)), true};
+#else
+  return {int(hn::Lanes(d)), false};
+#endif
+}
+
 double Likelihood(const Samples& cur, const float* HWY_RESTRICT zx, const float* HWY_RESTRICT zy,
                   const float* HWY_RESTRICT zz, float ox, float oy, float oz, const Projection& p, float alpha,
                   float* HWY_RESTRICT s) {
@@ -123,7 +173,7 @@ double Likelihood(const Samples& cur, const float* HWY_RESTRICT zx, const float*
   const auto cx = hn::Set(d, p.cx + 0.5f), cy = hn::Set(d, p.cy + 0.5f);  // +0.5: truncation rounds
   const auto zero = hn::Zero(d), half = hn::Set(d, 0.5f), mu = hn::Set(d, p.max_u + 0.5f),
              mv = hn::Set(d, p.max_v + 0.5f), cap = hn::Set(d, p.cap), zmin = hn::Set(d, kMinDepth),
-             one = hn::Set(d, 1.0f), two = hn::Set(d, 2.0f);
+             one = hn::Set(d, 1.0f);
   const auto width = hn::Set(di, p.width);
   for (int c = 0; c < cur.contours; ++c) {
     auto acc = zero;
@@ -132,13 +182,14 @@ double Likelihood(const Samples& cur, const float* HWY_RESTRICT zx, const float*
       const auto qy = hn::Add(hn::LoadU(d, zy + j), voy);
       const auto qz = hn::Add(hn::LoadU(d, zz + j), voz);
       const auto ok = hn::Gt(qz, zmin);
-      // 1 / qz by the reciprocal estimate and one Newton step (~1e-7 relative, a fraction of a division).
-      const auto z = hn::IfThenElse(ok, qz, one);
-      const auto rcp = hn::ApproximateReciprocal(z);
-      const auto inv = hn::Mul(rcp, hn::NegMulAdd(z, rcp, two));
+      // 1 / qz by a (correctly rounded) division, so every target and the scalar twin give the same bits (a
+      // reciprocal estimate differs between AVX2 and AVX-512 and between CPU makers). A lane with qz <= zmin
+      // scores the cap whatever it projects to, so max(qz, zmin) only keeps its index in range.
+      const auto inv = hn::Div(one, hn::Max(qz, zmin));
       const auto u = hn::Min(hn::Max(hn::MulAdd(hn::Mul(fx, qx), inv, cx), half), mu);
       const auto v = hn::Min(hn::Max(hn::MulAdd(hn::Mul(fy, qy), inv, cy), half), mv);
-      const auto idx = hn::ShiftLeft<2>(hn::Add(hn::Mul(hn::ConvertTo(di, v), width), hn::ConvertTo(di, u)));
+      const auto idx =
+          hn::ShiftLeft<2>(hn::Add(hn::Mul(TruncateInRange(di, v), width), TruncateInRange(di, u)));
       hn::Vec<decltype(d)> nx, ny, nz;
       GatherPoints(d, p.nearest, idx, nx, ny, nz);
       const auto dx = hn::Sub(nx, qx), dy = hn::Sub(ny, qy), dz = hn::Sub(nz, qz);
@@ -147,7 +198,7 @@ double Likelihood(const Samples& cur, const float* HWY_RESTRICT zx, const float*
       const auto valid = hn::And(ok, hn::Gt(nz, zero));
       acc = hn::MulAdd(hn::LoadU(d, cur.weight + j), hn::IfThenElse(valid, dist, cap), acc);
     }
-    s[c] = hn::GetLane(hn::SumOfLanes(d, acc));
+    s[c] = SumInFixedOrder(d, acc);
   }
   // Eq. (3) summed over the contours (s and the lengths are padded with zero / one).
   auto total = zero;
@@ -182,6 +233,67 @@ HWY_EXPORT(TargetName);
 HWY_EXPORT(RelaxFromRow);
 HWY_EXPORT(Likelihood);
 HWY_EXPORT(NearestPointsRow);
+HWY_EXPORT(Shape);
+
+KernelShape likelihoodShape() {
+  if (simd::scalar()) return {8, true};
+  return HWY_DYNAMIC_DISPATCH(Shape)();
+}
+
+// The twin of Likelihood, lane by lane (compiled with -ffp-contract=off, so only the explicit std::fma fuses).
+double likelihoodScalar(const Samples& cur, const float* zx, const float* zy, const float* zz, float ox, float oy,
+                        float oz, const Projection& p, float alpha, float* s, KernelShape shape) {
+  const int N = shape.lanes;
+  if (N < 1 || N > 16) fail("grid likelihood twin: {} lanes (1..16)", N);
+  auto madd = [&](float a, float b, float c) { return shape.fma ? std::fma(a, b, c) : a * b + c; };
+  const float cx = p.cx + 0.5f, cy = p.cy + 0.5f, mu = p.max_u + 0.5f, mv = p.max_v + 0.5f;
+  float acc[16];
+  for (int c = 0; c < cur.contours; ++c) {
+    std::fill(acc, acc + N, 0.0f);
+    for (int j = cur.contour_begin[c]; j < cur.contour_begin[c + 1]; ++j) {
+      const float qx = zx[j] + ox, qy = zy[j] + oy, qz = zz[j] + oz;
+      const bool ok = qz > kMinDepth;
+      const float inv = 1.0f / std::max(qz, kMinDepth);
+      const float u = std::min(std::max(madd(p.fx * qx, inv, cx), 0.5f), mu);
+      const float v = std::min(std::max(madd(p.fy * qy, inv, cy), 0.5f), mv);
+      const float* n = p.nearest + 4 * (std::size_t(int(v)) * p.width + std::size_t(int(u)));
+      const float dx = n[0] - qx, dy = n[1] - qy, dz = n[2] - qz;
+      const float dist = std::min(std::sqrt(madd(dx, dx, madd(dy, dy, dz * dz))), p.cap);
+      const float value = ok && n[2] > 0.0f ? dist : p.cap;
+      float& a = acc[(j - cur.contour_begin[c]) % N];
+      a = madd(cur.weight[j], value, a);
+    }
+    if (N == 8) {
+      s[c] = ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]));
+    } else if (N == 4) {
+      s[c] = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+    } else {
+      s[c] = 0.0f;
+      for (int i = 0; i < N; ++i) s[c] += acc[i];
+    }
+  }
+  // Eq. (3) per contour: exp by 2^k * polynomial(2^f) as in the kernel, summed per lane (contour c in lane c % N).
+  float total[16];
+  std::fill(total, total + N, 0.0f);
+  constexpr float log2e = 1.44269504088896341f;
+  for (int c = 0; c < cur.contours; ++c) {
+    const float len = cur.contour_length_padded[c];
+    const float x = std::max(((-alpha) * (s[c] / len)) * log2e, -80.0f * log2e);
+    const float k = std::floor(x), f = x - k;
+    float poly = 0.000154034659f;
+    for (const float coef : {0.00133335581f, 0.00961812911f, 0.0555041087f, 0.240226507f, 0.693147182f, 1.0f})
+      poly = madd(poly, f, coef);
+    std::int32_t bits;
+    std::memcpy(&bits, &poly, 4);
+    bits += std::int32_t(std::lrint(k)) << 23;
+    float e;
+    std::memcpy(&e, &bits, 4);
+    total[c % N] += len * e;
+  }
+  double sum = 0;
+  for (int i = 0; i < N; ++i) sum += total[i];
+  return sum / cur.total_length;
+}
 
 void nearestPointsRow(const NearestPointTable& t, int v, float* out) {
   if (simd::scalar()) return nearestPointsRowScalar(t, v, out);

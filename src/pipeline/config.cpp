@@ -164,6 +164,7 @@ void bind(Keys& k, MappingOptions& o) {
   k("integrate_colour", v.integrate_colour);
   k("inactive_frames", v.inactive_frames);
   k("memory_budget_mb", v.memory_budget_mb);
+  k("spill_active", v.spill_active);
   k("swap_dir", v.swap_dir);
   k("raycast_scale", o.raycast_scale);
   k("raycast_max_depth", o.raycast_max_depth);

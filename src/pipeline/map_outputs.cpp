@@ -27,7 +27,6 @@ void writeMapOutputs(const TsdfVolume& volume, bool fused_submaps, const Mapping
                         {"voxel_ram_peak_mb", stats.peak_ram_bytes / 1048576.0}};
   if (options.write_mesh && !fused_submaps) {
     Timer timer;
-    const TriangleMesh mesh = volume.extractMesh();
     // mesh.ply is the run's final map: the back-end's, when it wrote one (the TSDF sub-maps at their optimised
     // poses); the tracker's single volume (odometry poses) is then odometry_mesh.ply.
     const nlohmann::json* backend_mesh = nullptr;
@@ -35,9 +34,10 @@ void writeMapOutputs(const TsdfVolume& volume, bool fused_submaps, const Mapping
         report["backend"]["outputs"].contains("mesh"))
       backend_mesh = &report["backend"]["outputs"]["mesh"];
     const std::string path = (fs::path(out_dir) / (backend_mesh ? "odometry_mesh.ply" : "mesh.ply")).string();
-    writePly(path, mesh);
-    map["mesh_vertices"] = mesh.vertices.size();
-    map["mesh_triangles"] = mesh.triangles.size();
+    // Written block by block as it is extracted: the whole mesh is never in memory (docs/mapping.md).
+    const auto [vertices, triangles] = volume.writeMeshPly(path);
+    map["mesh_vertices"] = vertices;
+    map["mesh_triangles"] = triangles;
     map["mesh_s"] = timer.elapsedMs() / 1000.0;
     if (backend_mesh) {
       report["outputs"]["mesh"] = *backend_mesh;
@@ -45,7 +45,7 @@ void writeMapOutputs(const TsdfVolume& volume, bool fused_submaps, const Mapping
     } else {
       report["outputs"]["mesh"] = path;
     }
-    spdlog::info("mesh: {} vertices, {} triangles -> {}", mesh.vertices.size(), mesh.triangles.size(), path);
+    spdlog::info("mesh: {} vertices, {} triangles -> {}", vertices, triangles, path);
   }
   if (options.render_views > 0 && !trajectory.empty()) {
     RaycastOptions ro;

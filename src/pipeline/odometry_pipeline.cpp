@@ -1,6 +1,10 @@
 #include "rgbdslam/pipeline/odometry_pipeline.h"
 
 #include <spdlog/spdlog.h>
+
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 #include <tbb/version.h>
 
 #include <Eigen/Core>
@@ -34,6 +38,19 @@ namespace fs = std::filesystem;
 
 namespace rgbdslam {
 namespace {
+
+/// The end of a run (back-end finish, meshes, clouds, PLY files) allocates a few large buffers once. Give the
+/// allocator's free pages back to the system, and (first call) serve allocations of 1 MiB and more from their
+/// own mappings from now on, so that a freed mesh or cloud returns its memory instead of fragmenting the heap
+/// (the frame loop, which reuses its buffers, is done by then). glibc only.
+void releaseFreedMemory(bool end_of_frames) {
+#if defined(__GLIBC__)
+  if (end_of_frames) mallopt(M_MMAP_THRESHOLD, 1 << 20);
+  malloc_trim(0);
+#else
+  (void)end_of_frames;
+#endif
+}
 
 nlohmann::json versions() {
   return {{"rgbdslam", RGBDSLAM_VERSION_STRING},
@@ -218,6 +235,7 @@ RunSummary runOdometry(const RunOptions& options) {
   const double loop_s = wall.elapsedMs() / 1000.0;
   reporter.endOfFrames(mapper ? mapper->volume().stats().ram_bytes / 1048576.0 : -1.0);
   const double peak_rss_frames_mb = peakRssMb();  // before the back-end's finish and the map outputs
+  releaseFreedMemory(true);
   const SlamResult& result = slam.finish();
   summary.trajectory = result.trajectory;
   summary.frames = summary.trajectory.size();
@@ -249,6 +267,7 @@ RunSummary runOdometry(const RunOptions& options) {
     writeTumTrajectory(groundtruth_path, *dataset.groundTruth(), "ground truth of " + folder);
     report["outputs"]["groundtruth"] = groundtruth_path;
   }
+  releaseFreedMemory(false);
   // The map: the tracker's world volume, or (it tracked the back-end's sub-maps) the sub-maps fused.
   const TsdfVolume* map_volume = !mapper                                   ? nullptr
                                  : !slam.tracksSubmap()                     ? &mapper->volume()

@@ -15,6 +15,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "rgbdslam/core/camera.h"
@@ -37,6 +38,10 @@ struct TsdfOptions {
   bool integrate_colour = true;   ///< keep a running average of colour per voxel
   int inactive_frames = 30;       ///< blocks untouched for this many integrations leave the active table
   double memory_budget_mb = 0;    ///< RAM for voxel blocks and their tables; beyond it blocks go to disk (0 = no limit)
+  /// Over the budget, also active blocks the current frame has not touched go to disk (after the host tier).
+  /// false: only blocks that left the active table go, so a budget never changes what integration and ray
+  /// casting see (the pipeline's default); the active region (inactive_frames) may then exceed the budget.
+  bool spill_active = true;
   std::string swap_dir;           ///< folder of the swap file ("" = the system temporary folder)
 };
 
@@ -118,6 +123,11 @@ class TsdfVolume {
 
   /// Marching cubes over every block in every tier, vertices in the volume frame with colours.
   TriangleMesh extractMesh() const;
+  /// Marching cubes written to a PLY file (writePly's format) block by block as it goes: z-slabs of blocks, a
+  /// vertex kept in memory only while the next slab can still share it, triangles in a side file until the
+  /// vertices are done. The same vertices and triangles as extractMesh() in another order, without the whole
+  /// mesh in memory. Returns {vertices, triangles}; throws Error naming the file when it cannot be written.
+  std::pair<std::size_t, std::size_t> writeMeshPly(const std::string& path) const;
   /// The mesh's vertices with colours and area-weighted normals.
   PointCloud extractPointCloud() const;
 

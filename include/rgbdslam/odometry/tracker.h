@@ -26,7 +26,15 @@ namespace rgbdslam {
 /// Every tracker option, with its default; parsed from YAML / flags only in the apps.
 /// The TSDF map of the frame-to-model tracker ("tsdf") and how it is ray-cast for tracking.
 struct MappingOptions {
-  TsdfOptions volume;              ///< voxel size, truncation, weights, swapping and memory budget
+  /// Voxel size, truncation, weights, swapping and memory budget. The pipeline's default bounds the map's RAM
+  /// (24 MiB; the back-end's sub-maps get the same options) and spills only blocks that left the active table,
+  /// so the budget never changes tracking (docs/mapping.md "Where the memory goes").
+  TsdfOptions volume = [] {
+    TsdfOptions o;
+    o.memory_budget_mb = 24;
+    o.spill_active = false;
+    return o;
+  }();
   double raycast_scale = 0.5;      ///< resolution of the model prediction relative to the input (0.5 = half VGA)
   float raycast_max_depth = 5.0f;  ///< rays end here (m)
   float icp_max_distance = 0.1f;   ///< ICP pair gate against the model (m, level 0); 0 = tracker.icp.max_distance
