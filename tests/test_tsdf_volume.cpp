@@ -411,3 +411,38 @@ TEST(TsdfVolume, PlyMeshWriterRejectsBadIndicesAndLeavesNoFile) {
   EXPECT_EQ(f, nullptr);  // never finished: nothing at the path
   if (f) std::fclose(f);
 }
+
+TEST(TsdfVolume, BudgetWithoutActiveSpillingNeverChangesTheRaycast) {
+  // spill_active false (the pipeline's default): only blocks that left the active table go to disk, so every
+  // ray cast equals the unbounded volume's, frame by frame, while blocks are written to disk and read back.
+  synth::SynthOptions so;
+  so.trajectory = "loop";
+  so.frames = 24;
+  const synth::Generator gen(so);
+  TsdfOptions o;
+  o.voxel_size = 0.02f;
+  o.truncation = 0.06f;
+  o.inactive_frames = 3;
+  o.max_depth = 2.6f;
+  TsdfOptions bounded = o;
+  bounded.memory_budget_mb = 1.0;
+  bounded.spill_active = false;
+  TsdfVolume unbounded_volume(o), bounded_volume(bounded);
+  const PinholeCamera camera = gen.sensor().camera;
+  for (int k = 0; k < so.frames; ++k) {
+    const RgbdFrame f = gen.render(k);
+    const Eigen::Isometry3d& T = gen.groundTruth()[k].T_world_cam;
+    unbounded_volume.integrate(f.depth, f.colour, camera, T);
+    bounded_volume.integrate(f.depth, f.colour, camera, T);
+    const RaycastResult a = unbounded_volume.raycast(camera, T, RaycastOptions{}),
+                        b = bounded_volume.raycast(camera, T, RaycastOptions{});
+    ASSERT_EQ(std::memcmp(a.depth.data(), b.depth.data(), a.depth.size() * sizeof(float)), 0) << "frame " << k;
+  }
+  const TsdfStats s = bounded_volume.stats();
+  EXPECT_GT(s.blocks_written_to_disk, 0u);
+  EXPECT_GT(s.disk_blocks, 0u);
+  EXPECT_LT(s.ram_bytes, unbounded_volume.stats().ram_bytes);
+  const TriangleMesh ma = unbounded_volume.extractMesh(), mb = bounded_volume.extractMesh();
+  EXPECT_EQ(ma.vertices, mb.vertices);
+  EXPECT_EQ(canonical(ma.triangles), canonical(mb.triangles));
+}
