@@ -136,7 +136,9 @@ void TsdfVolume::makeRoom() {
 }
 
 std::int32_t TsdfVolume::acquireSlot() {
-  if (budget_blocks_ > 0 && pool_->used >= budget_blocks_) makeRoom();
+  // Without active spilling only host blocks can go: with none in RAM there is nothing to scan for (the active
+  // region alone exceeds the budget), which would otherwise cost a scan of the pool per new block.
+  if (budget_blocks_ > 0 && pool_->used >= budget_blocks_ && (options_.spill_active || host_.size() > 0)) makeRoom();
   return pool_->acquire();
 }
 
