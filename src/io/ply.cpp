@@ -319,7 +319,8 @@ std::size_t reservedHeaderBytes() {
 }
 }  // namespace
 
-PlyMeshWriter::PlyMeshWriter(std::string path) : path_(std::move(path)), tmp_(path_ + ".tmp"), faces_path_(path_ + ".faces.tmp") {
+PlyMeshWriter::PlyMeshWriter(std::string path)
+    : path_(std::move(path)), tmp_(path_ + ".tmp"), faces_path_(path_ + ".faces.tmp") {
   if (const std::string problem = writeProblem(path_); !problem.empty()) fail("'{}' {}", path_, problem);
   out_ = std::fopen(tmp_.c_str(), "wb");
   if (!out_) fail("cannot open '{}' for writing: {}", tmp_, std::strerror(errno));

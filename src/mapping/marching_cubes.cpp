@@ -245,7 +245,8 @@ std::pair<std::size_t, std::size_t> TsdfVolume::writeMeshPly(const std::string& 
   // edge starts at voxel z is used by the blocks of slabs floor((z - 1) / 8) and floor(z / 8) only: after slab k
   // the vertices below z = 8 (k + 1) are done and leave the table.
   std::unordered_map<std::uint64_t, std::int32_t> index;
-  const auto keyZ = [](std::uint64_t key) { return std::int32_t(std::uint32_t(key >> 2) << 12) >> 12; };  // 20-bit signed
+  // The key's z (20 bits, signed).
+  const auto keyZ = [](std::uint64_t key) { return std::int32_t(std::uint32_t(key >> 2) << 12) >> 12; };
   std::vector<BlockMesh> meshes;
   for (std::size_t first = 0; first < coords.size();) {
     std::size_t last = first;
@@ -263,7 +264,8 @@ std::pair<std::size_t, std::size_t> TsdfVolume::writeMeshPly(const std::string& 
       m = BlockMesh{};
     }
     const std::int32_t done_below = (coords[first].z() + 1) * kBlockSide;
-    for (auto it = index.begin(); it != index.end();) it = keyZ(it->first) < done_below ? index.erase(it) : std::next(it);
+    for (auto it = index.begin(); it != index.end();)
+      it = keyZ(it->first) < done_below ? index.erase(it) : std::next(it);
     first = last;
   }
   writer.finish();
