@@ -121,7 +121,8 @@ void TsdfVolume::makeRoom() {
   std::vector<std::int32_t> host, active;
   for (std::int32_t s = 0; s < std::int32_t(pool_->capacity()); ++s) {
     if (pool_->tier[s] == Pool::kHost) host.push_back(s);
-    else if (pool_->tier[s] == Pool::kActive && pool_->last_seen[s] != frame_) active.push_back(s);
+    else if (options_.spill_active && pool_->tier[s] == Pool::kActive && pool_->last_seen[s] != frame_)
+      active.push_back(s);
   }
   const auto older = [&](std::int32_t a, std::int32_t b) { return pool_->last_seen[a] < pool_->last_seen[b]; };
   std::sort(host.begin(), host.end(), older);
@@ -131,13 +132,19 @@ void TsdfVolume::makeRoom() {
       if (pool_->used <= target) return;
       moveToDisk(pool_->coord[s], s);
     }
-  // Everything left was touched by this frame: the pool grows past the budget rather than lose data.
+  // Everything left was touched by this frame (or is active, spill_active false): the pool grows past the budget
+  // rather than lose data.
 }
 
 std::int32_t TsdfVolume::acquireSlot() {
-  if (budget_blocks_ > 0 && pool_->used >= budget_blocks_) makeRoom();
-  return pool_->acquire(budget_blocks_ == 0 ||
-                        pool_->capacity() + std::size_t(Pool::kRegionChunks) * Pool::kChunk <= budget_blocks_);
+  // Without active spilling only host blocks can go: with none in RAM there is nothing to scan for (the active
+  // region alone exceeds the budget), which would otherwise cost a scan of the pool per new block.
+  if (budget_blocks_ > 0 && pool_->used >= budget_blocks_ && (options_.spill_active || host_.size() > 0)) makeRoom();
+  // The pool grows by huge-page regions while one fits the budget, and without active spilling also once the
+  // active region alone exceeds it (the pool grows past the budget then anyway).
+  const std::size_t region = std::size_t(Pool::kRegionChunks) * Pool::kChunk;
+  return pool_->acquire(budget_blocks_ == 0 || pool_->capacity() + region <= budget_blocks_ ||
+                        (!options_.spill_active && pool_->used >= budget_blocks_));
 }
 
 std::int32_t TsdfVolume::activate(const BlockCoord& coord) {
