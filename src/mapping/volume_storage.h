@@ -21,10 +21,14 @@ namespace rgbdslam {
 struct TsdfVolume::Pool {
   static constexpr int kChunk = 64;  // 256 KiB of blocks
   static constexpr int kRegionChunks = 8;  // 2 MiB: one huge page
-  struct FreeDeleter {
-    void operator()(VoxelBlock* p) const { std::free(p); }
+  /// Chunks are mapped from the system directly, not taken from malloc: freeing a multi-MiB malloc chunk raises
+  /// glibc's dynamic mmap threshold, after which the frame loop's image buffers stay in the heap and the process
+  /// keeps ~60 MB more resident on a long run.
+  struct Unmap {
+    std::size_t bytes = 0;
+    void operator()(VoxelBlock* p) const { ::munmap(p, bytes); }
   };
-  std::vector<std::unique_ptr<VoxelBlock, FreeDeleter>> regions;  ///< owns the chunks' memory
+  std::vector<std::unique_ptr<VoxelBlock, Unmap>> regions;  ///< owns the chunks' memory
   std::vector<VoxelBlock*> chunks;    ///< kChunk blocks each
   std::vector<BlockCoord> coord;      ///< per slot
   std::vector<int> last_seen;         ///< frame that last touched the slot
@@ -54,15 +58,25 @@ struct TsdfVolume::Pool {
  private:
   void grow(int n_chunks) {
     const std::size_t bytes = std::size_t(n_chunks) * kChunk * sizeof(VoxelBlock);
-    const std::size_t align = n_chunks == kRegionChunks ? bytes : 4096;
-    void* memory = std::aligned_alloc(align, bytes);
-    if (!memory) throw std::bad_alloc();
+    // A region is cut, 2 MiB-aligned, out of a mapping twice its size (the rest is unmapped again).
+    const bool region = n_chunks == kRegionChunks;
+    const std::size_t mapped = region ? 2 * bytes : bytes;
+    void* map = ::mmap(nullptr, mapped, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (map == MAP_FAILED) throw std::bad_alloc();
+    char* memory = static_cast<char*>(map);
+    if (region) {
+      const std::uintptr_t at = reinterpret_cast<std::uintptr_t>(map);
+      const std::size_t head = (bytes - at % bytes) % bytes;
+      if (head > 0) ::munmap(map, head);
+      if (mapped - head - bytes > 0) ::munmap(memory + head + bytes, mapped - head - bytes);
+      memory += head;
 #ifdef MADV_HUGEPAGE
-    if (n_chunks == kRegionChunks) ::madvise(memory, bytes, MADV_HUGEPAGE);  // a hint: no huge pages is fine too
+      ::madvise(memory, bytes, MADV_HUGEPAGE);  // a hint: no huge pages is fine too
 #endif
-    auto* blocks = static_cast<VoxelBlock*>(memory);
+    }
+    auto* blocks = reinterpret_cast<VoxelBlock*>(memory);
     std::uninitialized_default_construct_n(blocks, std::size_t(n_chunks) * kChunk);  // fresh voxels
-    regions.emplace_back(blocks);
+    regions.emplace_back(blocks, Unmap{bytes});
     const std::int32_t first = std::int32_t(capacity());
     for (int c = 0; c < n_chunks; ++c) chunks.push_back(blocks + std::size_t(c) * kChunk);
     coord.resize(capacity(), BlockCoord::Zero());
