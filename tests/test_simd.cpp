@@ -48,6 +48,28 @@ Image<std::uint8_t> randomFeatures(int w, int h, double density, unsigned seed) 
   return f;
 }
 
+/// The grid likelihood kernel's inputs on the synthetic room's first frame, matched against itself.
+struct GridKernelInput {
+  GridOptions grid;
+  GridFrame ref;
+  grid_kernels::Samples samples{};
+  grid_kernels::Projection projection{};
+  GridKernelInput() {
+    synth::SynthOptions so;
+    so.frames = 1;
+    const synth::Generator gen(so);
+    ref = prepareGridFrame(gen.renderAt(gen.groundTruth()[0].T_world_cam).depth, gen.sensor().camera, PyramidOptions{},
+                           grid);
+    const GridFeatures& f = ref.features;
+    samples = {f.weight.data(), f.contour_begin.data(), f.contour_length_padded.data(), int(f.contour_length.size()),
+               f.total_length};
+    const PinholeCamera& c = f.camera;
+    projection = {float(c.fx), float(c.fy), float(c.cx), float(c.cy), float(c.width - 1), float(c.height - 1),
+                  c.width, reinterpret_cast<const float*>(f.nearest_point.data()), float(grid.max_distance)};
+  }
+  GridKernelInput(const GridKernelInput&) = delete;  // samples and projection point into ref
+};
+
 }  // namespace
 
 TEST(Simd, PathNamesRoundTripAndUnknownNamesFail) {
@@ -134,20 +156,11 @@ TEST(Simd, GridLikelihoodOfEveryPathMatchesTheScalarLoop) {
 
 TEST(Simd, GridLikelihoodKernelMatchesScoreHypothesisAtManyShifts) {
   RestoreAuto restore;
-  synth::SynthOptions so;
-  so.frames = 1;
-  const synth::Generator gen(so);
-  const PinholeCamera camera = gen.sensor().camera;
-  GridOptions grid;
-  const Eigen::Isometry3d T_world_ref = gen.groundTruth()[0].T_world_cam;
-  const GridFrame ref = prepareGridFrame(gen.renderAt(T_world_ref).depth, camera, PyramidOptions{}, grid);
-  const GridFeatures& f = ref.features;
-  const grid_kernels::Samples samples{f.weight.data(), f.contour_begin.data(), f.contour_length_padded.data(),
-                                      int(f.contour_length.size()), f.total_length};
-  const PinholeCamera& c = f.camera;
-  const grid_kernels::Projection p{float(c.fx), float(c.fy), float(c.cx), float(c.cy), float(c.width - 1),
-                                   float(c.height - 1), c.width,
-                                   reinterpret_cast<const float*>(f.nearest_point.data()), float(grid.max_distance)};
+  const GridKernelInput in;
+  const GridOptions& grid = in.grid;
+  const GridFeatures& f = in.ref.features;
+  const grid_kernels::Samples& samples = in.samples;
+  const grid_kernels::Projection& p = in.projection;
   std::vector<float> s(f.contour_length_padded.size());
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> shift(-0.2f, 0.2f);
@@ -173,21 +186,12 @@ TEST(Simd, GridLikelihoodKernelMatchesScoreHypothesisAtManyShifts) {
 
 TEST(Simd, GridLikelihoodKernelIsBitIdenticalToItsScalarTwinOnEveryPath) {
   RestoreAuto restore;
-  synth::SynthOptions so;
-  so.frames = 1;
-  const synth::Generator gen(so);
-  const PinholeCamera camera = gen.sensor().camera;
-  GridOptions grid;
-  const Eigen::Isometry3d T_world_ref = gen.groundTruth()[0].T_world_cam;
-  const GridFrame ref = prepareGridFrame(gen.renderAt(T_world_ref).depth, camera, PyramidOptions{}, grid);
-  const GridFeatures& f = ref.features;
+  const GridKernelInput in;
+  const GridOptions& grid = in.grid;
+  const GridFeatures& f = in.ref.features;
+  const grid_kernels::Samples& samples = in.samples;
+  const grid_kernels::Projection& p = in.projection;
   ASSERT_GT(f.samples, 100);
-  const grid_kernels::Samples samples{f.weight.data(), f.contour_begin.data(), f.contour_length_padded.data(),
-                                      int(f.contour_length.size()), f.total_length};
-  const PinholeCamera& c = f.camera;
-  const grid_kernels::Projection p{float(c.fx), float(c.fy), float(c.cx), float(c.cy), float(c.width - 1),
-                                   float(c.height - 1), c.width,
-                                   reinterpret_cast<const float*>(f.nearest_point.data()), float(grid.max_distance)};
   const std::size_t n = f.x.size();
   std::vector<float> zx(n), zy(n), zz(n), s(f.contour_length_padded.size()), s_twin(s.size());
   std::mt19937 rng(5);

@@ -313,18 +313,35 @@ TEST(TsdfVolume, SwapOutAndInRoundTripsVoxelsBitForBit) {
   EXPECT_EQ(volume.stats().blocks_read_from_disk, (before.size() + 1) / 2);
 }
 
-TEST(TsdfVolume, MemoryBudgetSpillsToDiskAndGivesTheSameMap) {
-  // A loop around the room: walls leave the view (and the active table), the budget pushes them to disk,
-  // and the return to the start swaps them back in. The map must equal an unbounded volume's.
+namespace {
+
+/// A loop around the synthetic room: walls leave the view and come back.
+synth::SynthOptions loopAroundTheRoom(int frames) {
   synth::SynthOptions so;
   so.trajectory = "loop";
-  so.frames = 36;
-  const synth::Generator gen(so);
+  so.frames = frames;
+  return so;
+}
+
+/// Coarse voxels and a short active window for loopAroundTheRoom(): blocks change tiers within a few frames, and a
+/// frame's working set (max depth 2.6 m) stays well below a budget of about a MiB.
+TsdfOptions coarseLoopVolume(int inactive_frames) {
   TsdfOptions o;
   o.voxel_size = 0.02f;
   o.truncation = 0.06f;
-  o.inactive_frames = 3;
-  o.max_depth = 2.6f;  // a frame's working set well below the budget
+  o.inactive_frames = inactive_frames;
+  o.max_depth = 2.6f;
+  return o;
+}
+
+}  // namespace
+
+TEST(TsdfVolume, MemoryBudgetSpillsToDiskAndGivesTheSameMap) {
+  // A loop around the room: walls leave the view (and the active table), the budget pushes them to disk,
+  // and the return to the start swaps them back in. The map must equal an unbounded volume's.
+  const synth::SynthOptions so = loopAroundTheRoom(36);
+  const synth::Generator gen(so);
+  TsdfOptions o = coarseLoopVolume(3);  // a frame's working set well below the budget
   TsdfOptions bounded = o;
   bounded.memory_budget_mb = 1.6;
   TsdfVolume unbounded_volume(o), bounded_volume(bounded);
@@ -408,15 +425,9 @@ std::vector<std::array<std::array<float, 6>, 3>> trianglesByCorners(const Triang
 
 TEST(TsdfVolume, MeshWrittenBlockByBlockEqualsTheExtractedMesh) {
   // Blocks in every tier (a small budget sends some to disk), coordinates on both sides of zero.
-  synth::SynthOptions so;
-  so.trajectory = "loop";
-  so.frames = 12;
+  const synth::SynthOptions so = loopAroundTheRoom(12);
   const synth::Generator gen(so);
-  TsdfOptions o;
-  o.voxel_size = 0.02f;
-  o.truncation = 0.06f;
-  o.inactive_frames = 2;
-  o.max_depth = 2.6f;
+  TsdfOptions o = coarseLoopVolume(2);
   o.memory_budget_mb = 1.0;
   TsdfVolume volume(o);
   for (int k = 0; k < so.frames; ++k) {
@@ -466,15 +477,9 @@ TEST(TsdfVolume, PlyMeshWriterRejectsBadIndicesAndLeavesNoFile) {
 TEST(TsdfVolume, BudgetWithoutActiveSpillingNeverChangesTheRaycast) {
   // spill_active false (the pipeline's default): only blocks that left the active table go to disk, so every
   // ray cast equals the unbounded volume's, frame by frame, while blocks are written to disk and read back.
-  synth::SynthOptions so;
-  so.trajectory = "loop";
-  so.frames = 24;
+  const synth::SynthOptions so = loopAroundTheRoom(24);
   const synth::Generator gen(so);
-  TsdfOptions o;
-  o.voxel_size = 0.02f;
-  o.truncation = 0.06f;
-  o.inactive_frames = 3;
-  o.max_depth = 2.6f;
+  TsdfOptions o = coarseLoopVolume(3);
   TsdfOptions bounded = o;
   bounded.memory_budget_mb = 1.0;
   bounded.spill_active = false;
