@@ -326,3 +326,40 @@ TEST(SlamFacade, TrackSubmapFusesEachFrameOnceAndTracksAsWell) {
   std::cout << "synthetic room ATE: world volume " << world << " m, open sub-map " << sub << " m (" << submaps
             << " sub-maps)\n";
 }
+
+TEST(SlamFacade, ReleasingTheTrackerMapKeepsTheBackendsMapAndEndsTheFrameLoop) {
+  // Issue 13 (bounded memory): `rgbdslam run` writes the tracker's world volume and lets go of it before the
+  // back-end builds its map, so the two are never in memory together. The back-end's result must not change.
+  const synth::Generator gen = roomGenerator(24);
+  SlamOptions o;
+  o.backend.enabled = true;
+  o.backend.sync = true;
+  o.backend.submap_translation = 0.04;  // several sub-maps in a short run
+  auto finishRun = [&](bool release) {
+    auto slam = std::make_unique<Slam>(gen.sensor(), o);
+    for (int k = 0; k < 24; ++k) slam->process(gen.render(k));
+    EXPECT_GT(slam->mapper()->volume().stats().active_blocks, 0u);
+    if (release) {
+      slam->releaseTrackerMap();
+      EXPECT_EQ(slam->mapper()->volume().stats().active_blocks, 0u);
+      EXPECT_TRUE(slam->mesh().vertices.empty());  // nothing to show until the back-end's map exists
+      EXPECT_THROW(slam->process(gen.render(0)), Error);
+    }
+    slam->finish();
+    return slam;
+  };
+  const auto kept = finishRun(false), released = finishRun(true);
+  const SlamResult &a = kept->finish(), &b = released->finish();
+  ASSERT_TRUE(a.backend && b.backend);
+  ASSERT_GE(a.backend->submaps, 2u);
+  ASSERT_EQ(a.trajectory.size(), b.trajectory.size());
+  for (std::size_t i = 0; i < a.trajectory.size(); ++i)
+    EXPECT_TRUE(a.trajectory[i].T_world_cam.isApprox(b.trajectory[i].T_world_cam, 1e-12)) << i;
+  // The fused map is not held as a mesh; mapMesh() extracts it, and mesh() is that map.
+  ASSERT_TRUE(b.backend->fused_volume);
+  EXPECT_TRUE(b.backend->mesh.vertices.empty());
+  const TriangleMesh mesh = released->mesh();
+  EXPECT_GT(mesh.vertices.size(), 1000u);
+  EXPECT_EQ(mesh.vertices.size(), kept->mesh().vertices.size());
+  EXPECT_EQ(mesh.vertices.size(), b.backend->mapMesh().vertices.size());
+}

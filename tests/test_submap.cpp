@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <map>
+#include <set>
 #include <random>
 #include <tuple>
 
@@ -44,9 +45,19 @@ TEST(Submap, VoxelDownsampleMatchesBruteForceMeans) {
   }
   ASSERT_EQ(down.points.size(), brute.size());
   ASSERT_EQ(down.colours.size(), down.points.size());
-  for (const auto& p : down.points) {
+  // Cells come out in the order of their first point.
+  std::vector<std::tuple<int, int, int>> first_seen;
+  std::set<std::tuple<int, int, int>> seen;
+  for (const auto& p : cloud.points) {
     const auto key = std::tuple{int(std::floor(p.x() / voxel)), int(std::floor(p.y() / voxel)),
                                 int(std::floor(p.z() / voxel))};
+    if (seen.insert(key).second) first_seen.push_back(key);
+  }
+  for (std::size_t k = 0; k < down.points.size(); ++k) {
+    const auto& p = down.points[k];
+    const auto key = std::tuple{int(std::floor(p.x() / voxel)), int(std::floor(p.y() / voxel)),
+                                int(std::floor(p.z() / voxel))};
+    EXPECT_EQ(key, first_seen[k]) << k;
     ASSERT_TRUE(brute.count(key));
     const auto& [sum, n] = brute.at(key);
     EXPECT_LT((p.cast<double>() - sum / n).norm(), 1e-6);

@@ -239,12 +239,13 @@ TEST(TsdfSubmap, BackendBuildsTheMeshFromClosedSubmapsAtTheirPoses) {
   const BackendResult r = backend.finish();
   ASSERT_GE(r.submaps, 3u);
   EXPECT_EQ(r.report.at("map").at("model"), "tsdf");
-  ASSERT_GT(r.mesh.triangles.size(), 10000u);
-  ASSERT_EQ(r.mesh.colours.size(), r.mesh.vertices.size());
+  const TriangleMesh mesh = r.mapMesh();
+  ASSERT_GT(mesh.triangles.size(), 10000u);
+  ASSERT_EQ(mesh.colours.size(), mesh.vertices.size());
   ASSERT_FALSE(r.cloud.points.empty());
   // Poses from the exact odometry fused with the sequential registrations: the mesh stays on the surface to a
   // fraction of the 2 cm voxel (the registrations move the nodes by millimetres at most here).
-  const Distances d = toTrueSurface(r.mesh.vertices);
+  const Distances d = toTrueSurface(mesh.vertices);
   std::printf("back-end: %zu sub-maps, mesh %zu vertices, distance to the true surface mean %.2f mm, p99 %.2f mm\n",
               r.submaps, d.n, d.mean * 1e3, d.p99 * 1e3);
   EXPECT_LT(d.mean, 0.004) << d.mean;

@@ -714,6 +714,8 @@ void SlamBackend::graphLoop() {
   }
 }
 
+TriangleMesh BackendResult::mapMesh() const { return fused_volume ? fused_volume->extractMesh() : mesh; }
+
 BackendResult SlamBackend::finish() {
   if (finished_) fail("backend: finish called twice");
   finished_ = true;
@@ -758,9 +760,9 @@ BackendResult SlamBackend::finish() {
       // views are then ray-cast in this volume, which sees the active table only.
       if (!options_.track_submap && i + 1 < submaps_.size()) global->swapOutAll(BlockTier::Host);
     }
-    result.mesh = global->extractMesh();
+    // The mesh is only a step to the cloud here; mesh.ply is streamed from the volume (writeOutputs).
+    cloud = meshVertexCloud(global->extractMesh());
     result.fused_volume = std::move(global);
-    cloud = meshVertexCloud(result.mesh);
   } else {
     for (std::size_t i = 0; i < submaps_.size(); ++i) {
       submaps_[i]->model->appendCloud(graph_.T_world_node[i], cloud);

@@ -1,5 +1,7 @@
 #include "rgbdslam/backend/submap.h"
 
+#include <algorithm>
+
 #include <cmath>
 
 #include "rgbdslam/core/error.h"
@@ -58,36 +60,55 @@ PointCloud voxelDownsample(const PointCloud& cloud, double voxel_size) {
   if (!(voxel_size > 0) || !std::isfinite(voxel_size)) fail("voxel size must be > 0 (got {})", voxel_size);
   const bool colour = cloud.colours.size() == cloud.points.size() && !cloud.points.empty();
   const bool normals = cloud.normals.size() == cloud.points.size() && !cloud.points.empty();
-  struct Acc {
-    Eigen::Vector3d p = Eigen::Vector3d::Zero(), c = Eigen::Vector3d::Zero(), n = Eigen::Vector3d::Zero();
-    int count = 0;
+  // Sorted (cell, point) pairs instead of a hash map of accumulators: 16 bytes per point rather than ~120 per
+  // cell, for the run's final cloud of ~10^6 points (issue 13, bounded memory). Cells come out in the order of
+  // their first point and each cell sums its points in input order, so the result is what a hash map of
+  // accumulators gives.
+  struct Entry {
+    std::uint64_t key;
+    std::uint32_t point;
   };
-  std::unordered_map<std::uint64_t, std::uint32_t> index;
-  std::vector<Acc> cells;
+  std::vector<Entry> entries;
+  entries.reserve(cloud.points.size());
   const double inv = 1.0 / voxel_size;
   for (std::size_t i = 0; i < cloud.points.size(); ++i) {
     const Eigen::Vector3d p = cloud.points[i].cast<double>();
-    if (!p.allFinite()) continue;
-    const auto [it, inserted] = index.try_emplace(voxelKey(p, inv), std::uint32_t(cells.size()));
-    if (inserted) cells.emplace_back();
-    Acc& a = cells[it->second];
-    a.p += p;
-    if (colour) a.c += Eigen::Vector3d(cloud.colours[i].r, cloud.colours[i].g, cloud.colours[i].b);
-    if (normals) a.n += cloud.normals[i].cast<double>();
-    ++a.count;
+    if (p.allFinite()) entries.push_back({voxelKey(p, inv), std::uint32_t(i)});
   }
+  std::sort(entries.begin(), entries.end(),
+            [](const Entry& a, const Entry& b) { return a.key != b.key ? a.key < b.key : a.point < b.point; });
+  // Runs of one cell, ordered by their first point.
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> runs;  // (first point, index of the run's first entry)
+  for (std::size_t e = 0; e < entries.size(); ++e)
+    if (e == 0 || entries[e].key != entries[e - 1].key) runs.emplace_back(entries[e].point, std::uint32_t(e));
+  std::vector<std::uint32_t> run_end(runs.size());
+  for (std::size_t r = 0; r < runs.size(); ++r)
+    run_end[r] = r + 1 < runs.size() ? runs[r + 1].second : std::uint32_t(entries.size());
+  std::vector<std::uint32_t> order(runs.size());
+  for (std::size_t r = 0; r < order.size(); ++r) order[r] = std::uint32_t(r);
+  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) { return runs[a].first < runs[b].first; });
   PointCloud out;
-  out.points.reserve(cells.size());
-  for (const Acc& a : cells) {
-    out.points.push_back((a.p / a.count).cast<float>());
+  out.points.reserve(runs.size());
+  if (colour) out.colours.reserve(runs.size());
+  if (normals) out.normals.reserve(runs.size());
+  for (const std::uint32_t r : order) {
+    Eigen::Vector3d p = Eigen::Vector3d::Zero(), c = Eigen::Vector3d::Zero(), n = Eigen::Vector3d::Zero();
+    const std::uint32_t count = run_end[r] - runs[r].second;
+    for (std::uint32_t e = runs[r].second; e < run_end[r]; ++e) {
+      const std::uint32_t i = entries[e].point;
+      p += cloud.points[i].cast<double>();
+      if (colour) c += Eigen::Vector3d(cloud.colours[i].r, cloud.colours[i].g, cloud.colours[i].b);
+      if (normals) n += cloud.normals[i].cast<double>();
+    }
+    out.points.push_back((p / count).cast<float>());
     if (colour) {
-      const Eigen::Vector3d m = a.c / a.count;
+      const Eigen::Vector3d m = c / count;
       out.colours.push_back({std::uint8_t(std::lround(m.x())), std::uint8_t(std::lround(m.y())),
                              std::uint8_t(std::lround(m.z()))});
     }
     if (normals) {
-      const double len = a.n.norm();
-      out.normals.push_back(len > 0 ? Eigen::Vector3f((a.n / len).cast<float>()) : Eigen::Vector3f::Zero());
+      const double len = n.norm();
+      out.normals.push_back(len > 0 ? Eigen::Vector3f((n / len).cast<float>()) : Eigen::Vector3f::Zero());
     }
   }
   return out;

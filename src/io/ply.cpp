@@ -263,10 +263,10 @@ PlyData readPly(const std::string& path) {
 
 }  // namespace
 
-PointCloud meshVertexCloud(const TriangleMesh& mesh) {
-  PointCloud cloud;
-  cloud.points = mesh.vertices;
-  cloud.colours = mesh.colours;
+namespace {
+
+/// Area-weighted vertex normals of `mesh` into cloud.normals.
+void accumulateVertexNormals(const TriangleMesh& mesh, PointCloud& cloud) {
   cloud.normals.assign(mesh.vertices.size(), Eigen::Vector3f::Zero());
   for (const auto& t : mesh.triangles) {
     // Unnormalised cross product: each triangle contributes in proportion to its area.
@@ -275,6 +275,24 @@ PointCloud meshVertexCloud(const TriangleMesh& mesh) {
   }
   for (auto& n : cloud.normals)
     if (n.squaredNorm() > 0.0f) n.normalize();
+}
+
+}  // namespace
+
+PointCloud meshVertexCloud(const TriangleMesh& mesh) {
+  PointCloud cloud;
+  cloud.points = mesh.vertices;
+  cloud.colours = mesh.colours;
+  accumulateVertexNormals(mesh, cloud);
+  return cloud;
+}
+
+PointCloud meshVertexCloud(TriangleMesh&& mesh) {
+  PointCloud cloud;
+  accumulateVertexNormals(mesh, cloud);
+  cloud.points = std::move(mesh.vertices);
+  cloud.colours = std::move(mesh.colours);
+  mesh = TriangleMesh{};
   return cloud;
 }
 

@@ -31,6 +31,13 @@ FrameToModelTracker::FrameToModelTracker(const TrackerConfig& config, const Pinh
   active_ = volume_.get();
 }
 
+void FrameToModelTracker::releaseOwnVolume() {
+  const bool own = active_ == volume_.get();
+  volume_ = std::make_unique<TsdfVolume>(config_.mapping.volume);
+  if (own) active_ = volume_.get();
+  model_ = RaycastResult{};
+}
+
 void FrameToModelTracker::setModelVolume(TsdfVolume* volume, const Eigen::Isometry3d& T_world_volume) {
   if (!volume) volume = volume_.get();
   if (!T_world_volume.matrix().allFinite()) fail("tracker '{}': non-finite model volume pose", name());

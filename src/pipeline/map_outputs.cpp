@@ -12,9 +12,9 @@ namespace fs = std::filesystem;
 
 namespace rgbdslam {
 
-void writeMapOutputs(const TsdfVolume& volume, bool fused_submaps, const MappingOptions& options,
-                     const Trajectory& trajectory, const PinholeCamera& camera, const std::string& out_dir,
-                     nlohmann::json& report) {
+void writeMapOutputs(const TsdfVolume& volume, bool fused_submaps, const std::string& mesh_name,
+                     const MappingOptions& options, const Trajectory& trajectory, const PinholeCamera& camera,
+                     const std::string& out_dir, nlohmann::json& report) {
   const TsdfStats stats = volume.stats();
   nlohmann::json map = {{"source", fused_submaps ? "back-end sub-maps fused at their optimised poses" : "tracker"},
                         {"integrated_frames", volume.integratedFrames()},
@@ -25,26 +25,15 @@ void writeMapOutputs(const TsdfVolume& volume, bool fused_submaps, const Mapping
                         {"blocks_read_from_disk", stats.blocks_read_from_disk},
                         {"voxel_ram_mb", stats.ram_bytes / 1048576.0},
                         {"voxel_ram_peak_mb", stats.peak_ram_bytes / 1048576.0}};
-  if (options.write_mesh && !fused_submaps) {
+  if (options.write_mesh && !mesh_name.empty()) {
     Timer timer;
-    // mesh.ply is the run's final map: the back-end's, when it wrote one (the TSDF sub-maps at their optimised
-    // poses); the tracker's single volume (odometry poses) is then odometry_mesh.ply.
-    const nlohmann::json* backend_mesh = nullptr;
-    if (report.contains("backend") && report["backend"].contains("outputs") &&
-        report["backend"]["outputs"].contains("mesh"))
-      backend_mesh = &report["backend"]["outputs"]["mesh"];
-    const std::string path = (fs::path(out_dir) / (backend_mesh ? "odometry_mesh.ply" : "mesh.ply")).string();
+    const std::string path = (fs::path(out_dir) / mesh_name).string();
     // Written block by block as it is extracted: the whole mesh is never in memory (docs/mapping.md).
     const auto [vertices, triangles] = volume.writeMeshPly(path);
     map["mesh_vertices"] = vertices;
     map["mesh_triangles"] = triangles;
     map["mesh_s"] = timer.elapsedMs() / 1000.0;
-    if (backend_mesh) {
-      report["outputs"]["mesh"] = *backend_mesh;
-      report["outputs"]["odometry_mesh"] = path;
-    } else {
-      report["outputs"]["mesh"] = path;
-    }
+    report["outputs"][mesh_name == "mesh.ply" ? "mesh" : "odometry_mesh"] = path;
     spdlog::info("mesh: {} vertices, {} triangles -> {}", vertices, triangles, path);
   }
   if (options.render_views > 0 && !trajectory.empty()) {

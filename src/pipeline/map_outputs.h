@@ -8,13 +8,14 @@
 
 namespace rgbdslam {
 
-/// The map outputs of `volume`: OUT/mesh.ply (when mapping.write_mesh; OUT/odometry_mesh.ply when the back-end
-/// wrote mesh.ply from its sub-maps, report["backend"]["outputs"]["mesh"]) and OUT/view_<k>.png (mapping.render_views
-/// views ray-cast at poses spread over the trajectory), and fills report["map"] and report["outputs"].
+/// The map outputs of `volume`: OUT/<mesh_name> (when mapping.write_mesh and mesh_name is not empty: "mesh.ply",
+/// or "odometry_mesh.ply" when the back-end writes mesh.ply from its sub-maps) and OUT/view_<k>.png
+/// (mapping.render_views views ray-cast in `volume` at poses spread over `trajectory`, which must be the poses in
+/// the volume's frame), and fills report["map"] and report["outputs"] ("mesh" or "odometry_mesh", "views").
 /// fused_submaps: `volume` is the back-end's sub-maps fused at their optimised poses (BackendResult::fused_volume,
-/// when the tracker had no world volume of its own): views and statistics only, mesh.ply is the back-end's.
-void writeMapOutputs(const TsdfVolume& volume, bool fused_submaps, const MappingOptions& options,
-                     const Trajectory& trajectory, const PinholeCamera& camera, const std::string& out_dir,
-                     nlohmann::json& report);
+/// when the tracker had no world volume of its own; its mesh.ply is the back-end's, so pass no mesh_name).
+void writeMapOutputs(const TsdfVolume& volume, bool fused_submaps, const std::string& mesh_name,
+                     const MappingOptions& options, const Trajectory& trajectory, const PinholeCamera& camera,
+                     const std::string& out_dir, nlohmann::json& report);
 
 }  // namespace rgbdslam

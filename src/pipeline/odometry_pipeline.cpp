@@ -52,6 +52,16 @@ void releaseFreedMemory(bool end_of_frames) {
 #endif
 }
 
+/// One malloc arena for the whole run (glibc only). The reader thread decodes each frame into buffers that the
+/// frame loop frees: with glibc's default per-thread arenas the freed blocks pile up in the reader's and the
+/// back-end's arenas, ~30 MB more resident on a 789-frame run (issue 13, bounded memory). The frame loop's hot
+/// paths reuse their buffers, so one arena costs no measurable time.
+void useOneMallocArena() {
+#if defined(__GLIBC__)
+  mallopt(M_ARENA_MAX, 1);
+#endif
+}
+
 nlohmann::json versions() {
   return {{"rgbdslam", RGBDSLAM_VERSION_STRING},
           {"compiler", __VERSION__},
@@ -146,6 +156,7 @@ class FrameReader {
 }  // namespace
 
 RunSummary runOdometry(const RunOptions& options) {
+  useOneMallocArena();
   RunSummary summary;
   nlohmann::json& report = summary.report;
   report["status"] = "running";
@@ -236,14 +247,8 @@ RunSummary runOdometry(const RunOptions& options) {
   reporter.endOfFrames(mapper ? mapper->volume().stats().ram_bytes / 1048576.0 : -1.0);
   const double peak_rss_frames_mb = peakRssMb();  // before the back-end's finish and the map outputs
   releaseFreedMemory(true);
-  const SlamResult& result = slam.finish();
-  summary.trajectory = result.trajectory;
-  summary.frames = summary.trajectory.size();
-  summary.tracking_failures = reporter.trackingFailures();
-  if (!summary.trajectory.empty()) writeTumTrajectory(trajectory_path, summary.trajectory, header);
-  report["outputs"] = {{"trajectory", trajectory_path}};
-  // issue 15: the trajectory (primary) is on disk; a secondary output failing (disk full) is recorded and the
-  // run fails, but run.json is still written below.
+  // issue 15: the trajectory (primary) is written first; a secondary output failing (disk full) is recorded and
+  // the run fails, but run.json is still written below.
   auto secondary = [&](const char* what, auto&& write) {
     try {
       write();
@@ -252,6 +257,22 @@ RunSummary runOdometry(const RunOptions& options) {
       if (error.empty()) error = fmt::format("writing the {} failed: {}", what, e.what());
     }
   };
+  // Issue 13 (bounded memory): the tracker's world volume is written first (its mesh, and views at the odometry
+  // poses, the frame it was built in) and, when the back-end builds the run's map from its sub-maps, let go of
+  // before that: the two maps are never in memory together.
+  const bool tracker_map = mapper && !slam.tracksSubmap();
+  if (tracker_map && error.empty()) secondary("map outputs", [&] {
+    writeMapOutputs(mapper->volume(), false, slam.backendEnabled() ? "odometry_mesh.ply" : "mesh.ply",
+                    options.tracker.mapping, slam.odometry(), sensor.camera, options.out, report);
+  });
+  if (tracker_map && slam.backendEnabled()) slam.releaseTrackerMap();
+  releaseFreedMemory(false);
+  const SlamResult& result = slam.finish();
+  summary.trajectory = result.trajectory;
+  summary.frames = summary.trajectory.size();
+  summary.tracking_failures = reporter.trackingFailures();
+  if (!summary.trajectory.empty()) writeTumTrajectory(trajectory_path, summary.trajectory, header);
+  report["outputs"]["trajectory"] = trajectory_path;
   if (result.backend && error.empty()) secondary("back-end outputs", [&] {
     SlamBackendRunner::writeOutputs(*result.backend, result.odometry, options.tracker.mapping.write_mesh, options.out,
                                     dataset.groundTruth(), options.rpe_delta, report);
@@ -259,6 +280,22 @@ RunSummary runOdometry(const RunOptions& options) {
       report["backend"]["warning"] = "the back-end's trajectory has a different length; trajectory.txt holds the odometry";
     report["outputs"]["backend"] = report["backend"]["outputs"];
   });
+  if (result.backend && report["outputs"].contains("odometry_mesh")) {
+    const nlohmann::json& backend_outputs = report["backend"]["outputs"];
+    if (backend_outputs.contains("mesh")) {
+      report["outputs"]["mesh"] = backend_outputs["mesh"];
+    } else {
+      // The back-end wrote no mesh (point-cloud sub-maps, or it failed): the tracker's is the run's mesh.ply.
+      const std::string mesh_path = (fs::path(options.out) / "mesh.ply").string();
+      secondary("map outputs", [&] {
+        std::error_code rename_error;
+        fs::rename(report["outputs"]["odometry_mesh"].get<std::string>(), mesh_path, rename_error);
+        if (rename_error) fail("cannot rename the mesh to {}: {}", mesh_path, rename_error.message());
+        report["outputs"]["mesh"] = mesh_path;
+        report["outputs"].erase("odometry_mesh");
+      });
+    }
+  }
   reporter.write(report, summary.frames, loop_s);
   summary.median_ms_per_frame = report["timing"]["median_ms_per_frame"].get<double>();
   if (synth::isSyntheticSpec(options.dataset) && !options.synthetic_write && dataset.groundTruth()) {
@@ -267,15 +304,13 @@ RunSummary runOdometry(const RunOptions& options) {
     writeTumTrajectory(groundtruth_path, *dataset.groundTruth(), "ground truth of " + folder);
     report["outputs"]["groundtruth"] = groundtruth_path;
   }
-  releaseFreedMemory(false);
-  // The map: the tracker's world volume, or (it tracked the back-end's sub-maps) the sub-maps fused.
-  const TsdfVolume* map_volume = !mapper                                   ? nullptr
-                                 : !slam.tracksSubmap()                     ? &mapper->volume()
-                                 : result.backend && result.backend->fused_volume ? result.backend->fused_volume.get()
-                                                                             : nullptr;
-  if (map_volume && error.empty()) secondary("map outputs", [&] {
-    writeMapOutputs(*map_volume, slam.tracksSubmap(), options.tracker.mapping, summary.trajectory, sensor.camera,
-                    options.out, report);
+  // With tracksSubmap() the map is the back-end's sub-maps fused: views and statistics from that volume.
+  const TsdfVolume* fused_map =
+      mapper && slam.tracksSubmap() && result.backend && result.backend->fused_volume ? result.backend->fused_volume.get()
+                                                                                      : nullptr;
+  if (fused_map && error.empty()) secondary("map outputs", [&] {
+    writeMapOutputs(*fused_map, true, "", options.tracker.mapping, summary.trajectory, sensor.camera, options.out,
+                    report);
   });
   // Whole process (images, tracker, map, back-end, outputs); the map's own RAM is in report["map"].
   report["memory"] = {{"peak_rss_mb", peakRssMb()},

@@ -43,6 +43,7 @@ void Slam::build() {
   std::unique_ptr<Tracker> tracker = makeTracker(options_.tracker, sensor_.camera);
   mapper_ = dynamic_cast<FrameToModelTracker*>(tracker.get());
   masking_ = nullptr;
+  tracker_map_released_ = false;
   if (options_.tracker.mask_moving) {
     auto wrapped = std::make_unique<MaskingTracker>(std::move(tracker), sensor_.camera, options_.tracker.mask);
     masking_ = wrapped.get();
@@ -72,6 +73,7 @@ std::string Slam::trackerName() const { return tracker_->name(); }
 
 FrameResult Slam::process(RgbdFrame frame) {
   if (result_) fail("Slam::process after finish()");
+  if (tracker_map_released_) fail("Slam::process after releaseTrackerMap()");
   if (frame.depth.width() != sensor_.camera.width || frame.depth.height() != sensor_.camera.height)
     fail("frame {} ({:.6f}): depth is {}x{}, the camera is {}x{}", frame.index, frame.timestamp, frame.depth.width(),
          frame.depth.height(), sensor_.camera.width, sensor_.camera.height);
@@ -125,6 +127,12 @@ FrameResult Slam::process(RgbdFrame frame) {
   return out;
 }
 
+void Slam::releaseTrackerMap() {
+  if (!mapper_ || tracks_submap_) return;
+  mapper_->releaseOwnVolume();
+  tracker_map_released_ = true;
+}
+
 const SlamResult& Slam::finish() {
   if (result_) return *result_;
   SlamResult result;
@@ -145,8 +153,9 @@ const SlamResult& Slam::finish() {
 }
 
 TriangleMesh Slam::mesh() const {
-  if (result_ && result_->backend && !result_->backend->mesh.vertices.empty()) return result_->backend->mesh;
-  if (!mapper_) return {};
+  if (result_ && result_->backend && (result_->backend->fused_volume || !result_->backend->mesh.vertices.empty()))
+    return result_->backend->mapMesh();
+  if (!mapper_ || tracker_map_released_) return {};
   TriangleMesh mesh = mapper_->volume().extractMesh();
   const Eigen::Isometry3f T = mapper_->volumePose().cast<float>();
   if (!T.matrix().isIdentity())

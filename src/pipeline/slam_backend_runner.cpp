@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <filesystem>
+#include <tuple>
 
 #include "rgbdslam/backend/diagnostics.h"
 #include "rgbdslam/backend/tsdf_submap_model.h"
@@ -90,6 +91,9 @@ SlamBackendRunner::SlamBackendRunner(const BackendOptions& backend, const Mappin
     // folder and budget), whatever the tracker.
     TsdfSubmapOptions tsdf;
     tsdf.volume = mapping.volume;
+    // Issue 13 (bounded memory): a sub-map the tracker does not ray-cast may send any block the current frame
+    // does not touch to disk once over the budget (swapping is lossless: the sub-map's content is the same).
+    if (!backend.track_submap) tsdf.volume.spill_active = true;
     factory = tsdfModelFactory(tsdf);
   }
   backend_ = std::make_unique<SlamBackend>(backend, camera, std::move(factory));
@@ -135,17 +139,20 @@ void SlamBackendRunner::writeOutputs(const BackendResult& result, const Trajecto
   writePly(cloud_path, result.cloud);
   j["timing"]["map_creation"]["ply_write_ms"] = ply_timer.elapsedMs();
   j["outputs"] = {{"odometry_trajectory", odometry_path}, {"graph", graph_path}, {"cloud", cloud_path}};
-  j["map"]["mesh_vertices"] = result.mesh.vertices.size();
-  j["map"]["mesh_triangles"] = result.mesh.triangles.size();
-  if (write_mesh && !result.mesh.vertices.empty()) {
-    // The sub-maps' meshes at their optimised poses are the run's mesh.ply; writeMapOutputs then writes the
-    // tracker's single volume as odometry_mesh.ply (as trajectory.txt / odometry_trajectory.txt).
+  std::size_t mesh_vertices = result.mesh.vertices.size(), mesh_triangles = result.mesh.triangles.size();
+  if (write_mesh && (result.fused_volume || !result.mesh.vertices.empty())) {
+    // The sub-maps at their optimised poses are the run's mesh.ply (the tracker's single volume is
+    // odometry_mesh.ply, as trajectory.txt / odometry_trajectory.txt). A fused volume is meshed block by block
+    // into the file: the whole mesh is never in memory.
     const std::string mesh_path = (fs::path(out_) / "mesh.ply").string();
     Timer mesh_timer;
-    writePly(mesh_path, result.mesh);
+    if (result.fused_volume) std::tie(mesh_vertices, mesh_triangles) = result.fused_volume->writeMeshPly(mesh_path);
+    else writePly(mesh_path, result.mesh);
     j["timing"]["map_creation"]["mesh_write_ms"] = mesh_timer.elapsedMs();
     j["outputs"]["mesh"] = mesh_path;
   }
+  j["map"]["mesh_vertices"] = mesh_vertices;
+  j["map"]["mesh_triangles"] = mesh_triangles;
   if (ground_truth) groundTruthDiagnostics(result, *ground_truth, j);
   if (ground_truth && trajectory.size() >= 3) {
     try {
@@ -168,7 +175,7 @@ void SlamBackendRunner::writeOutputs(const BackendResult& result, const Trajecto
                j["loops"]["accepted"].get<std::size_t>(),
                j["loops"]["rejected_by_verification"].get<std::size_t>() +
                    j["loops"]["rejected_by_optimisation"].get<std::size_t>(),
-               result.cloud.points.size(), result.mesh.vertices.size());
+               result.cloud.points.size(), mesh_vertices);
 }
 
 // backendConfigToJson / backendConfigFromJson: the "backend" key table lives in config.cpp with the others.

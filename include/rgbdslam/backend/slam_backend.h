@@ -185,10 +185,15 @@ struct BackendResult {
   PoseGraph graph;        ///< after the final optimisation
   std::vector<LoopRecord> loops;
   PointCloud cloud;       ///< all sub-maps at their optimised poses, voxel-downsampled
-  TriangleMesh mesh;      ///< all sub-maps' meshes at their optimised poses (empty for the point-cloud model)
-  /// The TSDF sub-maps fused into one volume at their optimised poses (fuse_submaps), the volume `mesh` came from
-  /// (map views are ray-cast from it); null otherwise.
+  /// The sub-maps' meshes overlaid at their optimised poses when they were not fused (fuse_submaps off; empty for
+  /// the point-cloud model). Empty when fused_volume holds the map: its mesh is streamed to mesh.ply from there,
+  /// so the result never holds the whole mesh (issue 13, bounded memory); mapMesh() gives it either way.
+  TriangleMesh mesh;
+  /// The TSDF sub-maps fused into one volume at their optimised poses (fuse_submaps): the map (mesh.ply, views);
+  /// null otherwise.
   std::shared_ptr<const TsdfVolume> fused_volume;
+  /// The map as one mesh in the world frame: fused_volume's surface (extracted now), else `mesh`.
+  TriangleMesh mapMesh() const;
   std::size_t submaps = 0;
   std::vector<std::size_t> submap_first_frame;  ///< index into `trajectory` of each sub-map's first frame
   nlohmann::json report;  ///< timings (Table II), queues, latency, loops, optimisation

@@ -25,6 +25,8 @@ struct TriangleMesh {
 
 /// The mesh's vertices as a cloud, with their colours and area-weighted vertex normals.
 PointCloud meshVertexCloud(const TriangleMesh& mesh);
+/// The same, taking the mesh's vertex and colour arrays over instead of copying them (`mesh` is left empty).
+PointCloud meshVertexCloud(TriangleMesh&& mesh);
 
 /// Both write atomically (temporary file + rename) and throw Error naming the file on failure.
 void writePly(const std::string& path, const PointCloud& cloud);

@@ -35,6 +35,10 @@ class FrameToModelTracker final : public Tracker {
   /// sub-map starts), the last seedFrames() committed frames are fused into it first, so that tracking does not go
   /// blind at the hand-over. Call before every commit(); nullptr goes back to the tracker's own world volume.
   void setModelVolume(TsdfVolume* volume, const Eigen::Isometry3d& T_world_volume);
+  /// Replaces the tracker's own world volume by an empty one and drops the last model prediction, returning their
+  /// memory (issue 13: the run writes this map and lets it go before the back-end builds its own). The next frame
+  /// would be tracked against an empty model: call it when the frame loop is over.
+  void releaseOwnVolume();
   /// How many recent committed frames seed a new model volume (they are kept, shared, until then).
   void setSeedFrames(int n);
   /// Frames fused into model volumes as seeds so far (counted once per seed fusion).

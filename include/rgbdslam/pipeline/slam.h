@@ -75,6 +75,11 @@ class Slam {
   FrameResult process(RgbdFrame frame);
   /// Joins the back-end and optimises; the frame loop is over. Idempotent: a second call returns the same result.
   const SlamResult& finish();
+  /// Lets go of the tracker's world volume (not with tracksSubmap(): that volume is the back-end's), for when its
+  /// outputs are written and the frame loop is over: `rgbdslam run` calls it before finish() so that the back-end
+  /// builds its map without the tracker's in memory (issue 13). process() throws Error afterwards; mesh() is
+  /// the back-end's map after finish(), and empty before.
+  void releaseTrackerMap();
   /// Forgets everything: the next frame defines a new world frame (back-end restarted).
   void reset();
 
@@ -120,6 +125,7 @@ class Slam {
   Trajectory odometry_;
   std::optional<SlamResult> result_;
   std::size_t processed_ = 0;
+  bool tracker_map_released_ = false;
 };
 
 /// The SlamOptions of a `rgbdslam run` configuration.
