@@ -390,6 +390,44 @@ TEST(Recovery, ConfirmedDoubtOfAFrameToFrameTrackerKeepsItsEstimate) {
   EXPECT_EQ(liar_ptr->calls, 0);
 }
 
+// A doubted frame's search stops once two independent starts agree: the features' verified candidate lands on
+// the doubted estimate (the tsdf tracker on a textured room, every estimate doubted by a zero-width prior test),
+// so the relocalisers after it -- here one added at the end -- never run; with the confirmation off they run on
+// every doubted frame. Either way the poses stay on the truth.
+TEST(Recovery, AgreeingStartsSkipTheLaterRelocalisers) {
+  synth::SynthOptions so;
+  so.frames = 6;
+  so.trajectory = "handheld";
+  so.noise = "kinect";
+  so.seed = 3;
+  const synth::Generator gen(so);
+  std::vector<RgbdFrame> frames;
+  for (int k = 0; k < so.frames; ++k) frames.push_back(gen.render(k));
+  auto run = [&](double confirm_translation, double confirm_rotation_deg) {
+    TrackerConfig config;  // tsdf
+    config.robust.recovery.doubt_rotation_deg = 1e-9;
+    config.robust.recovery.doubt_translation = 1e-12;
+    config.robust.recovery.confirm_translation = confirm_translation;
+    config.robust.recovery.confirm_rotation_deg = confirm_rotation_deg;
+    RecoveringTracker tracker(makeTracker(config, gen.sensor().camera), config, gen.sensor().camera);
+    EXPECT_TRUE(tracker.estimatesOnly());
+    auto late = std::make_unique<FixedRelocaliser>("late", Eigen::Isometry3d::Identity());
+    FixedRelocaliser* late_ptr = late.get();
+    tracker.addRelocaliser(std::move(late));
+    double worst = 0;
+    const Eigen::Isometry3d T_cam0_world = gen.groundTruth()[0].T_world_cam.inverse();
+    for (std::size_t k = 0; k < frames.size(); ++k) {
+      const TrackingResult r = trackAndCommit(tracker, frames[k]);
+      EXPECT_TRUE(r.tracked) << k;
+      worst = std::max(worst, transErr(T_cam0_world * gen.groundTruth()[k].T_world_cam, r.T_world_cam));
+    }
+    EXPECT_LT(worst, 0.01);
+    return late_ptr->calls;
+  };
+  EXPECT_EQ(run(0.02, 1.0), 0);
+  EXPECT_EQ(run(0.0, 0.0), int(frames.size()) - 1);
+}
+
 TEST(MotionModel, CorrectReplacesTheLastSampleAndMeasuresTheVelocityFromIt) {
   Vector6d nu;
   nu << 0.2, 0.1, -0.1, 0.2, -0.3, 0.1;

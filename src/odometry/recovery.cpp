@@ -49,7 +49,9 @@ RecoveringTracker::RecoveringTracker(std::unique_ptr<Tracker> inner, const Track
     fail("recovery.doubt_inlier_fraction must be in [0, 1) (got {})", ro.doubt_inlier_fraction);
   for (auto [key, v] : {std::pair{"doubt_rotation_deg", ro.doubt_rotation_deg}, {"doubt_translation", ro.doubt_translation},
                          {"doubt_motion_rotation_deg", ro.doubt_motion_rotation_deg},
-                         {"doubt_motion_translation", ro.doubt_motion_translation}})
+                         {"doubt_motion_translation", ro.doubt_motion_translation},
+                         {"confirm_translation", ro.confirm_translation},
+                         {"confirm_rotation_deg", ro.confirm_rotation_deg}})
     if (!(v >= 0.0) || !std::isfinite(v)) fail("recovery.{} must be finite and >= 0 (got {})", key, v);
   if (ro.doubt_window < 1) fail("recovery.doubt_window must be >= 1 (got {})", ro.doubt_window);
   if (ro.max_failures_before_rekey < 1)
@@ -220,10 +222,25 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
       doubted = r;  // stands if no candidate verifies (healthy, only doubted)
     }
   }
-  auto consider = [&](const std::string& name, std::optional<Verified> verified, const std::string& why) {
+  // Poses verified so far; a relocaliser's candidate that lands on one of them confirms it (two independent
+  // starts, one basin), and the costlier relocalisers after it are not needed.
+  const RecoveryOptions& ro = config_.robust.recovery;
+  std::vector<Eigen::Isometry3d> verified_poses;
+  if (best) verified_poses.push_back(best->result.T_world_cam);
+  bool confirmed = false;
+  auto consider = [&](const std::string& name, std::optional<Verified> verified, const std::string& why,
+                      bool independent) {
     std::string outcome = why;
     if (verified) {
       outcome = fmt::format("inliers {:.3f}, rmse {:.4f} m", verified->result.inlier_ratio, verified->result.rmse);
+      const Eigen::Isometry3d T = verified->result.T_world_cam;
+      if (independent && (ro.confirm_translation > 0.0 || ro.confirm_rotation_deg > 0.0))
+        for (const Eigen::Isometry3d& other : verified_poses) {
+          double t = 0, deg = 0;
+          beyond(other.inverse() * T, 0.0, 0.0, t, deg);
+          confirmed = confirmed || (t <= ro.confirm_translation && deg <= ro.confirm_rotation_deg);
+        }
+      verified_poses.push_back(T);
       if (!best || verified->result.inlier_ratio > best->result.inlier_ratio) {
         best = std::move(verified);
         by = name;
@@ -235,14 +252,18 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
     if (inner_->estimatesOnly()) {
       std::string why;
       std::optional<Verified> still = verify(frame, T_world_keyframe_, why, /*bounded=*/false);
-      consider("no-motion", std::move(still), why);
+      consider("no-motion", std::move(still), why, /*independent=*/false);
     }
     for (const auto& relocaliser : relocalisers_) {
+      if (confirmed) {
+        attempts += "; " + relocaliser->name() + ": not needed (two starts agree)";
+        continue;
+      }
       const auto candidate = relocaliser->relocalise(frame, *keyframe_, T_world_keyframe_, T_world_predicted);
       std::string why = "no candidate";
       std::optional<Verified> verified;
       if (candidate) verified = verify(frame, *candidate, why, /*bounded=*/true);
-      consider(relocaliser->name(), std::move(verified), why);
+      consider(relocaliser->name(), std::move(verified), why, /*independent=*/true);
     }
   }
   StageTimes stages = std::move(r.stage_ms);

@@ -250,6 +250,8 @@ void bind(Keys& k, RecoveryOptions& o) {
   k("doubt_translation", o.doubt_translation);
   k("doubt_motion_rotation_deg", o.doubt_motion_rotation_deg);
   k("doubt_motion_translation", o.doubt_motion_translation);
+  k("confirm_translation", o.confirm_translation);
+  k("confirm_rotation_deg", o.confirm_rotation_deg);
 }
 
 void bind(Keys& k, KalmanOptions& o) {

@@ -51,6 +51,14 @@ struct RecoveryOptions {
   /// 7scenes_500 1.4 deg per frame). 0 = no such check.
   double doubt_motion_rotation_deg = 4.5;
   double doubt_motion_translation = 0.05;  ///< m
+  /// The search stops early once two independent starts agree: when a relocaliser's verified candidate lies
+  /// within this of a result verified before it (the doubted estimate, no motion, an earlier relocaliser), the
+  /// later relocalisers are skipped -- the hypothesis grid, ~3x the features' cost (fr1/rpy: 150-190 ms against
+  /// 50-60 ms) -- and the best verified result so far wins. The bound is the back-end's "same pose" of a loop
+  /// (2 cm, 1 deg: refinements from different starts differ by up to ~1.5 cm along weakly constrained
+  /// directions on fr1/rpy). 0 = always run every relocaliser.
+  double confirm_translation = 0.02;  ///< m
+  double confirm_rotation_deg = 1.0;
 };
 
 struct RobustTrackingOptions {
