@@ -230,6 +230,32 @@ TEST(TsdfSubmap, RejectsAFrameOfAnotherSizeAndBadOptions) {
   EXPECT_THROW(parseSubmapModelKind("voxels"), Error);
 }
 
+TEST(TsdfSubmap, ThreadedFusionGivesTheSyncSubmaps) {
+  // In threaded mode the frames are fused into the open sub-map on the back-end's fusion thread (issue 13); each
+  // sub-map is closed only once its last frame is fused, so the sub-maps -- and the map made of them -- are the
+  // synchronous run's. queue_capacity 1: the frame thread waits on the fusion thread as often as it can.
+  auto run = [&](bool sync) {
+    BackendOptions o;
+    o.sync = sync;
+    o.queue_capacity = 1;
+    o.submap_translation = 0.1;
+    SlamBackend backend(o, test::testCamera(), tsdfModelFactory(modelOptions()));
+    for (int k = 0; k < 20; ++k) backend.addFrame(renderFrame(k), cameraPose(k));
+    return backend.finish();
+  };
+  const BackendResult sync = run(true), threaded = run(false);
+  ASSERT_GE(sync.submaps, 3u);
+  EXPECT_EQ(threaded.submaps, sync.submaps);
+  EXPECT_EQ(threaded.report.at("timing").at("fusion").at("count"), sync.report.at("timing").at("fusion").at("count"));
+  const TriangleMesh a = sync.mapMesh(), b = threaded.mapMesh();
+  ASSERT_GT(a.vertices.size(), 1000u);
+  EXPECT_EQ(a.vertices.size(), b.vertices.size());
+  EXPECT_EQ(a.triangles.size(), b.triangles.size());
+  ASSERT_EQ(threaded.trajectory.size(), sync.trajectory.size());
+  for (std::size_t i = 0; i < sync.trajectory.size(); ++i)
+    EXPECT_TRUE(threaded.trajectory[i].T_world_cam.isApprox(sync.trajectory[i].T_world_cam, 1e-9)) << i;
+}
+
 TEST(TsdfSubmap, BackendBuildsTheMeshFromClosedSubmapsAtTheirPoses) {
   BackendOptions o;
   o.sync = true;

@@ -274,17 +274,21 @@ SlamBackend::SlamBackend(const BackendOptions& options, const PinholeCamera& cam
     : options_(options),
       camera_(camera.ideal()),
       model_factory_(model_factory ? std::move(model_factory) : pointCloudModelFactory(options.cloud)),
+      fusion_queue_(std::size_t(std::max(1, options.queue_capacity))),
       submap_queue_(std::size_t(std::max(1, options.queue_capacity))),
       registered_queue_(std::size_t(std::max(1, options.queue_capacity))) {
   validate(options_);
   if (!camera_.valid()) fail("backend: invalid camera {}x{}", camera_.width, camera_.height);
   if (!options_.sync) {
+    fusion_thread_ = std::thread([this] { fusionLoop(); });
     registration_thread_ = std::thread([this] { registrationLoop(); });
     graph_thread_ = std::thread([this] { graphLoop(); });
   }
 }
 
 SlamBackend::~SlamBackend() {
+  fusion_queue_.close();
+  if (fusion_thread_.joinable()) fusion_thread_.join();
   submap_queue_.close();
   registered_queue_.close();
   if (registration_thread_.joinable()) registration_thread_.join();
@@ -305,7 +309,44 @@ void SlamBackend::startSubmap(const RgbdFrame& frame, const Eigen::Isometry3d& T
   last_T_submap_cam_ = Eigen::Isometry3d::Identity();
 }
 
+void SlamBackend::fusionLoop() {
+  try {
+    while (auto job = fusion_queue_.pop()) {
+      const Timer fusion;
+      job->submap->model->integrate(*job->frame, job->T_submap_cam);
+      fusion_ms_.add(fusion.elapsedMs());  // read by finish() after the join
+      job.reset();                          // the frame is released before the count says it is done
+      {
+        const std::lock_guard lock(fusion_mutex_);
+        ++fusions_done_;
+      }
+      fusion_progress_.notify_all();
+    }
+  } catch (...) {
+    {
+      const std::lock_guard lock(error_mutex_);
+      if (!error_) error_ = std::current_exception();
+    }
+    {
+      const std::lock_guard lock(fusion_mutex_);
+      fusion_failed_ = true;
+    }
+    fusion_queue_.close();
+    fusion_progress_.notify_all();
+  }
+}
+
+void SlamBackend::waitForFusions() {
+  if (options_.sync) return;
+  std::unique_lock lock(fusion_mutex_);
+  fusion_progress_.wait(lock, [this] { return fusion_failed_ || fusions_done_ == fusions_queued_; });
+  lock.unlock();
+  rethrowIfFailed();
+}
+
 void SlamBackend::closeCurrentSubmap() {
+  // Every frame of the sub-map is in its model before anything reads it.
+  waitForFusions();
   // The last frame is the one before the frame starting the next sub-map.
   current_->last = {*last_frame_, last_T_submap_cam_};  // one copy per sub-map, not per frame
   last_frame_.reset();
@@ -396,10 +437,17 @@ void SlamBackend::addFrame(std::shared_ptr<const RgbdFrame> shared, const Eigen:
   s.frame_indices.push_back(frame.index);
   s.timestamps.push_back(frame.timestamp);
   s.T_submap_cam.push_back(T_submap_cam);
-  if (!fused) {
+  if (!fused && options_.sync) {
     const Timer fusion;
     s.model->integrate(frame, T_submap_cam);
     fusion_ms_.add(fusion.elapsedMs());
+  } else if (!fused) {
+    {
+      const std::lock_guard lock(fusion_mutex_);
+      ++fusions_queued_;
+    }
+    // Waits only while the fusion handler is queue_capacity frames behind.
+    if (!fusion_queue_.push({current_, shared, T_submap_cam})) rethrowIfFailed();
   }
   last_frame_ = std::move(shared);
   last_T_submap_cam_ = T_submap_cam;
@@ -721,6 +769,8 @@ BackendResult SlamBackend::finish() {
   finished_ = true;
   rethrowIfFailed();
   if (current_) closeCurrentSubmap();
+  fusion_queue_.close();
+  if (fusion_thread_.joinable()) fusion_thread_.join();
   flushPending(true);
   submap_queue_.close();
   if (registration_thread_.joinable()) registration_thread_.join();

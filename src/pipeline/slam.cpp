@@ -117,8 +117,10 @@ FrameResult Slam::process(RgbdFrame frame) {
   out.message = std::move(r.message);
   const double tracking_ms = frame_timer.elapsedMs();
   odometry_.push_back({out.timestamp, out.T_world_cam});
-  // The back-end gets the accepted frames to fuse into its sub-maps, and the rejected ones as poses only. That
-  // fusion runs here, on this thread, so it is a stage of the frame ("submap_fusion") and counts in frame_ms.
+  // The back-end gets the accepted frames to fuse into its sub-maps, and the rejected ones as poses only. What
+  // that costs this thread is the stage "submap_fusion" and counts in frame_ms: the fusion itself with --sync
+  // (or track_submap, where the tracker fused already), else the hand-over to the back-end's fusion thread
+  // (waiting only when it is queue_capacity frames behind, and at a sub-map's end for its last fusions).
   Timer backend_timer;
   if (out.committed) backend_->addFrame(shared, out.T_world_cam, tracking_ms, /*fused=*/tracks_submap_);
   else backend_->addRejectedFrame(*shared, out.T_world_cam, tracking_ms);

@@ -6,12 +6,19 @@
 // bounded queues ("InfiniTAMHandler, NICPHandler, GraphHandler"), or all on the caller's thread in synchronous
 // mode, which is bit-identical run to run.
 //
-// Real-time mode: the front-end (addFrame) never waits on the back-end, and the sub-map boundaries depend only on
+// The fusion of each frame into the open sub-map's model (InfiniTAMHandler's integration) runs on a fourth thread
+// fed by a bounded queue of shared frames (no copy) in threaded mode, so the frame's thread only hands the frame
+// over (issue 13 / 17: the back-end's cost on the frame's thread); a sub-map is closed once its last frame is
+// fused, so the registration handler sees the same sub-maps as in synchronous mode. With track_submap the tracker
+// fuses the open sub-map itself, on the frame's thread.
+//
+// Real-time mode: the front-end (addFrame) never waits on the back-end (only, briefly, on its own fusions), and the sub-map boundaries depend only on
 // the data (the motion limits), never on thread timing: a closed sub-map that does not fit the bounded registration
 // queue waits in a front-end-side pending list (FIFO) and is pushed, without waiting, on a later frame; finish()
 // pushes what is left (waiting then). The handlers see the same sub-maps in the same order as in synchronous mode,
 // so the two modes give the same graph, loops and trajectory up to floating-point reduction order (TBB threads).
 #include <Eigen/Geometry>
+#include <condition_variable>
 #include <deque>
 #include <exception>
 #include <memory>
@@ -311,6 +318,22 @@ class SlamBackend {
   std::vector<PoseGraphReport> optimisations_;
   std::mutex inject_mutex_;
   std::vector<PoseGraphEdge> injected_;
+
+  // Fusion handler (threaded mode): frames of the open sub-map, fused in order on fusion_thread_.
+  struct FusionJob {
+    std::shared_ptr<Submap> submap;
+    std::shared_ptr<const RgbdFrame> frame;
+    Eigen::Isometry3d T_submap_cam = Eigen::Isometry3d::Identity();
+  };
+  void fusionLoop();
+  /// Waits until every frame handed to the fusion handler is fused (or the handler failed).
+  void waitForFusions();
+  BoundedQueue<FusionJob> fusion_queue_;
+  std::mutex fusion_mutex_;
+  std::condition_variable fusion_progress_;
+  std::size_t fusions_queued_ = 0, fusions_done_ = 0;  ///< guarded by fusion_mutex_
+  bool fusion_failed_ = false;                         ///< guarded by fusion_mutex_
+  std::thread fusion_thread_;
 
   BoundedQueue<std::shared_ptr<Submap>> submap_queue_;
   BoundedQueue<RegisteredSubmap> registered_queue_;
