@@ -205,9 +205,11 @@ TEST(RandomBallCover, PermutedDatabaseMatchesFig5) {
   for (int r = 0; r < r_count; ++r) {
     for (int slot = cover.offsets[r]; slot < cover.offsets[r + 1]; ++slot) {
       const int id = cover.permuted_ids[slot];
-      if (slot > cover.offsets[r]) {
-        EXPECT_LT(cover.permuted_ids[slot - 1], id);  // stable
+      if (slot > cover.offsets[r]) {  // sorted by (distance to the representative, id)
+        EXPECT_TRUE(cover.slot_distances[slot - 1] < cover.slot_distances[slot] ||
+                    (cover.slot_distances[slot - 1] == cover.slot_distances[slot] && cover.permuted_ids[slot - 1] < id));
       }
+      EXPECT_EQ(cover.slot_distances[slot], std::sqrt(squaredDistance<3>(fixed[id].data(), cover.representatives, r)));
       EXPECT_EQ(cover.permuted.point(slot), fixed[id]);
       // Each fixed point sits in the list of its nearest representative (lower one on ties).
       float best = std::numeric_limits<float>::infinity();
@@ -322,6 +324,13 @@ std::vector<std::vector<Neighbour>> answersWithPath(const std::string& path, con
   results.push_back(search->knn(random_queries, 1));
   results.push_back(search->knn(random_queries, 1, 0.3f));
   results.push_back(search->knn(random_queries, 2));
+  SearchMemory memory;  // two calls: the second one may reuse the first one's state
+  for (int call = 0; call < 2; ++call) {
+    auto moved = random_queries;
+    for (auto& p : moved) p[0] += 0.001f * float(call);
+    results.emplace_back();
+    search->nearestWithMemory(moved, memory, results.back(), call == 0 ? NearestNeighbourSearch<D>::kNoLimit : 0.3f);
+  }
   setSearchSimdPath("best");
   return results;
 }
@@ -383,8 +392,9 @@ TEST(RandomBallCover, OverlapListsHoldTheMarginAndStaySorted) {
     for (int slot = cover.offsets[r]; slot < cover.offsets[r + 1]; ++slot) {
       const int id = cover.permuted_ids[slot];
       ++memberships[id];
-      if (slot > cover.offsets[r]) {
-        EXPECT_LT(cover.permuted_ids[slot - 1], id);
+      if (slot > cover.offsets[r]) {  // sorted by (distance to the representative, id)
+        EXPECT_TRUE(cover.slot_distances[slot - 1] < cover.slot_distances[slot] ||
+                    (cover.slot_distances[slot - 1] == cover.slot_distances[slot] && cover.permuted_ids[slot - 1] < id));
       }
       EXPECT_EQ(cover.permuted.point(slot), fixed[id]);
       // Within the margin of the point's own (nearest) representative distance.
@@ -426,4 +436,125 @@ TEST(SearchApprox, OverlapIsExactWithinHalfTheMarginAndReducesTheError) {
   SearchOptions bad;
   bad.overlap = -0.5f;
   EXPECT_THROW(makeNearestNeighbourSearch<6>("rbc-approx", bad), Error);
+}
+
+namespace {
+
+/// Seed 000's one-shot search written out plainly on the cover: the nearest representative (lowest index on
+/// ties), then a scan of its whole list (lowest id on ties) within the limit.
+template <int D>
+std::vector<Neighbour> oneShotReference(const SearchPoints<D>& fixed, const SearchPoints<D>& queries,
+                                        const SearchOptions& options, float max_distance) {
+  const SoaPoints<D> soa{std::span<const Eigen::Matrix<float, D, 1>>(fixed)};
+  const int r_count = options.representatives > 0 ? options.representatives : defaultRepresentativeCount(soa.size());
+  const auto cover = buildRandomBallCover<D>(soa, r_count, options.seed, options.overlap);
+  const float max_squared = max_distance * max_distance;
+  std::vector<Neighbour> out(queries.size());
+  for (std::size_t q = 0; q < queries.size(); ++q) {
+    if (!queries[q].allFinite()) continue;
+    int rep = 0;
+    float rep_d = squaredDistance<D>(queries[q].data(), cover.representatives, 0);
+    for (int r = 1; r < r_count; ++r) {
+      const float d = squaredDistance<D>(queries[q].data(), cover.representatives, r);
+      if (d < rep_d) rep_d = d, rep = r;
+    }
+    for (int slot = cover.offsets[rep]; slot < cover.offsets[rep + 1]; ++slot) {
+      const int id = cover.permuted_ids[slot];
+      const float d = squaredDistance<D>(queries[q].data(), soa, id);
+      if (d > max_squared) continue;
+      if (!out[q].found() || d < out[q].squared_distance || (d == out[q].squared_distance && id < out[q].index))
+        out[q] = {id, d};
+    }
+  }
+  return out;
+}
+
+template <int D>
+void expectSame(const std::vector<Neighbour>& got, const std::vector<Neighbour>& want, const std::string& what) {
+  ASSERT_EQ(got.size(), want.size()) << what;
+  int mismatches = 0;
+  for (std::size_t i = 0; i < want.size(); ++i)
+    if (got[i].index != want[i].index || got[i].squared_distance != want[i].squared_distance)
+      if (++mismatches <= 5)
+        ADD_FAILURE() << what << " query " << i << ": " << got[i].index << " (" << got[i].squared_distance
+                      << ") vs " << want[i].index << " (" << want[i].squared_distance << ")";
+  EXPECT_EQ(mismatches, 0) << what;
+}
+
+}  // namespace
+
+// The pruned list scan (lists sorted by distance to the representative, only the annulus the triangle inequality
+// allows is scanned) returns what a scan of the whole list returns, ties and limits included, on every SIMD path.
+TEST(SearchApprox, PrunedListScanReturnsTheOneShotAnswer) {
+  for (const auto& path : searchSimdPaths()) {
+    setSearchSimdPath(path);
+    for (float overlap : {0.0f, 0.7f}) {
+      for (float limit : {NearestNeighbourSearch<6>::kNoLimit, 0.25f, 0.0f}) {
+        SCOPED_TRACE(path + " overlap " + std::to_string(overlap) + " limit " + std::to_string(limit));
+        SearchOptions options;
+        options.overlap = overlap;
+        options.seed = 5;
+        const auto fixed = test::randomPoints<6>(3000, 50), queries = test::randomPoints<6>(700, 51);
+        auto rbc = makeNearestNeighbourSearch<6>("rbc-approx", options);
+        rbc->build(fixed);
+        expectSame<6>(rbc->knn(queries, 1, limit), oneShotReference<6>(fixed, queries, options, limit), "random 6-D");
+        const auto lattice = latticePoints<3>(800, 52), lattice_queries = latticePoints<3>(300, 53);  // ties
+        auto rbc3 = makeNearestNeighbourSearch<3>("rbc-approx", options);
+        rbc3->build(lattice);
+        expectSame<3>(rbc3->knn(lattice_queries, 1, limit), oneShotReference<3>(lattice, lattice_queries, options, limit),
+                      "lattice 3-D");
+      }
+    }
+  }
+  setSearchSimdPath("best");
+}
+
+// nearestWithMemory (the ICP path: same queries again after a small pose update) must return knn(k = 1) bit for
+// bit while reusing the remembered representative for most queries; state of another build is never used.
+TEST(SearchApprox, NearestWithMemoryMatchesKnnBitForBitAndReuses) {
+  for (const auto& path : searchSimdPaths()) {
+    setSearchSimdPath(path);
+    SCOPED_TRACE(path);
+    const auto fixed = test::randomPoints<6>(4096, 60);
+    auto queries = test::randomPoints<6>(1000, 61);
+    queries[7][2] = std::numeric_limits<float>::quiet_NaN();  // a bad query gets no answer, not an exception
+    SearchOptions options;
+    options.overlap = 0.35f;
+    auto rbc = makeNearestNeighbourSearch<6>("rbc-approx", options);
+    rbc->build(fixed);
+    SearchMemory memory;
+    std::vector<Neighbour> got;
+    std::mt19937 rng(62);
+    std::normal_distribution<float> noise(0.0f, 1.0f);
+    int most_reused = 0;
+    // Shrinking rigid-like steps of the first three coordinates (the geometry), a jump, then small steps again.
+    const std::vector<float> steps = {0.05f, 0.02f, 0.01f, 0.003f, 0.001f, 1e-4f, 0.0f, 0.5f, 0.002f, 1e-5f};
+    for (std::size_t call = 0; call < steps.size(); ++call) {
+      const Eigen::Vector3f shift(noise(rng), noise(rng), noise(rng));
+      for (auto& p : queries) p.template head<3>() += steps[call] * shift;
+      const float limit = call % 3 == 2 ? 0.2f : NearestNeighbourSearch<6>::kNoLimit;
+      rbc->nearestWithMemory(queries, memory, got, limit);
+      expectSame<6>(got, rbc->knn(queries, 1, limit), "call " + std::to_string(call));
+      if (call == 0) EXPECT_EQ(memory.reused, 0);
+      most_reused = std::max(most_reused, memory.reused);
+    }
+    EXPECT_GT(most_reused, 500) << "the shortcut is exercised";
+    // A rebuild (another cover) must not use the old state.
+    SearchOptions other = options;
+    other.seed = 99;
+    auto rbc2 = makeNearestNeighbourSearch<6>("rbc-approx", other);
+    rbc2->build(fixed);
+    rbc2->nearestWithMemory(queries, memory, got);
+    EXPECT_EQ(memory.reused, 0);
+    expectSame<6>(got, rbc2->knn(queries, 1), "other cover");
+    // Every other backend: exactly knn.
+    for (const auto& backend : {"bf", "kdtree", "rbc-exact"}) {
+      auto search = makeNearestNeighbourSearch<6>(backend);
+      search->build(fixed);
+      SearchMemory m;
+      search->nearestWithMemory(queries, m, got, 0.3f);
+      expectSame<6>(got, search->knn(queries, 1, 0.3f), backend);
+    }
+  }
+  setSearchSimdPath("best");
 }

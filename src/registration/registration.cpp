@@ -560,7 +560,10 @@ class Associator {
     // delta bounds the Eq. 4 distance (Sect. 4.1); in 3-D it coincides with a second d_max.
     // In 6-D the search space's lengths are in units of photogeometric_unit; delta is given in metres.
     const float delta = D == 6 ? o_.delta / o_.photogeometric_unit : o_.delta;
-    search_->knn(std::span<const Point>(queries_), 1, neighbours_, std::isfinite(delta) ? delta : Search::kNoLimit);
+    // The same 1-NN as knn(k = 1), bit for bit; rbc-approx reuses what it can prove unchanged since the last
+    // iteration (NearestNeighbourSearch::nearestWithMemory).
+    search_->nearestWithMemory(std::span<const Point>(queries_), memory_, neighbours_,
+                               std::isfinite(delta) ? delta : Search::kNoLimit);
     const bool check_normals = o_.max_normal_angle > 0.0f && source_.hasNormals() && target_.hasNormals();
     const double min_cos = std::cos(static_cast<double>(o_.max_normal_angle));
     const bool check_curvature = o_.metric == RegistrationMetric::Nicp && o_.nicp_max_curvature_ratio > 0.0f &&
@@ -605,6 +608,7 @@ class Associator {
   std::unique_ptr<Search> search_;
   std::vector<Point> queries_;
   std::vector<Neighbour> neighbours_;
+  SearchMemory memory_;
   std::vector<char> keep_;
   double construction_ms_ = 0.0;
 };

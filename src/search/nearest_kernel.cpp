@@ -46,6 +46,55 @@ NearestInRange nearestPortable(const float* query, const float* const* rows, int
 }
 
 template <int D>
+NearestInRange nearestByIdPortable(const float* query, const float* const* rows, const int* ids, int count,
+                                   float max_squared) {
+  constexpr int kChunk = 256;
+  float distances[kChunk];
+  NearestInRange best;
+  int best_id = -1;
+  for (int start = 0; start < count; start += kChunk) {
+    const int n = std::min(kChunk, count - start);
+    const float* chunk_rows[D];
+    for (int d = 0; d < D; ++d) chunk_rows[d] = rows[d] + start;
+    squaredDistancesPortable<D>(query, chunk_rows, n, distances);
+    for (int j = 0; j < n; ++j) {
+      const float dj = distances[j];
+      const int id = ids[start + j];
+      if (dj <= max_squared &&
+          (best.position < 0 || dj < best.squared_distance || (dj == best.squared_distance && id < best_id))) {
+        best = {start + j, dj};
+        best_id = id;
+      }
+    }
+  }
+  return best;
+}
+
+template <int D>
+NearestTwo nearestTwoPortable(const float* query, const float* const* rows, int count) {
+  constexpr int kChunk = 256;
+  float distances[kChunk];
+  NearestTwo best;
+  for (int start = 0; start < count; start += kChunk) {
+    const int n = std::min(kChunk, count - start);
+    const float* chunk_rows[D];
+    for (int d = 0; d < D; ++d) chunk_rows[d] = rows[d] + start;
+    squaredDistancesPortable<D>(query, chunk_rows, n, distances);
+    for (int j = 0; j < n; ++j) {
+      const float dj = distances[j];
+      if (best.position < 0 || dj < best.first) {  // the first point, then strictly nearer ones
+        best.second = best.first;
+        best.first = dj;
+        best.position = start + j;
+      } else {
+        best.second = std::min(best.second, dj);
+      }
+    }
+  }
+  return best;
+}
+
+template <int D>
 int withinPortable(const float* query, const float* const* rows, int count, float max_squared, int* out) {
   constexpr int kChunk = 256;
   float distances[kChunk];
@@ -144,6 +193,31 @@ NearestInRange nearestInRows(const float* query, const float* const* rows, int c
 }
 
 template <int D>
+NearestInRange nearestByIdInRows(const float* query, const float* const* rows, const int* ids, int count,
+                                 float max_squared) {
+  if constexpr (vectorised(D)) {
+    if (useVector()) {
+      bool undecided = false;
+      const NearestInRange r = hwyNearestById<D>(query, rows, ids, count, max_squared, &undecided);
+      if (!undecided) return r;
+    }
+  }
+  return nearestByIdPortable<D>(query, rows, ids, count, max_squared);
+}
+
+template <int D>
+NearestTwo nearestTwoInRows(const float* query, const float* const* rows, int count) {
+  if constexpr (vectorised(D)) {
+    if (useVector()) {
+      bool undecided = false;
+      const NearestTwo r = hwyNearestTwo<D>(query, rows, count, &undecided);
+      if (!undecided) return r;
+    }
+  }
+  return nearestTwoPortable<D>(query, rows, count);
+}
+
+template <int D>
 void squaredDistancesInRows(const float* query, const float* const* rows, int count, float* out) {
   if constexpr (vectorised(D)) {
     if (useVector()) return hwyDistances<D>(query, rows, count, out);
@@ -159,12 +233,25 @@ int withinInRows(const float* query, const float* const* rows, int count, float 
   return withinPortable<D>(query, rows, count, max_squared, out);
 }
 
+void countBounds(const float* a, int n, float below, float upto, int* lo, int* hi) {
+  if (useVector()) return hwyCountBounds(a, n, below, upto, lo, hi);
+  int l = 0, h = 0;
+  for (int j = 0; j < n; ++j) {
+    l += a[j] < below;
+    h += a[j] <= upto;
+  }
+  *lo = l;
+  *hi = h;
+}
+
 bool vectorKernelsAvailable() { return cpuHasVector(); }
 bool vectorKernelsEnabled() { return useVector(); }
 void setVectorKernelsEnabled(bool enabled) { g_vector_enabled.store(enabled); }
 
 #define RGBDSLAM_KERNEL_INSTANTIATE(D)                                                               \
   template NearestInRange nearestInRows<D>(const float*, const float* const*, int, float);           \
+  template NearestInRange nearestByIdInRows<D>(const float*, const float* const*, const int*, int, float); \
+  template NearestTwo nearestTwoInRows<D>(const float*, const float* const*, int);                  \
   template void squaredDistancesInRows<D>(const float*, const float* const*, int, float*);          \
   template int withinInRows<D>(const float*, const float* const*, int, float, int*);
 RGBDSLAM_SEARCH_DIMENSIONS(RGBDSLAM_KERNEL_INSTANTIATE)

@@ -33,6 +33,29 @@ struct NearestInRange {
 template <int D>
 NearestInRange nearestInRows(const float* query, const float* const* rows, int count, float max_squared);
 
+/// The same with ties broken by id instead of position: ids[j] is the id of position j (ids need not ascend);
+/// among the points with the smallest squared distance <= max_squared the one with the lowest id wins. Returns
+/// {position, squared distance}, {-1, +inf} when none qualifies. Serves the pruned
+/// list scan of rbc-approx, whose lists are sorted by distance to their representative, not by id.
+template <int D>
+NearestInRange nearestByIdInRows(const float* query, const float* const* rows, const int* ids, int count,
+                                 float max_squared);
+
+/// Nearest of the `count` points with no limit (lowest position on ties, exactly like nearestInRows with an
+/// infinite limit) and the second smallest squared distance of the set (equal to the first on a tie; +inf for one
+/// point). The first tier of rbc-approx with the per-query memory (see NearestNeighbourSearch::nearestWithMemory).
+struct NearestTwo {
+  int position = -1;
+  float first = std::numeric_limits<float>::infinity();
+  float second = std::numeric_limits<float>::infinity();
+};
+template <int D>
+NearestTwo nearestTwoInRows(const float* query, const float* const* rows, int count);
+
+/// *lo = how many of a[0, n) are < below, *hi = how many are <= upto (on a sorted run: the ends of the slots with
+/// values in [below, upto]). Integer counts of exact comparisons: every path gives the same.
+void countBounds(const float* a, int n, float below, float upto, int* lo, int* hi);
+
 /// Squared distances of the `count` points to query into out[0, count), like squaredDistances() in scan.h.
 template <int D>
 void squaredDistancesInRows(const float* query, const float* const* rows, int count, float* out);
@@ -52,6 +75,12 @@ void setVectorKernelsEnabled(bool enabled);
 template <int D>
 NearestInRange hwyNearest(const float* query, const float* const* rows, int count, float max_squared,
                           bool* undecided);
+template <int D>
+NearestInRange hwyNearestById(const float* query, const float* const* rows, const int* ids, int count,
+                              float max_squared, bool* undecided);
+template <int D>
+NearestTwo hwyNearestTwo(const float* query, const float* const* rows, int count, bool* undecided);
+void hwyCountBounds(const float* a, int n, float below, float upto, int* lo, int* hi);
 template <int D>
 void hwyDistances(const float* query, const float* const* rows, int count, float* out);
 template <int D>

@@ -152,6 +152,161 @@ HWY_INLINE NearestInRange nearestImpl(const float* query, const float* const* ro
   return result;
 }
 
+/// nearestImpl with ties broken by id (ids[j] of position j, not ascending): a lane takes a point that is strictly
+/// nearer, or as near with a lower id; it keeps the id and the position. Lane ids start at -1, so a lane holding
+/// only `start` never takes a tie.
+template <int D>
+HWY_INLINE NearestInRange nearestByIdImpl(const float* query, const float* const* rows, const int* ids, int count,
+                                          float max_squared, bool* undecided) {
+  const DF df;
+  const DI di;
+  const int N = static_cast<int>(hn::Lanes(df));
+  VF q[D];
+  for (int d = 0; d < D; ++d) q[d] = hn::Set(df, query[d]);
+  const float start = nextFloatUp(max_squared);
+  VF best = hn::Set(df, start);
+  VI best_id = hn::Set(di, -1), best_position = best_id;
+  VI position = hn::Iota(di, 0);
+  const VI step = hn::Set(di, N);
+  const auto take = [&](VF acc, VI id, hn::Mask<DF> valid) {
+    const auto nearer =
+        hn::And(valid, hn::Or(hn::Lt(acc, best), hn::And(hn::Eq(acc, best), hn::RebindMask(df, hn::Lt(id, best_id)))));
+    const auto nearer_i = hn::RebindMask(di, nearer);
+    best = hn::IfThenElse(nearer, acc, best);
+    best_id = hn::IfThenElse(nearer_i, id, best_id);
+    best_position = hn::IfThenElse(nearer_i, position, best_position);
+    position = hn::Add(position, step);
+  };
+  const auto all = hn::FirstN(df, static_cast<size_t>(N));
+  const std::int32_t* ids32 = reinterpret_cast<const std::int32_t*>(ids);
+  int j = 0;
+  for (; j + N <= count; j += N) take(distances<D>(q, rows, j), hn::LoadU(di, ids32 + j), all);
+  if (kMaskedAccessIsSafe && j < count) {
+    const auto lanes = hn::FirstN(df, static_cast<size_t>(count - j));
+    take(distancesMasked<D>(q, rows, j, lanes), hn::MaskedLoad(hn::RebindMask(di, lanes), di, ids32 + j), lanes);
+    j = count;
+  }
+  HWY_ALIGN float d_lanes[HWY_MAX_BYTES / sizeof(float)];
+  HWY_ALIGN std::int32_t i_lanes[HWY_MAX_BYTES / sizeof(std::int32_t)];
+  HWY_ALIGN std::int32_t p_lanes[HWY_MAX_BYTES / sizeof(std::int32_t)];
+  hn::Store(best, df, d_lanes);
+  hn::Store(best_id, di, i_lanes);
+  hn::Store(best_position, di, p_lanes);
+  float minimum = start;
+  int id = -1, at = -1;
+  for (int l = 0; l < N; ++l) {
+    if (i_lanes[l] < 0) continue;
+    if (d_lanes[l] < minimum || (d_lanes[l] == minimum && i_lanes[l] < id)) {
+      minimum = d_lanes[l];
+      id = i_lanes[l];
+      at = p_lanes[l];
+    }
+  }
+  for (; j < count; ++j) {  // only where masked loads are not safe
+    const float dj = distanceOne<D>(query, rows, j);
+    if (dj < minimum || (id >= 0 && dj == minimum && ids[j] < id)) {
+      minimum = dj;
+      id = ids[j];
+      at = j;
+    }
+  }
+  *undecided = at < 0 && std::isinf(max_squared) && count > 0;
+  NearestInRange result;
+  if (at >= 0) result = {at, minimum};
+  return result;
+}
+
+/// Nearest (lowest position on ties) and the second smallest distance, no limit. Per lane: the smallest and the
+/// second smallest of its points (second = min(second, max(best_before, acc)) covers both cases); over the lanes the
+/// second is the smallest of all lanes' seconds and of the other lanes' bests.
+template <int D>
+HWY_INLINE NearestTwo nearestTwoImpl(const float* query, const float* const* rows, int count, bool* undecided) {
+  const DF df;
+  const DI di;
+  const int N = static_cast<int>(hn::Lanes(df));
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  VF q[D];
+  for (int d = 0; d < D; ++d) q[d] = hn::Set(df, query[d]);
+  const VF inf = hn::Set(df, kInf);
+  VF best = inf, second = inf;
+  VI best_position = hn::Set(di, -1);
+  VI position = hn::Iota(di, 0);
+  const VI step = hn::Set(di, N);
+  const auto take = [&](VF acc) {
+    const auto nearer = hn::Lt(acc, best);
+    second = hn::Min(second, hn::Max(best, acc));
+    best = hn::IfThenElse(nearer, acc, best);
+    best_position = hn::IfThenElse(hn::RebindMask(di, nearer), position, best_position);
+    position = hn::Add(position, step);
+  };
+  int j = 0;
+  for (; j + N <= count; j += N) take(distances<D>(q, rows, j));
+  if (kMaskedAccessIsSafe && j < count) {
+    const auto lanes = hn::FirstN(df, static_cast<size_t>(count - j));
+    take(hn::IfThenElse(lanes, distancesMasked<D>(q, rows, j, lanes), inf));  // unused lanes: +inf, never taken
+    j = count;
+  }
+  HWY_ALIGN float d_lanes[HWY_MAX_BYTES / sizeof(float)];
+  HWY_ALIGN float s_lanes[HWY_MAX_BYTES / sizeof(float)];
+  HWY_ALIGN std::int32_t p_lanes[HWY_MAX_BYTES / sizeof(std::int32_t)];
+  hn::Store(best, df, d_lanes);
+  hn::Store(second, df, s_lanes);
+  hn::Store(best_position, di, p_lanes);
+  float minimum = kInf;
+  int at = -1, lane = -1;
+  for (int l = 0; l < N; ++l) {
+    if (p_lanes[l] < 0) continue;
+    if (d_lanes[l] < minimum || (d_lanes[l] == minimum && p_lanes[l] < at)) {
+      minimum = d_lanes[l];
+      at = p_lanes[l];
+      lane = l;
+    }
+  }
+  float runner_up = kInf;
+  for (int l = 0; l < N; ++l) {
+    runner_up = std::min(runner_up, s_lanes[l]);
+    if (l != lane) runner_up = std::min(runner_up, d_lanes[l]);
+  }
+  for (; j < count; ++j) {  // only where masked loads are not safe; later positions win only when strictly nearer
+    const float dj = distanceOne<D>(query, rows, j);
+    if (dj < minimum) {
+      runner_up = minimum;
+      minimum = dj;
+      at = j;
+    } else {
+      runner_up = std::min(runner_up, dj);
+    }
+  }
+  *undecided = at < 0 && count > 0;  // only infinite distances: the portable kernel settles it
+  NearestTwo result;
+  if (at >= 0) result = {at, minimum, runner_up};
+  return result;
+}
+
+/// How many of the n floats of `a` are < below and how many are <= upto: on a sorted run, the two ends of
+/// [below, upto] (like std::lower_bound / std::upper_bound, but one unit-stride pass without a dependent chain).
+HWY_INLINE void countBoundsImpl(const float* a, int n, float below, float upto, int* lo, int* hi) {
+  const DF df;
+  const DI di;
+  const int N = static_cast<int>(hn::Lanes(df));
+  const VF vb = hn::Set(df, below), vu = hn::Set(df, upto);
+  VI count_lo = hn::Zero(di), count_hi = hn::Zero(di);
+  int j = 0;
+  for (; j + N <= n; j += N) {
+    const VF v = hn::LoadU(df, a + j);
+    count_lo = hn::Sub(count_lo, hn::VecFromMask(di, hn::RebindMask(di, hn::Lt(v, vb))));  // true lanes are -1
+    count_hi = hn::Sub(count_hi, hn::VecFromMask(di, hn::RebindMask(di, hn::Le(v, vu))));
+  }
+  int l = static_cast<int>(hn::GetLane(hn::SumOfLanes(di, count_lo)));
+  int h = static_cast<int>(hn::GetLane(hn::SumOfLanes(di, count_hi)));
+  for (; j < n; ++j) {
+    l += a[j] < below;
+    h += a[j] <= upto;
+  }
+  *lo = l;
+  *hi = h;
+}
+
 template <int D>
 HWY_INLINE void distancesImpl(const float* query, const float* const* rows, int count, float* out) {
   const DF df;
@@ -204,6 +359,13 @@ HWY_INLINE int withinImpl(const float* query, const float* const* rows, int coun
                             bool* undecided) {                                                                   \
     return nearestImpl<D>(query, rows, count, max_squared, undecided);                                           \
   }                                                                                                              \
+  NearestInRange NearestById##D(const float* query, const float* const* rows, const int* ids, int count,       \
+                                float max_squared, bool* undecided) {                                           \
+    return nearestByIdImpl<D>(query, rows, ids, count, max_squared, undecided);                                 \
+  }                                                                                                              \
+  NearestTwo NearestTwo##D(const float* query, const float* const* rows, int count, bool* undecided) {           \
+    return nearestTwoImpl<D>(query, rows, count, undecided);                                                     \
+  }                                                                                                              \
   void Distances##D(const float* query, const float* const* rows, int count, float* out) {                       \
     distancesImpl<D>(query, rows, count, out);                                                                   \
   }                                                                                                              \
@@ -213,6 +375,10 @@ HWY_INLINE int withinImpl(const float* query, const float* const* rows, int coun
 RGBDSLAM_HWY_KERNELS(3)
 RGBDSLAM_HWY_KERNELS(6)
 #undef RGBDSLAM_HWY_KERNELS
+
+void CountBounds(const float* a, int n, float below, float upto, int* lo, int* hi) {
+  countBoundsImpl(a, n, below, upto, lo, hi);
+}
 
 /// The instruction set this copy was compiled for (what a dispatched call actually runs).
 std::int64_t CompiledTarget() { return HWY_TARGET; }
@@ -225,11 +391,20 @@ namespace rgbdslam::search_detail {
 
 HWY_EXPORT(Nearest3);
 HWY_EXPORT(Nearest6);
+HWY_EXPORT(NearestById3);
+HWY_EXPORT(NearestById6);
+HWY_EXPORT(NearestTwo3);
+HWY_EXPORT(NearestTwo6);
 HWY_EXPORT(Distances3);
 HWY_EXPORT(Distances6);
 HWY_EXPORT(Within3);
 HWY_EXPORT(Within6);
 HWY_EXPORT(CompiledTarget);
+HWY_EXPORT(CountBounds);
+
+void hwyCountBounds(const float* a, int n, float below, float upto, int* lo, int* hi) {
+  HWY_DYNAMIC_DISPATCH(CountBounds)(a, n, below, upto, lo, hi);
+}
 
 std::string hwyDispatchedTarget() { return hwy::TargetName(HWY_DYNAMIC_DISPATCH(CompiledTarget)()); }
 
@@ -242,6 +417,24 @@ template <>
 NearestInRange hwyNearest<6>(const float* query, const float* const* rows, int count, float max_squared,
                              bool* undecided) {
   return HWY_DYNAMIC_DISPATCH(Nearest6)(query, rows, count, max_squared, undecided);
+}
+template <>
+NearestInRange hwyNearestById<3>(const float* query, const float* const* rows, const int* ids, int count,
+                                 float max_squared, bool* undecided) {
+  return HWY_DYNAMIC_DISPATCH(NearestById3)(query, rows, ids, count, max_squared, undecided);
+}
+template <>
+NearestInRange hwyNearestById<6>(const float* query, const float* const* rows, const int* ids, int count,
+                                 float max_squared, bool* undecided) {
+  return HWY_DYNAMIC_DISPATCH(NearestById6)(query, rows, ids, count, max_squared, undecided);
+}
+template <>
+NearestTwo hwyNearestTwo<3>(const float* query, const float* const* rows, int count, bool* undecided) {
+  return HWY_DYNAMIC_DISPATCH(NearestTwo3)(query, rows, count, undecided);
+}
+template <>
+NearestTwo hwyNearestTwo<6>(const float* query, const float* const* rows, int count, bool* undecided) {
+  return HWY_DYNAMIC_DISPATCH(NearestTwo6)(query, rows, count, undecided);
 }
 template <>
 void hwyDistances<3>(const float* query, const float* const* rows, int count, float* out) {

@@ -1,6 +1,8 @@
 // The common search driver (validation, parallel batches), the brute-force reference and the factory.
 #include "rgbdslam/search/nearest_neighbour.h"
 
+#include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 
@@ -22,16 +24,56 @@ void NearestNeighbourSearch<D>::build(std::span<const Point> points) {
       fail("nearest-neighbour search ({}): fixed point {} is not finite", name(), i);
   points_ = SoaPoints<D>(points);
   buildIndex();
+  static std::atomic<std::uint64_t> next_build_id{1};
+  build_id_ = next_build_id.fetch_add(1);
   built_ = true;
+}
+
+template <int D>
+void NearestNeighbourSearch<D>::checkQuery(int k, float max_distance) const {
+  if (!built_) fail("nearest-neighbour search ({}): knn() before build()", name());
+  if (k < 1) fail("nearest-neighbour search ({}): k = {} must be at least 1", name(), k);
+  if (!(max_distance >= 0.0f))
+    fail("nearest-neighbour search ({}): max_distance = {} must be non-negative", name(), max_distance);
+}
+
+template <int D>
+void NearestNeighbourSearch<D>::nearestWithMemory(std::span<const Point> queries, SearchMemory& memory,
+                                                  std::vector<Neighbour>& out, float max_distance) const {
+  checkQuery(1, max_distance);
+  if (!usesMemory()) {
+    memory.reused = 0;
+    knn(queries, 1, out, max_distance);
+    return;
+  }
+  const int n = static_cast<int>(queries.size());
+  if (memory.build_id != build_id_ || memory.dimension != D || static_cast<int>(memory.representative.size()) != n) {
+    memory.build_id = build_id_;
+    memory.dimension = D;
+    memory.anchor.assign(static_cast<std::size_t>(n) * D, 0.0f);
+    memory.representative.assign(n, -1);
+    memory.first.assign(n, 0.0f);
+    memory.second.assign(n, 0.0f);
+    memory.previous.assign(n, -1);
+  }
+  out.assign(static_cast<std::size_t>(n), Neighbour{});
+  const float max_squared = max_distance * max_distance;
+  constexpr int kBlock = 64;
+  const int blocks = (n + kBlock - 1) / kBlock;
+  std::vector<int> reused(blocks, 0);
+  parallelFor(0, blocks, [&](int b) {
+    const int begin = b * kBlock;
+    const int end = std::min(n, begin + kBlock);
+    reused[b] = searchBlockWithMemory(queries, begin, end, max_squared, memory, out.data());
+  });
+  memory.reused = 0;
+  for (int r : reused) memory.reused += r;
 }
 
 template <int D>
 void NearestNeighbourSearch<D>::knn(std::span<const Point> queries, int k, std::vector<Neighbour>& out,
                                     float max_distance) const {
-  if (!built_) fail("nearest-neighbour search ({}): knn() before build()", name());
-  if (k < 1) fail("nearest-neighbour search ({}): k = {} must be at least 1", name(), k);
-  if (!(max_distance >= 0.0f))
-    fail("nearest-neighbour search ({}): max_distance = {} must be non-negative", name(), max_distance);
+  checkQuery(k, max_distance);
   const int n = static_cast<int>(queries.size());
   out.assign(static_cast<std::size_t>(n) * k, Neighbour{});
   // Squared limit; a limit whose square overflows is no limit.

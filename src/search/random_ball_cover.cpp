@@ -106,8 +106,7 @@ RandomBallCover<D> buildRandomBallCover(const SoaPoints<D>& points, int represen
     cover.radii[r] = std::max(cover.radii[r], distance);
     for (int d = 0; d < D; ++d) cover.permuted.row(d)[slot] = points.row(d)[i];
   };
-  // Ascending fixed point ids, merging each point's own list with its extra ones, so every list keeps ascending
-  // ids (the tie rule of the search relies on it).
+  // Ascending fixed point ids, merging each point's own list with its extra ones.
   std::size_t e = 0;
   for (int i = 0; i < n; ++i) {
     place(i, owner[i], std::sqrt(owner_squared[i]));
@@ -116,6 +115,22 @@ RandomBallCover<D> buildRandomBallCover(const SoaPoints<D>& points, int represen
     for (; e < extra.size() && extra[e].first == i; ++e)
       place(i, extra[e].second, std::sqrt(squaredDistance<D>(x.data(), cover.representatives, extra[e].second)));
   }
+  // Each list sorted by (distance to its representative, id), so a query can confine the scan of its list to the
+  // slots the triangle inequality leaves possible, |d(q, r) - d(x, r)| <= d(q, x) (Cayton's pruning, used here
+  // inside the one list of the one-shot search; the answer stays the one-shot's, see searchBlock).
+  parallelFor(0, r_count, [&](int r) {
+    const int begin = cover.offsets[r], end = cover.offsets[r + 1];
+    std::vector<std::pair<float, int>> entries(end - begin);
+    for (int slot = begin; slot < end; ++slot)
+      entries[slot - begin] = {cover.slot_distances[slot], cover.permuted_ids[slot]};
+    std::sort(entries.begin(), entries.end());
+    for (int slot = begin; slot < end; ++slot) {
+      const auto [distance, i] = entries[slot - begin];
+      cover.slot_distances[slot] = distance;
+      cover.permuted_ids[slot] = i;
+      for (int d = 0; d < D; ++d) cover.permuted.row(d)[slot] = points.row(d)[i];
+    }
+  });
   return cover;
 }
 
@@ -143,19 +158,16 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
                    Neighbour* out) const override {
     const int r_count = cover_.size();
     if (k == 1 && !exact_) {
-      // The ICP case of the one-shot approximate search: two fused 1-NN scans (Fig. 3(e), 3(f)).
+      // The ICP case of the one-shot approximate search (Fig. 3(e), 3(f)): the nearest representative by a fused
+      // 1-NN scan, then the nearest entry of its list.
       for (int q = begin; q < end; ++q) {
         if (!this->finiteQuery(queries[q])) continue;
         const float* query = queries[q].data();
         const NearestInRange rep = nearestInRange<D>(query, cover_.representatives, 0, r_count,
                                                      std::numeric_limits<float>::infinity());
         if (rep.position < 0) continue;
-        const int list_begin = cover_.offsets[rep.position];
-        const NearestInRange nearest =
-            nearestInRange<D>(query, cover_.permuted, list_begin, cover_.offsets[rep.position + 1], max_squared);
-        // Within a list the ids ascend, so the lowest slot on a tie is the lowest id.
-        if (nearest.position >= 0)
-          out[q - begin] = {cover_.permuted_ids[list_begin + nearest.position], nearest.squared_distance};
+        const NearestInRange nearest = nearestInList(query, rep.position, rep.squared_distance, -1, max_squared);
+        if (nearest.position >= 0) out[q - begin] = {cover_.permuted_ids[nearest.position], nearest.squared_distance};
       }
       return;
     }
@@ -173,7 +185,105 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
     }
   }
 
+  /// The same answers as searchBlock(k = 1), bit for bit, with the query's state of the previous call (seed 000's
+  /// ICP asks the same queries again after a small pose update, Sect. 4.1):
+  ///  - first tier: with d1 <= d2 the distances to the nearest and the second nearest representative at the anchor
+  ///    (where the first tier last ran) and delta the query's displacement since, every other representative is
+  ///    at least d2 - delta away and the remembered one at most d1 + delta (triangle inequality), so when
+  ///    d1 + 2 delta < d2 (with a relative 1e-5 slack that covers float rounding of all these distances) the
+  ///    nearest representative is still the remembered one, and strictly: the full scan would return it too;
+  ///  - second tier: the previous answer (its slot in the same list: memory.previous holds slots for this backend)
+  ///    gives the first bound of nearestInList.
+  bool usesMemory() const override { return !exact_; }
+  int searchBlockWithMemory(std::span<const Point> queries, int begin, int end, float max_squared,
+                            SearchMemory& memory, Neighbour* out) const override {
+    const int r_count = cover_.size();
+    int reused = 0;
+    for (int q = begin; q < end; ++q) {
+      if (!this->finiteQuery(queries[q])) {
+        memory.representative[q] = -1;
+        memory.previous[q] = -1;
+        continue;
+      }
+      const float* query = queries[q].data();
+      float* anchor = memory.anchor.data() + static_cast<std::size_t>(q) * D;
+      int r = memory.representative[q];
+      bool reuse = false;
+      if (r >= 0) {
+        double delta2 = 0.0;
+        for (int d = 0; d < D; ++d) {
+          const double t = double(query[d]) - double(anchor[d]);
+          delta2 += t * t;
+        }
+        const double d1 = memory.first[q], d2 = memory.second[q];
+        reuse = d1 + 2.0 * std::sqrt(delta2) + 1e-5 * (d1 + d2) + 1e-30 < d2;
+      }
+      float rep_squared;
+      if (reuse) {
+        rep_squared = squaredDistance<D>(query, cover_.representatives, r);
+        ++reused;
+      } else {
+        const float* rows[D];
+        for (int d = 0; d < D; ++d) rows[d] = cover_.representatives.row(d);
+        const NearestTwo two = nearestTwoInRows<D>(query, rows, r_count);
+        if (two.position != r) memory.previous[q] = -1;  // the previous answer is not in this list
+        r = two.position;
+        memory.representative[q] = r;
+        if (r < 0) continue;
+        for (int d = 0; d < D; ++d) anchor[d] = query[d];
+        memory.first[q] = std::sqrt(two.first);
+        memory.second[q] = std::sqrt(two.second);
+        rep_squared = two.first;
+      }
+      const NearestInRange nearest = nearestInList(query, r, rep_squared, memory.previous[q], max_squared);
+      memory.previous[q] = nearest.position;
+      if (nearest.position >= 0) out[q] = {cover_.permuted_ids[nearest.position], nearest.squared_distance};
+    }
+    return reused;
+  }
+
  private:
+  /// Second tier of the one-shot search (Fig. 3(f)): the nearest entry of list r within max_squared, the lowest id
+  /// on ties -- exactly what a scan of the whole list returns -- as {slot, squared distance}, or {-1, +inf}. The
+  /// list is sorted by the entries' distance s_x to r; for an entry x, |d(q, r) - s_x| <= d(q, x) (triangle
+  /// inequality), so with a first bound b^2 on the answer (the squared distance of slot `hint` of list r, or the least
+  /// of ~8 entries around s_x = d(q, r)) only the slots with s_x in [d(q, r) - b, d(q, r) + b] can hold it or a tie;
+  /// they are contiguous (counted in one vector pass, countBounds) and scanned by the id-tie kernel with the limit min(b^2, max).
+  /// The bounds are widened by a relative 1e-5 so float rounding never excludes an entry.
+  NearestInRange nearestInList(const float* query, int r, float rep_squared, int hint, float max_squared) const {
+    const int b = cover_.offsets[r], e = cover_.offsets[r + 1];
+    if (b == e) return {};
+    const float* sd = cover_.slot_distances.data();
+    const float dq = std::sqrt(rep_squared);
+    float first_bound = std::numeric_limits<float>::infinity();
+    if (hint >= 0) {
+      first_bound = squaredDistance<D>(query, cover_.permuted, hint);
+    } else {
+      constexpr int kWindow = 8;
+      int p, unused;
+      countBounds(sd + b, e - b, dq, dq, &p, &unused);
+      p += b;
+      const int hi = std::min(e, std::max(b, p - kWindow / 2) + kWindow), lo = std::max(b, hi - kWindow);
+      for (int slot = lo; slot < hi; ++slot)
+        first_bound = std::min(first_bound, squaredDistance<D>(query, cover_.permuted, slot));
+    }
+    const float limit = std::min(first_bound, max_squared);
+    int lo = b, hi = e;
+    if (limit < std::numeric_limits<float>::infinity()) {
+      const float bound = std::sqrt(limit);
+      const float slack = 1e-5f * (dq + bound + cover_.radii[r]) + 1e-30f;
+      countBounds(sd + b, e - b, dq - bound - slack, dq + bound + slack, &lo, &hi);
+      lo += b;
+      hi += b;
+    }
+    if (lo == hi) return {};
+    const float* rows[D];
+    for (int d = 0; d < D; ++d) rows[d] = cover_.permuted.row(d) + lo;
+    NearestInRange nearest = nearestByIdInRows<D>(query, rows, cover_.permuted_ids.data() + lo, hi - lo, limit);
+    if (nearest.position >= 0) nearest.position += lo;
+    return nearest;
+  }
+
   void scanList(const float* query, int r, KBest& best) const {
     scanRange<D>(query, cover_.permuted, cover_.offsets[r], cover_.offsets[r + 1], cover_.permuted_ids.data(), best);
   }

@@ -87,6 +87,21 @@ struct SearchOptions {
   float overlap = 0.0f;
 };
 
+/// Per-query state that NearestNeighbourSearch::nearestWithMemory() carries from one call to the next (one ICP
+/// iteration to the next). It never changes a result, only how fast it is found. Tied to one build() of one search:
+/// used with another, or after a rebuild, or with a different number of queries, it is reset.
+struct SearchMemory {
+  std::uint64_t build_id = 0;  ///< the build() it belongs to (0: none)
+  int dimension = 0;
+  std::vector<float> anchor;         ///< D floats per query: where its first tier was last computed
+  std::vector<int> representative;   ///< nearest representative at the anchor (-1: none yet)
+  std::vector<float> first, second;  ///< distances (not squared) to the nearest and second nearest representative there
+  std::vector<int> previous;         ///< the last answer (rbc-approx: its slot in the permuted database), -1: none
+  /// How many queries of the last call reused their representative (for statistics and tests).
+  int reused = 0;
+  void clear() { *this = SearchMemory{}; }
+};
+
 template <int D>
 class NearestNeighbourSearch {
  public:
@@ -119,6 +134,11 @@ class NearestNeighbourSearch {
     knn(queries, k, out, max_distance);
     return out;
   }
+  /// Exactly knn(queries, 1, out, max_distance), bit for bit, but rbc-approx may reuse state of the previous call
+  /// in `memory` to skip work where it can prove the answer unchanged (ICP: the queries move little between
+  /// iterations). Other backends ignore the memory.
+  void nearestWithMemory(std::span<const Point> queries, SearchMemory& memory, std::vector<Neighbour>& out,
+                         float max_distance = kNoLimit) const;
   /// 1-NN of every query (k = 1).
   std::vector<Neighbour> nearest(std::span<const Point> queries, float max_distance = kNoLimit) const {
     return knn(queries, 1, max_distance);
@@ -131,11 +151,23 @@ class NearestNeighbourSearch {
   /// and non-finite queries must be left untouched (skip them with finiteQuery()).
   virtual void searchBlock(std::span<const Point> queries, int begin, int end, int k, float max_squared_distance,
                            Neighbour* out) const = 0;
+  /// Whether nearestWithMemory() uses the memory (then searchBlockWithMemory must be overridden); else it is knn.
+  virtual bool usesMemory() const { return false; }
+  /// nearestWithMemory()'s block: the queries [begin, end), answers into out[query index]. memory is sized for
+  /// all queries and belongs to this build; only the entries of these queries may be touched. Returns how many
+  /// queries reused their remembered representative.
+  virtual int searchBlockWithMemory(std::span<const Point> queries, int begin, int end, float max_squared,
+                                    SearchMemory& memory, Neighbour* out) const {
+    (void)queries, (void)begin, (void)end, (void)max_squared, (void)memory, (void)out;
+    return 0;
+  }
   static bool finiteQuery(const Point& q) { return q.allFinite(); }
 
  private:
+  void checkQuery(int k, float max_distance) const;
   SoaPoints<D> points_;
   bool built_ = false;
+  std::uint64_t build_id_ = 0;
 };
 
 /// "bf", "kdtree", "rbc-exact", "rbc-approx".

@@ -18,11 +18,12 @@ struct RandomBallCover {
   std::vector<int> counts;
   std::vector<int> offsets;
   /// Fig. 5 "permuted data base": slot -> fixed point id (the landmark ID column), and the coordinates in slot
-  /// order, so every list is one contiguous run of memory. Within a list the fixed points keep ascending id.
+  /// order, so every list is one contiguous run of memory. Within a list the entries ascend by (distance to the
+  /// representative, id), so a query can confine its scan to an annulus (random_ball_cover.cpp, nearestInList).
   std::vector<int> permuted_ids;
   SoaPoints<D> permuted;
-  /// Distance from each fixed point (by slot) to its representative, and per representative the largest of them
-  /// (Cayton's ball radius psi_r, used by the exact search only).
+  /// Distance from each fixed point (by slot) to its representative (ascending within a list), and per
+  /// representative the largest of them (Cayton's ball radius psi_r).
   std::vector<float> slot_distances;
   std::vector<float> radii;
   /// Overlap margin actually used (0: the paper's partition, every fixed point in exactly one list).
@@ -35,7 +36,7 @@ struct RandomBallCover {
 /// Fisher-Yates shuffle driven by std::mt19937_64(seed): the same seed gives the same cover everywhere), assigns
 /// every fixed point to its nearest representative by brute force in parallel (the landmark-to-representative
 /// mapping; ties go to the lower representative), then counts, scans and scatters it into the permuted database
-/// (a stable counting sort: O(N) instead of the GPU's key-value sort). Throws Error for an empty set or a
+/// (a counting sort instead of the GPU's key-value sort), each list sorted by distance to its representative. Throws Error for an empty set or a
 /// representative count outside [1, N].
 /// overlap > 0 (an extension, not in the paper): a fixed point x also joins the list of every other representative
 /// r with d(x, r) <= d(x, r_x) + margin, margin = overlap * (median distance of the fixed points to their own
