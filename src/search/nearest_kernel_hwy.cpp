@@ -186,20 +186,21 @@ HWY_INLINE NearestInRange nearestByIdImpl(const float* query, const float* const
     take(distancesMasked<D>(q, rows, j, lanes), hn::MaskedLoad(hn::RebindMask(di, lanes), di, ids32 + j), lanes);
     j = count;
   }
-  HWY_ALIGN float d_lanes[HWY_MAX_BYTES / sizeof(float)];
-  HWY_ALIGN std::int32_t i_lanes[HWY_MAX_BYTES / sizeof(std::int32_t)];
-  HWY_ALIGN std::int32_t p_lanes[HWY_MAX_BYTES / sizeof(std::int32_t)];
-  hn::Store(best, df, d_lanes);
-  hn::Store(best_id, di, i_lanes);
-  hn::Store(best_position, di, p_lanes);
+  // Across the lanes without branches: the least distance, then the least id among the lanes holding it (ids are
+  // unique within a list, so one lane), then that lane's position. Lanes without a candidate hold id -1.
   float minimum = start;
   int id = -1, at = -1;
-  for (int l = 0; l < N; ++l) {
-    if (i_lanes[l] < 0) continue;
-    if (d_lanes[l] < minimum || (d_lanes[l] == minimum && i_lanes[l] < id)) {
-      minimum = d_lanes[l];
-      id = i_lanes[l];
-      at = p_lanes[l];
+  {
+    const VF m = hn::MinOfLanes(df, best);
+    const auto holds = hn::And(hn::RebindMask(di, hn::Eq(best, m)), hn::Gt(best_id, hn::Set(di, -1)));
+    const VI none = hn::Set(di, std::numeric_limits<std::int32_t>::max());
+    const VI least_id = hn::MinOfLanes(di, hn::IfThenElse(holds, best_id, none));
+    const VI least_position =
+        hn::MinOfLanes(di, hn::IfThenElse(hn::And(holds, hn::Eq(best_id, least_id)), best_position, none));
+    if (hn::GetLane(least_id) != std::numeric_limits<std::int32_t>::max()) {
+      minimum = hn::GetLane(m);
+      id = hn::GetLane(least_id);
+      at = hn::GetLane(least_position);
     }
   }
   for (; j < count; ++j) {  // only where masked loads are not safe
