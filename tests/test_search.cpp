@@ -535,7 +535,9 @@ TEST(SearchApprox, NearestWithMemoryMatchesKnnBitForBitAndReuses) {
       const float limit = call % 3 == 2 ? 0.2f : NearestNeighbourSearch<6>::kNoLimit;
       rbc->nearestWithMemory(queries, memory, got, limit);
       expectSame<6>(got, rbc->knn(queries, 1, limit), "call " + std::to_string(call));
-      if (call == 0) EXPECT_EQ(memory.reused, 0);
+      if (call == 0) {
+        EXPECT_EQ(memory.reused, 0);
+      }
       most_reused = std::max(most_reused, memory.reused);
     }
     EXPECT_GT(most_reused, 500) << "the shortcut is exercised";
