@@ -298,6 +298,16 @@ TEST(Recovery, InjectedFailuresFinishWithBoundedError) {
 
 namespace {
 
+/// The short hand-held walk through the room (Kinect noise) of the doubt tests.
+synth::Generator handheldGenerator(int frames) {
+  synth::SynthOptions so;
+  so.frames = frames;
+  so.trajectory = "handheld";
+  so.noise = "kinect";
+  so.seed = 3;
+  return synth::Generator(so);
+}
+
 /// A relocaliser that proposes a fixed pose (for the plug-in test: the hypothesis grid goes here).
 class FixedRelocaliser final : public Relocaliser {
  public:
@@ -353,14 +363,9 @@ TEST(Recovery, AddedRelocalisersAreVerifiedBeforeUse) {
 // (moved by no more than a candidate may be), it stands as it is and no relocaliser runs. Every estimate is
 // doubted here (a zero-width motion-prior test) on the frames before the injected jump.
 TEST(Recovery, ConfirmedDoubtOfAFrameToFrameTrackerKeepsItsEstimate) {
-  synth::SynthOptions so;
-  so.frames = 12;
-  so.trajectory = "handheld";
-  so.noise = "kinect";
-  so.seed = 3;
-  const synth::Generator gen(so);
+  const synth::Generator gen = handheldGenerator(12);
   std::vector<Shot> head;
-  for (int k = 0; k < so.frames; ++k) head.push_back({k, gen.timestamp(k)});
+  for (int k = 0; k < 12; ++k) head.push_back({k, gen.timestamp(k)});
   TrackerConfig config;
   config.name = "icp-p2l-projective";
   config.robust.recovery.doubt_rotation_deg = 1e-9;
@@ -395,14 +400,9 @@ TEST(Recovery, ConfirmedDoubtOfAFrameToFrameTrackerKeepsItsEstimate) {
 // so the relocalisers after it -- here one added at the end -- never run; with the confirmation off they run on
 // every doubted frame. Either way the poses stay on the truth.
 TEST(Recovery, AgreeingStartsSkipTheLaterRelocalisers) {
-  synth::SynthOptions so;
-  so.frames = 6;
-  so.trajectory = "handheld";
-  so.noise = "kinect";
-  so.seed = 3;
-  const synth::Generator gen(so);
+  const synth::Generator gen = handheldGenerator(6);
   std::vector<RgbdFrame> frames;
-  for (int k = 0; k < so.frames; ++k) frames.push_back(gen.render(k));
+  for (int k = 0; k < 6; ++k) frames.push_back(gen.render(k));
   auto run = [&](double confirm_translation, double confirm_rotation_deg) {
     TrackerConfig config;  // tsdf
     config.robust.recovery.doubt_rotation_deg = 1e-9;

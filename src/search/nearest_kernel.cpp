@@ -23,92 +23,70 @@ namespace {
 
 std::atomic<bool> g_vector_enabled{true};
 
-/// Portable: distances of a chunk into a buffer (the loop the compiler vectorises), then a scalar minimum.
-template <int D>
-NearestInRange nearestPortable(const float* query, const float* const* rows, int count, float max_squared) {
+/// The portable kernels' common loop: the squared distances of the points, a chunk at a time into a buffer (the
+/// loop the compiler vectorises), handed to visit(position, squared distance) in order.
+template <int D, class Visit>
+void forEachSquaredDistance(const float* query, const float* const* rows, int count, Visit&& visit) {
   constexpr int kChunk = 256;
   float distances[kChunk];
-  NearestInRange best;
   for (int start = 0; start < count; start += kChunk) {
     const int n = std::min(kChunk, count - start);
     const float* chunk_rows[D];
     for (int d = 0; d < D; ++d) chunk_rows[d] = rows[d] + start;
     squaredDistancesPortable<D>(query, chunk_rows, n, distances);
-    for (int j = 0; j < n; ++j) {
-      // First qualifying point, then strictly nearer ones: the lowest position wins a tie.
-      if (distances[j] <= max_squared && (best.position < 0 || distances[j] < best.squared_distance)) {
-        best.position = start + j;
-        best.squared_distance = distances[j];
-      }
-    }
+    for (int j = 0; j < n; ++j) visit(start + j, distances[j]);
   }
+}
+
+/// Portable: the distances (forEachSquaredDistance), then a scalar minimum.
+template <int D>
+NearestInRange nearestPortable(const float* query, const float* const* rows, int count, float max_squared) {
+  NearestInRange best;
+  forEachSquaredDistance<D>(query, rows, count, [&](int j, float dj) {
+    // First qualifying point, then strictly nearer ones: the lowest position wins a tie.
+    if (dj <= max_squared && (best.position < 0 || dj < best.squared_distance)) best = {j, dj};
+  });
   return best;
 }
 
 template <int D>
 NearestInRange nearestByIdPortable(const float* query, const float* const* rows, const int* ids, int count,
                                    float max_squared) {
-  constexpr int kChunk = 256;
-  float distances[kChunk];
   NearestInRange best;
   int best_id = -1;
-  for (int start = 0; start < count; start += kChunk) {
-    const int n = std::min(kChunk, count - start);
-    const float* chunk_rows[D];
-    for (int d = 0; d < D; ++d) chunk_rows[d] = rows[d] + start;
-    squaredDistancesPortable<D>(query, chunk_rows, n, distances);
-    for (int j = 0; j < n; ++j) {
-      const float dj = distances[j];
-      const int id = ids[start + j];
-      if (dj <= max_squared &&
-          (best.position < 0 || dj < best.squared_distance || (dj == best.squared_distance && id < best_id))) {
-        best = {start + j, dj};
-        best_id = id;
-      }
+  forEachSquaredDistance<D>(query, rows, count, [&](int j, float dj) {
+    const int id = ids[j];
+    if (dj <= max_squared &&
+        (best.position < 0 || dj < best.squared_distance || (dj == best.squared_distance && id < best_id))) {
+      best = {j, dj};
+      best_id = id;
     }
-  }
+  });
   return best;
 }
 
 template <int D>
 NearestTwo nearestTwoPortable(const float* query, const float* const* rows, int count) {
-  constexpr int kChunk = 256;
-  float distances[kChunk];
   NearestTwo best;
-  for (int start = 0; start < count; start += kChunk) {
-    const int n = std::min(kChunk, count - start);
-    const float* chunk_rows[D];
-    for (int d = 0; d < D; ++d) chunk_rows[d] = rows[d] + start;
-    squaredDistancesPortable<D>(query, chunk_rows, n, distances);
-    for (int j = 0; j < n; ++j) {
-      const float dj = distances[j];
-      if (best.position < 0 || dj < best.first) {  // the first point, then strictly nearer ones
-        best.second = best.first;
-        best.first = dj;
-        best.position = start + j;
-      } else {
-        best.second = std::min(best.second, dj);
-      }
+  forEachSquaredDistance<D>(query, rows, count, [&](int j, float dj) {
+    if (best.position < 0 || dj < best.first) {  // the first point, then strictly nearer ones
+      best.second = best.first;
+      best.first = dj;
+      best.position = j;
+    } else {
+      best.second = std::min(best.second, dj);
     }
-  }
+  });
   return best;
 }
 
 template <int D>
 int withinPortable(const float* query, const float* const* rows, int count, float max_squared, int* out) {
-  constexpr int kChunk = 256;
-  float distances[kChunk];
   int found = 0;
-  for (int start = 0; start < count; start += kChunk) {
-    const int n = std::min(kChunk, count - start);
-    const float* chunk_rows[D];
-    for (int d = 0; d < D; ++d) chunk_rows[d] = rows[d] + start;
-    squaredDistancesPortable<D>(query, chunk_rows, n, distances);
-    for (int j = 0; j < n; ++j) {
-      out[found] = start + j;  // branch-free compaction
-      found += distances[j] <= max_squared;
-    }
-  }
+  forEachSquaredDistance<D>(query, rows, count, [&](int j, float dj) {
+    out[found] = j;  // branch-free compaction
+    found += dj <= max_squared;
+  });
   return found;
 }
 
