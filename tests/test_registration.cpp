@@ -482,6 +482,57 @@ TEST(Registration, ExactSearchBackendsMatchBruteForce) {
   }
 }
 
+// A keyframe serves many registrations: the cached search structure must give what a fresh build gives, bit for
+// bit, and be rebuilt when the target or the options that shape it change.
+TEST(Registration, TargetCacheGivesTheFreshBuildsResultAndRebuildsWhenItMustNot) {
+  std::mt19937 rng(15);
+  const RegistrationCloud target = cornerCloud(3000, 5);
+  RegistrationOptions o;
+  o.alpha = 0.5f;
+  o.max_distance = 0.2f;
+  o.search = "rbc-approx";
+  RegistrationTargetCache cache;
+  const auto same = [](const RegistrationResult& a, const RegistrationResult& b) {
+    return a.valid == b.valid && a.iterations == b.iterations && a.inliers == b.inliers &&
+           a.T_target_source.matrix() == b.T_target_source.matrix() && a.information == b.information;
+  };
+  for (int frame = 0; frame < 3; ++frame) {
+    const Eigen::Isometry3d T_true = randomMotion(rng, 2.0 * kDeg, 0.02);
+    const RegistrationCloud source = transformed(target, T_true.inverse(), 0.001, 20 + frame);
+    const RegistrationResult fresh = registerClouds(source, target, Eigen::Isometry3d::Identity(), o);
+    const RegistrationResult cached = registerClouds(source, target, Eigen::Isometry3d::Identity(), o, &cache);
+    ASSERT_TRUE(fresh.valid) << fresh.failure;
+    EXPECT_TRUE(same(fresh, cached)) << "frame " << frame;
+    EXPECT_EQ(cache.builds(), 1) << "one build serves every frame";
+    if (frame > 0) EXPECT_EQ(cached.construction_ms, 0.0) << "taken from the cache";
+  }
+  const RegistrationCloud source = transformed(target, randomMotion(rng, 1.0 * kDeg, 0.01), 0.001, 30);
+  // Options that shape the structure: the colour weight (another 6-D space), the dimension, the backend.
+  for (const float alpha : {0.3f, 0.0f}) {
+    RegistrationOptions other = o;
+    other.alpha = alpha;
+    const int before = cache.builds();
+    EXPECT_TRUE(same(registerClouds(source, target, Eigen::Isometry3d::Identity(), other),
+                     registerClouds(source, target, Eigen::Isometry3d::Identity(), other, &cache)))
+        << "alpha " << alpha;
+    EXPECT_EQ(cache.builds(), before + 1) << "alpha " << alpha;
+  }
+  RegistrationOptions kd = o;
+  kd.search = "kdtree";
+  registerClouds(source, target, Eigen::Isometry3d::Identity(), kd, &cache);
+  EXPECT_EQ(cache.builds(), 4);
+  // Another target cloud, even with the same size, is never served from the cache.
+  const RegistrationCloud moved_target = transformed(target, randomMotion(rng, 5.0 * kDeg, 0.05));
+  EXPECT_TRUE(same(registerClouds(source, moved_target, Eigen::Isometry3d::Identity(), kd),
+                   registerClouds(source, moved_target, Eigen::Isometry3d::Identity(), kd, &cache)));
+  EXPECT_EQ(cache.builds(), 5);
+  // A copy starts empty (copies never share a structure); clear() empties.
+  const RegistrationTargetCache copy = cache;
+  EXPECT_EQ(copy.builds(), 0);
+  cache.clear();
+  EXPECT_EQ(cache.builds(), 0);
+}
+
 TEST(Registration, ForwardAndInverseAreConsistent) {
   std::mt19937 rng(15);
   const RegistrationCloud a = cornerCloud(3000, 5);

@@ -526,7 +526,7 @@ TEST(SearchApprox, NearestWithMemoryMatchesKnnBitForBitAndReuses) {
     std::vector<Neighbour> got;
     std::mt19937 rng(62);
     std::normal_distribution<float> noise(0.0f, 1.0f);
-    int most_reused = 0;
+    int most_reused = 0, most_answers_reused = 0;
     // Shrinking rigid-like steps of the first three coordinates (the geometry), a jump, then small steps again.
     const std::vector<float> steps = {0.05f, 0.02f, 0.01f, 0.003f, 0.001f, 1e-4f, 0.0f, 0.5f, 0.002f, 1e-5f};
     for (std::size_t call = 0; call < steps.size(); ++call) {
@@ -539,8 +539,10 @@ TEST(SearchApprox, NearestWithMemoryMatchesKnnBitForBitAndReuses) {
         EXPECT_EQ(memory.reused, 0);
       }
       most_reused = std::max(most_reused, memory.reused);
+      most_answers_reused = std::max(most_answers_reused, memory.answers_reused);
     }
     EXPECT_GT(most_reused, 500) << "the shortcut is exercised";
+    EXPECT_GT(most_answers_reused, 500) << "the list-scan shortcut is exercised";
     // A rebuild (another cover) must not use the old state.
     SearchOptions other = options;
     other.seed = 99;

@@ -115,7 +115,8 @@ AlignmentOutcome FrameToFrameRegistrationTracker::align(const LandmarkFrame& cur
     o.coarse_max_distance = coarse_gate;
     o.coarse_iterations = std::max(1, std::min(o.max_iterations, kCoarseIterations));
   }
-  RegistrationResult r = registerClouds(current.moving, reference.fixedSet(), T_ref_cur_init, o);
+  RegistrationResult r = registerClouds(current.moving, reference.fixedSet(), T_ref_cur_init, o,
+                                          &reference.fixed_search);
   if (!r.valid && o.metric == RegistrationMetric::PointToPlane && o.alpha > 0.0f &&
       r.failure.rfind("degenerate", 0) == 0) {
     // Seed 000 Fig. 1's case: on a flat wall point-to-plane cannot see in-plane motion (J^T J is rank-deficient),
@@ -124,7 +125,7 @@ AlignmentOutcome FrameToFrameRegistrationTracker::align(const LandmarkFrame& cur
     p2p.metric = RegistrationMetric::PointToPoint;
     p2p.solver = RegistrationSolver::Horn;
     const int failed_iterations = r.iterations;
-    r = registerClouds(current.moving, reference.fixedSet(), T_ref_cur_init, p2p);
+    r = registerClouds(current.moving, reference.fixedSet(), T_ref_cur_init, p2p, &reference.fixed_search);
     r.iterations += failed_iterations;
   }
   return {r.T_target_source, r.valid, r.failure, r.inlier_ratio, r.rmse, r.iterations, r.information};

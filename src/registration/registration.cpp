@@ -15,6 +15,55 @@
 
 namespace rgbdslam {
 
+struct RegistrationTargetCache::Entry {
+  Entry(const RegistrationCloud& cloud, int d, const RegistrationOptions& o)
+      : target(&cloud), size(cloud.size()), dimension(d), backend(o.search), options(o.search_options),
+        alpha(o.alpha), unit(o.photogeometric_unit) {}
+  bool matches(const RegistrationCloud& cloud, int d, const RegistrationOptions& o) const {
+    const SearchOptions& so = o.search_options;
+    return target == &cloud && size == cloud.size() && dimension == d && backend == o.search &&
+           options.representatives == so.representatives && options.seed == so.seed &&
+           options.leaf_size == so.leaf_size && options.overlap == so.overlap && alpha == o.alpha &&
+           unit == o.photogeometric_unit;
+  }
+  template <int D>
+  std::unique_ptr<NearestNeighbourSearch<D>>& search() {
+    if constexpr (D == 3) {
+      return search3;
+    } else {
+      return search6;
+    }
+  }
+
+  const RegistrationCloud* target;
+  std::size_t size;
+  int dimension;
+  std::string backend;
+  SearchOptions options;
+  float alpha, unit;
+  std::unique_ptr<NearestNeighbourSearch<3>> search3;
+  std::unique_ptr<NearestNeighbourSearch<6>> search6;
+};
+
+struct RegistrationTargetCacheAccess {
+  static std::unique_ptr<RegistrationTargetCache::Entry>& entry(RegistrationTargetCache& c) { return c.entry_; }
+  static void countBuild(RegistrationTargetCache& c) { ++c.builds_; }
+};
+
+RegistrationTargetCache::RegistrationTargetCache() = default;
+RegistrationTargetCache::~RegistrationTargetCache() = default;
+RegistrationTargetCache::RegistrationTargetCache(const RegistrationTargetCache&) {}
+RegistrationTargetCache& RegistrationTargetCache::operator=(const RegistrationTargetCache& other) {
+  if (this != &other) clear();
+  return *this;
+}
+RegistrationTargetCache::RegistrationTargetCache(RegistrationTargetCache&&) noexcept = default;
+RegistrationTargetCache& RegistrationTargetCache::operator=(RegistrationTargetCache&&) noexcept = default;
+void RegistrationTargetCache::clear() {
+  entry_.reset();
+  builds_ = 0;
+}
+
 namespace {
 
 void appendLandmark(Landmarks& out, const Landmarks& in, std::size_t i) {
@@ -514,21 +563,20 @@ class Associator {
   using Point = Eigen::Matrix<float, D, 1>;
 
   Associator(const RegistrationCloud& source, const RegistrationCloud& target, const Engine& engine,
-             const RegistrationOptions& o)
+             const RegistrationOptions& o, RegistrationTargetCache* cache)
       : source_(source), target_(target), engine_(engine), o_(o) {
-    search_ = makeNearestNeighbourSearch<D>(o.search, o.search_options);
-    std::vector<Point> points(target.size());
-    if constexpr (D == 3) {
-      for (std::size_t i = 0; i < target.size(); ++i)
-        points[i] = Point(target.landmarks.x[i], target.landmarks.y[i], target.landmarks.z[i]);
-    } else {
-      const std::vector<float> rows = packPhotogeometric(target.landmarks, o.alpha, o.photogeometric_unit);
-      for (std::size_t i = 0; i < target.size(); ++i) points[i] = Eigen::Map<const Point>(rows.data() + D * i);
+    if (!cache) {
+      owned_ = buildSearch();
+      search_ = owned_.get();
+      return;
     }
-    const Timer timer;
-    search_->build(points);  // once per registration (seed 000 Sect. 3.3): timed on its own
-    construction_ms_ = timer.elapsedMs();
-    queries_.resize(source.size());
+    std::unique_ptr<RegistrationTargetCache::Entry>& entry = RegistrationTargetCacheAccess::entry(*cache);
+    if (!entry || !entry->matches(target, D, o)) {
+      entry = std::make_unique<RegistrationTargetCache::Entry>(target, D, o);
+      entry->search<D>() = buildSearch();
+      RegistrationTargetCacheAccess::countBuild(*cache);
+    }
+    search_ = entry->search<D>().get();
   }
 
   double constructionMs() const { return construction_ms_; }
@@ -539,6 +587,7 @@ class Associator {
     const float geometry_weight = std::sqrt(1.0f - o_.alpha) / (D == 6 ? o_.photogeometric_unit : 1.0f),
                 colour_weight = std::sqrt(o_.alpha);
     const int n = static_cast<int>(source_.size());
+    queries_.resize(n);
     constexpr int kGrain = 1024;  // points per task of the per-point loops below
     parallelFor(0, (n + kGrain - 1) / kGrain, [&](int b) {
       for (int i = b * kGrain, end = std::min(n, i + kGrain); i < end; ++i) {
@@ -571,13 +620,13 @@ class Associator {
                                  target_.curvature.size() == target_.size();
     const double max_d2 = static_cast<double>(max_distance) * max_distance;
     // Rejection tests in parallel into per-point flags, then an ordered compaction (same pairs, same order).
-    keep_.resize(source_.size());
+    keep_.resize(n);
     parallelFor(0, (n + kGrain - 1) / kGrain, [&](int b) {
       for (int i = b * kGrain, end = std::min(n, i + kGrain); i < end; ++i)
         keep_[i] = accept(T, i, max_d2, check_normals, min_cos, check_curvature);
     });
     std::vector<Pair> pairs;
-    pairs.reserve(source_.size());
+    pairs.reserve(n);
     for (int i = 0; i < n; ++i)
       if (keep_[i]) pairs.push_back({i, neighbours_[i].index});
     return pairs;
@@ -601,11 +650,31 @@ class Associator {
   }
 
   using Search = NearestNeighbourSearch<D>;
+
+  /// The target's search structure (Eq. 3's 3-D points or Eq. 4's 6-D rows), built once per registration (seed
+  /// 000 Sect. 3.3) unless a cache holds it; timed on its own.
+  std::unique_ptr<Search> buildSearch() {
+    std::unique_ptr<Search> search = makeNearestNeighbourSearch<D>(o_.search, o_.search_options);
+    std::vector<Point> points(target_.size());
+    if constexpr (D == 3) {
+      for (std::size_t i = 0; i < target_.size(); ++i)
+        points[i] = Point(target_.landmarks.x[i], target_.landmarks.y[i], target_.landmarks.z[i]);
+    } else {
+      const std::vector<float> rows = packPhotogeometric(target_.landmarks, o_.alpha, o_.photogeometric_unit);
+      for (std::size_t i = 0; i < target_.size(); ++i) points[i] = Eigen::Map<const Point>(rows.data() + D * i);
+    }
+    const Timer timer;
+    search->build(points);
+    construction_ms_ = timer.elapsedMs();
+    return search;
+  }
+
   const RegistrationCloud& source_;
   const RegistrationCloud& target_;
   const Engine& engine_;
   const RegistrationOptions& o_;
-  std::unique_ptr<Search> search_;
+  std::unique_ptr<Search> owned_;  ///< without a cache
+  const Search* search_ = nullptr;
   std::vector<Point> queries_;
   std::vector<Neighbour> neighbours_;
   SearchMemory memory_;
@@ -649,7 +718,8 @@ bool degenerate(const Matrix6d& H, double ratio) {
 
 template <int D>
 RegistrationResult registerWith(const RegistrationCloud& source, const RegistrationCloud& target,
-                                const Eigen::Isometry3d& T_init, const RegistrationOptions& o) {
+                                const Eigen::Isometry3d& T_init, const RegistrationOptions& o,
+                                RegistrationTargetCache* cache) {
   const Timer total;
   RegistrationResult result;
   result.T_target_source = T_init;
@@ -660,7 +730,7 @@ RegistrationResult registerWith(const RegistrationCloud& source, const Registrat
     return result;
   };
   const Engine engine(source, target, o);
-  Associator<D> associator(source, target, engine, o);
+  Associator<D> associator(source, target, engine, o, cache);
   result.construction_ms = associator.constructionMs();
 
   Eigen::Isometry3d T = T_init;
@@ -775,7 +845,8 @@ RegistrationResult registerWith(const RegistrationCloud& source, const Registrat
 void setGenericNormalEquationsForTest(bool generic) { g_generic_normal_equations = generic; }
 
 RegistrationResult registerClouds(const RegistrationCloud& source, const RegistrationCloud& target,
-                                  const Eigen::Isometry3d& T_target_source_init, const RegistrationOptions& options) {
+                                  const Eigen::Isometry3d& T_target_source_init, const RegistrationOptions& options,
+                                  RegistrationTargetCache* target_cache) {
   validate(options);
   checkLandmarkArrays(source.landmarks);
   checkLandmarkArrays(target.landmarks);
@@ -803,8 +874,8 @@ RegistrationResult registerClouds(const RegistrationCloud& source, const Registr
                  (source.normals.size() == source.size() && target.normals.size() == target.size()),
              "the normal-angle check needs normals in both clouds"))
     return result;
-  if (options.alpha > 0.0f) return registerWith<6>(source, target, T_target_source_init, options);
-  return registerWith<3>(source, target, T_target_source_init, options);
+  if (options.alpha > 0.0f) return registerWith<6>(source, target, T_target_source_init, options, target_cache);
+  return registerWith<3>(source, target, T_target_source_init, options, target_cache);
 }
 
 }  // namespace rgbdslam

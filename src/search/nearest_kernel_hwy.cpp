@@ -247,26 +247,21 @@ HWY_INLINE NearestTwo nearestTwoImpl(const float* query, const float* const* row
     take(hn::IfThenElse(lanes, distancesMasked<D>(q, rows, j, lanes), inf));  // unused lanes: +inf, never taken
     j = count;
   }
-  HWY_ALIGN float d_lanes[HWY_MAX_BYTES / sizeof(float)];
-  HWY_ALIGN float s_lanes[HWY_MAX_BYTES / sizeof(float)];
-  HWY_ALIGN std::int32_t p_lanes[HWY_MAX_BYTES / sizeof(std::int32_t)];
-  hn::Store(best, df, d_lanes);
-  hn::Store(second, df, s_lanes);
-  hn::Store(best_position, di, p_lanes);
-  float minimum = kInf;
-  int at = -1, lane = -1;
-  for (int l = 0; l < N; ++l) {
-    if (p_lanes[l] < 0) continue;
-    if (d_lanes[l] < minimum || (d_lanes[l] == minimum && p_lanes[l] < at)) {
-      minimum = d_lanes[l];
-      at = p_lanes[l];
-      lane = l;
+  // Across the lanes without branches: the least distance, the lowest position among the lanes holding it (each
+  // position is in one lane, so one winner), and the runner-up: every lane's second and every other lane's best.
+  float minimum = kInf, runner_up = kInf;
+  int at = -1;
+  {
+    const VF m = hn::MinOfLanes(df, best);
+    const auto holds = hn::And(hn::RebindMask(di, hn::Eq(best, m)), hn::Gt(best_position, hn::Set(di, -1)));
+    const VI none = hn::Set(di, std::numeric_limits<std::int32_t>::max());
+    const VI least_position = hn::MinOfLanes(di, hn::IfThenElse(holds, best_position, none));
+    const auto winner = hn::RebindMask(df, hn::And(holds, hn::Eq(best_position, least_position)));
+    runner_up = hn::GetLane(hn::MinOfLanes(df, hn::Min(second, hn::IfThenElse(winner, inf, best))));
+    if (hn::GetLane(least_position) != std::numeric_limits<std::int32_t>::max()) {
+      minimum = hn::GetLane(m);
+      at = hn::GetLane(least_position);
     }
-  }
-  float runner_up = kInf;
-  for (int l = 0; l < N; ++l) {
-    runner_up = std::min(runner_up, s_lanes[l]);
-    if (l != lane) runner_up = std::min(runner_up, d_lanes[l]);
   }
   for (; j < count; ++j) {  // only where masked loads are not safe; later positions win only when strictly nearer
     const float dj = distanceOne<D>(query, rows, j);

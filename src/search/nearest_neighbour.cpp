@@ -43,6 +43,7 @@ void NearestNeighbourSearch<D>::nearestWithMemory(std::span<const Point> queries
   checkQuery(1, max_distance);
   if (!usesMemory()) {
     memory.reused = 0;
+    memory.answers_reused = 0;
     knn(queries, 1, out, max_distance);
     return;
   }
@@ -55,19 +56,26 @@ void NearestNeighbourSearch<D>::nearestWithMemory(std::span<const Point> queries
     memory.first.assign(n, 0.0f);
     memory.second.assign(n, 0.0f);
     memory.previous.assign(n, -1);
+    memory.list_anchor.assign(static_cast<std::size_t>(n) * D, 0.0f);
+    memory.list_first.assign(n, 0.0f);
+    memory.list_second.assign(n, 0.0f);
   }
   out.assign(static_cast<std::size_t>(n), Neighbour{});
   const float max_squared = max_distance * max_distance;
   constexpr int kBlock = 64;
   const int blocks = (n + kBlock - 1) / kBlock;
-  std::vector<int> reused(blocks, 0);
+  std::vector<MemoryReuse> reused(blocks);
   parallelFor(0, blocks, [&](int b) {
     const int begin = b * kBlock;
     const int end = std::min(n, begin + kBlock);
     reused[b] = searchBlockWithMemory(queries, begin, end, max_squared, memory, out.data());
   });
   memory.reused = 0;
-  for (int r : reused) memory.reused += r;
+  memory.answers_reused = 0;
+  for (const MemoryReuse& r : reused) {
+    memory.reused += r.representatives;
+    memory.answers_reused += r.answers;
+  }
 }
 
 template <int D>

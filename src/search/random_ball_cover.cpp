@@ -186,19 +186,24 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
   }
 
   /// The same answers as searchBlock(k = 1), bit for bit, with the query's state of the previous call (seed 000's
-  /// ICP asks the same queries again after a small pose update, Sect. 4.1):
-  ///  - first tier: with d1 <= d2 the distances to the nearest and the second nearest representative at the anchor
-  ///    (where the first tier last ran) and delta the query's displacement since, every other representative is
-  ///    at least d2 - delta away and the remembered one at most d1 + delta (triangle inequality), so when
-  ///    d1 + 2 delta < d2 (with a relative 1e-5 slack that covers float rounding of all these distances) the
-  ///    nearest representative is still the remembered one, and strictly: the full scan would return it too;
-  ///  - second tier: the previous answer (its slot in the same list: memory.previous holds slots for this backend)
-  ///    gives the first bound of nearestInList.
+  /// ICP asks the same queries again after a small pose update, Sect. 4.1). Both tiers use the triangle inequality
+  /// on the query's displacement delta since their anchor (where that tier last ran), with a relative 1e-5 slack
+  /// that covers float rounding of all the distances:
+  ///  - first tier: with d1 <= d2 the distances to the nearest and the second nearest representative at the anchor,
+  ///    every other representative is at least d2 - delta away and the remembered one at most d1 + delta, so when
+  ///    d1 + 2 delta < d2 the nearest representative is still the remembered one, and strictly: the full scan
+  ///    would return it too;
+  ///  - second tier, same list: with s1 the distance of the answer at the list's anchor and s2 a lower bound on
+  ///    every other entry's there, s1 + 2 delta < s2 leaves the answer the strict nearest of the list, so the scan
+  ///    is skipped and only its distance is computed; otherwise the list is scanned (nearestInListWithGap), the
+  ///    previous answer giving the first bound.
   bool usesMemory() const override { return !exact_; }
-  int searchBlockWithMemory(std::span<const Point> queries, int begin, int end, float max_squared,
-                            SearchMemory& memory, Neighbour* out) const override {
+  typename NearestNeighbourSearch<D>::MemoryReuse searchBlockWithMemory(std::span<const Point> queries, int begin,
+                                                                        int end, float max_squared,
+                                                                        SearchMemory& memory,
+                                                                        Neighbour* out) const override {
     const int r_count = cover_.size();
-    int reused = 0;
+    typename NearestNeighbourSearch<D>::MemoryReuse reuse_count;
     for (int q = begin; q < end; ++q) {
       if (!this->finiteQuery(queries[q])) {
         memory.representative[q] = -1;
@@ -210,18 +215,13 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
       int r = memory.representative[q];
       bool reuse = false;
       if (r >= 0) {
-        double delta2 = 0.0;
-        for (int d = 0; d < D; ++d) {
-          const double t = double(query[d]) - double(anchor[d]);
-          delta2 += t * t;
-        }
         const double d1 = memory.first[q], d2 = memory.second[q];
-        reuse = d1 + 2.0 * std::sqrt(delta2) + 1e-5 * (d1 + d2) + 1e-30 < d2;
+        reuse = d1 + 2.0 * displacement(query, anchor) + 1e-5 * (d1 + d2) + 1e-30 < d2;
       }
       float rep_squared;
       if (reuse) {
         rep_squared = squaredDistance<D>(query, cover_.representatives, r);
-        ++reused;
+        ++reuse_count.representatives;
       } else {
         const float* rows[D];
         for (int d = 0; d < D; ++d) rows[d] = cover_.representatives.row(d);
@@ -235,53 +235,123 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
         memory.second[q] = std::sqrt(two.second);
         rep_squared = two.first;
       }
-      const NearestInRange nearest = nearestInList(query, r, rep_squared, memory.previous[q], max_squared);
-      memory.previous[q] = nearest.position;
-      if (nearest.position >= 0) out[q] = {cover_.permuted_ids[nearest.position], nearest.squared_distance};
+      // Second tier. previous >= 0: the answer of the last scan of this same list, at list_anchor.
+      const int previous = memory.previous[q];
+      float* list_anchor = memory.list_anchor.data() + static_cast<std::size_t>(q) * D;
+      double moved = 0.0;
+      if (previous >= 0) {
+        moved = displacement(query, list_anchor);
+        const double s1 = memory.list_first[q], s2 = memory.list_second[q];
+        if (s1 + 2.0 * moved + 1e-5 * (s1 + s2) + 1e-30 < s2) {
+          const float squared = squaredDistance<D>(query, cover_.permuted, previous);
+          if (squared <= max_squared) out[q] = {cover_.permuted_ids[previous], squared};
+          ++reuse_count.answers;
+          continue;
+        }
+      }
+      // The scan's window is widened by twice the last displacement, so that a next step no longer than this one
+      // can skip it (ICP's steps shrink).
+      const ListAnswer answer =
+          nearestInListWithGap(query, r, rep_squared, previous, max_squared, static_cast<float>(2.0 * moved));
+      memory.previous[q] = answer.nearest.position;
+      if (answer.nearest.position < 0) continue;
+      for (int d = 0; d < D; ++d) list_anchor[d] = query[d];
+      memory.list_first[q] = std::sqrt(answer.nearest.squared_distance);
+      memory.list_second[q] = answer.others;
+      out[q] = {cover_.permuted_ids[answer.nearest.position], answer.nearest.squared_distance};
     }
-    return reused;
+    return reuse_count;
   }
 
  private:
+  static double displacement(const float* query, const float* anchor) {
+    double squared = 0.0;
+    for (int d = 0; d < D; ++d) {
+      const double t = double(query[d]) - double(anchor[d]);
+      squared += t * t;
+    }
+    return std::sqrt(squared);
+  }
+
+  /// A first bound b^2 on the squared distance of list r's answer: that of slot `hint` of list r, or the least of
+  /// ~8 entries around s_x = d(q, r) = dq.
+  float firstBound(const float* query, int r, float dq, int hint) const {
+    if (hint >= 0) return squaredDistance<D>(query, cover_.permuted, hint);
+    const int b = cover_.offsets[r], e = cover_.offsets[r + 1];
+    constexpr int kWindow = 8;
+    int p, unused;
+    countBounds(cover_.slot_distances.data() + b, e - b, dq, dq, &p, &unused);
+    p += b;
+    const int hi = std::min(e, std::max(b, p - kWindow / 2) + kWindow), lo = std::max(b, hi - kWindow);
+    float bound = std::numeric_limits<float>::infinity();
+    for (int slot = lo; slot < hi; ++slot) bound = std::min(bound, squaredDistance<D>(query, cover_.permuted, slot));
+    return bound;
+  }
+
+  /// The slots [*lo, *hi) of list r whose s_x lies within `reach` of dq (widened by a relative 1e-5 so float
+  /// rounding never excludes an entry): every other entry is farther than `reach` from the query.
+  void window(int r, float dq, float reach, int* lo, int* hi) const {
+    const int b = cover_.offsets[r], e = cover_.offsets[r + 1];
+    *lo = b;
+    *hi = e;
+    if (!(reach < std::numeric_limits<float>::infinity())) return;
+    const float slack = 1e-5f * (dq + reach + cover_.radii[r]) + 1e-30f;
+    countBounds(cover_.slot_distances.data() + b, e - b, dq - reach - slack, dq + reach + slack, lo, hi);
+    *lo += b;
+    *hi += b;
+  }
+
   /// Second tier of the one-shot search (Fig. 3(f)): the nearest entry of list r within max_squared, the lowest id
   /// on ties -- exactly what a scan of the whole list returns -- as {slot, squared distance}, or {-1, +inf}. The
   /// list is sorted by the entries' distance s_x to r; for an entry x, |d(q, r) - s_x| <= d(q, x) (triangle
-  /// inequality), so with a first bound b^2 on the answer (the squared distance of slot `hint` of list r, or the least
-  /// of ~8 entries around s_x = d(q, r)) only the slots with s_x in [d(q, r) - b, d(q, r) + b] can hold it or a tie;
-  /// they are contiguous (counted in one vector pass, countBounds) and scanned by the id-tie kernel with the limit min(b^2, max).
-  /// The bounds are widened by a relative 1e-5 so float rounding never excludes an entry.
+  /// inequality), so with a first bound b^2 on the answer only the slots with s_x in [d(q, r) - b, d(q, r) + b] can
+  /// hold it or a tie; they are contiguous (counted in one vector pass, countBounds) and scanned by the id-tie kernel
+  /// with the limit min(b^2, max).
   NearestInRange nearestInList(const float* query, int r, float rep_squared, int hint, float max_squared) const {
-    const int b = cover_.offsets[r], e = cover_.offsets[r + 1];
-    if (b == e) return {};
-    const float* sd = cover_.slot_distances.data();
+    if (cover_.offsets[r] == cover_.offsets[r + 1]) return {};
     const float dq = std::sqrt(rep_squared);
-    float first_bound = std::numeric_limits<float>::infinity();
-    if (hint >= 0) {
-      first_bound = squaredDistance<D>(query, cover_.permuted, hint);
-    } else {
-      constexpr int kWindow = 8;
-      int p, unused;
-      countBounds(sd + b, e - b, dq, dq, &p, &unused);
-      p += b;
-      const int hi = std::min(e, std::max(b, p - kWindow / 2) + kWindow), lo = std::max(b, hi - kWindow);
-      for (int slot = lo; slot < hi; ++slot)
-        first_bound = std::min(first_bound, squaredDistance<D>(query, cover_.permuted, slot));
-    }
-    const float limit = std::min(first_bound, max_squared);
-    int lo = b, hi = e;
-    if (limit < std::numeric_limits<float>::infinity()) {
-      const float bound = std::sqrt(limit);
-      const float slack = 1e-5f * (dq + bound + cover_.radii[r]) + 1e-30f;
-      countBounds(sd + b, e - b, dq - bound - slack, dq + bound + slack, &lo, &hi);
-      lo += b;
-      hi += b;
-    }
+    const float limit = std::min(firstBound(query, r, dq, hint), max_squared);
+    int lo, hi;
+    window(r, dq, std::sqrt(limit), &lo, &hi);
     if (lo == hi) return {};
     const float* rows[D];
     for (int d = 0; d < D; ++d) rows[d] = cover_.permuted.row(d) + lo;
     NearestInRange nearest = nearestByIdInRows<D>(query, rows, cover_.permuted_ids.data() + lo, hi - lo, limit);
     if (nearest.position >= 0) nearest.position += lo;
     return nearest;
+  }
+
+  /// nearestInList's answer, and `others`: a lower bound on the distance (not squared) from the query to every
+  /// other entry of the list (0 when there is none to give). The window is that of nearestInList widened by
+  /// `margin`, and scanned for the nearest two: every entry outside it is farther than its reach, so others =
+  /// min(second nearest inside, reach). A unique nearest is the answer; on a tie the id-tie kernel decides.
+  struct ListAnswer {
+    NearestInRange nearest;
+    float others = 0.0f;
+  };
+  ListAnswer nearestInListWithGap(const float* query, int r, float rep_squared, int hint, float max_squared,
+                                  float margin) const {
+    if (cover_.offsets[r] == cover_.offsets[r + 1]) return {};
+    const float dq = std::sqrt(rep_squared);
+    const float limit = std::min(firstBound(query, r, dq, hint), max_squared);
+    const float reach = std::sqrt(limit) + margin;
+    int lo, hi;
+    window(r, dq, reach, &lo, &hi);
+    if (lo == hi) return {};
+    const float* rows[D];
+    for (int d = 0; d < D; ++d) rows[d] = cover_.permuted.row(d) + lo;
+    const NearestTwo two = nearestTwoInRows<D>(query, rows, hi - lo);
+    if (!(two.first <= limit)) return {};
+    ListAnswer answer;
+    answer.others = std::min(std::sqrt(two.second), reach);
+    if (two.first < two.second) {
+      answer.nearest = {two.position + lo, two.first};
+    } else {
+      answer.nearest = nearestByIdInRows<D>(query, rows, cover_.permuted_ids.data() + lo, hi - lo, limit);
+      answer.nearest.position += lo;
+      answer.others = 0.0f;
+    }
+    return answer;
   }
 
   void scanList(const float* query, int r, KBest& best) const {

@@ -16,6 +16,8 @@ struct LandmarkFrame {
   RegistrationCloud moving;
   std::optional<RegistrationCloud> fixed;  ///< empty: `moving` is also the fixed set
   const RegistrationCloud& fixedSet() const { return fixed ? *fixed : moving; }
+  /// The fixed set's search structure while this frame is the reference (a keyframe serves many frames).
+  mutable RegistrationTargetCache fixed_search;
 };
 
 class FrameToFrameRegistrationTracker final : public FrameToFrameTracker<LandmarkFrame> {

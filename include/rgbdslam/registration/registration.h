@@ -16,6 +16,7 @@
 #include <Eigen/Geometry>
 
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -117,11 +118,40 @@ struct RegistrationResult {
   double total_ms = 0.0;
 };
 
+/// The target's search structure, kept from one registration to the next onto the same target. Seed 000 builds
+/// the RBC once per registration (Sect. 3.3); registering frame after frame onto one keyframe would build the same
+/// structure each time. Keep it next to the target cloud, which must not change while the cache is in use: it is
+/// keyed on the cloud's address and size and on the options that shape the structure (dimension, backend, its
+/// options, alpha, unit), and rebuilt when any of them differ. A copy starts empty, so copies never share one;
+/// one cache must not serve two registrations at the same time.
+class RegistrationTargetCache {
+ public:
+  RegistrationTargetCache();
+  ~RegistrationTargetCache();
+  RegistrationTargetCache(const RegistrationTargetCache&);
+  RegistrationTargetCache& operator=(const RegistrationTargetCache&);
+  RegistrationTargetCache(RegistrationTargetCache&&) noexcept;
+  RegistrationTargetCache& operator=(RegistrationTargetCache&&) noexcept;
+  void clear();
+  /// How many search structures this cache has built (for tests and statistics).
+  int builds() const { return builds_; }
+
+  struct Entry;  ///< registration.cpp
+
+ private:
+  friend struct RegistrationTargetCacheAccess;
+  std::unique_ptr<Entry> entry_;
+  int builds_ = 0;
+};
+
 /// Registers source onto target starting from T_target_source_init. Never throws for degenerate data: too few
 /// points or correspondences, missing normals for the metric, a rank-deficient system all give valid = false
-/// and a finite pose (the last good estimate). Throws Error for invalid options.
+/// and a finite pose (the last good estimate). Throws Error for invalid options. With `target_cache`, the
+/// target's search structure is taken from it when it matches and stored in it otherwise (construction_ms is 0
+/// when it was taken); the result is the same either way.
 RegistrationResult registerClouds(const RegistrationCloud& source, const RegistrationCloud& target,
-                                  const Eigen::Isometry3d& T_target_source_init, const RegistrationOptions& options);
+                                  const Eigen::Isometry3d& T_target_source_init, const RegistrationOptions& options,
+                                  RegistrationTargetCache* target_cache = nullptr);
 
 /// For the tests: true makes the point-to-plane normal equations go through the generic per-pair 6x6 block path
 /// instead of the fused rank-1 sums (the fast path's twin). Not thread-safe; default false.

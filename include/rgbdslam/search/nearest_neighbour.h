@@ -97,8 +97,14 @@ struct SearchMemory {
   std::vector<int> representative;   ///< nearest representative at the anchor (-1: none yet)
   std::vector<float> first, second;  ///< distances (not squared) to the nearest and second nearest representative there
   std::vector<int> previous;         ///< the last answer (rbc-approx: its slot in the permuted database), -1: none
-  /// How many queries of the last call reused their representative (for statistics and tests).
+  /// rbc-approx, second tier: D floats per query where its list was last scanned, the distance (not squared) of
+  /// the answer there and a lower bound on the distance of every other entry of the list.
+  std::vector<float> list_anchor;
+  std::vector<float> list_first, list_second;
+  /// How many queries of the last call reused their representative, and how many their answer without scanning
+  /// its list (for statistics and tests).
   int reused = 0;
+  int answers_reused = 0;
   void clear() { *this = SearchMemory{}; }
 };
 
@@ -153,13 +159,18 @@ class NearestNeighbourSearch {
                            Neighbour* out) const = 0;
   /// Whether nearestWithMemory() uses the memory (then searchBlockWithMemory must be overridden); else it is knn.
   virtual bool usesMemory() const { return false; }
+  /// What a block of nearestWithMemory() took from the memory: queries that kept their representative, and
+  /// queries that kept their answer without a list scan.
+  struct MemoryReuse {
+    int representatives = 0;
+    int answers = 0;
+  };
   /// nearestWithMemory()'s block: the queries [begin, end), answers into out[query index]. memory is sized for
-  /// all queries and belongs to this build; only the entries of these queries may be touched. Returns how many
-  /// queries reused their remembered representative.
-  virtual int searchBlockWithMemory(std::span<const Point> queries, int begin, int end, float max_squared,
-                                    SearchMemory& memory, Neighbour* out) const {
+  /// all queries and belongs to this build; only the entries of these queries may be touched.
+  virtual MemoryReuse searchBlockWithMemory(std::span<const Point> queries, int begin, int end, float max_squared,
+                                            SearchMemory& memory, Neighbour* out) const {
     (void)queries, (void)begin, (void)end, (void)max_squared, (void)memory, (void)out;
-    return 0;
+    return {};
   }
   static bool finiteQuery(const Point& q) { return q.allFinite(); }
 
