@@ -559,6 +559,19 @@ TEST(SearchApprox, NearestWithMemoryMatchesKnnBitForBitAndReuses) {
       search->nearestWithMemory(queries, m, got, 0.3f);
       expectSame<6>(got, search->knn(queries, 1, 0.3f), backend);
     }
+    // Ties: lattice queries on lattice points, moved by steps that leave them on the lattice, then off it by
+    // tiny ones; every call equals knn (the id rule decides ties, and a tied answer is never kept unscanned).
+    const auto lattice = latticePoints<3>(800, 63);
+    auto lattice_queries = latticePoints<3>(300, 64);
+    auto rbc3 = makeNearestNeighbourSearch<3>("rbc-approx", options);
+    rbc3->build(lattice);
+    SearchMemory memory3;
+    std::vector<Neighbour> got3;
+    for (const float step : {0.0f, 0.0f, 1.0f, 1e-4f, 0.0f, 1e-6f}) {
+      for (auto& p : lattice_queries) p.x() += step;
+      rbc3->nearestWithMemory(lattice_queries, memory3, got3);
+      expectSame<3>(got3, rbc3->knn(lattice_queries, 1), "lattice step " + std::to_string(step));
+    }
   }
   setSearchSimdPath("best");
 }

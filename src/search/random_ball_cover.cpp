@@ -348,8 +348,8 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
       answer.nearest = {two.position + lo, two.first};
     } else {
       answer.nearest = nearestByIdInRows<D>(query, rows, cover_.permuted_ids.data() + lo, hi - lo, limit);
-      answer.nearest.position += lo;
-      answer.others = 0.0f;
+      if (answer.nearest.position >= 0) answer.nearest.position += lo;
+      answer.others = 0.0f;  // a tie: the answer is not the strict nearest, so it is never kept without a scan
     }
     return answer;
   }
