@@ -53,12 +53,10 @@ void NearestNeighbourSearch<D>::nearestWithMemory(std::span<const Point> queries
     memory.dimension = D;
     memory.anchor.assign(static_cast<std::size_t>(n) * D, 0.0f);
     memory.representative.assign(n, -1);
-    memory.first.assign(n, 0.0f);
-    memory.second.assign(n, 0.0f);
+    memory.room.assign(n, -1.0f);
     memory.previous.assign(n, -1);
     memory.list_anchor.assign(static_cast<std::size_t>(n) * D, 0.0f);
-    memory.list_first.assign(n, 0.0f);
-    memory.list_second.assign(n, 0.0f);
+    memory.list_room.assign(n, -1.0f);
   }
   out.assign(static_cast<std::size_t>(n), Neighbour{});
   const float max_squared = max_distance * max_distance;

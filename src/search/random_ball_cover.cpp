@@ -192,7 +192,7 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
   ///  - first tier: with d1 <= d2 the distances to the nearest and the second nearest representative at the anchor,
   ///    every other representative is at least d2 - delta away and the remembered one at most d1 + delta, so when
   ///    d1 + 2 delta < d2 the nearest representative is still the remembered one, and strictly: the full scan
-  ///    would return it too;
+  ///    would return it too (kept as the squared room for delta, room());
   ///  - second tier, same list: with s1 the distance of the answer at the list's anchor and s2 a lower bound on
   ///    every other entry's there, s1 + 2 delta < s2 leaves the answer the strict nearest of the list, so the scan
   ///    is skipped and only its distance is computed; otherwise the list is scanned (nearestInListWithGap), the
@@ -214,10 +214,7 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
       float* anchor = memory.anchor.data() + static_cast<std::size_t>(q) * D;
       int r = memory.representative[q];
       bool reuse = false;
-      if (r >= 0) {
-        const double d1 = memory.first[q], d2 = memory.second[q];
-        reuse = d1 + 2.0 * displacement(query, anchor) + 1e-5 * (d1 + d2) + 1e-30 < d2;
-      }
+      if (r >= 0) reuse = squaredDisplacement(query, anchor) < memory.room[q];
       float rep_squared;
       if (reuse) {
         rep_squared = squaredDistance<D>(query, cover_.representatives, r);
@@ -231,18 +228,16 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
         memory.representative[q] = r;
         if (r < 0) continue;
         for (int d = 0; d < D; ++d) anchor[d] = query[d];
-        memory.first[q] = std::sqrt(two.first);
-        memory.second[q] = std::sqrt(two.second);
+        memory.room[q] = room(std::sqrt(two.first), std::sqrt(two.second));
         rep_squared = two.first;
       }
       // Second tier. previous >= 0: the answer of the last scan of this same list, at list_anchor.
       const int previous = memory.previous[q];
       float* list_anchor = memory.list_anchor.data() + static_cast<std::size_t>(q) * D;
-      double moved = 0.0;
+      float moved_squared = 0.0f;
       if (previous >= 0) {
-        moved = displacement(query, list_anchor);
-        const double s1 = memory.list_first[q], s2 = memory.list_second[q];
-        if (s1 + 2.0 * moved + 1e-5 * (s1 + s2) + 1e-30 < s2) {
+        moved_squared = squaredDisplacement(query, list_anchor);
+        if (moved_squared < memory.list_room[q]) {
           const float squared = squaredDistance<D>(query, cover_.permuted, previous);
           if (squared <= max_squared) out[q] = {cover_.permuted_ids[previous], squared};
           ++reuse_count.answers;
@@ -252,25 +247,33 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
       // The scan's window is widened by twice the last displacement, so that a next step no longer than this one
       // can skip it (ICP's steps shrink).
       const ListAnswer answer =
-          nearestInListWithGap(query, r, rep_squared, previous, max_squared, static_cast<float>(2.0 * moved));
+          nearestInListWithGap(query, r, rep_squared, previous, max_squared, 2.0f * std::sqrt(moved_squared));
       memory.previous[q] = answer.nearest.position;
       if (answer.nearest.position < 0) continue;
       for (int d = 0; d < D; ++d) list_anchor[d] = query[d];
-      memory.list_first[q] = std::sqrt(answer.nearest.squared_distance);
-      memory.list_second[q] = answer.others;
+      memory.list_room[q] = room(std::sqrt(answer.nearest.squared_distance), answer.others);
       out[q] = {cover_.permuted_ids[answer.nearest.position], answer.nearest.squared_distance};
     }
     return reuse_count;
   }
 
  private:
-  static double displacement(const float* query, const float* anchor) {
-    double squared = 0.0;
+  static float squaredDisplacement(const float* query, const float* anchor) {
+    float squared = 0.0f;
     for (int d = 0; d < D; ++d) {
-      const double t = double(query[d]) - double(anchor[d]);
+      const float t = query[d] - anchor[d];
       squared += t * t;
     }
-    return std::sqrt(squared);
+    return squared;
+  }
+
+  /// How far (squared) a query may move from where a set's nearest lay at distance `near`, every other member at
+  /// least `far`, before another member could be as near: ((far - near) / 2)^2 by the triangle inequality, less a
+  /// relative 1e-5 that covers the float rounding of these distances and of the squared displacement; -1 (never)
+  /// on a tie.
+  static float room(double near, double far) {
+    const double half = 0.5 * (far - near - 1e-5 * (near + far) - 1e-30);
+    return half > 0.0 ? static_cast<float>(half * half * (1.0 - 1e-5)) : -1.0f;
   }
 
   /// A first bound b^2 on the squared distance of list r's answer: that of slot `hint` of list r, or the least of

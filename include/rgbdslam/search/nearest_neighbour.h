@@ -95,12 +95,13 @@ struct SearchMemory {
   int dimension = 0;
   std::vector<float> anchor;         ///< D floats per query: where its first tier was last computed
   std::vector<int> representative;   ///< nearest representative at the anchor (-1: none yet)
-  std::vector<float> first, second;  ///< distances (not squared) to the nearest and second nearest representative there
+  /// how far (squared) the query may move from the anchor while that representative stays the strict nearest
+  std::vector<float> room;
   std::vector<int> previous;         ///< the last answer (rbc-approx: its slot in the permuted database), -1: none
-  /// rbc-approx, second tier: D floats per query where its list was last scanned, the distance (not squared) of
-  /// the answer there and a lower bound on the distance of every other entry of the list.
+  /// rbc-approx, second tier: D floats per query where its list was last scanned, and how far (squared) the query
+  /// may move from there while the answer stays the strict nearest of the list.
   std::vector<float> list_anchor;
-  std::vector<float> list_first, list_second;
+  std::vector<float> list_room;
   /// How many queries of the last call reused their representative, and how many their answer without scanning
   /// its list (for statistics and tests).
   int reused = 0;
