@@ -48,6 +48,16 @@ HWY_INLINE float distanceOne(const float* query, const float* const* rows, int j
   return acc;
 }
 
+/// Lanes of a float vector on this target.
+HWY_INLINE int laneCount() { return static_cast<int>(hn::Lanes(DF())); }
+
+/// The query's D coordinates, each broadcast to every lane: what the scans below compare their points with.
+template <int D>
+HWY_INLINE void broadcastQuery(const float* query, VF* q) {
+  const DF df;
+  for (int d = 0; d < D; ++d) q[d] = hn::Set(df, query[d]);
+}
+
 /// Squared distances of the lanes at rows[.][j, j + Lanes): sum over d of (q_d - p_d)^2, in squaredDistance()'s
 /// order (acc = t0 * t0, then acc = acc + t * t).
 template <int D>
@@ -85,9 +95,9 @@ HWY_INLINE NearestInRange nearestImpl(const float* query, const float* const* ro
                                       bool* undecided) {
   const DF df;
   const DI di;
-  const int N = static_cast<int>(hn::Lanes(df));
+  const int N = laneCount();
   VF q[D];
-  for (int d = 0; d < D; ++d) q[d] = hn::Set(df, query[d]);
+  broadcastQuery<D>(query, q);
   const float start = nextFloatUp(max_squared);
   VF best = hn::Set(df, start), best_odd = best;
   VI best_position = hn::Set(di, -1), best_position_odd = best_position;
@@ -160,9 +170,9 @@ HWY_INLINE NearestInRange nearestByIdImpl(const float* query, const float* const
                                           float max_squared, bool* undecided) {
   const DF df;
   const DI di;
-  const int N = static_cast<int>(hn::Lanes(df));
+  const int N = laneCount();
   VF q[D];
-  for (int d = 0; d < D; ++d) q[d] = hn::Set(df, query[d]);
+  broadcastQuery<D>(query, q);
   const float start = nextFloatUp(max_squared);
   VF best = hn::Set(df, start);
   VI best_id = hn::Set(di, -1), best_position = best_id;
@@ -224,10 +234,10 @@ template <int D>
 HWY_INLINE NearestTwo nearestTwoImpl(const float* query, const float* const* rows, int count, bool* undecided) {
   const DF df;
   const DI di;
-  const int N = static_cast<int>(hn::Lanes(df));
+  const int N = laneCount();
   constexpr float kInf = std::numeric_limits<float>::infinity();
   VF q[D];
-  for (int d = 0; d < D; ++d) q[d] = hn::Set(df, query[d]);
+  broadcastQuery<D>(query, q);
   const VF inf = hn::Set(df, kInf);
   VF best = inf, second = inf;
   VI best_position = hn::Set(di, -1);
@@ -306,9 +316,9 @@ HWY_INLINE void countBoundsImpl(const float* a, int n, float below, float upto, 
 template <int D>
 HWY_INLINE void distancesImpl(const float* query, const float* const* rows, int count, float* out) {
   const DF df;
-  const int N = static_cast<int>(hn::Lanes(df));
+  const int N = laneCount();
   VF q[D];
-  for (int d = 0; d < D; ++d) q[d] = hn::Set(df, query[d]);
+  broadcastQuery<D>(query, q);
   int j = 0;
   for (; j + N <= count; j += N) hn::StoreU(distances<D>(q, rows, j), df, out + j);
   if (kMaskedAccessIsSafe && j < count) {
@@ -323,9 +333,9 @@ template <int D>
 HWY_INLINE int withinImpl(const float* query, const float* const* rows, int count, float max_squared, int* out) {
   const DF df;
   const DI di;
-  const int N = static_cast<int>(hn::Lanes(df));
+  const int N = laneCount();
   VF q[D];
-  for (int d = 0; d < D; ++d) q[d] = hn::Set(df, query[d]);
+  broadcastQuery<D>(query, q);
   const VF limit = hn::Set(df, max_squared);
   VI position = hn::Iota(di, 0);
   const VI step = hn::Set(di, N);
