@@ -119,10 +119,13 @@ TEST_F(Cli, ReusedOutKeepsOnlyThisRunsFiles) {
 
 TEST_F(Cli, SigtermWritesTheTrajectorySoFarAndRunJsonSaysInterrupted) {
   const fs::path out = dir / "sig";
-  // Far more frames than 5 s can track: SIGTERM arrives mid-run (timeout sends it).
-  const std::string cmd = "timeout --preserve-status -s TERM 5 " + binary.string() +
-                          " run --quiet --no-backend --tracker icp-p2l-projective --synthetic-frames 100000 --out " +
-                          out.string() + " > " + (dir / "sig.log").string() + " 2>&1";
+  // Far more frames than the test waits for. SIGTERM is sent once the run reports progress (its first line comes
+  // after 2 s of frames), not after a fixed delay: under a loaded ctest -j2 a fixed 5 s could end the run before it
+  // had tracked a frame.
+  const std::string log_path = (dir / "sig.log").string();
+  const std::string cmd = binary.string() + " run --no-backend --tracker icp-p2l-projective --synthetic-frames 100000 --out " +
+                          out.string() + " > " + log_path + " 2>&1 & pid=$!; i=0; while [ $i -lt 1200 ] && ! grep -q 'frames/s' " +
+                          log_path + "; do sleep 0.05; i=$((i+1)); done; kill -TERM $pid; wait $pid";
   const int status = std::system(cmd.c_str());
   std::ifstream log(dir / "sig.log");
   const std::string text((std::istreambuf_iterator<char>(log)), {});

@@ -157,6 +157,11 @@ class FrameReader {
 
 RunSummary runOdometry(const RunOptions& options) {
   useOneMallocArena();
+  // issue 15: SIGINT / SIGTERM end the loop after the frame in hand; the outputs below are still written. The
+  // guard goes up first, so a signal during set-up (opening the source, building the pipeline) ends the run with
+  // an "interrupted" run.json too, rather than the default action's silent death.
+  clearInterrupt();
+  const InterruptGuard interrupt_guard;
   RunSummary summary;
   nlohmann::json& report = summary.report;
   report["status"] = "running";
@@ -205,9 +210,6 @@ RunSummary runOdometry(const RunOptions& options) {
   Timer wall, progress_timer;
   std::optional<double> first_stamp;  ///< real-time mode: the sequence clock starts at the first frame
   std::string error;
-  // issue 15: SIGINT / SIGTERM end the loop after the frame in hand; the outputs below are still written.
-  clearInterrupt();
-  const InterruptGuard interrupt_guard;
   try {
     FrameReader reader(dataset, n, options.realtime ? 2 : 4);
     while (std::optional<FrameReader::Item> item = reader.next()) {
