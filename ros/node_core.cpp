@@ -57,6 +57,8 @@ void Core::start(const Camera& c) {
   } catch (const Error& e) {
     throw std::runtime_error(e.what());
   }
+  // The first frames of a live camera should not pay page faults either (issue 13).
+  prefaultFrameHeap(frameHeapPrefaultBytes(impl_->options, c.width, c.height));
   impl_->started = true;
   impl_->worker = std::thread([this] {
     while (std::optional<Frame> f = impl_->queue.pop()) {

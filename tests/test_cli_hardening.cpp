@@ -63,6 +63,8 @@ TEST_F(Cli, RunRefusesBadOptionsOnEveryPath) {
   EXPECT_EXIT2_MENTIONING("run --config " + (dir / "c.yaml").string(), "c.yaml", "rpe_delta");
   write(dir / "voxel.yaml", "tracker:\n  mapping:\n    voxel_size: 0.00001\n");
   EXPECT_EXIT2_MENTIONING("run --config " + (dir / "voxel.yaml").string(), "voxel.yaml", "voxel_size");
+  write(dir / "prefault.yaml", "prefault_mb: -2\n");
+  EXPECT_EXIT2_MENTIONING("run --config " + (dir / "prefault.yaml").string(), "prefault.yaml", "prefault_mb");
   write(dir / "dup.yaml", "max_frames: 3\nmax_frames: 4\n");
   EXPECT_EXIT2_MENTIONING("run --config " + (dir / "dup.yaml").string(), "dup.yaml", "twice");
   write(dir / "inf.yaml", "tracker: {icp: {max_distance: .inf}}\n");

@@ -8,6 +8,7 @@
 
 #include "rgbdslam/io/trajectory.h"
 #include "rgbdslam/pipeline/odometry_pipeline.h"
+#include "rgbdslam/pipeline/run_reporter.h"
 #include "test_util.h"
 
 namespace rgbdslam {
@@ -60,6 +61,10 @@ TEST(PipelineSynthetic, OnTheFlyEqualsTheWrittenSequence) {
   EXPECT_EQ(report.at("outputs").at("groundtruth"), (base / "memory" / "groundtruth.txt").string());
   EXPECT_EQ(readTumTrajectory((base / "memory" / "groundtruth.txt").string()).size(), 6u);
 
+  // The heap faulted in before the first frame: 192 bytes per pixel of the camera, by default.
+  const nlohmann::json& camera = report.at("dataset").at("camera");
+  EXPECT_NEAR(report.at("memory_prefault").at("mb").get<double>(),
+              192.0 * camera.at("width").get<double>() * camera.at("height").get<double>() / 1048576.0, 1e-9);
   // The memory report: whole-process peak RSS at the end and after the frames, and a final sample.
   const nlohmann::json& mem = report.at("memory");
   EXPECT_GT(mem.at("peak_rss_mb_frames").get<double>(), 0.0);
@@ -69,6 +74,22 @@ TEST(PipelineSynthetic, OnTheFlyEqualsTheWrittenSequence) {
   EXPECT_GT(mem.at("samples")[0].at("map_ram_mb").get<double>(), 0.0);
   EXPECT_NEAR(mem.at("samples")[0].at("map_ram_mb").get<double>(), report.at("map").at("voxel_ram_mb").get<double>(),
               1e-9);
+}
+
+TEST(PipelineSynthetic, PrefaultedHeapStaysResidentAndIsReused) {
+#if defined(__GLIBC__)
+  // The frame loop's first frames must find their pages resident (issue 13): after the call, and after its own
+  // free, the process holds the bytes (not unmapped, not trimmed), and a second call reuses them.
+  constexpr std::size_t kBytes = std::size_t(64) << 20;
+  const double before = rssMb();
+  prefaultFrameHeap(kBytes);
+  const double after = rssMb();
+  EXPECT_GT(after - before, 0.9 * 64.0) << "before " << before << " MB, after " << after << " MB";
+  prefaultFrameHeap(kBytes);
+  EXPECT_LT(rssMb() - after, 16.0);
+#else
+  GTEST_SKIP() << "the heap pre-fault is glibc-only";
+#endif
 }
 
 TEST(PipelineSynthetic, WriteKeyInTheConfiguration) {

@@ -384,6 +384,7 @@ void bind(Keys& k, RunOptions& o) {
   k("rpe_delta", o.rpe_delta);
   k("realtime", o.realtime);
   k("realtime_slack", o.realtime_slack);
+  k("prefault_mb", o.prefault_mb);
   k("rgb_topic", o.rgb_topic);
   k("depth_topic", o.depth_topic);
   k("groundtruth", o.groundtruth);
@@ -710,6 +711,8 @@ void validate(const RunOptions& o) {
   check(!o.out.empty(), "out must name an output folder (got an empty string)");
   check(std::isfinite(o.realtime_slack) && o.realtime_slack >= 0,
         fmt::format("realtime_slack must be finite and >= 0 (got {})", o.realtime_slack));
+  check(o.prefault_mb >= -1 && o.prefault_mb <= 4096,
+        fmt::format("prefault_mb must be -1 (sized from the camera), 0 (off) or up to 4096 MB (got {})", o.prefault_mb));
   validateTracker(o.tracker);
   validate(o.backend);
 }

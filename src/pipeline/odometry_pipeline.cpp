@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <cstring>
 #include <filesystem>
 #include <chrono>
 #include <thread>
@@ -51,6 +52,10 @@ void releaseFreedMemory(bool end_of_frames) {
   (void)end_of_frames;
 #endif
 }
+
+/// Heap bytes per pixel of the camera that the frame loop touches in its first frames (the frame's and the model's
+/// pyramids, the ray cast, decoded and undistorted images): 48 MB sufficed for VGA here, 192 B/px gives 59 MB.
+constexpr std::size_t kPrefaultBytesPerPixel = 192;
 
 /// One malloc arena for the whole run (glibc only). The reader thread decodes each frame into buffers that the
 /// frame loop frees: with glibc's default per-thread arenas the freed blocks pile up in the reader's and the
@@ -155,6 +160,39 @@ class FrameReader {
 
 }  // namespace
 
+// The first frames allocate tens of MB of new images; each first touch of a page is a page fault, ~13 us apiece on this
+// project's virtual machines, which made frame 0 take 106 ms and frame 1's preprocessing 43 ms instead of ~5
+// (issue 13: the wall-clock rate of the loop). Real-time practice is to fault the heap in at start-up: the
+// chunks below come from the heap (below the mmap threshold set here), and freed they stay in it (the trim
+// threshold), so the first frames' allocations land on pages that are already resident. Peak RSS does not grow:
+// the loop uses more than this anyway, and releaseFreedMemory() trims at the end of the frames.
+std::size_t frameHeapPrefaultBytes(const RunOptions& options, int width, int height) {
+  if (options.prefault_mb >= 0) return std::size_t(options.prefault_mb) << 20;
+  return kPrefaultBytesPerPixel * std::size_t(std::max(0, width)) * std::size_t(std::max(0, height));
+}
+
+double prefaultFrameHeap(std::size_t bytes) {
+  const Timer timer;
+#if defined(__GLIBC__)
+  if (bytes == 0) return 0.0;
+  constexpr std::size_t kChunk = std::size_t(8) << 20;
+  mallopt(M_MMAP_THRESHOLD, int(4 * kChunk));  // frame images (a few MB each) come from the heap and are reused
+  mallopt(M_TRIM_THRESHOLD, int(std::min<std::size_t>(bytes + 4 * kChunk, std::size_t(1) << 30)));
+  std::vector<void*> chunks;
+  for (std::size_t done = 0; done < bytes; done += kChunk) {
+    void* chunk = std::malloc(kChunk);
+    if (!chunk) break;
+    std::memset(chunk, 1, kChunk);  // not 0: malloc + memset(0) may become a calloc that touches nothing
+    asm volatile("" : : "r"(chunk) : "memory");  // the stores must happen: nothing reads them
+    chunks.push_back(chunk);
+  }
+  for (void* chunk : chunks) std::free(chunk);
+#else
+  (void)bytes;
+#endif
+  return timer.elapsedMs();
+}
+
 RunSummary runOdometry(const RunOptions& options) {
   useOneMallocArena();
   // issue 15: SIGINT / SIGTERM end the loop after the frame in hand; the outputs below are still written. The
@@ -207,6 +245,10 @@ RunSummary runOdometry(const RunOptions& options) {
   const std::string trajectory_path = (fs::path(options.out) / "trajectory.txt").string();
   const std::string header = fmt::format("rgbdslam {} tracker {} on {}", RGBDSLAM_VERSION_STRING, slam.trackerName(),
                                          folder);
+  // Issue 13 (real time): the frame loop's working memory is faulted in before the first frame.
+  const std::size_t prefault_bytes = frameHeapPrefaultBytes(options, sensor.camera.width, sensor.camera.height);
+  const double prefault_ms = prefaultFrameHeap(prefault_bytes);
+  report["memory_prefault"] = {{"mb", double(prefault_bytes) / 1048576.0}, {"ms", prefault_ms}};
   Timer wall, progress_timer;
   std::optional<double> first_stamp;  ///< real-time mode: the sequence clock starts at the first frame
   std::string error;
@@ -315,7 +357,9 @@ RunSummary runOdometry(const RunOptions& options) {
                     report);
   });
   // Whole process (images, tracker, map, back-end, outputs); the map's own RAM is in report["map"].
-  report["memory"] = {{"peak_rss_mb", peakRssMb()},
+  // VmHWM is not monotonic when pages leave without an unmap (malloc_trim's madvise, with the pre-faulted heap):
+  // the peak is the larger of the two readings.
+  report["memory"] = {{"peak_rss_mb", std::max(peakRssMb(), peak_rss_frames_mb)},
                       {"peak_rss_mb_frames", peak_rss_frames_mb},
                       {"samples", reporter.rssSamples()},
                       {"note", "peak_rss_mb: whole process, mesh and back-end outputs included; peak_rss_mb_frames: "

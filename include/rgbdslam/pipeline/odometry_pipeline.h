@@ -34,6 +34,9 @@ struct RunOptions {
   /// seconds behind it.
   bool realtime = false;
   double realtime_slack = 0.0;
+  /// MB of heap faulted in before the first frame so that the first frames do not pay page faults (-1: sized
+  /// from the camera, 192 bytes per pixel; 0: off).
+  int prefault_mb = -1;
   TrackerConfig tracker;
   BackendOptions backend;  ///< seed 002's back-end (sub-maps, pose graph, loops); on by default
 };
@@ -51,6 +54,13 @@ struct RunSummary {
 /// Runs the whole sequence. Throws Error for bad input (unless skip_bad_frames covers it); a tracking
 /// failure never aborts the run. On an error mid-run the poses so far are still written.
 RunSummary runOdometry(const RunOptions& options);
+
+/// Faults `bytes` of heap in and keeps them for the allocations that follow (glibc; elsewhere a no-op), so that a
+/// frame loop started next does not pay page faults in its first frames. Returns the milliseconds it took.
+double prefaultFrameHeap(std::size_t bytes);
+/// How much prefaultFrameHeap() should fault in for frames of width x height: options.prefault_mb, or with -1
+/// 192 bytes per pixel (59 MB for VGA).
+std::size_t frameHeapPrefaultBytes(const RunOptions& options, int width, int height);
 
 /// Applies a YAML document (file contents) on top of `options`; unknown keys are an Error naming them.
 void applyYamlConfig(const std::string& yaml_text, const std::string& source_name, RunOptions& options);
