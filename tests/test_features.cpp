@@ -263,3 +263,68 @@ TEST(FeatureRegistration, RawColourWithDistortedCameraMatchesUndistortedColour) 
   EXPECT_LT(transErr(truth, from_ideal.T_ref_cur), 0.02);
   EXPECT_LT(rotErrDeg(truth, from_ideal.T_ref_cur), 1.0);
 }
+
+namespace {
+
+void expectSameMatches(const std::vector<FeatureMatch>& fast, const std::vector<FeatureMatch>& reference,
+                       const std::string& what) {
+  ASSERT_EQ(fast.size(), reference.size()) << what;
+  for (std::size_t k = 0; k < fast.size(); ++k) {
+    EXPECT_EQ(fast[k].current, reference[k].current) << what << ", match " << k;
+    EXPECT_EQ(fast[k].reference, reference[k].reference) << what << ", match " << k;
+  }
+}
+
+FeatureFrame binaryFeatures(int n, int bytes, int alphabet, std::mt19937_64& rng) {
+  FeatureFrame f;
+  f.points.assign(n, Eigen::Vector3d::Zero());
+  f.descriptors = cv::Mat(n, bytes, CV_8U);
+  std::uniform_int_distribution<int> pick(0, alphabet - 1);
+  for (int i = 0; i < n; ++i)
+    for (int b = 0; b < bytes; ++b) f.descriptors.at<std::uint8_t>(i, b) = std::uint8_t(pick(rng) * (255 / (alphabet - 1)));
+  return f;
+}
+
+}  // namespace
+
+TEST(FeatureMatching, HammingMatrixGivesOpenCVsMatchesBitForBit) {
+  // The fast binary matcher against its twin (OpenCV's BFMatcher): random descriptors from a small alphabet, so
+  // that equal distances (ties in the nearest, the second and the cross check) are common; ORB's 32 bytes and a
+  // width that is not a whole number of 64-bit words; ratio test on and off, cross check on and off.
+  std::mt19937_64 rng(7);
+  for (const int bytes : {32, 13}) {
+    for (const int alphabet : {2, 3, 256}) {
+      const FeatureFrame current = binaryFeatures(300, bytes, alphabet, rng);
+      const FeatureFrame reference = binaryFeatures(211, bytes, alphabet, rng);
+      for (const double ratio : {0.8, 1.0}) {
+        for (const bool cross : {true, false}) {
+          FeatureOptions o;
+          o.ratio = ratio;
+          o.cross_check = cross;
+          const std::vector<FeatureMatch> reference_matches = matchFeaturesBruteForce(current, reference, o);
+          if (alphabet == 256 && ratio == 1.0) {
+            EXPECT_GT(reference_matches.size(), 50u);
+          }
+          expectSameMatches(matchFeatures(current, reference, o), reference_matches,
+                            fmt::format("{} bytes, alphabet {}, ratio {}, cross check {}", bytes, alphabet, ratio, cross));
+        }
+      }
+    }
+  }
+}
+
+TEST(FeatureMatching, RealOrbFeaturesMatchLikeOpenCV) {
+  RGBDSLAM_REQUIRE_DATA(folder, "tum_fr1_rpy_100");
+  const TumDataset dataset(folder);
+  const PinholeCamera& camera = dataset.sensor().camera;
+  FeatureOptions o;
+  o.max_features = 2000;
+  const FeatureFrame first = extractFeatures(dataset.load(0), camera, o);
+  for (const int other : {1, 10}) {
+    const FeatureFrame current = extractFeatures(dataset.load(other), camera, o);
+    ASSERT_GT(current.size(), 500u);
+    const std::vector<FeatureMatch> reference_matches = matchFeaturesBruteForce(current, first, o);
+    EXPECT_GT(reference_matches.size(), 50u);
+    expectSameMatches(matchFeatures(current, first, o), reference_matches, fmt::format("frames {} / 0", other));
+  }
+}

@@ -3,12 +3,15 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <random>
 
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/core/parallel.h"
 
 namespace rgbdslam {
 
@@ -75,8 +78,94 @@ FeatureFrame extractFeatures(const RgbdFrame& frame, const PinholeCamera& camera
   return out;
 }
 
-std::vector<FeatureMatch> matchFeatures(const FeatureFrame& current, const FeatureFrame& reference,
-                                        const FeatureOptions& options) {
+namespace {
+
+/// Hamming distances of one binary descriptor (`words` 64-bit words) to `count` packed others. Built twice
+/// (GCC / clang function multi-versioning): with the popcnt instruction where the CPU has it (every x86-64 CPU
+/// since ~2008) and with the portable bit count elsewhere; the loader picks one (ifunc).
+#if defined(__x86_64__) && defined(__GNUC__) && defined(__linux__)
+[[gnu::target_clones("popcnt", "default")]]
+#endif
+void hammingRow(const std::uint64_t* query, const std::uint64_t* others, int count, int words, std::uint16_t* out) {
+  for (int j = 0; j < count; ++j) {
+    const std::uint64_t* other = others + std::size_t(j) * words;
+    int d = 0;
+    for (int w = 0; w < words; ++w) d += __builtin_popcountll(query[w] ^ other[w]);
+    out[j] = static_cast<std::uint16_t>(d);
+  }
+}
+
+/// The descriptors of a binary (CV_8U) matrix as packed 64-bit words, zero-padded to whole words (padding adds
+/// nothing to a Hamming distance).
+std::vector<std::uint64_t> packedWords(const cv::Mat& descriptors, int words) {
+  std::vector<std::uint64_t> packed(std::size_t(descriptors.rows) * words, 0);
+  for (int i = 0; i < descriptors.rows; ++i)
+    std::memcpy(packed.data() + std::size_t(i) * words, descriptors.ptr<std::uint8_t>(i), std::size_t(descriptors.cols));
+  return packed;
+}
+
+/// Matching of binary descriptors: the whole current x reference Hamming matrix once (TBB over the rows), then
+/// per current descriptor its nearest two references and per reference its nearest current descriptor from
+/// that matrix. The same matches as matchFeaturesBruteForce (OpenCV's BFMatcher knnMatch + match), bit for bit:
+/// on equal distances the lower index comes first, as in OpenCV's batchDistance. One matrix serves both
+/// directions, and the popcount loop replaces a call per pair: ~30 -> a few ms for two sets of ~1700 ORB
+/// descriptors (issue 13: the cost of a recovered frame).
+std::vector<FeatureMatch> matchBinaryFeatures(const FeatureFrame& current, const FeatureFrame& reference,
+                                              const FeatureOptions& options) {
+  const int nq = current.size(), nr = reference.size();
+  const int words = (current.descriptors.cols + 7) / 8;
+  const std::vector<std::uint64_t> q = packedWords(current.descriptors, words), r = packedWords(reference.descriptors, words);
+  std::vector<std::uint16_t> distance(std::size_t(nq) * nr);
+  constexpr int kRows = 16;
+  parallelFor(0, (nq + kRows - 1) / kRows, [&](int b) {
+    for (int i = b * kRows, end = std::min(nq, i + kRows); i < end; ++i)
+      hammingRow(q.data() + std::size_t(i) * words, r.data(), nr, words, distance.data() + std::size_t(i) * nr);
+  });
+  std::vector<int> backward_best;
+  if (options.cross_check) {
+    // Per reference j, the lowest i with the least distance (columns in blocks, rows in order).
+    backward_best.assign(nr, -1);
+    constexpr int kColumns = 64;
+    parallelFor(0, (nr + kColumns - 1) / kColumns, [&](int b) {
+      const int j0 = b * kColumns, j1 = std::min(nr, j0 + kColumns);
+      std::uint16_t least[kColumns];
+      std::fill(least, least + kColumns, std::numeric_limits<std::uint16_t>::max());
+      for (int i = 0; i < nq; ++i) {
+        const std::uint16_t* row = distance.data() + std::size_t(i) * nr;
+        for (int j = j0; j < j1; ++j)
+          if (row[j] < least[j - j0]) {  // distances are <= 2048, below the start value
+            least[j - j0] = row[j];
+            backward_best[j] = i;
+          }
+      }
+    });
+  }
+  std::vector<FeatureMatch> matches;
+  for (int i = 0; i < nq; ++i) {
+    const std::uint16_t* row = distance.data() + std::size_t(i) * nr;
+    int best = -1, first = std::numeric_limits<int>::max(), second = std::numeric_limits<int>::max();
+    for (int j = 0; j < nr; ++j) {
+      const int d = row[j];
+      if (d < first) {
+        second = first;
+        first = d;
+        best = j;
+      } else if (d < second) {
+        second = d;
+      }
+    }
+    if (best < 0) continue;
+    if (options.ratio < 1.0 && double(first) >= options.ratio * double(second)) continue;
+    if (options.cross_check && backward_best[best] != i) continue;
+    matches.push_back({i, best});
+  }
+  return matches;
+}
+
+}  // namespace
+
+std::vector<FeatureMatch> matchFeaturesBruteForce(const FeatureFrame& current, const FeatureFrame& reference,
+                                                  const FeatureOptions& options) {
   std::vector<FeatureMatch> matches;
   if (current.size() < 2 || reference.size() < 2) return matches;
   if (current.descriptors.type() != reference.descriptors.type() ||
@@ -101,6 +190,18 @@ std::vector<FeatureMatch> matchFeatures(const FeatureFrame& current, const Featu
     matches.push_back({best.queryIdx, best.trainIdx});
   }
   return matches;
+}
+
+std::vector<FeatureMatch> matchFeatures(const FeatureFrame& current, const FeatureFrame& reference,
+                                        const FeatureOptions& options) {
+  if (current.size() < 2 || reference.size() < 2) return {};
+  if (current.descriptors.type() != reference.descriptors.type() ||
+      current.descriptors.cols != reference.descriptors.cols)
+    fail("matchFeatures: descriptors of different kinds (detector changed between frames?)");
+  // Binary descriptors (ORB) up to 2048 bits: the Hamming matrix; anything else (SIFT's floats): OpenCV.
+  if (current.descriptors.type() == CV_8U && current.descriptors.cols <= 256)
+    return matchBinaryFeatures(current, reference, options);
+  return matchFeaturesBruteForce(current, reference, options);
 }
 
 bool hornAlign(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst,

@@ -53,6 +53,9 @@ struct FeatureMatch {
 /// Nearest-descriptor matches of `current` in `reference` passing the ratio test (and the cross check).
 std::vector<FeatureMatch> matchFeatures(const FeatureFrame& current, const FeatureFrame& reference,
                                         const FeatureOptions& options);
+/// The reference twin of matchFeatures: OpenCV's BFMatcher (knnMatch k = 2, and match for the cross check).
+std::vector<FeatureMatch> matchFeaturesBruteForce(const FeatureFrame& current, const FeatureFrame& reference,
+                                                  const FeatureOptions& options);
 
 /// Horn's closed form (Horn 1987, Sect. 4): the rigid T minimising sum w_i |T src_i - dst_i|^2, rotation from
 /// the eigenvector of the largest eigenvalue of the 4x4 matrix N built from the cross-covariance. Needs >= 3
