@@ -160,17 +160,17 @@ class FrameReader {
 
 }  // namespace
 
+std::size_t frameHeapPrefaultBytes(const RunOptions& options, int width, int height) {
+  if (options.prefault_mb >= 0) return std::size_t(options.prefault_mb) << 20;
+  return kPrefaultBytesPerPixel * std::size_t(std::max(0, width)) * std::size_t(std::max(0, height));
+}
+
 // The first frames allocate tens of MB of new images; each first touch of a page is a page fault, ~13 us apiece on this
 // project's virtual machines, which made frame 0 take 106 ms and frame 1's preprocessing 43 ms instead of ~5
 // (issue 13: the wall-clock rate of the loop). Real-time practice is to fault the heap in at start-up: the
 // chunks below come from the heap (below the mmap threshold set here), and freed they stay in it (the trim
 // threshold), so the first frames' allocations land on pages that are already resident. Peak RSS does not grow:
 // the loop uses more than this anyway, and releaseFreedMemory() trims at the end of the frames.
-std::size_t frameHeapPrefaultBytes(const RunOptions& options, int width, int height) {
-  if (options.prefault_mb >= 0) return std::size_t(options.prefault_mb) << 20;
-  return kPrefaultBytesPerPixel * std::size_t(std::max(0, width)) * std::size_t(std::max(0, height));
-}
-
 double prefaultFrameHeap(std::size_t bytes) {
   const Timer timer;
 #if defined(__GLIBC__)
