@@ -80,6 +80,16 @@ FeatureFrame extractFeatures(const RgbdFrame& frame, const PinholeCamera& camera
 
 namespace {
 
+/// False when either set has fewer than two descriptors (no ratio test, nothing to match); throws when the two
+/// hold descriptors of different kinds.
+bool matchable(const FeatureFrame& current, const FeatureFrame& reference) {
+  if (current.size() < 2 || reference.size() < 2) return false;
+  if (current.descriptors.type() != reference.descriptors.type() ||
+      current.descriptors.cols != reference.descriptors.cols)
+    fail("matchFeatures: descriptors of different kinds (detector changed between frames?)");
+  return true;
+}
+
 /// Hamming distances of one binary descriptor (`words` 64-bit words) to `count` packed others. Built twice
 /// (GCC / clang function multi-versioning): with the popcnt instruction where the CPU has it (every x86-64 CPU
 /// since ~2008) and with the portable bit count elsewhere; the loader picks one (ifunc).
@@ -167,10 +177,7 @@ std::vector<FeatureMatch> matchBinaryFeatures(const FeatureFrame& current, const
 std::vector<FeatureMatch> matchFeaturesBruteForce(const FeatureFrame& current, const FeatureFrame& reference,
                                                   const FeatureOptions& options) {
   std::vector<FeatureMatch> matches;
-  if (current.size() < 2 || reference.size() < 2) return matches;
-  if (current.descriptors.type() != reference.descriptors.type() ||
-      current.descriptors.cols != reference.descriptors.cols)
-    fail("matchFeatures: descriptors of different kinds (detector changed between frames?)");
+  if (!matchable(current, reference)) return matches;
   const int norm = current.descriptors.type() == CV_8U ? cv::NORM_HAMMING : cv::NORM_L2;
   cv::BFMatcher matcher(norm);
   std::vector<std::vector<cv::DMatch>> forward;
@@ -194,10 +201,7 @@ std::vector<FeatureMatch> matchFeaturesBruteForce(const FeatureFrame& current, c
 
 std::vector<FeatureMatch> matchFeatures(const FeatureFrame& current, const FeatureFrame& reference,
                                         const FeatureOptions& options) {
-  if (current.size() < 2 || reference.size() < 2) return {};
-  if (current.descriptors.type() != reference.descriptors.type() ||
-      current.descriptors.cols != reference.descriptors.cols)
-    fail("matchFeatures: descriptors of different kinds (detector changed between frames?)");
+  if (!matchable(current, reference)) return {};
   // Binary descriptors (ORB) up to 2048 bits: the Hamming matrix; anything else (SIFT's floats): OpenCV.
   if (current.descriptors.type() == CV_8U && current.descriptors.cols <= 256)
     return matchBinaryFeatures(current, reference, options);

@@ -20,11 +20,8 @@ struct RegistrationTargetCache::Entry {
       : target(&cloud), size(cloud.size()), dimension(d), backend(o.search), options(o.search_options),
         alpha(o.alpha), unit(o.photogeometric_unit) {}
   bool matches(const RegistrationCloud& cloud, int d, const RegistrationOptions& o) const {
-    const SearchOptions& so = o.search_options;
     return target == &cloud && size == cloud.size() && dimension == d && backend == o.search &&
-           options.representatives == so.representatives && options.seed == so.seed &&
-           options.leaf_size == so.leaf_size && options.overlap == so.overlap && alpha == o.alpha &&
-           unit == o.photogeometric_unit;
+           options == o.search_options && alpha == o.alpha && unit == o.photogeometric_unit;
   }
   template <int D>
   std::unique_ptr<NearestNeighbourSearch<D>>& search() {

@@ -203,6 +203,8 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
                                                                         SearchMemory& memory,
                                                                         Neighbour* out) const override {
     const int r_count = cover_.size();
+    const float* representative_rows[D];
+    for (int d = 0; d < D; ++d) representative_rows[d] = cover_.representatives.row(d);
     typename NearestNeighbourSearch<D>::MemoryReuse reuse_count;
     for (int q = begin; q < end; ++q) {
       if (!this->finiteQuery(queries[q])) {
@@ -220,9 +222,7 @@ class RandomBallCoverSearch final : public NearestNeighbourSearch<D> {
         rep_squared = squaredDistance<D>(query, cover_.representatives, r);
         ++reuse_count.representatives;
       } else {
-        const float* rows[D];
-        for (int d = 0; d < D; ++d) rows[d] = cover_.representatives.row(d);
-        const NearestTwo two = nearestTwoInRows<D>(query, rows, r_count);
+        const NearestTwo two = nearestTwoInRows<D>(query, representative_rows, r_count);
         if (two.position != r) memory.previous[q] = -1;  // the previous answer is not in this list
         r = two.position;
         memory.representative[q] = r;

@@ -85,6 +85,7 @@ struct SearchOptions {
   /// Queries whose nearest neighbour lies within overlap/2 times the median fixed-point-to-representative distance
   /// are answered exactly. rbc-exact ignores it (its lists must partition the set).
   float overlap = 0.0f;
+  bool operator==(const SearchOptions&) const = default;
 };
 
 /// Per-query state that NearestNeighbourSearch::nearestWithMemory() carries from one call to the next (one ICP
