@@ -285,14 +285,24 @@ TEST(Simd, TsdfIntegrationOfABlockIsBitIdenticalOnEveryPath) {
           updated += std::memcmp(&want.voxels[i], &start.voxels[i], sizeof(Voxel)) != 0;
         std::vector<simd::Path> paths = vectorPaths();
         paths.push_back(simd::Path::Scalar);
+        // The twin (a second volume's block with other content) ends as if it had been updated alone.
+        VoxelBlock twin_start = start;
+        for (Voxel& v : twin_start.voxels) v.weight = std::uint8_t(rng() % 101), v.tsdf = 2.0f * unit(rng) - 1.0f;
+        VoxelBlock twin_want = twin_start;
+        integrate_kernels::integrateBlockScalar(twin_want.voxels.data(), b, f);
         for (simd::Path p : paths) {
           simd::setPath(p);
-          VoxelBlock got = start;
-          integrate_kernels::integrateBlock(got.voxels.data(), b, f);
-          for (int i = 0; i < kBlockVoxels; ++i)
+          VoxelBlock got = start, twin = twin_start, alone = start;
+          integrate_kernels::integrateBlock(got.voxels.data(), b, f, twin.voxels.data());
+          integrate_kernels::integrateBlock(alone.voxels.data(), b, f);
+          for (int i = 0; i < kBlockVoxels; ++i) {
             ASSERT_EQ(std::memcmp(&got.voxels[i], &want.voxels[i], sizeof(Voxel)), 0)
                 << simd::pathName(p) << " " << w << "x" << h << " trial " << trial << " voxel " << i << " colour "
                 << with_colour;
+            ASSERT_EQ(std::memcmp(&alone.voxels[i], &want.voxels[i], sizeof(Voxel)), 0) << simd::pathName(p);
+            ASSERT_EQ(std::memcmp(&twin.voxels[i], &twin_want.voxels[i], sizeof(Voxel)), 0)
+                << "twin, " << simd::pathName(p) << " trial " << trial << " voxel " << i;
+          }
         }
         simd::setPath(simd::Path::Auto);
       }

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
+#include <cmath>
 #include <cstring>
 #include <iostream>
 #include <set>
@@ -325,6 +327,60 @@ TEST(SlamFacade, TrackSubmapFusesEachFrameOnceAndTracksAsWell) {
   EXPECT_LT(sub, 2.0 * world + 0.001);
   std::cout << "synthetic room ATE: world volume " << world << " m, open sub-map " << sub << " m (" << submaps
             << " sub-maps)\n";
+}
+
+TEST(SlamFacade, SubmapFusedWithTheTrackerGivesTheSameTrajectoryAndMap) {
+  // Issue 17 (the back-end's cost): the tracker fuses each frame into the open sub-map in its own pass (the sub-map
+  // on the world grid) instead of the back-end's fusion thread integrating it again. The trajectory must be the
+  // same bit for bit (registrations use the frames), the map the same surface, and each frame fused once there.
+  const int frames = 24;
+  const synth::Generator gen = roomGenerator(frames);
+  struct Run {
+    Trajectory trajectory;
+    TriangleMesh mesh;
+    std::size_t submaps = 0;
+  };
+  const auto run = [&](bool with_tracker) {
+    SlamOptions o;
+    o.backend.enabled = true;
+    o.backend.sync = false;  // the threaded back-end: its fusion thread idles with the twin
+    o.backend.submap_translation = 0.04;
+    o.backend.fuse_with_tracker = with_tracker;
+    Slam slam(gen.sensor(), o);
+    EXPECT_EQ(slam.fusesSubmapWithTracker(), with_tracker);
+    for (int k = 0; k < frames; ++k) EXPECT_TRUE(slam.process(gen.render(k)).committed) << k;
+    const SlamResult& result = slam.finish();
+    Run r;
+    r.trajectory = result.trajectory;
+    r.submaps = result.backend ? result.backend->submaps : 0;
+    r.mesh = slam.mesh();
+    return r;
+  };
+  const Run twin = run(true), separate = run(false);
+  EXPECT_GE(twin.submaps, 2u) << "the run must cross a sub-map boundary";
+  EXPECT_EQ(twin.submaps, separate.submaps);
+  ASSERT_EQ(twin.trajectory.size(), separate.trajectory.size());
+  for (std::size_t k = 0; k < twin.trajectory.size(); ++k)
+    EXPECT_TRUE(twin.trajectory[k].T_world_cam.matrix() == separate.trajectory[k].T_world_cam.matrix()) << k;
+  // The same surface on two grids (the world's and each sub-map's own): vertex counts within 5 %, and every vertex
+  // of one within a voxel (1 cm) of a vertex of the other.
+  ASSERT_GT(separate.mesh.vertices.size(), 1000u);
+  const double ratio = double(twin.mesh.vertices.size()) / double(separate.mesh.vertices.size());
+  EXPECT_NEAR(ratio, 1.0, 0.05);
+  const float cell = 0.01f;
+  std::set<std::array<int, 3>> occupied;
+  for (const Eigen::Vector3f& v : separate.mesh.vertices)
+    occupied.insert({int(std::floor(v.x() / cell)), int(std::floor(v.y() / cell)), int(std::floor(v.z() / cell))});
+  std::size_t far = 0;
+  for (const Eigen::Vector3f& v : twin.mesh.vertices) {
+    const std::array<int, 3> c{int(std::floor(v.x() / cell)), int(std::floor(v.y() / cell)), int(std::floor(v.z() / cell))};
+    bool near = false;
+    for (int dz = -1; dz <= 1 && !near; ++dz)
+      for (int dy = -1; dy <= 1 && !near; ++dy)
+        for (int dx = -1; dx <= 1 && !near; ++dx) near = occupied.count({c[0] + dx, c[1] + dy, c[2] + dz}) > 0;
+    far += !near;
+  }
+  EXPECT_LT(double(far), 0.01 * double(twin.mesh.vertices.size())) << far << " vertices away from the other map";
 }
 
 TEST(SlamFacade, ReleasingTheTrackerMapKeepsTheBackendsMapAndEndsTheFrameLoop) {

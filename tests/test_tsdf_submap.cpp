@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <numeric>
 
 #include "rgbdslam/backend/slam_backend.h"
@@ -139,6 +140,55 @@ TEST(TsdfSubmap, MeshMappedToTheWorldLiesOnTheTrueSurface) {
     EXPECT_LT((cloud.points[i] - mesh.vertices[i]).norm(), 1e-5f);
     EXPECT_NEAR(cloud.normals[i].norm(), 1.0f, 1e-4f);
   }
+}
+
+TEST(TsdfSubmap, ASubmapOnTheWorldGridIsTheWorldVolumesTwinAndMapsToTheWorld) {
+  // Issue 17: a sub-map laid on the world grid (volume pose T_world_submap^-1) holds exactly what a world-frame
+  // volume fused from the same frames holds, whether it integrates them itself or as the world volume's twin, and
+  // its mesh and cloud still come out at the sub-map's pose.
+  const Eigen::Isometry3d T_world_submap = cameraPose(3);
+  TsdfSubmapModel own(test::testCamera(), modelOptions()), twin(test::testCamera(), modelOptions());
+  own.setVolumePose(T_world_submap.inverse());
+  twin.setVolumePose(T_world_submap.inverse());
+  TsdfVolume world(modelOptions().volume), reference(modelOptions().volume);
+  for (int k = 0; k < 9; ++k) {
+    const RgbdFrame f = renderFrame(k);
+    const PinholeCamera camera = test::testCamera().ideal();
+    world.integrate(f.depth, f.colour, camera, cameraPose(k), k >= 3 ? &twin.openVolume() : nullptr);
+    if (k < 3) continue;
+    own.integrate(f, T_world_submap.inverse() * cameraPose(k));
+    reference.integrate(f.depth, f.colour, camera, cameraPose(k));
+  }
+  const TriangleMesh want = reference.extractMesh();
+  ASSERT_GT(want.triangles.size(), 5000u);
+  for (const TsdfSubmapModel* m : {&own, &twin}) {
+    // Laid on the world grid, the sub-map's voxels are the reference's (the pose round trip aside: own's).
+    const TriangleMesh local = m->volume().extractMesh();
+    ASSERT_EQ(local.vertices.size(), want.vertices.size());
+    double worst = 0;
+    for (std::size_t i = 0; i < want.vertices.size(); ++i)
+      worst = std::max(worst, double((local.vertices[i] - want.vertices[i]).norm()));
+    EXPECT_LT(worst, 1e-5) << (m == &own ? "own" : "twin");
+    // appendMesh maps by T_world_submap * volume pose: the world mesh, on the true surface.
+    TriangleMesh mesh;
+    ASSERT_TRUE(m->appendMesh(T_world_submap, mesh));
+    ASSERT_EQ(mesh.vertices.size(), want.vertices.size());
+    for (std::size_t i = 0; i < mesh.vertices.size(); i += 97) EXPECT_LT((mesh.vertices[i] - want.vertices[i]).norm(), 1e-4f);
+    EXPECT_LT(toTrueSurface(mesh.vertices).mean, 0.002);
+    PointCloud cloud;
+    m->appendCloud(T_world_submap, cloud);
+    ASSERT_EQ(cloud.points.size(), want.vertices.size());
+    EXPECT_LT(toTrueSurface(cloud.points).mean, 0.002);
+  }
+  EXPECT_TRUE(twin.volume().integratedFrames() == 6);
+  // The twin's voxels are the reference's bit for bit (same grid, same poses, same frames).
+  for (const BlockCoord& c : reference.blockCoords()) {
+    const auto a = reference.readBlock(c), b = twin.volume().readBlock(c);
+    ASSERT_TRUE(a && b);
+    ASSERT_EQ(std::memcmp(&*a, &*b, sizeof(VoxelBlock)), 0);
+  }
+  // The grid is chosen before anything is fused.
+  EXPECT_THROW(own.setVolumePose(Eigen::Isometry3d::Identity()), Error);
 }
 
 TEST(TsdfSubmap, TwoSubmapsInTheirOwnFramesAgreeWithOneWorldVolume) {

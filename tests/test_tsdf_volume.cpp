@@ -6,6 +6,7 @@
 #include <map>
 
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/core/simd.h"
 #include "rgbdslam/mapping/tsdf_volume.h"
 #include "rgbdslam/synth/generator.h"
 
@@ -501,4 +502,69 @@ TEST(TsdfVolume, BudgetWithoutActiveSpillingNeverChangesTheRaycast) {
   const TriangleMesh ma = unbounded_volume.extractMesh(), mb = bounded_volume.extractMesh();
   EXPECT_EQ(ma.vertices, mb.vertices);
   EXPECT_EQ(canonical(ma.triangles), canonical(mb.triangles));
+}
+
+namespace {
+
+/// Every block of every tier, by coordinate.
+std::map<BlockCoord, VoxelBlock, BlockCoordLess> allBlocks(const TsdfVolume& v) {
+  std::map<BlockCoord, VoxelBlock, BlockCoordLess> out;
+  for (const BlockCoord& c : v.blockCoords()) out[c] = *v.readBlock(c);
+  return out;
+}
+
+void expectSameBlocks(const TsdfVolume& got, const TsdfVolume& want, const char* what) {
+  const auto a = allBlocks(got), b = allBlocks(want);
+  ASSERT_EQ(a.size(), b.size()) << what;
+  for (auto i = a.begin(), j = b.begin(); i != a.end(); ++i, ++j) {
+    ASSERT_TRUE(i->first == j->first) << what;
+    ASSERT_EQ(std::memcmp(&i->second, &j->second, sizeof(VoxelBlock)), 0)
+        << what << ": block " << i->first.transpose();
+  }
+}
+
+}  // namespace
+
+TEST(TsdfVolume, TwinIntegrationEndsAsIfTheTwinIntegratedAlone) {
+  // The world volume takes every frame; its twin (a sub-map) starts at frame 8 with content of its own (frame 3,
+  // which the world volume never saw) and a budget that spills its blocks to disk. Each must end bit-identical to
+  // the same volume integrating its frames alone, on every SIMD path.
+  const synth::SynthOptions so = loopAroundTheRoom(30);
+  const synth::Generator gen(so);
+  const TsdfOptions o = coarseLoopVolume(3);
+  TsdfOptions sub = o;
+  sub.memory_budget_mb = 1.6;
+  std::vector<simd::Path> paths = {simd::Path::Scalar, simd::Path::Auto};
+  std::size_t twin_written = 0;
+  for (const simd::Path p : paths) {
+    simd::setPath(p);
+    TsdfVolume world(o), twin(sub), world_alone(o), twin_alone(sub);
+    const RgbdFrame prior = gen.render(3);
+    twin.integrate(prior.depth, prior.colour, gen.sensor().camera, gen.groundTruth()[3].T_world_cam);
+    twin_alone.integrate(prior.depth, prior.colour, gen.sensor().camera, gen.groundTruth()[3].T_world_cam);
+    for (int k = 0; k < so.frames; ++k) {
+      if (k == 3) continue;
+      const RgbdFrame f = gen.render(k);
+      const Eigen::Isometry3d& T = gen.groundTruth()[k].T_world_cam;
+      world.integrate(f.depth, f.colour, gen.sensor().camera, T, k >= 8 ? &twin : nullptr);
+      world_alone.integrate(f.depth, f.colour, gen.sensor().camera, T);
+      if (k >= 8) twin_alone.integrate(f.depth, f.colour, gen.sensor().camera, T);
+    }
+    EXPECT_EQ(twin.integratedFrames(), twin_alone.integratedFrames());
+    EXPECT_EQ(twin.stats().last_frame_blocks, twin_alone.stats().last_frame_blocks);
+    expectSameBlocks(world, world_alone, "world");
+    expectSameBlocks(twin, twin_alone, "twin");
+    twin_written = twin.stats().blocks_written_to_disk;
+    EXPECT_EQ(twin_written, twin_alone.stats().blocks_written_to_disk);
+  }
+  simd::setPath(simd::Path::Auto);
+  EXPECT_GT(twin_written, 0u);  // the twin's own budget was exercised
+  // A twin on another grid, or the volume itself, is refused.
+  TsdfOptions other = o;
+  other.voxel_size = 0.03f;
+  TsdfVolume a(o), b(other);
+  const RgbdFrame f = gen.render(0);
+  EXPECT_THROW(a.integrate(f.depth, f.colour, gen.sensor().camera, Eigen::Isometry3d::Identity(), &b), Error);
+  EXPECT_THROW(a.integrate(f.depth, f.colour, gen.sensor().camera, Eigen::Isometry3d::Identity(), &a), Error);
+  EXPECT_EQ(b.integratedFrames(), 0);
 }

@@ -394,7 +394,9 @@ SlamBackend::OpenSubmap SlamBackend::openSubmapFor(const RgbdFrame& frame, const
         auto* to = dynamic_cast<TsdfSubmapModel*>(next->model.get());
         if (from && to) {
           const Timer seed;
-          fuseVolumeInto(from->volume(), next->T_world_submap_odometry.inverse() * previous->T_world_submap_odometry,
+          fuseVolumeInto(from->volume(),
+                         (next->T_world_submap_odometry * to->volumePose()).inverse() *
+                             previous->T_world_submap_odometry * from->volumePose(),
                          to->openVolume());
           seed_ms_.add(seed.elapsedMs());
         }
@@ -803,7 +805,8 @@ BackendResult SlamBackend::finish() {
   if (fuse) {
     auto global = std::make_shared<TsdfVolume>(tsdf_models.front()->volume().options());
     for (std::size_t i = 0; i < submaps_.size(); ++i) {
-      fused_voxels += fuseVolumeInto(tsdf_models[i]->volume(), graph_.T_world_node[i], *global);
+      fused_voxels +=
+          fuseVolumeInto(tsdf_models[i]->volume(), graph_.T_world_node[i] * tsdf_models[i]->volumePose(), *global);
       model_bytes += submaps_[i]->model->memoryBytes();
       // The fused blocks leave the active table, so the volume's memory budget can send them to disk while the
       // next sub-maps are fused (meshing reads every tier). Not when the tracker tracked the sub-maps: the run's

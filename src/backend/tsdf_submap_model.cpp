@@ -24,7 +24,14 @@ void TsdfSubmapModel::integrate(const RgbdFrame& frame, const Eigen::Isometry3d&
          camera_.width, camera_.height);
   const bool colour = options_.volume.integrate_colour && !frame.colour.empty() &&
                       frame.colour.width() == depth.width() && frame.colour.height() == depth.height();
-  volume_->integrate(depth, colour ? frame.colour : ColourImage{}, camera_, T_submap_cam);
+  volume_->integrate(depth, colour ? frame.colour : ColourImage{}, camera_, T_submap_volume_.inverse() * T_submap_cam);
+}
+
+void TsdfSubmapModel::setVolumePose(const Eigen::Isometry3d& T_submap_volume) {
+  if (volume_->integratedFrames() > 0 || !volume_->blockCoords().empty())
+    fail("TSDF sub-map model: setVolumePose() after the volume has content");
+  if (!T_submap_volume.matrix().allFinite()) fail("TSDF sub-map model: non-finite volume pose");
+  T_submap_volume_ = T_submap_volume;
 }
 
 TsdfVolume& TsdfSubmapModel::openVolume() {
@@ -33,6 +40,7 @@ TsdfVolume& TsdfSubmapModel::openVolume() {
 }
 
 void TsdfSubmapModel::appendCloud(const Eigen::Isometry3d& T_world_submap, PointCloud& out) const {
+  const Eigen::Isometry3d T_world_volume = T_world_submap * T_submap_volume_;
   TriangleMesh mesh = volume_->extractMesh();
   const PointCloud local = meshVertexCloud(mesh);
   if (closed_) {
@@ -44,7 +52,7 @@ void TsdfSubmapModel::appendCloud(const Eigen::Isometry3d& T_world_submap, Point
   // Colours / normals only while every point of `out` has them (a cloud has one per point or none).
   const bool colour = out.colours.size() == out.points.size();
   const bool normals = out.normals.size() == out.points.size();
-  const Eigen::Isometry3f T = T_world_submap.cast<float>();
+  const Eigen::Isometry3f T = T_world_volume.cast<float>();
   out.points.reserve(out.points.size() + local.points.size());
   for (const Eigen::Vector3f& p : local.points) out.points.push_back(T * p);
   if (colour) out.colours.insert(out.colours.end(), local.colours.begin(), local.colours.end());
@@ -67,7 +75,7 @@ bool TsdfSubmapModel::appendMesh(const Eigen::Isometry3d& T_world_submap, Triang
   if (local.vertices.empty()) return true;
   const bool colour = out.colours.size() == out.vertices.size();
   const int offset = int(out.vertices.size());
-  const Eigen::Isometry3f T = T_world_submap.cast<float>();
+  const Eigen::Isometry3f T = (T_world_submap * T_submap_volume_).cast<float>();
   out.vertices.reserve(out.vertices.size() + local.vertices.size());
   for (const Eigen::Vector3f& p : local.vertices) out.vertices.push_back(T * p);
   if (colour) out.colours.insert(out.colours.end(), local.colours.begin(), local.colours.end());

@@ -27,14 +27,31 @@ struct BlockInCamera {
   float origin[3], step_x[3], step_y[3], step_z[3];
 };
 
-/// Updates the block's kBlockVoxels voxels (index (z * 8 + y) * 8 + x) from the frame, scalar.
-inline void integrateBlockScalar(Voxel* voxels, const BlockInCamera& b, const FrameView& f) {
-  Voxel* voxel = voxels;
+/// One voxel's running average (KinectFusion Eq. 11-13): the truncated distance `sdf` and, where `seen` is not
+/// null, the colour, weight capped at max_weight.
+inline void updateVoxel(Voxel& voxel, float sdf, const Rgb8* seen, int max_weight) {
+  const int weight = voxel.weight;
+  const float inv_new = 1.0f / float(weight + 1);
+  voxel.tsdf = (voxel.tsdf * float(weight) + sdf) * inv_new;
+  if (seen) {
+    Rgb8& m = voxel.colour;
+    m.r = std::uint8_t((float(m.r) * float(weight) + float(seen->r)) * inv_new + 0.5f);
+    m.g = std::uint8_t((float(m.g) * float(weight) + float(seen->g)) * inv_new + 0.5f);
+    m.b = std::uint8_t((float(m.b) * float(weight) + float(seen->b)) * inv_new + 0.5f);
+  }
+  voxel.weight = std::uint8_t(std::min(weight + 1, max_weight));
+}
+
+/// Updates the block's kBlockVoxels voxels (index (z * 8 + y) * 8 + x) from the frame, scalar. `twin` (may be
+/// null): the same block of a second volume on the same grid, updated from the same measurements (projection and
+/// lookups shared), as if it were integrated on its own.
+inline void integrateBlockScalar(Voxel* voxels, const BlockInCamera& b, const FrameView& f, Voxel* twin = nullptr) {
+  int i = 0;
   for (int z = 0; z < kBlockSide; ++z)
     for (int y = 0; y < kBlockSide; ++y) {
       float row[3];
       for (int c = 0; c < 3; ++c) row[c] = (b.origin[c] + b.step_z[c] * float(z)) + b.step_y[c] * float(y);
-      for (int x = 0; x < kBlockSide; ++x, ++voxel) {
+      for (int x = 0; x < kBlockSide; ++x, ++i) {
         const float X = row[0] + b.step_x[0] * float(x), Y = row[1] + b.step_x[1] * float(x);
         const float Z = row[2] + b.step_x[2] * float(x);
         const float inv_z = 1.0f / (Z > 0.0f ? Z : 1.0f);
@@ -46,23 +63,15 @@ inline void integrateBlockScalar(Voxel* voxels, const BlockInCamera& b, const Fr
         const float eta = d - Z;
         if (eta < -f.mu) continue;  // far behind the surface: occluded, no information
         const float sdf = std::min(1.0f, eta * f.inv_mu);
-        const int weight = voxel->weight;
-        const float inv_new = 1.0f / float(weight + 1);
-        voxel->tsdf = (voxel->tsdf * float(weight) + sdf) * inv_new;
-        if (f.colour) {
-          const Rgb8 c = f.colour[pixel];
-          Rgb8& m = voxel->colour;
-          m.r = std::uint8_t((float(m.r) * float(weight) + float(c.r)) * inv_new + 0.5f);
-          m.g = std::uint8_t((float(m.g) * float(weight) + float(c.g)) * inv_new + 0.5f);
-          m.b = std::uint8_t((float(m.b) * float(weight) + float(c.b)) * inv_new + 0.5f);
-        }
-        voxel->weight = std::uint8_t(std::min(weight + 1, f.max_weight));
+        const Rgb8* seen = f.colour ? f.colour + pixel : nullptr;
+        updateVoxel(voxels[i], sdf, seen, f.max_weight);
+        if (twin) updateVoxel(twin[i], sdf, seen, f.max_weight);
       }
     }
 }
 
 /// The same, vectorised over voxels (dispatched; the scalar one under RGBDSLAM_SIMD=scalar). Bit-identical.
-void integrateBlock(Voxel* voxels, const BlockInCamera& b, const FrameView& f);
+void integrateBlock(Voxel* voxels, const BlockInCamera& b, const FrameView& f, Voxel* twin = nullptr);
 
 std::string target();
 

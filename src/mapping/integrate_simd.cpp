@@ -17,12 +17,12 @@ const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
 // A voxel is 8 bytes: the float TSDF, then weight, r, g, b. Lanes hold consecutive voxels of the block (one or
 // more x-rows), read and written as two interleaved 32-bit words: the TSDF bits and weight | r << 8 | ...
-void IntegrateBlock(Voxel* HWY_RESTRICT voxels, const BlockInCamera& b, const FrameView& f) {
+void IntegrateBlock(Voxel* HWY_RESTRICT voxels, const BlockInCamera& b, const FrameView& f, Voxel* HWY_RESTRICT twin) {
   const hn::ScalableTag<float> d;
   const hn::RebindToSigned<decltype(d)> di;
   const hn::RebindToUnsigned<decltype(d)> du;
   const int N = int(hn::Lanes(d));
-  if (N < 4 || kBlockVoxels % N != 0) return integrateBlockScalar(voxels, b, f);
+  if (N < 4 || kBlockVoxels % N != 0) return integrateBlockScalar(voxels, b, f, twin);
   const auto zero = hn::Zero(d), one = hn::Set(d, 1.0f), half = hn::Set(d, 0.5f);
   const auto fx = hn::Set(d, f.fx), fy = hn::Set(d, f.fy), cx = hn::Set(d, f.cx), cy = hn::Set(d, f.cy);
   const auto wf = hn::Set(d, float(f.w)), hf = hn::Set(d, float(f.h));
@@ -38,6 +38,7 @@ void IntegrateBlock(Voxel* HWY_RESTRICT voxels, const BlockInCamera& b, const Fr
   const int last_pixel = f.w * f.h - 1;
   const auto last = hn::Set(di, last_pixel);
   auto* words = reinterpret_cast<std::uint32_t*>(voxels);
+  auto* twin_words = reinterpret_cast<std::uint32_t*>(twin);
   const auto lane = hn::Iota(di, 0);
   for (int i0 = 0; i0 < kBlockVoxels; i0 += N) {
     const auto index = hn::Add(lane, hn::Set(di, i0));
@@ -64,36 +65,44 @@ void IntegrateBlock(Voxel* HWY_RESTRICT voxels, const BlockInCamera& b, const Fr
     const auto eta = hn::Sub(depth, Z);
     const auto update = hn::And(inside, hn::And(hn::And(hn::Ge(depth, min_d), hn::Le(depth, max_d)), hn::Ge(eta, neg_mu)));
     if (hn::AllFalse(d, update)) continue;
-    hn::Vec<decltype(du)> tsdf_bits, meta;
-    hn::LoadInterleaved2(du, words + 2 * i0, tsdf_bits, meta);
-    const auto tsdf = hn::BitCast(d, tsdf_bits);
     const auto sdf = hn::Min(one, hn::Mul(eta, inv_mu));
-    const auto weight_i = hn::BitCast(di, hn::And(meta, byte));
-    const auto weight = hn::ConvertTo(d, weight_i);
-    const auto inv_new = hn::Div(one, hn::ConvertTo(d, hn::Add(weight_i, hn::Set(di, 1))));
-    const auto new_tsdf = hn::Mul(hn::Add(hn::Mul(tsdf, weight), sdf), inv_new);
-    auto new_meta = hn::BitCast(du, hn::Min(hn::Add(weight_i, hn::Set(di, 1)), max_weight));
+    const auto update_i = hn::RebindMask(di, update);
+    const auto update_u = hn::RebindMask(du, update);
+    hn::Vec<decltype(du)> word = hn::Zero(du);
     if (colour) {
-      const auto update_i = hn::RebindMask(di, update);
       const auto at_last = hn::And(update_i, hn::Eq(pixel, last));
       const auto offset = hn::Sub(hn::Mul(hn::IfThenElseZero(update_i, pixel), hn::Set(di, 3)),
                                   hn::IfThenElseZero(at_last, hn::Set(di, 1)));
-      auto word = hn::BitCast(du, hn::GatherOffset(di, reinterpret_cast<const std::int32_t*>(colour_bytes), offset));
+      word = hn::BitCast(du, hn::GatherOffset(di, reinterpret_cast<const std::int32_t*>(colour_bytes), offset));
       word = hn::IfThenElse(hn::RebindMask(du, at_last), hn::ShiftRight<8>(word), word);
-      for (int c = 0; c < 3; ++c) {
-        const int shift = 8 * c;
-        const auto stored = hn::ConvertTo(d, hn::BitCast(di, hn::And(hn::ShiftRightSame(meta, shift + 8), byte)));
-        const auto seen = hn::ConvertTo(d, hn::BitCast(di, hn::And(hn::ShiftRightSame(word, shift), byte)));
-        const auto mixed = hn::Add(hn::Mul(hn::Add(hn::Mul(stored, weight), seen), inv_new), half);
-        const auto value = hn::And(hn::BitCast(du, hn::ConvertTo(di, mixed)), byte);
-        new_meta = hn::Or(new_meta, hn::ShiftLeftSame(value, shift + 8));
-      }
-    } else {
-      new_meta = hn::Or(new_meta, hn::And(meta, hn::Set(du, 0xFFFFFF00u)));
     }
-    const auto update_u = hn::RebindMask(du, update);
-    hn::StoreInterleaved2(hn::IfThenElse(update_u, hn::BitCast(du, new_tsdf), tsdf_bits),
-                          hn::IfThenElse(update_u, new_meta, meta), du, words + 2 * i0);
+    // The running average of one volume's lanes from the shared measurement (sdf, colour word).
+    const auto fuse = [&](std::uint32_t* HWY_RESTRICT block_words) {
+      hn::Vec<decltype(du)> tsdf_bits, meta;
+      hn::LoadInterleaved2(du, block_words + 2 * i0, tsdf_bits, meta);
+      const auto tsdf = hn::BitCast(d, tsdf_bits);
+      const auto weight_i = hn::BitCast(di, hn::And(meta, byte));
+      const auto weight = hn::ConvertTo(d, weight_i);
+      const auto inv_new = hn::Div(one, hn::ConvertTo(d, hn::Add(weight_i, hn::Set(di, 1))));
+      const auto new_tsdf = hn::Mul(hn::Add(hn::Mul(tsdf, weight), sdf), inv_new);
+      auto new_meta = hn::BitCast(du, hn::Min(hn::Add(weight_i, hn::Set(di, 1)), max_weight));
+      if (colour) {
+        for (int c = 0; c < 3; ++c) {
+          const int shift = 8 * c;
+          const auto stored = hn::ConvertTo(d, hn::BitCast(di, hn::And(hn::ShiftRightSame(meta, shift + 8), byte)));
+          const auto seen = hn::ConvertTo(d, hn::BitCast(di, hn::And(hn::ShiftRightSame(word, shift), byte)));
+          const auto mixed = hn::Add(hn::Mul(hn::Add(hn::Mul(stored, weight), seen), inv_new), half);
+          const auto value = hn::And(hn::BitCast(du, hn::ConvertTo(di, mixed)), byte);
+          new_meta = hn::Or(new_meta, hn::ShiftLeftSame(value, shift + 8));
+        }
+      } else {
+        new_meta = hn::Or(new_meta, hn::And(meta, hn::Set(du, 0xFFFFFF00u)));
+      }
+      hn::StoreInterleaved2(hn::IfThenElse(update_u, hn::BitCast(du, new_tsdf), tsdf_bits),
+                            hn::IfThenElse(update_u, new_meta, meta), du, block_words + 2 * i0);
+    };
+    fuse(words);
+    if (twin_words) fuse(twin_words);
   }
 }
 
@@ -106,9 +115,9 @@ namespace rgbdslam::integrate_kernels {
 HWY_EXPORT(TargetName);
 HWY_EXPORT(IntegrateBlock);
 
-void integrateBlock(Voxel* voxels, const BlockInCamera& b, const FrameView& f) {
-  if (simd::scalar()) return integrateBlockScalar(voxels, b, f);
-  HWY_DYNAMIC_DISPATCH(IntegrateBlock)(voxels, b, f);
+void integrateBlock(Voxel* voxels, const BlockInCamera& b, const FrameView& f, Voxel* twin) {
+  if (simd::scalar()) return integrateBlockScalar(voxels, b, f, twin);
+  HWY_DYNAMIC_DISPATCH(IntegrateBlock)(voxels, b, f, twin);
 }
 
 std::string target() { return simd::scalar() ? "scalar" : HWY_DYNAMIC_DISPATCH(TargetName)(); }

@@ -236,8 +236,36 @@ std::vector<BlockCoord> TsdfVolume::blockCoords() const {
   return coords;
 }
 
+bool TsdfVolume::sameGrid(const TsdfOptions& other) const {
+  const TsdfOptions& o = options_;
+  return o.voxel_size == other.voxel_size && o.truncation == other.truncation && o.max_weight == other.max_weight &&
+         o.min_depth == other.min_depth && o.max_depth == other.max_depth &&
+         o.allocation_stride == other.allocation_stride && o.integrate_colour == other.integrate_colour;
+}
+
+void TsdfVolume::touch(std::int32_t slot) {
+  if (pool_->last_seen[slot] != frame_) {
+    pool_->last_seen[slot] = frame_;
+    frame_blocks_.push_back(slot);
+  }
+}
+
+std::int32_t TsdfVolume::activateTouched(const BlockCoord& coord) {
+  std::int32_t slot = active_.find(coord);
+  if (slot == BlockHashTable::kNotFound) {
+    slot = activate(coord);
+    pool_->last_seen[slot] = frame_ - 1;  // marked below, like any block first seen in this frame
+  }
+  touch(slot);
+  return slot;
+}
+
 void TsdfVolume::integrate(const DepthImage& depth, const ColourImage& colour, const PinholeCamera& camera,
-                           const Eigen::Isometry3d& T_volume_cam) {
+                           const Eigen::Isometry3d& T_volume_cam, TsdfVolume* twin) {
+  if (twin == this) fail("TSDF integrate: a volume cannot be its own twin");
+  if (twin && !sameGrid(twin->options_))
+    fail("TSDF integrate: the twin volume's grid options differ (voxel size {} / {}, truncation {} / {})",
+         options_.voxel_size, twin->options_.voxel_size, options_.truncation, twin->options_.truncation);
   if (depth.width() != camera.width || depth.height() != camera.height)
     fail("TSDF integrate: depth image is {}x{} but the camera is {}x{}", depth.width(), depth.height(), camera.width,
          camera.height);
@@ -289,27 +317,30 @@ void TsdfVolume::integrate(const DepthImage& depth, const ColourImage& colour, c
     }
   });
   frame_blocks_.clear();
-  const auto touch = [&](std::int32_t slot) {
-    if (pool_->last_seen[slot] != frame_) {
-      pool_->last_seen[slot] = frame_;
-      frame_blocks_.push_back(slot);
-    }
-  };
   // Blocks already active are marked first: an allocation over the memory budget may spill any active block
   // this frame has not marked yet.
   for (const auto& row : ray_blocks_)
     for (const RayBlock& rb : row)
       if (rb.slot != BlockHashTable::kNotFound) touch(rb.slot);
   for (const auto& row : ray_blocks_)
-    for (const RayBlock& rb : row) {
-      if (rb.slot != BlockHashTable::kNotFound) continue;
-      std::int32_t slot = active_.find(rb.coord);  // another row may have allocated it just now
-      if (slot == BlockHashTable::kNotFound) {
-        slot = activate(rb.coord);
-        pool_->last_seen[slot] = frame_ - 1;  // marked below, like any block first seen in this frame
-      }
-      touch(slot);
+    for (const RayBlock& rb : row)
+      if (rb.slot == BlockHashTable::kNotFound) activateTouched(rb.coord);  // another row may have allocated it
+
+  // The twin (a second volume on this grid: the back-end's open sub-map, issue 17) gets the same blocks, found
+  // or allocated in its own tables by the same rule, so that it ends as if it had integrated the frame itself.
+  twin_slots_.clear();
+  if (twin) {
+    ++twin->frame_;
+    twin->frame_blocks_.clear();
+    twin_slots_.assign(frame_blocks_.size(), BlockHashTable::kNotFound);
+    for (std::size_t i = 0; i < frame_blocks_.size(); ++i) {
+      const std::int32_t slot = twin->active_.find(pool_->coord[frame_blocks_[i]]);
+      if (slot != BlockHashTable::kNotFound) twin->touch(slot), twin_slots_[i] = slot;
     }
+    for (std::size_t i = 0; i < frame_blocks_.size(); ++i)
+      if (twin_slots_[i] == BlockHashTable::kNotFound)
+        twin_slots_[i] = twin->activateTouched(pool_->coord[frame_blocks_[i]]);
+  }
 
   // 2. Integration (KinectFusion Eq. 9-13): projective signed distance eta = depth - z of each voxel of the
   // touched blocks, truncated to mu and averaged with weight capped at max_weight.
@@ -332,12 +363,16 @@ void TsdfVolume::integrate(const DepthImage& depth, const ColourImage& colour, c
     integrate_kernels::BlockInCamera b;
     for (int c = 0; c < 3; ++c)
       b.origin[c] = pc_block[c], b.step_x[c] = step_x[c], b.step_y[c] = step_y[c], b.step_z[c] = step_z[c];
-    integrate_kernels::integrateBlock(pool_->block(slot).voxels.data(), b, view);
+    Voxel* twin_voxels = twin ? twin->pool_->block(twin_slots_[i]).voxels.data() : nullptr;
+    integrate_kernels::integrateBlock(pool_->block(slot).voxels.data(), b, view, twin_voxels);
   }, 4);
 
   // 3. Swapping (InfiniTAM step 4): the blocks out of view for a while leave the active table.
-  if (options_.inactive_frames > 0 && frame_ % 8 == 0) retireInactive();
-  peak_ram_bytes_ = std::max(peak_ram_bytes_, ramBytes());
+  for (TsdfVolume* v : {this, twin}) {
+    if (!v) continue;
+    if (v->options_.inactive_frames > 0 && v->frame_ % 8 == 0) v->retireInactive();
+    v->peak_ram_bytes_ = std::max(v->peak_ram_bytes_, v->ramBytes());
+  }
 }
 
 }  // namespace rgbdslam

@@ -53,6 +53,13 @@ void FrameToModelTracker::setModelVolume(TsdfVolume* volume, const Eigen::Isomet
   }
 }
 
+void FrameToModelTracker::setTwinVolume(TsdfVolume* twin) {
+  if (twin && (twin == active_ || !active_->sameGrid(twin->options())))
+    fail("tracker '{}': the twin volume is the model itself or lies on another grid (voxel {} m, truncation {} m)",
+         name(), twin->options().voxel_size, twin->options().truncation);
+  twin_ = twin;
+}
+
 void FrameToModelTracker::setSeedFrames(int n) {
   if (n < 0) fail("tracker '{}': seed frames must be >= 0 (got {})", name(), n);
   seed_frames_ = n;
@@ -146,7 +153,7 @@ StageTimes FrameToModelTracker::commit(const std::shared_ptr<const RgbdFrame>& f
     return stages;
   }
   Timer timer;
-  active_->integrate(frame->depth, frame->colour, camera_, T_world_active_.inverse() * T_world_cam);
+  active_->integrate(frame->depth, frame->colour, camera_, T_world_active_.inverse() * T_world_cam, twin_);
   if (seed_frames_ > 0) {
     recent_.emplace_back(frame, T_world_cam);
     if (int(recent_.size()) > seed_frames_) recent_.pop_front();

@@ -369,6 +369,7 @@ void bind(Keys& k, BackendOptions& o) {
   k("gate_sequential_chi2_max", o.gate.sequential_chi2_max);
   k("fuse_submaps", o.fuse_submaps);
   k("track_submap", o.track_submap);
+  k("fuse_with_tracker", o.fuse_with_tracker);
   k("submap_seed_frames", o.submap_seed_frames);
   k("submap_seed_previous", o.submap_seed_previous);
 }

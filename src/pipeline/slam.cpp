@@ -57,6 +57,9 @@ void Slam::build() {
   tracks_submap_ = mapper_ && backend_->enabled() && options_.backend.track_submap &&
                    options_.backend.submap_model == SubmapModelKind::Tsdf;
   if (tracks_submap_) mapper_->setSeedFrames(options_.backend.submap_seed_frames);
+  // Issue 17: otherwise the tracker fuses the open sub-map as the twin of its world volume (one projection).
+  fuses_twin_ = mapper_ && backend_->enabled() && !tracks_submap_ && options_.backend.fuse_with_tracker &&
+                options_.backend.submap_model == SubmapModelKind::Tsdf;
   odometry_.clear();
   result_.reset();
   processed_ = 0;
@@ -102,10 +105,18 @@ FrameResult Slam::process(RgbdFrame frame) {
     Timer t;
     const auto open = backend_->openTsdfSubmapFor(*shared, r.T_world_cam);
     if (!open) fail("the back-end has no open TSDF sub-map for frame {}", shared->index);
-    mapper_->setModelVolume(open->volume, open->T_world_submap);
+    mapper_->setModelVolume(open->volume, open->T_world_volume);
+    out.stage_ms.emplace_back("submap", t.elapsedMs());
+  } else if (fuses_twin_ && kind != CommitKind::Rejected) {
+    // The open sub-map, on the world grid, takes the frame in the tracker's own fusion pass.
+    Timer t;
+    const auto open = backend_->openTsdfSubmapFor(*shared, r.T_world_cam, /*world_grid=*/true);
+    if (!open) fail("the back-end has no open TSDF sub-map for frame {}", shared->index);
+    mapper_->setTwinVolume(open->volume);
     out.stage_ms.emplace_back("submap", t.elapsedMs());
   }
   StageTimes commit_stages = tracker_->commit(shared, r.T_world_cam, kind);
+  if (fuses_twin_) mapper_->setTwinVolume(nullptr);
   for (auto& s : r.stage_ms) out.stage_ms.push_back(std::move(s));
   for (auto& s : commit_stages) out.stage_ms.push_back(std::move(s));
   out.T_world_cam = r.T_world_cam;
@@ -122,7 +133,7 @@ FrameResult Slam::process(RgbdFrame frame) {
   // (or track_submap, where the tracker fused already), else the hand-over to the back-end's fusion thread
   // (waiting only when it is queue_capacity frames behind, and at a sub-map's end for its last fusions).
   Timer backend_timer;
-  if (out.committed) backend_->addFrame(shared, out.T_world_cam, tracking_ms, /*fused=*/tracks_submap_);
+  if (out.committed) backend_->addFrame(shared, out.T_world_cam, tracking_ms, /*fused=*/tracks_submap_ || fuses_twin_);
   else backend_->addRejectedFrame(*shared, out.T_world_cam, tracking_ms);
   if (backend_->enabled()) out.stage_ms.emplace_back("submap_fusion", backend_timer.elapsedMs());
   out.frame_ms = frame_timer.elapsedMs();

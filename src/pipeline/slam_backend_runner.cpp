@@ -107,12 +107,15 @@ void SlamBackendRunner::addFrame(std::shared_ptr<const RgbdFrame> frame, const E
 }
 
 std::optional<SlamBackendRunner::OpenTsdf> SlamBackendRunner::openTsdfSubmapFor(const RgbdFrame& frame,
-                                                                                const Eigen::Isometry3d& T_world_cam) {
+                                                                                const Eigen::Isometry3d& T_world_cam,
+                                                                                bool world_grid) {
   if (!backend_) return std::nullopt;
   const SlamBackend::OpenSubmap open = backend_->openSubmapFor(frame, T_world_cam);
   auto* tsdf = dynamic_cast<TsdfSubmapModel*>(open.model);
   if (!tsdf) return std::nullopt;
-  return OpenTsdf{&tsdf->openVolume(), open.T_world_submap};
+  // A sub-map fused with the world volume lies on its grid: the volume frame is the world's (T_world_volume = I).
+  if (world_grid && open.started) tsdf->setVolumePose(open.T_world_submap.inverse());
+  return OpenTsdf{&tsdf->openVolume(), open.T_world_submap * tsdf->volumePose()};
 }
 
 void SlamBackendRunner::addRejectedFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam,

@@ -131,6 +131,12 @@ struct BackendOptions {
   /// resampled hand-over; 0.0197 / 0.0581 m with 10 seed frames only) and not faster (the hand-over's resample,
   /// ~290 ms per sub-map, costs what the second fusion did); docs/backend.md.
   bool track_submap = false;
+  /// Issue 17, the back-end's cost: the `tsdf` tracker (with its own world volume) fuses each accepted frame into
+  /// the open TSDF sub-map in the same pass as into its world volume (TsdfVolume::integrate's twin: one projection,
+  /// the sub-map laid on the world grid), instead of the back-end's fusion thread integrating it a second time.
+  /// false, or another tracker: the fusion thread. The trajectory is the same either way (registrations use the
+  /// frames, not the volumes).
+  bool fuse_with_tracker = true;
   /// The hand-over at a sub-map start when the tracker tracks the open sub-map: the last this many committed
   /// frames are fused into the new sub-map ...
   int submap_seed_frames = 0;

@@ -40,6 +40,11 @@ class TsdfSubmapModel final : public SubmapModel {
   void onClosed() override;
 
   const TsdfVolume& volume() const { return *volume_; }
+  /// The volume's frame in the sub-map frame (identity unless set): where its voxel grid lies. A sub-map fused
+  /// together with the tracker's world volume (TsdfVolume::integrate's twin) is laid on the world grid,
+  /// T_submap_volume = T_world_submap^-1 at its start. Throws Error once the volume has content.
+  void setVolumePose(const Eigen::Isometry3d& T_submap_volume);
+  const Eigen::Isometry3d& volumePose() const { return T_submap_volume_; }
   /// The volume of the open sub-map, for a tracker that fuses into it and ray-casts it (SlamBackend::openSubmapFor).
   /// Throws Error once the sub-map is closed.
   TsdfVolume& openVolume();
@@ -49,6 +54,7 @@ class TsdfSubmapModel final : public SubmapModel {
   PinholeCamera camera_;
   TsdfSubmapOptions options_;
   std::unique_ptr<TsdfVolume> volume_;
+  Eigen::Isometry3d T_submap_volume_ = Eigen::Isometry3d::Identity();
   bool closed_ = false;
   mutable std::mutex cache_mutex_;
   mutable std::optional<TriangleMesh> cached_mesh_;  ///< of a closed sub-map, from appendCloud to appendMesh

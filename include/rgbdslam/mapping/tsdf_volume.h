@@ -114,8 +114,17 @@ class TsdfVolume {
   /// Fuses one depth frame (metres, 0 = invalid; ideal pinhole `camera`) and its registered colour (may be
   /// empty) seen from T_volume_cam: allocates the blocks along each ray's truncation band, then updates
   /// only the blocks this frame touched (KinectFusion Eq. 11-13 running average).
+  ///
+  /// `twin` (optional): a second volume on the same grid -- same frame, sameGrid() options -- that takes the same
+  /// frame in the same pass, the projection and image lookups shared: it ends bit-identical to twin->integrate()
+  /// with the same arguments (its own prior content, tables, swapping and budget). The pipeline fuses each frame
+  /// into the tracker's world volume and the back-end's open sub-map this way (one projection per frame).
+  /// Throws Error when the twin's grid options differ.
   void integrate(const DepthImage& depth, const ColourImage& colour, const PinholeCamera& camera,
-                 const Eigen::Isometry3d& T_volume_cam);
+                 const Eigen::Isometry3d& T_volume_cam, TsdfVolume* twin = nullptr);
+  /// Whether a volume with `other` options integrates on the same grid (voxel size, truncation, weight cap, depth
+  /// range, allocation stride, colour): the condition for a twin.
+  bool sameGrid(const TsdfOptions& other) const;
 
   /// Ray-casts the zero crossing seen from T_volume_cam (KinectFusion Sect. 3.4 "Surface prediction"), over
   /// the active blocks.
@@ -162,6 +171,10 @@ class TsdfVolume {
   void moveToHost(const BlockCoord& coord, std::int32_t slot);
   void moveToDisk(const BlockCoord& coord, std::int32_t slot);
   std::int32_t activate(const BlockCoord& coord);
+  /// Marks an active slot as touched by the current frame (once) and lists it in frame_blocks_.
+  void touch(std::int32_t slot);
+  /// The block at `coord` (allocated or swapped in if it is not active), touched.
+  std::int32_t activateTouched(const BlockCoord& coord);
   void retireInactive();
   std::size_t ramBytes() const;
   const VoxelBlock* findBlockAnyTier(const BlockCoord& coord, VoxelBlock& scratch) const;
@@ -171,6 +184,7 @@ class TsdfVolume {
   std::unique_ptr<SwapFile> swap_;
   BlockHashTable active_, host_, disk_;
   std::vector<std::int32_t> frame_blocks_;        ///< slots touched by the current frame
+  std::vector<std::int32_t> twin_slots_;          ///< the twin's slot of each frame_blocks_ entry (integrate)
   struct RayBlock {
     BlockCoord coord;
     std::int32_t slot;  ///< in the active table when looked up, or kNotFound

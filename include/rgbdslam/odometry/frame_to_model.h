@@ -35,6 +35,11 @@ class FrameToModelTracker final : public Tracker {
   /// sub-map starts), the last seedFrames() committed frames are fused into it first, so that tracking does not go
   /// blind at the hand-over. Call before every commit(); nullptr goes back to the tracker's own world volume.
   void setModelVolume(TsdfVolume* volume, const Eigen::Isometry3d& T_world_volume);
+  /// Issue 17 (the back-end's cost): the next commit() also fuses the frame into `twin`, a volume on the grid of
+  /// the model volume (in the world frame, TsdfVolume::sameGrid options), in the same pass
+  /// (TsdfVolume::integrate's twin): the back-end's open sub-map, laid on the world grid, gets each frame for a
+  /// fraction of a second integration. nullptr: no twin. Throws Error for a volume on another grid.
+  void setTwinVolume(TsdfVolume* twin);
   /// Replaces the tracker's own world volume by an empty one and drops the last model prediction, returning their
   /// memory (issue 13: the run writes this map and lets it go before the back-end builds its own). The next frame
   /// would be tracked against an empty model: call it when the frame loop is over.
@@ -70,6 +75,7 @@ class FrameToModelTracker final : public Tracker {
   std::unique_ptr<TsdfVolume> volume_;  ///< the tracker's own world volume
   TsdfVolume* active_ = nullptr;         ///< the volume fused and ray-cast: volume_ or setModelVolume's
   Eigen::Isometry3d T_world_active_ = Eigen::Isometry3d::Identity();
+  TsdfVolume* twin_ = nullptr;  ///< setTwinVolume's
   int seed_frames_ = 0;
   std::deque<std::pair<std::shared_ptr<const RgbdFrame>, Eigen::Isometry3d>> recent_;  ///< committed, T_world_cam
   std::size_t seeded_frames_ = 0;

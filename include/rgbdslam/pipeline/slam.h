@@ -105,6 +105,9 @@ class Slam {
   /// Whether the tracker tracks against the back-end's open sub-map and fuses each frame there only (issue 12.2:
   /// backend.track_submap with the `tsdf` tracker and TSDF sub-maps); otherwise it keeps its own world volume.
   bool tracksSubmap() const { return tracks_submap_; }
+  /// Whether the tracker fuses each accepted frame into the back-end's open sub-map along with its world volume
+  /// (backend.fuse_with_tracker with the `tsdf` tracker, TSDF sub-maps and no track_submap).
+  bool fusesSubmapWithTracker() const { return fuses_twin_; }
   /// Whether the photometric term was switched off because colour is not registered to depth.
   bool photometricDisabled() const { return photometric_disabled_; }
 
@@ -120,6 +123,7 @@ class Slam {
   std::unique_ptr<Tracker> tracker_;
   FrameToModelTracker* mapper_ = nullptr;
   bool tracks_submap_ = false;
+  bool fuses_twin_ = false;
   MaskingTracker* masking_ = nullptr;
   std::unique_ptr<SlamBackendRunner> backend_;
   Trajectory odometry_;

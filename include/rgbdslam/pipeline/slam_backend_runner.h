@@ -28,11 +28,14 @@ class SlamBackendRunner {
                 bool fused = false);
   /// Issue 12.2: the open TSDF sub-map that an accepted frame at T_world_cam goes into (SlamBackend::openSubmapFor),
   /// for the tracker to fuse it and ray-cast there; nullopt when the back-end is off or its sub-maps are not TSDFs.
+  /// world_grid: a sub-map that starts here is laid on the world grid (TsdfSubmapModel::setVolumePose), for a
+  /// tracker that fuses it as the twin of its world volume (issue 17).
   struct OpenTsdf {
     TsdfVolume* volume = nullptr;
-    Eigen::Isometry3d T_world_submap = Eigen::Isometry3d::Identity();
+    Eigen::Isometry3d T_world_volume = Eigen::Isometry3d::Identity();  ///< the volume frame in the world
   };
-  std::optional<OpenTsdf> openTsdfSubmapFor(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam);
+  std::optional<OpenTsdf> openTsdfSubmapFor(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam,
+                                            bool world_grid = false);
   /// A rejected frame: its pose only (SlamBackend::addRejectedFrame).
   void addRejectedFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms);
   /// Joins the back-end and optimises (SlamBackend::finish); nullopt when disabled. Writes nothing.
