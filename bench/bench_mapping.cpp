@@ -94,6 +94,30 @@ void BM_IntegrateFrame(benchmark::State& state) {
 }
 BENCHMARK(BM_IntegrateFrame)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+/// The world volume and the back-end's open sub-map (the last 10 frames, on the world grid) both take the frame:
+/// Arg 0, two integrations (the fusion thread's way, the in-process baseline); Arg 1, one pass with the sub-map as
+/// the twin (backend.fuse_with_tracker).
+void BM_IntegrateWorldAndSubmap(benchmark::State& state) {
+  REQUIRE_SCENE(state);
+  static const std::unique_ptr<TsdfVolume> owned = [&] {
+    auto v = std::make_unique<TsdfVolume>(sc.config.mapping.volume);
+    for (int k = 0; k < 10; ++k) v->integrate(sc.last.depth, sc.last.colour, sc.camera, sc.T_world_last);
+    return v;
+  }();
+  TsdfVolume* submap = owned.get();
+  const bool twin = state.range(0) == 1;
+  for (auto _ : state) {
+    if (twin) {
+      sc.volume->integrate(sc.last.depth, sc.last.colour, sc.camera, sc.T_world_last, submap);
+    } else {
+      sc.volume->integrate(sc.last.depth, sc.last.colour, sc.camera, sc.T_world_last);
+      submap->integrate(sc.last.depth, sc.last.colour, sc.camera, sc.T_world_last);
+    }
+  }
+  state.SetLabel(twin ? "one pass, twin" : "two integrations");
+}
+BENCHMARK(BM_IntegrateWorldAndSubmap)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 /// The next frame's pyramid (with its luma for the photometric term) against the tracker's model prediction,
 /// from the last pose (no motion prior), with the tracker's ICP options. Arg 0: those options; 1: the frame
 /// levels paired at strides [2, 1, 1] (the in-process baseline before mapping.icp_strides).

@@ -123,7 +123,9 @@ void RunReporter::write(nlohmann::json& report, std::size_t frames, double loop_
       {"wall_fps", loop_s > 0.0 ? double(processed_) / loop_s : 0.0},
       {"realtime_fps_bound", median_ms > 0.0 ? 1000.0 / median_ms : 0.0},
       {"note", "per-frame time excludes reading images from disk (stage 'io', on a reader thread ahead of tracking) "
-               "and includes what the back-end costs the frame's thread (stage 'submap_fusion': the fusion into its sub-map "
+               "and includes what the back-end costs the frame's thread (with the tsdf tracker and backend.fuse_with_tracker, "
+               "the default: the sub-map's fusion inside stage 'integrate', which updates both volumes in one pass, and "
+               "the sub-map hand-over, stage 'submap'; otherwise stage 'submap_fusion': the fusion into its sub-map "
                "with --sync, else the hand-over to its fusion thread, whose own times are backend.timing.fusion); "
                "wall_fps: processed frames per second of the frame loop's wall time; per_frame: ms of each stage "
                "(0 where it did not run) and of the whole frame, in processing order"},

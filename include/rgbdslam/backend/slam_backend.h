@@ -9,8 +9,10 @@
 // The fusion of each frame into the open sub-map's model (InfiniTAMHandler's integration) runs on a fourth thread
 // fed by a bounded queue of shared frames (no copy) in threaded mode, so the frame's thread only hands the frame
 // over (issue 13 / 17: the back-end's cost on the frame's thread); a sub-map is closed once its last frame is
-// fused, so the registration handler sees the same sub-maps as in synchronous mode. With track_submap the tracker
-// fuses the open sub-map itself, on the frame's thread.
+// fused, so the registration handler sees the same sub-maps as in synchronous mode. With track_submap, or with
+// fuse_with_tracker (the default for the `tsdf` tracker: the sub-map is the twin of the tracker's world volume, one
+// projection for both), the tracker fuses the open sub-map itself on the frame's thread and addFrame(fused=true)
+// only records the frame; the fusion thread then idles.
 //
 // Real-time mode: the front-end (addFrame) never waits on the back-end (only, briefly, on its own fusions), and the sub-map boundaries depend only on
 // the data (the motion limits), never on thread timing: a closed sub-map that does not fit the bounded registration
