@@ -76,7 +76,11 @@ void IntegrateBlock(Voxel* HWY_RESTRICT voxels, const BlockInCamera& b, const Fr
       word = hn::BitCast(du, hn::GatherOffset(di, reinterpret_cast<const std::int32_t*>(colour_bytes), offset));
       word = hn::IfThenElse(hn::RebindMask(du, at_last), hn::ShiftRight<8>(word), word);
     }
-    // The running average of one volume's lanes from the shared measurement (sdf, colour word).
+    // The measured colour's channels as floats, shared by both volumes' averages.
+    hn::Vec<decltype(d)> seen[3] = {zero, zero, zero};
+    if (colour)
+      for (int c = 0; c < 3; ++c) seen[c] = hn::ConvertTo(d, hn::BitCast(di, hn::And(hn::ShiftRightSame(word, 8 * c), byte)));
+    // The running average of one volume's lanes from the shared measurement (sdf, colour channels).
     const auto fuse = [&](std::uint32_t* HWY_RESTRICT block_words) {
       hn::Vec<decltype(du)> tsdf_bits, meta;
       hn::LoadInterleaved2(du, block_words + 2 * i0, tsdf_bits, meta);
@@ -90,8 +94,7 @@ void IntegrateBlock(Voxel* HWY_RESTRICT voxels, const BlockInCamera& b, const Fr
         for (int c = 0; c < 3; ++c) {
           const int shift = 8 * c;
           const auto stored = hn::ConvertTo(d, hn::BitCast(di, hn::And(hn::ShiftRightSame(meta, shift + 8), byte)));
-          const auto seen = hn::ConvertTo(d, hn::BitCast(di, hn::And(hn::ShiftRightSame(word, shift), byte)));
-          const auto mixed = hn::Add(hn::Mul(hn::Add(hn::Mul(stored, weight), seen), inv_new), half);
+          const auto mixed = hn::Add(hn::Mul(hn::Add(hn::Mul(stored, weight), seen[c]), inv_new), half);
           const auto value = hn::And(hn::BitCast(du, hn::ConvertTo(di, mixed)), byte);
           new_meta = hn::Or(new_meta, hn::ShiftLeftSame(value, shift + 8));
         }

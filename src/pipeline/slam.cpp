@@ -129,9 +129,10 @@ FrameResult Slam::process(RgbdFrame frame) {
   const double tracking_ms = frame_timer.elapsedMs();
   odometry_.push_back({out.timestamp, out.T_world_cam});
   // The back-end gets the accepted frames to fuse into its sub-maps, and the rejected ones as poses only. What
-  // that costs this thread is the stage "submap_fusion" and counts in frame_ms: the fusion itself with --sync
-  // (or track_submap, where the tracker fused already), else the hand-over to the back-end's fusion thread
-  // (waiting only when it is queue_capacity frames behind, and at a sub-map's end for its last fusions).
+  // that costs this thread is the stage "submap_fusion" and counts in frame_ms: only the record where the tracker
+  // fused the sub-map already (track_submap, or the twin fusion inside stage "integrate"), the fusion itself with
+  // --sync, else the hand-over to the back-end's fusion thread (waiting only when it is queue_capacity frames
+  // behind, and at a sub-map's end for its last fusions).
   Timer backend_timer;
   if (out.committed) backend_->addFrame(shared, out.T_world_cam, tracking_ms, /*fused=*/tracks_submap_ || fuses_twin_);
   else backend_->addRejectedFrame(*shared, out.T_world_cam, tracking_ms);
