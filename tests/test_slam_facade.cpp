@@ -331,8 +331,9 @@ TEST(SlamFacade, TrackSubmapFusesEachFrameOnceAndTracksAsWell) {
 
 TEST(SlamFacade, SubmapFusedWithTheTrackerGivesTheSameTrajectoryAndMap) {
   // Issue 17 (the back-end's cost): the tracker fuses each frame into the open sub-map in its own pass (the sub-map
-  // on the world grid) instead of the back-end's fusion thread integrating it again. The trajectory must be the
-  // same bit for bit (registrations use the frames), the map the same surface, and each frame fused once there.
+  // on the world grid) instead of the back-end integrating it again. The trajectory must be the same bit for bit
+  // (registrations use the frames; the synchronous back-end, whose runs are deterministic), and the map the same
+  // surface. The threaded back-end, whose fusion thread then idles, must agree to float reassociation.
   const int frames = 24;
   const synth::Generator gen = roomGenerator(frames);
   struct Run {
@@ -340,10 +341,10 @@ TEST(SlamFacade, SubmapFusedWithTheTrackerGivesTheSameTrajectoryAndMap) {
     TriangleMesh mesh;
     std::size_t submaps = 0;
   };
-  const auto run = [&](bool with_tracker) {
+  const auto run = [&](bool with_tracker, bool sync) {
     SlamOptions o;
     o.backend.enabled = true;
-    o.backend.sync = false;  // the threaded back-end: its fusion thread idles with the twin
+    o.backend.sync = sync;
     o.backend.submap_translation = 0.04;
     o.backend.fuse_with_tracker = with_tracker;
     Slam slam(gen.sensor(), o);
@@ -356,12 +357,18 @@ TEST(SlamFacade, SubmapFusedWithTheTrackerGivesTheSameTrajectoryAndMap) {
     r.mesh = slam.mesh();
     return r;
   };
-  const Run twin = run(true), separate = run(false);
+  const Run twin = run(true, true), separate = run(false, true), threaded = run(true, false);
   EXPECT_GE(twin.submaps, 2u) << "the run must cross a sub-map boundary";
   EXPECT_EQ(twin.submaps, separate.submaps);
   ASSERT_EQ(twin.trajectory.size(), separate.trajectory.size());
   for (std::size_t k = 0; k < twin.trajectory.size(); ++k)
     EXPECT_TRUE(twin.trajectory[k].T_world_cam.matrix() == separate.trajectory[k].T_world_cam.matrix()) << k;
+  ASSERT_EQ(threaded.trajectory.size(), twin.trajectory.size());
+  EXPECT_EQ(threaded.submaps, twin.submaps);
+  for (std::size_t k = 0; k < twin.trajectory.size(); ++k)
+    EXPECT_LT((threaded.trajectory[k].T_world_cam.translation() - twin.trajectory[k].T_world_cam.translation()).norm(),
+              1e-4)
+        << k;
   // The same surface on two grids (the world's and each sub-map's own): vertex counts within 5 %, and every vertex
   // of one within a voxel (1 cm) of a vertex of the other.
   ASSERT_GT(separate.mesh.vertices.size(), 1000u);
