@@ -53,13 +53,6 @@ void FrameToModelTracker::setModelVolume(TsdfVolume* volume, const Eigen::Isomet
   }
 }
 
-void FrameToModelTracker::setTwinVolume(TsdfVolume* twin) {
-  if (twin && (twin == active_ || !active_->sameGrid(twin->options())))
-    fail("tracker '{}': the twin volume is the model itself or lies on another grid (voxel {} m, truncation {} m)",
-         name(), twin->options().voxel_size, twin->options().truncation);
-  twin_ = twin;
-}
-
 void FrameToModelTracker::setSeedFrames(int n) {
   if (n < 0) fail("tracker '{}': seed frames must be >= 0 (got {})", name(), n);
   seed_frames_ = n;

@@ -100,19 +100,14 @@ FrameResult Slam::process(RgbdFrame frame) {
   const CommitKind kind = !r.tracked ? CommitKind::Rejected : r.recovered ? CommitKind::Recovered : CommitKind::Tracked;
   // Commit: only an accepted pose reaches the map (a rejected frame only advances the motion prior).
   const auto shared = std::make_shared<const RgbdFrame>(std::move(frame));
-  if (tracks_submap_ && kind != CommitKind::Rejected) {
-    // The sub-map this frame goes into (a new one at the motion limits, seeded by the tracker), before it is fused.
+  if ((tracks_submap_ || fuses_twin_) && kind != CommitKind::Rejected) {
+    // The sub-map this frame goes into (a new one at the motion limits), before it is fused: the tracker's model
+    // (track_submap, seeded by the tracker), or the twin its own fusion pass also updates (laid on the world grid).
     Timer t;
-    const auto open = backend_->openTsdfSubmapFor(*shared, r.T_world_cam);
+    const auto open = backend_->openTsdfSubmapFor(*shared, r.T_world_cam, /*world_grid=*/fuses_twin_);
     if (!open) fail("the back-end has no open TSDF sub-map for frame {}", shared->index);
-    mapper_->setModelVolume(open->volume, open->T_world_volume);
-    out.stage_ms.emplace_back("submap", t.elapsedMs());
-  } else if (fuses_twin_ && kind != CommitKind::Rejected) {
-    // The open sub-map, on the world grid, takes the frame in the tracker's own fusion pass.
-    Timer t;
-    const auto open = backend_->openTsdfSubmapFor(*shared, r.T_world_cam, /*world_grid=*/true);
-    if (!open) fail("the back-end has no open TSDF sub-map for frame {}", shared->index);
-    mapper_->setTwinVolume(open->volume);
+    if (tracks_submap_) mapper_->setModelVolume(open->volume, open->T_world_volume);
+    else mapper_->setTwinVolume(open->volume);
     out.stage_ms.emplace_back("submap", t.elapsedMs());
   }
   StageTimes commit_stages = tracker_->commit(shared, r.T_world_cam, kind);

@@ -38,8 +38,9 @@ class FrameToModelTracker final : public Tracker {
   /// Issue 17 (the back-end's cost): the next commit() also fuses the frame into `twin`, a volume on the grid of
   /// the model volume (in the world frame, TsdfVolume::sameGrid options), in the same pass
   /// (TsdfVolume::integrate's twin): the back-end's open sub-map, laid on the world grid, gets each frame for a
-  /// fraction of a second integration. nullptr: no twin. Throws Error for a volume on another grid.
-  void setTwinVolume(TsdfVolume* twin);
+  /// fraction of a second integration. nullptr: no twin. commit() throws Error for the model itself or a volume
+  /// on another grid (TsdfVolume::integrate checks the twin).
+  void setTwinVolume(TsdfVolume* twin) { twin_ = twin; }
   /// Replaces the tracker's own world volume by an empty one and drops the last model prediction, returning their
   /// memory (issue 13: the run writes this map and lets it go before the back-end builds its own). The next frame
   /// would be tracked against an empty model: call it when the frame loop is over.
