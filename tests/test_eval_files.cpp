@@ -63,7 +63,9 @@ TEST(EvaluateFiles, WritesJsonWithExactKeysAndPlotsNextToIt) {
   ate_keys.insert("pairs");
   EXPECT_EQ(keysOf(j), (std::set<std::string>{"ate", "rpe"}));
   EXPECT_EQ(keysOf(j["ate"]), ate_keys);
-  EXPECT_EQ(keysOf(j["rpe"]), (std::set<std::string>{"pairs", "trans", "rot_deg"}));
+  EXPECT_EQ(keysOf(j["rpe"]), (std::set<std::string>{"pairs", "trans", "rot_deg", "camera_aligned"}));
+  EXPECT_EQ(keysOf(j["rpe"]["camera_aligned"]),
+            (std::set<std::string>{"note", "offset_deg", "offset_sigma_deg", "offset_rotvec_deg", "rot_deg"}));
   EXPECT_EQ(keysOf(j["rpe"]["trans"]), stats);
   EXPECT_EQ(keysOf(j["rpe"]["rot_deg"]), stats);
   EXPECT_EQ(j["ate"]["pairs"].get<std::size_t>(), 120u);

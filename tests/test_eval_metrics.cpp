@@ -143,6 +143,40 @@ TEST(ComputeRpe, ConstantTranslationalDrift) {
   EXPECT_NEAR(rpe.trans.mean, 0.015, 1e-12);
 }
 
+// The same path seen from a camera frame turned by a fixed 2 deg (a principal point or hand-eye calibration that
+// differs): the TUM RPE charges every pair for it, the camera-aligned diagnostic finds the 2 deg and charges
+// nothing; a rotational drift on top stays in the aligned errors.
+TEST(ComputeRpe, CameraAlignedRotationFindsAFixedCameraFrameOffset) {
+  const Trajectory gt = sampledPath(0.0, 0.05, 200);
+  const Eigen::Vector3d axis = Eigen::Vector3d(1.0, 0.3, -0.2).normalized();
+  const Eigen::Matrix3d R_gtcam_estcam = Eigen::AngleAxisd(2.0 * std::numbers::pi / 180.0, axis).toRotationMatrix();
+  Eigen::Isometry3d T_gtcam_estcam = Eigen::Isometry3d::Identity();
+  T_gtcam_estcam.linear() = R_gtcam_estcam;
+  Trajectory est;
+  for (const StampedPose& p : gt) est.push_back({p.timestamp, p.T_world_cam * T_gtcam_estcam});
+  const RpeResult offset = computeRpe(gt, est);
+  EXPECT_GT(offset.rot_deg.rmse, 0.2);  // ~0.5 rad of turning per second, seen 2 deg askew
+  EXPECT_NEAR(offset.camera_offset_deg, 2.0, 1e-6);
+  EXPECT_LT((offset.R_gtcam_estcam - R_gtcam_estcam).norm(), 1e-8);
+  EXPECT_LT(offset.rot_deg_camera_aligned.max, 1e-6);
+  EXPECT_LT(offset.camera_offset_sigma_deg, 1e-4);  // exact pairs: determined to rounding
+
+  const RpeResult exact = computeRpe(gt, gt);
+  EXPECT_LT(exact.camera_offset_deg, 1e-6);
+  EXPECT_LT(exact.rot_deg_camera_aligned.max, 1e-6);
+
+  // A drift about the camera's own z (0.02 rad/s) is not a frame offset: it stays.
+  Trajectory drifting;
+  for (const StampedPose& p : gt) {
+    Eigen::Isometry3d drift = Eigen::Isometry3d::Identity();
+    drift.linear() = Eigen::AngleAxisd(0.02 * p.timestamp, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    drifting.push_back({p.timestamp, p.T_world_cam * drift * T_gtcam_estcam});
+  }
+  const RpeResult drift = computeRpe(gt, drifting);
+  EXPECT_GT(drift.rot_deg_camera_aligned.rmse, 0.5);
+  EXPECT_LT(drift.rot_deg_camera_aligned.rmse, drift.rot_deg.rmse);
+}
+
 TEST(ComputeRpe, ConstantRotationalDrift) {
   // Ground truth turns at 0.2 rad/s while moving; the estimate turns at 0.25 rad/s: 0.05 rad per second.
   Vector6d xi_gt, xi_est;

@@ -2,6 +2,8 @@
 // Sturm et al., IROS 2012). Every step follows the scripts; see tum_tools.h for the shared pieces.
 #include "rgbdslam/eval/metrics.h"
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
@@ -64,6 +66,67 @@ double computeAngle(const Eigen::Matrix4d& transform) {
   // "an invitation to 3-d vision, p 27", as in the script: acos of the clamped trace formula.
   const double c = (transform.block<3, 3>(0, 0).trace() - 1.0) / 2.0;
   return std::acos(std::min(1.0, std::max(-1.0, c)));
+}
+
+Eigen::Vector3d rotationVector(const Eigen::Matrix3d& R) {
+  const Eigen::AngleAxisd a(R);
+  return a.angle() * a.axis();
+}
+
+Eigen::Matrix3d rotationOf(const Eigen::Vector3d& w) {
+  const double angle = w.norm();
+  return angle > 0.0 ? Eigen::AngleAxisd(angle, w / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
+}
+
+/// The camera-frame rotation X = exp(w) that minimises the pairs' squared rotation errors
+/// |log(A_i^T X B_i X^T)|^2, by Levenberg-Marquardt from X = I with a numeric Jacobian. `sigma_rad`: the largest
+/// standard deviation of the solution (the residuals' variance through the inverse Gauss-Newton Hessian). The pairs
+/// often hardly determine X (a rotation about the only axis a trajectory turns about commutes with its motion; on
+/// 100 frames of fr1/rpy sigma is several degrees): the aligned errors are then the figure to read, not X.
+Eigen::Matrix3d cameraFrameRotation(const std::vector<Eigen::Matrix3d>& A, const std::vector<Eigen::Matrix3d>& B,
+                                    double& sigma_rad) {
+  const auto residuals = [&](const Eigen::Vector3d& w) {
+    const Eigen::Matrix3d X = rotationOf(w);
+    Eigen::VectorXd r(3 * A.size());
+    for (std::size_t i = 0; i < A.size(); ++i)
+      r.segment<3>(3 * i) = rotationVector(A[i].transpose() * X * B[i] * X.transpose());
+    return r;
+  };
+  const auto jacobian = [&](const Eigen::Vector3d& w) {
+    Eigen::MatrixXd J(3 * A.size(), 3);
+    constexpr double h = 1e-6;
+    for (int c = 0; c < 3; ++c) {
+      const Eigen::Vector3d step = h * Eigen::Vector3d::Unit(c);
+      J.col(c) = (residuals(w + step) - residuals(w - step)) / (2.0 * h);
+    }
+    return J;
+  };
+  Eigen::Vector3d w = Eigen::Vector3d::Zero();
+  sigma_rad = 0.0;
+  if (A.empty()) return Eigen::Matrix3d::Identity();
+  Eigen::VectorXd r = residuals(w);
+  double lambda = 1e-3;
+  for (int iteration = 0; iteration < 50; ++iteration) {
+    const Eigen::MatrixXd J = jacobian(w);
+    const Eigen::Matrix3d JtJ = J.transpose() * J;
+    const double scale = std::max(JtJ.diagonal().maxCoeff(), 1e-12);
+    const Eigen::Vector3d delta =
+        -(JtJ + lambda * scale * Eigen::Matrix3d::Identity()).ldlt().solve(J.transpose() * r);
+    const Eigen::VectorXd r_new = residuals(w + delta);
+    if (r_new.squaredNorm() < r.squaredNorm()) {
+      w += delta;
+      r = r_new;
+      lambda = std::max(lambda * 0.3, 1e-9);
+      if (delta.norm() < 1e-10) break;
+    } else if ((lambda *= 10.0) > 1e6) {
+      break;
+    }
+  }
+  const Eigen::MatrixXd J = jacobian(w);
+  const double smallest = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(J.transpose() * J).eigenvalues()(0);
+  const double dof = std::max(1.0, double(r.size()) - 3.0);
+  sigma_rad = smallest > 0.0 ? std::sqrt(r.squaredNorm() / dof / smallest) : std::numeric_limits<double>::infinity();
+  return rotationOf(w);
 }
 
 nlohmann::json statsJson(const ErrorStats& s) {
@@ -181,6 +244,7 @@ RpeResult computeRpe(const Trajectory& gt_input, const Trajectory& est_input, co
 
   RpeResult result;
   std::vector<double> rot_errors_rad;
+  std::vector<Eigen::Matrix3d> gt_rotations, est_rotations;  // each pair's relative rotations
   for (const auto& [i, j] : pairs) {
     const double stamp_est_0 = stamps_est[i];
     const double stamp_est_1 = stamps_est[j];
@@ -193,6 +257,8 @@ RpeResult computeRpe(const Trajectory& gt_input, const Trajectory& est_input, co
         ominus(scaleTranslation(ominus(est_matrices[j], est_matrices[i]), options.scale),
                ominus(gt_matrices[g1], gt_matrices[g0]));
     const double rot = computeAngle(error44);
+    gt_rotations.push_back(ominus(gt_matrices[g1], gt_matrices[g0]).block<3, 3>(0, 0));
+    est_rotations.push_back(ominus(est_matrices[j], est_matrices[i]).block<3, 3>(0, 0));
     result.stamps.push_back(stamp_est_0);
     result.trans_errors.push_back(error44.block<3, 1>(0, 3).norm());
     rot_errors_rad.push_back(rot);
@@ -209,14 +275,40 @@ RpeResult computeRpe(const Trajectory& gt_input, const Trajectory& est_input, co
   const ErrorStats rad = ErrorStats::of(rot_errors_rad);
   result.rot_deg = {rad.rmse * kRadToDeg, rad.mean * kRadToDeg, rad.median * kRadToDeg,
                     rad.std * kRadToDeg,  rad.min * kRadToDeg,  rad.max * kRadToDeg};
+
+  double sigma_rad = 0.0;
+  const Eigen::Matrix3d X = cameraFrameRotation(gt_rotations, est_rotations, sigma_rad);
+  result.R_gtcam_estcam = X;
+  result.camera_offset_deg = Eigen::AngleAxisd(X).angle() * kRadToDeg;
+  result.camera_offset_sigma_deg = sigma_rad * kRadToDeg;
+  std::vector<double> aligned_deg;
+  for (std::size_t k = 0; k < gt_rotations.size(); ++k)
+    aligned_deg.push_back(
+        Eigen::AngleAxisd(gt_rotations[k].transpose() * X * est_rotations[k] * X.transpose()).angle() * kRadToDeg);
+  result.rot_deg_camera_aligned = ErrorStats::of(aligned_deg);
   return result;
 }
 
 nlohmann::json toJson(const AteResult& ate, const RpeResult& rpe) {
   nlohmann::json ate_json = statsJson(ate.error);
   ate_json["pairs"] = ate.pairs;
+  const Eigen::AngleAxisd offset(rpe.R_gtcam_estcam);
+  const Eigen::Vector3d offset_deg = offset.axis() * offset.angle() * kRadToDeg;
   return {{"ate", ate_json},
-          {"rpe", {{"pairs", rpe.pairs}, {"trans", statsJson(rpe.trans)}, {"rot_deg", statsJson(rpe.rot_deg)}}}};
+          {"rpe",
+           {{"pairs", rpe.pairs},
+            {"trans", statsJson(rpe.trans)},
+            {"rot_deg", statsJson(rpe.rot_deg)},
+            {"camera_aligned",
+             {{"note", "diagnostic, not in the TUM scripts: rot_deg of the same pairs after the fixed rotation of "
+                       "the estimate's camera frame that best maps its relative rotations onto the ground truth's "
+                       "(offset_deg; offset_rotvec_deg in the estimate's camera axes x right, y down, z forward; "
+                       "offset_sigma_deg: its largest standard deviation: where the errors hardly depend on it, the "
+                       "offset is a guess and only rot_deg is meaningful)"},
+              {"offset_deg", rpe.camera_offset_deg},
+              {"offset_sigma_deg", rpe.camera_offset_sigma_deg},
+              {"offset_rotvec_deg", {offset_deg.x(), offset_deg.y(), offset_deg.z()}},
+              {"rot_deg", statsJson(rpe.rot_deg_camera_aligned)}}}}}};
 }
 
 std::string formatReport(const AteResult& ate, const RpeResult& rpe) {
@@ -247,6 +339,10 @@ std::string formatReport(const AteResult& ate, const RpeResult& rpe) {
   degrees("rpe.rot_deg.std", rpe.rot_deg.std);
   degrees("rpe.rot_deg.min", rpe.rot_deg.min);
   degrees("rpe.rot_deg.max", rpe.rot_deg.max);
+  out += "RPE rotation with the camera frames aligned (diagnostic, not in the TUM scripts)\n";
+  out += fmt::format("  {:<18} {:.9f} deg (+- {:.3f})\n", "camera_offset", rpe.camera_offset_deg,
+                     rpe.camera_offset_sigma_deg);
+  degrees("rpe.rot_aligned", rpe.rot_deg_camera_aligned.rmse);
   return out;
 }
 

@@ -48,6 +48,16 @@ struct RpeResult {
   ErrorStats rot_deg;  ///< degrees per delta
   std::vector<double> stamps;  ///< estimate stamp i of each pair
   std::vector<double> trans_errors, rot_errors_deg;
+  /// A diagnostic beyond the script: a fixed rotation between the estimate's camera frame and the ground
+  /// truth's (a principal point or hand-eye calibration that differs) adds about |rotation over delta| x its angle
+  /// to every pair's rotation error, which on fast rotation can outweigh the tracking error itself. The rotation
+  /// R_gtcam_estcam that best maps the pairs' relative rotations onto the ground truth's (A_i = R B_i R^T: the
+  /// rotation part of the hand-eye problem AX = XB, by least squares on the pairs' rotation errors), its angle and
+  /// how well it is determined, and the rotation errors of the same pairs once it is applied.
+  Eigen::Matrix3d R_gtcam_estcam = Eigen::Matrix3d::Identity();
+  double camera_offset_deg = 0.0;
+  double camera_offset_sigma_deg = 0.0;  ///< its largest standard deviation (how well the pairs determine it)
+  ErrorStats rot_deg_camera_aligned;
 };
 /// Fixed-delta RPE over all pairs (evaluate_rpe.py --fixed_delta with no random subsampling: the
 /// script samples 10000 pairs at random when there are more, which makes it irreproducible).
