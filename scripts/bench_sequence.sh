@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
-# Whole-sequence benchmark: rgbdslam and (when built) the OpenCV peers of ../shared/peers on the same
+# Whole-sequence benchmark: rgbdslam and (when built) the OpenCV and Open3D peers of ../shared/peers on the same
 # sequence, in the same script, scored by `rgbdslam eval`. Prints ATE, RPE and median ms/frame per
 # method, and each method's median time as a ratio to rgbdslam's.
 #   scripts/bench_sequence.sh SEQ_DIR [OUT_DIR] [PEER_BUILD_DIR]
-# Build the peers first (optional):
-#   cmake -S ../shared/peers -B build-peers -DCMAKE_BUILD_TYPE=Release && cmake --build build-peers --target peer_opencv
+# Build the peers first (optional; each is used when built):
+#   cmake -S ../shared/peers -B build-peers -DCMAKE_BUILD_TYPE=Release
+#   cmake --build build-peers --target peer_opencv peer_open3d   # Open3D: apt-get install libopen3d-dev
 # Camera flags for the peers come from SEQ_DIR/camera.yaml (fx fy cx cy depth_scale).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -22,16 +23,22 @@ ours_ms=$(grep -o '"median_ms_per_frame": [0-9.]*' "$out/rgbdslam/run.json" | he
 
 declare -A ms
 ms[rgbdslam]=$ours_ms
-if [ -x "$peers/peer_opencv" ]; then
-  yaml="$seq/camera.yaml"
-  get() { grep -E "^$1:" "$yaml" | head -1 | awk '{print $2}'; }
-  "$peers/peer_opencv" --seq "$seq" --out "$out" --methods "${METHODS_CV:-cv_icp,cv_rgbdicp,cv_rgbd}" \
-      --fx "$(get fx)" --fy "$(get fy)" --cx "$(get cx)" --cy "$(get cy)" --scale "$(get depth_scale)" > "$out/peers.log" 2>&1
-  for f in "$out"/"$name"__cv_*.timing.txt; do
+yaml="$seq/camera.yaml"
+get() { grep -E "^$1:" "$yaml" | head -1 | awk '{print $2}'; }
+# Each peer that is built runs on the same frames; METHODS_CV / METHODS_O3D choose its methods ("" skips it).
+for peer in opencv open3d; do
+  if [ "$peer" = opencv ]; then methods=${METHODS_CV-cv_icp,cv_rgbdicp,cv_rgbd}; prefix=cv_
+  else methods=${METHODS_O3D-o3dt_slam_p2l_nobf}; prefix=o3d; fi
+  [ -x "$peers/peer_$peer" ] && [ -n "$methods" ] || continue
+  "$peers/peer_$peer" --seq "$seq" --out "$out" --methods "$methods" \
+      --fx "$(get fx)" --fy "$(get fy)" --cx "$(get cx)" --cy "$(get cy)" --scale "$(get depth_scale)" \
+      > "$out/peers_$peer.log" 2>&1
+  for f in "$out"/"$name"__"$prefix"*.timing.txt; do
+    [ -e "$f" ] || continue
     m=$(basename "$f" .timing.txt); m=${m#"${name}__"}
     ms[$m]=$(grep -v '^#' "$f" | awk '{print $NF}' | sort -g | awk '{a[NR]=$1} END {print (NR % 2 ? a[(NR+1)/2] : (a[NR/2] + a[NR/2+1]) / 2)}')
   done
-fi
+done
 
 printf '| method | ATE rmse [m] | RPE trans [m/s] | RPE rot [deg/s] | median ms/frame | time / rgbdslam |\n|---|---|---|---|---|---|\n'
 for m in "${!ms[@]}"; do
