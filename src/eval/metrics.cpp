@@ -13,6 +13,7 @@
 #include <set>
 
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/core/se3.h"
 #include "rgbdslam/eval/tum_tools.h"
 
 namespace rgbdslam {
@@ -68,16 +69,6 @@ double computeAngle(const Eigen::Matrix4d& transform) {
   return std::acos(std::min(1.0, std::max(-1.0, c)));
 }
 
-Eigen::Vector3d rotationVector(const Eigen::Matrix3d& R) {
-  const Eigen::AngleAxisd a(R);
-  return a.angle() * a.axis();
-}
-
-Eigen::Matrix3d rotationOf(const Eigen::Vector3d& w) {
-  const double angle = w.norm();
-  return angle > 0.0 ? Eigen::AngleAxisd(angle, w / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
-}
-
 /// The camera-frame rotation X = exp(w) that minimises the pairs' squared rotation errors
 /// |log(A_i^T X B_i X^T)|^2, by Levenberg-Marquardt from X = I with a numeric Jacobian. `sigma_rad`: the largest
 /// standard deviation of the solution (the residuals' variance through the inverse Gauss-Newton Hessian). The pairs
@@ -86,10 +77,10 @@ Eigen::Matrix3d rotationOf(const Eigen::Vector3d& w) {
 Eigen::Matrix3d cameraFrameRotation(const std::vector<Eigen::Matrix3d>& A, const std::vector<Eigen::Matrix3d>& B,
                                     double& sigma_rad) {
   const auto residuals = [&](const Eigen::Vector3d& w) {
-    const Eigen::Matrix3d X = rotationOf(w);
+    const Eigen::Matrix3d X = so3::exp(w);
     Eigen::VectorXd r(3 * A.size());
     for (std::size_t i = 0; i < A.size(); ++i)
-      r.segment<3>(3 * i) = rotationVector(A[i].transpose() * X * B[i] * X.transpose());
+      r.segment<3>(3 * i) = so3::log(A[i].transpose() * X * B[i] * X.transpose());
     return r;
   };
   const auto jacobian = [&](const Eigen::Vector3d& w) {
@@ -126,7 +117,7 @@ Eigen::Matrix3d cameraFrameRotation(const std::vector<Eigen::Matrix3d>& A, const
   const double smallest = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(J.transpose() * J).eigenvalues()(0);
   const double dof = std::max(1.0, double(r.size()) - 3.0);
   sigma_rad = smallest > 0.0 ? std::sqrt(r.squaredNorm() / dof / smallest) : std::numeric_limits<double>::infinity();
-  return rotationOf(w);
+  return so3::exp(w);
 }
 
 nlohmann::json statsJson(const ErrorStats& s) {
@@ -253,12 +244,12 @@ RpeResult computeRpe(const Trajectory& gt_input, const Trajectory& est_input, co
     if (std::abs(stamps_gt[g0] - (stamp_est_0 + offset)) > gt_max_time_difference ||
         std::abs(stamps_gt[g1] - (stamp_est_1 + offset)) > gt_max_time_difference)
       continue;
-    const Eigen::Matrix4d error44 =
-        ominus(scaleTranslation(ominus(est_matrices[j], est_matrices[i]), options.scale),
-               ominus(gt_matrices[g1], gt_matrices[g0]));
+    const Eigen::Matrix4d est_motion = ominus(est_matrices[j], est_matrices[i]);
+    const Eigen::Matrix4d gt_motion = ominus(gt_matrices[g1], gt_matrices[g0]);
+    const Eigen::Matrix4d error44 = ominus(scaleTranslation(est_motion, options.scale), gt_motion);
     const double rot = computeAngle(error44);
-    gt_rotations.push_back(ominus(gt_matrices[g1], gt_matrices[g0]).block<3, 3>(0, 0));
-    est_rotations.push_back(ominus(est_matrices[j], est_matrices[i]).block<3, 3>(0, 0));
+    gt_rotations.push_back(gt_motion.block<3, 3>(0, 0));
+    est_rotations.push_back(est_motion.block<3, 3>(0, 0));
     result.stamps.push_back(stamp_est_0);
     result.trans_errors.push_back(error44.block<3, 1>(0, 3).norm());
     rot_errors_rad.push_back(rot);
@@ -279,12 +270,11 @@ RpeResult computeRpe(const Trajectory& gt_input, const Trajectory& est_input, co
   double sigma_rad = 0.0;
   const Eigen::Matrix3d X = cameraFrameRotation(gt_rotations, est_rotations, sigma_rad);
   result.R_gtcam_estcam = X;
-  result.camera_offset_deg = Eigen::AngleAxisd(X).angle() * kRadToDeg;
+  result.camera_offset_deg = so3::angle(X) * kRadToDeg;
   result.camera_offset_sigma_deg = sigma_rad * kRadToDeg;
   std::vector<double> aligned_deg;
   for (std::size_t k = 0; k < gt_rotations.size(); ++k)
-    aligned_deg.push_back(
-        Eigen::AngleAxisd(gt_rotations[k].transpose() * X * est_rotations[k] * X.transpose()).angle() * kRadToDeg);
+    aligned_deg.push_back(so3::angle(gt_rotations[k].transpose() * X * est_rotations[k] * X.transpose()) * kRadToDeg);
   result.rot_deg_camera_aligned = ErrorStats::of(aligned_deg);
   return result;
 }
@@ -292,8 +282,7 @@ RpeResult computeRpe(const Trajectory& gt_input, const Trajectory& est_input, co
 nlohmann::json toJson(const AteResult& ate, const RpeResult& rpe) {
   nlohmann::json ate_json = statsJson(ate.error);
   ate_json["pairs"] = ate.pairs;
-  const Eigen::AngleAxisd offset(rpe.R_gtcam_estcam);
-  const Eigen::Vector3d offset_deg = offset.axis() * offset.angle() * kRadToDeg;
+  const Eigen::Vector3d offset_deg = so3::log(rpe.R_gtcam_estcam) * kRadToDeg;
   return {{"ate", ate_json},
           {"rpe",
            {{"pairs", rpe.pairs},

@@ -266,14 +266,13 @@ HWY_INLINE NearestTwo nearestTwoImpl(const float* query, const float* const* row
     const auto holds = hn::And(hn::RebindMask(di, hn::Eq(best, m)), hn::Gt(best_position, hn::Set(di, -1)));
     const std::size_t holders = hn::CountTrue(di, holds);
     auto winner = hn::RebindMask(df, holds);  // the one lane holding the minimum: no reduction of the positions
+    if (holders > 0) minimum = hn::GetLane(m);
     if (holders == 1) {
-      minimum = hn::GetLane(m);
       at = hn::ExtractLane(best_position, hn::FindKnownFirstTrue(di, holds));
     } else if (holders > 1) {  // a tie across lanes: the lowest position wins
       const VI none = hn::Set(di, std::numeric_limits<std::int32_t>::max());
       const VI least_position = hn::MinOfLanes(di, hn::IfThenElse(holds, best_position, none));
       winner = hn::RebindMask(df, hn::And(holds, hn::Eq(best_position, least_position)));
-      minimum = hn::GetLane(m);
       at = hn::GetLane(least_position);
     }
     runner_up = hn::GetLane(hn::MinOfLanes(df, hn::Min(second, hn::IfThenElse(winner, inf, best))));
