@@ -173,6 +173,53 @@ TEST(SlamFacade, MaskingReEstimatesWithTheTsdfTracker) {
   EXPECT_GT(slam.masking()->maskedPixels(), 0u);
 }
 
+namespace {
+
+/// The photogeometric tracker's poses over `frames` frames of the room, each frame's colour mirrored left to right
+/// when `mirror_colour` (the same scene, every landmark paired with another pixel's colour).
+std::vector<Eigen::Isometry3d> photogeometricPoses(bool colour_registered, bool mirror_colour, bool* off) {
+  const synth::Generator gen = roomGenerator(5);
+  SensorConfig sensor = gen.sensor();
+  sensor.colour_registered = colour_registered;
+  SlamOptions o = odometryOnly();
+  o.tracker.name = "icp-photogeo-kdtree";
+  Slam slam(sensor, o);
+  *off = slam.photometricDisabled();
+  std::vector<Eigen::Isometry3d> poses;
+  for (int k = 0; k < 5; ++k) {
+    RgbdFrame frame = gen.render(k);
+    if (mirror_colour) {
+      const ColourImage original = frame.colour;
+      for (int v = 0; v < original.height(); ++v)
+        for (int u = 0; u < original.width(); ++u) frame.colour(u, v) = original(original.width() - 1 - u, v);
+    }
+    poses.push_back(slam.process(std::move(frame)).T_world_cam);
+  }
+  return poses;
+}
+
+}  // namespace
+
+TEST(SlamFacade, UnregisteredColourIsNotMatchedByThePhotogeometricTracker) {
+  // colour_registered: false (7-Scenes): seed 000's 6-D search would pair landmarks by colour taken from another
+  // camera, so the photogeometric tracker matches in 3-D, like the tsdf tracker drops its photometric term.
+  bool off = false;
+  const std::vector<Eigen::Isometry3d> as_is = photogeometricPoses(false, false, &off);
+  EXPECT_TRUE(off);
+  const std::vector<Eigen::Isometry3d> mirrored = photogeometricPoses(false, true, &off);
+  ASSERT_EQ(as_is.size(), mirrored.size());
+  for (std::size_t k = 0; k < as_is.size(); ++k)
+    EXPECT_TRUE(as_is[k].matrix() == mirrored[k].matrix()) << "frame " << k << " depends on the colour";
+  // Registered colour is matched: mirroring it moves the poses.
+  const std::vector<Eigen::Isometry3d> registered = photogeometricPoses(true, false, &off);
+  EXPECT_FALSE(off);
+  const std::vector<Eigen::Isometry3d> registered_mirrored = photogeometricPoses(true, true, &off);
+  bool any_differs = false;
+  for (std::size_t k = 1; k < registered.size(); ++k)
+    any_differs = any_differs || !(registered[k].matrix() == registered_mirrored[k].matrix());
+  EXPECT_TRUE(any_differs);
+}
+
 TEST(TrackerRegistry, OneListNamesDescriptionsNoAliases) {
   std::set<std::string> names;
   for (const TrackerEntry& e : trackerRegistry()) {

@@ -33,6 +33,9 @@ std::unique_ptr<Tracker> makeRegistrationTracker(const TrackerConfig& config, co
   TrackerConfig c = config;
   if (!configureRegistrationTracker(config.name, c.registration))
     fail("tracker registry: '{}' is not a registration tracker", config.name);
+  // Colour from another camera pairs no landmark with its own point (Slam sets it from the sensor): 3-D search,
+  // after the name's default alpha (icp-photogeo-*: 0.8).
+  if (!config.colour_registered) c.registration.alpha = 0.0f;
   return std::make_unique<FrameToFrameRegistrationTracker>(c, camera);
 }
 

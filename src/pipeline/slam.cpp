@@ -4,6 +4,7 @@
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/timer.h"
+#include "rgbdslam/odometry/frame_to_frame_registration.h"
 #include "rgbdslam/odometry/frame_to_model.h"
 #include "rgbdslam/odometry/masking_tracker.h"
 #include "rgbdslam/odometry/recovery.h"
@@ -26,9 +27,21 @@ Slam::Slam(const SensorConfig& sensor, const SlamOptions& options)
   if (!sensor_.colour_registered && options_.tracker.mapping.photometric_weight > 0.0f) {
     // Colour from another, uncalibrated camera (7-Scenes): an intensity residual would pull the pose towards
     // the colour camera's misalignment.
-    spdlog::warn("the colour images are not registered to depth (colour_registered: false): the tracker's "
-                 "photometric term (tracker.mapping.photometric_weight) is off");
     options_.tracker.mapping.photometric_weight = 0.0f;
+    if (options_.tracker.name == "tsdf") {  // the only tracker with this term
+      spdlog::warn("the colour images are not registered to depth (colour_registered: false): the tracker's "
+                   "photometric term (tracker.mapping.photometric_weight) is off");
+      photometric_disabled_ = true;
+    }
+  }
+  options_.tracker.colour_registered = sensor_.colour_registered;
+  RegistrationOptions resolved = options_.tracker.registration;  // with the tracker name's defaults
+  if (!sensor_.colour_registered && configureRegistrationTracker(options_.tracker.name, resolved) &&
+      resolved.alpha > 0.0f) {
+    // The same reason for seed 000's 6-D search (Eq. 4): a landmark's colour would be another point's.
+    spdlog::warn("the colour images are not registered to depth (colour_registered: false): {} matches landmarks "
+                 "in 3-D (tracker.registration.alpha 0)",
+                 options_.tracker.name);
     photometric_disabled_ = true;
   }
   undistort_ = options_.undistort && !sensor_.camera.distortion.isZero();

@@ -74,6 +74,10 @@ struct TrackerConfig {
   MappingOptions mapping;          ///< the TSDF model of the frame-to-model tracker ("tsdf")
   bool mask_moving = false;        ///< wrap the tracker in MaskingTracker (seed 003 Sect. III-E)
   MotionMaskOptions mask;          ///< the moving-object mask, when mask_moving
+  /// Whether colour pixel (u, v) sees the point of depth pixel (u, v). Not a YAML key: Slam copies it from the
+  /// sensor (camera.yaml `colour_registered`). False makes the landmark ICP match in 3-D (alpha 0): colour from
+  /// another, uncalibrated camera (7-Scenes) would pair each landmark by a neighbour's colour.
+  bool colour_registered = true;
 };
 
 struct TrackingResult {
