@@ -13,7 +13,7 @@ out=${2:-out/trackers/$(basename "$seq")}
 shift $(( $# > 1 ? 2 : 1 ))
 bin=build/bin/rgbdslam
 [ -x "$bin" ] || { echo "build first: cmake --preset release && cmake --build --preset release" >&2; exit 1; }
-if [ $# -gt 0 ]; then trackers=("$@"); else mapfile -t trackers < <("$bin" run --list-trackers | grep -v -- '-bf$'); fi
+if [ $# -gt 0 ]; then trackers=("$@"); else mapfile -t trackers < <("$bin" run --list-trackers | awk '{print $1}' | grep -v -- '-bf$'); fi
 mkdir -p "$out"
 printf '| tracker | ATE rmse [m] | RPE trans [m/s] | RPE rot [deg/s] | median ms/frame | failures |\n|---|---|---|---|---|---|\n'
 for t in "${trackers[@]}"; do
