@@ -2,11 +2,13 @@
 // approximate one-shot RBC's error reported and loosely bounded, the Fig. 5 cover structure, edge cases.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <set>
 
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/core/simd.h"
 #include "rgbdslam/search/nearest_neighbour.h"
 #include "rgbdslam/search/random_ball_cover.h"
 #include "test_search_frames.h"
@@ -331,7 +333,7 @@ std::vector<std::vector<Neighbour>> answersWithPath(const std::string& path, con
     results.emplace_back();
     search->nearestWithMemory(moved, memory, results.back(), call == 0 ? NearestNeighbourSearch<D>::kNoLimit : 0.3f);
   }
-  setSearchSimdPath("best");
+  setSearchSimdPath("auto");
   return results;
 }
 
@@ -372,9 +374,24 @@ TEST(SearchKernels, SimdPathCanBeForcedAndReported) {
     setSearchSimdPath(p);
     EXPECT_EQ(searchSimdPath(), p);
   }
-  setSearchSimdPath("best");
+  setSearchSimdPath("auto");
   EXPECT_EQ(searchSimdPath(), paths.back());
   EXPECT_THROW(setSearchSimdPath("avx9000"), Error);
+  // RGBDSLAM_SIMD has one vocabulary for every kernel (core/simd.h): each of its words is a search path too.
+  for (const char* word : {"auto", "scalar", "sse4", "avx2", "avx512"}) {
+    const simd::Path p = simd::parsePath(word);
+    if (p == simd::Path::Auto || p == simd::Path::Scalar ||
+        std::find(paths.begin(), paths.end(), std::string(word)) != paths.end()) {
+      EXPECT_NO_THROW(setSearchSimdPath(word)) << word;
+    }
+  }
+  setSearchSimdPath("auto");
+  // run.json names the search's instruction set with the other kernels'.
+  const nlohmann::json report = simd::simdReport();
+  ASSERT_TRUE(report["kernels"].contains("search.nearest_scan"));
+  setSearchSimdPath("scalar");
+  EXPECT_EQ(simd::simdReport()["kernels"]["search.nearest_scan"], "scalar");
+  setSearchSimdPath("auto");
 }
 
 TEST(RandomBallCover, OverlapListsHoldTheMarginAndStaySorted) {
@@ -506,7 +523,7 @@ TEST(SearchApprox, PrunedListScanReturnsTheOneShotAnswer) {
       }
     }
   }
-  setSearchSimdPath("best");
+  setSearchSimdPath("auto");
 }
 
 // nearestWithMemory (the ICP path: same queries again after a small pose update) must return knn(k = 1) bit for
@@ -573,5 +590,5 @@ TEST(SearchApprox, NearestWithMemoryMatchesKnnBitForBitAndReuses) {
       expectSame<3>(got3, rbc3->knn(lattice_queries, 1), "lattice step " + std::to_string(step));
     }
   }
-  setSearchSimdPath("best");
+  setSearchSimdPath("auto");
 }

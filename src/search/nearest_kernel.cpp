@@ -17,6 +17,7 @@
 #include <string>
 
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/core/simd.h"
 
 namespace rgbdslam::search_detail {
 namespace {
@@ -109,42 +110,48 @@ bool cpuHasVector() {
   return false;
 }
 
-void applySimdPath(const std::string& name) {
-  const std::int64_t cpu = cpuTargets();
-  if (name == "scalar") {
+/// One vocabulary with every other kernel (core/simd.h: auto|scalar|sse4|avx2|avx512). A path the CPU lacks is
+/// an Error when asked for by name (setSearchSimdPath); from RGBDSLAM_SIMD it is capped to the best the CPU runs
+/// below it, as simd::setPath caps the other kernels, so one setting never means two things.
+void applySimdPath(const std::string& name, bool cap_to_cpu) {
+  const simd::Path path = name.empty() ? simd::Path::Auto : simd::parsePath(name);
+  if (path == simd::Path::Scalar) {
     g_vector_enabled.store(false);
     hwy::SetSupportedTargetsForTest(HWY_STATIC_TARGET);
     hwy::GetChosenTarget().Update(hwy::SupportedTargets());
     return;
   }
-  if (name == "best" || name.empty()) {
+  if (path == simd::Path::Auto) {
     g_vector_enabled.store(true);
     hwy::SetSupportedTargetsForTest(0);  // the CPU's own set
     hwy::GetChosenTarget().Update(hwy::SupportedTargets());
     return;
   }
-  std::string known = "scalar, best";
+  const std::int64_t cpu = cpuTargets();
+  const char* wanted = simd::pathName(path);
+  bool at_or_below = false;  // kSimdTargets lists the best first
   for (const SimdTarget& t : kSimdTargets) {
-    known += std::string(", ") + t.name;
-    if (name != t.name) continue;
-    if (!(cpu & t.target)) {
-      std::string have = "scalar";
-      for (const SimdTarget& u : kSimdTargets)
-        if (cpu & u.target) have += std::string(", ") + u.name;
-      fail("RGBDSLAM_SIMD / SIMD path '{}': this CPU does not support it (available: {})", name, have);
+    at_or_below = at_or_below || std::string(t.name) == wanted;
+    if (!at_or_below) continue;
+    if (cpu & t.target) {
+      g_vector_enabled.store(true);
+      hwy::SetSupportedTargetsForTest(t.target);
+      hwy::GetChosenTarget().Update(hwy::SupportedTargets());
+      return;
     }
-    g_vector_enabled.store(true);
-    hwy::SetSupportedTargetsForTest(t.target);
-    hwy::GetChosenTarget().Update(hwy::SupportedTargets());
-    return;
+    if (!cap_to_cpu) break;
   }
-  fail("RGBDSLAM_SIMD / SIMD path '{}' is unknown (known: {})", name, known);
+  if (cap_to_cpu) return applySimdPath("scalar", false);  // no vector set at or below the asked-for one
+  std::string have = "scalar";
+  for (const SimdTarget& u : kSimdTargets)
+    if (cpu & u.target) have += std::string(", ") + u.name;
+  fail("RGBDSLAM_SIMD / SIMD path '{}': this CPU does not support it (available: {})", name, have);
 }
 
-/// RGBDSLAM_SIMD=scalar|sse4|avx2|avx512|best, applied once before the first scan.
+/// RGBDSLAM_SIMD=auto|scalar|sse4|avx2|avx512, applied once before the first scan.
 bool simdPathFromEnvironment() {
   (void)cpuTargets();
-  if (const char* env = std::getenv("RGBDSLAM_SIMD"); env != nullptr && *env != '\0') applySimdPath(env);
+  if (const char* env = std::getenv("RGBDSLAM_SIMD"); env != nullptr && *env != '\0') applySimdPath(env, true);
   return true;
 }
 
@@ -250,8 +257,16 @@ std::vector<std::string> searchSimdPaths() {
 
 void setSearchSimdPath(const std::string& path) {
   (void)search_detail::useVector();  // the environment first, so a later call wins
-  search_detail::applySimdPath(path);
+  search_detail::applySimdPath(path, false);
 }
+
+namespace {
+/// run.json `simd.kernels` (core/simd.h): the instruction set the scans dispatch to, in the other kernels' words.
+std::string searchKernelTarget() {
+  return search_detail::useVector() ? search_detail::hwyDispatchedTarget() : std::string("scalar");
+}
+const simd::KernelRegistration kNearestScan("search.nearest_scan", &searchKernelTarget);
+}  // namespace
 
 std::string searchSimdPath() {
   if (!search_detail::useVector()) return "scalar";

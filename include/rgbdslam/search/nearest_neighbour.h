@@ -194,10 +194,11 @@ void setSearchVectorKernelsEnabled(bool enabled);
 /// SIMD paths this CPU can run: "scalar" first, then those of "sse4", "avx2", "avx512" it supports.
 std::vector<std::string> searchSimdPaths();
 /// The path the scans take now ("scalar", "sse4", "avx2", "avx512"). The environment variable
-/// RGBDSLAM_SIMD=scalar|sse4|avx2|avx512|best forces one at the first scan (process-wide: it also selects the
-/// target of every other Highway-dispatched kernel); an unknown or unsupported one is an Error.
+/// RGBDSLAM_SIMD=auto|scalar|sse4|avx2|avx512 (core/simd.h's words) forces one at the first scan (process-wide:
+/// it also selects the target of every other Highway-dispatched kernel); an unknown one is an Error, one the CPU
+/// lacks is capped to the best it runs below it, as for the other kernels.
 std::string searchSimdPath();
-/// Forces a path like RGBDSLAM_SIMD ("best" = the CPU's best). Throws Error for an unknown or unsupported path.
+/// Forces a path like RGBDSLAM_SIMD ("auto" = the CPU's best). Throws Error for an unknown or unsupported path.
 void setSearchSimdPath(const std::string& path);
 
 /// A backend by name; throws Error naming the unknown backend and the valid names, or a bad option.
