@@ -21,9 +21,11 @@ struct Cli : ::testing::Test {
   }
   /// Exit code and output of `rgbdslam ARGS`, with a 60 s limit and 2 GB of address space (so that an
   /// unbounded read fails fast here instead of taking the machine).
-  std::pair<int, std::string> run(const std::string& args) {
+  /// `environment`: NAME=VALUE assignments for the command.
+  std::pair<int, std::string> run(const std::string& args, const std::string& environment = "") {
     const std::string log = (dir / "log.txt").string();
-    const std::string cmd = "ulimit -v 2000000; timeout 60 " + binary.string() + " " + args + " > " + log + " 2>&1";
+    const std::string cmd = "ulimit -v 2000000; " + environment + " timeout 60 " + binary.string() + " " + args +
+                            " > " + log + " 2>&1";
     const int status = std::system(cmd.c_str());
     std::ifstream f(log);
     return {WEXITSTATUS(status), std::string(std::istreambuf_iterator<char>(f), {})};
@@ -160,4 +162,19 @@ TEST_F(Cli, AFailureBeforeTheFirstPoseDoesNotClaimATrajectory) {
                           "not a regular file", "no pose was estimated");
   EXPECT_FALSE(fs::exists(out / "trajectory.txt"));
   EXPECT_TRUE(fs::exists(out / "run.json"));
+}
+
+TEST_F(Cli, EveryRgbdslamSimdWordRunsTheLandmarkTrackerAndAnUnknownOneIsNamed) {
+  // One vocabulary for every kernel (core/simd.h): the search kernels used to refuse "auto", the others "best".
+  // A path the CPU lacks (avx512 on an AVX2-only CPU) is capped, as for the other kernels.
+  const std::string args = "run --quiet --no-report --no-backend --dataset synthetic --synthetic-frames 3 "
+                           "--tracker icp-photogeo-rbc-approx --out " + (dir / "out").string();
+  for (const char* word : {"auto", "scalar", "sse4", "avx2", "avx512"}) {
+    const auto [code, text] = run(args, std::string("RGBDSLAM_SIMD=") + word);
+    EXPECT_EQ(code, 0) << word << "\n" << text;
+  }
+  const auto [code, text] = run(args, "RGBDSLAM_SIMD=best");
+  EXPECT_NE(code, 0);
+  EXPECT_NE(text.find("RGBDSLAM_SIMD"), std::string::npos) << text;
+  EXPECT_NE(text.find("'best'"), std::string::npos) << text;
 }
