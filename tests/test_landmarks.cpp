@@ -293,3 +293,40 @@ TEST(Landmarks, RealTumFrame) {
   const auto [lo, hi] = std::minmax_element(l.r.begin(), l.r.end());
   EXPECT_GT(*hi - *lo, 0.1f);
 }
+
+TEST(Landmarks, NormalSpaceSamplingGivesEachOrientationItsShare) {
+  // Rusinkiewicz & Levoy 2001, Sect. 3.2: a floor facing the camera holds 90 % of the candidates and a wall
+  // tilted 60 deg away the other 10 %; random sampling keeps that ratio, normal-space sampling halves it.
+  const PinholeCamera cam = camera320();
+  DepthImage depth(cam.width, cam.height, 2.0f);
+  NormalMap normals(cam.width, cam.height, Eigen::Vector3f(0.0f, 0.0f, -1.0f));
+  const Eigen::Vector3f tilted(std::sin(1.05f), 0.0f, -std::cos(1.05f));
+  for (int v = 0; v < cam.height; ++v)
+    for (int u = 0; u < cam.width; ++u)
+      if (u >= 262) normals(u, v) = tilted;  // 26 of the band's 256 columns (u 32 .. 287)
+  auto on_wall = [&](const Landmarks& l) {
+    std::size_t n = 0;
+    for (std::size_t k = 0; k < l.size(); ++k) n += l.u[k] >= 262;
+    return double(n) / double(l.size());
+  };
+  LandmarkOptions o;
+  o.count = 2000;
+  EXPECT_NEAR(on_wall(extractLandmarks(depth, {}, cam, o, &normals)), 26.0 / 256.0, 0.03);  // random
+  o.sampling = "normal-space";
+  const Landmarks nss = extractLandmarks(depth, {}, cam, o, &normals);
+  ASSERT_EQ(nss.size(), 2000u);
+  EXPECT_NEAR(on_wall(nss), 0.5, 0.01);
+  EXPECT_TRUE(std::is_sorted(nss.v.begin(), nss.v.end()));  // raster order, like the other samplings
+  std::set<std::pair<int, int>> pixels;
+  for (std::size_t k = 0; k < nss.size(); ++k) pixels.insert({nss.u[k], nss.v[k]});
+  EXPECT_EQ(pixels.size(), nss.size()) << "a pixel was taken twice";
+  // A bin that runs out leaves the rest to the others: still exactly N, all of the wall's pixels taken.
+  o.count = 20000;
+  const Landmarks more = extractLandmarks(depth, {}, cam, o, &normals);
+  ASSERT_EQ(more.size(), 20000u);
+  EXPECT_NEAR(on_wall(more) * 20000.0, 26.0 * 192.0, 0.5);
+  // Deterministic for a seed; it needs the normal map.
+  const Landmarks again = extractLandmarks(depth, {}, cam, o, &normals);
+  EXPECT_EQ(more.u, again.u);
+  EXPECT_THROW(extractLandmarks(depth, {}, cam, o), Error);
+}

@@ -63,7 +63,7 @@ RegistrationCloud prepare(const TumDataset& dataset, const UndistortMap* map, st
   PyramidOptions po;
   po.levels = 1;
   const FramePyramid pyramid = buildFramePyramid(frame.depth, camera, po);
-  const Landmarks landmarks = extractLandmarks(pyramid.levels[0].depth, frame.colour, camera, lo);
+  const Landmarks landmarks = extractLandmarks(pyramid.levels[0].depth, frame.colour, camera, lo, &pyramid.levels[0].normals);
   return makeRegistrationCloud(landmarks, pyramid.levels[0].normals);
 }
 

@@ -264,7 +264,7 @@ RegistrationCloud makeBackendCloud(const RgbdFrame& frame, const PinholeCamera& 
   pyramid.levels = 1;
   const FramePyramid level0 = buildFramePyramid(frame.depth, camera, pyramid);
   const PyramidLevel& l0 = level0.levels[0];
-  const Landmarks landmarks = extractLandmarks(l0.depth, frame.colour, camera, options.landmarks);
+  const Landmarks landmarks = extractLandmarks(l0.depth, frame.colour, camera, options.landmarks, &l0.normals);
   RegistrationCloud cloud = makeRegistrationCloud(landmarks, l0.normals);
   if (options.registration.metric == RegistrationMetric::Nicp) fillCurvature(cloud, l0.vertices);
   return cloud;

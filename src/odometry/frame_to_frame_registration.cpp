@@ -93,12 +93,13 @@ LandmarkFrame FrameToFrameRegistrationTracker::prepare(const RgbdFrame& frame) c
   const FramePyramid level0 = buildFramePyramid(frame.depth, camera_, pyramid);
   const PyramidLevel& l0 = level0.levels[0];
   LandmarkFrame prepared;
-  prepared.moving = makeRegistrationCloud(extractLandmarks(l0.depth, frame.colour, camera_, config_.landmarks), l0.normals);
+  prepared.moving =
+      makeRegistrationCloud(extractLandmarks(l0.depth, frame.colour, camera_, config_.landmarks, &l0.normals), l0.normals);
   const LandmarkOptions& lo = config_.landmarks;
   if (lo.reference_count > 0 && lo.reference_count != lo.count) {
     LandmarkOptions fixed = lo;
     fixed.count = lo.reference_count;
-    prepared.fixed = makeRegistrationCloud(extractLandmarks(l0.depth, frame.colour, camera_, fixed), l0.normals);
+    prepared.fixed = makeRegistrationCloud(extractLandmarks(l0.depth, frame.colour, camera_, fixed, &l0.normals), l0.normals);
   }
   return prepared;
 }

@@ -55,6 +55,19 @@ std::vector<std::size_t> gridNodes(const Band& band, int width, double step, IsC
   return nodes;
 }
 
+/// Normal-space bin of a unit normal (Rusinkiewicz & Levoy 2001, Sect. 3.2): 6 rings of 15 deg from the viewing
+/// axis, the first one whole and the others cut into 12 sectors of 30 deg (67 bins), plus bin kNoNormalBin.
+constexpr int kRings = 6, kSectors = 12, kNormalBins = 1 + (kRings - 1) * kSectors, kNoNormalBin = kNormalBins;
+int normalBin(const Eigen::Vector3f& n) {
+  if (!(n.squaredNorm() > 0.5f)) return kNoNormalBin;
+  const float tilt = std::acos(std::min(1.0f, std::abs(n.z())));  // 0 = facing the camera head on
+  const int ring = std::min(kRings - 1, int(tilt / float(M_PI / 2.0) * kRings));
+  if (ring == 0) return 0;
+  const float azimuth = std::atan2(n.y(), n.x()) + float(M_PI);  // [0, 2 pi]
+  const int sector = std::min(kSectors - 1, int(azimuth / float(2.0 * M_PI) * kSectors));
+  return 1 + (ring - 1) * kSectors + sector;
+}
+
 }  // namespace
 
 void validate(const LandmarkOptions& o) {
@@ -63,15 +76,19 @@ void validate(const LandmarkOptions& o) {
     fail("landmarks: reference_count {} must be >= 0 (0 = the same as count)", o.reference_count);
   if (!(o.border_fraction >= 0.0 && o.border_fraction < 0.5))
     fail("landmarks: border_fraction {} must lie in [0, 0.5)", o.border_fraction);
-  if (o.sampling != "random" && o.sampling != "uniform")
-    fail("landmarks: unknown sampling '{}' (expected random or uniform)", o.sampling);
+  if (o.sampling != "random" && o.sampling != "uniform" && o.sampling != "normal-space")
+    fail("landmarks: unknown sampling '{}' (expected random, uniform or normal-space)", o.sampling);
   if (!(o.foreground_depth >= 0.0f) || !std::isfinite(o.foreground_depth))
     fail("landmarks: foreground_depth {} must be a finite depth >= 0 (0 = no foreground cut)", o.foreground_depth);
 }
 
 Landmarks extractLandmarks(const DepthImage& depth, const ColourImage& colour, const PinholeCamera& camera,
-                           const LandmarkOptions& options) {
+                           const LandmarkOptions& options, const NormalMap* normals) {
   validate(options);
+  if (options.sampling == "normal-space" &&
+      (normals == nullptr || normals->width() != depth.width() || normals->height() != depth.height()))
+    fail("landmarks: normal-space sampling needs the depth image's normal map ({}x{})", depth.width(),
+         depth.height());
   const int w = depth.width(), h = depth.height();
   if (camera.width != w || camera.height != h)
     fail("landmarks: depth image is {}x{} but the camera is {}x{}", w, h, camera.width, camera.height);
@@ -110,6 +127,22 @@ Landmarks extractLandmarks(const DepthImage& depth, const ColourImage& colour, c
     for_each_candidate([&](std::size_t i) {
       if (rng.below(n - seen++) < keep - chosen.size()) chosen.push_back(i);
     });
+  } else if (options.sampling == "normal-space") {
+    // Normal-space sampling: the bins take turns, each giving a random one of its remaining candidates (a
+    // partial Fisher-Yates draw), so every orientation present gets the same share until it runs out.
+    std::vector<std::vector<std::size_t>> bins(kNormalBins + 1);
+    for_each_candidate([&](std::size_t i) { bins[normalBin(normals->data()[i])].push_back(i); });
+    SplitMix64 rng(options.seed);
+    std::vector<std::size_t> drawn(bins.size(), 0);
+    while (chosen.size() < keep) {
+      for (std::size_t b = 0; b < bins.size() && chosen.size() < keep; ++b) {
+        std::vector<std::size_t>& bin = bins[b];
+        if (drawn[b] == bin.size()) continue;
+        std::swap(bin[drawn[b]], bin[drawn[b] + rng.below(bin.size() - drawn[b])]);
+        chosen.push_back(bin[drawn[b]++]);
+      }
+    }
+    std::sort(chosen.begin(), chosen.end());  // raster order, as the other samplings give
   } else {
     // Uniform: the coarsest square grid with at least `keep` candidate nodes (step shrunk from the
     // estimate sqrt(n / keep); at step 1 every candidate is a node), then `keep` of them evenly.

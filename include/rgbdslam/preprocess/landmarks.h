@@ -11,6 +11,7 @@
 #include "rgbdslam/core/camera.h"
 #include "rgbdslam/core/image.h"
 #include "rgbdslam/io/dataset.h"
+#include "rgbdslam/preprocess/frame_pyramid.h"
 
 namespace rgbdslam {
 
@@ -21,7 +22,11 @@ struct LandmarkOptions {
   /// surface never hold the same points, so each nearest neighbour is off by about the sample spacing.
   int reference_count = 0;
   double border_fraction = 0.10;  ///< band clipped on each side, as a fraction of width (left/right) and height
-  std::string sampling = "random";  ///< "random" (N distinct candidates drawn with seed) or "uniform" (spatial grid)
+  /// "random" (N distinct candidates drawn with seed), "uniform" (spatial grid) or "normal-space" (Rusinkiewicz &
+  /// Levoy 2001: the candidates binned by normal direction, the bins drawn in turn, each at random with seed, so
+  /// that the few points on minority orientations constrain the motion as much as the dominant planes; needs
+  /// the normal map)
+  std::string sampling = "random";
   std::uint64_t seed = 1;          ///< for "random"; the same seed gives the same landmarks
   float foreground_depth = 0.0f;   ///< > 0: keep only points with depth < this (metres); 0 = whole scene
 };
@@ -43,8 +48,9 @@ void validate(const LandmarkOptions& options);
 /// pinhole of these images (undistort them first); its size must be the depth's. colour may be empty
 /// (every landmark then gets the grey chromaticity 1/3, 1/3, 1/3) and otherwise must have the depth's size.
 /// Returns exactly min(N, candidates) landmarks (all candidates when N = 0).
+/// normals: the depth's normal map (zero = no normal), read by "normal-space" sampling only (Error without it).
 Landmarks extractLandmarks(const DepthImage& depth, const ColourImage& colour, const PinholeCamera& camera,
-                           const LandmarkOptions& options = {});
+                           const LandmarkOptions& options = {}, const NormalMap* normals = nullptr);
 inline Landmarks extractLandmarks(const RgbdFrame& frame, const PinholeCamera& camera,
                                   const LandmarkOptions& options = {}) {
   return extractLandmarks(frame.depth, frame.colour, camera, options);
