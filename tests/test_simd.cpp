@@ -84,6 +84,10 @@ TEST(Simd, ReportNamesTheCpuAndEveryGridKernel) {
   EXPECT_FALSE(auto_report["cpu_model"].get<std::string>().empty());
   ASSERT_FALSE(auto_report["cpu_targets"].empty());
   ASSERT_TRUE(auto_report["kernels"].contains("grid.distance_map"));
+  // Every dispatched per-frame kernel this binary has is named (run.json simd.kernels, issue 13).
+  for (const char* kernel : {"grid.hypothesis_scoring", "mapping.integrate", "odometry.projective_icp",
+                             "preprocess.bilateral_depth", "preprocess.normals"})
+    EXPECT_TRUE(auto_report["kernels"].contains(kernel)) << kernel;
   // Auto picks the best target the CPU supports.
   EXPECT_EQ(auto_report["kernels"]["grid.distance_map"], auto_report["cpu_targets"][0]);
   simd::setPath(simd::Path::Scalar);

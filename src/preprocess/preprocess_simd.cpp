@@ -112,6 +112,7 @@ std::string target() { return simd::scalar() ? "scalar" : HWY_DYNAMIC_DISPATCH(T
 
 namespace {
 const simd::KernelRegistration kBilateral("preprocess.bilateral_depth", &target);
+const simd::KernelRegistration kNormals("preprocess.normals", &target);  // same dispatch as the filter
 }  // namespace
 }  // namespace rgbdslam::preprocess_kernels
 #endif  // HWY_ONCE
