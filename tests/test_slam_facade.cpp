@@ -177,12 +177,13 @@ namespace {
 
 /// The photogeometric tracker's poses over `frames` frames of the room, each frame's colour mirrored left to right
 /// when `mirror_colour` (the same scene, every landmark paired with another pixel's colour).
-std::vector<Eigen::Isometry3d> photogeometricPoses(bool colour_registered, bool mirror_colour, bool* off) {
+std::vector<Eigen::Isometry3d> photogeometricPoses(bool colour_registered, bool mirror_colour, bool* off,
+                                                   const std::string& tracker = "icp-photogeo-kdtree") {
   const synth::Generator gen = roomGenerator(5);
   SensorConfig sensor = gen.sensor();
   sensor.colour_registered = colour_registered;
   SlamOptions o = odometryOnly();
-  o.tracker.name = "icp-photogeo-kdtree";
+  o.tracker.name = tracker;
   Slam slam(sensor, o);
   *off = slam.photometricDisabled();
   std::vector<Eigen::Isometry3d> poses;
@@ -218,6 +219,12 @@ TEST(SlamFacade, UnregisteredColourIsNotMatchedByThePhotogeometricTracker) {
   for (std::size_t k = 1; k < registered.size(); ++k)
     any_differs = any_differs || !(registered[k].matrix() == registered_mirrored[k].matrix());
   EXPECT_TRUE(any_differs);
+  // The tsdf tracker's photometric term follows the same flag.
+  const std::vector<Eigen::Isometry3d> tsdf = photogeometricPoses(false, false, &off, "tsdf");
+  EXPECT_TRUE(off);
+  const std::vector<Eigen::Isometry3d> tsdf_mirrored = photogeometricPoses(false, true, &off, "tsdf");
+  for (std::size_t k = 0; k < tsdf.size(); ++k)
+    EXPECT_TRUE(tsdf[k].matrix() == tsdf_mirrored[k].matrix()) << "tsdf frame " << k << " depends on the colour";
 }
 
 TEST(TrackerRegistry, OneListNamesDescriptionsNoAliases) {

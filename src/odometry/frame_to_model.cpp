@@ -26,7 +26,9 @@ FrameToModelTracker::FrameToModelTracker(const TrackerConfig& config, const Pinh
   config_.icp.level_strides = config_.mapping.icp_strides;
   if (!(config_.mapping.photometric_weight >= 0.0f))
     fail("tracker.mapping.photometric_weight must be >= 0 (got {})", config_.mapping.photometric_weight);
-  config_.icp.photometric_weight = config_.mapping.photometric_weight;
+  // Colour from another, uncalibrated camera (7-Scenes): an intensity residual would pull the pose towards the
+  // colour camera's misalignment, so the term is off (TrackerConfig::colour_registered).
+  config_.icp.photometric_weight = config_.colour_registered ? config_.mapping.photometric_weight : 0.0f;
   volume_ = std::make_unique<TsdfVolume>(config_.mapping.volume);
   active_ = volume_.get();
 }

@@ -24,25 +24,22 @@ SlamOptions slamOptions(const RunOptions& options) {
 Slam::Slam(const SensorConfig& sensor, const SlamOptions& options)
     : sensor_(sensor), camera_(sensor.camera.ideal()), options_(options) {
   if (!sensor_.camera.valid()) fail("invalid camera intrinsics for sensor '{}'", sensor_.name);
-  if (!sensor_.colour_registered && options_.tracker.mapping.photometric_weight > 0.0f) {
-    // Colour from another, uncalibrated camera (7-Scenes): an intensity residual would pull the pose towards
-    // the colour camera's misalignment.
-    options_.tracker.mapping.photometric_weight = 0.0f;
-    if (options_.tracker.name == "tsdf") {  // the only tracker with this term
+  // Colour from another, uncalibrated camera (7-Scenes): the trackers match no colour (TrackerConfig::
+  // colour_registered: the tsdf tracker drops its photometric term, the landmark ICP seed 000's 6-D search).
+  options_.tracker.colour_registered = sensor_.colour_registered;
+  if (!sensor_.colour_registered) {
+    RegistrationOptions resolved = options_.tracker.registration;  // with the tracker name's defaults
+    const bool photometric = options_.tracker.name == "tsdf" && options_.tracker.mapping.photometric_weight > 0.0f;
+    const bool photogeometric =
+        configureRegistrationTracker(options_.tracker.name, resolved) && resolved.alpha > 0.0f;
+    if (photometric)
       spdlog::warn("the colour images are not registered to depth (colour_registered: false): the tracker's "
                    "photometric term (tracker.mapping.photometric_weight) is off");
-      photometric_disabled_ = true;
-    }
-  }
-  options_.tracker.colour_registered = sensor_.colour_registered;
-  RegistrationOptions resolved = options_.tracker.registration;  // with the tracker name's defaults
-  if (!sensor_.colour_registered && configureRegistrationTracker(options_.tracker.name, resolved) &&
-      resolved.alpha > 0.0f) {
-    // The same reason for seed 000's 6-D search (Eq. 4): a landmark's colour would be another point's.
-    spdlog::warn("the colour images are not registered to depth (colour_registered: false): {} matches landmarks "
-                 "in 3-D (tracker.registration.alpha 0)",
-                 options_.tracker.name);
-    photometric_disabled_ = true;
+    if (photogeometric)
+      spdlog::warn("the colour images are not registered to depth (colour_registered: false): {} matches "
+                   "landmarks in 3-D (tracker.registration.alpha 0)",
+                   options_.tracker.name);
+    photometric_disabled_ = photometric || photogeometric;
   }
   undistort_ = options_.undistort && !sensor_.camera.distortion.isZero();
   if (undistort_) undistort_map_ = makeUndistortMap(sensor_.camera);

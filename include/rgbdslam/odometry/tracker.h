@@ -75,8 +75,9 @@ struct TrackerConfig {
   bool mask_moving = false;        ///< wrap the tracker in MaskingTracker (seed 003 Sect. III-E)
   MotionMaskOptions mask;          ///< the moving-object mask, when mask_moving
   /// Whether colour pixel (u, v) sees the point of depth pixel (u, v). Not a YAML key: Slam copies it from the
-  /// sensor (camera.yaml `colour_registered`). False makes the landmark ICP match in 3-D (alpha 0): colour from
-  /// another, uncalibrated camera (7-Scenes) would pair each landmark by a neighbour's colour.
+  /// sensor (camera.yaml `colour_registered`). False turns every colour match off, since colour from another,
+  /// uncalibrated camera (7-Scenes) belongs to a neighbouring point: the tsdf tracker's photometric term, and the
+  /// landmark ICP's 6-D search (it matches in 3-D, alpha 0).
   bool colour_registered = true;
 };
 
