@@ -1,6 +1,7 @@
 #include "rgbdslam/mapping/tsdf_volume.h"
 
 #include <fcntl.h>
+#include <sys/uio.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -31,23 +32,45 @@ TsdfVolume::SwapFile::~SwapFile() {
   if (fd >= 0) ::close(fd);
 }
 
-std::int32_t TsdfVolume::SwapFile::write(const VoxelBlock& block) {
-  std::int32_t record;
-  if (free_records.empty()) {
-    record = std::int32_t(records++);
-  } else {
-    record = free_records.back();
-    free_records.pop_back();
+std::vector<std::int32_t> TsdfVolume::SwapFile::write(const std::vector<const VoxelBlock*>& blocks) {
+  std::vector<std::int32_t> out(blocks.size());
+  for (std::int32_t& record : out) {
+    if (free_records.empty()) {
+      record = std::int32_t(records++);
+    } else {
+      record = free_records.back();
+      free_records.pop_back();
+    }
   }
-  const auto* bytes = reinterpret_cast<const char*>(&block);
-  std::size_t done = 0;
-  while (done < sizeof(VoxelBlock)) {
-    const ssize_t n = ::pwrite(fd, bytes + done, sizeof(VoxelBlock) - done,
-                               off_t(record) * off_t(sizeof(VoxelBlock)) + off_t(done));
-    if (n <= 0) fail("TSDF swap: cannot write {} (deleted swap file): {}", path, std::strerror(errno));
-    done += std::size_t(n);
+  // A spill moves hundreds of blocks at once: one system call per block cost ~4.5 us each here, most of a
+  // spill's 1.7 ms for 378 blocks.
+  constexpr std::size_t kMaxIov = 512;  // <= IOV_MAX (1024 on Linux)
+  std::vector<iovec> iov;
+  for (std::size_t i = 0; i < blocks.size();) {
+    std::size_t j = i + 1;
+    while (j < blocks.size() && j - i < kMaxIov && out[j] == out[j - 1] + 1) ++j;
+    iov.clear();
+    for (std::size_t k = i; k < j; ++k) iov.push_back({const_cast<VoxelBlock*>(blocks[k]), sizeof(VoxelBlock)});
+    off_t offset = off_t(out[i]) * off_t(sizeof(VoxelBlock));
+    for (std::size_t first = 0; first < iov.size();) {
+      const ssize_t n = ::pwritev(fd, iov.data() + first, int(iov.size() - first), offset);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) fail("TSDF swap: cannot write {} (deleted swap file): {}", path, std::strerror(errno));
+      offset += off_t(n);
+      for (std::size_t left = std::size_t(n); left > 0;) {  // a partial write ends inside some block
+        if (left >= iov[first].iov_len) {
+          left -= iov[first].iov_len;
+          ++first;
+        } else {
+          iov[first].iov_base = static_cast<char*>(iov[first].iov_base) + left;
+          iov[first].iov_len -= left;
+          left = 0;
+        }
+      }
+    }
+    i = j;
   }
-  return record;
+  return out;
 }
 
 void TsdfVolume::SwapFile::read(std::int32_t record, VoxelBlock& block) const {
@@ -104,17 +127,29 @@ void TsdfVolume::moveToHost(const BlockCoord& coord, std::int32_t slot) {
   pool_->tier[slot] = Pool::kHost;
 }
 
-void TsdfVolume::moveToDisk(const BlockCoord& coord, std::int32_t slot) {
+void TsdfVolume::moveToDisk(const std::vector<std::int32_t>& slots) {
+  if (slots.empty()) return;
   if (!swap_) swap_ = std::make_unique<SwapFile>(options_.swap_dir);
-  const std::int32_t record = swap_->write(pool_->block(slot));
-  if (pool_->tier[slot] == Pool::kActive) active_.erase(coord);
-  else host_.erase(coord);
-  disk_.insert(coord, record);
-  pool_->release(slot);
-  ++written_to_disk_;
+  std::vector<const VoxelBlock*> blocks;
+  blocks.reserve(slots.size());
+  for (const std::int32_t slot : slots) blocks.push_back(&pool_->block(slot));
+  const std::vector<std::int32_t> records = swap_->write(blocks);
+  for (std::size_t k = 0; k < slots.size(); ++k) {
+    const std::int32_t slot = slots[k];
+    const BlockCoord coord = pool_->coord[slot];
+    if (pool_->tier[slot] == Pool::kActive) active_.erase(coord);
+    else host_.erase(coord);
+    disk_.insert(coord, records[k]);
+    pool_->release(slot);
+    ++written_to_disk_;
+  }
 }
 
 void TsdfVolume::makeRoom() {
+  // A scan that found too little to spill finds nothing more until the next integration or a retirement to the
+  // host tier (the blocks the current frame touched stay): without this, a volume over its budget with every
+  // block touched (the map fusion at the end of a run) rescanned the pool for every new block.
+  if (spill_exhausted_frame_ == frame_ && host_.size() == 0) return;
   // Spill to disk in batches (1/16 of the budget) so the sort below is amortised over many allocations:
   // host blocks first, least recently seen first, then active blocks the current frame has not touched.
   const std::size_t target = budget_blocks_ - std::max<std::size_t>(1, budget_blocks_ / 16);
@@ -127,11 +162,12 @@ void TsdfVolume::makeRoom() {
   const auto older = [&](std::int32_t a, std::int32_t b) { return pool_->last_seen[a] < pool_->last_seen[b]; };
   std::sort(host.begin(), host.end(), older);
   std::sort(active.begin(), active.end(), older);
+  const std::size_t excess = pool_->used > target ? pool_->used - target : 0;
+  std::vector<std::int32_t> spill;
   for (const auto* list : {&host, &active})
-    for (std::int32_t s : *list) {
-      if (pool_->used <= target) return;
-      moveToDisk(pool_->coord[s], s);
-    }
+    for (std::size_t k = 0; k < list->size() && spill.size() < excess; ++k) spill.push_back((*list)[k]);
+  if (spill.size() < excess) spill_exhausted_frame_ = frame_;
+  moveToDisk(spill);
   // Everything left was touched by this frame (or is active, spill_active false): the pool grows past the budget
   // rather than lose data.
 }
@@ -140,11 +176,12 @@ std::int32_t TsdfVolume::acquireSlot() {
   // Without active spilling only host blocks can go: with none in RAM there is nothing to scan for (the active
   // region alone exceeds the budget), which would otherwise cost a scan of the pool per new block.
   if (budget_blocks_ > 0 && pool_->used >= budget_blocks_ && (options_.spill_active || host_.size() > 0)) makeRoom();
-  // The pool grows by huge-page regions while one fits the budget, and without active spilling also once the
-  // active region alone exceeds it (the pool grows past the budget then anyway).
+  // The pool grows by huge-page regions while one fits the budget (from the first block on), and without active
+  // spilling also once the active region alone exceeds it (the pool grows past the budget then anyway) if it
+  // already holds a region's worth: a budget smaller than a region keeps the pool in chunks.
   const std::size_t region = std::size_t(Pool::kRegionChunks) * Pool::kChunk;
   return pool_->acquire(budget_blocks_ == 0 || pool_->capacity() + region <= budget_blocks_ ||
-                        (!options_.spill_active && pool_->used >= budget_blocks_));
+                        (!options_.spill_active && pool_->used >= budget_blocks_ && pool_->capacity() >= region));
 }
 
 std::int32_t TsdfVolume::activate(const BlockCoord& coord) {
@@ -186,11 +223,13 @@ void TsdfVolume::retireInactive() {
 
 void TsdfVolume::swapOutAll(BlockTier tier) {
   if (tier != BlockTier::Host && tier != BlockTier::Disk) fail("TSDF: swapOutAll needs the Host or Disk tier");
+  std::vector<std::int32_t> to_disk;
   for (std::int32_t s = 0; s < std::int32_t(pool_->capacity()); ++s) {
     if (pool_->tier[s] == Pool::kFree) continue;
-    if (tier == BlockTier::Disk) moveToDisk(pool_->coord[s], s);
+    if (tier == BlockTier::Disk) to_disk.push_back(s);
     else if (pool_->tier[s] == Pool::kActive) moveToHost(pool_->coord[s], s);
   }
+  moveToDisk(to_disk);
   if (tier == BlockTier::Disk) {
     // Nothing is left in RAM: give the pool's chunks and the tables' capacity back (a closed sub-map, whose
     // blocks only meshing will read again, must not keep its voxels' RAM).

@@ -40,10 +40,13 @@ struct TsdfVolume::Pool {
   std::size_t capacity() const { return chunks.size() * kChunk; }
   VoxelBlock& block(std::int32_t slot) { return chunks[slot / kChunk][slot % kChunk]; }
   const VoxelBlock& block(std::int32_t slot) const { return chunks[slot / kChunk][slot % kChunk]; }
-  /// A free slot; when none is left the pool grows by one chunk, or by a huge-page region of kRegionChunks when
-  /// `region_allowed` (the memory budget has room) and the pool already holds a region's worth.
+  /// A free slot; when none is left the pool grows by a huge-page region of kRegionChunks when `region_allowed`
+  /// (the memory budget has room for it), else by one chunk. Each new 4 KiB page costs a fault of ~9 us on the
+  /// project's virtual machines (16 MiB of chunks: 36 ms) against ~0.1 ms per 2 MiB huge page (16 MiB: 1.1-1.6
+  /// ms), so a region is taken from the start: a volume of a few blocks holds 2 MiB, but the frame that starts a
+  /// sub-map no longer pays 8 chunks of page faults (~5 ms).
   std::int32_t acquire(bool region_allowed = true) {
-    if (free_slots.empty()) grow(region_allowed && chunks.size() >= kRegionChunks ? kRegionChunks : 1);
+    if (free_slots.empty()) grow(region_allowed ? kRegionChunks : 1);
     const std::int32_t slot = free_slots.back();
     free_slots.pop_back();
     ++used;
@@ -61,7 +64,10 @@ struct TsdfVolume::Pool {
     // A region is cut, 2 MiB-aligned, out of a mapping twice its size (the rest is unmapped again).
     const bool region = n_chunks == kRegionChunks;
     const std::size_t mapped = region ? 2 * bytes : bytes;
-    void* map = ::mmap(nullptr, mapped, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    // A chunk's pages are populated by the mapping call (one system call instead of 64 faults: 22 against 36 ms
+    // per 16 MiB here); a region's are not, so that its first touch can take a huge page.
+    void* map = ::mmap(nullptr, mapped, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | (region ? 0 : MAP_POPULATE),
+                       -1, 0);
     if (map == MAP_FAILED) throw std::bad_alloc();
     char* memory = static_cast<char*>(map);
     if (region) {
@@ -96,7 +102,9 @@ struct TsdfVolume::SwapFile {
 
   explicit SwapFile(const std::string& dir);
   ~SwapFile();
-  std::int32_t write(const VoxelBlock& block);
+  /// Writes the blocks to new records (free ones first, then appended), runs of consecutive records with one
+  /// pwritev each; the records in the blocks' order.
+  std::vector<std::int32_t> write(const std::vector<const VoxelBlock*>& blocks);
   void read(std::int32_t record, VoxelBlock& block) const;
   void release(std::int32_t record) { free_records.push_back(record); }
 };

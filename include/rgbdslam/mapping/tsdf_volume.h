@@ -169,7 +169,8 @@ class TsdfVolume {
   std::int32_t acquireSlot();
   void makeRoom();
   void moveToHost(const BlockCoord& coord, std::int32_t slot);
-  void moveToDisk(const BlockCoord& coord, std::int32_t slot);
+  /// Writes the blocks of `slots` (active or host) to the swap file in one batch and frees their slots.
+  void moveToDisk(const std::vector<std::int32_t>& slots);
   std::int32_t activate(const BlockCoord& coord);
   /// Marks an active slot as touched by the current frame (once) and lists it in frame_blocks_.
   void touch(std::int32_t slot);
@@ -194,6 +195,9 @@ class TsdfVolume {
   std::size_t peak_ram_bytes_ = 0;
   std::size_t written_to_disk_ = 0, read_from_disk_ = 0;
   int frame_ = 0;
+  /// The integration whose makeRoom() found nothing left to spill; until the next one (or a block retires to
+  /// the host tier) another scan of the pool would find nothing either.
+  int spill_exhausted_frame_ = -1;
 };
 
 /// Shades a raycast for viewing: albedo (the colour map, or grey) x (ambient + diffuse from a light at the
