@@ -377,6 +377,7 @@ TEST(Simd, ProjectiveIcpRowSumsMatchTheScalarLoopOnEveryPath) {
     v.fx = float(l.camera.fx), v.fy = float(l.camera.fy), v.cx = float(l.camera.cx), v.cy = float(l.camera.cy);
     return v;
   };
+  for (const float depth_power : {0.0f, 2.0f, 3.0f})  // the powers with a vector path (others run the scalar loop)
   for (int level = 0; level < 3; ++level)
     for (const int stride : {1, 3}) {
       icp_kernels::PairGates g;
@@ -384,7 +385,7 @@ TEST(Simd, ProjectiveIcpRowSumsMatchTheScalarLoopOnEveryPath) {
         for (int j = 0; j < 3; ++j) g.R[3 * i + j] = float(T.linear()(i, j));
         g.t[i] = float(T.translation()[i]);
       }
-      g.max_d2 = 0.05f * 0.05f, g.min_cos = std::cos(0.5f), g.huber = 0.01f, g.depth_power = 2.0f;
+      g.max_d2 = 0.05f * 0.05f, g.min_cos = std::cos(0.5f), g.huber = 0.01f, g.depth_power = depth_power;
       const icp_kernels::LevelView src = view(source.levels[level]), dst = view(target.levels[level]);
       std::vector<icp_kernels::Pair> want_pairs(std::size_t(src.w)), got_pairs(std::size_t(src.w));
       std::vector<simd::Path> paths = vectorPaths();
@@ -400,7 +401,8 @@ TEST(Simd, ProjectiveIcpRowSumsMatchTheScalarLoopOnEveryPath) {
           icp_kernels::RowSums got;
           int n_got = 0;
           icp_kernels::accumulateRow(src, dst, g, v, stride, got, got_pairs.data(), &n_got);
-          const std::string where = std::string(simd::pathName(p)) + " level " + std::to_string(level) + " stride " +
+          const std::string where = std::string(simd::pathName(p)) + " power " + std::to_string(depth_power) +
+                                    " level " + std::to_string(level) + " stride " +
                                     std::to_string(stride) + " row " + std::to_string(v);
           // Fused multiply-adds may move a pair across a gate only when it lies on it to float rounding.
           ASSERT_LE(std::abs(got.count - want.count), 1) << where;

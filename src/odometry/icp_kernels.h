@@ -56,6 +56,7 @@ struct Pair {
 
 inline float depthWeight(float z, float power) {
   if (power == 2.0f) return 1.0f / (z * z);
+  if (power == 3.0f) return 1.0f / (z * z * z);
   return std::pow(z, -power);
 }
 

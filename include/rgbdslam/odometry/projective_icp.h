@@ -21,7 +21,10 @@ struct ProjectiveIcpOptions {
   int min_inliers = 200;                  ///< fewer correspondences than this at a level: the level fails
   double min_eigenvalue = 1e-6;           ///< smallest eigenvalue of J^T J / n below this: degenerate
   float huber_delta = 0.01f;              ///< Huber kernel width in metres (0 = plain least squares)
-  float depth_weight_power = 2.0f;        ///< weight each pair by z^-power of its target depth (0 = off)
+  /// Weight each pair by z^-power of its target depth (0 = off). Structured-light noise has sigma ~ z^2, so 2
+  /// weights by 1/sigma and 4 by the inverse variance; 3 sits between them because the residual also carries the
+  /// model's own error, which does not grow as fast (measured in docs/results.md, "Depth weighting").
+  float depth_weight_power = 3.0f;
   int finest_level_stride = 2;            ///< use every n-th row/column at level 0 (1 = all pixels)
   /// Per-level source strides, finest first; where given they replace finest_level_stride (level 0) and 1
   /// (coarser levels). For a target at half the source's resolution (the ray-cast model), 2 meets each target
