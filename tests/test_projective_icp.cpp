@@ -82,6 +82,34 @@ TEST(ProjectiveIcp, LevelStridesSubsampleTheSourceAndStillRecoverMotion) {
   EXPECT_LT(so3::angle(E.linear()) * 180 / M_PI, 0.01);
 }
 
+// The reported rmse is the pairs' point-to-plane distance in metres, whatever weights the solver uses: the room's
+// depths are 1.7-3 m, where z^-3 weights are 0.04-0.2, so a weighted rmse would read about a third of it.
+TEST(ProjectiveIcp, RmseIsInMetresWhateverTheDepthWeighting) {
+  const PinholeCamera cam = test::testCamera();
+  const Eigen::Isometry3d T_ref_cur = motion(0.01, 0.0, 0.02, 0.0, 0.01, 0.0);
+  DepthImage noisy = test::renderPlanes(cam, T_ref_cur, test::boxRoom(), test::kCubeCentre, test::kCubeHalf);
+  std::uint32_t state = 12345u;
+  for (int v = 0; v < noisy.height(); ++v)
+    for (int u = 0; u < noisy.width(); ++u) {
+      state = state * 1664525u + 1013904223u;  // uniform in +-2 mm: rms 1.15 mm along the view
+      if (noisy(u, v) > 0.0f) noisy(u, v) += (float(state >> 8) / float(1u << 24) - 0.5f) * 0.004f;
+    }
+  PyramidOptions po;
+  po.bilateral.radius = 0;
+  const FramePyramid ref = pyramidAt(Eigen::Isometry3d::Identity()), cur = buildFramePyramid(noisy, cam, po);
+  double rmse[2] = {};
+  for (const int k : {0, 1}) {
+    ProjectiveIcpOptions o;
+    o.depth_weight_power = k == 0 ? 0.0f : 3.0f;
+    const IcpResult r = alignProjectivePointToPlane(cur, ref, Eigen::Isometry3d::Identity(), o);
+    ASSERT_TRUE(r.valid) << r.failure;
+    rmse[k] = r.rmse;
+  }
+  EXPECT_GT(rmse[0], 0.5e-3);
+  EXPECT_LT(rmse[0], 1.5e-3);
+  EXPECT_NEAR(rmse[1], rmse[0], 0.1 * rmse[0]);
+}
+
 TEST(ProjectiveIcp, InitialGuessAtTheSolutionStaysThere) {
   const Eigen::Isometry3d T_ref_cur = motion(0.01, 0.0, 0.02, 0.0, 0.01, 0.0);
   const FramePyramid ref = pyramidAt(Eigen::Isometry3d::Identity()), cur = pyramidAt(T_ref_cur);

@@ -417,6 +417,7 @@ TEST(Simd, ProjectiveIcpRowSumsMatchTheScalarLoopOnEveryPath) {
           for (int i = 0; i < 21; ++i) ASSERT_TRUE(close(got.JtJ[i], want.JtJ[i])) << where << " JtJ " << i << ": " << got.JtJ[i] << " vs " << want.JtJ[i];
           for (int i = 0; i < 6; ++i) ASSERT_TRUE(close(got.Jtr[i], want.Jtr[i])) << where << " Jtr " << i << ": " << got.Jtr[i] << " vs " << want.Jtr[i];
           ASSERT_TRUE(close(got.r2, want.r2)) << where;
+          ASSERT_TRUE(close(got.e2, want.e2)) << where;
         }
         simd::setPath(simd::Path::Auto);
       }

@@ -30,12 +30,14 @@ struct PairGates {
 struct RowSums {
   float JtJ[21] = {};
   float Jtr[6] = {};
-  float r2 = 0.0f;
+  float r2 = 0.0f;  ///< sum of w r^2 (the weights: Huber and depth), for the information matrix
+  float e2 = 0.0f;  ///< sum of r^2 (metres squared), for the reported rmse
   int count = 0;
   int valid = 0;
   void add(const float J[6], float r, float w) {
     addRow(J, r, w);
     r2 += w * r * r;
+    e2 += r * r;
     ++count;
   }
   void addRow(const float J[6], float r, float w) {

@@ -31,7 +31,7 @@ void AccumulateRow(const LevelView& src, const LevelView& dst, const PairGates& 
   V R[9], t[3];
   for (int i = 0; i < 9; ++i) R[i] = hn::Set(d, g.R[i]);
   for (int i = 0; i < 3; ++i) t[i] = hn::Set(d, g.t[i]);
-  V acc[28];
+  V acc[29];  // J^T W J (21), J^T W r (6), r^T W r, r^T r
   for (V& a : acc) a = zero;
   int valid = 0, count = 0, n = 0;
   const float* vrow = src.vertices + std::size_t(v) * src.w * 3;
@@ -92,6 +92,8 @@ void AccumulateRow(const LevelView& src, const LevelView& dst, const PairGates& 
       acc[21 + i] = hn::MulAdd(wJi, r, acc[21 + i]);
     }
     acc[27] = hn::MulAdd(hn::Mul(w, r), r, acc[27]);
+    const V r_ok = hn::IfThenElseZero(ok, r);
+    acc[28] = hn::MulAdd(r_ok, r_ok, acc[28]);
     count += int(hn::CountTrue(d, ok));
     if (pairs) {
       hn::Store(qx, d, qbuf[0]);
@@ -106,6 +108,7 @@ void AccumulateRow(const LevelView& src, const LevelView& dst, const PairGates& 
   for (int i = 0; i < 21; ++i) sums.JtJ[i] += hn::GetLane(hn::SumOfLanes(d, acc[i]));
   for (int i = 0; i < 6; ++i) sums.Jtr[i] += hn::GetLane(hn::SumOfLanes(d, acc[21 + i]));
   sums.r2 += hn::GetLane(hn::SumOfLanes(d, acc[27]));
+  sums.e2 += hn::GetLane(hn::SumOfLanes(d, acc[28]));
   sums.count += count;
   sums.valid += valid;
   if (n_pairs) *n_pairs = n;

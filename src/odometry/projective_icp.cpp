@@ -17,6 +17,7 @@ struct NormalEquations {
   std::array<double, 21> JtJ{};
   std::array<double, 6> Jtr{};
   double r2 = 0.0;  // sum of weighted squared residuals
+  double e2 = 0.0;  // sum of squared residuals (m^2)
   int count = 0;
 
   /// Adds a row's float sums (see RowSums).
@@ -25,12 +26,14 @@ struct NormalEquations {
     for (int i = 0; i < 21; ++i) JtJ[i] += double(o.JtJ[i]);
     for (int i = 0; i < 6; ++i) Jtr[i] += double(o.Jtr[i]);
     r2 += double(o.r2);
+    e2 += double(o.e2);
     count += o.count;
   }
   NormalEquations& operator+=(const NormalEquations& o) {
     for (int i = 0; i < 21; ++i) JtJ[i] += o.JtJ[i];
     for (int i = 0; i < 6; ++i) Jtr[i] += o.Jtr[i];
     r2 += o.r2;
+    e2 += o.e2;
     count += o.count;
     return *this;
   }
@@ -186,7 +189,9 @@ IcpResult alignProjectivePointToPlane(const FramePyramid& source, const FramePyr
         break;
       }
       const double sigma2 = std::max(eq.r2 / eq.count, 1e-12);
-      result.rmse = std::sqrt(eq.r2 / eq.count);
+      // The point-to-plane residual in metres: the weighted one (sigma2) scales with the depth weights (z^-3 at
+      // z metres) and would read as a few millimetres less than the pairs are apart.
+      result.rmse = std::sqrt(eq.e2 / eq.count);
       result.information = H / sigma2;
       result.failure.clear();
       any_level_ok = true;
