@@ -146,10 +146,6 @@ void TsdfVolume::moveToDisk(const std::vector<std::int32_t>& slots) {
 }
 
 void TsdfVolume::makeRoom() {
-  // A scan that found too little to spill finds nothing more until the next integration or a retirement to the
-  // host tier (the blocks the current frame touched stay): without this, a volume over its budget with every
-  // block touched (the map fusion at the end of a run) rescanned the pool for every new block.
-  if (spill_exhausted_frame_ == frame_ && host_.size() == 0) return;
   // Spill to disk in batches (1/16 of the budget) so the sort below is amortised over many allocations:
   // host blocks first, least recently seen first, then active blocks the current frame has not touched.
   const std::size_t target = budget_blocks_ - std::max<std::size_t>(1, budget_blocks_ / 16);
@@ -173,9 +169,12 @@ void TsdfVolume::makeRoom() {
 }
 
 std::int32_t TsdfVolume::acquireSlot() {
-  // Without active spilling only host blocks can go: with none in RAM there is nothing to scan for (the active
-  // region alone exceeds the budget), which would otherwise cost a scan of the pool per new block.
-  if (budget_blocks_ > 0 && pool_->used >= budget_blocks_ && (options_.spill_active || host_.size() > 0)) makeRoom();
+  // Only host blocks, and with active spilling the active blocks the current frame has not touched, can go. With
+  // none of those there is nothing to scan for, which would otherwise cost a scan of the pool per new block: no
+  // host blocks without active spilling (the active region alone exceeds the budget), or a scan in this frame
+  // that ran out (until the next integration; e.g. the map fusion at the end of a run touches every block).
+  const bool spillable = host_.size() > 0 || (options_.spill_active && spill_exhausted_frame_ != frame_);
+  if (budget_blocks_ > 0 && pool_->used >= budget_blocks_ && spillable) makeRoom();
   // The pool grows by huge-page regions while one fits the budget (from the first block on), and without active
   // spilling also once the active region alone exceeds it (the pool grows past the budget then anyway) if it
   // already holds a region's worth: a budget smaller than a region keeps the pool in chunks.

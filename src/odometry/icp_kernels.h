@@ -56,6 +56,9 @@ struct Pair {
   float q[3] = {};
 };
 
+/// The depth-weight powers the vector row kernel computes by multiplication; others run the scalar loop (powf).
+inline bool depthPowerHasVectorPath(float power) { return power == 0.0f || power == 2.0f || power == 3.0f; }
+
 inline float depthWeight(float z, float power) {
   if (power == 2.0f) return 1.0f / (z * z);
   if (power == 3.0f) return 1.0f / (z * z * z);

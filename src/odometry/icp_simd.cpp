@@ -22,7 +22,7 @@ void AccumulateRow(const LevelView& src, const LevelView& dst, const PairGates& 
   using V = hn::Vec<decltype(d)>;
   const int N = int(hn::Lanes(d));
   const int lanes_total = (src.w + stride - 1) / stride;
-  if (N < 4 || (g.depth_power != 0.0f && g.depth_power != 2.0f && g.depth_power != 3.0f))
+  if (N < 4 || !depthPowerHasVectorPath(g.depth_power))
     return accumulateRowScalar(src, dst, g, v, stride, sums, pairs, n_pairs);
   const auto zero = hn::Zero(d), one = hn::Set(d, 1.0f), half = hn::Set(d, 0.5f), threshold = hn::Set(d, 0.5f);
   const auto fx = hn::Set(d, dst.fx), fy = hn::Set(d, dst.fy), cx = hn::Set(d, dst.cx), cy = hn::Set(d, dst.cy);
@@ -78,7 +78,7 @@ void AccumulateRow(const LevelView& src, const LevelView& dst, const PairGates& 
                     hn::NegMulAdd(qy, mnx, hn::Mul(qx, mny))};
     const V abs_r = hn::Abs(r);
     V w = g.huber > 0.0f ? hn::IfThenElse(hn::Gt(abs_r, huber), hn::Div(huber, hn::IfThenElse(hn::Gt(abs_r, huber), abs_r, one)), one) : one;
-    if (g.depth_power == 2.0f || g.depth_power == 3.0f) {
+    if (g.depth_power != 0.0f) {  // 2 or 3 here
       const V z = hn::IfThenElse(ok, mz, one);
       V zp = hn::Mul(z, z);
       if (g.depth_power == 3.0f) zp = hn::Mul(zp, z);

@@ -195,8 +195,8 @@ class TsdfVolume {
   std::size_t peak_ram_bytes_ = 0;
   std::size_t written_to_disk_ = 0, read_from_disk_ = 0;
   int frame_ = 0;
-  /// The integration whose makeRoom() found nothing left to spill; until the next one (or a block retires to
-  /// the host tier) another scan of the pool would find nothing either.
+  /// The integration whose makeRoom() ran out of blocks to spill; until the next one (or a block retires to the
+  /// host tier) another scan of the pool would find nothing either (acquireSlot).
   int spill_exhausted_frame_ = -1;
 };
 
