@@ -10,6 +10,7 @@
 #include "rgbdslam/backend/bounded_queue.h"
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/io/ply.h"
+#include "rgbdslam/mapping/voxel_memory.h"
 #include "rgbdslam/pipeline/odometry_pipeline.h"
 #include "rgbdslam/pipeline/slam.h"
 
@@ -59,6 +60,7 @@ void Core::start(const Camera& c) {
   }
   // The first frames of a live camera should not pay page faults either (issue 13).
   prefaultFrameHeap(frameHeapPrefaultBytes(impl_->options, c.width, c.height));
+  if (const std::size_t voxel_bytes = voxelPrefaultBytes(impl_->options); voxel_bytes > 0) prefaultVoxelMemory(voxel_bytes);
   impl_->started = true;
   impl_->worker = std::thread([this] {
     while (std::optional<Frame> f = impl_->queue.pop()) {

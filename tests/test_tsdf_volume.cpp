@@ -8,6 +8,7 @@
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/simd.h"
 #include "rgbdslam/mapping/tsdf_volume.h"
+#include "rgbdslam/mapping/voxel_memory.h"
 #include "rgbdslam/synth/generator.h"
 
 using namespace rgbdslam;
@@ -567,4 +568,55 @@ TEST(TsdfVolume, TwinIntegrationEndsAsIfTheTwinIntegratedAlone) {
   EXPECT_THROW(a.integrate(f.depth, f.colour, gen.sensor().camera, Eigen::Isometry3d::Identity(), &b), Error);
   EXPECT_THROW(a.integrate(f.depth, f.colour, gen.sensor().camera, Eigen::Isometry3d::Identity(), &a), Error);
   EXPECT_EQ(b.integratedFrames(), 0);
+}
+
+TEST(TsdfVolume, VolumesReuseCachedVoxelRegionsAndStartFromFreshVoxels) {
+  synth::SynthOptions so;
+  so.frames = 3;
+  const synth::Generator gen(so);
+  const PinholeCamera cam = gen.sensor().camera;
+  TsdfOptions o;
+  o.max_depth = 3.5f;
+  const auto build = [&](TsdfVolume& volume, int frames) {
+    for (int k = 0; k < frames; ++k) {
+      const RgbdFrame f = gen.render(k);
+      volume.integrate(f.depth, f.colour, cam, gen.groundTruth()[k].T_world_cam);
+    }
+  };
+  RaycastOptions ro;
+  ro.colour = true;
+  const Eigen::Isometry3d T_view = gen.groundTruth()[1].T_world_cam;
+  releaseVoxelMemory();
+  // Without a prefault nothing is cached: a freed volume's regions leave the process.
+  { TsdfVolume unused(o); build(unused, 1); }
+  EXPECT_EQ(cachedVoxelMemoryBytes(), 0u);
+
+  const std::size_t cached = std::size_t(16) << 20;
+  prefaultVoxelMemory(cached);
+  EXPECT_EQ(cachedVoxelMemoryBytes(), cached);
+  RaycastResult first;
+  {
+    // A volume that writes other voxels into the regions, then frees them.
+    TsdfVolume other(o);
+    build(other, 3);
+    EXPECT_LT(cachedVoxelMemoryBytes(), cached);  // it took its regions from the cache
+    first = other.raycast(cam, T_view, ro);
+  }
+  EXPECT_EQ(cachedVoxelMemoryBytes(), cached);  // back in the cache, none unmapped, none added
+  {
+    // The next volume gets those regions again, with their old voxels: it must start from fresh ones, so it
+    // ends bit-identical to a volume on memory nobody used.
+    TsdfVolume reused(o);
+    build(reused, 3);
+    EXPECT_LT(cachedVoxelMemoryBytes(), cached);
+    EXPECT_TRUE(sameRaycast(reused.raycast(cam, T_view, ro), first));
+    TsdfVolume partial(o);  // and one frame only: no voxel of the other frames may show through
+    build(partial, 1);
+    releaseVoxelMemory();
+    EXPECT_EQ(cachedVoxelMemoryBytes(), 0u);
+    TsdfVolume fresh(o);
+    build(fresh, 1);
+    EXPECT_TRUE(sameRaycast(partial.raycast(cam, T_view, ro), fresh.raycast(cam, T_view, ro)));
+  }
+  EXPECT_EQ(cachedVoxelMemoryBytes(), 0u);  // after the release, freed regions are unmapped again
 }

@@ -1,5 +1,5 @@
 rgbdslam_add_module(mapping
-  SOURCES block_hash.cpp tsdf_volume.cpp raycast.cpp marching_cubes.cpp integrate_simd.cpp
+  SOURCES block_hash.cpp tsdf_volume.cpp voxel_memory.cpp raycast.cpp marching_cubes.cpp integrate_simd.cpp
   DEPS rgbdslam_preprocess rgbdslam_io rgbdslam_core TBB::tbb)
 target_link_libraries(rgbdslam_mapping PRIVATE hwy::hwy)
 # Highway kernels include themselves by a path below src/ (HWY_TARGET_INCLUDE); no FMA contraction, so the

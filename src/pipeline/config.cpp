@@ -386,6 +386,7 @@ void bind(Keys& k, RunOptions& o) {
   k("realtime", o.realtime);
   k("realtime_slack", o.realtime_slack);
   k("prefault_mb", o.prefault_mb);
+  k("prefault_voxel_mb", o.prefault_voxel_mb);
   k("rgb_topic", o.rgb_topic);
   k("depth_topic", o.depth_topic);
   k("groundtruth", o.groundtruth);
@@ -714,6 +715,9 @@ void validate(const RunOptions& o) {
         fmt::format("realtime_slack must be finite and >= 0 (got {})", o.realtime_slack));
   check(o.prefault_mb >= -1 && o.prefault_mb <= 4096,
         fmt::format("prefault_mb must be -1 (sized from the camera), 0 (off) or up to 4096 MB (got {})", o.prefault_mb));
+  check(o.prefault_voxel_mb >= -1 && o.prefault_voxel_mb <= 4096,
+        fmt::format("prefault_voxel_mb must be -1 (sized from the memory budget), 0 (off) or up to 4096 MB (got {})",
+                    o.prefault_voxel_mb));
   validateTracker(o.tracker);
   validate(o.backend);
 }

@@ -9,6 +9,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <chrono>
@@ -23,6 +24,7 @@
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/io/file_io.h"
 #include "rgbdslam/io/frame_source.h"
+#include "rgbdslam/mapping/voxel_memory.h"
 #include "rgbdslam/backend/bounded_queue.h"
 #include "rgbdslam/odometry/frame_to_model.h"
 #include "rgbdslam/odometry/masking_tracker.h"
@@ -165,6 +167,13 @@ std::size_t frameHeapPrefaultBytes(const RunOptions& options, int width, int hei
   return kPrefaultBytesPerPixel * std::size_t(std::max(0, width)) * std::size_t(std::max(0, height));
 }
 
+std::size_t voxelPrefaultBytes(const RunOptions& options) {
+  if (options.prefault_voxel_mb >= 0) return std::size_t(options.prefault_voxel_mb) << 20;
+  const double budget_mb = options.tracker.mapping.volume.memory_budget_mb;
+  const double mb = budget_mb > 0.0 ? std::min(3.0 * budget_mb, 4096.0) : 64.0;
+  return std::size_t(std::ceil(mb)) << 20;
+}
+
 // The first frames allocate tens of MB of new images; each first touch of a page is a page fault, ~13 us apiece on this
 // project's virtual machines, which made frame 0 take 106 ms and frame 1's preprocessing 43 ms instead of ~5
 // (issue 13: the wall-clock rate of the loop). Real-time practice is to fault the heap in at start-up: the
@@ -248,7 +257,14 @@ RunSummary runOdometry(const RunOptions& options) {
   // Issue 13 (real time): the frame loop's working memory is faulted in before the first frame.
   const std::size_t prefault_bytes = frameHeapPrefaultBytes(options, sensor.camera.width, sensor.camera.height);
   const double prefault_ms = prefaultFrameHeap(prefault_bytes);
-  report["memory_prefault"] = {{"mb", double(prefault_bytes) / 1048576.0}, {"ms", prefault_ms}};
+  // The same for the voxel blocks: the volumes grow in the frame loop by 2 MiB regions, ~3 ms of first-touch
+  // faults each on memory the machine has not used before (issue 13; docs/mapping.md "Fifth round").
+  const std::size_t voxel_prefault_bytes = voxelPrefaultBytes(options);
+  const double voxel_prefault_ms = voxel_prefault_bytes > 0 ? prefaultVoxelMemory(voxel_prefault_bytes) : 0.0;
+  report["memory_prefault"] = {{"mb", double(prefault_bytes) / 1048576.0},
+                               {"ms", prefault_ms},
+                               {"voxel_mb", double(voxel_prefault_bytes) / 1048576.0},
+                               {"voxel_ms", voxel_prefault_ms}};
   Timer wall, progress_timer;
   std::optional<double> first_stamp;  ///< real-time mode: the sequence clock starts at the first frame
   std::string error;
@@ -291,6 +307,7 @@ RunSummary runOdometry(const RunOptions& options) {
   reporter.endOfFrames(mapper ? mapper->volume().stats().ram_bytes / 1048576.0 : -1.0);
   const double peak_rss_frames_mb = peakRssMb();  // before the back-end's finish and the map outputs
   releaseFreedMemory(true);
+  releaseVoxelMemory();  // the maps' outputs need heap, not voxels: what the volumes free from here on is unmapped
   // issue 15: the trajectory (primary) is written first; a secondary output failing (disk full) is recorded and
   // the run fails, but run.json is still written below.
   auto secondary = [&](const char* what, auto&& write) {

@@ -37,6 +37,10 @@ struct RunOptions {
   /// MB of heap faulted in before the first frame so that the first frames do not pay page faults (-1: sized
   /// from the camera, 192 bytes per pixel; 0: off).
   int prefault_mb = -1;
+  /// MB of TSDF voxel memory (rgbdslam/mapping/voxel_memory.h) faulted in before the first frame, so that the
+  /// volumes' growth in the frame loop does not pay first-touch faults (-1: three voxel memory budgets, the
+  /// tracker's volume, the open sub-map and the one the back-end closes, or 64 MB without a budget; 0: off).
+  int prefault_voxel_mb = -1;
   TrackerConfig tracker;
   BackendOptions backend;  ///< seed 002's back-end (sub-maps, pose graph, loops); on by default
 };
@@ -61,6 +65,9 @@ double prefaultFrameHeap(std::size_t bytes);
 /// How much prefaultFrameHeap() should fault in for frames of width x height: options.prefault_mb, or with -1
 /// 192 bytes per pixel (59 MB for VGA).
 std::size_t frameHeapPrefaultBytes(const RunOptions& options, int width, int height);
+/// How much voxel memory to fault in before the first frame: options.prefault_voxel_mb, or with -1 three times
+/// tracker.mapping.volume.memory_budget_mb (64 MB when it is 0, no budget).
+std::size_t voxelPrefaultBytes(const RunOptions& options);
 
 /// Applies a YAML document (file contents) on top of `options`; unknown keys are an Error naming them.
 void applyYamlConfig(const std::string& yaml_text, const std::string& source_name, RunOptions& options);
