@@ -228,6 +228,82 @@ TEST(Simd, GridLikelihoodKernelIsBitIdenticalToItsScalarTwinOnEveryPath) {
   }
 }
 
+TEST(Simd, GridLikelihoodPruningStopsOnlyBelowTheBoundAndKeepsTheBitsOtherwise) {
+  RestoreAuto restore;
+  const GridKernelInput in;
+  const GridOptions& grid = in.grid;
+  const GridFeatures& f = in.ref.features;
+  const grid_kernels::Samples& samples = in.samples;
+  const grid_kernels::Projection& p = in.projection;
+  ASSERT_GT(samples.contours, 4);
+  const std::size_t n = f.x.size();
+  std::vector<float> zx(n), zy(n), zz(n), s(f.contour_length_padded.size()), s_twin(s.size());
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> shift(-0.2f, 0.2f), angle(-0.2f, 0.2f);
+  std::uniform_real_distribution<double> bound(0.0, 1.0);
+  for (simd::Path path : vectorPaths()) {
+    simd::setPath(path);
+    const grid_kernels::KernelShape shape = grid_kernels::likelihoodShape();
+    int pruned = 0, kept = 0;
+    for (int k = 0; k < 200; ++k) {
+      const Eigen::Matrix3f R = so3::exp(Eigen::Vector3d(angle(rng), angle(rng), angle(rng))).cast<float>();
+      for (std::size_t j = 0; j < n; ++j) {
+        const Eigen::Vector3f z = R * Eigen::Vector3f(f.x[j], f.y[j], f.z[j]);
+        zx[j] = z.x(), zy[j] = z.y(), zz[j] = z.z();
+      }
+      const float ox = shift(rng) * (k % 4 == 0 ? 0.1f : 1.0f), oy = shift(rng), oz = shift(rng);
+      const double whole = grid_kernels::likelihood(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p,
+                                                    float(grid.alpha), s.data());
+      ASSERT_GT(whole, 0.0);
+      // Bounds below and above the whole likelihood, some within a hair of it.
+      const double at_least = k % 5 == 0 ? whole * (1.0 + (k % 2 ? 1e-9 : -1e-9)) : bound(rng);
+      const double got = grid_kernels::likelihood(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p,
+                                                  float(grid.alpha), s.data(), at_least);
+      const double twin = grid_kernels::likelihoodScalar(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p,
+                                                         float(grid.alpha), s_twin.data(), shape, at_least);
+      ASSERT_EQ(got, twin) << simd::pathName(path) << " at " << k;  // the same decision, the same bits
+      if (got < 0.0) {
+        ASSERT_LT(whole, at_least) << simd::pathName(path) << " pruned a hypothesis at or above its bound, at " << k;
+        ++pruned;
+      } else {
+        ASSERT_EQ(got, whole) << simd::pathName(path) << " at " << k;
+        ++kept;
+      }
+    }
+    EXPECT_GT(pruned, 20) << simd::pathName(path);  // the bounds really cut some scoring short
+    EXPECT_GT(kept, 20) << simd::pathName(path);
+  }
+}
+
+TEST(Simd, GridSearchWithPruningFindsTheSameHypothesisAsScoringEveryOneWhole) {
+  RestoreAuto restore;
+  synth::SynthOptions so;
+  so.frames = 2;
+  const synth::Generator gen(so);
+  const PinholeCamera camera = gen.sensor().camera;
+  GridOptions grid;
+  grid.translation_steps = {3, 3, 3}, grid.rotation_steps = {5, 5, 5}, grid.refinements = 1;
+  const Eigen::Isometry3d T_world_ref = gen.groundTruth()[0].T_world_cam;
+  Eigen::Isometry3d T_ref_cur = Eigen::Isometry3d::Identity();
+  T_ref_cur.translation() = Eigen::Vector3d(0.04, -0.03, 0.02);
+  T_ref_cur.linear() = so3::exp(Eigen::Vector3d(0.05, -0.04, 0.06));
+  const GridFrame ref = prepareGridFrame(gen.renderAt(T_world_ref).depth, camera, PyramidOptions{}, grid);
+  const GridFrame cur = prepareGridFrame(gen.renderAt(T_world_ref * T_ref_cur).depth, camera, PyramidOptions{}, grid);
+  GridOptions whole = grid;
+  whole.prune = false;
+  for (simd::Path p : vectorPaths()) {
+    simd::setPath(p);
+    const GridSearchResult want = searchHypothesisGrid(cur.features, ref.features, Eigen::Isometry3d::Identity(), whole);
+    const GridSearchResult got = searchHypothesisGrid(cur.features, ref.features, Eigen::Isometry3d::Identity(), grid);
+    ASSERT_TRUE(want.valid && got.valid);
+    EXPECT_EQ(want.pruned, 0);
+    EXPECT_GT(got.pruned, got.hypotheses / 4) << simd::pathName(p);
+    EXPECT_EQ(got.hypotheses, want.hypotheses);
+    EXPECT_TRUE(got.T_ref_cur.matrix() == want.T_ref_cur.matrix()) << simd::pathName(p);  // bit for bit
+    EXPECT_EQ(got.likelihood, want.likelihood) << simd::pathName(p);
+  }
+}
+
 namespace {
 DepthImage randomDepth(int w, int h, unsigned seed) {
   std::mt19937 rng(seed);

@@ -277,6 +277,11 @@ void runBenchGrid(const BenchGridFlags& f) {
     scan_ms.push_back(t.elapsedMs());
   }
   std::int64_t hypotheses = 0;
+  // The baseline in the same process: every hypothesis scored whole (tracker.grid.prune false), which must find
+  // the same winner.
+  GridOptions whole_grid = grid;
+  whole_grid.prune = false;
+  std::vector<double> pruned_share, whole_us_per_hypothesis;
   for (std::size_t i = 1; i <= pairs; ++i) {
     const double c0 = cpuMs();
     const GridSearchResult r = searchHypothesisGrid(frames[i].features, frames[i - 1].features,
@@ -289,6 +294,14 @@ void runBenchGrid(const BenchGridFlags& f) {
     hypotheses = r.hypotheses;
     us_per_hypothesis.push_back(1e3 * r.ms / double(r.hypotheses));
     cpu_us_per_hypothesis.push_back(1e3 * cpu / double(r.hypotheses));
+    pruned_share.push_back(double(r.pruned) / double(r.hypotheses));
+    if (grid.prune) {
+      const GridSearchResult w = searchHypothesisGrid(frames[i].features, frames[i - 1].features,
+                                                      Eigen::Isometry3d::Identity(), whole_grid);
+      if (!(w.T_ref_cur.matrix() == r.T_ref_cur.matrix()))
+        fail("bench grid: pair {}-{}: the pruned search found another hypothesis than the whole one", i - 1, i);
+      whole_us_per_hypothesis.push_back(1e3 * w.ms / double(w.hypotheses));
+    }
   }
   // The machine is shared: also the CPU time of the search on one thread, immune to other processes' load;
   // on two otherwise idle cores the wall time per hypothesis would be about half of it.
@@ -308,6 +321,8 @@ void runBenchGrid(const BenchGridFlags& f) {
                       {"bresenham", grid.bresenham},
                       {"us_per_hypothesis", median(us_per_hypothesis)},
                       {"cpu_us_per_hypothesis", median(cpu_us_per_hypothesis)},
+                      {"pruned_share", median(pruned_share)},
+                      {"unpruned_us_per_hypothesis", median(whole_us_per_hypothesis)},
                       {"single_thread_cpu_us_per_hypothesis", median(single_us)},
                       {"samples_per_frame", median(samples)},
                       {"padded_samples_per_frame", median(padded)},
@@ -325,6 +340,11 @@ void runBenchGrid(const BenchGridFlags& f) {
       pairs, hypotheses, median(samples), median(us_per_hypothesis), median(cpu_us_per_hypothesis), median(single_us),
       median(map_ms),
       median(scan_ms), median(map_sequential_ms), median(contour_ms), median(contours), median(padded));
+  if (!whole_us_per_hypothesis.empty())
+    std::cout << fmt::format("pruning: {:.1f} % of the hypotheses stopped early; {:.3f} us per hypothesis wall against {:.3f} "
+                             "scoring each whole, same winners (ratio {:.2f}, medians)\n",
+                             100.0 * median(pruned_share), median(us_per_hypothesis), median(whole_us_per_hypothesis),
+                             median(us_per_hypothesis) / median(whole_us_per_hypothesis));
   if (!f.pairs_report.empty()) {
     std::string md;
     j["pairs_report"] = pairsReport(loader, frames, grid, tracker, std::size_t(f.gap), md);

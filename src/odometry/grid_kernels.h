@@ -127,11 +127,45 @@ inline float fastExpNonPositive(float x) {
   return r;
 }
 
+/// One contour's term of Eq. (3) over its length, exp(-alpha s / len), by 2^k * polynomial(2^f) as
+/// fastExpNonPositive but with the multiply-adds fused when `fma` (as a vector target with native FMA does), times
+/// len: the kernel and its scalar twin share it, so both give the same bits.
+inline float contourTerm(float s, float len, float alpha, bool fma) {
+  constexpr float log2e = 1.44269504088896341f;
+  const float x = std::max(((-alpha) * (s / len)) * log2e, -80.0f * log2e);
+  const float k = std::floor(x), f = x - k;
+  float poly = 0.000154034659f;
+  for (const float coef : {0.00133335581f, 0.00961812911f, 0.0555041087f, 0.240226507f, 0.693147182f, 1.0f})
+    poly = fma ? std::fma(poly, f, coef) : poly * f + coef;
+  std::int32_t bits;
+  std::memcpy(&bits, &poly, 4);
+  bits += std::int32_t(std::lrint(k)) << 23;
+  float e;
+  std::memcpy(&e, &bits, 4);
+  return len * e;
+}
+
+/// An upper bound of contourTerm(s, len, alpha, ...) without exp(): exp(y) >= 1 + y + y^2 / 2 + y^3 / 6 for
+/// y = alpha s / len >= 0 (the two agree to third order near 0, where likelihoodBelow's margin covers rounding).
+inline float contourTermBound(float s, float len, float alpha) {
+  const float y = alpha * (s / len);
+  return len / (1.0f + y * (1.0f + y * (0.5f + y * (1.0f / 6.0f))));
+}
+
+/// Whether a likelihood whose contour terms so far sum to at most `so_far`, with contours of `remaining` length
+/// still to score, is certainly below `at_least`: each term of Eq. (3) is at most its contour's length (exp of a
+/// non-positive number; the polynomial's error is 2e-7 and the float sums' well below the 1e-4 margin).
+inline bool likelihoodBelow(double so_far, double remaining, double total_length, double at_least) {
+  return (so_far + std::max(remaining, 0.0)) * (1.0 + 1e-4) < at_least * total_length;
+}
+
 /// L(theta) of Eq. (1) for the rotated samples z* shifted by o: per-sample pseudo-distance (Eq. 2's
 /// integrand), weighted per contour, Eq. (3) per contour. `s` is scratch (one float per padded contour).
-/// Vector version, dispatched.
+/// With at_least > 0 the scoring stops, returning -1, once the likelihood is certainly below it (the grid
+/// search passes its best so far); a likelihood it returns is the same bits either way. Vector version,
+/// dispatched.
 double likelihood(const Samples& cur, const float* zx, const float* zy, const float* zz, float ox, float oy,
-                  float oz, const Projection& p, float alpha, float* s);
+                  float oz, const Projection& p, float alpha, float* s, double at_least = 0.0);
 
 /// What decides likelihood()'s exact result on a target: its lanes (8, or 4 on SSE4 / SSSE3) and whether its
 /// multiply-adds are fused.
@@ -145,7 +179,8 @@ KernelShape likelihoodShape();
 /// likelihood()'s scalar twin, lane by lane: the same operations in the same order for a target of the given
 /// shape, so the result is bit-identical to the vector kernel's (tested on every path).
 double likelihoodScalar(const Samples& cur, const float* zx, const float* zy, const float* zz, float ox, float oy,
-                        float oz, const Projection& p, float alpha, float* s, KernelShape shape);
+                        float oz, const Projection& p, float alpha, float* s, KernelShape shape,
+                        double at_least = 0.0);
 
 /// Instruction set the grid kernels dispatch to ("scalar" under RGBDSLAM_SIMD=scalar).
 std::string target();

@@ -163,7 +163,7 @@ KernelShape Shape() {
 
 double Likelihood(const Samples& cur, const float* HWY_RESTRICT zx, const float* HWY_RESTRICT zy,
                   const float* HWY_RESTRICT zz, float ox, float oy, float oz, const Projection& p, float alpha,
-                  float* HWY_RESTRICT s) {
+                  float* HWY_RESTRICT s, double at_least) {
   // At most 8 lanes: contours are padded to multiples of 8 (an AVX-512 CPU runs the 256-bit AVX3 ops here).
   const hn::CappedTag<float, 8> d;
   const hn::RebindToSigned<decltype(d)> di;
@@ -175,46 +175,67 @@ double Likelihood(const Samples& cur, const float* HWY_RESTRICT zx, const float*
              mv = hn::Set(d, p.max_v + 0.5f), cap = hn::Set(d, p.cap), zmin = hn::Set(d, kMinDepth),
              one = hn::Set(d, 1.0f);
   const auto width = hn::Set(di, p.width);
-  for (int c = 0; c < cur.contours; ++c) {
-    auto acc = zero;
-    for (int j = cur.contour_begin[c]; j < cur.contour_begin[c + 1]; j += N) {
-      const auto qx = hn::Add(hn::LoadU(d, zx + j), vox);
-      const auto qy = hn::Add(hn::LoadU(d, zy + j), voy);
-      const auto qz = hn::Add(hn::LoadU(d, zz + j), voz);
-      const auto ok = hn::Gt(qz, zmin);
-      // 1 / qz by a (correctly rounded) division, so every target and the scalar twin give the same bits (a
-      // reciprocal estimate differs between AVX2 and AVX-512 and between CPU makers). A lane with qz <= zmin
-      // scores the cap whatever it projects to, so max(qz, zmin) only keeps its index in range.
-      const auto inv = hn::Div(one, hn::Max(qz, zmin));
-      const auto u = hn::Min(hn::Max(hn::MulAdd(hn::Mul(fx, qx), inv, cx), half), mu);
-      const auto v = hn::Min(hn::Max(hn::MulAdd(hn::Mul(fy, qy), inv, cy), half), mv);
-      const auto idx =
-          hn::ShiftLeft<2>(hn::Add(hn::Mul(TruncateInRange(di, v), width), TruncateInRange(di, u)));
-      hn::Vec<decltype(d)> nx, ny, nz;
-      GatherPoints(d, p.nearest, idx, nx, ny, nz);
-      const auto dx = hn::Sub(nx, qx), dy = hn::Sub(ny, qy), dz = hn::Sub(nz, qz);
-      const auto d2 = hn::MulAdd(dx, dx, hn::MulAdd(dy, dy, hn::Mul(dz, dz)));
-      const auto dist = hn::Min(hn::Sqrt(d2), cap);
-      const auto valid = hn::And(ok, hn::Gt(nz, zero));
-      acc = hn::MulAdd(hn::LoadU(d, cur.weight + j), hn::IfThenElse(valid, dist, cap), acc);
-    }
-    s[c] = SumInFixedOrder(d, acc);
-  }
-  // Eq. (3) summed over the contours (s and the lengths are padded with zero / one).
-  auto total = zero;
   const auto log2e = hn::Set(d, 1.44269504088896341f), lo = hn::Set(d, -80.0f * 1.44269504088896341f);
   const auto neg_alpha = hn::Set(d, -alpha);
   const auto lane = hn::Iota(di, 0);
-  for (int c = 0; c < cur.contours; c += N) {
-    const auto len = hn::LoadU(d, cur.contour_length_padded + c);
-    const auto x = hn::Max(hn::Mul(hn::Mul(neg_alpha, hn::Div(hn::LoadU(d, s + c), len)), log2e), lo);
+  auto total = zero;
+  // N contours at a time: their distance sums s (Eq. 2), then their terms of Eq. (3) in one vector, summed per
+  // lane (contour c in lane c % N). Pruning: each contour just scored is bounded by contourTermBound (cheap,
+  // off the vector path), each contour still to score by its length; once the exact terms of the groups so
+  // far plus those bounds fall below at_least, so does the likelihood.
+  double exact = 0, remaining = cur.total_length;
+  const bool prune = at_least > 0.0;
+  for (int c0 = 0; c0 < cur.contours; c0 += N) {
+    const int c1 = std::min(c0 + N, cur.contours);
+    double group_bound = 0;
+    for (int c = c0; c < c1; ++c) {
+      auto acc = zero;
+      for (int j = cur.contour_begin[c]; j < cur.contour_begin[c + 1]; j += N) {
+        const auto qx = hn::Add(hn::LoadU(d, zx + j), vox);
+        const auto qy = hn::Add(hn::LoadU(d, zy + j), voy);
+        const auto qz = hn::Add(hn::LoadU(d, zz + j), voz);
+        const auto ok = hn::Gt(qz, zmin);
+        // 1 / qz by a (correctly rounded) division, so every target and the scalar twin give the same bits (a
+        // reciprocal estimate differs between AVX2 and AVX-512 and between CPU makers). A lane with qz <= zmin
+        // scores the cap whatever it projects to, so max(qz, zmin) only keeps its index in range.
+        const auto inv = hn::Div(one, hn::Max(qz, zmin));
+        const auto u = hn::Min(hn::Max(hn::MulAdd(hn::Mul(fx, qx), inv, cx), half), mu);
+        const auto v = hn::Min(hn::Max(hn::MulAdd(hn::Mul(fy, qy), inv, cy), half), mv);
+        const auto idx =
+            hn::ShiftLeft<2>(hn::Add(hn::Mul(TruncateInRange(di, v), width), TruncateInRange(di, u)));
+        hn::Vec<decltype(d)> nx, ny, nz;
+        GatherPoints(d, p.nearest, idx, nx, ny, nz);
+        const auto dx = hn::Sub(nx, qx), dy = hn::Sub(ny, qy), dz = hn::Sub(nz, qz);
+        const auto d2 = hn::MulAdd(dx, dx, hn::MulAdd(dy, dy, hn::Mul(dz, dz)));
+        const auto dist = hn::Min(hn::Sqrt(d2), cap);
+        const auto valid = hn::And(ok, hn::Gt(nz, zero));
+        acc = hn::MulAdd(hn::LoadU(d, cur.weight + j), hn::IfThenElse(valid, dist, cap), acc);
+      }
+      s[c] = SumInFixedOrder(d, acc);
+      if (prune) {
+        const float len = cur.contour_length_padded[c];
+        remaining -= len;
+        group_bound += contourTermBound(s[c], len, alpha);
+        if (c + 1 < cur.contours && likelihoodBelow(exact + group_bound, remaining, cur.total_length, at_least))
+          return -1.0;
+      }
+    }
+    // Eq. (3) for these contours (s and the lengths are padded with zero / one; the padding is masked off).
+    const auto len = hn::LoadU(d, cur.contour_length_padded + c0);
+    const auto x = hn::Max(hn::Mul(hn::Mul(neg_alpha, hn::Div(hn::LoadU(d, s + c0), len)), log2e), lo);
     const auto k = hn::Floor(x), f = hn::Sub(x, k);
     auto poly = hn::Set(d, 0.000154034659f);
     for (const float coef : {0.00133335581f, 0.00961812911f, 0.0555041087f, 0.240226507f, 0.693147182f, 1.0f})
       poly = hn::MulAdd(poly, f, hn::Set(d, coef));
     const auto e = hn::BitCast(d, hn::Add(hn::BitCast(di, poly), hn::ShiftLeft<23>(hn::NearestInt(k))));
-    const auto in_range = hn::RebindMask(d, hn::Lt(hn::Add(hn::Set(di, c), lane), hn::Set(di, cur.contours)));
+    const auto in_range = hn::RebindMask(d, hn::Lt(hn::Add(hn::Set(di, c0), lane), hn::Set(di, cur.contours)));
     total = hn::Add(total, hn::IfThenElseZero(in_range, hn::Mul(len, e)));
+    if (prune && c1 < cur.contours) {
+      alignas(64) float t[8];
+      hn::Store(total, d, t);
+      exact = 0;
+      for (int i = 0; i < N; ++i) exact += t[i];
+    }
   }
   alignas(64) float t[8];
   hn::Store(total, d, t);
@@ -242,53 +263,55 @@ KernelShape likelihoodShape() {
 
 // The twin of Likelihood, lane by lane (compiled with -ffp-contract=off, so only the explicit std::fma fuses).
 double likelihoodScalar(const Samples& cur, const float* zx, const float* zy, const float* zz, float ox, float oy,
-                        float oz, const Projection& p, float alpha, float* s, KernelShape shape) {
+                        float oz, const Projection& p, float alpha, float* s, KernelShape shape, double at_least) {
   const int N = shape.lanes;
   if (N < 1 || N > 16) fail("grid likelihood twin: {} lanes (1..16)", N);
   auto madd = [&](float a, float b, float c) { return shape.fma ? std::fma(a, b, c) : a * b + c; };
   const float cx = p.cx + 0.5f, cy = p.cy + 0.5f, mu = p.max_u + 0.5f, mv = p.max_v + 0.5f;
-  float acc[16];
-  for (int c = 0; c < cur.contours; ++c) {
-    std::fill(acc, acc + N, 0.0f);
-    for (int j = cur.contour_begin[c]; j < cur.contour_begin[c + 1]; ++j) {
-      const float qx = zx[j] + ox, qy = zy[j] + oy, qz = zz[j] + oz;
-      const bool ok = qz > kMinDepth;
-      const float inv = 1.0f / std::max(qz, kMinDepth);
-      const float u = std::min(std::max(madd(p.fx * qx, inv, cx), 0.5f), mu);
-      const float v = std::min(std::max(madd(p.fy * qy, inv, cy), 0.5f), mv);
-      const float* n = p.nearest + 4 * (std::size_t(int(v)) * p.width + std::size_t(int(u)));
-      const float dx = n[0] - qx, dy = n[1] - qy, dz = n[2] - qz;
-      const float dist = std::min(std::sqrt(madd(dx, dx, madd(dy, dy, dz * dz))), p.cap);
-      const float value = ok && n[2] > 0.0f ? dist : p.cap;
-      float& a = acc[(j - cur.contour_begin[c]) % N];
-      a = madd(cur.weight[j], value, a);
-    }
-    if (N == 8) {
-      s[c] = ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]));
-    } else if (N == 4) {
-      s[c] = (acc[0] + acc[2]) + (acc[1] + acc[3]);
-    } else {
-      s[c] = 0.0f;
-      for (int i = 0; i < N; ++i) s[c] += acc[i];
-    }
-  }
-  // Eq. (3) per contour: exp by 2^k * polynomial(2^f) as in the kernel, summed per lane (contour c in lane c % N).
-  float total[16];
+  float acc[16], total[16];
   std::fill(total, total + N, 0.0f);
-  constexpr float log2e = 1.44269504088896341f;
-  for (int c = 0; c < cur.contours; ++c) {
-    const float len = cur.contour_length_padded[c];
-    const float x = std::max(((-alpha) * (s[c] / len)) * log2e, -80.0f * log2e);
-    const float k = std::floor(x), f = x - k;
-    float poly = 0.000154034659f;
-    for (const float coef : {0.00133335581f, 0.00961812911f, 0.0555041087f, 0.240226507f, 0.693147182f, 1.0f})
-      poly = madd(poly, f, coef);
-    std::int32_t bits;
-    std::memcpy(&bits, &poly, 4);
-    bits += std::int32_t(std::lrint(k)) << 23;
-    float e;
-    std::memcpy(&e, &bits, 4);
-    total[c % N] += len * e;
+  double exact = 0, remaining = cur.total_length;
+  const bool prune = at_least > 0.0;
+  for (int c0 = 0; c0 < cur.contours; c0 += N) {
+    const int c1 = std::min(c0 + N, cur.contours);
+    double group_bound = 0;
+    for (int c = c0; c < c1; ++c) {
+      std::fill(acc, acc + N, 0.0f);
+      for (int j = cur.contour_begin[c]; j < cur.contour_begin[c + 1]; ++j) {
+        const float qx = zx[j] + ox, qy = zy[j] + oy, qz = zz[j] + oz;
+        const bool ok = qz > kMinDepth;
+        const float inv = 1.0f / std::max(qz, kMinDepth);
+        const float u = std::min(std::max(madd(p.fx * qx, inv, cx), 0.5f), mu);
+        const float v = std::min(std::max(madd(p.fy * qy, inv, cy), 0.5f), mv);
+        const float* n = p.nearest + 4 * (std::size_t(int(v)) * p.width + std::size_t(int(u)));
+        const float dx = n[0] - qx, dy = n[1] - qy, dz = n[2] - qz;
+        const float dist = std::min(std::sqrt(madd(dx, dx, madd(dy, dy, dz * dz))), p.cap);
+        const float value = ok && n[2] > 0.0f ? dist : p.cap;
+        float& a = acc[(j - cur.contour_begin[c]) % N];
+        a = madd(cur.weight[j], value, a);
+      }
+      if (N == 8) {
+        s[c] = ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]));
+      } else if (N == 4) {
+        s[c] = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+      } else {
+        s[c] = 0.0f;
+        for (int i = 0; i < N; ++i) s[c] += acc[i];
+      }
+      if (prune) {  // the kernel's pruning test
+        const float len = cur.contour_length_padded[c];
+        remaining -= len;
+        group_bound += contourTermBound(s[c], len, alpha);
+        if (c + 1 < cur.contours && likelihoodBelow(exact + group_bound, remaining, cur.total_length, at_least))
+          return -1.0;
+      }
+    }
+    // Eq. (3) per contour: exp by 2^k * polynomial(2^f) as in the kernel, summed per lane (contour c in lane c % N).
+    for (int c = c0; c < c1; ++c) total[c % N] += contourTerm(s[c], cur.contour_length_padded[c], alpha, shape.fma);
+    if (prune && c1 < cur.contours) {
+      exact = 0;
+      for (int i = 0; i < N; ++i) exact += total[i];
+    }
   }
   double sum = 0;
   for (int i = 0; i < N; ++i) sum += total[i];
@@ -306,8 +329,8 @@ void relaxFromRow(std::int32_t* d, std::int32_t* f, const std::int32_t* od, cons
 }
 
 double likelihood(const Samples& cur, const float* zx, const float* zy, const float* zz, float ox, float oy,
-                  float oz, const Projection& p, float alpha, float* s) {
-  return HWY_DYNAMIC_DISPATCH(Likelihood)(cur, zx, zy, zz, ox, oy, oz, p, alpha, s);
+                  float oz, const Projection& p, float alpha, float* s, double at_least) {
+  return HWY_DYNAMIC_DISPATCH(Likelihood)(cur, zx, zy, zz, ox, oy, oz, p, alpha, s, at_least);
 }
 
 std::string target() { return simd::scalar() ? "scalar" : HWY_DYNAMIC_DISPATCH(TargetName)(); }

@@ -2,8 +2,8 @@
 
 #include <tbb/parallel_for.h>
 
-
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -272,7 +272,12 @@ GridSearchResult searchHypothesisGrid(const GridFeatures& current, const GridFea
       offsets[t] = Rc * ts_local[t] + centre.translation();
     }
     std::vector<Best> best(n_rot);
+    // The best likelihood any task has found in this round: a hypothesis certainly below it cannot win (nor
+    // tie), so its scoring stops there (grid_kernels::likelihood). The winner is the same with or without.
+    std::atomic<double> best_so_far{options.prune ? 0.0 : -1.0};
+    std::atomic<std::int64_t> pruned{0};
     tbb::parallel_for(tbb::blocked_range<int>(0, n_rot), [&](const tbb::blocked_range<int>& range) {
+      std::int64_t pruned_here = 0;
       std::vector<float> zx(n), zy(n), zz(n), d(n), qx, qy, qz, s(current.contour_length_padded.size(), 0.0f);
       if (options.bresenham) qx.resize(n), qy.resize(n), qz.resize(n);
       for (int r = range.begin(); r != range.end(); ++r) {
@@ -290,8 +295,16 @@ GridSearchResult searchHypothesisGrid(const GridFeatures& current, const GridFea
             for (int j = 0; j < n; ++j) qx[j] = zx[j] + ox, qy[j] = zy[j] + oy, qz[j] = zz[j] + oz;
             likelihood = bresenhamScore(current, qx.data(), qy.data(), qz.data(), p, options).likelihood;
           } else if (vector) {
+            const double at_least = best_so_far.load(std::memory_order_relaxed);
             likelihood = grid_kernels::likelihood(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p,
-                                                  float(options.alpha), s.data());
+                                                  float(options.alpha), s.data(), at_least);
+            if (likelihood < 0.0) {
+              ++pruned_here;
+              continue;
+            }
+            for (double seen = at_least; options.prune && likelihood > seen &&
+                                         !best_so_far.compare_exchange_weak(seen, likelihood, std::memory_order_relaxed);) {
+            }
           } else {
             sampleDistances(zx.data(), zy.data(), zz.data(), n, ox, oy, oz, p, d.data());
             likelihood = combineSamples(current, d.data(), options).likelihood;
@@ -300,7 +313,9 @@ GridSearchResult searchHypothesisGrid(const GridFeatures& current, const GridFea
         }
         best[r] = b;
       }
+      pruned += pruned_here;
     });
+    result.pruned += pruned.load();
     int best_r = 0;  // the lowest index wins ties, so the result does not depend on the schedule
     for (int r = 1; r < n_rot; ++r)
       if (best[r].likelihood > best[best_r].likelihood) best_r = r;

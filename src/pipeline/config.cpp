@@ -210,6 +210,7 @@ void bind(Keys& k, GridOptions& o) {
   k("max_distance", o.max_distance);
   k("bresenham", o.bresenham);
   k("simd", o.simd);
+  k("prune", o.prune);
   k("level", o.level);
   k("inlier_distance", o.inlier_distance);
   k.section("contours", [&](Keys& s) { bind(s, o.contours); });

@@ -35,6 +35,9 @@ struct GridOptions {
   double max_distance = 0.3;  ///< pseudo-distances are capped here (m); also the cost of an unprojectable point
   bool bresenham = false;     ///< integrate on the Bresenham pixels between samples instead of on the samples
   bool simd = true;           ///< AVX2 scoring when the CPU has it (false: the portable loop, same results to 1e-6)
+  /// Stop scoring a hypothesis once it certainly scores below the best so far (vector scoring only); the result
+  /// is the same either way (false: score every hypothesis whole, for comparison)
+  bool prune = true;
   int level = 0;              ///< pyramid level whose depth gives the contours and the distance map
   double inlier_distance = 0.03;  ///< reported inlier ratio: share of the arc length whose distance is below this
   ContourOptions contours;
@@ -69,7 +72,8 @@ struct GridSearchResult {
   double mean_distance = 0;  ///< arc-length-weighted mean pseudo-distance at the best hypothesis (m)
   double inlier_ratio = 0;   ///< share of arc length nearer than inlier_distance
   std::int64_t hypotheses = 0;  ///< evaluated over all refinement rounds
-  std::int64_t evaluations = 0; ///< point distance look-ups over all hypotheses
+  std::int64_t pruned = 0;      ///< of those, scored only in part (certainly below the best so far)
+  std::int64_t evaluations = 0; ///< hypotheses x samples: the point distance look-ups without pruning
   double ms = 0;
   bool valid = false;
   std::string failure;
