@@ -139,11 +139,22 @@ void BM_TrackFrameAgainstModel(benchmark::State& state) {
 }
 BENCHMARK(BM_TrackFrameAgainstModel)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// Arg 1: vertex and normal maps only at the default tsdf tracker's ICP strides (mapping.icp_strides), into a
+// reused pyramid, as the tracker builds them; arg 0: a full pyramid each time, the baseline in the same run.
 void BM_BuildFramePyramid(benchmark::State& state) {
   REQUIRE_SCENE(state);
-  for (auto _ : state) benchmark::DoNotOptimize(buildFramePyramid(sc.next.depth, sc.camera, sc.config.pyramid));
+  const std::vector<int> strides = MappingOptions{}.icp_strides;
+  FramePyramid reused;
+  for (auto _ : state) {
+    if (state.range(0) == 1) {
+      buildFramePyramidInto(reused, sc.next.depth, sc.camera, sc.config.pyramid, strides);
+      benchmark::DoNotOptimize(reused.levels.data());
+    } else {
+      benchmark::DoNotOptimize(buildFramePyramid(sc.next.depth, sc.camera, sc.config.pyramid));
+    }
+  }
 }
-BENCHMARK(BM_BuildFramePyramid)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_BuildFramePyramid)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 

@@ -6,6 +6,7 @@
 
 #include "rgbdslam/preprocess/colour.h"
 #include "rgbdslam/core/error.h"
+#include "rgbdslam/core/se3.h"
 #include "rgbdslam/preprocess/frame_pyramid.h"
 #include "scene_fixture.h"
 
@@ -86,6 +87,51 @@ TEST(Pyramid, VerticesAndNormalsOfATiltedPlane) {
     EXPECT_GT(checked, 50);
   }
   EXPECT_EQ(pyr.levels[2].camera.width, 80);
+}
+
+TEST(Pyramid, StridedMapsEqualTheFullOnesOnTheirGridAndStayCleanWhenReused) {
+  const PinholeCamera cam = test::testCamera();
+  const PyramidOptions options;  // the defaults: bilateral radius 1, three levels
+  // The box room with the cube (depth edges, holes beyond the clipping range at the far wall's corners) from
+  // three poses, with some noise so that the bilateral filter and the jump tests matter.
+  const auto frameAt = [&](int k) {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.translation() = Eigen::Vector3d(0.1 * k, -0.05 * k, 0.2 * k);
+    T.linear() = so3::exp(Eigen::Vector3d(0.05 * k, 0.1 * k, -0.04 * k));
+    DepthImage d = test::renderPlanes(cam, T, test::boxRoom(), test::kCubeCentre, test::kCubeHalf);
+    std::mt19937 rng{unsigned(k)};
+    std::normal_distribution<float> noise(0.0f, 0.003f);
+    for (std::size_t i = 0; i < d.size(); ++i)
+      if (d[i] > 0.0f) d[i] = i % 97 == 0 ? 0.0f : d[i] + noise(rng);
+    return d;
+  };
+  const std::vector<int> strides{3, 2, 1};
+  FramePyramid reused;
+  // Frames 0 and 2 (into the same buffers), then 1 against a fresh pyramid: values from an earlier frame must not
+  // survive anywhere, on the grid or off it.
+  for (int k : {0, 2, 1}) {
+    const DepthImage depth = frameAt(k);
+    const FramePyramid full = buildFramePyramid(depth, cam, options);
+    buildFramePyramidInto(reused, depth, cam, options, strides);
+    ASSERT_EQ(reused.levels.size(), full.levels.size());
+    for (std::size_t l = 0; l < full.levels.size(); ++l) {
+      const PyramidLevel &a = full.levels[l], &b = reused.levels[l];
+      ASSERT_EQ(b.map_stride, strides[l]);
+      ASSERT_EQ(b.depth.data() == nullptr, a.depth.data() == nullptr);
+      for (std::size_t i = 0; i < a.depth.size(); ++i) ASSERT_EQ(a.depth[i], b.depth[i]);
+      int on_grid_normals = 0;
+      for (int v = 0; v < a.vertices.height(); ++v)
+        for (int u = 0; u < a.vertices.width(); ++u) {
+          const bool on_grid = u % strides[l] == 0 && v % strides[l] == 0;
+          const Eigen::Vector3f zero = Eigen::Vector3f::Zero();
+          // Bit for bit: the ICP reads these.
+          ASSERT_TRUE(b.vertices(u, v) == (on_grid ? a.vertices(u, v) : zero)) << "level " << l << " at " << u << "," << v;
+          ASSERT_TRUE(b.normals(u, v) == (on_grid ? a.normals(u, v) : zero)) << "level " << l << " at " << u << "," << v;
+          on_grid_normals += on_grid && validNormal(b.normals(u, v));
+        }
+      EXPECT_GT(on_grid_normals, 2000 / (1 << (2 * l))) << "level " << l;
+    }
+  }
 }
 
 TEST(Pyramid, RejectsMismatchedCamera) {

@@ -31,6 +31,7 @@ FrameToModelTracker::FrameToModelTracker(const TrackerConfig& config, const Pinh
   config_.icp.photometric_weight = config_.colour_registered ? config_.mapping.photometric_weight : 0.0f;
   volume_ = std::make_unique<TsdfVolume>(config_.mapping.volume);
   active_ = volume_.get();
+  source_strides_ = icpLevelStrides(config_.icp, config_.pyramid.levels);
 }
 
 void FrameToModelTracker::releaseOwnVolume() {
@@ -100,7 +101,8 @@ void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam, con
 TrackingResult FrameToModelTracker::track(const RgbdFrame& frame) {
   TrackingResult result;
   Timer timer;
-  pending_ = buildFramePyramid(frame.depth, camera_, config_.pyramid);
+  // Only the pixels the strided ICP pairs get vertices and normals (the same values as a full pyramid's).
+  buildFramePyramidInto(pending_, frame.depth, camera_, config_.pyramid, source_strides_);
   pending_stamp_ = frame.timestamp;
   // The photometric term (optional): the frame's luma against the model's ray-cast colour. The model's colour is
   // smoothed by its voxels and the half-resolution ray cast; a 3x3 mean of the frame matches it better

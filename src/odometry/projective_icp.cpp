@@ -143,6 +143,17 @@ bool photometricResidual(const PyramidLevel& target, const Eigen::Vector3f& q, f
   return true;
 }
 
+int icpLevelStride(const ProjectiveIcpOptions& options, int level) {
+  if (level < int(options.level_strides.size())) return std::max(1, options.level_strides[level]);
+  return level == 0 ? std::max(1, options.finest_level_stride) : 1;
+}
+
+std::vector<int> icpLevelStrides(const ProjectiveIcpOptions& options, int levels) {
+  std::vector<int> strides(std::size_t(std::max(0, levels)));
+  for (int l = 0; l < levels; ++l) strides[l] = icpLevelStride(options, l);
+  return strides;
+}
+
 IcpResult alignProjectivePointToPlane(const FramePyramid& source, const FramePyramid& target,
                                       const Eigen::Isometry3d& T_target_source_init,
                                       const ProjectiveIcpOptions& options) {
@@ -156,9 +167,7 @@ IcpResult alignProjectivePointToPlane(const FramePyramid& source, const FramePyr
   Eigen::Isometry3d T = T_target_source_init;
   bool any_level_ok = false, degenerate_coarse_level = false;
   for (int level = levels - 1; level >= 0; --level) {
-    const int stride = level < int(options.level_strides.size()) ? std::max(1, options.level_strides[level])
-                       : level == 0                              ? std::max(1, options.finest_level_stride)
-                                                                 : 1;
+    const int stride = icpLevelStride(options, level);
     for (int it = 0; it < options.iterations[level]; ++it) {
       int valid_source = 0;
       const NormalEquations eq =

@@ -163,12 +163,62 @@ NormalMap computeNormalMapReference(const VertexMap& vertices, float max_relativ
   return normals;
 }
 
-FramePyramid buildFramePyramid(const DepthImage& depth, const PinholeCamera& camera, const PyramidOptions& options) {
+namespace {
+
+/// computeVertexMap + computeNormalMap on every `stride`-th row and column only (the pixels a strided ICP pairs;
+/// zero elsewhere), with the same values there: the neighbours a normal needs are back-projected on the fly.
+/// Maps of this size that already hold this stride's grid are overwritten there only.
+void stridedVertexNormalMaps(const DepthImage& depth, const PinholeCamera& camera, int stride, float max_relative_jump,
+                             PyramidLevel& level) {
+  const int w = depth.width(), h = depth.height();
+  VertexMap& vertices = level.vertices;
+  NormalMap& normals = level.normals;
+  if (level.map_stride != stride || vertices.width() != w || vertices.height() != h || normals.width() != w ||
+      normals.height() != h) {
+    vertices = VertexMap(w, h, Eigen::Vector3f::Zero());
+    normals = NormalMap(w, h, Eigen::Vector3f::Zero());
+    level.map_stride = stride;
+  }
+  const float fx_inv = 1.0f / float(camera.fx), fy_inv = 1.0f / float(camera.fy);
+  const float cx = float(camera.cx), cy = float(camera.cy);
+  const auto vertexAt = [&](int u, int v) -> Eigen::Vector3f {
+    const float z = depth(u, v);
+    if (!validDepth(z)) return Eigen::Vector3f::Zero();
+    return {(u - cx) * fx_inv * z, (v - cy) * fy_inv * z, z};
+  };
+  parallelFor(0, (h + stride - 1) / stride, [&](int row) {
+    const int v = row * stride;
+    for (int u = 0; u < w; u += stride) {
+      const Eigen::Vector3f c = vertexAt(u, v);
+      vertices(u, v) = c;
+      if (u < 1 || v < 1 || u > w - 2 || v > h - 2 || !(c.z() > 0.0f)) {  // the row kernel's interior
+        normals(u, v).setZero();
+        continue;
+      }
+      const Eigen::Vector3f l = vertexAt(u - 1, v), r = vertexAt(u + 1, v), t = vertexAt(u, v - 1),
+                            b = vertexAt(u, v + 1);
+      preprocess_kernels::normalAt(c.data(), l.data(), r.data(), t.data(), b.data(), max_relative_jump,
+                                   normals(u, v).data());
+    }
+  });
+}
+
+}  // namespace
+
+FramePyramid buildFramePyramid(const DepthImage& depth, const PinholeCamera& camera, const PyramidOptions& options,
+                               std::span<const int> strides) {
+  FramePyramid pyramid;
+  buildFramePyramidInto(pyramid, depth, camera, options, strides);
+  return pyramid;
+}
+
+void buildFramePyramidInto(FramePyramid& pyramid, const DepthImage& depth, const PinholeCamera& camera,
+                           const PyramidOptions& options, std::span<const int> strides) {
   if (options.levels < 1) fail("pyramid needs at least one level (got {})", options.levels);
   if (depth.width() != camera.width || depth.height() != camera.height)
     fail("depth image is {}x{} but the camera is {}x{}", depth.width(), depth.height(), camera.width, camera.height);
-  FramePyramid pyramid;
   pyramid.levels.resize(options.levels);
+  for (PyramidLevel& level : pyramid.levels) level.intensity = GreyImage();
   pyramid.levels[0].camera = camera.ideal();
   if (options.bilateral.radius == 1) {  // clipping folded into the filter's pass
     pyramid.levels[0].depth = bilateral3Clipped(depth, options.bilateral, options.min_depth, options.max_depth);
@@ -189,10 +239,15 @@ FramePyramid buildFramePyramid(const DepthImage& depth, const PinholeCamera& cam
   }
   for (int l = 0; l < options.levels; ++l) {
     auto& level = pyramid.levels[l];
+    const float jump = options.max_depth_jump * float(1 << l);
+    if (const int stride = l < int(strides.size()) ? strides[l] : 1; stride > 1) {
+      stridedVertexNormalMaps(level.depth, level.camera, stride, jump, level);
+      continue;
+    }
     level.vertices = computeVertexMap(level.depth, level.camera);
-    level.normals = computeNormalMap(level.vertices, options.max_depth_jump * float(1 << l));
+    level.normals = computeNormalMap(level.vertices, jump);
+    level.map_stride = 1;
   }
-  return pyramid;
 }
 
 void addIntensityPyramid(FramePyramid& pyramid, const GreyImage& grey) {

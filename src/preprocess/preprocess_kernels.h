@@ -57,28 +57,33 @@ std::string target();
 /// Row v (1 <= v < h - 1) of the normal map of a vertex map (xyz per pixel, row-major), pixels 1..w-2: the
 /// cross product of the central differences, facing the camera; zero where a neighbour is invalid or its depth
 /// differs from the centre's by more than max_relative_jump x depth (KinectFusion Sect. 3.2). Scalar.
+/// The normal at centre vertex c from its left, right, top and bottom neighbours (zero where one is missing or
+/// lies across a depth jump): the plain loop's body, which the vector row kernel matches bit for bit.
+inline void normalAt(const float* c, const float* l, const float* r, const float* t, const float* b,
+                     float max_relative_jump, float* n_out) {
+  n_out[0] = n_out[1] = n_out[2] = 0.0f;
+  if (!(c[2] > 0.0f) || !(l[2] > 0.0f) || !(r[2] > 0.0f) || !(t[2] > 0.0f) || !(b[2] > 0.0f)) return;
+  const float jump = max_relative_jump * c[2];
+  if (std::abs(l[2] - c[2]) > jump || std::abs(r[2] - c[2]) > jump || std::abs(t[2] - c[2]) > jump ||
+      std::abs(b[2] - c[2]) > jump)
+    return;
+  const float ax = r[0] - l[0], ay = r[1] - l[1], az = r[2] - l[2];
+  const float bx = b[0] - t[0], by = b[1] - t[1], bz = b[2] - t[2];
+  float nx = ay * bz - az * by, ny = az * bx - ax * bz, nz = ax * by - ay * bx;
+  const float norm = std::sqrt(nx * nx + (ny * ny + nz * nz));  // Eigen's norm() and dot() sum as a0 + (a1 + a2)
+  if (!(norm > 0.0f)) return;
+  nx /= norm, ny /= norm, nz /= norm;
+  if (nx * c[0] + (ny * c[1] + nz * c[2]) > 0.0f) nx = -nx, ny = -ny, nz = -nz;  // face the camera
+  n_out[0] = nx, n_out[1] = ny, n_out[2] = nz;
+}
+
 inline void normalRowScalar(const float* vertices, int w, int v, float max_relative_jump, float* out) {
   const float* row = vertices + std::size_t(v) * w * 3;
   const float* up = row - std::size_t(w) * 3;
   const float* down = row + std::size_t(w) * 3;
   for (int u = 1; u < w - 1; ++u) {
-    float* n_out = out + std::size_t(u) * 3;
-    n_out[0] = n_out[1] = n_out[2] = 0.0f;
     const float* c = row + 3 * u;
-    const float *l = c - 3, *r = c + 3, *t = up + 3 * u, *b = down + 3 * u;
-    if (!(c[2] > 0.0f) || !(l[2] > 0.0f) || !(r[2] > 0.0f) || !(t[2] > 0.0f) || !(b[2] > 0.0f)) continue;
-    const float jump = max_relative_jump * c[2];
-    if (std::abs(l[2] - c[2]) > jump || std::abs(r[2] - c[2]) > jump || std::abs(t[2] - c[2]) > jump ||
-        std::abs(b[2] - c[2]) > jump)
-      continue;
-    const float ax = r[0] - l[0], ay = r[1] - l[1], az = r[2] - l[2];
-    const float bx = b[0] - t[0], by = b[1] - t[1], bz = b[2] - t[2];
-    float nx = ay * bz - az * by, ny = az * bx - ax * bz, nz = ax * by - ay * bx;
-    const float norm = std::sqrt(nx * nx + (ny * ny + nz * nz));  // Eigen's norm() and dot() sum as a0 + (a1 + a2)
-    if (!(norm > 0.0f)) continue;
-    nx /= norm, ny /= norm, nz /= norm;
-    if (nx * c[0] + (ny * c[1] + nz * c[2]) > 0.0f) nx = -nx, ny = -ny, nz = -nz;  // face the camera
-    n_out[0] = nx, n_out[1] = ny, n_out[2] = nz;
+    normalAt(c, c - 3, c + 3, up + 3 * u, down + 3 * u, max_relative_jump, out + std::size_t(u) * 3);
   }
 }
 

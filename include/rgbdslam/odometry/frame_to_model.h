@@ -86,6 +86,7 @@ class FrameToModelTracker final : public Tracker {
   Eigen::Isometry3d T_world_model_ = Eigen::Isometry3d::Identity();
   bool has_model_ = false;
   FramePyramid pending_;       ///< the frame last passed to track(), preprocessed
+  std::vector<int> source_strides_;  ///< per level, the ICP's (pending_ has vertices and normals there only)
   double pending_stamp_ = -1;
 };
 

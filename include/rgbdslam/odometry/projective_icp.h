@@ -69,6 +69,11 @@ inline Eigen::Matrix<float, 1, 6> pointToPlaneJacobian(const Eigen::Vector3f& q,
 bool photometricResidual(const PyramidLevel& target, const Eigen::Vector3f& q, float source_intensity, float& r,
                          float J[6]);
 
+/// The stride alignProjectivePointToPlane pairs source level `level` with: every n-th row and column.
+int icpLevelStride(const ProjectiveIcpOptions& options, int level);
+/// Those strides for the first `levels` levels (for buildFramePyramid's strided maps).
+std::vector<int> icpLevelStrides(const ProjectiveIcpOptions& options, int levels);
+
 /// Aligns `source` onto `target` (both pyramids with the same number of levels or more than iterations has).
 /// T_target_source_init is the starting guess (e.g. the constant-velocity prediction).
 IcpResult alignProjectivePointToPlane(const FramePyramid& source, const FramePyramid& target,

@@ -3,6 +3,7 @@
 // Sect. 3.2 "Surface measurement"): bilateral filtering, a depth pyramid, vertex and normal maps.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <span>
 #include <vector>
 
 #include "rgbdslam/core/camera.h"
@@ -54,14 +55,23 @@ struct PyramidLevel {
   VertexMap vertices;
   NormalMap normals;
   GreyImage intensity;  ///< luma in [0, 1] for a photometric term; empty unless addIntensityPyramid() filled it
+  int map_stride = 1;   ///< vertices and normals hold values on every map_stride-th row and column only (zero elsewhere)
 };
 
 struct FramePyramid {
   std::vector<PyramidLevel> levels;
 };
 
-/// Builds the pyramid from a depth image in metres (0 = invalid) and its ideal camera.
-FramePyramid buildFramePyramid(const DepthImage& depth, const PinholeCamera& camera, const PyramidOptions& options);
+/// Builds the pyramid from a depth image in metres (0 = invalid) and its ideal camera. With `strides`, level l's
+/// vertex and normal maps are filled on every strides[l]-th row and column only (zero elsewhere; the same values
+/// there), for a consumer that reads no other pixel (a strided projective ICP: ProjectiveIcpOptions::level_strides).
+FramePyramid buildFramePyramid(const DepthImage& depth, const PinholeCamera& camera, const PyramidOptions& options,
+                               std::span<const int> strides = {});
+/// The same into `pyramid`, whose strided vertex and normal maps of the same size and stride are overwritten on
+/// their grid only (their other pixels are zero already): a tracker's per-frame buffer then costs no allocation
+/// and no clearing of full-size maps.
+void buildFramePyramidInto(FramePyramid& pyramid, const DepthImage& depth, const PinholeCamera& camera,
+                           const PyramidOptions& options, std::span<const int> strides = {});
 
 /// Fills every level's `intensity`: level 0 is `grey` (the size of level 0), each coarser level the 2x2 mean
 /// of the finer one. Throws Error for a size mismatch.
