@@ -70,6 +70,22 @@ struct GridKernelInput {
   GridKernelInput(const GridKernelInput&) = delete;  // samples and projection point into ref
 };
 
+/// The synthetic room's first frame (reference) and a view moved by (translation, rotation vector) from it
+/// (current), prepared for the hypothesis grid.
+std::pair<GridFrame, GridFrame> syntheticGridPair(const GridOptions& grid, const Eigen::Vector3d& translation,
+                                                  const Eigen::Vector3d& rotation) {
+  synth::SynthOptions so;
+  so.frames = 2;
+  const synth::Generator gen(so);
+  const PinholeCamera camera = gen.sensor().camera;
+  const Eigen::Isometry3d T_world_ref = gen.groundTruth()[0].T_world_cam;
+  Eigen::Isometry3d T_ref_cur = Eigen::Isometry3d::Identity();
+  T_ref_cur.translation() = translation;
+  T_ref_cur.linear() = so3::exp(rotation);
+  return {prepareGridFrame(gen.renderAt(T_world_ref).depth, camera, PyramidOptions{}, grid),
+          prepareGridFrame(gen.renderAt(T_world_ref * T_ref_cur).depth, camera, PyramidOptions{}, grid)};
+}
+
 }  // namespace
 
 TEST(Simd, PathNamesRoundTripAndUnknownNamesFail) {
@@ -131,18 +147,9 @@ TEST(Simd, DistanceMapRowStepsEqualTheRasterScansOnEveryPath) {
 
 TEST(Simd, GridLikelihoodOfEveryPathMatchesTheScalarLoop) {
   RestoreAuto restore;
-  synth::SynthOptions so;
-  so.frames = 2;
-  const synth::Generator gen(so);
-  const PinholeCamera camera = gen.sensor().camera;
   GridOptions grid;
   grid.translation_steps = {3, 3, 3}, grid.rotation_steps = {3, 3, 3}, grid.refinements = 1;
-  const Eigen::Isometry3d T_world_ref = gen.groundTruth()[0].T_world_cam;
-  Eigen::Isometry3d T_ref_cur = Eigen::Isometry3d::Identity();
-  T_ref_cur.translation() = Eigen::Vector3d(0.03, -0.02, 0.02);
-  T_ref_cur.linear() = so3::exp(Eigen::Vector3d(0.03, -0.02, 0.04));
-  const GridFrame ref = prepareGridFrame(gen.renderAt(T_world_ref).depth, camera, PyramidOptions{}, grid);
-  const GridFrame cur = prepareGridFrame(gen.renderAt(T_world_ref * T_ref_cur).depth, camera, PyramidOptions{}, grid);
+  const auto [ref, cur] = syntheticGridPair(grid, {0.03, -0.02, 0.02}, {0.03, -0.02, 0.04});
   ASSERT_GT(cur.features.samples, 100);
   GridOptions scalar_grid = grid;
   scalar_grid.simd = false;
@@ -277,18 +284,9 @@ TEST(Simd, GridLikelihoodPruningStopsOnlyBelowTheBoundAndKeepsTheBitsOtherwise) 
 
 TEST(Simd, GridSearchWithPruningFindsTheSameHypothesisAsScoringEveryOneWhole) {
   RestoreAuto restore;
-  synth::SynthOptions so;
-  so.frames = 2;
-  const synth::Generator gen(so);
-  const PinholeCamera camera = gen.sensor().camera;
   GridOptions grid;
   grid.translation_steps = {3, 3, 3}, grid.rotation_steps = {5, 5, 5}, grid.refinements = 1;
-  const Eigen::Isometry3d T_world_ref = gen.groundTruth()[0].T_world_cam;
-  Eigen::Isometry3d T_ref_cur = Eigen::Isometry3d::Identity();
-  T_ref_cur.translation() = Eigen::Vector3d(0.04, -0.03, 0.02);
-  T_ref_cur.linear() = so3::exp(Eigen::Vector3d(0.05, -0.04, 0.06));
-  const GridFrame ref = prepareGridFrame(gen.renderAt(T_world_ref).depth, camera, PyramidOptions{}, grid);
-  const GridFrame cur = prepareGridFrame(gen.renderAt(T_world_ref * T_ref_cur).depth, camera, PyramidOptions{}, grid);
+  const auto [ref, cur] = syntheticGridPair(grid, {0.04, -0.03, 0.02}, {0.05, -0.04, 0.06});
   GridOptions whole = grid;
   whole.prune = false;
   for (simd::Path p : vectorPaths()) {

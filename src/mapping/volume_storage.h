@@ -57,8 +57,9 @@ struct TsdfVolume::Pool {
  private:
   void grow(bool whole_region) {
     if (spare_chunks.empty()) {
-      auto* blocks = static_cast<VoxelBlock*>(detail::takeVoxelRegion());
-      regions.emplace_back(blocks);
+      std::unique_ptr<VoxelBlock, GiveBack> region(static_cast<VoxelBlock*>(detail::takeVoxelRegion()));
+      VoxelBlock* blocks = region.get();
+      regions.push_back(std::move(region));  // given back, not lost, if this throws
       for (int c = kRegionChunks - 1; c >= 0; --c) spare_chunks.push_back(blocks + std::size_t(c) * kChunk);
     }
     const int n = whole_region ? int(spare_chunks.size()) : 1;
