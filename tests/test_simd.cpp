@@ -70,6 +70,15 @@ struct GridKernelInput {
   GridKernelInput(const GridKernelInput&) = delete;  // samples and projection point into ref
 };
 
+/// The samples of `f` rotated by R, as the grid search feeds them to the likelihood kernel.
+void rotateSamples(const GridFeatures& f, const Eigen::Matrix3f& R, std::vector<float>& zx, std::vector<float>& zy,
+                   std::vector<float>& zz) {
+  for (std::size_t j = 0; j < f.x.size(); ++j) {
+    const Eigen::Vector3f z = R * Eigen::Vector3f(f.x[j], f.y[j], f.z[j]);
+    zx[j] = z.x(), zy[j] = z.y(), zz[j] = z.z();
+  }
+}
+
 /// The synthetic room's first frame (reference) and a view moved by (translation, rotation vector) from it
 /// (current), prepared for the hypothesis grid.
 std::pair<GridFrame, GridFrame> syntheticGridPair(const GridOptions& grid, const Eigen::Vector3d& translation,
@@ -216,10 +225,7 @@ TEST(Simd, GridLikelihoodKernelIsBitIdenticalToItsScalarTwinOnEveryPath) {
       // Rotated samples (as the grid search feeds them), shifted: in front, partly behind (k % 10 == 0: z - 1.5 m),
       // partly outside the image (the clamped border).
       const Eigen::Matrix3f R = so3::exp(Eigen::Vector3d(angle(rng), angle(rng), angle(rng))).cast<float>();
-      for (std::size_t j = 0; j < n; ++j) {
-        const Eigen::Vector3f z = R * Eigen::Vector3f(f.x[j], f.y[j], f.z[j]);
-        zx[j] = z.x(), zy[j] = z.y(), zz[j] = z.z();
-      }
+      rotateSamples(f, R, zx, zy, zz);
       const float ox = shift(rng), oy = shift(rng), oz = k % 10 == 0 ? -1.5f : shift(rng);
       const double got = grid_kernels::likelihood(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p,
                                                   float(grid.alpha), s.data());
@@ -254,10 +260,7 @@ TEST(Simd, GridLikelihoodPruningStopsOnlyBelowTheBoundAndKeepsTheBitsOtherwise) 
     int pruned = 0, kept = 0;
     for (int k = 0; k < 200; ++k) {
       const Eigen::Matrix3f R = so3::exp(Eigen::Vector3d(angle(rng), angle(rng), angle(rng))).cast<float>();
-      for (std::size_t j = 0; j < n; ++j) {
-        const Eigen::Vector3f z = R * Eigen::Vector3f(f.x[j], f.y[j], f.z[j]);
-        zx[j] = z.x(), zy[j] = z.y(), zz[j] = z.z();
-      }
+      rotateSamples(f, R, zx, zy, zz);
       const float ox = shift(rng) * (k % 4 == 0 ? 0.1f : 1.0f), oy = shift(rng), oz = shift(rng);
       const double whole = grid_kernels::likelihood(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p,
                                                     float(grid.alpha), s.data());

@@ -159,6 +159,27 @@ inline bool likelihoodBelow(double so_far, double remaining, double total_length
   return (so_far + std::max(remaining, 0.0)) * (1.0 + 1e-4) < at_least * total_length;
 }
 
+/// likelihood()'s pruning test, contour by contour (the kernel and its scalar twin both run it): a contour just
+/// scored counts with contourTermBound until its group's exact terms are in, the contours still to score with
+/// their lengths.
+class PruningBound {
+ public:
+  PruningBound(double at_least, double total_length)
+      : at_least_(at_least), total_length_(total_length), remaining_(total_length) {}
+  bool active() const { return at_least_ > 0.0; }
+  /// After contour s / len: whether the likelihood is now certainly below at_least (`last`: no contour follows).
+  bool below(float s, float len, float alpha, bool last) {
+    remaining_ -= len;
+    group_ += contourTermBound(s, len, alpha);
+    return !last && likelihoodBelow(exact_ + group_, remaining_, total_length_, at_least_);
+  }
+  /// The exact terms of every contour so far, summed over the lanes, replace their bounds.
+  void groupDone(double exact) { exact_ = exact, group_ = 0.0; }
+
+ private:
+  double at_least_, total_length_, remaining_, exact_ = 0.0, group_ = 0.0;
+};
+
 /// L(theta) of Eq. (1) for the rotated samples z* shifted by o: per-sample pseudo-distance (Eq. 2's
 /// integrand), weighted per contour, Eq. (3) per contour. `s` is scratch (one float per padded contour).
 /// With at_least > 0 the scoring stops, returning -1, once the likelihood is certainly below it (the grid

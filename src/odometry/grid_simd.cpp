@@ -180,14 +180,11 @@ double Likelihood(const Samples& cur, const float* HWY_RESTRICT zx, const float*
   const auto lane = hn::Iota(di, 0);
   auto total = zero;
   // N contours at a time: their distance sums s (Eq. 2), then their terms of Eq. (3) in one vector, summed per
-  // lane (contour c in lane c % N). Pruning: each contour just scored is bounded by contourTermBound (cheap,
-  // off the vector path), each contour still to score by its length; once the exact terms of the groups so
-  // far plus those bounds fall below at_least, so does the likelihood.
-  double exact = 0, remaining = cur.total_length;
-  const bool prune = at_least > 0.0;
+  // lane (contour c in lane c % N). Pruning (PruningBound): once the exact terms of the groups so far plus
+  // bounds of the rest fall below at_least, so does the likelihood.
+  PruningBound bound(at_least, cur.total_length);
   for (int c0 = 0; c0 < cur.contours; c0 += N) {
     const int c1 = std::min(c0 + N, cur.contours);
-    double group_bound = 0;
     for (int c = c0; c < c1; ++c) {
       auto acc = zero;
       for (int j = cur.contour_begin[c]; j < cur.contour_begin[c + 1]; j += N) {
@@ -212,13 +209,8 @@ double Likelihood(const Samples& cur, const float* HWY_RESTRICT zx, const float*
         acc = hn::MulAdd(hn::LoadU(d, cur.weight + j), hn::IfThenElse(valid, dist, cap), acc);
       }
       s[c] = SumInFixedOrder(d, acc);
-      if (prune) {
-        const float len = cur.contour_length_padded[c];
-        remaining -= len;
-        group_bound += contourTermBound(s[c], len, alpha);
-        if (c + 1 < cur.contours && likelihoodBelow(exact + group_bound, remaining, cur.total_length, at_least))
-          return -1.0;
-      }
+      if (bound.active() && bound.below(s[c], cur.contour_length_padded[c], alpha, c + 1 == cur.contours))
+        return -1.0;
     }
     // Eq. (3) for these contours (s and the lengths are padded with zero / one; the padding is masked off).
     const auto len = hn::LoadU(d, cur.contour_length_padded + c0);
@@ -230,11 +222,12 @@ double Likelihood(const Samples& cur, const float* HWY_RESTRICT zx, const float*
     const auto e = hn::BitCast(d, hn::Add(hn::BitCast(di, poly), hn::ShiftLeft<23>(hn::NearestInt(k))));
     const auto in_range = hn::RebindMask(d, hn::Lt(hn::Add(hn::Set(di, c0), lane), hn::Set(di, cur.contours)));
     total = hn::Add(total, hn::IfThenElseZero(in_range, hn::Mul(len, e)));
-    if (prune && c1 < cur.contours) {
+    if (bound.active() && c1 < cur.contours) {
       alignas(64) float t[8];
       hn::Store(total, d, t);
-      exact = 0;
+      double exact = 0;
       for (int i = 0; i < N; ++i) exact += t[i];
+      bound.groupDone(exact);
     }
   }
   alignas(64) float t[8];
@@ -270,11 +263,9 @@ double likelihoodScalar(const Samples& cur, const float* zx, const float* zy, co
   const float cx = p.cx + 0.5f, cy = p.cy + 0.5f, mu = p.max_u + 0.5f, mv = p.max_v + 0.5f;
   float acc[16], total[16];
   std::fill(total, total + N, 0.0f);
-  double exact = 0, remaining = cur.total_length;
-  const bool prune = at_least > 0.0;
+  PruningBound bound(at_least, cur.total_length);
   for (int c0 = 0; c0 < cur.contours; c0 += N) {
     const int c1 = std::min(c0 + N, cur.contours);
-    double group_bound = 0;
     for (int c = c0; c < c1; ++c) {
       std::fill(acc, acc + N, 0.0f);
       for (int j = cur.contour_begin[c]; j < cur.contour_begin[c + 1]; ++j) {
@@ -298,19 +289,15 @@ double likelihoodScalar(const Samples& cur, const float* zx, const float* zy, co
         s[c] = 0.0f;
         for (int i = 0; i < N; ++i) s[c] += acc[i];
       }
-      if (prune) {  // the kernel's pruning test
-        const float len = cur.contour_length_padded[c];
-        remaining -= len;
-        group_bound += contourTermBound(s[c], len, alpha);
-        if (c + 1 < cur.contours && likelihoodBelow(exact + group_bound, remaining, cur.total_length, at_least))
-          return -1.0;
-      }
+      if (bound.active() && bound.below(s[c], cur.contour_length_padded[c], alpha, c + 1 == cur.contours))
+        return -1.0;  // the kernel's pruning test
     }
     // Eq. (3) per contour: exp by 2^k * polynomial(2^f) as in the kernel, summed per lane (contour c in lane c % N).
     for (int c = c0; c < c1; ++c) total[c % N] += contourTerm(s[c], cur.contour_length_padded[c], alpha, shape.fma);
-    if (prune && c1 < cur.contours) {
-      exact = 0;
+    if (bound.active() && c1 < cur.contours) {
+      double exact = 0;
       for (int i = 0; i < N; ++i) exact += total[i];
+      bound.groupDone(exact);
     }
   }
   double sum = 0;

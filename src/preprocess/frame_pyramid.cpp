@@ -114,15 +114,26 @@ DepthImage downsampleDepth(const DepthImage& depth, float max_relative_jump) {
   return out;
 }
 
+namespace {
+/// Pixel (u, v) of `depth` in the camera frame (zero without a valid depth): the one formula of the full and the
+/// strided vertex maps, so both give the same bits.
+struct BackProjection {
+  explicit BackProjection(const PinholeCamera& camera)
+      : fx_inv(1.0f / float(camera.fx)), fy_inv(1.0f / float(camera.fy)), cx(float(camera.cx)), cy(float(camera.cy)) {}
+  Eigen::Vector3f operator()(const DepthImage& depth, int u, int v) const {
+    const float z = depth(u, v);
+    if (!validDepth(z)) return Eigen::Vector3f::Zero();
+    return {(u - cx) * fx_inv * z, (v - cy) * fy_inv * z, z};
+  }
+  float fx_inv, fy_inv, cx, cy;
+};
+}  // namespace
+
 VertexMap computeVertexMap(const DepthImage& depth, const PinholeCamera& camera) {
   VertexMap vertices(depth.width(), depth.height(), Eigen::Vector3f::Zero());
-  const float fx_inv = 1.0f / float(camera.fx), fy_inv = 1.0f / float(camera.fy);
-  const float cx = float(camera.cx), cy = float(camera.cy);
+  const BackProjection vertexAt(camera);
   parallelFor(0, depth.height(), [&](int v) {
-    for (int u = 0; u < depth.width(); ++u) {
-      const float z = depth(u, v);
-      if (validDepth(z)) vertices(u, v) = {(u - cx) * fx_inv * z, (v - cy) * fy_inv * z, z};
-    }
+    for (int u = 0; u < depth.width(); ++u) vertices(u, v) = vertexAt(depth, u, v);
   });
   return vertices;
 }
@@ -179,13 +190,8 @@ void stridedVertexNormalMaps(const DepthImage& depth, const PinholeCamera& camer
     normals = NormalMap(w, h, Eigen::Vector3f::Zero());
     level.map_stride = stride;
   }
-  const float fx_inv = 1.0f / float(camera.fx), fy_inv = 1.0f / float(camera.fy);
-  const float cx = float(camera.cx), cy = float(camera.cy);
-  const auto vertexAt = [&](int u, int v) -> Eigen::Vector3f {
-    const float z = depth(u, v);
-    if (!validDepth(z)) return Eigen::Vector3f::Zero();
-    return {(u - cx) * fx_inv * z, (v - cy) * fy_inv * z, z};
-  };
+  const BackProjection project(camera);
+  const auto vertexAt = [&](int u, int v) { return project(depth, u, v); };
   parallelFor(0, (h + stride - 1) / stride, [&](int row) {
     const int v = row * stride;
     for (int u = 0; u < w; u += stride) {
