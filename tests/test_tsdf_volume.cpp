@@ -235,6 +235,77 @@ bool sameRaycast(const RaycastResult& a, const RaycastResult& b) {
 
 }  // namespace
 
+TEST(TsdfVolume, RaycastCrossingsAreZerosOfTheTrilinearField) {
+  // The crossing refinement (one trilinear read and a Newton step on its gradient, a second step only after a
+  // long one) against its definition: the interpolated distance at every returned vertex is ~0, as it is for the
+  // bracketing search it short-cuts. Checked from the fused poses and from one between them (rays meet the
+  // surface at other angles and cells).
+  synth::SynthOptions so;
+  so.frames = 5;
+  const synth::Generator gen(so);
+  TsdfOptions o;
+  o.max_depth = 3.5f;
+  TsdfVolume volume(o);
+  const PinholeCamera cam = gen.sensor().camera.scaled(0.5);
+  std::vector<RgbdFrame> frames;
+  for (int k = 0; k < 5; ++k) {
+    frames.push_back(gen.renderNoiseless(k));
+    volume.integrate(frames[k].depth, frames[k].colour, gen.sensor().camera, gen.groundTruth()[k].T_world_cam);
+  }
+  for (const int k : {1, 3}) {
+    Eigen::Isometry3d T = gen.groundTruth()[k].T_world_cam;
+    for (const bool between : {false, true}) {
+      if (between) T.translation() = 0.5 * (gen.groundTruth()[k].T_world_cam.translation() + gen.groundTruth()[k + 1].T_world_cam.translation());
+      RaycastOptions ro;
+      ro.colour = true;
+      if (!between) ro.depth_hint = &frames[k].depth;
+      const RaycastResult r = volume.raycast(cam, T, ro);
+      const Eigen::Isometry3f Tf = T.cast<float>();
+      std::vector<double> residual;
+      for (std::size_t i = 0; i < r.depth.size(); ++i) {
+        if (!(r.depth[i] > 0.0f)) continue;
+        const auto d = volume.signedDistance(Tf * r.vertices[i]);
+        if (d) residual.push_back(std::abs(*d));
+      }
+      ASSERT_GT(residual.size(), 10000u);
+      std::sort(residual.begin(), residual.end());
+      const double p50 = residual[residual.size() / 2], p99 = residual[residual.size() * 99 / 100];
+      std::printf("frame %d%s: %zu crossings, |trilinear sdf| p50 %.2e m, p99 %.2e m\n", k, between ? "+" : "",
+                  residual.size(), p50, p99);
+      // The bracketing search alone: p50 ~0.7e-6 m, p99 ~0.5e-3 m (grazing rays and corners make the tail).
+      EXPECT_LT(p50, 1e-5);
+      EXPECT_LT(p99, 1e-3);
+    }
+  }
+  // The Newton step's gradient against central differences, inside cells (the trilinear field's gradient jumps
+  // across cell faces), wherever the band was observed.
+  std::size_t checked = 0;
+  for (int i = 0; i < 2000 && checked < 300; ++i) {
+    const int u = 20 + (i * 37) % 600, v = 20 + (i * 53) % 440;
+    const float d = frames[2].depth(u, v);
+    if (!(d > 0.3f)) continue;
+    const Eigen::Vector3f p_cam = gen.sensor().camera.backproject(u, v, d).cast<float>();
+    // A point 1 cm in front of the surface, moved to the middle of its cell's x/y/z range.
+    Eigen::Vector3f p = gen.groundTruth()[2].T_world_cam.cast<float>() * (p_cam * (1.0f - 0.01f / d));
+    p = ((p / o.voxel_size).array().floor() + 0.37f).matrix() * o.voxel_size;
+    Eigen::Vector3f gradient;
+    if (!volume.signedDistance(p, &gradient)) continue;
+    const float h = 1e-4f;
+    Eigen::Vector3f numeric;
+    bool inside = true;
+    for (int a = 0; a < 3; ++a) {
+      const auto plus = volume.signedDistance(p + Eigen::Vector3f::Unit(a) * h);
+      const auto minus = volume.signedDistance(p - Eigen::Vector3f::Unit(a) * h);
+      if (!plus || !minus) inside = false;
+      else numeric[a] = (*plus - *minus) / (2.0f * h);
+    }
+    if (!inside) continue;
+    EXPECT_LT((gradient - numeric).norm(), 1e-2f * std::max(1.0f, numeric.norm())) << gradient.transpose() << " vs " << numeric.transpose();
+    ++checked;
+  }
+  EXPECT_GT(checked, 100u);
+}
+
 TEST(TsdfVolume, RaycastThroughTheDenseBlockGridEqualsTheHashedOneBitForBit) {
   synth::SynthOptions so;
   so.frames = 6;

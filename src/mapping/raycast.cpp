@@ -25,11 +25,12 @@ struct RangeImage {
 
 }  // namespace
 
-std::optional<float> TsdfVolume::signedDistance(const Eigen::Vector3f& p_volume) const {
+std::optional<float> TsdfVolume::signedDistance(const Eigen::Vector3f& p_volume, Eigen::Vector3f* gradient) const {
   const HashBlockLookup lookup(active_, *pool_);
   BasicVoxelReader reader(lookup);
   float sdf = 0.0f;
-  if (!reader.trilinear(p_volume / options_.voxel_size, sdf)) return std::nullopt;
+  if (!reader.trilinear(p_volume / options_.voxel_size, sdf, nullptr, gradient)) return std::nullopt;
+  if (gradient) *gradient *= options_.truncation / options_.voxel_size;
   return sdf * options_.truncation;
 }
 
@@ -160,6 +161,7 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
   struct Ray {
     int u = 0, step = 0;
     float z = 0.0f, z_end = 0.0f, block_dz = 0.0f, mu_dz = 0.0f, voxel_dz = 0.0f, prev_z = 0.0f;
+    float prev_sdf = 0.0f, sdf = 0.0f;  // nearest-voxel distances at prev_z (>= 0) and, after a hit, at z (< 0)
     bool prev_valid = false;
     Eigen::Vector3f dir = Eigen::Vector3f::Zero(), dir_g = Eigen::Vector3f::Zero();
   };
@@ -185,10 +187,13 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       }
       const float sdf = vox->tsdf;
       if (sdf < 0.0f) {
-        if (r.prev_valid) return March::Hit;
+        if (r.prev_valid) {
+          r.sdf = sdf;
+          return March::Hit;
+        }
         if (sdf > -1.0f) {
           // A block-sized stride landed behind the surface, inside its band: walk back to the front side.
-          float zb = r.z;
+          float zb = r.z, z_behind = r.z, sdf_behind = sdf;
           for (int back = 0; back < max_back_steps; ++back) {
             zb -= r.voxel_dz;
             const Eigen::Vector3f gb = at(zb);
@@ -196,22 +201,59 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
             if (!vb || vb->weight == 0) break;
             if (vb->tsdf >= 0.0f) {
               r.prev_valid = true;
-              r.prev_z = zb;
+              r.prev_z = zb, r.prev_sdf = vb->tsdf;
+              r.z = z_behind, r.sdf = sdf_behind;  // the nearest sample behind the crossing
               return March::Hit;
             }
+            z_behind = zb, sdf_behind = vb->tsdf;
           }
         }
         r.z += r.voxel_dz;  // inside or behind a surface without a front crossing: keep looking
         return March::On;
       }
       r.prev_valid = true;
-      r.prev_z = r.z;
+      r.prev_z = r.z, r.prev_sdf = sdf;
       r.z += std::max(r.voxel_dz, sdf * r.mu_dz);
       return March::On;
     };
     // The crossing of a ray that hit, written to its pixel of row v.
+    const auto write = [&](const Ray& r, int v, float zs, const Eigen::Vector3f& c) {
+      out.depth.row(v)[r.u] = zs;
+      out.vertices.row(v)[r.u] = r.dir * zs;
+      if (want_colour)
+        out.colour.row(v)[r.u] = Rgb8{std::uint8_t(std::clamp(c.x() + 0.5f, 0.0f, 255.0f)),
+                                      std::uint8_t(std::clamp(c.y() + 0.5f, 0.0f, 255.0f)),
+                                      std::uint8_t(std::clamp(c.z() + 0.5f, 0.0f, 255.0f))};
+    };
     const auto finish = [&](const Ray& r, Reader& reader, int v) {
       const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + r.dir_g * zz; };
+      {
+        // One trilinear read: false position on the march's own nearest-voxel samples (within ~half a voxel of
+        // the crossing), then one Newton step on the trilinear field, whose gradient comes from the same eight
+        // corners. Trilinear interpolation reproduces a linear field exactly, so near a locally planar surface
+        // this lands where repeated false position on trilinear values would, at a third of the voxel reads.
+        float zs = r.prev_z + (r.z - r.prev_z) * r.prev_sdf / (r.prev_sdf - r.sdf);
+        float ss = 0.0f;
+        Eigen::Vector3f c = Eigen::Vector3f::Zero(), gradient;
+        if (reader.trilinear(at(zs), ss, want_colour ? &c : nullptr, &gradient)) {
+          const float slope = gradient.dot(r.dir_g);  // d(sdf)/dz along the ray
+          const float dz = ss / slope;
+          // A step of at most a voxel towards a field that falls along the ray; otherwise (grazing rays, a
+          // second surface within the cell) the bracketed search below.
+          if (slope < 0.0f && std::abs(dz) <= r.voxel_dz) {
+            zs -= dz;
+            // A step of over half a voxel may have left the cell whose field it extrapolated: one more Newton
+            // step from there (a second read).
+            Eigen::Vector3f g2;
+            if (std::abs(dz) > 0.5f * r.voxel_dz && reader.trilinear(at(zs), ss, nullptr, &g2)) {
+              const float slope2 = g2.dot(r.dir_g), dz2 = ss / slope2;
+              if (slope2 < 0.0f && std::abs(dz2) <= r.voxel_dz) zs -= dz2;
+            }
+            write(r, v, zs, c);
+            return;
+          }
+        }
+      }
       // Bracket [a, b] with trilinear values sa > 0 > sb (nearest-voxel signs and trilinear ones can differ by
       // up to a voxel), then false position.
       float a = r.prev_z, b = r.z, sa = 0.0f, sb = 0.0f;
@@ -235,12 +277,7 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
         zs = a + (b - a) * sa / (sa - sb);
       }
       if (want_colour && !have_colour && !reader.trilinear(at(zs), ss, &c)) c.setZero();
-      out.depth.row(v)[r.u] = zs;
-      out.vertices.row(v)[r.u] = r.dir * zs;
-      if (want_colour)
-        out.colour.row(v)[r.u] = Rgb8{std::uint8_t(std::clamp(c.x() + 0.5f, 0.0f, 255.0f)),
-                                      std::uint8_t(std::clamp(c.y() + 0.5f, 0.0f, 255.0f)),
-                                      std::uint8_t(std::clamp(c.z() + 0.5f, 0.0f, 255.0f))};
+      write(r, v, zs, c);
     };
     parallelFor(0, H, [&](int v) {
       const float* hint_row = hint ? ray_hint.data() + std::size_t(v) * W : nullptr;

@@ -97,8 +97,9 @@ class BasicVoxelReader {
   }
 
   /// Trilinear TSDF (normalised) at g in voxel units; false when a corner is unallocated or unobserved.
-  /// With `colour`, also the trilinear colour.
-  bool trilinear(const Eigen::Vector3f& g, float& sdf, Eigen::Vector3f* colour = nullptr) {
+  /// With `colour`, also the trilinear colour; with `gradient`, the trilinear field's gradient at g (per voxel).
+  bool trilinear(const Eigen::Vector3f& g, float& sdf, Eigen::Vector3f* colour = nullptr,
+                 Eigen::Vector3f* gradient = nullptr) {
     const int x0 = fastFloor(g.x()), y0 = fastFloor(g.y()), z0 = fastFloor(g.z());
     const float fx = float(x0), fy = float(y0), fz = float(z0);
     const float ax = g.x() - fx, ay = g.y() - fy, az = g.z() - fz;
@@ -131,6 +132,17 @@ class BasicVoxelReader {
     }
     sdf = s;
     if (colour) *colour = c;
+    if (gradient) {
+      // d/dax of the trilinear weights: the x-factor becomes -1 or +1 (likewise for y and z).
+      Eigen::Vector3f d = Eigen::Vector3f::Zero();
+      for (int i = 0; i < 8; ++i) {
+        const float wx = (i & 1) ? ax : 1.0f - ax, wy = ((i >> 1) & 1) ? ay : 1.0f - ay, wz = ((i >> 2) & 1) ? az : 1.0f - az;
+        const float sx = (i & 1) ? 1.0f : -1.0f, sy = ((i >> 1) & 1) ? 1.0f : -1.0f, sz = ((i >> 2) & 1) ? 1.0f : -1.0f;
+        const float t = corner[i]->tsdf;
+        d += t * Eigen::Vector3f(sx * wy * wz, wx * sy * wz, wx * wy * sz);
+      }
+      *gradient = d;
+    }
     return true;
   }
 

@@ -156,7 +156,8 @@ class TsdfVolume {
 
   /// Trilinear TSDF (metres, not normalised) at a point of the volume frame, over active blocks; empty where a
   /// corner is unallocated or unobserved.
-  std::optional<float> signedDistance(const Eigen::Vector3f& p_volume) const;
+  /// With `gradient`, also the trilinear field's gradient there (dimensionless: metres of distance per metre).
+  std::optional<float> signedDistance(const Eigen::Vector3f& p_volume, Eigen::Vector3f* gradient = nullptr) const;
 
   TsdfStats stats() const;
   int integratedFrames() const { return frame_; }
