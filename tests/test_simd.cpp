@@ -14,6 +14,7 @@
 #include "mapping/integrate_kernels.h"
 #include "odometry/icp_kernels.h"
 #include "preprocess/preprocess_kernels.h"
+#include "rgbdslam/preprocess/colour.h"
 #include "rgbdslam/preprocess/frame_pyramid.h"
 #include "rgbdslam/odometry/distance_map.h"
 #include "rgbdslam/odometry/grid_tracker.h"
@@ -500,6 +501,73 @@ TEST(Simd, ProjectiveIcpRowSumsMatchTheScalarLoopOnEveryPath) {
       }
       EXPECT_GT(total_pairs, level == 2 ? 100 : 1000) << "level " << level;
     }
+}
+
+TEST(Simd, PhotometricRowSumsMatchTheScalarLoopOnEveryPath) {
+  // The geometric pairs of a moved view of the textured room, each with its luma against the target's: the
+  // vector kernel must add the same rows (gathers of the bilinear cell, its depth test, the Huber weight).
+  RestoreAuto restore;
+  synth::SynthOptions so;
+  so.frames = 3;
+  const synth::Generator gen(so);
+  const PinholeCamera cam = gen.sensor().camera;
+  PyramidOptions po;
+  const RgbdFrame f0 = gen.render(0), f2 = gen.render(2);
+  FramePyramid source = buildFramePyramid(f0.depth, cam, po), target = buildFramePyramid(f2.depth, cam, po);
+  addIntensityPyramid(source, greyImage(f0.colour));
+  addIntensityPyramid(target, greyImage(f2.colour));
+  const Eigen::Isometry3d T = gen.groundTruth()[2].T_world_cam.inverse() * gen.groundTruth()[0].T_world_cam *
+                              Eigen::Isometry3d(Eigen::AngleAxisd(0.01, Eigen::Vector3d::UnitY()));
+  for (int level = 0; level < 2; ++level) {
+    const PyramidLevel& src = source.levels[level];
+    const PyramidLevel& dst = target.levels[level];
+    icp_kernels::IntensityView t;
+    t.intensity = dst.intensity.data(), t.depth = dst.depth.data();
+    t.w = dst.intensity.width(), t.h = dst.intensity.height();
+    t.fx = float(dst.camera.fx), t.fy = float(dst.camera.fy), t.cx = float(dst.camera.cx), t.cy = float(dst.camera.cy);
+    ASSERT_EQ(dst.depth.width(), t.w);
+    // Pairs: every source pixel with a vertex, moved into the target (some leave its image or its surface),
+    // and a few made by hand near the image's limits. Fused multiply-adds may move a projection across a cell
+    // face (another gradient) when it lies on one to float rounding: such pairs are left out.
+    const auto on_face = [&](const Eigen::Vector3f& q) {
+      const float u = t.fx * q.x() / q.z() + t.cx, v = t.fy * q.y() / q.z() + t.cy;
+      return std::abs(u - std::round(u)) < 1e-3f || std::abs(v - std::round(v)) < 1e-3f;
+    };
+    std::vector<icp_kernels::Pair> pairs;
+    int row = src.vertices.height() / 2;
+    for (int u = 0; u < src.vertices.width(); ++u) {
+      const Eigen::Vector3f& p = src.vertices(u, row);
+      if (!(p.z() > 0.0f)) continue;
+      const Eigen::Vector3f q = T.cast<float>() * p;
+      if (q.z() > 0.0f && on_face(q)) continue;
+      pairs.push_back({u, {q.x(), q.y(), q.z()}});
+    }
+    const float z = 1.5f;
+    for (const auto& [pu, pv] : std::vector<std::pair<float, float>>{{0.25f, 0.25f}, {float(t.w) - 1.25f, 3.5f}, {float(t.w) - 1.01f, float(t.h) - 1.01f}, {-0.25f, 5.5f}, {float(t.w) - 0.75f, 5.5f}})
+      pairs.push_back({1, {(pu - t.cx) / t.fx * z, (pv - t.cy) / t.fy * z, z}});
+    pairs.push_back({2, {0.1f, 0.1f, -1.0f}});
+    ASSERT_GT(pairs.size(), std::size_t(level == 0 ? 300 : 150));
+    for (const float huber : {0.0f, 0.05f})
+      for (const int n : {int(pairs.size()), 5, 1}) {
+        icp_kernels::RowSums want;
+        icp_kernels::photometricRowScalar(t, src.intensity.row(row), pairs.data() + (pairs.size() - n), n, 0.05f, huber, want);
+        std::vector<simd::Path> paths = vectorPaths();
+        paths.push_back(simd::Path::Scalar);
+        for (simd::Path p : paths) {
+          simd::setPath(p);
+          icp_kernels::RowSums got;
+          icp_kernels::photometricRow(t, src.intensity.row(row), pairs.data() + (pairs.size() - n), n, 0.05f, huber, got);
+          const std::string where = std::string(simd::pathName(p)) + " level " + std::to_string(level) + " huber " +
+                                    std::to_string(huber) + " n " + std::to_string(n);
+          const auto close = [&](float a, float b) { return std::abs(a - b) <= 1e-4f * (1.0f + std::abs(b)) * 10.0f; };
+          for (int i = 0; i < 21; ++i) ASSERT_TRUE(close(got.JtJ[i], want.JtJ[i])) << where << " JtJ " << i << ": " << got.JtJ[i] << " vs " << want.JtJ[i];
+          for (int i = 0; i < 6; ++i) ASSERT_TRUE(close(got.Jtr[i], want.Jtr[i])) << where << " Jtr " << i << ": " << got.Jtr[i] << " vs " << want.Jtr[i];
+          EXPECT_EQ(got.count, 0) << where;  // counted by the geometric term
+        }
+        if (n == int(pairs.size())) EXPECT_GT(want.JtJ[0], 0.0f);
+      }
+    simd::setPath(simd::Path::Auto);
+  }
 }
 
 TEST(Simd, BilateralFilterWithFoldedClippingIsBitIdenticalOnEveryPath) {

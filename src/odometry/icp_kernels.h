@@ -4,6 +4,7 @@
 // level's vertex and normal maps. projective_icp.cpp calls it per row and adds the photometric term; icp_simd.cpp
 // has the Highway version, tested against the scalar one here (same pairs, same sums to float rounding).
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <string>
 
@@ -105,6 +106,58 @@ inline void accumulateRowScalar(const LevelView& src, const LevelView& dst, cons
   }
   if (n_pairs) *n_pairs = n;
 }
+
+/// A target level's luma and depth (w x h, row-major) with its intrinsics, for the photometric term.
+struct IntensityView {
+  const float* intensity = nullptr;
+  const float* depth = nullptr;  ///< the model's depth: a cell with a corner at 0 has no surface to compare
+  int w = 0, h = 0;
+  float fx = 0, fy = 0, cx = 0, cy = 0;
+};
+
+/// The photometric residual of target point q against source luma i_src, and its Jacobian J = d r / d (rho,
+/// phi) for q -> exp(delta) q: grad I . d pi / d q . [I | -[q]x]. False where q's bilinear cell leaves the image
+/// or a corner has no model point.
+inline bool photometricPair(const IntensityView& t, float qx, float qy, float qz, float i_src, float& r, float J[6]) {
+  if (!(qz > 0.0f)) return false;
+  const float inv_z = 1.0f / qz;
+  const float u = t.fx * qx * inv_z + t.cx, v = t.fy * qy * inv_z + t.cy;
+  if (!(u >= 0.0f && v >= 0.0f && u < float(t.w - 1) && v < float(t.h - 1))) return false;
+  const int u0 = int(u), v0 = int(v);
+  const float a = u - float(u0), b = v - float(v0);
+  const std::size_t i = std::size_t(v0) * t.w + u0;
+  const float* d = t.depth;
+  if (!(d[i] > 0.0f && d[i + 1] > 0.0f && d[i + t.w] > 0.0f && d[i + t.w + 1] > 0.0f)) return false;
+  const float* I = t.intensity;
+  const float i00 = I[i], i10 = I[i + 1], i01 = I[i + t.w], i11 = I[i + t.w + 1];
+  r = (1.0f - b) * ((1.0f - a) * i00 + a * i10) + b * ((1.0f - a) * i01 + a * i11) - i_src;
+  const float dI_du = (1.0f - b) * (i10 - i00) + b * (i11 - i01);
+  const float dI_dv = (1.0f - a) * (i01 - i00) + a * (i11 - i10);
+  const float gx = dI_du * t.fx * inv_z, gy = dI_dv * t.fy * inv_z;
+  const float gz = -(dI_du * t.fx * qx + dI_dv * t.fy * qy) * inv_z * inv_z;
+  // g . (phi x q) = phi . (q x g)
+  J[0] = gx, J[1] = gy, J[2] = gz, J[3] = qy * gz - qz * gy, J[4] = qz * gx - qx * gz, J[5] = qx * gy - qy * gx;
+  return true;
+}
+
+/// The photometric rows of a row's geometric pairs (seed 003's colour term): each pair's residual against
+/// source luma src_row[pair.u], weighted lambda (times Huber at huber_c > 0), added to the normal equations
+/// (J^T W J and J^T W r only: the pair was counted by the geometric term). Scalar.
+inline void photometricRowScalar(const IntensityView& t, const float* src_row, const Pair* pairs, int n, float lambda,
+                                 float huber_c, RowSums& sums) {
+  for (int k = 0; k < n; ++k) {
+    const Pair& p = pairs[k];
+    float r = 0.0f, J[6];
+    if (!photometricPair(t, p.q[0], p.q[1], p.q[2], src_row[p.u], r, J)) continue;
+    const float w = lambda * ((huber_c > 0.0f && std::abs(r) > huber_c) ? huber_c / std::abs(r) : 1.0f);
+    sums.addRow(J, r, w);
+  }
+}
+
+/// The same, vectorised over the pairs (dispatched; the scalar one under RGBDSLAM_SIMD=scalar): equal sums to
+/// float rounding.
+void photometricRow(const IntensityView& t, const float* src_row, const Pair* pairs, int n, float lambda,
+                    float huber_c, RowSums& sums);
 
 /// The same, vectorised over the row's pixels (dispatched; the scalar one under RGBDSLAM_SIMD=scalar): the same
 /// pairs in the same order, the sums equal to float rounding (lanes sum in another order).

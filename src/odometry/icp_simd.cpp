@@ -114,6 +114,72 @@ void AccumulateRow(const LevelView& src, const LevelView& dst, const PairGates& 
   if (n_pairs) *n_pairs = n;
 }
 
+void PhotometricRow(const IntensityView& t, const float* HWY_RESTRICT src_row, const Pair* HWY_RESTRICT pairs, int n,
+                    float lambda, float huber_c, RowSums& sums) {
+  const hn::ScalableTag<float> d;
+  const hn::RebindToSigned<decltype(d)> di;
+  using V = hn::Vec<decltype(d)>;
+  const int N = int(hn::Lanes(d));
+  if (N < 4) return photometricRowScalar(t, src_row, pairs, n, lambda, huber_c, sums);
+  static_assert(sizeof(Pair) == 4 * sizeof(float), "a pair is u then q: four 32-bit words");
+  const float* pf = reinterpret_cast<const float*>(pairs);
+  const std::int32_t* pu = reinterpret_cast<const std::int32_t*>(pairs);
+  const auto zero = hn::Zero(d), one = hn::Set(d, 1.0f);
+  const auto fx = hn::Set(d, t.fx), fy = hn::Set(d, t.fy), cx = hn::Set(d, t.cx), cy = hn::Set(d, t.cy);
+  const auto u_max = hn::Set(d, float(t.w - 1)), v_max = hn::Set(d, float(t.h - 1));
+  const auto lam = hn::Set(d, lambda), hub = hn::Set(d, huber_c);
+  const auto lane = hn::Iota(di, 0);
+  const auto w_i = hn::Set(di, t.w), w1_i = hn::Set(di, t.w + 1), one_i = hn::Set(di, 1);
+  V acc[27];  // J^T W J (21), J^T W r (6)
+  for (V& a : acc) a = zero;
+  for (int k0 = 0; k0 < n; k0 += N) {
+    const auto in_i = hn::Lt(hn::Add(lane, hn::Set(di, k0)), hn::Set(di, n));
+    const auto pidx = hn::IfThenElseZero(in_i, hn::ShiftLeft<2>(hn::Add(lane, hn::Set(di, k0))));
+    const V qx = hn::GatherIndex(d, pf + 1, pidx), qy = hn::GatherIndex(d, pf + 2, pidx), qz = hn::GatherIndex(d, pf + 3, pidx);
+    const auto u_src = hn::GatherIndex(di, pu, pidx);
+    auto ok = hn::And(hn::RebindMask(d, in_i), hn::Gt(qz, zero));
+    const V inv_z = hn::Div(one, hn::IfThenElse(ok, qz, one));
+    const V u = hn::Add(hn::Mul(hn::Mul(fx, qx), inv_z), cx), v = hn::Add(hn::Mul(hn::Mul(fy, qy), inv_z), cy);
+    ok = hn::And(ok, hn::And(hn::And(hn::Ge(u, zero), hn::Ge(v, zero)), hn::And(hn::Lt(u, u_max), hn::Lt(v, v_max))));
+    if (hn::AllFalse(d, ok)) continue;
+    const auto ok_i = hn::RebindMask(di, ok);
+    const auto u0 = hn::ConvertTo(di, hn::IfThenElseZero(ok, u)), v0 = hn::ConvertTo(di, hn::IfThenElseZero(ok, v));
+    const V a = hn::Sub(u, hn::ConvertTo(d, u0)), b = hn::Sub(v, hn::ConvertTo(d, v0));
+    const auto i00 = hn::IfThenElseZero(ok_i, hn::Add(hn::Mul(v0, w_i), u0));
+    const auto i10 = hn::Add(i00, one_i), i01 = hn::Add(i00, w_i), i11 = hn::Add(i00, w1_i);
+    ok = hn::And(ok, hn::And(hn::And(hn::Gt(hn::GatherIndex(d, t.depth, i00), zero), hn::Gt(hn::GatherIndex(d, t.depth, i10), zero)),
+                             hn::And(hn::Gt(hn::GatherIndex(d, t.depth, i01), zero), hn::Gt(hn::GatherIndex(d, t.depth, i11), zero))));
+    if (hn::AllFalse(d, ok)) continue;
+    const V I00 = hn::GatherIndex(d, t.intensity, i00), I10 = hn::GatherIndex(d, t.intensity, i10);
+    const V I01 = hn::GatherIndex(d, t.intensity, i01), I11 = hn::GatherIndex(d, t.intensity, i11);
+    const V src = hn::GatherIndex(d, src_row, hn::IfThenElseZero(hn::RebindMask(di, ok), u_src));
+    const V na = hn::Sub(one, a), nb = hn::Sub(one, b);
+    const V top = hn::Add(hn::Mul(na, I00), hn::Mul(a, I10)), bottom = hn::Add(hn::Mul(na, I01), hn::Mul(a, I11));
+    const V r = hn::Sub(hn::Add(hn::Mul(nb, top), hn::Mul(b, bottom)), src);
+    const V dI_du = hn::Add(hn::Mul(nb, hn::Sub(I10, I00)), hn::Mul(b, hn::Sub(I11, I01)));
+    const V dI_dv = hn::Add(hn::Mul(na, hn::Sub(I01, I00)), hn::Mul(a, hn::Sub(I11, I10)));
+    const V gx = hn::Mul(hn::Mul(dI_du, fx), inv_z), gy = hn::Mul(hn::Mul(dI_dv, fy), inv_z);
+    const V gz = hn::Neg(hn::Mul(hn::Mul(hn::Add(hn::Mul(hn::Mul(dI_du, fx), qx), hn::Mul(hn::Mul(dI_dv, fy), qy)), inv_z), inv_z));
+    const V J[6] = {gx, gy, gz, hn::Sub(hn::Mul(qy, gz), hn::Mul(qz, gy)), hn::Sub(hn::Mul(qz, gx), hn::Mul(qx, gz)),
+                    hn::Sub(hn::Mul(qx, gy), hn::Mul(qy, gx))};
+    const V abs_r = hn::Abs(r);
+    V w = lam;
+    if (huber_c > 0.0f) {
+      const auto far = hn::Gt(abs_r, hub);
+      w = hn::IfThenElse(far, hn::Mul(lam, hn::Div(hub, hn::IfThenElse(far, abs_r, one))), lam);
+    }
+    w = hn::IfThenElseZero(ok, w);
+    int k = 0;
+    for (int i = 0; i < 6; ++i) {
+      const V wJi = hn::Mul(w, J[i]);
+      for (int j = i; j < 6; ++j, ++k) acc[k] = hn::MulAdd(wJi, J[j], acc[k]);
+      acc[21 + i] = hn::MulAdd(wJi, r, acc[21 + i]);
+    }
+  }
+  for (int i = 0; i < 21; ++i) sums.JtJ[i] += hn::GetLane(hn::SumOfLanes(d, acc[i]));
+  for (int i = 0; i < 6; ++i) sums.Jtr[i] += hn::GetLane(hn::SumOfLanes(d, acc[21 + i]));
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace rgbdslam::icp_kernels
 HWY_AFTER_NAMESPACE();
@@ -122,11 +188,18 @@ HWY_AFTER_NAMESPACE();
 namespace rgbdslam::icp_kernels {
 HWY_EXPORT(TargetName);
 HWY_EXPORT(AccumulateRow);
+HWY_EXPORT(PhotometricRow);
 
 void accumulateRow(const LevelView& src, const LevelView& dst, const PairGates& g, int v, int stride, RowSums& sums,
                    Pair* pairs, int* n_pairs) {
   if (simd::scalar()) return accumulateRowScalar(src, dst, g, v, stride, sums, pairs, n_pairs);
   HWY_DYNAMIC_DISPATCH(AccumulateRow)(src, dst, g, v, stride, sums, pairs, n_pairs);
+}
+
+void photometricRow(const IntensityView& t, const float* src_row, const Pair* pairs, int n, float lambda,
+                    float huber_c, RowSums& sums) {
+  if (simd::scalar()) return photometricRowScalar(t, src_row, pairs, n, lambda, huber_c, sums);
+  HWY_DYNAMIC_DISPATCH(PhotometricRow)(t, src_row, pairs, n, lambda, huber_c, sums);
 }
 
 std::string target() { return simd::scalar() ? "scalar" : HWY_DYNAMIC_DISPATCH(TargetName)(); }

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "odometry/icp_kernels.h"
+#include "rgbdslam/core/error.h"
 #include "rgbdslam/core/parallel.h"
 
 namespace rgbdslam {
@@ -58,6 +59,16 @@ icp_kernels::LevelView levelView(const PyramidLevel& level) {
   return view;
 }
 
+icp_kernels::IntensityView intensityView(const PyramidLevel& level) {
+  icp_kernels::IntensityView view;
+  view.intensity = level.intensity.data();
+  view.depth = level.depth.data();
+  view.w = level.intensity.width(), view.h = level.intensity.height();
+  view.fx = float(level.camera.fx), view.fy = float(level.camera.fy);
+  view.cx = float(level.camera.cx), view.cy = float(level.camera.cy);
+  return view;
+}
+
 NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, const Eigen::Isometry3d& T_dst_src,
                            const ProjectiveIcpOptions& options, int level, int stride, int* valid_source) {
   icp_kernels::PairGates gates;
@@ -81,6 +92,10 @@ NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, con
                            level < options.photometric_levels;
   const float lambda = options.photometric_weight, huber_c = options.photometric_huber;
   const int row_pairs = (src.vertices.width() + stride - 1) / stride;
+  if (photometric && (dst.depth.width() != dst.intensity.width() || dst.depth.height() != dst.intensity.height()))
+    fail("projective ICP: the target level's intensity is {}x{}, its depth {}x{}", dst.intensity.width(),
+         dst.intensity.height(), dst.depth.width(), dst.depth.height());
+  const icp_kernels::IntensityView dst_intensity = photometric ? intensityView(dst) : icp_kernels::IntensityView{};
 
   struct Partial {
     NormalEquations eq;
@@ -97,14 +112,7 @@ NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, con
         icp_kernels::accumulateRow(src_view, dst_view, gates, v, stride, row_sums, photometric ? pairs.data() : nullptr,
                                    &n_pairs);
         // The photometric term on the geometric pairs (Sect. 3 of seed 003's colour variant).
-        for (int k = 0; k < n_pairs; ++k) {
-          const icp_kernels::Pair& p = pairs[std::size_t(k)];
-          float rc = 0.0f, Jc[6];
-          if (photometricResidual(dst, Eigen::Vector3f(p.q[0], p.q[1], p.q[2]), src.intensity(p.u, v), rc, Jc)) {
-            const float wc = lambda * ((huber_c > 0.0f && std::abs(rc) > huber_c) ? huber_c / std::abs(rc) : 1.0f);
-            row_sums.addRow(Jc, rc, wc);
-          }
-        }
+        if (n_pairs > 0) icp_kernels::photometricRow(dst_intensity, src.intensity.row(v), pairs.data(), n_pairs, lambda, huber_c, row_sums);
         acc.eq.addSums(row_sums);
         acc.valid += row_sums.valid;
       },
@@ -121,26 +129,9 @@ NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, con
 
 bool photometricResidual(const PyramidLevel& target, const Eigen::Vector3f& q, float source_intensity, float& r,
                          float J[6]) {
-  if (!(q.z() > 0.0f)) return false;
-  const float fx = float(target.camera.fx), fy = float(target.camera.fy);
-  const float inv_z = 1.0f / q.z();
-  const float u = fx * q.x() * inv_z + float(target.camera.cx), v = fy * q.y() * inv_z + float(target.camera.cy);
-  const GreyImage& I = target.intensity;
-  if (!(u >= 0.0f && v >= 0.0f && u < float(I.width() - 1) && v < float(I.height() - 1))) return false;
-  const int u0 = int(u), v0 = int(v);
-  const float a = u - float(u0), b = v - float(v0);
-  const DepthImage& d = target.depth;
-  if (!(d(u0, v0) > 0.0f && d(u0 + 1, v0) > 0.0f && d(u0, v0 + 1) > 0.0f && d(u0 + 1, v0 + 1) > 0.0f)) return false;
-  const float i00 = I(u0, v0), i10 = I(u0 + 1, v0), i01 = I(u0, v0 + 1), i11 = I(u0 + 1, v0 + 1);
-  r = (1.0f - b) * ((1.0f - a) * i00 + a * i10) + b * ((1.0f - a) * i01 + a * i11) - source_intensity;
-  const float dI_du = (1.0f - b) * (i10 - i00) + b * (i11 - i01);
-  const float dI_dv = (1.0f - a) * (i01 - i00) + a * (i11 - i10);
-  // grad I . d pi / d q
-  const Eigen::Vector3f g(dI_du * fx * inv_z, dI_dv * fy * inv_z,
-                          -(dI_du * fx * q.x() + dI_dv * fy * q.y()) * inv_z * inv_z);
-  const Eigen::Vector3f qxg = q.cross(g);  // g . (phi x q) = phi . (q x g)
-  J[0] = g.x(), J[1] = g.y(), J[2] = g.z(), J[3] = qxg.x(), J[4] = qxg.y(), J[5] = qxg.z();
-  return true;
+  if (target.depth.width() != target.intensity.width() || target.depth.height() != target.intensity.height())
+    return false;
+  return icp_kernels::photometricPair(intensityView(target), q.x(), q.y(), q.z(), source_intensity, r, J);
 }
 
 int icpLevelStride(const ProjectiveIcpOptions& options, int level) {
