@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <vector>
 
+#include "rgbdslam/core/error.h"
 #include "rgbdslam/core/parallel.h"
 
 namespace rgbdslam {
@@ -22,24 +23,37 @@ NormalisedRgbImage normalisedRgbImage(const ColourImage& colour) {
 }
 
 GreyImage greyImage(const ColourImage& colour) {
-  GreyImage grey(colour.width(), colour.height());
+  GreyImage grey;
+  greyImageInto(colour, grey);
+  return grey;
+}
+
+void greyImageInto(const ColourImage& colour, GreyImage& grey) {
+  if (grey.width() != colour.width() || grey.height() != colour.height()) grey = GreyImage(colour.width(), colour.height());
   parallelFor(0, colour.height(), [&](int v) {
     const Rgb8* in = colour.row(v);
     float* out = grey.row(v);
     for (int u = 0; u < colour.width(); ++u) out[u] = greyValue(in[u]);
   });
-  return grey;
 }
 
 GreyImage boxBlur3(const GreyImage& grey) {
+  GreyImage out;
+  boxBlur3Into(grey, out);
+  return out;
+}
+
+void boxBlur3Into(const GreyImage& grey, GreyImage& out) {
+  if (&grey == &out) fail("boxBlur3Into: the output must not be the input");
   const int w = grey.width(), h = grey.height();
-  GreyImage out(w, h);
-  if (w == 0 || h == 0) return out;
+  if (out.width() != w || out.height() != h) out = GreyImage(w, h);
+  if (w == 0 || h == 0) return;
   // Separable: a vertical 3-sum per column, then a horizontal 3-sum, divided by the window's pixel count.
   parallelFor(0, h, [&](int v) {
     const int y0 = std::max(0, v - 1), y1 = std::min(h - 1, v + 1);
     const float rows = float(y1 - y0 + 1);
-    std::vector<float> column(std::size_t(w), 0.0f);
+    static thread_local std::vector<float> column;
+    column.assign(std::size_t(w), 0.0f);
     for (int y = y0; y <= y1; ++y) {
       const float* in = grey.row(y);
       for (int u = 0; u < w; ++u) column[u] += in[u];
@@ -54,7 +68,6 @@ GreyImage boxBlur3(const GreyImage& grey) {
     for (int u = 1; u + 1 < w; ++u) o[u] = (column[u - 1] + column[u] + column[u + 1]) * inv;
     o[w - 1] = (column[w - 2] + column[w - 1]) / (2.0f * rows);
   });
-  return out;
 }
 
 }  // namespace rgbdslam

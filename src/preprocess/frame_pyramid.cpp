@@ -262,10 +262,20 @@ void addIntensityPyramid(FramePyramid& pyramid, const GreyImage& grey) {
   if (grey.width() != d0.width() || grey.height() != d0.height())
     fail("intensity image is {}x{} but pyramid level 0 is {}x{}", grey.width(), grey.height(), d0.width(), d0.height());
   pyramid.levels[0].intensity = grey;
+  addCoarseIntensityLevels(pyramid);
+}
+
+void addCoarseIntensityLevels(FramePyramid& pyramid) {
+  if (pyramid.levels.empty()) return;
+  const DepthImage& d0 = pyramid.levels[0].depth;
+  const GreyImage& i0 = pyramid.levels[0].intensity;
+  if (i0.width() != d0.width() || i0.height() != d0.height())
+    fail("intensity image is {}x{} but pyramid level 0 is {}x{}", i0.width(), i0.height(), d0.width(), d0.height());
   for (std::size_t l = 1; l < pyramid.levels.size(); ++l) {
     const GreyImage& fine = pyramid.levels[l - 1].intensity;
     const int w = pyramid.levels[l].depth.width(), h = pyramid.levels[l].depth.height();
-    GreyImage coarse(w, h, 0.0f);
+    GreyImage& coarse = pyramid.levels[l].intensity;
+    if (coarse.width() != w || coarse.height() != h) coarse = GreyImage(w, h, 0.0f);
     parallelFor(0, h, [&](int v) {
       for (int u = 0; u < w; ++u) {
         const int x = std::min(2 * u, fine.width() - 1), y = std::min(2 * v, fine.height() - 1);
@@ -273,7 +283,6 @@ void addIntensityPyramid(FramePyramid& pyramid, const GreyImage& grey) {
         coarse(u, v) = 0.25f * (fine(x, y) + fine(x1, y) + fine(x, y1) + fine(x1, y1));
       }
     });
-    pyramid.levels[l].intensity = std::move(coarse);
   }
 }
 

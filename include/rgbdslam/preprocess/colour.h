@@ -31,7 +31,11 @@ NormalisedRgbImage normalisedRgbImage(const ColourImage& colour);
 /// Luma in [0, 1] with the ITU-R BT.601 weights (0.299 R + 0.587 G + 0.114 B) / 255.
 inline float greyValue(const Rgb8& c) { return (0.299f * c.r + 0.587f * c.g + 0.114f * c.b) * (1.0f / 255.0f); }
 GreyImage greyImage(const ColourImage& colour);
+/// The same into `grey`, reusing its buffer when it has the size already.
+void greyImageInto(const ColourImage& colour, GreyImage& grey);
 /// 3x3 box mean (the border rows and columns average the pixels inside the image).
 GreyImage boxBlur3(const GreyImage& grey);
+/// The same into `out` (not `grey` itself), reusing its buffer when it has the size already.
+void boxBlur3Into(const GreyImage& grey, GreyImage& out);
 
 }  // namespace rgbdslam

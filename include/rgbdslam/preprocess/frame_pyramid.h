@@ -76,5 +76,8 @@ void buildFramePyramidInto(FramePyramid& pyramid, const DepthImage& depth, const
 /// Fills every level's `intensity`: level 0 is `grey` (the size of level 0), each coarser level the 2x2 mean
 /// of the finer one. Throws Error for a size mismatch.
 void addIntensityPyramid(FramePyramid& pyramid, const GreyImage& grey);
+/// The same with level 0's `intensity` already filled (the size of level 0): the coarser levels from it, in
+/// the buffers they had (a tracker's pyramid reused frame after frame allocates nothing).
+void addCoarseIntensityLevels(FramePyramid& pyramid);
 
 }  // namespace rgbdslam
