@@ -27,8 +27,8 @@ std::vector<float> rangeWeights(const BilateralOptions& options) {
 
 /// The radius-1 filter with clipping to [min_depth, max_depth] folded in (one pass over the raw image),
 /// row by row through the dispatched kernel (preprocess_simd.cpp).
-DepthImage bilateral3Clipped(const DepthImage& raw, const BilateralOptions& options, float min_depth,
-                             float max_depth) {
+void bilateral3ClippedInto(const DepthImage& raw, const BilateralOptions& options, float min_depth, float max_depth,
+                           DepthImage& out) {
   const std::vector<float> range_weight = rangeWeights(options);
   preprocess_kernels::Bilateral3 k{};
   for (int dy = -1; dy <= 1; ++dy)
@@ -41,8 +41,13 @@ DepthImage bilateral3Clipped(const DepthImage& raw, const BilateralOptions& opti
   k.bins_per_metre = (kRangeBins - 1) / k.range_limit;
   k.min_depth = min_depth, k.max_depth = max_depth;
   const int w = raw.width(), h = raw.height();
-  DepthImage out(w, h);
+  if (out.width() != w || out.height() != h) out = DepthImage(w, h);
   parallelFor(0, h, [&](int v) { preprocess_kernels::bilateral3Row(raw.data(), w, h, v, k, out.row(v)); }, 8);
+}
+
+DepthImage bilateral3Clipped(const DepthImage& raw, const BilateralOptions& options, float min_depth, float max_depth) {
+  DepthImage out;
+  bilateral3ClippedInto(raw, options, min_depth, max_depth, out);
   return out;
 }
 
@@ -94,8 +99,15 @@ DepthImage bilateralFilterDepthReference(const DepthImage& depth, const Bilatera
 }
 
 DepthImage downsampleDepth(const DepthImage& depth, float max_relative_jump) {
+  DepthImage out;
+  downsampleDepthInto(depth, max_relative_jump, out);
+  return out;
+}
+
+void downsampleDepthInto(const DepthImage& depth, float max_relative_jump, DepthImage& out) {
+  if (&depth == &out) fail("downsampleDepthInto: the output must not be the input");
   const int w = depth.width() / 2, h = depth.height() / 2;
-  DepthImage out(w, h, 0.0f);
+  if (out.width() != w || out.height() != h) out = DepthImage(w, h);
   parallelFor(0, h, [&](int v) {
     for (int u = 0; u < w; ++u) {
       float ref = 0.0f, sum = 0.0f;
@@ -108,10 +120,9 @@ DepthImage downsampleDepth(const DepthImage& depth, float max_relative_jump) {
         sum += d;
         ++count;
       }
-      if (count > 0) out(u, v) = sum / count;
+      out(u, v) = count > 0 ? sum / count : 0.0f;
     }
   });
-  return out;
 }
 
 namespace {
@@ -227,7 +238,7 @@ void buildFramePyramidInto(FramePyramid& pyramid, const DepthImage& depth, const
   for (PyramidLevel& level : pyramid.levels) level.intensity = GreyImage();
   pyramid.levels[0].camera = camera.ideal();
   if (options.bilateral.radius == 1) {  // clipping folded into the filter's pass
-    pyramid.levels[0].depth = bilateral3Clipped(depth, options.bilateral, options.min_depth, options.max_depth);
+    bilateral3ClippedInto(depth, options.bilateral, options.min_depth, options.max_depth, pyramid.levels[0].depth);
   } else {
     DepthImage clipped = depth;
     for (std::size_t i = 0; i < clipped.size(); ++i)
@@ -237,7 +248,7 @@ void buildFramePyramidInto(FramePyramid& pyramid, const DepthImage& depth, const
   }
   for (int l = 1; l < options.levels; ++l) {
     // Coarser pixels see larger depth steps on the same slanted surface: the threshold doubles per level.
-    pyramid.levels[l].depth = downsampleDepth(pyramid.levels[l - 1].depth, options.max_depth_jump * float(1 << (l - 1)));
+    downsampleDepthInto(pyramid.levels[l - 1].depth, options.max_depth_jump * float(1 << (l - 1)), pyramid.levels[l].depth);
     pyramid.levels[l].camera = pyramid.levels[l - 1].camera.scaled(0.5);
     // scaled() rounds; the image size is what the data really has.
     pyramid.levels[l].camera.width = pyramid.levels[l].depth.width();

@@ -30,6 +30,8 @@ DepthImage bilateralFilterDepth(const DepthImage& depth, const BilateralOptions&
 /// max_relative_jump x depth of the block's first valid pixel, so depth edges are not blurred into
 /// phantom surfaces.
 DepthImage downsampleDepth(const DepthImage& depth, float max_relative_jump);
+/// The same into `out` (not `depth` itself), reusing its buffer when it has the size already.
+void downsampleDepthInto(const DepthImage& depth, float max_relative_jump, DepthImage& out);
 
 /// Back-projects every valid pixel (ideal pinhole model: undistort the image first).
 VertexMap computeVertexMap(const DepthImage& depth, const PinholeCamera& camera);
