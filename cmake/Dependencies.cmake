@@ -21,3 +21,9 @@ if(NOT TARGET hwy::hwy)
   endif()
 endif()
 include(${CMAKE_CURRENT_LIST_DIR}/Robot.cmake)  # optional: ROS bags and node, libfreenect, OpenNI2
+
+# libdeflate (libdeflate-dev): whole-buffer zlib inflate for the PNG reader's common layouts (src/io/png_inflate.h).
+if(NOT TARGET PkgConfig::RGBDSLAM_DEFLATE)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(RGBDSLAM_DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
+endif()

@@ -3,9 +3,13 @@
 
 #include <filesystem>
 #include <fstream>
+#include <libdeflate.h>
+
 #include <opencv2/imgcodecs.hpp>
+#include <random>
 
 #include "rgbdslam/core/error.h"
+#include "io/png_inflate.h"
 #include "rgbdslam/io/image_io.h"
 #include "test_util.h"
 
@@ -157,4 +161,138 @@ TEST(ImageIo, WritesAreAtomicAndFailuresNameTheFile) {
   EXPECT_NE(errorOf([&] { writeColour(missing_dir, ColourImage(2, 2)); }).find("no_such_folder"), std::string::npos);
   EXPECT_NE(errorOf([&] { writeDepth((dir / "e.png").string(), DepthImage(), 5000.0); }).find("e.png"),
             std::string::npos);
+}
+
+namespace {
+
+/// A PNG written here, row filter by row filter (PNG spec. Sect. 9.2, forward), so that the fast reader meets
+/// each filter type; its pixels are checked against OpenCV's decoder (libpng).
+std::string handMadePng(int w, int h, int bit_depth, int colour_type, const std::vector<std::uint8_t>& pixels,
+                        const std::vector<int>& filters) {
+  const int channels = colour_type == 0 ? 1 : colour_type == 2 ? 3 : 4;
+  const std::size_t bpp = std::size_t(channels) * bit_depth / 8, row_bytes = std::size_t(w) * bpp;
+  std::vector<std::uint8_t> raw;
+  for (int v = 0; v < h; ++v) {
+    const std::uint8_t* row = pixels.data() + std::size_t(v) * row_bytes;
+    const std::uint8_t* up = v > 0 ? row - row_bytes : nullptr;
+    const int f = filters[std::size_t(v) % filters.size()];
+    raw.push_back(std::uint8_t(f));
+    for (std::size_t i = 0; i < row_bytes; ++i) {
+      const int a = i >= bpp ? row[i - bpp] : 0, b = up ? up[i] : 0, c = up && i >= bpp ? up[i - bpp] : 0;
+      const int p = a + b - c, pa = std::abs(p - a), pb = std::abs(p - b), pc = std::abs(p - c);
+      const int predictor = f == 0 ? 0 : f == 1 ? a : f == 2 ? b : f == 3 ? (a + b) / 2 : (pa <= pb && pa <= pc ? a : pb <= pc ? b : c);
+      raw.push_back(std::uint8_t(row[i] - predictor));
+    }
+  }
+  libdeflate_compressor* c = libdeflate_alloc_compressor(6);
+  std::vector<std::uint8_t> z(libdeflate_zlib_compress_bound(c, raw.size()));
+  z.resize(libdeflate_zlib_compress(c, raw.data(), raw.size(), z.data(), z.size()));
+  libdeflate_free_compressor(c);
+  std::string png("\x89PNG\r\n\x1a\n", 8);
+  const auto chunk = [&](const char* type, const std::string& data) {
+    const auto be = [](std::uint32_t x) { return std::string{char(x >> 24), char(x >> 16), char(x >> 8), char(x)}; };
+    const std::string body = std::string(type, 4) + data;
+    png += be(std::uint32_t(data.size())) + body + be(libdeflate_crc32(0, body.data(), body.size()));
+  };
+  const auto be32 = [](std::uint32_t x) { return std::string{char(x >> 24), char(x >> 16), char(x >> 8), char(x)}; };
+  chunk("IHDR", be32(std::uint32_t(w)) + be32(std::uint32_t(h)) + std::string{char(bit_depth), char(colour_type), 0, 0, 0});
+  chunk("tEXt", std::string("Comment\0an ancillary chunk to skip", 34));
+  // Two IDAT chunks: the stream may be split anywhere.
+  const std::string zs(z.begin(), z.end());
+  chunk("IDAT", zs.substr(0, zs.size() / 3));
+  chunk("IDAT", zs.substr(zs.size() / 3));
+  chunk("IEND", "");
+  return png;
+}
+
+}  // namespace
+
+TEST(ImageIo, FastPngReaderEqualsOpenCvOnEveryFilterAndLayout) {
+  std::mt19937 rng(7);
+  unsigned filters_seen = 0;
+  for (const auto& [bit_depth, colour_type] : std::vector<std::pair<int, int>>{{16, 0}, {8, 0}, {8, 2}, {8, 6}})
+    for (const auto& [w, h] : std::vector<std::pair<int, int>>{{1, 1}, {3, 5}, {64, 21}, {640, 7}}) {
+      const int channels = colour_type == 0 ? 1 : colour_type == 2 ? 3 : 4;
+      const std::size_t bytes = std::size_t(w) * h * channels * bit_depth / 8;
+      std::vector<std::uint8_t> pixels(bytes);
+      // Smooth ramps with noise: every predictor has something to predict.
+      for (std::size_t i = 0; i < bytes; ++i) pixels[i] = std::uint8_t((i * 7) / 5 + rng() % 9);
+      for (const std::vector<int>& filters : std::vector<std::vector<int>>{{0}, {1}, {2}, {3}, {4}, {4, 3, 2, 1, 0}}) {
+        const std::string file = handMadePng(w, h, bit_depth, colour_type, pixels, filters);
+        const std::string where = fmt::format("{}-bit type {} {}x{} filters {}", bit_depth, colour_type, w, h, filters[0]);
+        const auto fast = png::decode(file, 1u << 30);
+        ASSERT_TRUE(fast) << where;
+        filters_seen |= fast->filters_seen;
+        ASSERT_EQ(fast->width, w);
+        ASSERT_EQ(fast->height, h);
+        ASSERT_EQ(fast->channels, channels);
+        ASSERT_EQ(fast->bytes, pixels) << where;
+        // libpng agrees (OpenCV hands back BGR(A) and 16-bit samples in host order).
+        const cv::Mat ref = cv::imdecode(cv::Mat(1, int(file.size()), CV_8UC1, const_cast<char*>(file.data())), cv::IMREAD_UNCHANGED);
+        ASSERT_EQ(ref.cols, w) << where;
+        ASSERT_EQ(ref.channels(), channels) << where;
+        for (int v = 0; v < h; ++v)
+          for (int u = 0; u < w; ++u)
+            for (int c = 0; c < channels; ++c) {
+              const std::size_t i = (std::size_t(v) * w + u) * channels + c;
+              const int cv_c = channels >= 3 && c < 3 ? 2 - c : c;
+              if (bit_depth == 16)
+                ASSERT_EQ(ref.ptr<std::uint16_t>(v)[u], pixels[2 * i] << 8 | pixels[2 * i + 1]) << where;
+              else
+                ASSERT_EQ(ref.ptr<std::uint8_t>(v)[u * channels + cv_c], pixels[i]) << where;
+            }
+      }
+    }
+  EXPECT_EQ(filters_seen, 0x1fu);
+}
+
+TEST(ImageIo, FastPngReaderLeavesEveryDamagedOrUncommonFileToTheGeneralDecoder) {
+  std::vector<std::uint8_t> pixels(32 * 8 * 2);
+  for (std::size_t i = 0; i < pixels.size(); ++i) pixels[i] = std::uint8_t(i * 3);
+  const std::string good = handMadePng(32, 8, 16, 0, pixels, {1, 4});
+  ASSERT_TRUE(png::decode(good, 1u << 30));
+  std::vector<std::pair<std::string, std::string>> bad;
+  for (std::size_t cut : {good.size() - 1, good.size() - 12, good.size() / 2, std::size_t(40), std::size_t(8)})
+    bad.emplace_back("cut at " + std::to_string(cut), good.substr(0, cut));
+  for (std::size_t at : {std::size_t(20), std::size_t(40), good.size() / 2, good.size() - 20}) {
+    std::string flipped = good;
+    flipped[at] = char(flipped[at] ^ 0x10);  // every chunk's CRC catches it
+    bad.emplace_back("byte flipped at " + std::to_string(at), flipped);
+  }
+  // Valid CRCs, wrong content: a filter type 5, a stream one row short, an interlaced or a palette image.
+  bad.emplace_back("filter type 5", handMadePng(32, 8, 16, 0, pixels, {1, 5}));
+  bad.emplace_back("short stream", [&] {
+    std::vector<std::uint8_t> fewer(pixels.begin(), pixels.end() - 64);
+    std::string s = handMadePng(32, 7, 16, 0, fewer, {1});
+    s[16 + 7] = 8;  // IHDR height 7 -> 8, with its CRC made right again
+    const std::string body = s.substr(12, 17);
+    const std::uint32_t crc = libdeflate_crc32(0, body.data(), body.size());
+    for (int k = 0; k < 4; ++k) s[29 + k] = char(crc >> (24 - 8 * k));
+    return s;
+  }());
+  for (const auto& [name, file] : bad) EXPECT_FALSE(png::decode(file, 1u << 30)) << name;
+  // Over the pixel limit.
+  EXPECT_FALSE(png::decode(good, 32 * 8 - 1));
+  // Through readDepth the general decoder decides, as before there was a fast path: an error naming the file,
+  // or (libpng only warns about a damaged ancillary chunk) OpenCV's pixels.
+  const auto dir = test::tempDir();
+  int errors = 0;
+  for (std::size_t k = 0; k < bad.size(); ++k) {
+    const fs::path p = dir / fmt::format("bad_{}.png", k);
+    writeBytes(p, bad[k].second);
+    try {
+      const DepthImage depth = readDepth(p.string(), DepthEncoding{});
+      const cv::Mat ref = cv::imread(p.string(), cv::IMREAD_UNCHANGED);
+      ASSERT_EQ(ref.type(), CV_16UC1) << bad[k].first;
+      for (int v = 0; v < ref.rows; ++v)
+        for (int u = 0; u < ref.cols; ++u) ASSERT_FLOAT_EQ(depth(u, v), ref.at<std::uint16_t>(v, u) / 5000.0f) << bad[k].first;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(p.filename().string()), std::string::npos) << e.what();
+      ++errors;
+    }
+  }
+  EXPECT_GE(errors, int(bad.size()) - 2);  // all but the flips inside the tEXt chunk
+  writeBytes(dir / "good.png", good);
+  const DepthImage depth = readDepth((dir / "good.png").string(), DepthEncoding{});
+  EXPECT_FLOAT_EQ(depth(1, 0), float(pixels[2] << 8 | pixels[3]) / 5000.0f);
 }

@@ -1,6 +1,8 @@
 rgbdslam_add_module(io
-  SOURCES file_io.cpp output_folder.cpp trajectory.cpp ply.cpp image_io.cpp dataset.cpp camera_yaml.cpp frame_source.cpp
-  DEPS rgbdslam_core opencv_core opencv_imgcodecs opencv_imgproc yaml-cpp nlohmann_json::nlohmann_json)
+  SOURCES file_io.cpp output_folder.cpp trajectory.cpp ply.cpp image_io.cpp png_inflate.cpp dataset.cpp camera_yaml.cpp
+          frame_source.cpp
+  DEPS rgbdslam_core opencv_core opencv_imgcodecs opencv_imgproc yaml-cpp nlohmann_json::nlohmann_json
+       PkgConfig::RGBDSLAM_DEFLATE)
 
 # Sources beyond folders (bags, live sensors): each part is compiled only when its packages were found
 # (cmake/Robot.cmake); source_factory.cpp and `rgbdslam convert` test the RGBDSLAM_HAVE_* definitions.

@@ -9,6 +9,7 @@
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/io/file_io.h"
+#include "png_inflate.h"
 
 namespace rgbdslam {
 namespace {
@@ -71,13 +72,19 @@ std::pair<std::uint32_t, std::uint32_t> headerSize(const std::string& bytes) {
   return {0, 0};
 }
 
-cv::Mat decode(const std::string& path, const std::string& bytes) {
+/// What every decoder may assume: bytes, a size within the limits, an end marker.
+void checkEncoded(const std::string& path, const std::string& bytes) {
   if (bytes.empty()) fail("image '{}' is empty (0 bytes)", path);
   const auto [w, h] = headerSize(bytes);
   if (w > kMaxImageSide || h > kMaxImageSide || std::uint64_t(w) * h > kMaxImagePixels)
     fail("image '{}' claims to be {}x{} pixels; at most {}x{} and {} Mpixel are read", path, w, h, kMaxImageSide,
          kMaxImageSide, kMaxImagePixels >> 20);
   if (!looksComplete(bytes)) fail("image '{}' is truncated (no end marker)", path);
+}
+
+/// The general decoder (any format OpenCV reads), after checkEncoded.
+cv::Mat decode(const std::string& path, const std::string& bytes) {
+  checkEncoded(path, bytes);
   cv::Mat image;
   try {
     image = cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data())),
@@ -109,12 +116,22 @@ DepthImage readDepth(const std::string& path, const DepthEncoding& encoding) {
   const std::string bytes = readFileBytes(path, kMaxImageFileBytes);
   if (!bytes.empty() && !startsWith(bytes, kPngSignature))
     fail("depth image '{}' is not a PNG (depth must be a 16-bit single-channel PNG)", path);
+  if (!(encoding.scale > 0)) fail("depth scale {} for '{}' must be positive", encoding.scale, path);
+  const float to_metres = static_cast<float>(1.0 / encoding.scale);
+  checkEncoded(path, bytes);
+  if (const auto png = png::decode(bytes, kMaxImagePixels); png && png->bit_depth == 16 && png->channels == 1) {
+    DepthImage depth(png->width, png->height);
+    const std::uint8_t* src = png->bytes.data();
+    for (std::size_t i = 0; i < depth.size(); ++i, src += 2) {
+      const auto raw = static_cast<std::uint16_t>(src[0] << 8 | src[1]);  // PNG samples are big-endian
+      depth[i] = encoding.isInvalid(raw) ? 0.0f : raw * to_metres;
+    }
+    return depth;
+  }
   const cv::Mat raw = decode(path, bytes);
   if (raw.type() != CV_16UC1)
     fail("depth image '{}' is {}, expected 16-bit single-channel", path, describeType(raw));
-  if (!(encoding.scale > 0)) fail("depth scale {} for '{}' must be positive", encoding.scale, path);
   DepthImage depth(raw.cols, raw.rows);
-  const float to_metres = static_cast<float>(1.0 / encoding.scale);
   for (int v = 0; v < raw.rows; ++v) {
     const auto* src = raw.ptr<std::uint16_t>(v);
     float* dst = depth.row(v);
@@ -124,7 +141,17 @@ DepthImage readDepth(const std::string& path, const DepthEncoding& encoding) {
 }
 
 ColourImage readColour(const std::string& path) {
-  const cv::Mat image = decode(path, readFileBytes(path, kMaxImageFileBytes));
+  const std::string bytes = readFileBytes(path, kMaxImageFileBytes);
+  checkEncoded(path, bytes);
+  if (const auto png = png::decode(bytes, kMaxImagePixels); png && png->bit_depth == 8) {
+    ColourImage colour(png->width, png->height);
+    const std::uint8_t* src = png->bytes.data();
+    const int channels = png->channels;
+    for (std::size_t i = 0; i < colour.size(); ++i, src += channels)
+      colour[i] = channels == 1 ? Rgb8{src[0], src[0], src[0]} : Rgb8{src[0], src[1], src[2]};  // RGB(A) in the file
+    return colour;
+  }
+  const cv::Mat image = decode(path, bytes);
   if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3 && image.channels() != 4))
     fail("colour image '{}' is {}, expected 8-bit grey, BGR or BGRA", path, describeType(image));
   ColourImage colour(image.cols, image.rows);

@@ -1,0 +1,119 @@
+#include "png_inflate.h"
+
+#include <libdeflate.h>
+
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+
+namespace rgbdslam::png {
+namespace {
+
+std::uint32_t be32(const unsigned char* p) {
+  return std::uint32_t(p[0]) << 24 | std::uint32_t(p[1]) << 16 | std::uint32_t(p[2]) << 8 | std::uint32_t(p[3]);
+}
+
+struct DecompressorDeleter {
+  void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
+};
+
+/// One decompressor per thread (its state is a few KiB, allocated once).
+libdeflate_decompressor* threadDecompressor() {
+  static thread_local std::unique_ptr<libdeflate_decompressor, DecompressorDeleter> d(libdeflate_alloc_decompressor());
+  return d.get();
+}
+
+int paeth(int a, int b, int c) {
+  const int p = a + b - c, pa = std::abs(p - a), pb = std::abs(p - b), pc = std::abs(p - c);
+  return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+}
+
+/// PNG spec. Sect. 9.2: undoes row filter `type` in place; `prev` is the unfiltered row above (zeros for the
+/// first row), bpp the bytes per complete pixel.
+bool unfilterRow(int type, std::uint8_t* row, const std::uint8_t* prev, std::size_t n, std::size_t bpp) {
+  switch (type) {
+    case 0: return true;
+    case 1:
+      for (std::size_t i = bpp; i < n; ++i) row[i] = std::uint8_t(row[i] + row[i - bpp]);
+      return true;
+    case 2:
+      for (std::size_t i = 0; i < n; ++i) row[i] = std::uint8_t(row[i] + prev[i]);
+      return true;
+    case 3:
+      for (std::size_t i = 0; i < bpp && i < n; ++i) row[i] = std::uint8_t(row[i] + (prev[i] >> 1));
+      for (std::size_t i = bpp; i < n; ++i) row[i] = std::uint8_t(row[i] + ((row[i - bpp] + prev[i]) >> 1));
+      return true;
+    case 4:
+      for (std::size_t i = 0; i < bpp && i < n; ++i) row[i] = std::uint8_t(row[i] + prev[i]);  // a = c = 0
+      for (std::size_t i = bpp; i < n; ++i) row[i] = std::uint8_t(row[i] + paeth(row[i - bpp], prev[i], prev[i - bpp]));
+      return true;
+    default: return false;
+  }
+}
+
+}  // namespace
+
+std::optional<Pixels> decode(std::string_view file, std::uint64_t max_pixels) {
+  static constexpr std::string_view kSignature("\x89PNG\r\n\x1a\n", 8);
+  if (file.size() < 8 + 25 || file.substr(0, 8) != kSignature) return std::nullopt;
+  const auto* b = reinterpret_cast<const unsigned char*>(file.data());
+  const std::size_t size = file.size();
+  Pixels out;
+  int colour_type = -1;
+  std::vector<std::uint8_t> idat;
+  bool ended = false;
+  for (std::size_t i = 8; i < size;) {
+    if (size - i < 12) return std::nullopt;
+    const std::uint32_t length = be32(b + i);
+    if (length > size - i - 12) return std::nullopt;
+    const unsigned char* type = b + i + 4;
+    const unsigned char* data = b + i + 8;
+    if (libdeflate_crc32(0, type, length + 4) != be32(data + length)) return std::nullopt;
+    const bool first = i == 8;
+    i += 12 + std::size_t(length);
+    if (first != (std::memcmp(type, "IHDR", 4) == 0)) return std::nullopt;  // IHDR first, and only there
+    if (first) {
+      if (length != 13) return std::nullopt;
+      const std::uint32_t w = be32(data), h = be32(data + 4);
+      out.bit_depth = data[8], colour_type = data[9];
+      if (data[10] != 0 || data[11] != 0 || data[12] != 0) return std::nullopt;  // deflate, adaptive, no interlace
+      if (w == 0 || h == 0 || w > (1u << 20) || h > (1u << 20) || std::uint64_t(w) * h > max_pixels) return std::nullopt;
+      out.width = int(w), out.height = int(h);
+      if (out.bit_depth == 8 && (colour_type == 0 || colour_type == 2 || colour_type == 6))
+        out.channels = colour_type == 0 ? 1 : colour_type == 2 ? 3 : 4;
+      else if (out.bit_depth == 16 && colour_type == 0)
+        out.channels = 1;
+      else
+        return std::nullopt;
+    } else if (std::memcmp(type, "IDAT", 4) == 0) {
+      idat.insert(idat.end(), data, data + length);
+    } else if (std::memcmp(type, "IEND", 4) == 0) {
+      ended = true;
+      break;
+    } else if (std::memcmp(type, "PLTE", 4) == 0 || std::memcmp(type, "tRNS", 4) == 0 || !(type[0] & 0x20)) {
+      return std::nullopt;  // a palette, transparency, or an unknown critical chunk: the general decoder's
+    }
+  }
+  if (!ended || idat.empty()) return std::nullopt;
+  const std::size_t bpp = std::size_t(out.channels) * out.bit_depth / 8;
+  const std::size_t row_bytes = std::size_t(out.width) * bpp;
+  std::vector<std::uint8_t> filtered((row_bytes + 1) * std::size_t(out.height));
+  std::size_t got = 0;
+  if (libdeflate_zlib_decompress(threadDecompressor(), idat.data(), idat.size(), filtered.data(), filtered.size(),
+                                 &got) != LIBDEFLATE_SUCCESS ||
+      got != filtered.size())
+    return std::nullopt;
+  out.bytes.resize(row_bytes * std::size_t(out.height));
+  const std::vector<std::uint8_t> zeros(row_bytes, 0);
+  for (int v = 0; v < out.height; ++v) {
+    const std::uint8_t* src = filtered.data() + std::size_t(v) * (row_bytes + 1);
+    std::uint8_t* row = out.bytes.data() + std::size_t(v) * row_bytes;
+    std::memcpy(row, src + 1, row_bytes);
+    const std::uint8_t* prev = v > 0 ? row - row_bytes : zeros.data();
+    if (!unfilterRow(src[0], row, prev, row_bytes, bpp)) return std::nullopt;
+    out.filters_seen |= 1u << src[0];
+  }
+  return out;
+}
+
+}  // namespace rgbdslam::png
