@@ -4,11 +4,14 @@
 
 #if defined(__GLIBC__)
 #include <malloc.h>
+#include <sys/resource.h>
+#include <unistd.h>
 #endif
 #include <tbb/version.h>
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -116,6 +119,12 @@ void evaluateRun(const Trajectory& ground_truth, RunSummary& summary, const RunO
 /// Frames read ahead of tracking on a reader thread (image decoding off the tracking thread), through a bounded
 /// queue; in real-time mode frames are released at their timestamps and the ones still queued when a newer one is
 /// due are dropped, as a live camera would.
+///
+/// With `yield_to_tracking` (not in real-time mode, where frames must come as a camera's would) the thread runs
+/// at the lowest priority (nice 19): on a machine with as many busy threads as cores, decoding then takes the
+/// cores' idle moments instead of a share of every stage. On 2 cores (fr1/rpy) the tracking thread's stages
+/// were ~25 % slower while the reader decoded beside them; the queue keeps frames ready, so the frame loop does
+/// not wait (mapping.md, sixth round).
 class FrameReader {
  public:
   struct Item {
@@ -126,8 +135,8 @@ class FrameReader {
     double io_ms = 0;
   };
   /// Streams at most n frames of `source` (n = 0: until it ends).
-  FrameReader(FrameSource& source, std::size_t n, std::size_t capacity)
-      : source_(source), n_(n), queue_(capacity), thread_([this] { run(); }) {}
+  FrameReader(FrameSource& source, std::size_t n, std::size_t capacity, bool yield_to_tracking)
+      : source_(source), n_(n), yield_(yield_to_tracking), queue_(capacity), thread_([this] { run(); }) {}
   ~FrameReader() {
     queue_.close();
     thread_.join();
@@ -136,6 +145,11 @@ class FrameReader {
 
  private:
   void run() {
+#if defined(__linux__) && defined(__GLIBC__)
+    // Per thread on Linux; lowering one's own priority needs no privilege. A failure only costs speed.
+    if (yield_ && setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), 19) != 0)
+      spdlog::debug("the frame reader keeps its priority: {}", std::strerror(errno));
+#endif
     for (std::size_t i = 0; n_ == 0 || i < n_; ++i) {
       Item item;
       item.index = i;
@@ -156,6 +170,7 @@ class FrameReader {
   }
   FrameSource& source_;
   std::size_t n_;
+  bool yield_;
   BoundedQueue<Item> queue_;
   std::thread thread_;
 };
@@ -269,7 +284,7 @@ RunSummary runOdometry(const RunOptions& options) {
   std::optional<double> first_stamp;  ///< real-time mode: the sequence clock starts at the first frame
   std::string error;
   try {
-    FrameReader reader(dataset, n, options.realtime ? 2 : 4);
+    FrameReader reader(dataset, n, options.realtime ? 2 : 4, /*yield_to_tracking=*/!options.realtime);
     while (std::optional<FrameReader::Item> item = reader.next()) {
       if (interruptRequested()) break;  // issue 15
       if (item->fatal) fail("{}", item->error);
