@@ -437,17 +437,33 @@ TEST(Simd, NormalMapIsBitIdenticalToThePlainLoopOnEveryPath) {
   }
 }
 
-TEST(Simd, ProjectiveIcpRowSumsMatchTheScalarLoopOnEveryPath) {
-  RestoreAuto restore;
+namespace {
+
+/// Frames 0 and 2 of the synthetic room as pyramids (with their luma), and T_target_source a little off the truth.
+struct RoomPyramids {
+  FramePyramid source, target;
+  Eigen::Isometry3d T;
+};
+RoomPyramids roomPyramids() {
   synth::SynthOptions so;
   so.frames = 3;
   const synth::Generator gen(so);
   const PinholeCamera cam = gen.sensor().camera;
-  PyramidOptions po;
-  const FramePyramid source = buildFramePyramid(gen.render(0).depth, cam, po);
-  const FramePyramid target = buildFramePyramid(gen.render(2).depth, cam, po);
-  const Eigen::Isometry3d T = gen.groundTruth()[2].T_world_cam.inverse() * gen.groundTruth()[0].T_world_cam *
-                              Eigen::Isometry3d(Eigen::AngleAxisd(0.01, Eigen::Vector3d::UnitY()));
+  const PyramidOptions po;
+  const RgbdFrame f0 = gen.render(0), f2 = gen.render(2);
+  RoomPyramids p{buildFramePyramid(f0.depth, cam, po), buildFramePyramid(f2.depth, cam, po), {}};
+  addIntensityPyramid(p.source, greyImage(f0.colour));
+  addIntensityPyramid(p.target, greyImage(f2.colour));
+  p.T = gen.groundTruth()[2].T_world_cam.inverse() * gen.groundTruth()[0].T_world_cam *
+        Eigen::Isometry3d(Eigen::AngleAxisd(0.01, Eigen::Vector3d::UnitY()));
+  return p;
+}
+
+}  // namespace
+
+TEST(Simd, ProjectiveIcpRowSumsMatchTheScalarLoopOnEveryPath) {
+  RestoreAuto restore;
+  const auto [source, target, T] = roomPyramids();
   const auto view = [](const PyramidLevel& l) {
     icp_kernels::LevelView v;
     v.vertices = l.vertices.data()->data(), v.normals = l.normals.data()->data();
@@ -507,17 +523,7 @@ TEST(Simd, PhotometricRowSumsMatchTheScalarLoopOnEveryPath) {
   // The geometric pairs of a moved view of the textured room, each with its luma against the target's: the
   // vector kernel must add the same rows (gathers of the bilinear cell, its depth test, the Huber weight).
   RestoreAuto restore;
-  synth::SynthOptions so;
-  so.frames = 3;
-  const synth::Generator gen(so);
-  const PinholeCamera cam = gen.sensor().camera;
-  PyramidOptions po;
-  const RgbdFrame f0 = gen.render(0), f2 = gen.render(2);
-  FramePyramid source = buildFramePyramid(f0.depth, cam, po), target = buildFramePyramid(f2.depth, cam, po);
-  addIntensityPyramid(source, greyImage(f0.colour));
-  addIntensityPyramid(target, greyImage(f2.colour));
-  const Eigen::Isometry3d T = gen.groundTruth()[2].T_world_cam.inverse() * gen.groundTruth()[0].T_world_cam *
-                              Eigen::Isometry3d(Eigen::AngleAxisd(0.01, Eigen::Vector3d::UnitY()));
+  const auto [source, target, T] = roomPyramids();
   for (int level = 0; level < 2; ++level) {
     const PyramidLevel& src = source.levels[level];
     const PyramidLevel& dst = target.levels[level];

@@ -120,19 +120,38 @@ TEST(TsdfVolume, BadInputIsAnError) {
   EXPECT_THROW(volume.integrate(DepthImage(320, 240, 1.0f), {}, vgaCamera(), Eigen::Isometry3d::Identity()), Error);
 }
 
-TEST(TsdfVolume, RaycastOfIntegratedSyntheticFramesReproducesTheirDepth) {
-  synth::SynthOptions so;
-  so.frames = 5;
-  const synth::Generator gen(so);
-  TsdfOptions o;
-  o.max_depth = 3.5f;
-  TsdfVolume volume(o);
-  const PinholeCamera cam = gen.sensor().camera;
-  for (int k = 0; k < 5; ++k) {
-    const RgbdFrame f = gen.renderNoiseless(k);
-    volume.integrate(f.depth, f.colour, cam, gen.groundTruth()[k].T_world_cam);
+namespace {
+
+/// The synthetic room's five noiseless frames, fused at their true poses (depth up to 3.5 m).
+struct FusedRoom {
+  synth::Generator gen{[] {
+    synth::SynthOptions so;
+    so.frames = 5;
+    return so;
+  }()};
+  TsdfOptions options = [] {
+    TsdfOptions o;
+    o.max_depth = 3.5f;
+    return o;
+  }();
+  TsdfVolume volume{options};
+  std::vector<RgbdFrame> frames;
+  FusedRoom() {
+    for (int k = 0; k < 5; ++k) {
+      frames.push_back(gen.renderNoiseless(k));
+      volume.integrate(frames[k].depth, frames[k].colour, gen.sensor().camera, gen.groundTruth()[k].T_world_cam);
+    }
   }
-  const RgbdFrame f = gen.renderNoiseless(2);
+};
+
+}  // namespace
+
+TEST(TsdfVolume, RaycastOfIntegratedSyntheticFramesReproducesTheirDepth) {
+  const FusedRoom room;
+  const synth::Generator& gen = room.gen;
+  const TsdfVolume& volume = room.volume;
+  const PinholeCamera cam = gen.sensor().camera;
+  const RgbdFrame& f = room.frames[2];
   RaycastOptions ro;
   ro.colour = true;
   const RaycastResult r = volume.raycast(cam, gen.groundTruth()[2].T_world_cam, ro);
@@ -240,18 +259,12 @@ TEST(TsdfVolume, RaycastCrossingsAreZerosOfTheTrilinearField) {
   // long one) against its definition: the interpolated distance at every returned vertex is ~0, as it is for the
   // bracketing search it short-cuts. Checked from the fused poses and from one between them (rays meet the
   // surface at other angles and cells).
-  synth::SynthOptions so;
-  so.frames = 5;
-  const synth::Generator gen(so);
-  TsdfOptions o;
-  o.max_depth = 3.5f;
-  TsdfVolume volume(o);
+  const FusedRoom room;
+  const synth::Generator& gen = room.gen;
+  const TsdfVolume& volume = room.volume;
+  const std::vector<RgbdFrame>& frames = room.frames;
+  const TsdfOptions& o = room.options;
   const PinholeCamera cam = gen.sensor().camera.scaled(0.5);
-  std::vector<RgbdFrame> frames;
-  for (int k = 0; k < 5; ++k) {
-    frames.push_back(gen.renderNoiseless(k));
-    volume.integrate(frames[k].depth, frames[k].colour, gen.sensor().camera, gen.groundTruth()[k].T_world_cam);
-  }
   for (const int k : {1, 3}) {
     Eigen::Isometry3d T = gen.groundTruth()[k].T_world_cam;
     for (const bool between : {false, true}) {

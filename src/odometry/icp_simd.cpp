@@ -15,6 +15,17 @@ namespace hn = hwy::HWY_NAMESPACE;
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
+/// Adds one vector of weighted rows to the upper triangle of J^T W J (acc[0..20]) and J^T W r (acc[21..26]).
+template <class V>
+HWY_INLINE void addRows(V* HWY_RESTRICT acc, const V J[6], V r, V w) {
+  int k = 0;
+  for (int i = 0; i < 6; ++i) {
+    const V wJi = hn::Mul(w, J[i]);
+    for (int j = i; j < 6; ++j, ++k) acc[k] = hn::MulAdd(wJi, J[j], acc[k]);
+    acc[21 + i] = hn::MulAdd(wJi, r, acc[21 + i]);
+  }
+}
+
 void AccumulateRow(const LevelView& src, const LevelView& dst, const PairGates& g, int v, int stride, RowSums& sums,
                    Pair* HWY_RESTRICT pairs, int* n_pairs) {
   const hn::ScalableTag<float> d;
@@ -85,12 +96,7 @@ void AccumulateRow(const LevelView& src, const LevelView& dst, const PairGates& 
       w = hn::Div(w, zp);
     }
     w = hn::IfThenElseZero(ok, w);
-    int k = 0;
-    for (int i = 0; i < 6; ++i) {
-      const V wJi = hn::Mul(w, J[i]);
-      for (int j = i; j < 6; ++j, ++k) acc[k] = hn::MulAdd(wJi, J[j], acc[k]);
-      acc[21 + i] = hn::MulAdd(wJi, r, acc[21 + i]);
-    }
+    addRows(acc, J, r, w);
     acc[27] = hn::MulAdd(hn::Mul(w, r), r, acc[27]);
     const V r_ok = hn::IfThenElseZero(ok, r);
     acc[28] = hn::MulAdd(r_ok, r_ok, acc[28]);
@@ -169,12 +175,7 @@ void PhotometricRow(const IntensityView& t, const float* HWY_RESTRICT src_row, c
       w = hn::IfThenElse(far, hn::Mul(lam, hn::Div(hub, hn::IfThenElse(far, abs_r, one))), lam);
     }
     w = hn::IfThenElseZero(ok, w);
-    int k = 0;
-    for (int i = 0; i < 6; ++i) {
-      const V wJi = hn::Mul(w, J[i]);
-      for (int j = i; j < 6; ++j, ++k) acc[k] = hn::MulAdd(wJi, J[j], acc[k]);
-      acc[21 + i] = hn::MulAdd(wJi, r, acc[21 + i]);
-    }
+    addRows(acc, J, r, w);
   }
   for (int i = 0; i < 21; ++i) sums.JtJ[i] += hn::GetLane(hn::SumOfLanes(d, acc[i]));
   for (int i = 0; i < 6; ++i) sums.Jtr[i] += hn::GetLane(hn::SumOfLanes(d, acc[21 + i]));
