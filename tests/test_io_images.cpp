@@ -168,7 +168,7 @@ namespace {
 /// A PNG written here, row filter by row filter (PNG spec. Sect. 9.2, forward), so that the fast reader meets
 /// each filter type; its pixels are checked against OpenCV's decoder (libpng).
 std::string handMadePng(int w, int h, int bit_depth, int colour_type, const std::vector<std::uint8_t>& pixels,
-                        const std::vector<int>& filters) {
+                        const std::vector<int>& filters, bool text_between_idats = false) {
   const int channels = colour_type == 0 ? 1 : colour_type == 2 ? 3 : 4;
   const std::size_t bpp = std::size_t(channels) * bit_depth / 8, row_bytes = std::size_t(w) * bpp;
   std::vector<std::uint8_t> raw;
@@ -196,10 +196,12 @@ std::string handMadePng(int w, int h, int bit_depth, int colour_type, const std:
   };
   const auto be32 = [](std::uint32_t x) { return std::string{char(x >> 24), char(x >> 16), char(x >> 8), char(x)}; };
   chunk("IHDR", be32(std::uint32_t(w)) + be32(std::uint32_t(h)) + std::string{char(bit_depth), char(colour_type), 0, 0, 0});
-  chunk("tEXt", std::string("Comment\0an ancillary chunk to skip", 34));
-  // Two IDAT chunks: the stream may be split anywhere.
+  const std::string text("Comment\0an ancillary chunk to skip", 34);
+  if (!text_between_idats) chunk("tEXt", text);
+  // Two IDAT chunks: the stream may be split anywhere (but the chunks must be consecutive).
   const std::string zs(z.begin(), z.end());
   chunk("IDAT", zs.substr(0, zs.size() / 3));
+  if (text_between_idats) chunk("tEXt", text);
   chunk("IDAT", zs.substr(zs.size() / 3));
   chunk("IEND", "");
   return png;
@@ -261,6 +263,7 @@ TEST(ImageIo, FastPngReaderLeavesEveryDamagedOrUncommonFileToTheGeneralDecoder) 
   }
   // Valid CRCs, wrong content: a filter type 5, a stream one row short, an interlaced or a palette image.
   bad.emplace_back("filter type 5", handMadePng(32, 8, 16, 0, pixels, {1, 5}));
+  bad.emplace_back("IDAT chunks apart", handMadePng(32, 8, 16, 0, pixels, {1}, /*text_between_idats=*/true));
   bad.emplace_back("short stream", [&] {
     std::vector<std::uint8_t> fewer(pixels.begin(), pixels.end() - 64);
     std::string s = handMadePng(32, 7, 16, 0, fewer, {1});

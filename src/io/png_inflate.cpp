@@ -61,7 +61,7 @@ std::optional<Pixels> decode(std::string_view file, std::uint64_t max_pixels) {
   Pixels out;
   int colour_type = -1;
   std::vector<std::uint8_t> idat;
-  bool ended = false;
+  bool ended = false, idat_ended = false;
   for (std::size_t i = 8; i < size;) {
     if (size - i < 12) return std::nullopt;
     const std::uint32_t length = be32(b + i);
@@ -86,13 +86,16 @@ std::optional<Pixels> decode(std::string_view file, std::uint64_t max_pixels) {
       else
         return std::nullopt;
     } else if (std::memcmp(type, "IDAT", 4) == 0) {
+      if (idat_ended) return std::nullopt;  // the IDAT chunks must be consecutive (PNG spec. Sect. 5.6)
       idat.insert(idat.end(), data, data + length);
+      continue;
     } else if (std::memcmp(type, "IEND", 4) == 0) {
       ended = true;
       break;
     } else if (std::memcmp(type, "PLTE", 4) == 0 || std::memcmp(type, "tRNS", 4) == 0 || !(type[0] & 0x20)) {
       return std::nullopt;  // a palette, transparency, or an unknown critical chunk: the general decoder's
     }
+    idat_ended = !idat.empty();
   }
   if (!ended || idat.empty()) return std::nullopt;
   const std::size_t bpp = std::size_t(out.channels) * out.bit_depth / 8;
