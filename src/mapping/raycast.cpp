@@ -337,7 +337,7 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
   static thread_local DenseBlockLookup dense;
   if (options.dense_block_lookup && dense.build(*pool_, kMaxDenseCells)) cast(dense);
   else cast(HashBlockLookup(active_, *pool_));
-  if (options.normals) out.normals = computeNormalMap(out.vertices, options.max_normal_jump);
+  if (options.normals) computeNormalMapInto(out.vertices, options.max_normal_jump, out.normals);
 }
 
 ColourImage shadeRaycast(const RaycastResult& raycast) {

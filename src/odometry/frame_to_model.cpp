@@ -80,18 +80,20 @@ void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam, con
   model_pyramid_.levels.resize(std::max(1, po.levels));
   PyramidLevel& base = model_pyramid_.levels[0];
   base.camera = model_camera_;
-  base.depth = model_.depth;
-  base.vertices = model_.vertices;
-  base.normals = model_.normals;
+  // The prediction becomes level 0 by swapping buffers: the next cast overwrites every pixel of the ones it
+  // gets back (the normals' border stays zero), so nothing is copied or allocated per frame.
+  std::swap(base.depth, model_.depth);
+  std::swap(base.vertices, model_.vertices);
+  std::swap(base.normals, model_.normals);
   for (int l = 1; l < int(model_pyramid_.levels.size()); ++l) {
     PyramidLevel& level = model_pyramid_.levels[l];
     const PyramidLevel& finer = model_pyramid_.levels[l - 1];
-    level.depth = downsampleDepth(finer.depth, jump0 * float(1 << (l - 1)));
+    downsampleDepthInto(finer.depth, jump0 * float(1 << (l - 1)), level.depth);
     level.camera = finer.camera.scaled(0.5);
     level.camera.width = level.depth.width();
     level.camera.height = level.depth.height();
-    level.vertices = computeVertexMap(level.depth, level.camera);
-    level.normals = computeNormalMap(level.vertices, jump0 * float(1 << l));
+    computeVertexMapInto(level.depth, level.camera, level.vertices);
+    computeNormalMapInto(level.vertices, jump0 * float(1 << l), level.normals);
   }
   if (photometric()) {
     greyImageInto(model_.colour, base.intensity);

@@ -141,24 +141,41 @@ struct BackProjection {
 }  // namespace
 
 VertexMap computeVertexMap(const DepthImage& depth, const PinholeCamera& camera) {
-  VertexMap vertices(depth.width(), depth.height(), Eigen::Vector3f::Zero());
+  VertexMap vertices;
+  computeVertexMapInto(depth, camera, vertices);
+  return vertices;
+}
+
+void computeVertexMapInto(const DepthImage& depth, const PinholeCamera& camera, VertexMap& vertices) {
+  if (vertices.width() != depth.width() || vertices.height() != depth.height())
+    vertices = VertexMap(depth.width(), depth.height(), Eigen::Vector3f::Zero());
   const BackProjection vertexAt(camera);
   parallelFor(0, depth.height(), [&](int v) {
     for (int u = 0; u < depth.width(); ++u) vertices(u, v) = vertexAt(depth, u, v);
   });
-  return vertices;
 }
 
 NormalMap computeNormalMap(const VertexMap& vertices, float max_relative_jump) {
+  NormalMap normals;
+  computeNormalMapInto(vertices, max_relative_jump, normals);
+  return normals;
+}
+
+void computeNormalMapInto(const VertexMap& vertices, float max_relative_jump, NormalMap& normals) {
+  if (&vertices == &normals) fail("computeNormalMapInto: the output must not be the input");
   const int w = vertices.width(), h = vertices.height();
-  NormalMap normals(w, h, Eigen::Vector3f::Zero());
+  if (normals.width() != w || normals.height() != h) {
+    normals = NormalMap(w, h, Eigen::Vector3f::Zero());
+  } else {  // the rows' kernels write columns 1..w-2 of rows 1..h-2: the border is zero
+    for (int u = 0; u < w; ++u) normals(u, 0).setZero(), normals(u, h - 1).setZero();
+    for (int v = 0; v < h; ++v) normals(0, v).setZero(), normals(w - 1, v).setZero();
+  }
   static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float), "vertex and normal maps are packed xyz");
   const float* in = vertices.data() ? vertices.data()->data() : nullptr;
   float* out = normals.data() ? normals.data()->data() : nullptr;
   parallelFor(1, h - 1, [&](int v) {
     preprocess_kernels::normalRow(in, w, v, max_relative_jump, out + std::size_t(v) * w * 3);
   });
-  return normals;
 }
 
 NormalMap computeNormalMapReference(const VertexMap& vertices, float max_relative_jump) {

@@ -55,8 +55,6 @@ class FrameToModelTracker final : public Tracker {
   const TsdfVolume& volume() const { return *active_; }
   /// The pose of volume() in the world (identity for the tracker's own volume).
   const Eigen::Isometry3d& volumePose() const { return T_world_active_; }
-  /// The last model prediction (tracking resolution) and the pose it was cast from.
-  const RaycastResult& modelRaycast() const { return model_; }
   /// The model prediction as the tracker aligns against it (raycast at modelCamera(), then halvings).
   const FramePyramid& modelPyramid() const { return model_pyramid_; }
   const PinholeCamera& modelCamera() const { return model_camera_; }
@@ -81,7 +79,7 @@ class FrameToModelTracker final : public Tracker {
   std::deque<std::pair<std::shared_ptr<const RgbdFrame>, Eigen::Isometry3d>> recent_;  ///< committed, T_world_cam
   std::size_t seeded_frames_ = 0;
   MotionModel motion_;
-  RaycastResult model_;
+  RaycastResult model_;  ///< the cast's buffers: its colour, and the previous level 0 to overwrite (see predictModel)
   FramePyramid model_pyramid_;
   Eigen::Isometry3d T_world_model_ = Eigen::Isometry3d::Identity();
   bool has_model_ = false;

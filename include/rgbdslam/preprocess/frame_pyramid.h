@@ -35,11 +35,15 @@ void downsampleDepthInto(const DepthImage& depth, float max_relative_jump, Depth
 
 /// Back-projects every valid pixel (ideal pinhole model: undistort the image first).
 VertexMap computeVertexMap(const DepthImage& depth, const PinholeCamera& camera);
+/// The same into `vertices`, reusing its buffer when it has the size already.
+void computeVertexMapInto(const DepthImage& depth, const PinholeCamera& camera, VertexMap& vertices);
 
 /// Normals from the cross product of central differences of the vertex map, oriented towards the camera.
 /// A normal is invalid where a neighbour is missing or differs by more than max_relative_jump x depth
 /// (relative, because the depth step between pixels on a slanted surface grows with distance).
 NormalMap computeNormalMap(const VertexMap& vertices, float max_relative_jump);
+/// The same into `normals` (not `vertices` itself), reusing its buffer when it has the size already.
+void computeNormalMapInto(const VertexMap& vertices, float max_relative_jump, NormalMap& normals);
 /// The plain Eigen loop computeNormalMap's row kernels are tested against (bit-identical).
 NormalMap computeNormalMapReference(const VertexMap& vertices, float max_relative_jump);
 
