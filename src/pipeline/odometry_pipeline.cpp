@@ -120,11 +120,11 @@ void evaluateRun(const Trajectory& ground_truth, RunSummary& summary, const RunO
 /// queue; in real-time mode frames are released at their timestamps and the ones still queued when a newer one is
 /// due are dropped, as a live camera would.
 ///
-/// With `yield_to_tracking` (not in real-time mode, where frames must come as a camera's would) the thread runs
-/// at the lowest priority (nice 19): on a machine with as many busy threads as cores, decoding then takes the
-/// cores' idle moments instead of a share of every stage. On 2 cores (fr1/rpy) the tracking thread's stages
-/// were ~25 % slower while the reader decoded beside them; the queue keeps frames ready, so the frame loop does
-/// not wait (mapping.md, sixth round).
+/// With `yield_to_tracking` (recorded sources outside real-time mode, where frames must come as a camera's would)
+/// the thread runs at the lowest priority (nice 19): on a machine with as many busy threads as cores, decoding then
+/// takes the cores' idle moments instead of a share of every stage. On 2 cores (fr1/rpy) the tracking thread's
+/// stages were ~25 % slower while the reader decoded beside them; the queue keeps frames ready, so the frame loop
+/// does not wait (mapping.md, sixth round).
 class FrameReader {
  public:
   struct Item {
@@ -284,7 +284,9 @@ RunSummary runOdometry(const RunOptions& options) {
   std::optional<double> first_stamp;  ///< real-time mode: the sequence clock starts at the first frame
   std::string error;
   try {
-    FrameReader reader(dataset, n, options.realtime ? 2 : 4, /*yield_to_tracking=*/!options.realtime);
+    // A live sensor (no known size) is read at the normal priority, so that its frames are taken as they come.
+    FrameReader reader(dataset, n, options.realtime ? 2 : 4,
+                       /*yield_to_tracking=*/!options.realtime && dataset.knownSize().has_value());
     while (std::optional<FrameReader::Item> item = reader.next()) {
       if (interruptRequested()) break;  // issue 15
       if (item->fatal) fail("{}", item->error);

@@ -122,7 +122,7 @@ void RunReporter::write(nlohmann::json& report, std::size_t frames, double loop_
       // Frames through the whole loop (reading included, on its own thread) per second of wall clock.
       {"wall_fps", loop_s > 0.0 ? double(processed_) / loop_s : 0.0},
       {"realtime_fps_bound", median_ms > 0.0 ? 1000.0 / median_ms : 0.0},
-      {"note", "per-frame time excludes reading images from disk (stage 'io', on a reader thread ahead of tracking, at the lowest scheduling priority except with --realtime) "
+      {"note", "per-frame time excludes reading images from disk (stage 'io', on a reader thread ahead of tracking, at the lowest scheduling priority for recorded sources outside --realtime) "
                "and includes what the back-end costs the frame's thread (with the tsdf tracker and backend.fuse_with_tracker, "
                "the default: the sub-map's fusion inside stage 'integrate', which updates both volumes in one pass, and "
                "the sub-map hand-over, stage 'submap'; otherwise stage 'submap_fusion': the fusion into its sub-map "
