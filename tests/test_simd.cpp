@@ -50,6 +50,15 @@ Image<std::uint8_t> randomFeatures(int w, int h, double density, unsigned seed) 
 }
 
 /// The grid likelihood kernel's inputs on the synthetic room's first frame, matched against itself.
+/// The samples of `f` rotated by R, as the grid search feeds them to the likelihood kernel.
+void rotateSamples(const GridFeatures& f, const Eigen::Matrix3f& R, std::vector<float>& zx, std::vector<float>& zy,
+                   std::vector<float>& zz) {
+  for (std::size_t j = 0; j < f.x.size(); ++j) {
+    const Eigen::Vector3f z = R * Eigen::Vector3f(f.x[j], f.y[j], f.z[j]);
+    zx[j] = z.x(), zy[j] = z.y(), zz[j] = z.z();
+  }
+}
+
 struct GridKernelInput {
   GridOptions grid;
   GridFrame ref;
@@ -69,16 +78,18 @@ struct GridKernelInput {
                   c.width, reinterpret_cast<const float*>(f.nearest_point.data()), float(grid.max_distance)};
   }
   GridKernelInput(const GridKernelInput&) = delete;  // samples and projection point into ref
+
+  /// Scratch for a test: the samples rotated by rotate() (zx, zy, zz) and the per-contour sums of the kernel (s)
+  /// and of its scalar twin (s_twin).
+  std::vector<float> zx, zy, zz, s, s_twin;
+  void rotate(const Eigen::Matrix3f& R) {
+    const GridFeatures& f = ref.features;
+    for (std::vector<float>* v : {&zx, &zy, &zz}) v->resize(f.x.size());
+    s.resize(f.contour_length_padded.size()), s_twin.resize(s.size());
+    rotateSamples(f, R, zx, zy, zz);
+  }
 };
 
-/// The samples of `f` rotated by R, as the grid search feeds them to the likelihood kernel.
-void rotateSamples(const GridFeatures& f, const Eigen::Matrix3f& R, std::vector<float>& zx, std::vector<float>& zy,
-                   std::vector<float>& zz) {
-  for (std::size_t j = 0; j < f.x.size(); ++j) {
-    const Eigen::Vector3f z = R * Eigen::Vector3f(f.x[j], f.y[j], f.z[j]);
-    zx[j] = z.x(), zy[j] = z.y(), zz[j] = z.z();
-  }
-}
 
 /// The synthetic room's first frame (reference) and a view moved by (translation, rotation vector) from it
 /// (current), prepared for the hypothesis grid.
@@ -207,14 +218,12 @@ TEST(Simd, GridLikelihoodKernelMatchesScoreHypothesisAtManyShifts) {
 
 TEST(Simd, GridLikelihoodKernelIsBitIdenticalToItsScalarTwinOnEveryPath) {
   RestoreAuto restore;
-  const GridKernelInput in;
-  const GridOptions& grid = in.grid;
-  const GridFeatures& f = in.ref.features;
+  GridKernelInput in;
   const grid_kernels::Samples& samples = in.samples;
   const grid_kernels::Projection& p = in.projection;
-  ASSERT_GT(f.samples, 100);
-  const std::size_t n = f.x.size();
-  std::vector<float> zx(n), zy(n), zz(n), s(f.contour_length_padded.size()), s_twin(s.size());
+  const float alpha = float(in.grid.alpha);
+  ASSERT_GT(in.ref.features.samples, 100);
+  std::vector<float> &zx = in.zx, &zy = in.zy, &zz = in.zz, &s = in.s, &s_twin = in.s_twin;
   std::mt19937 rng(5);
   std::uniform_real_distribution<float> shift(-0.3f, 0.3f), angle(-0.3f, 0.3f);
   for (simd::Path path : vectorPaths()) {
@@ -225,13 +234,11 @@ TEST(Simd, GridLikelihoodKernelIsBitIdenticalToItsScalarTwinOnEveryPath) {
     for (int k = 0; k < 60; ++k) {
       // Rotated samples (as the grid search feeds them), shifted: in front, partly behind (k % 10 == 0: z - 1.5 m),
       // partly outside the image (the clamped border).
-      const Eigen::Matrix3f R = so3::exp(Eigen::Vector3d(angle(rng), angle(rng), angle(rng))).cast<float>();
-      rotateSamples(f, R, zx, zy, zz);
+      in.rotate(so3::exp(Eigen::Vector3d(angle(rng), angle(rng), angle(rng))).cast<float>());
       const float ox = shift(rng), oy = shift(rng), oz = k % 10 == 0 ? -1.5f : shift(rng);
-      const double got = grid_kernels::likelihood(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p,
-                                                  float(grid.alpha), s.data());
-      const double want = grid_kernels::likelihoodScalar(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p,
-                                                         float(grid.alpha), s_twin.data(), shape);
+      const double got = grid_kernels::likelihood(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p, alpha, s.data());
+      const double want = grid_kernels::likelihoodScalar(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p, alpha,
+                                                         s_twin.data(), shape);
       ASSERT_EQ(got, want) << simd::pathName(path) << " (" << shape.lanes << " lanes) at shift " << k;
       for (int ci = 0; ci < samples.contours; ++ci) ASSERT_EQ(s[ci], s_twin[ci]) << simd::pathName(path) << " contour " << ci;
       ASSERT_GT(got, 0.0);
@@ -244,14 +251,12 @@ TEST(Simd, GridLikelihoodKernelIsBitIdenticalToItsScalarTwinOnEveryPath) {
 
 TEST(Simd, GridLikelihoodPruningStopsOnlyBelowTheBoundAndKeepsTheBitsOtherwise) {
   RestoreAuto restore;
-  const GridKernelInput in;
-  const GridOptions& grid = in.grid;
-  const GridFeatures& f = in.ref.features;
+  GridKernelInput in;
   const grid_kernels::Samples& samples = in.samples;
   const grid_kernels::Projection& p = in.projection;
+  const float alpha = float(in.grid.alpha);
   ASSERT_GT(samples.contours, 4);
-  const std::size_t n = f.x.size();
-  std::vector<float> zx(n), zy(n), zz(n), s(f.contour_length_padded.size()), s_twin(s.size());
+  std::vector<float> &zx = in.zx, &zy = in.zy, &zz = in.zz, &s = in.s, &s_twin = in.s_twin;
   std::mt19937 rng(7);
   std::uniform_real_distribution<float> shift(-0.2f, 0.2f), angle(-0.2f, 0.2f);
   std::uniform_real_distribution<double> bound(0.0, 1.0);
@@ -260,18 +265,16 @@ TEST(Simd, GridLikelihoodPruningStopsOnlyBelowTheBoundAndKeepsTheBitsOtherwise) 
     const grid_kernels::KernelShape shape = grid_kernels::likelihoodShape();
     int pruned = 0, kept = 0;
     for (int k = 0; k < 200; ++k) {
-      const Eigen::Matrix3f R = so3::exp(Eigen::Vector3d(angle(rng), angle(rng), angle(rng))).cast<float>();
-      rotateSamples(f, R, zx, zy, zz);
+      in.rotate(so3::exp(Eigen::Vector3d(angle(rng), angle(rng), angle(rng))).cast<float>());
       const float ox = shift(rng) * (k % 4 == 0 ? 0.1f : 1.0f), oy = shift(rng), oz = shift(rng);
-      const double whole = grid_kernels::likelihood(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p,
-                                                    float(grid.alpha), s.data());
+      const double whole = grid_kernels::likelihood(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p, alpha, s.data());
       ASSERT_GT(whole, 0.0);
       // Bounds below and above the whole likelihood, some within a hair of it.
       const double at_least = k % 5 == 0 ? whole * (1.0 + (k % 2 ? 1e-9 : -1e-9)) : bound(rng);
-      const double got = grid_kernels::likelihood(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p,
-                                                  float(grid.alpha), s.data(), at_least);
-      const double twin = grid_kernels::likelihoodScalar(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p,
-                                                         float(grid.alpha), s_twin.data(), shape, at_least);
+      const double got =
+          grid_kernels::likelihood(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p, alpha, s.data(), at_least);
+      const double twin = grid_kernels::likelihoodScalar(samples, zx.data(), zy.data(), zz.data(), ox, oy, oz, p, alpha,
+                                                         s_twin.data(), shape, at_least);
       ASSERT_EQ(got, twin) << simd::pathName(path) << " at " << k;  // the same decision, the same bits
       if (got < 0.0) {
         ASSERT_LT(whole, at_least) << simd::pathName(path) << " pruned a hypothesis at or above its bound, at " << k;

@@ -84,7 +84,6 @@ void checkEncoded(const std::string& path, const std::string& bytes) {
 
 /// The general decoder (any format OpenCV reads), after checkEncoded.
 cv::Mat decode(const std::string& path, const std::string& bytes) {
-  checkEncoded(path, bytes);
   cv::Mat image;
   try {
     image = cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data())),

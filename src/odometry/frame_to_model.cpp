@@ -106,22 +106,19 @@ void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam, con
 TrackingResult FrameToModelTracker::track(const RgbdFrame& frame) {
   TrackingResult result;
   Timer timer;
-  // Only the pixels the strided ICP pairs get vertices and normals (the same values as a full pyramid's). The
-  // luma levels' buffers wait aside (a pyramid is built without them) and are filled again below.
-  intensity_spare_.resize(pending_.levels.size());
-  for (std::size_t l = 0; l < pending_.levels.size(); ++l)
-    if (!pending_.levels[l].intensity.empty()) intensity_spare_[l] = std::move(pending_.levels[l].intensity);
+  // Only the pixels the strided ICP pairs get vertices and normals (the same values as a full pyramid's); the
+  // luma levels keep their buffers for the photometric term below.
   buildFramePyramidInto(pending_, frame.depth, camera_, config_.pyramid, source_strides_);
   pending_stamp_ = frame.timestamp;
   // The photometric term (optional): the frame's luma against the model's ray-cast colour. The model's colour is
   // smoothed by its voxels and the half-resolution ray cast; a 3x3 mean of the frame matches it better
   // (noiseless synthetic room: ATE 1.47 -> 0.81 mm; fr1_rpy_100 unchanged at 0.019 m).
   if (photometric() && frame.colour.width() == frame.depth.width() && frame.colour.height() == frame.depth.height()) {
-    for (std::size_t l = 0; l < pending_.levels.size() && l < intensity_spare_.size(); ++l)
-      std::swap(intensity_spare_[l], pending_.levels[l].intensity);
     greyImageInto(frame.colour, frame_grey_);
     boxBlur3Into(frame_grey_, pending_.levels[0].intensity);
     addCoarseIntensityLevels(pending_);
+  } else {
+    for (PyramidLevel& level : pending_.levels) level.intensity = GreyImage();  // no photometric term this frame
   }
   result.stage_ms.emplace_back("preprocess", timer.elapsedMs());
   timer.reset();

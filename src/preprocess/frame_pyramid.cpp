@@ -252,7 +252,6 @@ void buildFramePyramidInto(FramePyramid& pyramid, const DepthImage& depth, const
   if (depth.width() != camera.width || depth.height() != camera.height)
     fail("depth image is {}x{} but the camera is {}x{}", depth.width(), depth.height(), camera.width, camera.height);
   pyramid.levels.resize(options.levels);
-  for (PyramidLevel& level : pyramid.levels) level.intensity = GreyImage();
   pyramid.levels[0].camera = camera.ideal();
   if (options.bilateral.radius == 1) {  // clipping folded into the filter's pass
     bilateral3ClippedInto(depth, options.bilateral, options.min_depth, options.max_depth, pyramid.levels[0].depth);

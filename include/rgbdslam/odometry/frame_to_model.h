@@ -85,7 +85,6 @@ class FrameToModelTracker final : public Tracker {
   bool has_model_ = false;
   FramePyramid pending_;       ///< the frame last passed to track(), preprocessed
   GreyImage frame_grey_;       ///< that frame's luma before its 3x3 mean (a per-frame buffer)
-  std::vector<GreyImage> intensity_spare_;  ///< pending_'s luma buffers while its depth levels are rebuilt
   std::vector<int> source_strides_;  ///< per level, the ICP's (pending_ has vertices and normals there only)
   double pending_stamp_ = -1;
 };

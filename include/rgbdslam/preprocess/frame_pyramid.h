@@ -75,7 +75,8 @@ FramePyramid buildFramePyramid(const DepthImage& depth, const PinholeCamera& cam
                                std::span<const int> strides = {});
 /// The same into `pyramid`, whose strided vertex and normal maps of the same size and stride are overwritten on
 /// their grid only (their other pixels are zero already): a tracker's per-frame buffer then costs no allocation
-/// and no clearing of full-size maps.
+/// and no clearing of full-size maps. Each level's `intensity` is left as it was, a buffer for the caller's
+/// addIntensityPyramid / addCoarseIntensityLevels; a caller whose frame has no luma clears it.
 void buildFramePyramidInto(FramePyramid& pyramid, const DepthImage& depth, const PinholeCamera& camera,
                            const PyramidOptions& options, std::span<const int> strides = {});
 
