@@ -407,6 +407,81 @@ TEST(Simd, TsdfIntegrationOfABlockIsBitIdenticalOnEveryPath) {
   }
 }
 
+TEST(Simd, TsdfAllocationSamplesAreBitIdenticalOnEveryPath) {
+  RestoreAuto restore;
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+  int compared = 0;
+  for (const int w : {640, 641, 33, 7, 1}) {
+    for (const int stride : {1, 2, 3}) {
+      // A row of depths around 0.5-3.5 m with holes, NaNs and out-of-range values.
+      std::vector<float> depth(static_cast<std::size_t>(w));
+      for (float& d : depth) {
+        const float r = unit(rng);
+        d = r < 0.05f ? 0.0f : r < 0.07f ? std::numeric_limits<float>::quiet_NaN() : r < 0.09f ? 9.0f : 0.5f + 3.0f * unit(rng);
+      }
+      for (int trial = 0; trial < 20; ++trial) {
+        integrate_kernels::AllocationRow a;
+        a.depth = depth.data();
+        a.w = w, a.v = int(rng() % 480), a.stride = stride, a.band_samples = 1 + trial % 5;
+        a.fx = 517.3f, a.fy = 516.5f, a.cx = 318.6f, a.cy = 255.3f;
+        a.min_depth = 0.1f, a.max_depth = 4.0f;
+        const Eigen::Matrix3f R = Eigen::Quaternionf::UnitRandom().toRotationMatrix();
+        for (int r = 0; r < 3; ++r) {
+          a.t[r] = 4.0f * (unit(rng) - 0.5f);
+          for (int c = 0; c < 3; ++c) a.R[r][c] = R(r, c);
+        }
+        a.mu = 0.02f + 0.04f * unit(rng);
+        a.band_step = a.band_samples > 1 ? 2.0f * a.mu / float(a.band_samples - 1) : 0.0f;
+        a.inv_block = 1.0f / (0.04f + 0.08f * unit(rng));
+        const int rays = (w + stride - 1) / stride;
+        integrate_kernels::AllocationSamples want;
+        want.resize(rays, rays, a.band_samples);
+        for (int j = 0; j < rays; ++j) integrate_kernels::allocationRayScalar(a, j, want);
+        // The scalar twin against the plain Eigen form of the same ray (tsdf_volume.cpp before the kernel).
+        for (int j = 0; j < rays; ++j) {
+          const int u = j * stride;
+          const float d = depth[std::size_t(u)];
+          ASSERT_EQ(bool(want.valid[j]), d >= a.min_depth && d <= a.max_depth);
+          if (!want.valid[j]) continue;
+          const Eigen::Vector3f p_cam((float(u) - a.cx) / a.fx * d, (float(a.v) - a.cy) / a.fy * d, d);
+          const Eigen::Vector3f dir = R * (p_cam / p_cam.norm());
+          const Eigen::Vector3f p = R * p_cam + Eigen::Vector3f(a.t[0], a.t[1], a.t[2]);
+          for (int k = 0; k < a.band_samples; ++k) {
+            const Eigen::Vector3f q = (p + dir * (-a.mu + a.band_step * float(k))) * a.inv_block;
+            const std::size_t at = std::size_t(k) * want.padded + j;
+            EXPECT_NEAR(want.x[at], std::floor(q.x()), 1) << "ray " << j << " sample " << k;
+            EXPECT_NEAR(want.y[at], std::floor(q.y()), 1);
+            EXPECT_NEAR(want.z[at], std::floor(q.z()), 1);
+          }
+        }
+        std::vector<simd::Path> paths = vectorPaths();
+        paths.push_back(simd::Path::Scalar);
+        for (simd::Path path : paths) {
+          simd::setPath(path);
+          integrate_kernels::AllocationSamples got;
+          integrate_kernels::allocationSamples(a, got);
+          ASSERT_EQ(got.rays, rays);
+          ASSERT_GE(got.padded, rays);
+          for (int j = 0; j < rays; ++j) {
+            ASSERT_EQ(got.valid[j], want.valid[j]) << simd::pathName(path) << " w " << w << " ray " << j;
+            if (!want.valid[j]) continue;
+            for (int k = 0; k < a.band_samples; ++k) {
+              const std::size_t g = std::size_t(k) * got.padded + j, e = std::size_t(k) * want.padded + j;
+              ASSERT_EQ(got.x[g], want.x[e]) << simd::pathName(path) << " w " << w << " ray " << j << " sample " << k;
+              ASSERT_EQ(got.y[g], want.y[e]) << simd::pathName(path);
+              ASSERT_EQ(got.z[g], want.z[e]) << simd::pathName(path);
+              ++compared;
+            }
+          }
+        }
+        simd::setPath(simd::Path::Auto);
+      }
+    }
+  }
+  EXPECT_GT(compared, 20000);
+}
+
 TEST(Simd, NormalMapIsBitIdenticalToThePlainLoopOnEveryPath) {
   RestoreAuto restore;
   for (const auto& [w, h] : std::vector<std::pair<int, int>>{{640, 480}, {37, 11}, {3, 3}, {9, 2}, {2, 9}}) {

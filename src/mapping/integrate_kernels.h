@@ -4,8 +4,10 @@
 // tsdf_volume.cpp's CPU loop calls it per block; integrate_simd.cpp has the Highway version, tested against
 // the scalar one here bit for bit.
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "rgbdslam/mapping/tsdf_volume.h"
 
@@ -72,6 +74,55 @@ inline void integrateBlockScalar(Voxel* voxels, const BlockInCamera& b, const Fr
 
 /// The same, vectorised over voxels (dispatched; the scalar one under RGBDSLAM_SIMD=scalar). Bit-identical.
 void integrateBlock(Voxel* voxels, const BlockInCamera& b, const FrameView& f, Voxel* twin = nullptr);
+
+/// One pixel row of block allocation (InfiniTAM step 2): the rays of every `stride`-th pixel, each sampled at
+/// `band_samples` points from -mu to +mu along the ray around its measurement.
+struct AllocationRow {
+  const float* depth = nullptr;  ///< the row's depths (metres), w of them
+  int w = 0, v = 0, stride = 1, band_samples = 1;
+  float fx = 0, fy = 0, cx = 0, cy = 0;
+  float min_depth = 0, max_depth = 0;
+  float R[3][3] = {}, t[3] = {};  ///< T_volume_cam
+  float mu = 0, band_step = 0, inv_block = 0;  ///< truncation, spacing of the samples, 1 / block edge (m)
+};
+
+/// The block coordinates of a row's samples: ray j (pixel u = j * stride) is valid[j] when its depth is in
+/// range, and its sample k lies in block (x, y, z)[k * padded + j].
+struct AllocationSamples {
+  int rays = 0, padded = 0;
+  std::vector<std::uint8_t> valid;
+  std::vector<std::int32_t> x, y, z;
+  void resize(int n_rays, int n_padded, int band_samples) {
+    rays = n_rays, padded = n_padded;
+    valid.resize(std::size_t(padded));
+    for (auto* c : {&x, &y, &z}) c->resize(std::size_t(padded) * std::size_t(band_samples));
+  }
+};
+
+/// Ray j of the row, scalar: the reference of the vector kernel, same operations in the same order.
+inline void allocationRayScalar(const AllocationRow& a, int j, AllocationSamples& out) {
+  const int u = j * a.stride;
+  const float d = a.depth[u];
+  out.valid[j] = d >= a.min_depth && d <= a.max_depth;
+  if (!out.valid[j]) return;
+  const float p_cam[3] = {(float(u) - a.cx) / a.fx * d, (float(a.v) - a.cy) / a.fy * d, d};
+  const float norm = std::sqrt(p_cam[0] * p_cam[0] + (p_cam[1] * p_cam[1] + p_cam[2] * p_cam[2]));
+  const float unit[3] = {p_cam[0] / norm, p_cam[1] / norm, p_cam[2] / norm};
+  float dir[3], p[3];
+  for (int c = 0; c < 3; ++c) {
+    dir[c] = a.R[c][0] * unit[0] + (a.R[c][1] * unit[1] + a.R[c][2] * unit[2]);
+    p[c] = (a.R[c][0] * p_cam[0] + (a.R[c][1] * p_cam[1] + a.R[c][2] * p_cam[2])) + a.t[c];
+  }
+  std::int32_t* block[3] = {out.x.data(), out.y.data(), out.z.data()};
+  for (int k = 0; k < a.band_samples; ++k) {
+    const float s = -a.mu + a.band_step * float(k);
+    for (int c = 0; c < 3; ++c)
+      block[c][std::size_t(k) * out.padded + j] = std::int32_t(std::floor((p[c] + dir[c] * s) * a.inv_block));
+  }
+}
+
+/// Every ray of the row (dispatched; scalar under RGBDSLAM_SIMD=scalar). Bit-identical to allocationRayScalar.
+void allocationSamples(const AllocationRow& a, AllocationSamples& out);
 
 std::string target();
 

@@ -109,6 +109,56 @@ void IntegrateBlock(Voxel* HWY_RESTRICT voxels, const BlockInCamera& b, const Fr
   }
 }
 
+// Lanes hold consecutive rays of the row; the operations are allocationRayScalar's, in its order.
+void AllocationSamples(const AllocationRow& a, AllocationSamples& out) {
+  const hn::ScalableTag<float> d;
+  const hn::RebindToSigned<decltype(d)> di;
+  const int N = int(hn::Lanes(d));
+  const int rays = out.rays;
+  const auto lane = hn::Iota(di, 0);
+  const auto last_u = hn::Set(di, a.w - 1);
+  const auto min_d = hn::Set(d, a.min_depth), max_d = hn::Set(d, a.max_depth);
+  const auto cx = hn::Set(d, a.cx), fx = hn::Set(d, a.fx);
+  const float y_over_d = (float(a.v) - a.cy) / a.fy;  // the scalar's first product, the same for the whole row
+  const auto y_ray = hn::Set(d, y_over_d), inv_block = hn::Set(d, a.inv_block);
+  hn::Vec<decltype(d)> R[3][3], t[3];
+  for (int r = 0; r < 3; ++r) {
+    t[r] = hn::Set(d, a.t[r]);
+    for (int c = 0; c < 3; ++c) R[r][c] = hn::Set(d, a.R[r][c]);
+  }
+  std::int32_t* block[3] = {out.x.data(), out.y.data(), out.z.data()};
+  for (int j0 = 0; j0 < rays; j0 += N) {
+    const auto j = hn::Add(lane, hn::Set(di, j0));
+    const auto in_row = hn::Lt(j, hn::Set(di, rays));
+    const auto u = hn::Min(hn::Mul(j, hn::Set(di, a.stride)), last_u);
+    const auto depth = hn::GatherIndex(d, a.depth, u);
+    const auto valid = hn::And(hn::RebindMask(d, in_row), hn::And(hn::Ge(depth, min_d), hn::Le(depth, max_d)));
+    const auto valid_i = hn::RebindMask(di, valid);
+    // 0 / 1 per ray, narrowed to bytes lane by lane (rays is small: a row of pixels)
+    alignas(64) std::int32_t flags[HWY_MAX_BYTES / 4];
+    hn::Store(hn::IfThenElseZero(valid_i, hn::Set(di, 1)), di, flags);
+    for (int k = 0; k < N && j0 + k < out.padded; ++k) out.valid[j0 + k] = std::uint8_t(flags[k]);
+    if (hn::AllFalse(d, valid)) continue;
+    const auto depth_or_one = hn::IfThenElse(valid, depth, hn::Set(d, 1.0f));  // no NaN from invalid lanes
+    const auto px = hn::Mul(hn::Div(hn::Sub(hn::ConvertTo(d, u), cx), fx), depth_or_one);
+    const auto py = hn::Mul(y_ray, depth_or_one), pz = depth_or_one;
+    const auto norm = hn::Sqrt(hn::Add(hn::Mul(px, px), hn::Add(hn::Mul(py, py), hn::Mul(pz, pz))));
+    const auto ux = hn::Div(px, norm), uy = hn::Div(py, norm), uz = hn::Div(pz, norm);
+    hn::Vec<decltype(d)> dir[3], p[3];
+    for (int c = 0; c < 3; ++c) {
+      dir[c] = hn::Add(hn::Mul(R[c][0], ux), hn::Add(hn::Mul(R[c][1], uy), hn::Mul(R[c][2], uz)));
+      p[c] = hn::Add(hn::Add(hn::Mul(R[c][0], px), hn::Add(hn::Mul(R[c][1], py), hn::Mul(R[c][2], pz))), t[c]);
+    }
+    for (int k = 0; k < a.band_samples; ++k) {
+      const auto s = hn::Set(d, -a.mu + a.band_step * float(k));
+      for (int c = 0; c < 3; ++c) {
+        const auto q = hn::Mul(hn::Add(p[c], hn::Mul(dir[c], s)), inv_block);
+        hn::StoreU(hn::ConvertTo(di, hn::Floor(q)), di, block[c] + std::size_t(k) * out.padded + j0);
+      }
+    }
+  }
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace rgbdslam::integrate_kernels
 HWY_AFTER_NAMESPACE();
@@ -117,10 +167,22 @@ HWY_AFTER_NAMESPACE();
 namespace rgbdslam::integrate_kernels {
 HWY_EXPORT(TargetName);
 HWY_EXPORT(IntegrateBlock);
+HWY_EXPORT(AllocationSamples);
 
 void integrateBlock(Voxel* voxels, const BlockInCamera& b, const FrameView& f, Voxel* twin) {
   if (simd::scalar()) return integrateBlockScalar(voxels, b, f, twin);
   HWY_DYNAMIC_DISPATCH(IntegrateBlock)(voxels, b, f, twin);
+}
+
+void allocationSamples(const AllocationRow& a, AllocationSamples& out) {
+  const int rays = a.w > 0 ? (a.w + a.stride - 1) / a.stride : 0;
+  // Padded to a whole vector of the widest target (16 floats), so every store stays inside.
+  out.resize(rays, (rays + 15) / 16 * 16, a.band_samples);
+  if (simd::scalar()) {
+    for (int j = 0; j < rays; ++j) allocationRayScalar(a, j, out);
+    return;
+  }
+  HWY_DYNAMIC_DISPATCH(AllocationSamples)(a, out);
 }
 
 std::string target() { return simd::scalar() ? "scalar" : HWY_DYNAMIC_DISPATCH(TargetName)(); }

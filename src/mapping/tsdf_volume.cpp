@@ -325,26 +325,35 @@ void TsdfVolume::integrate(const DepthImage& depth, const ColourImage& colour, c
   ray_blocks_.resize(rows);
   const int band_samples = int(std::ceil(2.0f * mu * inv_bs * 2.0f)) + 1;
   const float band_step = 2.0f * mu / float(band_samples - 1);
+  integrate_kernels::AllocationRow alloc;
+  alloc.w = w, alloc.stride = stride, alloc.band_samples = band_samples;
+  alloc.fx = fx, alloc.fy = fy, alloc.cx = cx, alloc.cy = cy;
+  alloc.min_depth = min_d, alloc.max_depth = max_d;
+  for (int i = 0; i < 3; ++i) {
+    alloc.t[i] = t_vc[i];
+    for (int j = 0; j < 3; ++j) alloc.R[i][j] = R_vc(i, j);
+  }
+  alloc.mu = mu, alloc.band_step = band_step, alloc.inv_block = inv_bs;
   parallelFor(0, rows, [&](int r) {
     std::vector<RayBlock>& out = ray_blocks_[r];
     out.clear();
+    // The samples' blocks, computed for the whole row at once (vectorised over rays).
+    thread_local integrate_kernels::AllocationSamples samples;
+    integrate_kernels::AllocationRow row = alloc;
+    row.v = r * stride;
+    row.depth = depth.row(row.v);
+    integrate_kernels::allocationSamples(row, samples);
     // A row's rays share most of their blocks (~30 distinct of ~1000 samples): a small direct-mapped set of
     // recent blocks drops most repeats, and the rest are looked up here, in parallel, so that the serial pass
     // below sees each block about once per row instead of once per sample.
     std::array<BlockCoord, 64> recent;
     recent.fill(BlockCoord::Constant(std::numeric_limits<int>::min()));
-    const int v = r * stride;
-    const float* drow = depth.row(v);
-    for (int u = 0; u < w; u += stride) {
-      const float d = drow[u];
-      if (!(d >= min_d && d <= max_d)) continue;
-      const Eigen::Vector3f p_cam((float(u) - cx) / fx * d, (float(v) - cy) / fy * d, d);
-      const Eigen::Vector3f dir = R_vc * (p_cam / p_cam.norm());
-      const Eigen::Vector3f p = R_vc * p_cam + t_vc;
+    for (int j = 0; j < samples.rays; ++j) {
+      if (!samples.valid[j]) continue;
       BlockCoord last(std::numeric_limits<int>::min(), 0, 0);
       for (int k = 0; k < band_samples; ++k) {
-        const Eigen::Vector3f q = (p + dir * (-mu + band_step * float(k))) * inv_bs;
-        const BlockCoord b(int(std::floor(q.x())), int(std::floor(q.y())), int(std::floor(q.z())));
+        const std::size_t at = std::size_t(k) * samples.padded + j;
+        const BlockCoord b(samples.x[at], samples.y[at], samples.z[at]);
         if (b == last) continue;
         last = b;
         BlockCoord& seen = recent[BlockHashTable::hash(b) & 63u];
@@ -370,11 +379,13 @@ void TsdfVolume::integrate(const DepthImage& depth, const ColourImage& colour, c
   if (twin) {
     ++twin->frame_;
     twin->frame_blocks_.clear();
-    twin_slots_.assign(frame_blocks_.size(), BlockHashTable::kNotFound);
-    for (std::size_t i = 0; i < frame_blocks_.size(); ++i) {
-      const std::int32_t slot = twin->active_.find(pool_->coord[frame_blocks_[i]]);
-      if (slot != BlockHashTable::kNotFound) twin->touch(slot), twin_slots_[i] = slot;
-    }
+    twin_slots_.resize(frame_blocks_.size());
+    // The lookups in parallel (the table is only read), the marking in order.
+    parallelFor(0, int(frame_blocks_.size()), [&](int i) {
+      twin_slots_[i] = twin->active_.find(pool_->coord[frame_blocks_[i]]);
+    }, 256);
+    for (const std::int32_t slot : twin_slots_)
+      if (slot != BlockHashTable::kNotFound) twin->touch(slot);
     for (std::size_t i = 0; i < frame_blocks_.size(); ++i)
       if (twin_slots_[i] == BlockHashTable::kNotFound)
         twin_slots_[i] = twin->activateTouched(pool_->coord[frame_blocks_[i]]);
