@@ -58,9 +58,11 @@ void releaseFreedMemory(bool end_of_frames) {
 #endif
 }
 
-/// Heap bytes per pixel of the camera that the frame loop touches in its first frames (the frame's and the model's
-/// pyramids, the ray cast, decoded and undistorted images): 48 MB sufficed for VGA here, 192 B/px gives 59 MB.
-constexpr std::size_t kPrefaultBytesPerPixel = 192;
+/// Heap bytes per pixel of the camera that the frame loop touches (the frame's and the model's pyramids, the ray
+/// cast, decoded and undistorted images: 48 MB sufficed for VGA here) plus what a recovery adds on top (the
+/// hypothesis grid's two frames, ~17 MB for VGA: 4 k page faults, 28 ms, in the first recovered frame of
+/// tum_fr1_rpy_100): 256 B/px gives 75 MB.
+constexpr std::size_t kPrefaultBytesPerPixel = 256;
 
 /// One malloc arena for the whole run (glibc only). The reader thread decodes each frame into buffers that the
 /// frame loop frees: with glibc's default per-thread arenas the freed blocks pile up in the reader's and the
