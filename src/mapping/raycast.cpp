@@ -126,34 +126,33 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
   if (hint) {
     ray_hint.assign(std::size_t(W) * H, 0.0f);
     const float sx = float(hint->width()) / float(W), sy = float(hint->height()) / float(H);
-    parallelFor(0, H, [&](int v) {
-      const int y0 = std::min(hint->height() - 1, int(float(v) * sy));
-      const int y1 = std::clamp(int(float(v + 1) * sy), y0 + 1, hint->height());
-      for (int u = 0; u < W; ++u) {
-        const int x0 = std::min(hint->width() - 1, int(float(u) * sx));
-        const int x1 = std::clamp(int(float(u + 1) * sx), x0 + 1, hint->width());
-        float nearest = std::numeric_limits<float>::infinity();
-        for (int y = y0; y < y1; ++y)
-          for (int x = x0; x < x1; ++x)
-            if (const float d = (*hint)(x, y); validDepth(d)) nearest = std::min(nearest, d);
-        ray_hint[std::size_t(v) * W + u] = std::isfinite(nearest) ? nearest : 0.0f;
-      }
-    });
     const int tile = std::max(1, options.range_tile);
     const int tiles_x = (W + tile - 1) / tile, tiles_y = (H + tile - 1) / tile;
-    std::vector<float> tile_hint(std::size_t(tiles_x) * tiles_y, std::numeric_limits<float>::infinity());
-    for (int v = 0; v < H; ++v)
-      for (int u = 0; u < W; ++u)
-        if (const float h = ray_hint[std::size_t(v) * W + u]; h > 0.0f) {
-          float& t = tile_hint[std::size_t(v / tile) * tiles_x + u / tile];
-          t = std::min(t, h);
+    // One task per row of tiles: its rays' footprint minima, the tiles' minima, then the fill of its holes.
+    parallelFor(0, tiles_y, [&](int ty) {
+      const int v_begin = ty * tile, v_end = std::min(H, v_begin + tile);
+      std::vector<float> tile_hint(std::size_t(tiles_x), std::numeric_limits<float>::infinity());
+      for (int v = v_begin; v < v_end; ++v) {
+        const int y0 = std::min(hint->height() - 1, int(float(v) * sy));
+        const int y1 = std::clamp(int(float(v + 1) * sy), y0 + 1, hint->height());
+        float* row = ray_hint.data() + std::size_t(v) * W;
+        for (int u = 0; u < W; ++u) {
+          const int x0 = std::min(hint->width() - 1, int(float(u) * sx));
+          const int x1 = std::clamp(int(float(u + 1) * sx), x0 + 1, hint->width());
+          float nearest = std::numeric_limits<float>::infinity();
+          for (int y = y0; y < y1; ++y)
+            for (int x = x0; x < x1; ++x)
+              if (const float d = (*hint)(x, y); validDepth(d)) nearest = std::min(nearest, d);
+          row[u] = std::isfinite(nearest) ? nearest : 0.0f;
+          if (row[u] > 0.0f) tile_hint[u / tile] = std::min(tile_hint[u / tile], row[u]);
         }
-    for (int v = 0; v < H; ++v)
-      for (int u = 0; u < W; ++u)
-        if (float& h = ray_hint[std::size_t(v) * W + u]; h == 0.0f) {
-          const float t = tile_hint[std::size_t(v / tile) * tiles_x + u / tile];
-          if (std::isfinite(t)) h = t;
-        }
+      }
+      for (int v = v_begin; v < v_end; ++v) {
+        float* row = ray_hint.data() + std::size_t(v) * W;
+        for (int u = 0; u < W; ++u)
+          if (row[u] == 0.0f && std::isfinite(tile_hint[u / tile])) row[u] = tile_hint[u / tile];
+      }
+    });
   }
   // A ray's march is a chain of dependent voxel reads (each step's length is the last read's distance), so a
   // row's rays are marched a few at a time in lockstep: the reads of different rays overlap in the CPU instead
