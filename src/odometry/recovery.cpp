@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <tbb/parallel_invoke.h>
+
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/timer.h"
 
@@ -23,11 +25,15 @@ FeatureRelocaliser::FeatureRelocaliser(const FeatureOptions& features, const Rec
 std::optional<Eigen::Isometry3d> FeatureRelocaliser::relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
                                                                 const Eigen::Isometry3d& T_world_keyframe,
                                                                 const Eigen::Isometry3d& /*T_world_predicted*/) {
+  FeatureFrame current;
   if (keyframe.timestamp != keyframe_stamp_ || keyframe_features_.size() == 0) {
-    keyframe_features_ = extractFeatures(keyframe, camera_, options_);
+    // The two extractions are independent and OpenCV's ORB runs mostly on one thread: side by side.
+    tbb::parallel_invoke([&] { keyframe_features_ = extractFeatures(keyframe, camera_, options_); },
+                         [&] { current = extractFeatures(frame, camera_, options_); });
     keyframe_stamp_ = keyframe.timestamp;
+  } else {
+    current = extractFeatures(frame, camera_, options_);
   }
-  const FeatureFrame current = extractFeatures(frame, camera_, options_);
   last_ = registerFeatures(current, keyframe_features_, options_);
   if (!last_.valid) return std::nullopt;
   return T_world_keyframe * last_.T_ref_cur;
