@@ -83,11 +83,15 @@ GridRelocaliser::GridRelocaliser(const TrackerConfig& config, const PinholeCamer
 std::optional<Eigen::Isometry3d> GridRelocaliser::relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
                                                              const Eigen::Isometry3d& T_world_keyframe,
                                                              const Eigen::Isometry3d& T_world_predicted) {
+  GridFrame current;
   if (!keyframe_grid_ || keyframe.timestamp != keyframe_stamp_) {
-    keyframe_grid_ = prepareGridFrame(keyframe.depth, camera_, pyramid_, grid_);
+    // Independent, and the contour extraction in each runs on one thread: side by side.
+    tbb::parallel_invoke([&] { keyframe_grid_ = prepareGridFrame(keyframe.depth, camera_, pyramid_, grid_); },
+                         [&] { current = prepareGridFrame(frame.depth, camera_, pyramid_, grid_); });
     keyframe_stamp_ = keyframe.timestamp;
+  } else {
+    current = prepareGridFrame(frame.depth, camera_, pyramid_, grid_);
   }
-  const GridFrame current = prepareGridFrame(frame.depth, camera_, pyramid_, grid_);
   const GridRegistration g =
       registerGrid(current, *keyframe_grid_, T_world_keyframe.inverse() * T_world_predicted, grid_, &icp_);
   if (!g.valid || !g.T_ref_cur.matrix().allFinite()) return std::nullopt;
