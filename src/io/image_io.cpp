@@ -1,6 +1,7 @@
 #include "rgbdslam/io/image_io.h"
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -121,9 +122,16 @@ DepthImage readDepth(const std::string& path, const DepthEncoding& encoding) {
   if (const auto png = png::decode(bytes, kMaxImagePixels); png && png->bit_depth == 16 && png->channels == 1) {
     DepthImage depth(png->width, png->height);
     const std::uint8_t* src = png->bytes.data();
+    float* dst = depth.data();
+    if (encoding.invalid.size() == 1 && encoding.invalid[0] == 0) {
+      // Only 0 means "no measurement", and 0 scales to 0: one multiply per pixel (vectorised).
+      for (std::size_t i = 0; i < depth.size(); ++i)
+        dst[i] = float(std::uint16_t(src[2 * i] << 8 | src[2 * i + 1])) * to_metres;  // PNG samples are big-endian
+      return depth;
+    }
     for (std::size_t i = 0; i < depth.size(); ++i, src += 2) {
-      const auto raw = static_cast<std::uint16_t>(src[0] << 8 | src[1]);  // PNG samples are big-endian
-      depth[i] = encoding.isInvalid(raw) ? 0.0f : raw * to_metres;
+      const auto raw = static_cast<std::uint16_t>(src[0] << 8 | src[1]);
+      dst[i] = encoding.isInvalid(raw) ? 0.0f : raw * to_metres;
     }
     return depth;
   }
@@ -146,8 +154,13 @@ ColourImage readColour(const std::string& path) {
     ColourImage colour(png->width, png->height);
     const std::uint8_t* src = png->bytes.data();
     const int channels = png->channels;
+    static_assert(sizeof(Rgb8) == 3, "Rgb8 is three packed bytes");
+    if (channels == 3) {  // RGB in the file, as stored
+      std::memcpy(static_cast<void*>(colour.data()), src, colour.size() * 3);
+      return colour;
+    }
     for (std::size_t i = 0; i < colour.size(); ++i, src += channels)
-      colour[i] = channels == 1 ? Rgb8{src[0], src[0], src[0]} : Rgb8{src[0], src[1], src[2]};  // RGB(A) in the file
+      colour[i] = channels == 1 ? Rgb8{src[0], src[0], src[0]} : Rgb8{src[0], src[1], src[2]};  // grey or RGBA
     return colour;
   }
   const cv::Mat image = decode(path, bytes);

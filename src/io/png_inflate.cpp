@@ -28,25 +28,56 @@ int paeth(int a, int b, int c) {
   return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
 }
 
+/// Sub, Average and Paeth (PNG spec. Sect. 9.2) for a pixel of kBpp bytes: each byte depends on the one a pixel
+/// before it, which the loop keeps in registers (a, and c for Paeth) instead of reading it back from the row it
+/// just stored, so its chains run at an add per byte and channel. n is a whole number of pixels.
+template <int kType, std::size_t kBpp>
+void unfilterPixels(std::uint8_t* row, const std::uint8_t* prev, std::size_t n) {
+  int a[kBpp], c[kBpp];
+#pragma GCC unroll 4
+  for (std::size_t k = 0; k < kBpp; ++k) {  // the first pixel: a = c = 0
+    if constexpr (kType == 3) row[k] = std::uint8_t(row[k] + (prev[k] >> 1));
+    if constexpr (kType == 4) row[k] = std::uint8_t(row[k] + prev[k]);
+    a[k] = row[k], c[k] = prev[k];
+  }
+  for (std::size_t i = kBpp; i < n; i += kBpp) {
+#pragma GCC unroll 4
+    for (std::size_t k = 0; k < kBpp; ++k) {
+      const int b = prev[i + k];
+      int predicted;
+      if constexpr (kType == 1) predicted = a[k];
+      else if constexpr (kType == 3) predicted = (a[k] + b) >> 1;
+      else predicted = paeth(a[k], b, c[k]);
+      const std::uint8_t x = std::uint8_t(row[i + k] + predicted);
+      row[i + k] = x;
+      a[k] = x, c[k] = b;
+    }
+  }
+}
+
+template <int kType>
+bool unfilterPixels(std::uint8_t* row, const std::uint8_t* prev, std::size_t n, std::size_t bpp) {
+  if (n % bpp != 0) return false;
+  switch (bpp) {
+    case 1: unfilterPixels<kType, 1>(row, prev, n); return true;
+    case 2: unfilterPixels<kType, 2>(row, prev, n); return true;
+    case 3: unfilterPixels<kType, 3>(row, prev, n); return true;
+    case 4: unfilterPixels<kType, 4>(row, prev, n); return true;
+    default: return false;
+  }
+}
+
 /// PNG spec. Sect. 9.2: undoes row filter `type` in place; `prev` is the unfiltered row above (zeros for the
-/// first row), bpp the bytes per complete pixel.
+/// first row), bpp the bytes per complete pixel (1, 2, 3 or 4: the layouts decode() takes).
 bool unfilterRow(int type, std::uint8_t* row, const std::uint8_t* prev, std::size_t n, std::size_t bpp) {
   switch (type) {
     case 0: return true;
-    case 1:
-      for (std::size_t i = bpp; i < n; ++i) row[i] = std::uint8_t(row[i] + row[i - bpp]);
-      return true;
     case 2:
       for (std::size_t i = 0; i < n; ++i) row[i] = std::uint8_t(row[i] + prev[i]);
       return true;
-    case 3:
-      for (std::size_t i = 0; i < bpp && i < n; ++i) row[i] = std::uint8_t(row[i] + (prev[i] >> 1));
-      for (std::size_t i = bpp; i < n; ++i) row[i] = std::uint8_t(row[i] + ((row[i - bpp] + prev[i]) >> 1));
-      return true;
-    case 4:
-      for (std::size_t i = 0; i < bpp && i < n; ++i) row[i] = std::uint8_t(row[i] + prev[i]);  // a = c = 0
-      for (std::size_t i = bpp; i < n; ++i) row[i] = std::uint8_t(row[i] + paeth(row[i - bpp], prev[i], prev[i - bpp]));
-      return true;
+    case 1: return unfilterPixels<1>(row, prev, n, bpp);
+    case 3: return unfilterPixels<3>(row, prev, n, bpp);
+    case 4: return unfilterPixels<4>(row, prev, n, bpp);
     default: return false;
   }
 }
@@ -106,16 +137,19 @@ std::optional<Pixels> decode(std::string_view file, std::uint64_t max_pixels) {
                                  &got) != LIBDEFLATE_SUCCESS ||
       got != filtered.size())
     return std::nullopt;
-  out.bytes.resize(row_bytes * std::size_t(out.height));
+  // Rows are unfiltered in place (each after its filter byte), then packed to the front of the same buffer.
   const std::vector<std::uint8_t> zeros(row_bytes, 0);
   for (int v = 0; v < out.height; ++v) {
-    const std::uint8_t* src = filtered.data() + std::size_t(v) * (row_bytes + 1);
-    std::uint8_t* row = out.bytes.data() + std::size_t(v) * row_bytes;
-    std::memcpy(row, src + 1, row_bytes);
-    const std::uint8_t* prev = v > 0 ? row - row_bytes : zeros.data();
-    if (!unfilterRow(src[0], row, prev, row_bytes, bpp)) return std::nullopt;
+    std::uint8_t* src = filtered.data() + std::size_t(v) * (row_bytes + 1);
+    const std::uint8_t* prev = v > 0 ? src - row_bytes : zeros.data();
+    if (!unfilterRow(src[0], src + 1, prev, row_bytes, bpp)) return std::nullopt;
     out.filters_seen |= 1u << src[0];
   }
+  for (int v = 0; v < out.height; ++v)
+    std::memmove(filtered.data() + std::size_t(v) * row_bytes, filtered.data() + std::size_t(v) * (row_bytes + 1) + 1,
+                 row_bytes);
+  filtered.resize(row_bytes * std::size_t(out.height));
+  out.bytes = std::move(filtered);
   return out;
 }
 
