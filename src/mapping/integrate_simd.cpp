@@ -176,8 +176,9 @@ void integrateBlock(Voxel* voxels, const BlockInCamera& b, const FrameView& f, V
 
 void allocationSamples(const AllocationRow& a, AllocationSamples& out) {
   const int rays = a.w > 0 ? (a.w + a.stride - 1) / a.stride : 0;
-  // Padded to a whole vector of the widest target (16 floats), so every store stays inside.
-  out.resize(rays, (rays + 15) / 16 * 16, a.band_samples);
+  // Padded to a whole vector of the widest target, so every store stays inside.
+  constexpr int kMaxLanes = HWY_MAX_BYTES / int(sizeof(float));
+  out.resize(rays, (rays + kMaxLanes - 1) / kMaxLanes * kMaxLanes, a.band_samples);
   if (simd::scalar()) {
     for (int j = 0; j < rays; ++j) allocationRayScalar(a, j, out);
     return;
