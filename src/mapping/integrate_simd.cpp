@@ -114,7 +114,8 @@ void AllocationSamples(const AllocationRow& a, AllocationSamples& out) {
   const hn::ScalableTag<float> d;
   const hn::RebindToSigned<decltype(d)> di;
   const int N = int(hn::Lanes(d));
-  const int rays = out.rays;
+  const int rays = a.w > 0 ? (a.w + a.stride - 1) / a.stride : 0;
+  out.resize(rays, (rays + N - 1) / N * N, a.band_samples);  // whole vectors: every store stays inside
   const auto lane = hn::Iota(di, 0);
   const auto last_u = hn::Set(di, a.w - 1);
   const auto min_d = hn::Set(d, a.min_depth), max_d = hn::Set(d, a.max_depth);
@@ -176,14 +177,12 @@ void integrateBlock(Voxel* voxels, const BlockInCamera& b, const FrameView& f, V
 
 void allocationSamples(const AllocationRow& a, AllocationSamples& out) {
   const int rays = a.w > 0 ? (a.w + a.stride - 1) / a.stride : 0;
-  // Padded to a whole vector of the widest target, so every store stays inside.
-  constexpr int kMaxLanes = HWY_MAX_BYTES / int(sizeof(float));
-  out.resize(rays, (rays + kMaxLanes - 1) / kMaxLanes * kMaxLanes, a.band_samples);
   if (simd::scalar()) {
+    out.resize(rays, rays, a.band_samples);
     for (int j = 0; j < rays; ++j) allocationRayScalar(a, j, out);
     return;
   }
-  HWY_DYNAMIC_DISPATCH(AllocationSamples)(a, out);
+  HWY_DYNAMIC_DISPATCH(AllocationSamples)(a, out);  // sizes `out` for its vector length
 }
 
 std::string target() { return simd::scalar() ? "scalar" : HWY_DYNAMIC_DISPATCH(TargetName)(); }
