@@ -61,10 +61,10 @@ TEST(PipelineSynthetic, OnTheFlyEqualsTheWrittenSequence) {
   EXPECT_EQ(report.at("outputs").at("groundtruth"), (base / "memory" / "groundtruth.txt").string());
   EXPECT_EQ(readTumTrajectory((base / "memory" / "groundtruth.txt").string()).size(), 6u);
 
-  // The heap faulted in before the first frame: 192 bytes per pixel of the camera, by default.
+  // The heap faulted in before the first frame: 256 bytes per pixel of the camera, by default.
   const nlohmann::json& camera = report.at("dataset").at("camera");
   EXPECT_NEAR(report.at("memory_prefault").at("mb").get<double>(),
-              192.0 * camera.at("width").get<double>() * camera.at("height").get<double>() / 1048576.0, 1e-9);
+              256.0 * camera.at("width").get<double>() * camera.at("height").get<double>() / 1048576.0, 1e-9);
   // The memory report: whole-process peak RSS at the end and after the frames, and a final sample.
   const nlohmann::json& mem = report.at("memory");
   EXPECT_GT(mem.at("peak_rss_mb_frames").get<double>(), 0.0);

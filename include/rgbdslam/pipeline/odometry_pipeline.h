@@ -35,7 +35,7 @@ struct RunOptions {
   bool realtime = false;
   double realtime_slack = 0.0;
   /// MB of heap faulted in before the first frame so that the first frames do not pay page faults (-1: sized
-  /// from the camera, 192 bytes per pixel; 0: off).
+  /// from the camera, 256 bytes per pixel; 0: off).
   int prefault_mb = -1;
   /// MB of TSDF voxel memory (rgbdslam/mapping/voxel_memory.h) faulted in before the first frame, so that the
   /// volumes' growth in the frame loop does not pay first-touch faults (-1: three voxel memory budgets, the
@@ -63,7 +63,7 @@ RunSummary runOdometry(const RunOptions& options);
 /// frame loop started next does not pay page faults in its first frames. Returns the milliseconds it took.
 double prefaultFrameHeap(std::size_t bytes);
 /// How much prefaultFrameHeap() should fault in for frames of width x height: options.prefault_mb, or with -1
-/// 192 bytes per pixel (59 MB for VGA).
+/// 256 bytes per pixel (75 MB for VGA).
 std::size_t frameHeapPrefaultBytes(const RunOptions& options, int width, int height);
 /// How much voxel memory to fault in before the first frame: options.prefault_voxel_mb, or with -1 three times
 /// tracker.mapping.volume.memory_budget_mb (64 MB when it is 0, no budget).
