@@ -65,6 +65,10 @@ TEST(PipelineSynthetic, OnTheFlyEqualsTheWrittenSequence) {
   const nlohmann::json& camera = report.at("dataset").at("camera");
   EXPECT_NEAR(report.at("memory_prefault").at("mb").get<double>(),
               256.0 * camera.at("width").get<double>() * camera.at("height").get<double>() / 1048576.0, 1e-9);
+  // How long the loop waited for decoded frames: part of its wall time.
+  const nlohmann::json& timing = report.at("timing");
+  EXPECT_GE(timing.at("reader_wait_s").get<double>(), 0.0);
+  EXPECT_LE(timing.at("reader_wait_s").get<double>(), timing.at("wall_s").get<double>());
   // The memory report: whole-process peak RSS at the end and after the frames, and a final sample.
   const nlohmann::json& mem = report.at("memory");
   EXPECT_GT(mem.at("peak_rss_mb_frames").get<double>(), 0.0);

@@ -289,7 +289,11 @@ RunSummary runOdometry(const RunOptions& options) {
     // A live sensor (no known size) is read at the normal priority, so that its frames are taken as they come.
     FrameReader reader(dataset, n, options.realtime ? 2 : 4,
                        /*yield_to_tracking=*/!options.realtime && dataset.knownSize().has_value());
-    while (std::optional<FrameReader::Item> item = reader.next()) {
+    for (;;) {
+      Timer wait;
+      std::optional<FrameReader::Item> item = reader.next();
+      reporter.waited(wait.elapsedMs());
+      if (!item) break;
       if (interruptRequested()) break;  // issue 15
       if (item->fatal) fail("{}", item->error);
       if (!item->frame) {

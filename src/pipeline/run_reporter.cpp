@@ -122,12 +122,14 @@ void RunReporter::write(nlohmann::json& report, std::size_t frames, double loop_
       // Frames through the whole loop (reading included, on its own thread) per second of wall clock.
       {"wall_fps", loop_s > 0.0 ? double(processed_) / loop_s : 0.0},
       {"realtime_fps_bound", median_ms > 0.0 ? 1000.0 / median_ms : 0.0},
+      {"reader_wait_s", reader_wait_ms_ / 1000.0},
       {"note", "per-frame time excludes reading images from disk (stage 'io', on a reader thread ahead of tracking, at the lowest scheduling priority for recorded sources outside --realtime) "
                "and includes what the back-end costs the frame's thread (with the tsdf tracker and backend.fuse_with_tracker, "
                "the default: the sub-map's fusion inside stage 'integrate', which updates both volumes in one pass, and "
                "the sub-map hand-over, stage 'submap'; otherwise stage 'submap_fusion': the fusion into its sub-map "
                "with --sync, else the hand-over to its fusion thread, whose own times are backend.timing.fusion); "
-               "wall_fps: processed frames per second of the frame loop's wall time; per_frame: ms of each stage "
+               "wall_fps: processed frames per second of the frame loop's wall time; reader_wait_s: of that wall time, how long "
+               "the loop waited for the reader's next frame (decoding is the bound when it is large); per_frame: ms of each stage "
                "(0 where it did not run) and of the whole frame, in processing order"},
       {"stages", stages},
       {"per_frame", per_frame}};
