@@ -123,7 +123,8 @@ TEST(Hardening, MessagesNameTheRealProblem) {
   EXPECT_ERROR_HAS(readListFile((dir / "nothing.txt").string()), "nothing.txt", "missing");
   fs::create_symlink(dir / "gone.txt", dir / "dangling.txt");
   EXPECT_ERROR_HAS(readListFile((dir / "dangling.txt").string()), "dangling.txt", "broken symlink");
-  writeText(dir / "binary.txt", std::string("1.0 a.png\n\x01\x02\0\xff garbage\n", 25));
+  const char binary[] = "1.0 a.png\n\x01\x02\0\xff garbage\n";  // a NUL inside: the length from the array
+  writeText(dir / "binary.txt", std::string(binary, sizeof(binary) - 1));
   EXPECT_ERROR_HAS(readListFile((dir / "binary.txt").string()), "binary.txt", "binary", "line 2");
   writeText(dir / "ctrl.txt", "1.0 a.png\n\x1b[31mred\n");
   const std::string e = errorOf([&] { readListFile((dir / "ctrl.txt").string()); });
