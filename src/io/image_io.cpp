@@ -1,5 +1,6 @@
 #include "rgbdslam/io/image_io.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -123,8 +124,8 @@ DepthImage readDepth(const std::string& path, const DepthEncoding& encoding) {
     DepthImage depth(png->width, png->height);
     const std::uint8_t* src = png->bytes.data();
     float* dst = depth.data();
-    if (encoding.invalid.size() == 1 && encoding.invalid[0] == 0) {
-      // Only 0 means "no measurement", and 0 scales to 0: one multiply per pixel (vectorised).
+    if (std::all_of(encoding.invalid.begin(), encoding.invalid.end(), [](std::uint16_t v) { return v == 0; })) {
+      // No invalid value but 0, which scales to 0 anyway: one multiply per pixel (vectorised).
       for (std::size_t i = 0; i < depth.size(); ++i)
         dst[i] = float(std::uint16_t(src[2 * i] << 8 | src[2 * i + 1])) * to_metres;  // PNG samples are big-endian
       return depth;

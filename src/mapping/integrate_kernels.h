@@ -84,6 +84,7 @@ struct AllocationRow {
   float min_depth = 0, max_depth = 0;
   float R[3][3] = {}, t[3] = {};  ///< T_volume_cam
   float mu = 0, band_step = 0, inv_block = 0;  ///< truncation, spacing of the samples, 1 / block edge (m)
+  int rays() const { return w > 0 ? (w + stride - 1) / stride : 0; }
 };
 
 /// The block coordinates of a row's samples: ray j (pixel u = j * stride) is valid[j] when its depth is in

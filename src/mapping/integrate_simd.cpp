@@ -114,7 +114,7 @@ void AllocationSamples(const AllocationRow& a, AllocationSamples& out) {
   const hn::ScalableTag<float> d;
   const hn::RebindToSigned<decltype(d)> di;
   const int N = int(hn::Lanes(d));
-  const int rays = a.w > 0 ? (a.w + a.stride - 1) / a.stride : 0;
+  const int rays = a.rays();
   out.resize(rays, (rays + N - 1) / N * N, a.band_samples);  // whole vectors: every store stays inside
   const auto lane = hn::Iota(di, 0);
   const auto last_u = hn::Set(di, a.w - 1);
@@ -176,7 +176,7 @@ void integrateBlock(Voxel* voxels, const BlockInCamera& b, const FrameView& f, V
 }
 
 void allocationSamples(const AllocationRow& a, AllocationSamples& out) {
-  const int rays = a.w > 0 ? (a.w + a.stride - 1) / a.stride : 0;
+  const int rays = a.rays();
   if (simd::scalar()) {
     out.resize(rays, rays, a.band_samples);
     for (int j = 0; j < rays; ++j) allocationRayScalar(a, j, out);

@@ -46,11 +46,9 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
   if (!camera.valid()) fail("TSDF raycast: invalid camera");
   if (!T_volume_cam.matrix().allFinite()) fail("TSDF raycast: non-finite camera pose");
   const int W = camera.width, H = camera.height;
-  if (out.depth.width() != W || out.depth.height() != H) {
-    out.depth = DepthImage(W, H, 0.0f);
-    out.vertices = VertexMap(W, H, Eigen::Vector3f::Zero());
-  }
-  if (options.colour && (out.colour.width() != W || out.colour.height() != H)) out.colour = ColourImage(W, H);
+  out.depth.ensureSize(W, H);  // every pixel is written below
+  out.vertices.ensureSize(W, H, Eigen::Vector3f::Zero());
+  if (options.colour) out.colour.ensureSize(W, H);
   const float vs = options_.voxel_size, mu = options_.truncation, bs = blockSize();
   const float fx = float(camera.fx), fy = float(camera.fy), cx = float(camera.cx), cy = float(camera.cy);
   const Eigen::Isometry3f T_vc = T_volume_cam.cast<float>();

@@ -9,6 +9,17 @@
 #include "rgbdslam/core/timer.h"
 
 namespace rgbdslam {
+namespace {
+
+/// Runs `frame` and, when the keyframe's cache is stale, `keyframe` beside it (each relocaliser prepares both
+/// images the same way, independently; OpenCV's ORB and the contour linking run on one thread).
+template <class Keyframe, class Frame>
+void prepareBoth(bool keyframe_stale, Keyframe&& keyframe, Frame&& frame) {
+  if (keyframe_stale) tbb::parallel_invoke(keyframe, frame);
+  else frame();
+}
+
+}  // namespace
 
 FeatureRelocaliser::FeatureRelocaliser(const FeatureOptions& features, const RecoveryOptions& recovery,
                                        const PinholeCamera& camera)
@@ -26,14 +37,10 @@ std::optional<Eigen::Isometry3d> FeatureRelocaliser::relocalise(const RgbdFrame&
                                                                 const Eigen::Isometry3d& T_world_keyframe,
                                                                 const Eigen::Isometry3d& /*T_world_predicted*/) {
   FeatureFrame current;
-  if (keyframe.timestamp != keyframe_stamp_ || keyframe_features_.size() == 0) {
-    // The two extractions are independent and OpenCV's ORB runs mostly on one thread: side by side.
-    tbb::parallel_invoke([&] { keyframe_features_ = extractFeatures(keyframe, camera_, options_); },
-                         [&] { current = extractFeatures(frame, camera_, options_); });
-    keyframe_stamp_ = keyframe.timestamp;
-  } else {
-    current = extractFeatures(frame, camera_, options_);
-  }
+  prepareBoth(keyframe.timestamp != keyframe_stamp_ || keyframe_features_.size() == 0,
+              [&] { keyframe_features_ = extractFeatures(keyframe, camera_, options_); },
+              [&] { current = extractFeatures(frame, camera_, options_); });
+  keyframe_stamp_ = keyframe.timestamp;
   last_ = registerFeatures(current, keyframe_features_, options_);
   if (!last_.valid) return std::nullopt;
   return T_world_keyframe * last_.T_ref_cur;
@@ -84,14 +91,10 @@ std::optional<Eigen::Isometry3d> GridRelocaliser::relocalise(const RgbdFrame& fr
                                                              const Eigen::Isometry3d& T_world_keyframe,
                                                              const Eigen::Isometry3d& T_world_predicted) {
   GridFrame current;
-  if (!keyframe_grid_ || keyframe.timestamp != keyframe_stamp_) {
-    // Independent, and the contour extraction in each runs on one thread: side by side.
-    tbb::parallel_invoke([&] { keyframe_grid_ = prepareGridFrame(keyframe.depth, camera_, pyramid_, grid_); },
-                         [&] { current = prepareGridFrame(frame.depth, camera_, pyramid_, grid_); });
-    keyframe_stamp_ = keyframe.timestamp;
-  } else {
-    current = prepareGridFrame(frame.depth, camera_, pyramid_, grid_);
-  }
+  prepareBoth(!keyframe_grid_ || keyframe.timestamp != keyframe_stamp_,
+              [&] { keyframe_grid_ = prepareGridFrame(keyframe.depth, camera_, pyramid_, grid_); },
+              [&] { current = prepareGridFrame(frame.depth, camera_, pyramid_, grid_); });
+  keyframe_stamp_ = keyframe.timestamp;
   const GridRegistration g =
       registerGrid(current, *keyframe_grid_, T_world_keyframe.inverse() * T_world_predicted, grid_, &icp_);
   if (!g.valid || !g.T_ref_cur.matrix().allFinite()) return std::nullopt;

@@ -125,8 +125,8 @@ void evaluateRun(const Trajectory& ground_truth, RunSummary& summary, const RunO
 /// With `yield_to_tracking` (recorded sources outside real-time mode, where frames must come as a camera's would)
 /// the thread runs at the lowest priority (nice 19): on a machine with as many busy threads as cores, decoding then
 /// takes the cores' idle moments instead of a share of every stage. On 2 cores (fr1/rpy) the tracking thread's
-/// stages were ~25 % slower while the reader decoded beside them; the queue keeps frames ready, so the frame loop
-/// does not wait (mapping.md, sixth round).
+/// stages were ~25 % slower while the reader decoded beside them (mapping.md, sixth round). The queue keeps frames
+/// ready while the cores have room for both; when they have not, the loop waits (run.json timing.reader_wait_s).
 class FrameReader {
  public:
   struct Item {

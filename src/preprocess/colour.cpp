@@ -29,7 +29,7 @@ GreyImage greyImage(const ColourImage& colour) {
 }
 
 void greyImageInto(const ColourImage& colour, GreyImage& grey) {
-  if (grey.width() != colour.width() || grey.height() != colour.height()) grey = GreyImage(colour.width(), colour.height());
+  grey.ensureSize(colour.width(), colour.height());
   parallelFor(0, colour.height(), [&](int v) {
     const Rgb8* in = colour.row(v);
     float* out = grey.row(v);
@@ -46,7 +46,7 @@ GreyImage boxBlur3(const GreyImage& grey) {
 void boxBlur3Into(const GreyImage& grey, GreyImage& out) {
   if (&grey == &out) fail("boxBlur3Into: the output must not be the input");
   const int w = grey.width(), h = grey.height();
-  if (out.width() != w || out.height() != h) out = GreyImage(w, h);
+  out.ensureSize(w, h);
   if (w == 0 || h == 0) return;
   // Separable: a vertical 3-sum per column, then a horizontal 3-sum, divided by the window's pixel count.
   parallelFor(0, h, [&](int v) {

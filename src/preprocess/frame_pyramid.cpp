@@ -41,7 +41,7 @@ void bilateral3ClippedInto(const DepthImage& raw, const BilateralOptions& option
   k.bins_per_metre = (kRangeBins - 1) / k.range_limit;
   k.min_depth = min_depth, k.max_depth = max_depth;
   const int w = raw.width(), h = raw.height();
-  if (out.width() != w || out.height() != h) out = DepthImage(w, h);
+  out.ensureSize(w, h);
   parallelFor(0, h, [&](int v) { preprocess_kernels::bilateral3Row(raw.data(), w, h, v, k, out.row(v)); }, 8);
 }
 
@@ -107,7 +107,7 @@ DepthImage downsampleDepth(const DepthImage& depth, float max_relative_jump) {
 void downsampleDepthInto(const DepthImage& depth, float max_relative_jump, DepthImage& out) {
   if (&depth == &out) fail("downsampleDepthInto: the output must not be the input");
   const int w = depth.width() / 2, h = depth.height() / 2;
-  if (out.width() != w || out.height() != h) out = DepthImage(w, h);
+  out.ensureSize(w, h);
   parallelFor(0, h, [&](int v) {
     for (int u = 0; u < w; ++u) {
       float ref = 0.0f, sum = 0.0f;
@@ -147,8 +147,7 @@ VertexMap computeVertexMap(const DepthImage& depth, const PinholeCamera& camera)
 }
 
 void computeVertexMapInto(const DepthImage& depth, const PinholeCamera& camera, VertexMap& vertices) {
-  if (vertices.width() != depth.width() || vertices.height() != depth.height())
-    vertices = VertexMap(depth.width(), depth.height(), Eigen::Vector3f::Zero());
+  vertices.ensureSize(depth.width(), depth.height(), Eigen::Vector3f::Zero());
   const BackProjection vertexAt(camera);
   parallelFor(0, depth.height(), [&](int v) {
     for (int u = 0; u < depth.width(); ++u) vertices(u, v) = vertexAt(depth, u, v);
@@ -164,9 +163,8 @@ NormalMap computeNormalMap(const VertexMap& vertices, float max_relative_jump) {
 void computeNormalMapInto(const VertexMap& vertices, float max_relative_jump, NormalMap& normals) {
   if (&vertices == &normals) fail("computeNormalMapInto: the output must not be the input");
   const int w = vertices.width(), h = vertices.height();
-  if (normals.width() != w || normals.height() != h) {
-    normals = NormalMap(w, h, Eigen::Vector3f::Zero());
-  } else {  // the rows' kernels write columns 1..w-2 of rows 1..h-2: the border is zero
+  // The rows' kernels write columns 1..w-2 of rows 1..h-2: a reused map's border is cleared here.
+  if (!normals.ensureSize(w, h, Eigen::Vector3f::Zero())) {
     for (int u = 0; u < w; ++u) normals(u, 0).setZero(), normals(u, h - 1).setZero();
     for (int v = 0; v < h; ++v) normals(0, v).setZero(), normals(w - 1, v).setZero();
   }
@@ -302,7 +300,7 @@ void addCoarseIntensityLevels(FramePyramid& pyramid) {
     const GreyImage& fine = pyramid.levels[l - 1].intensity;
     const int w = pyramid.levels[l].depth.width(), h = pyramid.levels[l].depth.height();
     GreyImage& coarse = pyramid.levels[l].intensity;
-    if (coarse.width() != w || coarse.height() != h) coarse = GreyImage(w, h, 0.0f);
+    coarse.ensureSize(w, h);
     parallelFor(0, h, [&](int v) {
       for (int u = 0; u < w; ++u) {
         const int x = std::min(2 * u, fine.width() - 1), y = std::min(2 * v, fine.height() - 1);

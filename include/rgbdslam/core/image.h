@@ -37,6 +37,13 @@ class Image {
   const T* row(int v) const { return pixels_.data() + static_cast<std::size_t>(v) * width_; }
 
   void fill(const T& value) { std::fill(pixels_.begin(), pixels_.end(), value); }
+  /// Makes the image width x height, every pixel `fill`, unless it has that size already: then it is left as it
+  /// is, so a per-frame buffer keeps its storage. True when it was made anew.
+  bool ensureSize(int width, int height, const T& fill = T{}) {
+    if (width == width_ && height == height_) return false;
+    *this = Image(width, height, fill);
+    return true;
+  }
 
  private:
   int width_ = 0;
