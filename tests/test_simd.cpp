@@ -123,7 +123,7 @@ TEST(Simd, ReportNamesTheCpuAndEveryGridKernel) {
   ASSERT_TRUE(auto_report["kernels"].contains("grid.distance_map"));
   // Every dispatched per-frame kernel this binary has is named (run.json simd.kernels, issue 13).
   for (const char* kernel : {"grid.hypothesis_scoring", "mapping.integrate", "odometry.projective_icp",
-                             "preprocess.bilateral_depth", "preprocess.normals"})
+                             "preprocess.bilateral_depth", "preprocess.normals", "core.undistort"})
     EXPECT_TRUE(auto_report["kernels"].contains(kernel)) << kernel;
   // Auto picks the best target the CPU supports.
   EXPECT_EQ(auto_report["kernels"]["grid.distance_map"], auto_report["cpu_targets"][0]);
@@ -683,43 +683,70 @@ TEST(Simd, BilateralFilterWithFoldedClippingIsBitIdenticalOnEveryPath) {
   }
 }
 
-TEST(Simd, UndistortionGathersEqualThePerPixelRounding) {
+TEST(Simd, UndistortionEqualsThePerPixelRoundingOnEveryPath) {
+  RestoreAuto restore;
+  // A width that is no multiple of any vector length (row tails), and a last pixel whose cell has the source's
+  // last pixel as its bottom-right corner (the vector read of that pixel must not pass the buffer's end).
+  const int W = 163, H = 121;
   PinholeCamera cam;
-  cam.width = 160, cam.height = 120, cam.fx = 130, cam.fy = 131, cam.cx = 80.3, cam.cy = 59.1;
+  cam.width = W, cam.height = H, cam.fx = 130, cam.fy = 131, cam.cx = 81.3, cam.cy = 60.1;
   cam.distortion = {0.26, -0.95, -0.005, 0.002, 1.16};  // fr1-like, strong
-  const UndistortMap map = makeUndistortMap(cam);
-  const DepthImage raw = randomDepth(160, 120, 5);
-  ColourImage colour(160, 120);
+  UndistortMap map = makeUndistortMap(cam);
+  map.map_u.back() = float(W - 2) + 0.75f, map.map_v.back() = float(H - 2) + 0.25f;
+  // Exact halves (the rounding's ties), negative coordinates and far-away ones.
+  map.map_u[5] = 3.5f, map.map_v[5] = 2.5f;
+  map.map_u[6] = -0.5f, map.map_v[6] = 4.0f;
+  map.map_u[7] = -0.49f, map.map_v[7] = 0.3f;
+  map.map_u[8] = 1e6f, map.map_v[8] = -1e6f;
+  const DepthImage raw = randomDepth(W, H, 5);
+  ColourImage colour(W, H);
   for (std::size_t i = 0; i < colour.size(); ++i)
     colour[i] = {std::uint8_t(i * 7), std::uint8_t(i * 13 + 5), std::uint8_t(255 - i % 256)};
-  const DepthImage d = undistortDepth(raw, map);
-  const ColourImage c = undistortColour(colour, map);
+  // The per-pixel formulas with the standard library's rounding (the references of the resampling).
+  DepthImage want_depth(W, H);
+  ColourImage want_colour(W, H);
   int outside = 0;
-  for (int v = 0; v < 120; ++v)
-    for (int u = 0; u < 160; ++u) {
-      const std::size_t i = std::size_t(v) * 160 + u;
-      // The per-pixel formulas of the original passes (the twins of the precomputed sources).
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      const std::size_t i = std::size_t(v) * W + u;
       const float mu = map.map_u[i], mv = map.map_v[i];
-      const int su = int(std::lround(mu)), sv = int(std::lround(mv));
-      const float want = raw.inside(su, sv) ? raw(su, sv) : 0.0f;
-      ASSERT_EQ(std::memcmp(&d[i], &want, 4), 0) << u << "," << v;
+      const long su = std::lround(mu), sv = std::lround(mv);
+      want_depth[i] = raw.inside(int(su), int(sv)) ? raw(int(su), int(sv)) : 0.0f;
       const int x0 = int(std::floor(mu)), y0 = int(std::floor(mv));
-      if (x0 < 0 || y0 < 0 || x0 + 1 >= 160 || y0 + 1 >= 120) {
+      if (x0 < 0 || y0 < 0 || x0 + 1 >= W || y0 + 1 >= H) {
         ++outside;
-        ASSERT_EQ(c[i], Rgb8{}) << u << "," << v;
         continue;
       }
-      const float ax = mu - x0, ay = mv - y0;
+      const float ax = mu - float(x0), ay = mv - float(y0);
       auto mix = [&](auto ch) {
         const float top = (1 - ax) * ch(colour(x0, y0)) + ax * ch(colour(x0 + 1, y0));
         const float bottom = (1 - ax) * ch(colour(x0, y0 + 1)) + ax * ch(colour(x0 + 1, y0 + 1));
         return std::uint8_t((1 - ay) * top + ay * bottom + 0.5f);
       };
-      const Rgb8 wc{mix([](Rgb8 p) { return float(p.r); }), mix([](Rgb8 p) { return float(p.g); }),
-                    mix([](Rgb8 p) { return float(p.b); })};
-      ASSERT_EQ(c[i], wc) << u << "," << v;
+      want_colour[i] = Rgb8{mix([](Rgb8 p) { return float(p.r); }), mix([](Rgb8 p) { return float(p.g); }),
+                            mix([](Rgb8 p) { return float(p.b); })};
     }
   EXPECT_GT(outside, 0);  // the distortion pulls some ideal pixels outside the raw image
+  EXPECT_EQ(want_depth[5], raw(4, 3));
+  EXPECT_EQ(want_depth[6], 0.0f);
+  EXPECT_EQ(want_depth[7], raw(0, 0));
+  std::vector<simd::Path> paths = vectorPaths();
+  paths.insert(paths.begin(), simd::Path::Scalar);
+  for (simd::Path path : paths) {
+    simd::setPath(path);
+    SCOPED_TRACE(simd::simdReport()["kernels"]["core.undistort"].get<std::string>());
+    DepthImage d_both;
+    ColourImage c_both;
+    undistortInto(raw, colour, map, d_both, c_both);
+    const DepthImage d = undistortDepth(raw, map);
+    const ColourImage c = undistortColour(colour, map);
+    for (std::size_t i = 0; i < d.size(); ++i) {
+      ASSERT_EQ(std::memcmp(&d[i], &want_depth[i], 4), 0) << i;
+      ASSERT_EQ(std::memcmp(&d_both[i], &want_depth[i], 4), 0) << i;
+      ASSERT_EQ(c[i], want_colour[i]) << i;
+      ASSERT_EQ(c_both[i], want_colour[i]) << i;
+    }
+  }
 }
 
 TEST(Simd, NearestPointTableRowsAreBitIdenticalOnEveryPath) {

@@ -1,10 +1,12 @@
 #include "rgbdslam/core/camera.h"
 
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/parallel.h"
+#include "core/undistort_kernels.h"
 
 namespace rgbdslam {
 
@@ -120,14 +122,6 @@ void validateSensor(const SensorConfig& sensor, const std::string& source) {
 
 std::vector<std::string> sensorPresetNames() { return {"tum_fr1", "tum_fr2", "tum_fr3", "7scenes", "icl_nuim"}; }
 
-namespace {
-/// floor() without a libm call (the build does not assume SSE4.1); exact for the image coordinate range.
-inline int floorInt(float x) {
-  const int i = static_cast<int>(x);
-  return i - (x < static_cast<float>(i));
-}
-}  // namespace
-
 UndistortMap makeUndistortMap(const PinholeCamera& camera) {
   UndistortMap m;
   m.width = camera.width;
@@ -135,76 +129,61 @@ UndistortMap makeUndistortMap(const PinholeCamera& camera) {
   const std::size_t n = static_cast<std::size_t>(camera.width) * camera.height;
   m.map_u.resize(n);
   m.map_v.resize(n);
-  m.nearest.resize(n);
-  m.bilinear.resize(n);
-  const int W = camera.width, H = camera.height;
+  // Far outside any image, and still exact as an int (the passes convert the coordinates without range checks).
+  constexpr double kFar = 1e6;
+  const auto bounded = [&](double x) { return static_cast<float>(std::isfinite(x) ? std::clamp(x, -kFar, kFar) : -kFar); };
   parallelFor(0, camera.height, [&](int v) {
     for (int u = 0; u < camera.width; ++u) {
       const Eigen::Vector2d raw = camera.projectDistorted(camera.backproject(u, v, 1.0));
       const std::size_t i = static_cast<std::size_t>(v) * camera.width + u;
-      const float x = static_cast<float>(raw.x()), y = static_cast<float>(raw.y());
-      m.map_u[i] = x;
-      m.map_v[i] = y;
-      // Nearest: round half away from zero, as std::lround.
-      const int su = x >= 0.0f ? static_cast<int>(x + 0.5f) : -static_cast<int>(0.5f - x);
-      const int sv = y >= 0.0f ? static_cast<int>(y + 0.5f) : -static_cast<int>(0.5f - y);
-      m.nearest[i] = su >= 0 && sv >= 0 && su < W && sv < H ? sv * W + su : -1;
-      const int x0 = floorInt(x), y0 = floorInt(y);
-      if (x0 < 0 || y0 < 0 || x0 + 1 >= W || y0 + 1 >= H) continue;
-      UndistortMap::Bilinear& b = m.bilinear[i];
-      b.corner = y0 * W + x0;
-      b.ax = x - static_cast<float>(x0);
-      b.ay = y - static_cast<float>(y0);
+      m.map_u[i] = bounded(raw.x());
+      m.map_v[i] = bounded(raw.y());
     }
   });
   return m;
 }
 
-DepthImage undistortDepth(const DepthImage& raw, const UndistortMap& map) {
-  if (raw.width() != map.width || raw.height() != map.height)
-    fail("undistortDepth: image is {}x{}, map is {}x{}", raw.width(), raw.height(), map.width, map.height);
-  DepthImage out(map.width, map.height);
-  const float* src = raw.data();
-  const std::int32_t* nearest = map.nearest.data();
+namespace {
+void checkSize(const char* what, int width, int height, const UndistortMap& map) {
+  if (width != map.width || height != map.height)
+    fail("{}: image is {}x{}, map is {}x{}", what, width, height, map.width, map.height);
+}
+
+/// The resampling of rows [0, height) with the given sources and outputs (null: that image is not resampled).
+void resample(const UndistortMap& map, const float* depth, float* depth_out, const Rgb8* colour, Rgb8* colour_out) {
   parallelFor(0, map.height, [&](int v) {
     const std::size_t row = static_cast<std::size_t>(v) * map.width;
-    float* dst = out.row(v);
-    for (int u = 0; u < map.width; ++u) {
-      const std::int32_t s = nearest[row + u];
-      dst[u] = s >= 0 ? src[s] : 0.0f;
-    }
+    const undistort_kernels::Row r{map.map_u.data() + row, map.map_v.data() + row, map.width, map.width, map.height,
+                                   depth, depth_out ? depth_out + row : nullptr, colour,
+                                   colour_out ? colour_out + row : nullptr};
+    undistort_kernels::resampleRow(r);
   });
+}
+}  // namespace
+
+DepthImage undistortDepth(const DepthImage& raw, const UndistortMap& map) {
+  checkSize("undistortDepth", raw.width(), raw.height(), map);
+  DepthImage out(map.width, map.height);
+  resample(map, raw.data(), out.data(), nullptr, nullptr);
   return out;
 }
 
 ColourImage undistortColour(const ColourImage& raw, const UndistortMap& map) {
-  if (raw.width() != map.width || raw.height() != map.height)
-    fail("undistortColour: image is {}x{}, map is {}x{}", raw.width(), raw.height(), map.width, map.height);
+  checkSize("undistortColour", raw.width(), raw.height(), map);
   ColourImage out(map.width, map.height);
-  const Rgb8* src = raw.data();
-  const int W = raw.width();
-  parallelFor(0, map.height, [&](int v) {
-    const UndistortMap::Bilinear* cells = map.bilinear.data() + static_cast<std::size_t>(v) * map.width;
-    Rgb8* dst = out.row(v);
-    for (int u = 0; u < map.width; ++u) {
-      const UndistortMap::Bilinear b = cells[u];
-      if (b.corner < 0) {
-        dst[u] = Rgb8{};
-        continue;
-      }
-      // The float bilinear mix, exactly as computed from the coordinates (features on the colour image are
-      // sensitive to single levels: an 8-bit fixed-point mix moved a RANSAC pose on a real fr1 pair).
-      const float ax = b.ax, ay = b.ay;
-      const Rgb8 &c00 = src[b.corner], &c10 = src[b.corner + 1], &c01 = src[b.corner + W], &c11 = src[b.corner + W + 1];
-      const auto mix = [&](float p00, float p10, float p01, float p11) {
-        const float top = (1 - ax) * p00 + ax * p10;
-        const float bottom = (1 - ax) * p01 + ax * p11;
-        return static_cast<std::uint8_t>((1 - ay) * top + ay * bottom + 0.5f);  // >= 0: as std::lround
-      };
-      dst[u] = Rgb8{mix(c00.r, c10.r, c01.r, c11.r), mix(c00.g, c10.g, c01.g, c11.g), mix(c00.b, c10.b, c01.b, c11.b)};
-    }
-  });
+  resample(map, nullptr, nullptr, raw.data(), out.data());
   return out;
+}
+
+void undistortInto(const DepthImage& depth, const ColourImage& colour, const UndistortMap& map, DepthImage& depth_out,
+                   ColourImage& colour_out) {
+  checkSize("undistortInto (depth)", depth.width(), depth.height(), map);
+  if (!colour.empty()) checkSize("undistortInto (colour)", colour.width(), colour.height(), map);
+  if (&depth_out == &depth || &colour_out == &colour) fail("undistortInto: an output is its own source");
+  depth_out.ensureSize(map.width, map.height);  // every pixel is written
+  if (!colour.empty()) colour_out.ensureSize(map.width, map.height);
+  resample(map, depth.data(), depth_out.data(), colour.empty() ? nullptr : colour.data(),
+           colour.empty() ? nullptr : colour_out.data());
 }
 
 }  // namespace rgbdslam

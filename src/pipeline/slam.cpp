@@ -99,9 +99,13 @@ FrameResult Slam::process(RgbdFrame frame) {
   Timer frame_timer;
   if (undistort_) {  // once, here, for every source
     Timer t;
-    frame.depth = undistortDepth(frame.depth, undistort_map_);
-    if (tracker_->usesColour() && !frame.colour.empty() && sensor_.colour_registered)
-      frame.colour = undistortColour(frame.colour, undistort_map_);
+    // New images, not reused buffers: the frame is kept (keyframes, the back-end's queue) after this call.
+    DepthImage depth;
+    ColourImage colour;
+    const bool with_colour = tracker_->usesColour() && !frame.colour.empty() && sensor_.colour_registered;
+    undistortInto(frame.depth, with_colour ? frame.colour : ColourImage{}, undistort_map_, depth, colour);
+    frame.depth = std::move(depth);
+    if (with_colour) frame.colour = std::move(colour);
     out.stage_ms.emplace_back("undistort", t.elapsedMs());
   }
 

@@ -82,24 +82,22 @@ inline constexpr int kMaxCameraSide = 16384;
 /// principal point off the image by more than its size, a depth scale not in (0, 1e6].
 void validateSensor(const SensorConfig& sensor, const std::string& source);
 
-/// Precomputed per-pixel lookup from the ideal (undistorted) image to the raw image (of the same size).
+/// Precomputed per-pixel lookup from the ideal (undistorted) image to the raw image (of the same size). The
+/// resampling passes derive each pixel's nearest raw pixel and bilinear cell from these coordinates (vector
+/// arithmetic is cheaper than reading precomputed indices: the passes are bound by memory traffic).
 struct UndistortMap {
   int width = 0, height = 0;
-  std::vector<float> map_u, map_v;  ///< raw-image coordinates for each ideal pixel
-  /// What the resampling passes read, so that they do no arithmetic on coordinates: the raw pixel nearest to
-  /// (map_u, map_v) (-1: outside), and the top-left raw pixel of its bilinear cell (-1: the cell is not inside)
-  /// with the fractional offsets.
-  struct Bilinear {
-    std::int32_t corner = -1;
-    float ax = 0.0f, ay = 0.0f;
-  };
-  std::vector<std::int32_t> nearest;
-  std::vector<Bilinear> bilinear;
+  std::vector<float> map_u, map_v;  ///< raw-image coordinates for each ideal pixel, within +/-1e6
 };
 UndistortMap makeUndistortMap(const PinholeCamera& camera);
-/// Nearest-neighbour resampling: never blends depths across edges.
+/// Nearest-neighbour resampling (round half away from zero, as std::lround; 0 outside): never blends depths
+/// across edges.
 DepthImage undistortDepth(const DepthImage& raw, const UndistortMap& map);
-/// Bilinear resampling for colour.
+/// Bilinear resampling for colour (black where the cell is not inside the raw image).
 ColourImage undistortColour(const ColourImage& raw, const UndistortMap& map);
+/// Both in one pass over the map, into reused buffers (the pipeline's per-frame call); `colour` may be empty,
+/// and then `colour_out` is left as it is.
+void undistortInto(const DepthImage& depth, const ColourImage& colour, const UndistortMap& map, DepthImage& depth_out,
+                   ColourImage& colour_out);
 
 }  // namespace rgbdslam
