@@ -183,7 +183,7 @@ std::int32_t TsdfVolume::acquireSlot() {
                         (!options_.spill_active && pool_->used >= budget_blocks_ && pool_->capacity() >= region));
 }
 
-std::int32_t TsdfVolume::activate(const BlockCoord& coord) {
+std::int32_t TsdfVolume::activate(const BlockCoord& coord, bool defer_init) {
   std::int32_t slot = host_.find(coord);
   if (slot != BlockHashTable::kNotFound) {
     host_.erase(coord);
@@ -195,8 +195,10 @@ std::int32_t TsdfVolume::activate(const BlockCoord& coord) {
       swap_->release(record);
       disk_.erase(coord);
       ++read_from_disk_;
+    } else if (defer_init) {
+      pool_->uninitialised[slot] = 1;
     } else {
-      pool_->block(slot) = VoxelBlock{};
+      new (&pool_->block(slot)) VoxelBlock{};  // the pool's memory is raw until a block is first activated
     }
     pool_->coord[slot] = coord;
   }
@@ -291,7 +293,7 @@ void TsdfVolume::touch(std::int32_t slot) {
 std::int32_t TsdfVolume::activateTouched(const BlockCoord& coord) {
   std::int32_t slot = active_.find(coord);
   if (slot == BlockHashTable::kNotFound) {
-    slot = activate(coord);
+    slot = activate(coord, /*defer_init=*/true);  // initialised by the integration pass, in parallel
     pool_->last_seen[slot] = frame_ - 1;  // marked below, like any block first seen in this frame
   }
   touch(slot);
@@ -412,7 +414,19 @@ void TsdfVolume::integrate(const DepthImage& depth, const ColourImage& colour, c
     integrate_kernels::BlockInCamera b;
     for (int c = 0; c < 3; ++c)
       b.origin[c] = pc_block[c], b.step_x[c] = step_x[c], b.step_y[c] = step_y[c], b.step_z[c] = step_z[c];
-    Voxel* twin_voxels = twin ? twin->pool_->block(twin_slots_[i]).voxels.data() : nullptr;
+    // The blocks this frame allocated get their fresh voxels here, by the thread that updates them next (the
+    // serial allocation pass would write 4 KiB per block on one core: ~4000 blocks at a sub-map's start).
+    const auto initialise = [](Pool& pool, std::int32_t s) {
+      if (!pool.uninitialised[s]) return;
+      new (&pool.block(s)) VoxelBlock{};
+      pool.uninitialised[s] = 0;
+    };
+    initialise(*pool_, slot);
+    Voxel* twin_voxels = nullptr;
+    if (twin) {
+      initialise(*twin->pool_, twin_slots_[i]);
+      twin_voxels = twin->pool_->block(twin_slots_[i]).voxels.data();
+    }
     integrate_kernels::integrateBlock(pool_->block(slot).voxels.data(), b, view, twin_voxels);
   }, 4);
 

@@ -32,6 +32,9 @@ struct TsdfVolume::Pool {
   std::vector<BlockCoord> coord;          ///< per slot
   std::vector<int> last_seen;             ///< frame that last touched the slot
   std::vector<std::uint8_t> tier;         ///< kFree, kActive or kHost
+  /// Per slot: its voxels are not initialised yet; set by an allocation of the integration pass, which then
+  /// initialises the block in parallel, right before updating it (TsdfVolume::integrate).
+  std::vector<std::uint8_t> uninitialised;
   static constexpr std::uint8_t kFree = 0, kActive = 1, kHost = 2;
   std::vector<std::int32_t> free_slots;
   std::size_t used = 0;
@@ -67,12 +70,12 @@ struct TsdfVolume::Pool {
     for (int c = 0; c < n; ++c) {
       VoxelBlock* chunk = spare_chunks.back();
       spare_chunks.pop_back();
-      std::uninitialized_default_construct_n(chunk, kChunk);  // fresh voxels (a cached region holds old ones)
-      chunks.push_back(chunk);
+      chunks.push_back(chunk);  // not initialised: each block is, when it is first activated (TsdfVolume::activate)
     }
     coord.resize(capacity(), BlockCoord::Zero());
     last_seen.resize(capacity(), 0);
     tier.resize(capacity(), kFree);
+    uninitialised.resize(capacity(), 0);
     for (std::int32_t i = std::int32_t(capacity()) - 1; i >= first; --i) free_slots.push_back(i);
   }
 };

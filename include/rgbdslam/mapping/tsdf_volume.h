@@ -172,7 +172,9 @@ class TsdfVolume {
   void moveToHost(const BlockCoord& coord, std::int32_t slot);
   /// Writes the blocks of `slots` (active or host) to the swap file in one batch and frees their slots.
   void moveToDisk(const std::vector<std::int32_t>& slots);
-  std::int32_t activate(const BlockCoord& coord);
+  /// The slot of the block at `coord`, made active: from the host tier or the swap file, else a new block (its
+  /// voxels initialised, or with `defer_init` marked for the integration pass to initialise).
+  std::int32_t activate(const BlockCoord& coord, bool defer_init = false);
   /// Marks an active slot as touched by the current frame (once) and lists it in frame_blocks_.
   void touch(std::int32_t slot);
   /// The block at `coord` (allocated or swapped in if it is not active), touched.
