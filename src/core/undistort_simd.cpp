@@ -41,7 +41,7 @@ void ResampleRow(const Row& r) {
     const auto x = hn::LoadU(d, r.map_u + u), y = hn::LoadU(d, r.map_v + u);
     // The gathers' addresses are not a stream the hardware prefetcher follows, and the raw images come cold
     // from the reader thread: prefetch the map and both raw rows under the pixels kAhead to the right (in situ
-    // on fr1 this halves the stage, 1.2-1.8 -> 0.7-1.1 ms).
+    // on fr1 the stage fell from 1.2-1.9 to 0.7-1.3 ms).
     {
       constexpr int kAhead = 128;
       __builtin_prefetch(r.map_u + u + kAhead);
