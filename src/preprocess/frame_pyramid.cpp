@@ -275,8 +275,8 @@ void buildFramePyramidInto(FramePyramid& pyramid, const DepthImage& depth, const
       stridedVertexNormalMaps(level.depth, level.camera, stride, jump, level);
       continue;
     }
-    level.vertices = computeVertexMap(level.depth, level.camera);
-    level.normals = computeNormalMap(level.vertices, jump);
+    computeVertexMapInto(level.depth, level.camera, level.vertices);  // a reused pyramid keeps its buffers
+    computeNormalMapInto(level.vertices, jump, level.normals);
     level.map_stride = 1;
   }
 }
