@@ -103,7 +103,9 @@ FrameResult Slam::process(RgbdFrame frame) {
     DepthImage depth;
     ColourImage colour;
     const bool with_colour = tracker_->usesColour() && !frame.colour.empty() && sensor_.colour_registered;
-    undistortInto(frame.depth, with_colour ? frame.colour : ColourImage{}, undistort_map_, depth, colour);
+    static const ColourImage kNoColour;
+    const ColourImage& colour_in = with_colour ? frame.colour : kNoColour;  // two lvalues: no copy of the image
+    undistortInto(frame.depth, colour_in, undistort_map_, depth, colour);
     frame.depth = std::move(depth);
     if (with_colour) frame.colour = std::move(colour);
     out.stage_ms.emplace_back("undistort", t.elapsedMs());
