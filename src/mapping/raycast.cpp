@@ -120,7 +120,9 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
   if (hint && hint->empty()) hint = nullptr;
   const float hint_margin = options.hint_margin;
   if (hint && !(hint_margin >= 0.0f)) fail("TSDF raycast: hint_margin must be >= 0 (got {})", hint_margin);
-  std::vector<float> ray_hint;
+  // The calling thread's buffer, kept from frame to frame; the tasks below reach it through this reference.
+  static thread_local std::vector<float> hint_buffer;
+  std::vector<float>& ray_hint = hint_buffer;
   if (hint) {
     ray_hint.assign(std::size_t(W) * H, 0.0f);
     const float sx = float(hint->width()) / float(W), sy = float(hint->height()) / float(H);
