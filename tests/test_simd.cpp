@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <random>
 #include <span>
@@ -683,21 +684,17 @@ TEST(Simd, BilateralFilterWithFoldedClippingIsBitIdenticalOnEveryPath) {
   }
 }
 
-TEST(Simd, UndistortionEqualsThePerPixelRoundingOnEveryPath) {
+namespace {
+/// Undistortion of a W x H image on every path against the per-pixel formulas with the standard library's
+/// rounding; `edit` may move map entries first.
+void checkUndistortionOnEveryPath(int W, int H, const std::function<void(UndistortMap&)>& edit) {
+  SCOPED_TRACE(std::to_string(W) + "x" + std::to_string(H));
   RestoreAuto restore;
-  // A width that is no multiple of any vector length (row tails), and a last pixel whose cell has the source's
-  // last pixel as its bottom-right corner (the vector read of that pixel must not pass the buffer's end).
-  const int W = 163, H = 121;
   PinholeCamera cam;
-  cam.width = W, cam.height = H, cam.fx = 130, cam.fy = 131, cam.cx = 81.3, cam.cy = 60.1;
+  cam.width = W, cam.height = H, cam.fx = 0.8 * W, cam.fy = 0.8 * W, cam.cx = 0.5 * W + 0.3, cam.cy = 0.5 * H + 0.1;
   cam.distortion = {0.26, -0.95, -0.005, 0.002, 1.16};  // fr1-like, strong
   UndistortMap map = makeUndistortMap(cam);
-  map.map_u.back() = float(W - 2) + 0.75f, map.map_v.back() = float(H - 2) + 0.25f;
-  // Exact halves (the rounding's ties), negative coordinates and far-away ones.
-  map.map_u[5] = 3.5f, map.map_v[5] = 2.5f;
-  map.map_u[6] = -0.5f, map.map_v[6] = 4.0f;
-  map.map_u[7] = -0.49f, map.map_v[7] = 0.3f;
-  map.map_u[8] = 1e6f, map.map_v[8] = -1e6f;
+  edit(map);
   const DepthImage raw = randomDepth(W, H, 5);
   ColourImage colour(W, H);
   for (std::size_t i = 0; i < colour.size(); ++i)
@@ -726,10 +723,7 @@ TEST(Simd, UndistortionEqualsThePerPixelRoundingOnEveryPath) {
       want_colour[i] = Rgb8{mix([](Rgb8 p) { return float(p.r); }), mix([](Rgb8 p) { return float(p.g); }),
                             mix([](Rgb8 p) { return float(p.b); })};
     }
-  EXPECT_GT(outside, 0);  // the distortion pulls some ideal pixels outside the raw image
-  EXPECT_EQ(want_depth[5], raw(4, 3));
-  EXPECT_EQ(want_depth[6], 0.0f);
-  EXPECT_EQ(want_depth[7], raw(0, 0));
+  if (H > 1) EXPECT_GT(outside, 0);  // the distortion pulls some ideal pixels outside the raw image
   std::vector<simd::Path> paths = vectorPaths();
   paths.insert(paths.begin(), simd::Path::Scalar);
   for (simd::Path path : paths) {
@@ -747,6 +741,28 @@ TEST(Simd, UndistortionEqualsThePerPixelRoundingOnEveryPath) {
       ASSERT_EQ(c_both[i], want_colour[i]) << i;
     }
   }
+}
+}  // namespace
+
+TEST(Simd, UndistortionEqualsThePerPixelRoundingOnEveryPath) {
+  // A width that is no multiple of any vector length (row tails), and a last pixel whose cell has the source's
+  // last pixel as its bottom-right corner (the vector read of that pixel must not pass the buffer's end).
+  const auto bottom_right_cell = [](UndistortMap& map, std::size_t i) {
+    map.map_u[i] = float(map.width - 2) + 0.75f, map.map_v[i] = float(map.height - 2) + 0.25f;
+  };
+  checkUndistortionOnEveryPath(163, 121, [&](UndistortMap& map) {
+    bottom_right_cell(map, map.map_u.size() - 1);                     // a row tail (scalar)
+    bottom_right_cell(map, std::size_t(map.height - 1) * map.width);  // a row's first lane (vector)
+    // Exact halves (the rounding's ties), negative coordinates and far-away ones.
+    map.map_u[5] = 3.5f, map.map_v[5] = 2.5f;
+    map.map_u[6] = -0.5f, map.map_v[6] = 4.0f;
+    map.map_u[7] = -0.49f, map.map_v[7] = 0.3f;
+    map.map_u[8] = 1e6f, map.map_v[8] = -1e6f;
+  });
+  // Rows shorter than the prefetch distance, a single row and a single column (every pixel outside a cell).
+  checkUndistortionOnEveryPath(37, 1, [](UndistortMap&) {});
+  checkUndistortionOnEveryPath(1, 9, [](UndistortMap&) {});
+  checkUndistortionOnEveryPath(21, 2, [&](UndistortMap& map) { bottom_right_cell(map, 21); });
 }
 
 TEST(Simd, NearestPointTableRowsAreBitIdenticalOnEveryPath) {

@@ -44,12 +44,14 @@ void ResampleRow(const Row& r) {
     // on fr1 the stage fell from 1.2-1.9 to 0.7-1.3 ms).
     {
       constexpr int kAhead = 128;
-      __builtin_prefetch(r.map_u + u + kAhead);
-      __builtin_prefetch(r.map_v + u + kAhead);
+      const int ahead = std::min(u + kAhead, r.n - 1);
+      __builtin_prefetch(r.map_u + ahead);
+      __builtin_prefetch(r.map_v + ahead);
       const int sx = std::clamp(int(r.map_u[u]) + kAhead, 0, r.width - 1);
-      const std::size_t top = std::size_t(std::clamp(int(r.map_v[u]), 0, r.height - 2)) * r.width + sx;
-      if (r.depth) __builtin_prefetch(r.depth + top), __builtin_prefetch(r.depth + top + r.width);
-      if (r.colour) __builtin_prefetch(r.colour + top), __builtin_prefetch(r.colour + top + r.width);
+      const std::size_t top = std::size_t(std::clamp(int(r.map_v[u]), 0, std::max(0, r.height - 2))) * r.width + sx;
+      const std::size_t below = r.height > 1 ? top + r.width : top;  // the next raw row, where there is one
+      if (r.depth) __builtin_prefetch(r.depth + top), __builtin_prefetch(r.depth + below);
+      if (r.colour) __builtin_prefetch(r.colour + top), __builtin_prefetch(r.colour + below);
     }
     if (r.depth) {
       // Round half away from zero: x >= 0 ? int(x + 0.5) : -int(0.5 - x).
