@@ -70,14 +70,17 @@ void ResampleRow(const Row& r) {
       const auto x0 = hn::ConvertTo(di, fx0), y0 = hn::ConvertTo(di, fy0);
       const auto inside = hn::And(hn::And(hn::Gt(x0, none), hn::Gt(y0, none)),
                                   hn::And(hn::Lt(x0, wi_minus_1), hn::Lt(y0, hi_minus_1)));
-      const auto corner = hn::IfThenElseZero(inside, hn::Add(hn::Mul(y0, wi), x0));
+      const auto corner = hn::Add(hn::Mul(y0, wi), x0);
       const auto o00 = hn::Mul(corner, three), o01 = hn::Add(o00, row_bytes);
-      const auto at_last = hn::Eq(hn::Add(corner, below_right), last);  // only the bottom-right pixel can be the last
+      const auto at_last = hn::And(inside, hn::Eq(hn::Add(corner, below_right), last));  // only the bottom-right can be
       const auto o11 = hn::Sub(hn::Add(o01, three), hn::IfThenElseZero(at_last, hn::Set(di, 1)));
-      const auto w00 = hn::BitCast(du, hn::GatherOffset(di, colour_words, o00));
-      const auto w10 = hn::BitCast(du, hn::GatherOffset(di, colour_words, hn::Add(o00, three)));
-      const auto w01 = hn::BitCast(du, hn::GatherOffset(di, colour_words, o01));
-      auto w11 = hn::BitCast(du, hn::GatherOffset(di, colour_words, o11));
+      // Lanes outside a cell read the image's first word (every offset of theirs, not only the corner's, is
+      // zeroed: a cell below the last row would read past the image).
+      const auto gather = [&](auto offset) {
+        return hn::BitCast(du, hn::GatherOffset(di, colour_words, hn::IfThenElseZero(inside, offset)));
+      };
+      const auto w00 = gather(o00), w10 = gather(hn::Add(o00, three)), w01 = gather(o01);
+      auto w11 = gather(o11);
       w11 = hn::IfThenElse(hn::RebindMask(du, at_last), hn::ShiftRight<8>(w11), w11);
       const auto ax = hn::Sub(x, fx0), ay = hn::Sub(y, fy0);
       const auto one_ax = hn::Sub(one, ax), one_ay = hn::Sub(one, ay);
