@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <string>
 
+#include "rgbdslam/core/fast_floor.h"
 #include "rgbdslam/core/image.h"
 
 namespace rgbdslam::undistort_kernels {
@@ -21,12 +22,6 @@ struct Row {
   const Rgb8* colour;  ///< raw colour (width x height) or null
   Rgb8* colour_out;    ///< n pixels
 };
-
-/// floor() without a libm call (the build does not assume SSE4.1); exact within the map's +/-1e6.
-inline int floorInt(float x) {
-  const int i = static_cast<int>(x);
-  return i - (x < static_cast<float>(i));
-}
 
 /// The bilinear mix of one channel, in the order the vector path computes it (no fused multiply-add).
 inline std::uint8_t bilinearMix(float ax, float ay, float p00, float p10, float p01, float p11) {
@@ -49,7 +44,7 @@ inline void resampleRowScalar(const Row& r, int begin = 0) {
       r.depth_out[u] = su >= 0 && sv >= 0 && su < W && sv < H ? r.depth[sv * W + su] : 0.0f;
     }
     if (r.colour) {
-      const int x0 = floorInt(x), y0 = floorInt(y);
+      const int x0 = fastFloor(x), y0 = fastFloor(y);  // exact within the map's +/-1e6
       if (x0 < 0 || y0 < 0 || x0 + 1 >= W || y0 + 1 >= H) {
         r.colour_out[u] = Rgb8{};
         continue;

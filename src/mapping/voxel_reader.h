@@ -6,16 +6,12 @@
 #include <cmath>
 #include <vector>
 
+#include "rgbdslam/core/fast_floor.h"
 #include "rgbdslam/mapping/tsdf_volume.h"
 #include "volume_storage.h"
 
 namespace rgbdslam {
 
-/// floor() for the volume's coordinate range without a libm call (the build does not assume SSE4.1).
-inline int fastFloor(float x) {
-  const int i = int(x);
-  return i - (x < float(i));
-}
 
 /// Block lookup through the active hash table: any extent, a hash and a probe per lookup.
 class HashBlockLookup {
