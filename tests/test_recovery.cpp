@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
 #include <map>
 #include <random>
 
@@ -503,4 +504,47 @@ TEST(Recovery, GridRelocaliserFindsALargeMotionFromDepthAlone) {
   EXPECT_GT(motion_deg, 10.0) << "the test needs a motion ICP alone does not bridge";
   EXPECT_LT(rotErrDeg(*candidate, truth), 3.0);
   EXPECT_LT(transErr(*candidate, truth), 0.05);
+}
+
+TEST(Recovery, RelocalisersReuseAFramesPreparationOnlyForThatFrame) {
+  // On a run of recovered frames each frame becomes the next keyframe: its features and contours, prepared when it
+  // was the frame at hand, are reused as the keyframe's. The candidates must be exactly those of a relocaliser
+  // that prepares everything afresh, and an image that only shares the timestamp must not reuse them.
+  synth::SynthOptions so;
+  so.trajectory = "fast-rotation";
+  so.frames = 20;
+  const synth::Generator gen(so);
+  TrackerConfig config;
+  const PinholeCamera camera = gen.sensor().camera;
+  const RgbdFrame f4 = gen.render(4), f8 = gen.render(8), f12 = gen.render(12);
+  RgbdFrame impostor = gen.render(10);  // f8's timestamp, other images
+  impostor.timestamp = f8.timestamp;
+  const auto& gt = gen.groundTruth();
+  const Eigen::Isometry3d T4 = gt[4].T_world_cam, T8 = gt[8].T_world_cam;
+  using Make = std::function<std::unique_ptr<Relocaliser>()>;
+  for (const auto& [name, make] : std::vector<std::pair<std::string, Make>>{
+           {"grid", [&] { return std::make_unique<GridRelocaliser>(config, camera); }},
+           {"features", [&] {
+              return std::make_unique<FeatureRelocaliser>(config.robust.features, config.robust.recovery, camera);
+            }}}) {
+    SCOPED_TRACE(name);
+    auto fresh = [&](const RgbdFrame& frame, const RgbdFrame& keyframe) {
+      return make()->relocalise(frame, keyframe, T8, T8);
+    };
+    const auto expected = fresh(f12, f8), expected_impostor = fresh(f12, impostor);
+    ASSERT_TRUE(expected && expected_impostor);
+    ASSERT_FALSE(expected->matrix() == expected_impostor->matrix()) << "the keyframes must lead to other candidates";
+
+    const auto reusing = make();
+    ASSERT_TRUE(reusing->relocalise(f8, f4, T4, T4));
+    const auto reused = reusing->relocalise(f12, f8, T8, T8);  // f8's preparation, made in the call before
+    ASSERT_TRUE(reused);
+    EXPECT_TRUE(reused->matrix() == expected->matrix());
+
+    const auto other = make();
+    ASSERT_TRUE(other->relocalise(f8, f4, T4, T4));
+    const auto not_reused = other->relocalise(f12, impostor, T8, T8);
+    ASSERT_TRUE(not_reused);
+    EXPECT_TRUE(not_reused->matrix() == expected_impostor->matrix());
+  }
 }

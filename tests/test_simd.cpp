@@ -118,6 +118,7 @@ TEST(Simd, PathNamesRoundTripAndUnknownNamesFail) {
 
 TEST(Simd, ReportNamesTheCpuAndEveryGridKernel) {
   RestoreAuto restore;
+  simd::setPath(simd::Path::Auto);  // whatever RGBDSLAM_SIMD asks for in this test run's environment
   const nlohmann::json auto_report = simd::simdReport();
   EXPECT_FALSE(auto_report["cpu_model"].get<std::string>().empty());
   ASSERT_FALSE(auto_report["cpu_targets"].empty());

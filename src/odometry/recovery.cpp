@@ -9,17 +9,27 @@
 #include "rgbdslam/core/timer.h"
 
 namespace rgbdslam {
-namespace {
 
-/// Runs `frame` and, when the keyframe's cache is stale, `keyframe` beside it (each relocaliser prepares both
-/// images the same way, independently; OpenCV's ORB and the contour linking run on one thread).
-template <class Keyframe, class Frame>
-void prepareBoth(bool keyframe_stale, Keyframe&& keyframe, Frame&& frame) {
-  if (keyframe_stale) tbb::parallel_invoke(keyframe, frame);
-  else frame();
+template <class Prepared>
+template <class Prepare>
+std::pair<const Prepared&, const Prepared&> PreparedFrames<Prepared>::prepare(const RgbdFrame& keyframe,
+                                                                               const RgbdFrame& frame,
+                                                                               Prepare&& prepare) {
+  const Key k = keyOf(keyframe), f = keyOf(frame);
+  if (!(keyframe_ && keyframe_key_ == k) && frame_ && frame_key_ == k) {  // the last frame became the keyframe
+    keyframe_ = std::move(frame_);
+    keyframe_key_ = k;
+  }
+  frame_.reset();
+  if (keyframe_ && keyframe_key_ == k) {
+    frame_ = prepare(frame);
+  } else {
+    tbb::parallel_invoke([&] { keyframe_ = prepare(keyframe); }, [&] { frame_ = prepare(frame); });
+    keyframe_key_ = k;
+  }
+  frame_key_ = f;
+  return {*keyframe_, *frame_};
 }
-
-}  // namespace
 
 FeatureRelocaliser::FeatureRelocaliser(const FeatureOptions& features, const RecoveryOptions& recovery,
                                        const PinholeCamera& camera)
@@ -36,12 +46,9 @@ FeatureRelocaliser::FeatureRelocaliser(const FeatureOptions& features, const Rec
 std::optional<Eigen::Isometry3d> FeatureRelocaliser::relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
                                                                 const Eigen::Isometry3d& T_world_keyframe,
                                                                 const Eigen::Isometry3d& /*T_world_predicted*/) {
-  FeatureFrame current;
-  prepareBoth(keyframe.timestamp != keyframe_stamp_ || keyframe_features_.size() == 0,
-              [&] { keyframe_features_ = extractFeatures(keyframe, camera_, options_); },
-              [&] { current = extractFeatures(frame, camera_, options_); });
-  keyframe_stamp_ = keyframe.timestamp;
-  last_ = registerFeatures(current, keyframe_features_, options_);
+  const auto [keyframe_features, current] =
+      prepared_.prepare(keyframe, frame, [&](const RgbdFrame& f) { return extractFeatures(f, camera_, options_); });
+  last_ = registerFeatures(current, keyframe_features, options_);
   if (!last_.valid) return std::nullopt;
   return T_world_keyframe * last_.T_ref_cur;
 }
@@ -90,13 +97,10 @@ GridRelocaliser::GridRelocaliser(const TrackerConfig& config, const PinholeCamer
 std::optional<Eigen::Isometry3d> GridRelocaliser::relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
                                                              const Eigen::Isometry3d& T_world_keyframe,
                                                              const Eigen::Isometry3d& T_world_predicted) {
-  GridFrame current;
-  prepareBoth(!keyframe_grid_ || keyframe.timestamp != keyframe_stamp_,
-              [&] { keyframe_grid_ = prepareGridFrame(keyframe.depth, camera_, pyramid_, grid_); },
-              [&] { current = prepareGridFrame(frame.depth, camera_, pyramid_, grid_); });
-  keyframe_stamp_ = keyframe.timestamp;
+  const auto [keyframe_grid, current] = prepared_.prepare(
+      keyframe, frame, [&](const RgbdFrame& f) { return prepareGridFrame(f.depth, camera_, pyramid_, grid_); });
   const GridRegistration g =
-      registerGrid(current, *keyframe_grid_, T_world_keyframe.inverse() * T_world_predicted, grid_, &icp_);
+      registerGrid(current, keyframe_grid, T_world_keyframe.inverse() * T_world_predicted, grid_, &icp_);
   if (!g.valid || !g.T_ref_cur.matrix().allFinite()) return std::nullopt;
   return T_world_keyframe * g.T_ref_cur;
 }

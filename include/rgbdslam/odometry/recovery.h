@@ -21,6 +21,31 @@
 
 namespace rgbdslam {
 
+/// What a relocaliser prepares from an image (features, contours), for the keyframe and for the frame at hand. A
+/// frame that recovery accepts becomes the next keyframe (RecoveringTracker::commit), so on a run of recovered
+/// frames (fast motion: every frame) each frame's preparation is reused once as the keyframe's instead of being
+/// computed again. A frame is recognised by its timestamp and its depth buffer (frames are immutable once
+/// tracked; the pipeline moves the tracked frame into the keyframe, so the buffer is the same).
+template <class Prepared>
+class PreparedFrames {
+ public:
+  /// The keyframe's and the frame's preparations; `prepare(image)` makes one, and the two that are needed run
+  /// side by side (each relocaliser's preparation is largely one thread: OpenCV's ORB, the contour linking).
+  template <class Prepare>
+  std::pair<const Prepared&, const Prepared&> prepare(const RgbdFrame& keyframe, const RgbdFrame& frame,
+                                                      Prepare&& prepare);
+
+ private:
+  struct Key {
+    double stamp = 0;
+    const void* depth = nullptr;  ///< compared only, never read
+    bool operator==(const Key& o) const { return stamp == o.stamp && depth == o.depth; }
+  };
+  static Key keyOf(const RgbdFrame& f) { return {f.timestamp, f.depth.data()}; }
+  std::optional<Prepared> keyframe_, frame_;
+  Key keyframe_key_, frame_key_;
+};
+
 /// Proposes a pose for a frame that failed to track. Implementations need not verify their candidate:
 /// RecoveringTracker does (ICP against the keyframe + health check).
 class Relocaliser {
@@ -50,8 +75,7 @@ class GridRelocaliser final : public Relocaliser {
   GridOptions grid_;
   ProjectiveIcpOptions icp_;
   PinholeCamera camera_;
-  std::optional<GridFrame> keyframe_grid_;
-  double keyframe_stamp_ = 0;
+  PreparedFrames<GridFrame> prepared_;
 };
 
 /// Feature re-registration against the keyframe with a widened search: RecoveryOptions::widening times the
@@ -70,8 +94,7 @@ class FeatureRelocaliser final : public Relocaliser {
  private:
   FeatureOptions options_;
   PinholeCamera camera_;
-  double keyframe_stamp_ = -1;  ///< the keyframe whose features are cached
-  FeatureFrame keyframe_features_;
+  PreparedFrames<FeatureFrame> prepared_;
   FeatureRegistration last_;
 };
 
