@@ -121,3 +121,57 @@ TEST(PhotometricTerm, AnchorsFrameToModelTrackingOnThePosterWall) {
   EXPECT_LT(photometric, 0.01);
   EXPECT_LT(photometric, 0.5 * geometric);
 }
+
+TEST(FrameToModelTracker, AFarCandidateIsAlignedAgainstAModelPredictedAtIt) {
+  // Recovery verifies a candidate pose with trackFrom. After a fast motion the candidate is far from where the
+  // model was last predicted (the last committed frame), and that prediction shows only what the last frame's
+  // depth bounded (the depth hint); the tracker predicts the model again at the candidate (mapping.recast_*).
+  // Here the last committed frame has no depth in its left half, so its prediction has none there either,
+  // while the model holds that part from the frames before.
+  synth::SynthOptions so;
+  so.trajectory = "fast-rotation";
+  so.frames = 16;
+  so.noise = "none";
+  const synth::Generator gen(so);
+  const auto& gt = gen.groundTruth();
+  const int last = 4, far = 10;
+  const double motion_deg = so3::angle((gt[last].T_world_cam.inverse() * gt[far].T_world_cam).linear()) * 180 / M_PI;
+  ASSERT_GT(motion_deg, 8.0) << "the test needs a motion beyond mapping.recast_rotation_deg";
+  Vector6d nudge;
+  nudge << 0.01, -0.005, 0.005, 0.01, -0.015, 0.01;  // a relocaliser's candidate: ~1 deg, ~1 cm off
+  const Eigen::Isometry3d candidate = gt[far].T_world_cam * se3::exp(nudge);
+  auto verify = [&](const TrackerConfig& config) {
+    FrameToModelTracker tracker(config, gen.sensor().camera);
+    for (int k = 0; k <= last; ++k) {
+      RgbdFrame f = gen.render(k);
+      if (k == last)
+        for (int v = 0; v < f.depth.height(); ++v)
+          for (int u = 0; u < f.depth.width() / 2; ++u) f.depth(u, v) = 0.0f;
+      tracker.track(f);
+      tracker.commit(std::make_shared<const RgbdFrame>(f), gt[k].T_world_cam, CommitKind::Tracked);
+    }
+    const RgbdFrame f = gen.render(far);
+    tracker.track(f);  // trackFrom refines from the frame track() prepared
+    const std::optional<TrackingResult> r = tracker.trackFrom(f, candidate);
+    EXPECT_TRUE(r.has_value());
+    return r.value_or(TrackingResult{});
+  };
+  TrackerConfig recast, stale;
+  stale.mapping.recast_rotation_deg = 0.0;
+  stale.mapping.recast_translation = 0.0;
+  const TrackingResult a = verify(recast), b = verify(stale);
+  auto err = [&](const TrackingResult& r, double& t, double& deg) {
+    const Eigen::Isometry3d d = gt[far].T_world_cam.inverse() * r.T_world_cam;
+    t = d.translation().norm(), deg = so3::angle(d.linear()) * 180 / M_PI;
+  };
+  double ta, da, tb, db;
+  err(a, ta, da);
+  err(b, tb, db);
+  std::printf("far candidate (%.1f deg from the model's pose): re-predicted inliers %.3f, %.4f m / %.3f deg; "
+              "stale prediction inliers %.3f, %.4f m / %.3f deg\n",
+              motion_deg, a.inlier_ratio, ta, da, b.inlier_ratio, tb, db);
+  EXPECT_TRUE(a.tracked) << a.message;
+  EXPECT_LT(ta, 0.003);
+  EXPECT_LT(da, 0.2);
+  EXPECT_GT(a.inlier_ratio, b.inlier_ratio + 0.1);
+}

@@ -63,6 +63,14 @@ void FrameToModelTracker::setSeedFrames(int n) {
 }
 
 void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam, const DepthImage& fused_depth) {
+  // The frame just fused at this pose bounds where each ray meets the surface: start there (mapping.md).
+  predictInto(T_world_cam, config_.mapping.raycast_depth_hint ? &fused_depth : nullptr, model_, model_pyramid_);
+  T_world_model_ = T_world_cam;
+  has_model_ = true;
+}
+
+void FrameToModelTracker::predictInto(const Eigen::Isometry3d& T_world_cam, const DepthImage* depth_hint,
+                                      RaycastResult& cast, FramePyramid& pyramid) const {
   const PyramidOptions& po = config_.pyramid;
   // The prediction is at raycast_scale of the input, so its normals use the depth-jump threshold of the
   // matching input pyramid level (doubling per halving), as buildFramePyramid does.
@@ -72,22 +80,21 @@ void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam, con
   ro.max_normal_jump = jump0;
   ro.min_depth = po.min_depth;
   ro.max_depth = config_.mapping.raycast_max_depth;
-  // The frame just fused at this pose bounds where each ray meets the surface: start there (mapping.md).
-  if (config_.mapping.raycast_depth_hint) ro.depth_hint = &fused_depth;
+  ro.depth_hint = depth_hint;
   ro.colour = photometric();
   // The model's vertices and normals are in the ray-cast camera's frame, so ICP is the same in any volume frame.
-  active_->raycastInto(model_camera_, T_world_active_.inverse() * T_world_cam, ro, model_);
-  model_pyramid_.levels.resize(std::max(1, po.levels));
-  PyramidLevel& base = model_pyramid_.levels[0];
+  active_->raycastInto(model_camera_, T_world_active_.inverse() * T_world_cam, ro, cast);
+  pyramid.levels.resize(std::max(1, po.levels));
+  PyramidLevel& base = pyramid.levels[0];
   base.camera = model_camera_;
   // The prediction becomes level 0 by swapping buffers: the next cast overwrites every pixel of the ones it
   // gets back (the normals' border stays zero), so nothing is copied or allocated per frame.
-  std::swap(base.depth, model_.depth);
-  std::swap(base.vertices, model_.vertices);
-  std::swap(base.normals, model_.normals);
-  for (int l = 1; l < int(model_pyramid_.levels.size()); ++l) {
-    PyramidLevel& level = model_pyramid_.levels[l];
-    const PyramidLevel& finer = model_pyramid_.levels[l - 1];
+  std::swap(base.depth, cast.depth);
+  std::swap(base.vertices, cast.vertices);
+  std::swap(base.normals, cast.normals);
+  for (int l = 1; l < int(pyramid.levels.size()); ++l) {
+    PyramidLevel& level = pyramid.levels[l];
+    const PyramidLevel& finer = pyramid.levels[l - 1];
     downsampleDepthInto(finer.depth, jump0 * float(1 << (l - 1)), level.depth);
     level.camera = finer.camera.scaled(0.5);
     level.camera.width = level.depth.width();
@@ -96,11 +103,9 @@ void FrameToModelTracker::predictModel(const Eigen::Isometry3d& T_world_cam, con
     computeNormalMapInto(level.vertices, jump0 * float(1 << l), level.normals);
   }
   if (photometric()) {
-    greyImageInto(model_.colour, base.intensity);
-    addCoarseIntensityLevels(model_pyramid_);
+    greyImageInto(cast.colour, base.intensity);
+    addCoarseIntensityLevels(pyramid);
   }
-  T_world_model_ = T_world_cam;
-  has_model_ = true;
 }
 
 TrackingResult FrameToModelTracker::track(const RgbdFrame& frame) {
@@ -132,19 +137,37 @@ TrackingResult FrameToModelTracker::track(const RgbdFrame& frame) {
 }
 
 void FrameToModelTracker::align(const Eigen::Isometry3d& T_world_init, TrackingResult& result) const {
-  const IcpResult icp =
-      alignProjectivePointToPlane(pending_, model_pyramid_, T_world_model_.inverse() * T_world_init, config_.icp);
+  alignAgainst(model_pyramid_, T_world_model_, T_world_init, result);
+}
+
+void FrameToModelTracker::alignAgainst(const FramePyramid& model, const Eigen::Isometry3d& T_world_model,
+                                       const Eigen::Isometry3d& T_world_init, TrackingResult& result) const {
+  const IcpResult icp = alignProjectivePointToPlane(pending_, model, T_world_model.inverse() * T_world_init, config_.icp);
   // A failed alignment keeps the initial pose; commit() then decides whether anything is fused.
   acceptAlignment({icp.T_target_source, icp.valid, icp.failure, icp.inlier_ratio, icp.rmse, icp.iterations,
                    icp.information},
-                  T_world_model_, T_world_init, config_.min_inlier_ratio, result);
+                  T_world_model, T_world_init, config_.min_inlier_ratio, result);
 }
 
 std::optional<TrackingResult> FrameToModelTracker::trackFrom(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_init) {
   if (!has_model_ || frame.timestamp != pending_stamp_ || !T_world_init.matrix().allFinite()) return std::nullopt;
   TrackingResult result;
   Timer timer;
-  align(T_world_init, result);
+  // The model was predicted at the last committed pose. A candidate far from it (recovery after a fast motion)
+  // sees another part of the model, and the projective pairs from that prediction are too few and too wrong
+  // for the alignment to settle where the candidate's basin is: the model is predicted again at the candidate
+  // (KinectFusion Sect. 3.4: the surface prediction comes from the pose being aligned), without the depth hint,
+  // which holds only at the pose it was fused at (docs/mapping.md, Ninth round).
+  const Eigen::Isometry3d offset = T_world_model_.inverse() * T_world_init;
+  const MappingOptions& m = config_.mapping;
+  const bool far = (m.recast_rotation_deg > 0.0 && so3::angle(offset.linear()) * 180.0 / M_PI > m.recast_rotation_deg) ||
+                   (m.recast_translation > 0.0 && offset.translation().norm() > m.recast_translation);
+  if (far) {
+    predictInto(T_world_init, nullptr, recast_, recast_pyramid_);
+    alignAgainst(recast_pyramid_, T_world_init, T_world_init, result);
+  } else {
+    align(T_world_init, result);
+  }
   result.stage_ms.emplace_back("track", timer.elapsedMs());
   return result;
 }

@@ -172,6 +172,8 @@ void bind(Keys& k, MappingOptions& o) {
   k("icp_iterations", o.icp_iterations);
   k("icp_strides", o.icp_strides);
   k("raycast_depth_hint", o.raycast_depth_hint);
+  k("recast_rotation_deg", o.recast_rotation_deg);
+  k("recast_translation", o.recast_translation);
   k("photometric_weight", o.photometric_weight);
   k("render_views", o.render_views);
   k("write_mesh", o.write_mesh);
@@ -506,6 +508,9 @@ void validateTracker(const TrackerConfig& t) {
         fmt::format("tracker.mapping.raycast_scale must be in [0.05, 2] (got {})", m.raycast_scale));
   check(finitePositive(m.raycast_max_depth) && m.raycast_max_depth <= 100,
         fmt::format("tracker.mapping.raycast_max_depth must be in (0, 100] m (got {})", m.raycast_max_depth));
+  check(finiteNonNegative(m.recast_rotation_deg) && finiteNonNegative(m.recast_translation),
+        fmt::format("tracker.mapping.recast_rotation_deg and recast_translation must be >= 0 (got {}, {})",
+                    m.recast_rotation_deg, m.recast_translation));
   check(finiteNonNegative(m.icp_max_distance),
         fmt::format("tracker.mapping.icp_max_distance must be >= 0 (got {})", m.icp_max_distance));
   validateCounts(m.icp_iterations, t.pyramid.levels, true, 0, "tracker.mapping.icp_iterations", "count");

@@ -65,7 +65,13 @@ class FrameToModelTracker final : public Tracker {
 
  private:
   void predictModel(const Eigen::Isometry3d& T_world_cam, const DepthImage& fused_depth);
+  /// The model ray-cast at T_world_cam (starting at depth_hint when given) and its halvings, into `pyramid`;
+  /// `cast` holds the cast's buffers between calls.
+  void predictInto(const Eigen::Isometry3d& T_world_cam, const DepthImage* depth_hint, RaycastResult& cast,
+                   FramePyramid& pyramid) const;
   void align(const Eigen::Isometry3d& T_world_init, TrackingResult& result) const;
+  void alignAgainst(const FramePyramid& model, const Eigen::Isometry3d& T_world_model,
+                    const Eigen::Isometry3d& T_world_init, TrackingResult& result) const;
   bool photometric() const { return config_.icp.photometric_weight > 0.0f; }
 
   TrackerConfig config_;
@@ -83,6 +89,8 @@ class FrameToModelTracker final : public Tracker {
   FramePyramid model_pyramid_;
   Eigen::Isometry3d T_world_model_ = Eigen::Isometry3d::Identity();
   bool has_model_ = false;
+  RaycastResult recast_;         ///< trackFrom's prediction at a far candidate: the cast's buffers
+  FramePyramid recast_pyramid_;  ///< ... and the prediction (reused between calls)
   FramePyramid pending_;       ///< the frame last passed to track(), preprocessed
   GreyImage frame_grey_;       ///< that frame's luma before its 3x3 mean (a per-frame buffer)
   std::vector<int> source_strides_;  ///< per level, the ICP's (pending_ has vertices and normals there only)

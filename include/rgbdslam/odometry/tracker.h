@@ -48,6 +48,11 @@ struct MappingOptions {
   /// 7scenes_500 0.0311 m for all three (docs/mapping.md).
   std::vector<int> icp_strides{3, 2, 1};
   bool raycast_depth_hint = true;  ///< rays start 1 mu before the depth just fused at that pose (RaycastOptions)
+  /// Tracker::trackFrom (recovery's verification of a candidate): a candidate further than this from the pose
+  /// the model was last predicted at is aligned against a model predicted at the candidate itself (0 = never by
+  /// this measure). fr1/rpy at every 2nd-4th frame, 9 sets: mean ATE 0.0188 -> 0.0148 m (docs/mapping.md).
+  double recast_rotation_deg = 4.0;
+  double recast_translation = 0.05;  ///< m
   /// Photometric term against the model's ray-cast colour (ProjectiveIcpOptions::photometric_weight; 0 = off).
   float photometric_weight = 0.05f;
   int render_views = 3;            ///< PNG views of the model written by `rgbdslam run` (0 = none)
