@@ -135,6 +135,7 @@ TEST(FrameToModelTracker, AFarCandidateIsAlignedAgainstAModelPredictedAtIt) {
   const synth::Generator gen(so);
   const auto& gt = gen.groundTruth();
   const int last = 4, far = 10;
+  ASSERT_GT(so3::angle((gt[far].T_world_cam.inverse() * gt[far + 4].T_world_cam).linear()) * 180 / M_PI, 5.0);
   const double motion_deg = so3::angle((gt[last].T_world_cam.inverse() * gt[far].T_world_cam).linear()) * 180 / M_PI;
   ASSERT_GT(motion_deg, 8.0) << "the test needs a motion beyond mapping.recast_rotation_deg";
   Vector6d nudge;
@@ -154,6 +155,25 @@ TEST(FrameToModelTracker, AFarCandidateIsAlignedAgainstAModelPredictedAtIt) {
     tracker.track(f);  // trackFrom refines from the frame track() prepared
     const std::optional<TrackingResult> r = tracker.trackFrom(f, candidate);
     EXPECT_TRUE(r.has_value());
+    const bool recasting = config.mapping.recast_rotation_deg > 0.0;
+    EXPECT_EQ(tracker.recasts(), recasting ? 1u : 0u);
+    if (recasting) {
+      // A second candidate near the first uses its prediction; one far from both gets its own; the next frame
+      // (after a commit changed the model) predicts again.
+      Vector6d small;
+      small << 0.0, 0.0, 0.005, 0.0, 0.02, 0.0;
+      EXPECT_TRUE(tracker.trackFrom(f, candidate * se3::exp(small)));
+      EXPECT_EQ(tracker.recasts(), 1u);
+      EXPECT_TRUE(tracker.trackFrom(f, gt[far + 4].T_world_cam));
+      EXPECT_EQ(tracker.recasts(), 2u);
+      EXPECT_TRUE(tracker.trackFrom(f, candidate));
+      EXPECT_EQ(tracker.recasts(), 3u);
+      tracker.commit(std::make_shared<const RgbdFrame>(f), gt[far].T_world_cam, CommitKind::Tracked);
+      const RgbdFrame next = gen.render(far + 1);
+      tracker.track(next);
+      EXPECT_TRUE(tracker.trackFrom(next, gt[last].T_world_cam));  // far from the new model pose
+      EXPECT_EQ(tracker.recasts(), 4u);
+    }
     return r.value_or(TrackingResult{});
   };
   TrackerConfig recast, stale;

@@ -35,6 +35,7 @@ FrameToModelTracker::FrameToModelTracker(const TrackerConfig& config, const Pinh
 }
 
 void FrameToModelTracker::releaseOwnVolume() {
+  recast_stamp_ = -1;
   const bool own = active_ == volume_.get();
   volume_ = std::make_unique<TsdfVolume>(config_.mapping.volume);
   if (own) active_ = volume_.get();
@@ -45,6 +46,7 @@ void FrameToModelTracker::setModelVolume(TsdfVolume* volume, const Eigen::Isomet
   if (!volume) volume = volume_.get();
   if (!T_world_volume.matrix().allFinite()) fail("tracker '{}': non-finite model volume pose", name());
   const bool changed = volume != active_;
+  if (changed) recast_stamp_ = -1;
   active_ = volume;
   T_world_active_ = volume == volume_.get() ? Eigen::Isometry3d::Identity() : T_world_volume;
   if (!changed || volume == volume_.get()) return;
@@ -158,22 +160,33 @@ std::optional<TrackingResult> FrameToModelTracker::trackFrom(const RgbdFrame& fr
   // for the alignment to settle where the candidate's basin is: the model is predicted again at the candidate
   // (KinectFusion Sect. 3.4: the surface prediction comes from the pose being aligned), without the depth hint,
   // which holds only at the pose it was fused at (docs/mapping.md, Ninth round).
-  const Eigen::Isometry3d offset = T_world_model_.inverse() * T_world_init;
-  const MappingOptions& m = config_.mapping;
-  const bool far = (m.recast_rotation_deg > 0.0 && so3::angle(offset.linear()) * 180.0 / M_PI > m.recast_rotation_deg) ||
-                   (m.recast_translation > 0.0 && offset.translation().norm() > m.recast_translation);
-  if (far) {
-    predictInto(T_world_init, nullptr, recast_, recast_pyramid_);
-    alignAgainst(recast_pyramid_, T_world_init, T_world_init, result);
-  } else {
+  // Another candidate of the same frame near one predicted for already (the grid's after the features') uses
+  // that prediction: it is as close as a normal frame's is to the last committed pose.
+  if (!farFrom(T_world_model_, T_world_init)) {
     align(T_world_init, result);
+  } else {
+    if (!(recast_stamp_ == pending_stamp_ && !farFrom(T_world_recast_, T_world_init))) {
+      predictInto(T_world_init, nullptr, recast_, recast_pyramid_);
+      T_world_recast_ = T_world_init;
+      recast_stamp_ = pending_stamp_;
+      ++recasts_;
+    }
+    alignAgainst(recast_pyramid_, T_world_recast_, T_world_init, result);
   }
   result.stage_ms.emplace_back("track", timer.elapsedMs());
   return result;
 }
 
+bool FrameToModelTracker::farFrom(const Eigen::Isometry3d& T_world_a, const Eigen::Isometry3d& T_world_b) const {
+  const Eigen::Isometry3d offset = T_world_a.inverse() * T_world_b;
+  const MappingOptions& m = config_.mapping;
+  return (m.recast_rotation_deg > 0.0 && so3::angle(offset.linear()) * 180.0 / M_PI > m.recast_rotation_deg) ||
+         (m.recast_translation > 0.0 && offset.translation().norm() > m.recast_translation);
+}
+
 StageTimes FrameToModelTracker::commit(const std::shared_ptr<const RgbdFrame>& frame, const Eigen::Isometry3d& T_world_cam,
                                        CommitKind kind) {
+  recast_stamp_ = -1;  // the model changes below
   StageTimes stages;
   if (!frame || !T_world_cam.matrix().allFinite()) fail("tracker '{}': commit of a null frame or non-finite pose", name());
   if (kind == CommitKind::Recovered) motion_.relocalise(frame->timestamp, T_world_cam);  // the velocity restarts

@@ -62,6 +62,8 @@ class FrameToModelTracker final : public Tracker {
   const ProjectiveIcpOptions& icpOptions() const { return config_.icp; }
   /// Pose of the last model prediction.
   const Eigen::Isometry3d& modelPose() const { return T_world_model_; }
+  /// Model predictions trackFrom has made at far candidates so far (mapping.recast_*).
+  std::size_t recasts() const { return recasts_; }
 
  private:
   void predictModel(const Eigen::Isometry3d& T_world_cam, const DepthImage& fused_depth);
@@ -70,6 +72,8 @@ class FrameToModelTracker final : public Tracker {
   void predictInto(const Eigen::Isometry3d& T_world_cam, const DepthImage* depth_hint, RaycastResult& cast,
                    FramePyramid& pyramid) const;
   void align(const Eigen::Isometry3d& T_world_init, TrackingResult& result) const;
+  /// Whether b is beyond mapping.recast_rotation_deg / recast_translation from a.
+  bool farFrom(const Eigen::Isometry3d& T_world_a, const Eigen::Isometry3d& T_world_b) const;
   void alignAgainst(const FramePyramid& model, const Eigen::Isometry3d& T_world_model,
                     const Eigen::Isometry3d& T_world_init, TrackingResult& result) const;
   bool photometric() const { return config_.icp.photometric_weight > 0.0f; }
@@ -90,7 +94,10 @@ class FrameToModelTracker final : public Tracker {
   Eigen::Isometry3d T_world_model_ = Eigen::Isometry3d::Identity();
   bool has_model_ = false;
   RaycastResult recast_;         ///< trackFrom's prediction at a far candidate: the cast's buffers
-  FramePyramid recast_pyramid_;  ///< ... and the prediction (reused between calls)
+  FramePyramid recast_pyramid_;  ///< ... and the prediction (buffers reused between calls)
+  Eigen::Isometry3d T_world_recast_ = Eigen::Isometry3d::Identity();  ///< ... made at this pose
+  double recast_stamp_ = -1;     ///< ... for the frame of this timestamp (-1: none; the model has changed since)
+  std::size_t recasts_ = 0;
   FramePyramid pending_;       ///< the frame last passed to track(), preprocessed
   GreyImage frame_grey_;       ///< that frame's luma before its 3x3 mean (a per-frame buffer)
   std::vector<int> source_strides_;  ///< per level, the ICP's (pending_ has vertices and normals there only)

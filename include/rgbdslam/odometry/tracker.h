@@ -50,7 +50,7 @@ struct MappingOptions {
   bool raycast_depth_hint = true;  ///< rays start 1 mu before the depth just fused at that pose (RaycastOptions)
   /// Tracker::trackFrom (recovery's verification of a candidate): a candidate further than this from the pose
   /// the model was last predicted at is aligned against a model predicted at the candidate itself (0 = never by
-  /// this measure). fr1/rpy at every 2nd-4th frame, 9 sets: mean ATE 0.0188 -> 0.0148 m (docs/mapping.md).
+  /// this measure). fr1/rpy at every 2nd-4th frame, 9 sets: mean ATE 0.0188 -> 0.0146 m (docs/mapping.md).
   double recast_rotation_deg = 4.0;
   double recast_translation = 0.05;  ///< m
   /// Photometric term against the model's ray-cast colour (ProjectiveIcpOptions::photometric_weight; 0 = off).
