@@ -155,5 +155,13 @@ bool isValid(const Eigen::Isometry3d& T, double tol) {
   return (R * R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() < tol && R.determinant() > 0.0;
 }
 
+bool beyond(const Eigen::Isometry3d& motion, double max_translation, double max_rotation_deg, double* t_m,
+            double* r_deg) {
+  const double t = motion.translation().norm(), deg = so3::angle(motion.linear()) * 180.0 / M_PI;
+  if (t_m) *t_m = t;
+  if (r_deg) *r_deg = deg;
+  return (max_rotation_deg > 0.0 && deg > max_rotation_deg) || (max_translation > 0.0 && t > max_translation);
+}
+
 }  // namespace se3
 }  // namespace rgbdslam

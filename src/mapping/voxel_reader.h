@@ -12,7 +12,6 @@
 
 namespace rgbdslam {
 
-
 /// Block lookup through the active hash table: any extent, a hash and a probe per lookup.
 class HashBlockLookup {
  public:

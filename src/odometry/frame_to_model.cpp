@@ -178,10 +178,8 @@ std::optional<TrackingResult> FrameToModelTracker::trackFrom(const RgbdFrame& fr
 }
 
 bool FrameToModelTracker::farFrom(const Eigen::Isometry3d& T_world_a, const Eigen::Isometry3d& T_world_b) const {
-  const Eigen::Isometry3d offset = T_world_a.inverse() * T_world_b;
-  const MappingOptions& m = config_.mapping;
-  return (m.recast_rotation_deg > 0.0 && so3::angle(offset.linear()) * 180.0 / M_PI > m.recast_rotation_deg) ||
-         (m.recast_translation > 0.0 && offset.translation().norm() > m.recast_translation);
+  return se3::beyond(T_world_a.inverse() * T_world_b, config_.mapping.recast_translation,
+                     config_.mapping.recast_rotation_deg);
 }
 
 StageTimes FrameToModelTracker::commit(const std::shared_ptr<const RgbdFrame>& frame, const Eigen::Isometry3d& T_world_cam,

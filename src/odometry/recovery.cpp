@@ -166,17 +166,6 @@ std::optional<RecoveringTracker::Verified> RecoveringTracker::verify(const RgbdF
   return Verified{std::move(check)};
 }
 
-namespace {
-
-/// True when `motion` moves more than max_translation (m) or turns more than max_rotation_deg (0 = no limit).
-bool beyond(const Eigen::Isometry3d& motion, double max_translation, double max_rotation_deg, double& t_m,
-            double& r_deg) {
-  t_m = motion.translation().norm();
-  r_deg = so3::angle(motion.linear()) * 180.0 / M_PI;
-  return (max_rotation_deg > 0.0 && r_deg > max_rotation_deg) || (max_translation > 0.0 && t_m > max_translation);
-}
-
-}  // namespace
 
 std::string RecoveringTracker::doubtAbout(const TrackingResult& r, const Eigen::Isometry3d& T_world_predicted) const {
   const RecoveryOptions& ro = config_.robust.recovery;
@@ -189,10 +178,10 @@ std::string RecoveringTracker::doubtAbout(const TrackingResult& r, const Eigen::
                          ro.doubt_inlier_fraction, reference);
   }
   double t = 0, deg = 0;
-  if (beyond(T_world_predicted.inverse() * r.T_world_cam, ro.doubt_translation, ro.doubt_rotation_deg, t, deg))
+  if (se3::beyond(T_world_predicted.inverse() * r.T_world_cam, ro.doubt_translation, ro.doubt_rotation_deg, &t, &deg))
     return fmt::format("the estimate is {:.3f} m, {:.2f} deg from the motion prior", t, deg);
-  if (keyframe_ && beyond(T_world_keyframe_.inverse() * T_world_predicted, ro.doubt_motion_translation,
-                          ro.doubt_motion_rotation_deg, t, deg))
+  if (keyframe_ && se3::beyond(T_world_keyframe_.inverse() * T_world_predicted, ro.doubt_motion_translation,
+                               ro.doubt_motion_rotation_deg, &t, &deg))
     return fmt::format("fast motion: the prior predicts {:.3f} m, {:.2f} deg since the last accepted frame", t, deg);
   return {};
 }
@@ -254,7 +243,7 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
       if (independent && (ro.confirm_translation > 0.0 || ro.confirm_rotation_deg > 0.0))
         for (const Eigen::Isometry3d& other : verified_poses) {
           double t = 0, deg = 0;
-          beyond(other.inverse() * T, 0.0, 0.0, t, deg);
+          se3::beyond(other.inverse() * T, 0.0, 0.0, &t, &deg);
           confirmed = confirmed || (t <= ro.confirm_translation && deg <= ro.confirm_rotation_deg);
         }
       verified_poses.push_back(T);

@@ -50,6 +50,10 @@ Eigen::Isometry3d fromTranslationQuaternion(const Eigen::Vector3d& t, const Eige
 Eigen::Isometry3d orthonormalize(const Eigen::Isometry3d& T);
 /// True when every entry is finite and the rotation block is orthonormal to tol.
 bool isValid(const Eigen::Isometry3d& T, double tol = 1e-6);
+/// True when `motion` moves more than max_translation (m) or turns more than max_rotation_deg (0 = no limit);
+/// its translation (m) and angle (deg) go to t_m / r_deg when given.
+bool beyond(const Eigen::Isometry3d& motion, double max_translation, double max_rotation_deg, double* t_m = nullptr,
+            double* r_deg = nullptr);
 
 }  // namespace se3
 }  // namespace rgbdslam
