@@ -177,6 +177,17 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       if (!vox) {  // unallocated block: nothing within it
         r.prev_valid = false;
         r.z += r.block_dz;
+        // The run of unallocated blocks that follows (free space) is crossed here, by the same block-sized
+        // strides, instead of one stride per round of the lanes: the samples are the same (so is the result),
+        // without the other lanes' steps and branches between them, and each stride reads one bit
+        // (DenseBlockLookup::allocated). Two thirds of the steps of a cast without a depth hint are such strides
+        // (docs/mapping.md).
+        while (r.step < 2048 && r.z <= r.z_end) {
+          const Eigen::Vector3f gn = at(r.z);
+          if (reader.allocated(fastFloor(gn.x() + 0.5f), fastFloor(gn.y() + 0.5f), fastFloor(gn.z() + 0.5f))) break;
+          ++r.step;
+          r.z += r.block_dz;
+        }
         return March::On;
       }
       if (vox->weight == 0) {  // unobserved voxel: treated as free space beyond mu (InfiniTAM)

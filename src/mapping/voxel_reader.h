@@ -3,6 +3,7 @@
 // corners of one trilinear cell almost always share it.
 #include <Eigen/Core>
 #include <climits>
+#include <cstdint>
 #include <cmath>
 #include <vector>
 
@@ -20,6 +21,7 @@ class HashBlockLookup {
     const std::int32_t slot = table_.find(b);
     return slot == BlockHashTable::kNotFound ? nullptr : &pool_.block(slot);
   }
+  bool allocated(const BlockCoord& b) const { return table_.find(b) != BlockHashTable::kNotFound; }
 
  private:
   const BlockHashTable& table_;
@@ -49,26 +51,42 @@ class DenseBlockLookup {
     if (dims.prod() > double(max_cells)) return false;
     origin_ = lo;
     nx_ = unsigned(dims.x()), ny_ = unsigned(dims.y()), nz_ = unsigned(dims.z());
-    cells_.assign(std::size_t(nx_) * ny_ * nz_, nullptr);
+    const std::size_t cells = std::size_t(nx_) * ny_ * nz_;
+    cells_.assign(cells, nullptr);
+    allocated_.assign((cells + 63) / 64, 0);
     if (any)
       for (int s = 0; s < slots; ++s)
         if (pool.tier[s] == TsdfVolume::Pool::kActive) {
           const BlockCoord c = pool.coord[s] - origin_;
-          cells_[(std::size_t(c.z()) * ny_ + unsigned(c.y())) * nx_ + unsigned(c.x())] = &pool.block(s);
+          const std::size_t i = (std::size_t(c.z()) * ny_ + unsigned(c.y())) * nx_ + unsigned(c.x());
+          cells_[i] = &pool.block(s);
+          allocated_[i / 64] |= std::uint64_t(1) << (i % 64);
         }
     return true;
   }
   const VoxelBlock* find(const BlockCoord& b) const {
-    // Unsigned wrap-around folds the lower bounds into the upper ones.
-    const unsigned x = unsigned(b.x() - origin_.x()), y = unsigned(b.y() - origin_.y()), z = unsigned(b.z() - origin_.z());
-    if (x >= nx_ || y >= ny_ || z >= nz_) return nullptr;
-    return cells_[(std::size_t(z) * ny_ + y) * nx_ + x];
+    const std::size_t i = cell(b);
+    return i == kOutside ? nullptr : cells_[i];
+  }
+  /// Whether find(b) is not null, from a bit per cell: 1/64 of the pointer grid, so it stays in the L1 cache
+  /// while a ray crosses free space.
+  bool allocated(const BlockCoord& b) const {
+    const std::size_t i = cell(b);
+    return i != kOutside && ((allocated_[i / 64] >> (i % 64)) & 1);
   }
 
  private:
+  static constexpr std::size_t kOutside = ~std::size_t(0);
+  std::size_t cell(const BlockCoord& b) const {
+    // Unsigned wrap-around folds the lower bounds into the upper ones.
+    const unsigned x = unsigned(b.x() - origin_.x()), y = unsigned(b.y() - origin_.y()), z = unsigned(b.z() - origin_.z());
+    if (x >= nx_ || y >= ny_ || z >= nz_) return kOutside;
+    return (std::size_t(z) * ny_ + y) * nx_ + x;
+  }
   BlockCoord origin_ = BlockCoord::Zero();
   unsigned nx_ = 0, ny_ = 0, nz_ = 0;
   std::vector<const VoxelBlock*> cells_;
+  std::vector<std::uint64_t> allocated_;  ///< bit i: cells_[i] is not null
 };
 
 /// Voxel reads through `Lookup` (HashBlockLookup or DenseBlockLookup): both give the same blocks, so a ray cast
@@ -86,6 +104,8 @@ class BasicVoxelReader {
     }
     return block_;
   }
+  /// Whether global voxel (x, y, z) lies in an allocated block; the block cache is left as it is.
+  bool allocated(int x, int y, int z) const { return lookup_.allocated(BlockCoord(x >> 3, y >> 3, z >> 3)); }
   const Voxel* voxel(int x, int y, int z) {
     const VoxelBlock* b = block(x, y, z);
     return b ? &b->voxels[VoxelBlock::index(x & 7, y & 7, z & 7)] : nullptr;
