@@ -2,7 +2,9 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
+#include <limits>
 #include <map>
 
 #include "rgbdslam/core/error.h"
@@ -355,6 +357,62 @@ TEST(TsdfVolume, RaycastThroughTheDenseBlockGridEqualsTheHashedOneBitForBit) {
   // hashing and still agrees.
   volume.activateBlock(BlockCoord(4000, -4000, 4000));
   compare("scattered active region");
+}
+
+TEST(TsdfVolume, AHalfResolutionCastTakesEachRaysNearestValidHintOfItsTwoByTwoFootprint) {
+  // A prediction at half the hint's resolution has its own footprint code (2x2 pixels, no branches): it must
+  // start every ray where the general code does with the same footprints given as a hint at the rays'
+  // resolution, each pixel the nearest valid depth of its 2x2 (0 where none is valid).
+  synth::SynthOptions so;
+  so.frames = 3;
+  const synth::Generator gen(so);
+  TsdfOptions o;
+  o.max_depth = 3.5f;
+  TsdfVolume volume(o);
+  const PinholeCamera cam = gen.sensor().camera;
+  for (int k = 0; k < so.frames; ++k) {
+    const RgbdFrame f = gen.render(k);
+    volume.integrate(f.depth, f.colour, cam, gen.groundTruth()[k].T_world_cam);
+  }
+  DepthImage hint = gen.render(1).depth;
+  // Holes of every kind: single invalid pixels (zero, negative, NaN) and whole invalid footprints and tiles.
+  std::size_t holes = 0;
+  for (int v = 0; v < hint.height(); ++v)
+    for (int u = 0; u < hint.width(); ++u) {
+      float& d = hint(u, v);
+      if ((u * 7 + v * 3) % 11 == 0) d = 0.0f;
+      else if ((u + v * 5) % 13 == 0) d = -1.0f;
+      else if ((u * 3 + v) % 17 == 0) d = std::numeric_limits<float>::quiet_NaN();
+      else if (u / 16 == 9 && v / 16 == 7) d = 0.0f;  // a whole range tile of the half-resolution rays
+      else if ((u / 2 + v / 2) % 29 == 0) d = 0.0f;    // whole footprints
+      else continue;
+      ++holes;
+    }
+  ASSERT_GT(holes, 40000u);
+  const PinholeCamera half = cam.scaled(0.5);
+  DepthImage pooled(half.width, half.height);
+  std::size_t empty_footprints = 0;
+  for (int v = 0; v < half.height; ++v)
+    for (int u = 0; u < half.width; ++u) {
+      float nearest = std::numeric_limits<float>::infinity();
+      for (int y = 2 * v; y < 2 * v + 2; ++y)
+        for (int x = 2 * u; x < 2 * u + 2; ++x)
+          if (hint(x, y) > 0.0f) nearest = std::min(nearest, hint(x, y));
+      pooled(u, v) = std::isfinite(nearest) ? nearest : 0.0f;
+      empty_footprints += pooled(u, v) == 0.0f;
+    }
+  ASSERT_GT(empty_footprints, 500u);
+  RaycastOptions full_hint;
+  full_hint.colour = true;
+  full_hint.depth_hint = &hint;
+  RaycastOptions pooled_hint = full_hint;
+  pooled_hint.depth_hint = &pooled;
+  const RaycastResult a = volume.raycast(half, gen.groundTruth()[1].T_world_cam, full_hint);
+  const RaycastResult b = volume.raycast(half, gen.groundTruth()[1].T_world_cam, pooled_hint);
+  std::size_t hits = 0;
+  for (std::size_t i = 0; i < a.depth.size(); ++i) hits += a.depth[i] > 0.0f;
+  EXPECT_GT(hits, 30000u);
+  EXPECT_TRUE(sameRaycast(a, b));
 }
 
 TEST(TsdfVolume, SwapOutAndInRoundTripsVoxelsBitForBit) {

@@ -124,7 +124,7 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
   static thread_local std::vector<float> hint_buffer;
   std::vector<float>& ray_hint = hint_buffer;
   if (hint) {
-    ray_hint.assign(std::size_t(W) * H, 0.0f);
+    ray_hint.resize(std::size_t(W) * H);  // every element is written below
     const float sx = float(hint->width()) / float(W), sy = float(hint->height()) / float(H);
     const int tile = std::max(1, options.range_tile);
     const int tiles_x = (W + tile - 1) / tile, tiles_y = (H + tile - 1) / tile;
@@ -132,7 +132,24 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
     parallelFor(0, tiles_y, [&](int ty) {
       const int v_begin = ty * tile, v_end = std::min(H, v_begin + tile);
       std::vector<float> tile_hint(std::size_t(tiles_x), std::numeric_limits<float>::infinity());
-      for (int v = v_begin; v < v_end; ++v) {
+      // The usual case (a half-resolution prediction): each footprint is 2x2 hint pixels, their minimum taken
+      // without branches (an invalid depth counts as infinitely far, as above).
+      const bool half = hint->width() == 2 * W && hint->height() == 2 * H;
+      constexpr float kFar = std::numeric_limits<float>::infinity();
+      for (int v = v_begin; half && v < v_end; ++v) {
+        const float* r0 = hint->row(2 * v);
+        const float* r1 = hint->row(2 * v + 1);
+        float* row = ray_hint.data() + std::size_t(v) * W;
+        for (int u = 0; u < W; ++u) {
+          const float a = r0[2 * u], b = r0[2 * u + 1], c = r1[2 * u], d = r1[2 * u + 1];
+          const float nearest = std::min(std::min(validDepth(a) ? a : kFar, validDepth(b) ? b : kFar),
+                                         std::min(validDepth(c) ? c : kFar, validDepth(d) ? d : kFar));
+          row[u] = std::isfinite(nearest) ? nearest : 0.0f;
+        }
+        for (int u = 0; u < W; ++u)
+          if (row[u] > 0.0f) tile_hint[u / tile] = std::min(tile_hint[u / tile], row[u]);
+      }
+      for (int v = v_begin; !half && v < v_end; ++v) {
         const int y0 = std::min(hint->height() - 1, int(float(v) * sy));
         const int y1 = std::clamp(int(float(v + 1) * sy), y0 + 1, hint->height());
         float* row = ray_hint.data() + std::size_t(v) * W;
