@@ -306,44 +306,49 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       if (want_colour && !have_colour && !reader.trilinear(at(zs), ss, &c)) c.setZero();
       write(r, v, zs, c);
     };
+    // Each ray's direction (u - cx) / fx, (v - cy) / fy, 1: the x part per column, the y part per row.
+    std::vector<float> ray_x(static_cast<std::size_t>(W));
+    for (int u = 0; u < W; ++u) ray_x[std::size_t(u)] = (float(u) - cx) / fx;
     parallelFor(0, H, [&](int v) {
       const float* hint_row = hint ? ray_hint.data() + std::size_t(v) * W : nullptr;
       float* drow = out.depth.row(v);
       Eigen::Vector3f* vrow = out.vertices.row(v);
       Rgb8* crow = want_colour ? out.colour.row(v) : nullptr;
-      static thread_local std::vector<Ray> rays;
-      rays.clear();
-      for (int u = 0; u < W; ++u) {
-        drow[u] = 0.0f;
-        vrow[u].setZero();
-        if (crow) crow[u] = Rgb8{};
-        Ray r;
-        r.u = u;
-        r.z = options.min_depth, r.z_end = options.max_depth;
-        if (use_range) {
-          const std::size_t t = std::size_t(v / range.tile) * range.tiles_x + u / range.tile;
-          r.z = std::max(r.z, range.near[t]);
-          r.z_end = std::min(r.z_end, range.far[t]);
-          if (!(r.z <= r.z_end)) continue;
+      std::fill(drow, drow + W, 0.0f);
+      std::fill(vrow, vrow + W, Eigen::Vector3f::Zero());
+      if (crow) std::fill(crow, crow + W, Rgb8{});
+      const float ray_y = (float(v) - cy) / fy;
+      // The row's rays, made as the lanes take them (pixels without a range or a hint are passed over).
+      int next_u = 0;
+      const auto start = [&](Ray& r) -> bool {
+        while (next_u < W) {
+          const int u = next_u++;
+          r = Ray{};
+          r.u = u;
+          r.z = options.min_depth, r.z_end = options.max_depth;
+          if (use_range) {
+            const std::size_t t = std::size_t(v / range.tile) * range.tiles_x + u / range.tile;
+            r.z = std::max(r.z, range.near[t]);
+            r.z_end = std::min(r.z_end, range.far[t]);
+            if (!(r.z <= r.z_end)) continue;
+          }
+          // The frame shows nothing near this ray (see RaycastOptions::depth_hint).
+          if (hint_row && hint_row[u] == 0.0f) continue;
+          r.dir = Eigen::Vector3f(ray_x[std::size_t(u)], ray_y, 1.0f);
+          const float inv_len = 1.0f / r.dir.norm();
+          // Steps are given along the ray in metres; convert them to increments of z.
+          r.block_dz = bs * inv_len, r.mu_dz = mu * inv_len, r.voxel_dz = vs * inv_len;
+          if (hint_row) r.z = std::max(r.z, hint_row[u] - hint_margin * r.mu_dz);
+          r.dir_g = R_g * r.dir;
+          return true;
         }
-        r.dir = Eigen::Vector3f((float(u) - cx) / fx, (float(v) - cy) / fy, 1.0f);
-        const float inv_len = 1.0f / r.dir.norm();
-        // Steps are given along the ray in metres; convert them to increments of z.
-        r.block_dz = bs * inv_len, r.mu_dz = mu * inv_len, r.voxel_dz = vs * inv_len;
-        if (hint_row) {
-          const float h = hint_row[u];
-          if (h == 0.0f) continue;  // the frame shows nothing near this ray (see RaycastOptions::depth_hint)
-          r.z = std::max(r.z, h - hint_margin * r.mu_dz);
-        }
-        r.dir_g = R_g * r.dir;
-        rays.push_back(r);
-      }
+        return false;
+      };
       constexpr int kLanes = 4;
       Ray lane[kLanes];
       Reader readers[kLanes] = {Reader(lookup), Reader(lookup), Reader(lookup), Reader(lookup)};
       bool live[kLanes] = {};
-      std::size_t next = 0;
-      for (int k = 0; k < kLanes && next < rays.size(); ++k) lane[k] = rays[next++], live[k] = true;
+      for (int k = 0; k < kLanes; ++k) live[k] = start(lane[k]);
       for (bool any = true; any;) {
         any = false;
         for (int k = 0; k < kLanes; ++k) {
@@ -352,8 +357,7 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
           const March m = advance(lane[k], readers[k]);
           if (m == March::On) continue;
           if (m == March::Hit) finish(lane[k], readers[k], v);
-          if (next < rays.size()) lane[k] = rays[next++];
-          else live[k] = false;
+          live[k] = start(lane[k]);
         }
       }
     });
