@@ -254,6 +254,19 @@ bool sameRaycast(const RaycastResult& a, const RaycastResult& b) {
          std::memcmp(a.colour.data(), b.colour.data(), a.colour.size() * sizeof(Rgb8)) == 0;
 }
 
+/// Options of a volume for the generator's scene (depth range 3.5 m), and its frames fused at their true poses.
+TsdfOptions syntheticSceneOptions() {
+  TsdfOptions o;
+  o.max_depth = 3.5f;
+  return o;
+}
+void fuseSyntheticFrames(const synth::Generator& gen, TsdfVolume& volume) {
+  for (std::size_t k = 0; k < gen.groundTruth().size(); ++k) {
+    const RgbdFrame f = gen.render(int(k));
+    volume.integrate(f.depth, f.colour, gen.sensor().camera, gen.groundTruth()[k].T_world_cam);
+  }
+}
+
 }  // namespace
 
 TEST(TsdfVolume, RaycastCrossingsAreZerosOfTheTrilinearField) {
@@ -325,14 +338,9 @@ TEST(TsdfVolume, RaycastThroughTheDenseBlockGridEqualsTheHashedOneBitForBit) {
   synth::SynthOptions so;
   so.frames = 6;
   const synth::Generator gen(so);
-  TsdfOptions o;
-  o.max_depth = 3.5f;
-  TsdfVolume volume(o);
+  TsdfVolume volume(syntheticSceneOptions());
+  fuseSyntheticFrames(gen, volume);
   const PinholeCamera cam = gen.sensor().camera;
-  for (int k = 0; k < so.frames; ++k) {
-    const RgbdFrame f = gen.render(k);
-    volume.integrate(f.depth, f.colour, cam, gen.groundTruth()[k].T_world_cam);
-  }
   ASSERT_GT(volume.stats().active_blocks, 600u);  // more than one huge-page region of the pool
   const RgbdFrame f = gen.render(3);
   std::size_t hits = 0;
@@ -366,14 +374,9 @@ TEST(TsdfVolume, AHalfResolutionCastTakesEachRaysNearestValidHintOfItsTwoByTwoFo
   synth::SynthOptions so;
   so.frames = 3;
   const synth::Generator gen(so);
-  TsdfOptions o;
-  o.max_depth = 3.5f;
-  TsdfVolume volume(o);
+  TsdfVolume volume(syntheticSceneOptions());
+  fuseSyntheticFrames(gen, volume);
   const PinholeCamera cam = gen.sensor().camera;
-  for (int k = 0; k < so.frames; ++k) {
-    const RgbdFrame f = gen.render(k);
-    volume.integrate(f.depth, f.colour, cam, gen.groundTruth()[k].T_world_cam);
-  }
   DepthImage hint = gen.render(1).depth;
   // Holes of every kind: single invalid pixels (zero, negative, NaN) and whole invalid footprints and tiles.
   std::size_t holes = 0;
