@@ -306,8 +306,11 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       if (want_colour && !have_colour && !reader.trilinear(at(zs), ss, &c)) c.setZero();
       write(r, v, zs, c);
     };
-    // Each ray's direction (u - cx) / fx, (v - cy) / fy, 1: the x part per column, the y part per row.
-    std::vector<float> ray_x(static_cast<std::size_t>(W));
+    // Each ray's direction (u - cx) / fx, (v - cy) / fy, 1: the x part per column (in the calling thread's
+    // buffer, kept from cast to cast), the y part per row.
+    static thread_local std::vector<float> ray_x_buffer;
+    std::vector<float>& ray_x = ray_x_buffer;
+    ray_x.resize(std::size_t(W));
     for (int u = 0; u < W; ++u) ray_x[std::size_t(u)] = (float(u) - cx) / fx;
     parallelFor(0, H, [&](int v) {
       const float* hint_row = hint ? ray_hint.data() + std::size_t(v) * W : nullptr;
