@@ -133,36 +133,35 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       const int v_begin = ty * tile, v_end = std::min(H, v_begin + tile);
       std::vector<float> tile_hint(std::size_t(tiles_x), std::numeric_limits<float>::infinity());
       // The usual case (a half-resolution prediction): each footprint is 2x2 hint pixels, their minimum taken
-      // without branches (an invalid depth counts as infinitely far, as above).
+      // without branches (an invalid depth counts as infinitely far, as in the general loops).
       const bool half = hint->width() == 2 * W && hint->height() == 2 * H;
       constexpr float kFar = std::numeric_limits<float>::infinity();
-      for (int v = v_begin; half && v < v_end; ++v) {
-        const float* r0 = hint->row(2 * v);
-        const float* r1 = hint->row(2 * v + 1);
+      for (int v = v_begin; v < v_end; ++v) {
         float* row = ray_hint.data() + std::size_t(v) * W;
-        for (int u = 0; u < W; ++u) {
-          const float a = r0[2 * u], b = r0[2 * u + 1], c = r1[2 * u], d = r1[2 * u + 1];
-          const float nearest = std::min(std::min(validDepth(a) ? a : kFar, validDepth(b) ? b : kFar),
-                                         std::min(validDepth(c) ? c : kFar, validDepth(d) ? d : kFar));
-          row[u] = std::isfinite(nearest) ? nearest : 0.0f;
+        if (half) {
+          const float* r0 = hint->row(2 * v);
+          const float* r1 = hint->row(2 * v + 1);
+          for (int u = 0; u < W; ++u) {
+            const float a = r0[2 * u], b = r0[2 * u + 1], c = r1[2 * u], d = r1[2 * u + 1];
+            const float nearest = std::min(std::min(validDepth(a) ? a : kFar, validDepth(b) ? b : kFar),
+                                           std::min(validDepth(c) ? c : kFar, validDepth(d) ? d : kFar));
+            row[u] = std::isfinite(nearest) ? nearest : 0.0f;
+          }
+        } else {
+          const int y0 = std::min(hint->height() - 1, int(float(v) * sy));
+          const int y1 = std::clamp(int(float(v + 1) * sy), y0 + 1, hint->height());
+          for (int u = 0; u < W; ++u) {
+            const int x0 = std::min(hint->width() - 1, int(float(u) * sx));
+            const int x1 = std::clamp(int(float(u + 1) * sx), x0 + 1, hint->width());
+            float nearest = kFar;
+            for (int y = y0; y < y1; ++y)
+              for (int x = x0; x < x1; ++x)
+                if (const float d = (*hint)(x, y); validDepth(d)) nearest = std::min(nearest, d);
+            row[u] = std::isfinite(nearest) ? nearest : 0.0f;
+          }
         }
         for (int u = 0; u < W; ++u)
           if (row[u] > 0.0f) tile_hint[u / tile] = std::min(tile_hint[u / tile], row[u]);
-      }
-      for (int v = v_begin; !half && v < v_end; ++v) {
-        const int y0 = std::min(hint->height() - 1, int(float(v) * sy));
-        const int y1 = std::clamp(int(float(v + 1) * sy), y0 + 1, hint->height());
-        float* row = ray_hint.data() + std::size_t(v) * W;
-        for (int u = 0; u < W; ++u) {
-          const int x0 = std::min(hint->width() - 1, int(float(u) * sx));
-          const int x1 = std::clamp(int(float(u + 1) * sx), x0 + 1, hint->width());
-          float nearest = std::numeric_limits<float>::infinity();
-          for (int y = y0; y < y1; ++y)
-            for (int x = x0; x < x1; ++x)
-              if (const float d = (*hint)(x, y); validDepth(d)) nearest = std::min(nearest, d);
-          row[u] = std::isfinite(nearest) ? nearest : 0.0f;
-          if (row[u] > 0.0f) tile_hint[u / tile] = std::min(tile_hint[u / tile], row[u]);
-        }
       }
       for (int v = v_begin; v < v_end; ++v) {
         float* row = ray_hint.data() + std::size_t(v) * W;

@@ -3,8 +3,8 @@
 // corners of one trilinear cell almost always share it.
 #include <Eigen/Core>
 #include <climits>
-#include <cstdint>
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include "rgbdslam/core/fast_floor.h"

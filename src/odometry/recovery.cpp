@@ -166,7 +166,6 @@ std::optional<RecoveringTracker::Verified> RecoveringTracker::verify(const RgbdF
   return Verified{std::move(check)};
 }
 
-
 std::string RecoveringTracker::doubtAbout(const TrackingResult& r, const Eigen::Isometry3d& T_world_predicted) const {
   const RecoveryOptions& ro = config_.robust.recovery;
   if (ro.doubt_inlier_fraction > 0.0 && int(recent_inliers_.size()) >= std::min(3, ro.doubt_window)) {
