@@ -13,6 +13,7 @@
 #include "rgbdslam/core/camera.h"
 #include "rgbdslam/core/simd.h"
 #include "mapping/integrate_kernels.h"
+#include "mapping/raycast_kernels.h"
 #include "odometry/icp_kernels.h"
 #include "preprocess/preprocess_kernels.h"
 #include "rgbdslam/preprocess/colour.h"
@@ -407,6 +408,76 @@ TEST(Simd, TsdfIntegrationOfABlockIsBitIdenticalOnEveryPath) {
     EXPECT_GT(updated, 1000);
     if (w < 10) EXPECT_GT(last_pixel_hits, 10);
   }
+}
+
+TEST(Simd, RayCastMarchStepIsBitIdenticalOnEveryPath) {
+  // A 4x3x5-block grid (some cells without a block) around negative block coordinates, voxels of every kind
+  // (unobserved, in front, behind within the band and beyond it, -0), and 32 lanes of every state marched for a
+  // few steps from random starts in random directions (out of the grid too, and near the step limit).
+  RestoreAuto restore;
+  using namespace raycast_kernels;
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+  constexpr int nx = 4, ny = 3, nz = 5, cells = nx * ny * nz;
+  std::vector<std::int32_t> ids(cells);
+  std::vector<VoxelBlock> blocks(cells);
+  for (int c = 0; c < cells; ++c) ids[c] = unit(rng) < 0.2f ? -1 : c;
+  for (VoxelBlock& b : blocks)
+    for (Voxel& v : b.voxels) {
+      const float r = unit(rng);
+      v.weight = r < 0.1f ? 0 : std::uint8_t(1 + rng() % 100);
+      v.tsdf = r < 0.12f ? -0.0f : r < 0.2f ? -1.0f - unit(rng) : 2.2f * unit(rng) - 1.1f;
+      v.colour = {std::uint8_t(rng()), std::uint8_t(rng()), std::uint8_t(rng())};
+    }
+  MarchGrid g;
+  g.ids = ids.data();
+  g.ox = -2, g.oy = -1, g.oz = -3;
+  g.nx = nx, g.ny = ny, g.nz = nz;
+  g.words = reinterpret_cast<const std::uint32_t*>(blocks.data());
+  g.origin[0] = -8.3f, g.origin[1] = -3.9f, g.origin[2] = -20.1f;  // voxel units, inside the grid
+  std::array<int, 5> outcomes{};
+  int moved = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    MarchLanes start{};
+    for (int k = 0; k < MarchLanes::kLanes; ++k) {
+      const float r = unit(rng);
+      start.state[k] = r < 0.8f ? kOn : r < 0.9f ? kIdle : kHit;
+      start.z[k] = 30.0f * unit(rng);
+      start.z_end[k] = unit(rng) < 0.1f ? 0.5f * start.z[k] : start.z[k] + 40.0f * unit(rng);
+      start.voxel_dz[k] = 0.6f + 0.4f * unit(rng);
+      start.mu_dz[k] = 4.0f * start.voxel_dz[k], start.block_dz[k] = 8.0f * start.voxel_dz[k];
+      start.prev_z[k] = unit(rng), start.prev_sdf[k] = unit(rng), start.sdf[k] = -unit(rng);
+      const Eigen::Vector3f dir = Eigen::Vector3f(unit(rng) - 0.5f, unit(rng) - 0.5f, unit(rng) - 0.3f).normalized();
+      start.dir_x[k] = dir.x(), start.dir_y[k] = dir.y(), start.dir_z[k] = dir.z();
+      start.step[k] = unit(rng) < 0.05f ? kMaxSteps - int(rng() % 3) : int(rng() % 100);
+      start.prev_valid[k] = int(rng() % 2);
+    }
+    MarchLanes want = start;
+    std::vector<MarchLanes> steps;
+    for (int s = 0; s < 6; ++s) {
+      marchStepScalar(g, want);
+      steps.push_back(want);
+    }
+    for (int k = 0; k < MarchLanes::kLanes; ++k) {
+      ++outcomes[std::size_t(want.state[k])];
+      moved += want.z[k] != start.z[k];
+    }
+    std::vector<simd::Path> paths = vectorPaths();
+    paths.push_back(simd::Path::Scalar);
+    for (simd::Path p : paths) {
+      simd::setPath(p);
+      MarchLanes got = start;
+      for (int s = 0; s < 6; ++s) {
+        marchStep(g, got);
+        ASSERT_EQ(std::memcmp(&got, &steps[std::size_t(s)], sizeof(MarchLanes)), 0)
+            << simd::pathName(p) << " trial " << trial << " step " << s;
+      }
+    }
+    simd::setPath(simd::Path::Auto);
+  }
+  std::printf("march: on %d, hit %d, miss %d, behind %d, idle %d; %d lanes moved\n", outcomes[kOn], outcomes[kHit],
+              outcomes[kMiss], outcomes[kBehind], outcomes[kIdle], moved);
+  for (int state : {kOn, kHit, kMiss, kBehind, kIdle}) EXPECT_GT(outcomes[std::size_t(state)], 100) << state;
 }
 
 TEST(Simd, TsdfAllocationSamplesAreBitIdenticalOnEveryPath) {

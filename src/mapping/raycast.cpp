@@ -6,9 +6,11 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/parallel.h"
+#include "rgbdslam/core/simd.h"
 #include "rgbdslam/mapping/tsdf_volume.h"
 #include "voxel_reader.h"
 #include "volume_storage.h"
@@ -183,6 +185,26 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
   enum class March { On, Hit, Miss };
   const auto cast = [&](const auto& lookup) {
     using Reader = BasicVoxelReader<std::decay_t<decltype(lookup)>>;
+    // A block-sized stride landed behind the surface (at r.z, distance sdf), inside its band: walk back to the
+    // front side. True (and the bracket set) when a sample in front is found.
+    const auto walkBack = [&](Ray& r, Reader& reader, float sdf) -> bool {
+      const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + r.dir_g * zz; };
+      float zb = r.z, z_behind = r.z, sdf_behind = sdf;
+      for (int back = 0; back < max_back_steps; ++back) {
+        zb -= r.voxel_dz;
+        const Eigen::Vector3f gb = at(zb);
+        const Voxel* vb = reader.voxel(fastFloor(gb.x() + 0.5f), fastFloor(gb.y() + 0.5f), fastFloor(gb.z() + 0.5f));
+        if (!vb || vb->weight == 0) break;
+        if (vb->tsdf >= 0.0f) {
+          r.prev_valid = true;
+          r.prev_z = zb, r.prev_sdf = vb->tsdf;
+          r.z = z_behind, r.sdf = sdf_behind;  // the nearest sample behind the crossing
+          return true;
+        }
+        z_behind = zb, sdf_behind = vb->tsdf;
+      }
+      return false;
+    };
     // One step of the march (Sect. 3.4: step by the stored distance in free space, stop at the +/- crossing).
     const auto advance = [&](Ray& r, Reader& reader) -> March {
       if (!(r.step < 2048 && r.z <= r.z_end)) return March::Miss;
@@ -217,23 +239,7 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
           r.sdf = sdf;
           return March::Hit;
         }
-        if (sdf > -1.0f) {
-          // A block-sized stride landed behind the surface, inside its band: walk back to the front side.
-          float zb = r.z, z_behind = r.z, sdf_behind = sdf;
-          for (int back = 0; back < max_back_steps; ++back) {
-            zb -= r.voxel_dz;
-            const Eigen::Vector3f gb = at(zb);
-            const Voxel* vb = reader.voxel(fastFloor(gb.x() + 0.5f), fastFloor(gb.y() + 0.5f), fastFloor(gb.z() + 0.5f));
-            if (!vb || vb->weight == 0) break;
-            if (vb->tsdf >= 0.0f) {
-              r.prev_valid = true;
-              r.prev_z = zb, r.prev_sdf = vb->tsdf;
-              r.z = z_behind, r.sdf = sdf_behind;  // the nearest sample behind the crossing
-              return March::Hit;
-            }
-            z_behind = zb, sdf_behind = vb->tsdf;
-          }
-        }
+        if (sdf > -1.0f && walkBack(r, reader, sdf)) return March::Hit;
         r.z += r.voxel_dz;  // inside or behind a surface without a front crossing: keep looking
         return March::On;
       }
@@ -311,39 +317,114 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
     std::vector<float>& ray_x = ray_x_buffer;
     ray_x.resize(std::size_t(W));
     for (int u = 0; u < W; ++u) ray_x[std::size_t(u)] = (float(u) - cx) / fx;
-    parallelFor(0, H, [&](int v) {
-      const float* hint_row = hint ? ray_hint.data() + std::size_t(v) * W : nullptr;
+    // The ray of pixel (u, v), or false where it is not cast (out of the range tile's span, or no hint near it).
+    const auto makeRay = [&](Ray& r, int v, int u, const float* hint_row, float ray_y) -> bool {
+      r = Ray{};
+      r.u = u;
+      r.z = options.min_depth, r.z_end = options.max_depth;
+      if (use_range) {
+        const std::size_t t = std::size_t(v / range.tile) * range.tiles_x + u / range.tile;
+        r.z = std::max(r.z, range.near[t]);
+        r.z_end = std::min(r.z_end, range.far[t]);
+        if (!(r.z <= r.z_end)) return false;
+      }
+      // The frame shows nothing near this ray (see RaycastOptions::depth_hint).
+      if (hint_row && hint_row[u] == 0.0f) return false;
+      r.dir = Eigen::Vector3f(ray_x[std::size_t(u)], ray_y, 1.0f);
+      const float inv_len = 1.0f / r.dir.norm();
+      // Steps are given along the ray in metres; convert them to increments of z.
+      r.block_dz = bs * inv_len, r.mu_dz = mu * inv_len, r.voxel_dz = vs * inv_len;
+      if (hint_row) r.z = std::max(r.z, hint_row[u] - hint_margin * r.mu_dz);
+      r.dir_g = R_g * r.dir;
+      return true;
+    };
+    const auto clearRow = [&](int v) {
       float* drow = out.depth.row(v);
       Eigen::Vector3f* vrow = out.vertices.row(v);
-      Rgb8* crow = want_colour ? out.colour.row(v) : nullptr;
       std::fill(drow, drow + W, 0.0f);
       std::fill(vrow, vrow + W, Eigen::Vector3f::Zero());
-      if (crow) std::fill(crow, crow + W, Rgb8{});
+      if (want_colour) std::fill(out.colour.row(v), out.colour.row(v) + W, Rgb8{});
+    };
+    // The vector march (raycast_kernels.h): rays as lanes of a few rows at a time; each lane that hits, misses or
+    // must walk back is handled here and takes the next ray. The same samples as the per-ray march below.
+    if constexpr (std::is_same_v<std::decay_t<decltype(lookup)>, DenseBlockLookup>) {
+      if (lookup.hasIds()) {
+        raycast_kernels::MarchGrid grid = lookup.marchGrid();
+        for (int c = 0; c < 3; ++c) grid.origin[c] = origin_g[c];
+        using raycast_kernels::MarchLanes;
+        constexpr int kRows = 4;
+        parallelFor(0, (H + kRows - 1) / kRows, [&](int chunk) {
+          const int v_begin = chunk * kRows, v_end = std::min(H, v_begin + kRows);
+          for (int v = v_begin; v < v_end; ++v) clearRow(v);
+          Reader reader(lookup);
+          MarchLanes lanes{};  // idle lanes are loaded with the others
+          Ray rays[MarchLanes::kLanes];
+          int ray_v[MarchLanes::kLanes];
+          int next_v = v_begin, next_u = 0;
+          const auto take = [&](int k) {
+            while (next_v < v_end) {
+              if (next_u == W) {
+                ++next_v, next_u = 0;
+                continue;
+              }
+              const int v = next_v, u = next_u++;
+              const float* hint_row = hint ? ray_hint.data() + std::size_t(v) * W : nullptr;
+              Ray& r = rays[k];
+              if (!makeRay(r, v, u, hint_row, (float(v) - cy) / fy)) continue;
+              ray_v[k] = v;
+              lanes.z[k] = r.z, lanes.z_end[k] = r.z_end;
+              lanes.block_dz[k] = r.block_dz, lanes.mu_dz[k] = r.mu_dz, lanes.voxel_dz[k] = r.voxel_dz;
+              lanes.prev_z[k] = 0.0f, lanes.prev_sdf[k] = 0.0f, lanes.sdf[k] = 0.0f;
+              lanes.dir_x[k] = r.dir_g.x(), lanes.dir_y[k] = r.dir_g.y(), lanes.dir_z[k] = r.dir_g.z();
+              lanes.step[k] = 0, lanes.prev_valid[k] = 0;
+              lanes.state[k] = raycast_kernels::kOn;
+              return;
+            }
+            lanes.state[k] = raycast_kernels::kIdle;
+          };
+          for (int k = 0; k < MarchLanes::kLanes; ++k) take(k);
+          for (bool any = true; any;) {
+            raycast_kernels::marchStep(grid, lanes);
+            any = false;
+            for (int k = 0; k < MarchLanes::kLanes; ++k) {
+              const std::int32_t state = lanes.state[k];
+              if (state == raycast_kernels::kOn) {
+                any = true;
+                continue;
+              }
+              if (state == raycast_kernels::kIdle) continue;
+              Ray& r = rays[k];
+              if (state == raycast_kernels::kBehind) {
+                r.z = lanes.z[k];
+                if (!walkBack(r, reader, lanes.sdf[k])) {
+                  lanes.z[k] = r.z + r.voxel_dz;  // as advance(): keep looking
+                  lanes.state[k] = raycast_kernels::kOn;
+                  any = true;
+                  continue;
+                }
+                finish(r, reader, ray_v[k]);
+              } else if (state == raycast_kernels::kHit) {
+                r.prev_z = lanes.prev_z[k], r.prev_sdf = lanes.prev_sdf[k];
+                r.z = lanes.z[k], r.sdf = lanes.sdf[k];
+                finish(r, reader, ray_v[k]);
+              }
+              take(k);
+              any = any || lanes.state[k] != raycast_kernels::kIdle;
+            }
+          }
+        });
+        return;
+      }
+    }
+    parallelFor(0, H, [&](int v) {
+      const float* hint_row = hint ? ray_hint.data() + std::size_t(v) * W : nullptr;
+      clearRow(v);
       const float ray_y = (float(v) - cy) / fy;
       // The row's rays, made as the lanes take them (pixels without a range or a hint are passed over).
       int next_u = 0;
       const auto start = [&](Ray& r) -> bool {
-        while (next_u < W) {
-          const int u = next_u++;
-          r = Ray{};
-          r.u = u;
-          r.z = options.min_depth, r.z_end = options.max_depth;
-          if (use_range) {
-            const std::size_t t = std::size_t(v / range.tile) * range.tiles_x + u / range.tile;
-            r.z = std::max(r.z, range.near[t]);
-            r.z_end = std::min(r.z_end, range.far[t]);
-            if (!(r.z <= r.z_end)) continue;
-          }
-          // The frame shows nothing near this ray (see RaycastOptions::depth_hint).
-          if (hint_row && hint_row[u] == 0.0f) continue;
-          r.dir = Eigen::Vector3f(ray_x[std::size_t(u)], ray_y, 1.0f);
-          const float inv_len = 1.0f / r.dir.norm();
-          // Steps are given along the ray in metres; convert them to increments of z.
-          r.block_dz = bs * inv_len, r.mu_dz = mu * inv_len, r.voxel_dz = vs * inv_len;
-          if (hint_row) r.z = std::max(r.z, hint_row[u] - hint_margin * r.mu_dz);
-          r.dir_g = R_g * r.dir;
-          return true;
-        }
+        while (next_u < W)
+          if (makeRay(r, v, next_u++, hint_row, ray_y)) return true;
         return false;
       };
       constexpr int kLanes = 4;
@@ -368,7 +449,7 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
   // region): 4 Mi cells, 32 MiB of pointers.
   constexpr std::size_t kMaxDenseCells = std::size_t(1) << 22;
   static thread_local DenseBlockLookup dense;
-  if (options.dense_block_lookup && dense.build(*pool_, kMaxDenseCells)) cast(dense);
+  if (options.dense_block_lookup && dense.build(*pool_, kMaxDenseCells, /*with_ids=*/!simd::scalar())) cast(dense);
   else cast(HashBlockLookup(active_, *pool_));
   if (options.normals) computeNormalMapInto(out.vertices, options.max_normal_jump, out.normals);
 }

@@ -2,11 +2,13 @@
 // Voxel reads for the ray caster: the last block found is cached, since consecutive samples of a ray and the
 // corners of one trilinear cell almost always share it.
 #include <Eigen/Core>
+#include <algorithm>
 #include <climits>
 #include <cmath>
 #include <cstdint>
 #include <vector>
 
+#include "mapping/raycast_kernels.h"
 #include "rgbdslam/core/fast_floor.h"
 #include "rgbdslam/mapping/tsdf_volume.h"
 #include "volume_storage.h"
@@ -36,7 +38,9 @@ class HashBlockLookup {
 class DenseBlockLookup {
  public:
   /// Builds the grid; false (and the caller keeps hashing) when the bounding box holds more than `max_cells`.
-  bool build(const TsdfVolume::Pool& pool, std::size_t max_cells) {
+  /// With `with_ids`, also the grid of block ids for the vector march (raycast_kernels::MarchGrid), when the
+  /// blocks lie close enough together for 32-bit voxel word indices (hasIds()).
+  bool build(const TsdfVolume::Pool& pool, std::size_t max_cells, bool with_ids = false) {
     const int slots = int(pool.capacity());
     BlockCoord lo = BlockCoord::Constant(INT_MAX), hi = BlockCoord::Constant(INT_MIN);
     bool any = false;
@@ -62,7 +66,18 @@ class DenseBlockLookup {
           cells_[i] = &pool.block(s);
           allocated_[i / 64] |= std::uint64_t(1) << (i % 64);
         }
+    has_ids_ = with_ids && any && buildIds();
     return true;
+  }
+  /// The grid for raycast_kernels::marchStep (origin in voxel units left to the caller); needs hasIds().
+  bool hasIds() const { return has_ids_; }
+  raycast_kernels::MarchGrid marchGrid() const {
+    raycast_kernels::MarchGrid g;
+    g.ids = ids_.data();
+    g.ox = origin_.x(), g.oy = origin_.y(), g.oz = origin_.z();
+    g.nx = nx_, g.ny = ny_, g.nz = nz_;
+    g.words = reinterpret_cast<const std::uint32_t*>(base_);
+    return g;
   }
   const VoxelBlock* find(const BlockCoord& b) const {
     const std::size_t i = cell(b);
@@ -83,10 +98,34 @@ class DenseBlockLookup {
     if (x >= nx_ || y >= ny_ || z >= nz_) return kOutside;
     return (std::size_t(z) * ny_ + y) * nx_ + x;
   }
+  /// Block ids relative to the lowest block's address: blocks are 4 KiB apart within 2 MiB regions, so ids are
+  /// exact; false (the scalar march is used) when the blocks span more than 2^21 blocks (8 GiB) of addresses.
+  bool buildIds() {
+    static_assert(sizeof(VoxelBlock) == 4096 && raycast_kernels::kWordsPerBlock * 4 == sizeof(VoxelBlock));
+    std::uintptr_t lo = UINTPTR_MAX, hi = 0;
+    for (const VoxelBlock* b : cells_)
+      if (b) lo = std::min(lo, std::uintptr_t(b)), hi = std::max(hi, std::uintptr_t(b));
+    if (lo > hi || (hi - lo) / sizeof(VoxelBlock) >= (std::uintptr_t(1) << 21)) return false;
+    ids_.resize(cells_.size());
+    for (std::size_t i = 0; i < cells_.size(); ++i) {
+      if (!cells_[i]) {
+        ids_[i] = -1;
+        continue;
+      }
+      const std::uintptr_t offset = std::uintptr_t(cells_[i]) - lo;
+      if (offset % sizeof(VoxelBlock) != 0) return false;  // blocks are 4 KiB-aligned; any other layout: no ids
+      ids_[i] = std::int32_t(offset / sizeof(VoxelBlock));
+    }
+    base_ = reinterpret_cast<const VoxelBlock*>(lo);
+    return true;
+  }
   BlockCoord origin_ = BlockCoord::Zero();
   unsigned nx_ = 0, ny_ = 0, nz_ = 0;
   std::vector<const VoxelBlock*> cells_;
   std::vector<std::uint64_t> allocated_;  ///< bit i: cells_[i] is not null
+  bool has_ids_ = false;
+  std::vector<std::int32_t> ids_;     ///< with hasIds(): cells_[i] - base_, or -1
+  const VoxelBlock* base_ = nullptr;
 };
 
 /// Voxel reads through `Lookup` (HashBlockLookup or DenseBlockLookup): both give the same blocks, so a ray cast
