@@ -480,6 +480,78 @@ TEST(Simd, RayCastMarchStepIsBitIdenticalOnEveryPath) {
   for (int state : {kOn, kHit, kMiss, kBehind, kIdle}) EXPECT_GT(outcomes[std::size_t(state)], 100) << state;
 }
 
+TEST(Simd, RayCastCrossingRefinementIsBitIdenticalOnEveryPath) {
+  // A tilted plane's truncated distance (with noise, unobserved voxels and a missing block) over a 4x4x4-block
+  // grid, and lanes whose two march samples bracket the plane along rays from the camera centre: the Newton
+  // refinement (one or two trilinear reads, cells across block faces) must give the scalar's crossing and colour.
+  RestoreAuto restore;
+  using namespace raycast_kernels;
+  std::mt19937 rng(29);
+  std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+  constexpr int n = 4, cells = n * n * n;
+  std::vector<std::int32_t> ids(cells);
+  std::vector<VoxelBlock> blocks(cells);
+  for (int c = 0; c < cells; ++c) ids[c] = c == 21 ? -1 : c;
+  const Eigen::Vector3f normal = Eigen::Vector3f(0.3f, -0.2f, -1.0f).normalized();
+  const float offset = -16.0f, mu_voxels = 4.0f;  // plane n.p = offset, p in voxel units (global)
+  const auto field = [&](const Eigen::Vector3f& p) { return std::clamp((normal.dot(p) - offset) / mu_voxels, -1.0f, 1.0f); };
+  for (int c = 0; c < cells; ++c)
+    for (int i = 0; i < kBlockVoxels; ++i) {
+      const int bx = c % n, by = (c / n) % n, bz = c / (n * n);
+      const Eigen::Vector3f p(float(bx * 8 + (i & 7) - 8), float(by * 8 + ((i >> 3) & 7) - 8), float(bz * 8 + (i >> 6)));
+      Voxel& v = blocks[std::size_t(c)].voxels[std::size_t(i)];
+      v.weight = unit(rng) < 0.02f ? 0 : std::uint8_t(1 + rng() % 100);
+      v.tsdf = field(p) + 0.05f * (unit(rng) - 0.5f);
+      v.colour = {std::uint8_t(rng()), std::uint8_t(rng()), std::uint8_t(rng())};
+    }
+  MarchGrid g;
+  g.ids = ids.data();
+  g.ox = -1, g.oy = -1, g.oz = 0;
+  g.nx = g.ny = g.nz = n;
+  g.words = reinterpret_cast<const std::uint32_t*>(blocks.data());
+  g.origin[0] = 3.2f, g.origin[1] = 2.7f, g.origin[2] = 0.4f;
+  int refined = 0, bracketed = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    MarchLanes l{};
+    for (int k = 0; k < MarchLanes::kLanes; ++k) {
+      l.state[k] = unit(rng) < 0.9f ? kHit : kIdle;
+      const Eigen::Vector3f dir(0.6f * (unit(rng) - 0.5f), 0.6f * (unit(rng) - 0.5f), 1.0f);  // per unit z
+      l.dir_x[k] = dir.x(), l.dir_y[k] = dir.y(), l.dir_z[k] = dir.z();
+      const Eigen::Vector3f o(g.origin[0], g.origin[1], g.origin[2]);
+      const float z_cross = (offset - normal.dot(o)) / normal.dot(dir);
+      l.voxel_dz[k] = 1.0f / dir.norm();
+      l.prev_z[k] = z_cross - 1.5f * unit(rng) * l.voxel_dz[k];
+      l.z[k] = z_cross + 1.5f * unit(rng) * l.voxel_dz[k] + 1e-3f;
+      l.prev_sdf[k] = std::max(1e-3f, field(o + dir * l.prev_z[k]) + 0.02f * unit(rng));
+      l.sdf[k] = std::min(-1e-3f, field(o + dir * l.z[k]) - 0.02f * unit(rng));
+    }
+    for (const bool colour : {true, false}) {
+      RefinedLanes want;
+      refineHitsScalar(g, l, colour, want);
+      for (int k = 0; k < MarchLanes::kLanes; ++k)
+        if (l.state[k] == kHit) ++(want.done[k] ? refined : bracketed);
+      std::vector<simd::Path> paths = vectorPaths();
+      paths.push_back(simd::Path::Scalar);
+      for (simd::Path p : paths) {
+        simd::setPath(p);
+        RefinedLanes got;
+        refineHits(g, l, colour, got);
+        for (int k = 0; k < MarchLanes::kLanes; ++k) {
+          ASSERT_EQ(got.done[k], want.done[k]) << simd::pathName(p) << " trial " << trial << " lane " << k;
+          if (!want.done[k]) continue;
+          for (const auto& [a, b] : {std::pair{got.zs[k], want.zs[k]}, {got.r[k], want.r[k]}, {got.g[k], want.g[k]},
+                                     {got.b[k], want.b[k]}})
+            ASSERT_EQ(std::memcmp(&a, &b, sizeof(float)), 0) << simd::pathName(p) << " trial " << trial << " lane " << k;
+        }
+      }
+      simd::setPath(simd::Path::Auto);
+    }
+  }
+  std::printf("crossings: %d refined, %d left to the bracketed search\n", refined, bracketed);
+  EXPECT_GT(refined, 10000);
+  EXPECT_GT(bracketed, 100);
+}
+
 TEST(Simd, TsdfAllocationSamplesAreBitIdenticalOnEveryPath) {
   RestoreAuto restore;
   std::mt19937 rng(23);

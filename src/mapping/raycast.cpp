@@ -172,9 +172,10 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       }
     });
   }
-  // A ray's march is a chain of dependent voxel reads (each step's length is the last read's distance), so a
-  // row's rays are marched a few at a time in lockstep: the reads of different rays overlap in the CPU instead
-  // of waiting on each other. Each ray takes exactly the steps it would alone; only the order differs.
+  // A ray's march is a chain of dependent voxel reads (each step's length is the last read's distance), so rays
+  // are marched several at a time: as the lanes of a vector (raycast_kernels.h, with the dense block grid), or
+  // else a row's rays four at a time in lockstep, the reads of different rays overlapping in the CPU instead of
+  // waiting on each other. Each ray takes exactly the steps it would alone; only the order differs.
   struct Ray {
     int u = 0, step = 0;
     float z = 0.0f, z_end = 0.0f, block_dz = 0.0f, mu_dz = 0.0f, voxel_dz = 0.0f, prev_z = 0.0f;
@@ -257,6 +258,35 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
                                       std::uint8_t(std::clamp(c.y() + 0.5f, 0.0f, 255.0f)),
                                       std::uint8_t(std::clamp(c.z() + 0.5f, 0.0f, 255.0f))};
     };
+    // The crossing where the Newton refinement does not apply (finish() below; a lane of the vector march whose
+    // raycast_kernels::refineHits did not refine it).
+    const auto bracket = [&](const Ray& r, Reader& reader, int v) {
+      const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + r.dir_g * zz; };
+      // Bracket [a, b] with trilinear values sa > 0 > sb (nearest-voxel signs and trilinear ones can differ by
+      // up to a voxel), then false position.
+      float a = r.prev_z, b = r.z, sa = 0.0f, sb = 0.0f;
+      int tries = 0;
+      while (!(reader.trilinear(at(b), sb) && sb < 0.0f) && ++tries < 4) b += r.voxel_dz;
+      if (tries == 4) return;
+      tries = 0;
+      while (!(reader.trilinear(at(a), sa) && sa > 0.0f) && ++tries < 4) a -= r.voxel_dz;
+      if (tries == 4) return;
+      // One false-position step on the bracket (it spans at most a few voxels, where the field is near linear).
+      // The colour comes from that evaluation too: the second estimate moves by a small fraction of a voxel,
+      // well within the colour's own smoothing, and a fourth trilinear read per ray costs ~5 % of the ray cast.
+      float zs = a + (b - a) * sa / (sa - sb);
+      float ss = 0.0f;
+      Eigen::Vector3f c = Eigen::Vector3f::Zero();
+      bool have_colour = false;
+      if (reader.trilinear(at(zs), ss, want_colour ? &c : nullptr)) {
+        have_colour = true;
+        if (ss > 0.0f) a = zs, sa = ss;
+        else b = zs, sb = ss;
+        zs = a + (b - a) * sa / (sa - sb);
+      }
+      if (want_colour && !have_colour && !reader.trilinear(at(zs), ss, &c)) c.setZero();
+      write(r, v, zs, c);
+    };
     const auto finish = [&](const Ray& r, Reader& reader, int v) {
       const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + r.dir_g * zz; };
       {
@@ -286,30 +316,7 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
           }
         }
       }
-      // Bracket [a, b] with trilinear values sa > 0 > sb (nearest-voxel signs and trilinear ones can differ by
-      // up to a voxel), then false position.
-      float a = r.prev_z, b = r.z, sa = 0.0f, sb = 0.0f;
-      int tries = 0;
-      while (!(reader.trilinear(at(b), sb) && sb < 0.0f) && ++tries < 4) b += r.voxel_dz;
-      if (tries == 4) return;
-      tries = 0;
-      while (!(reader.trilinear(at(a), sa) && sa > 0.0f) && ++tries < 4) a -= r.voxel_dz;
-      if (tries == 4) return;
-      // One false-position step on the bracket (it spans at most a few voxels, where the field is near linear).
-      // The colour comes from that evaluation too: the second estimate moves by a small fraction of a voxel,
-      // well within the colour's own smoothing, and a fourth trilinear read per ray costs ~5 % of the ray cast.
-      float zs = a + (b - a) * sa / (sa - sb);
-      float ss = 0.0f;
-      Eigen::Vector3f c = Eigen::Vector3f::Zero();
-      bool have_colour = false;
-      if (reader.trilinear(at(zs), ss, want_colour ? &c : nullptr)) {
-        have_colour = true;
-        if (ss > 0.0f) a = zs, sa = ss;
-        else b = zs, sb = ss;
-        zs = a + (b - a) * sa / (sa - sb);
-      }
-      if (want_colour && !have_colour && !reader.trilinear(at(zs), ss, &c)) c.setZero();
-      write(r, v, zs, c);
+      bracket(r, reader, v);
     };
     // Each ray's direction (u - cx) / fx, (v - cy) / fy, 1: the x part per column (in the calling thread's
     // buffer, kept from cast to cast), the y part per row.
@@ -358,6 +365,23 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
           for (int v = v_begin; v < v_end; ++v) clearRow(v);
           Reader reader(lookup);
           MarchLanes lanes{};  // idle lanes are loaded with the others
+          // The crossings found, refined a vector at a time (raycast_kernels::refineHits) once the batch is full:
+          // in the march's lanes only about one in four hits per step.
+          MarchLanes hits{};
+          raycast_kernels::RefinedLanes refined;
+          Ray hit_rays[MarchLanes::kLanes];
+          int hit_v[MarchLanes::kLanes], n_hits = 0;
+          const auto flushHits = [&] {
+            raycast_kernels::refineHits(grid, hits, want_colour, refined);
+            for (int h = 0; h < n_hits; ++h) {
+              if (refined.done[h])
+                write(hit_rays[h], hit_v[h], refined.zs[h], Eigen::Vector3f(refined.r[h], refined.g[h], refined.b[h]));
+              else
+                bracket(hit_rays[h], reader, hit_v[h]);
+              hits.state[h] = raycast_kernels::kIdle;
+            }
+            n_hits = 0;
+          };
           Ray rays[MarchLanes::kLanes];
           int ray_v[MarchLanes::kLanes];
           int next_v = v_begin, next_u = 0;
@@ -382,6 +406,16 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
             }
             lanes.state[k] = raycast_kernels::kIdle;
           };
+          const auto addHit = [&](int k) {
+            const Ray& r = rays[k];
+            const int h = n_hits++;
+            hit_rays[h] = r, hit_v[h] = ray_v[k];
+            hits.state[h] = raycast_kernels::kHit;
+            hits.prev_z[h] = r.prev_z, hits.z[h] = r.z, hits.prev_sdf[h] = r.prev_sdf, hits.sdf[h] = r.sdf;
+            hits.dir_x[h] = r.dir_g.x(), hits.dir_y[h] = r.dir_g.y(), hits.dir_z[h] = r.dir_g.z();
+            hits.voxel_dz[h] = r.voxel_dz;
+            if (n_hits == MarchLanes::kLanes) flushHits();
+          };
           for (int k = 0; k < MarchLanes::kLanes; ++k) take(k);
           for (bool any = true; any;) {
             raycast_kernels::marchStep(grid, lanes);
@@ -402,16 +436,17 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
                   any = true;
                   continue;
                 }
-                finish(r, reader, ray_v[k]);
+                addHit(k);  // the bracket walkBack() found
               } else if (state == raycast_kernels::kHit) {
                 r.prev_z = lanes.prev_z[k], r.prev_sdf = lanes.prev_sdf[k];
                 r.z = lanes.z[k], r.sdf = lanes.sdf[k];
-                finish(r, reader, ray_v[k]);
+                addHit(k);
               }
               take(k);
               any = any || lanes.state[k] != raycast_kernels::kIdle;
             }
           }
+          if (n_hits > 0) flushHits();
         });
         return;
       }

@@ -1,12 +1,14 @@
 #pragma once
-// One step of the ray cast's march (KinectFusion Sect. 3.4) for a set of rays at once, on plain data: the dense
-// block grid as block ids and the voxels as 32-bit words from one base (InfiniTAM's Shared/ pattern, issue 13).
-// raycast.cpp keeps the rays' set-up and the crossing's refinement; raycast_simd.cpp has the Highway version of
-// the step, bit-identical to marchStepScalar here (same operations, same order, no FMA contraction).
+// The ray cast's march (KinectFusion Sect. 3.4) and the Newton refinement of its crossings for a set of rays at
+// once, on plain data: the dense block grid as block ids and the voxels as 32-bit words from one base
+// (InfiniTAM's Shared/ pattern, issue 13). raycast.cpp keeps the rays' set-up, the rare walk back and bracketed
+// search, and the output; raycast_simd.cpp has the Highway versions, bit-identical to the scalar ones here (same
+// operations, same order, no FMA contraction), which are in turn the per-ray caster's (raycast.cpp, voxel_reader.h).
 //
 // A ray's march is a chain of dependent voxel reads whose length is set by the last read, so the scalar caster
 // loses most of its time between them (branches that do not predict, one read in flight per ray). Here each
 // vector lane is a ray: the lanes' reads go out together as one gather, with no branch per ray.
+#include <cmath>
 #include <cstdint>
 #include <string>
 
@@ -101,6 +103,83 @@ inline void marchStepScalar(const MarchGrid& g, MarchLanes& l) {
 
 /// The same, vectorised over lanes (dispatched; the scalar one under RGBDSLAM_SIMD=scalar). Bit-identical.
 void marchStep(const MarchGrid& g, MarchLanes& l);
+
+/// Trilinear TSDF at p (voxel units) from the grid, as BasicVoxelReader::trilinear (voxel_reader.h) computes it:
+/// false when a corner's block is missing or a corner is unobserved; with `colour` / `gradient` (3 floats each)
+/// also the trilinear colour and the field's gradient (per voxel).
+inline bool trilinearScalar(const MarchGrid& g, const float p[3], float& sdf, float* colour, float* gradient) {
+  const int x0 = fastFloor(p[0]), y0 = fastFloor(p[1]), z0 = fastFloor(p[2]);
+  const float ax = p[0] - float(x0), ay = p[1] - float(y0), az = p[2] - float(z0);
+  std::uint32_t tsdf_bits[8], meta[8];
+  for (int i = 0; i < 8; ++i) {
+    const int x = x0 + (i & 1), y = y0 + ((i >> 1) & 1), z = z0 + ((i >> 2) & 1);
+    const std::int32_t id = blockId(g, x, y, z);
+    if (id < 0) return false;
+    const std::int32_t word = id * kWordsPerBlock + 2 * (((z & 7) * kBlockSide + (y & 7)) * kBlockSide + (x & 7));
+    tsdf_bits[i] = g.words[word], meta[i] = g.words[word + 1];
+    if ((meta[i] & 0xFFu) == 0) return false;
+  }
+  float s = 0.0f, c[3] = {0.0f, 0.0f, 0.0f}, d[3] = {0.0f, 0.0f, 0.0f};
+  for (int i = 0; i < 8; ++i) {
+    float t;
+    __builtin_memcpy(&t, &tsdf_bits[i], sizeof(t));
+    const float wx = (i & 1) ? ax : 1.0f - ax, wy = ((i >> 1) & 1) ? ay : 1.0f - ay, wz = ((i >> 2) & 1) ? az : 1.0f - az;
+    const float w = wx * wy * wz;
+    s += w * t;
+    for (int ch = 0; ch < 3; ++ch) c[ch] += w * float((meta[i] >> (8 * ch + 8)) & 0xFFu);
+    const float sx = (i & 1) ? 1.0f : -1.0f, sy = ((i >> 1) & 1) ? 1.0f : -1.0f, sz = ((i >> 2) & 1) ? 1.0f : -1.0f;
+    d[0] += t * (sx * wy * wz), d[1] += t * (wx * sy * wz), d[2] += t * (wx * wy * sz);
+  }
+  sdf = s;
+  if (colour)
+    for (int ch = 0; ch < 3; ++ch) colour[ch] = c[ch];
+  if (gradient)
+    for (int a = 0; a < 3; ++a) gradient[a] = d[a];
+  return true;
+}
+
+/// The refined crossings of the Hit lanes: zs (the depth along z) and, with colour, the trilinear colour there;
+/// done[k] = 0 where the Newton refinement does not apply and the caller's bracketed search must run.
+struct RefinedLanes {
+  static constexpr int kLanes = MarchLanes::kLanes;
+  alignas(64) float zs[kLanes], r[kLanes], g[kLanes], b[kLanes];
+  alignas(64) std::int32_t done[kLanes];
+};
+
+/// Lane k's crossing: false position on the march's two samples, then a Newton step on the trilinear field
+/// (and a second one after a step of over half a voxel); raycast.cpp's finish(), whose first part this is.
+inline void refineLaneScalar(const MarchGrid& g, const MarchLanes& l, bool want_colour, RefinedLanes& o, int k) {
+  o.done[k] = 0;
+  if (l.state[k] != kHit) return;
+  const float dir[3] = {l.dir_x[k], l.dir_y[k], l.dir_z[k]};
+  const auto at = [&](float zz, float p[3]) {
+    for (int a = 0; a < 3; ++a) p[a] = g.origin[a] + dir[a] * zz;
+  };
+  float zs = l.prev_z[k] + (l.z[k] - l.prev_z[k]) * l.prev_sdf[k] / (l.prev_sdf[k] - l.sdf[k]);
+  float ss = 0.0f, c[3] = {0.0f, 0.0f, 0.0f}, gradient[3], p[3];
+  at(zs, p);
+  if (!trilinearScalar(g, p, ss, want_colour ? c : nullptr, gradient)) return;
+  const float slope = gradient[0] * dir[0] + (gradient[1] * dir[1] + gradient[2] * dir[2]);  // Eigen's dot
+  const float dz = ss / slope;
+  const float voxel_dz = l.voxel_dz[k];
+  if (!(slope < 0.0f && std::abs(dz) <= voxel_dz)) return;
+  zs -= dz;
+  float g2[3];
+  at(zs, p);
+  if (std::abs(dz) > 0.5f * voxel_dz && trilinearScalar(g, p, ss, nullptr, g2)) {
+    const float slope2 = g2[0] * dir[0] + (g2[1] * dir[1] + g2[2] * dir[2]), dz2 = ss / slope2;
+    if (slope2 < 0.0f && std::abs(dz2) <= voxel_dz) zs -= dz2;
+  }
+  o.zs[k] = zs, o.r[k] = c[0], o.g[k] = c[1], o.b[k] = c[2];
+  o.done[k] = 1;
+}
+
+inline void refineHitsScalar(const MarchGrid& g, const MarchLanes& l, bool want_colour, RefinedLanes& o) {
+  for (int k = 0; k < MarchLanes::kLanes; ++k) refineLaneScalar(g, l, want_colour, o, k);
+}
+
+/// The same, vectorised over lanes (dispatched). Bit-identical.
+void refineHits(const MarchGrid& g, const MarchLanes& l, bool want_colour, RefinedLanes& o);
 
 std::string target();
 

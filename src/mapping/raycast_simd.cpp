@@ -96,6 +96,125 @@ void MarchStep(const MarchGrid& g, MarchLanes& l) {
   }
 }
 
+// The trilinear read of trilinearScalar for the lanes of `active` at p (voxel units): `ok` where every corner
+// has a block and an observation; the sums in the scalar order (corner 0 to 7, from zero).
+template <class D, class M>
+struct Trilinear {
+  hn::Vec<D> s, c[3], grad[3];
+  M ok;
+};
+
+template <class D, class M>
+Trilinear<D, M> TrilinearAt(D d, const MarchGrid& g, M active, hn::Vec<D> px, hn::Vec<D> py, hn::Vec<D> pz,
+                            bool colour, bool gradient) {
+  const hn::RebindToSigned<D> di;
+  const hn::RebindToUnsigned<D> du;
+  const auto one_i = hn::Set(di, 1), seven = hn::Set(di, 7), none = hn::Set(di, -1);
+  const auto floor_i = [&](hn::Vec<D> x) {
+    const auto i = hn::ConvertTo(di, x);
+    return hn::Add(i, hn::VecFromMask(di, hn::RebindMask(di, hn::Lt(x, hn::ConvertTo(d, i)))));
+  };
+  const auto x0 = floor_i(px), y0 = floor_i(py), z0 = floor_i(pz);
+  const auto ax = hn::Sub(px, hn::ConvertTo(d, x0)), ay = hn::Sub(py, hn::ConvertTo(d, y0)),
+             az = hn::Sub(pz, hn::ConvertTo(d, z0));
+  const auto one = hn::Set(d, 1.0f);
+  const hn::Vec<D> wx[2] = {hn::Sub(one, ax), ax}, wy[2] = {hn::Sub(one, ay), ay}, wz[2] = {hn::Sub(one, az), az};
+  const auto* words = reinterpret_cast<const std::int32_t*>(g.words);
+  const auto ox = hn::Set(di, g.ox), oy = hn::Set(di, g.oy), oz = hn::Set(di, g.oz);
+  const auto nx = hn::Set(du, g.nx), ny = hn::Set(du, g.ny), nz = hn::Set(du, g.nz);
+  const auto byte = hn::Set(du, 0xFFu);
+  Trilinear<D, M> r;
+  r.s = hn::Zero(d);
+  for (auto& v : r.c) v = hn::Zero(d);
+  for (auto& v : r.grad) v = hn::Zero(d);
+  auto ok = hn::RebindMask(di, active);
+  for (int i = 0; i < 8; ++i) {
+    const int dx = i & 1, dy = (i >> 1) & 1, dz = (i >> 2) & 1;
+    const auto x = dx ? hn::Add(x0, one_i) : x0, y = dy ? hn::Add(y0, one_i) : y0, z = dz ? hn::Add(z0, one_i) : z0;
+    const auto bx = hn::BitCast(du, hn::Sub(hn::ShiftRight<3>(x), ox));
+    const auto by = hn::BitCast(du, hn::Sub(hn::ShiftRight<3>(y), oy));
+    const auto bz = hn::BitCast(du, hn::Sub(hn::ShiftRight<3>(z), oz));
+    const auto look = hn::And(ok, hn::RebindMask(di, hn::And(hn::And(hn::Lt(bx, nx), hn::Lt(by, ny)), hn::Lt(bz, nz))));
+    const auto cell = hn::BitCast(di, hn::Add(hn::Mul(hn::Add(hn::Mul(bz, ny), by), nx), bx));
+    const auto id = hn::IfThenElse(look, hn::GatherIndex(di, g.ids, hn::IfThenElseZero(look, cell)), none);
+    const auto have = hn::And(look, hn::Gt(id, none));
+    const auto voxel = hn::Add(hn::ShiftLeft<3>(hn::Add(hn::ShiftLeft<3>(hn::And(z, seven)), hn::And(y, seven))),
+                               hn::And(x, seven));
+    const auto word = hn::IfThenElseZero(have, hn::Add(hn::Mul(id, hn::Set(di, kWordsPerBlock)), hn::ShiftLeft<1>(voxel)));
+    const auto meta = hn::BitCast(du, hn::GatherIndex(di, words + 1, word));
+    ok = hn::And(have, hn::RebindMask(di, hn::Ne(hn::And(meta, byte), hn::Zero(du))));
+    const auto t = hn::BitCast(d, hn::GatherIndex(di, words, word));
+    const auto w = hn::Mul(hn::Mul(wx[dx], wy[dy]), wz[dz]);
+    r.s = hn::Add(r.s, hn::Mul(w, t));
+    if (colour)
+      for (int ch = 0; ch < 3; ++ch) {
+        const auto value = hn::ConvertTo(d, hn::BitCast(di, hn::And(hn::ShiftRightSame(meta, 8 * ch + 8), byte)));
+        r.c[ch] = hn::Add(r.c[ch], hn::Mul(w, value));
+      }
+    if (gradient) {
+      // (s_x * w_y) * w_z, (w_x * s_y) * w_z, (w_x * w_y) * s_z with s = +1 or -1 (a sign flip, exact).
+      const auto sx_wy = dx ? wy[dy] : hn::Neg(wy[dy]), wx_sy = dy ? wx[dx] : hn::Neg(wx[dx]);
+      const auto wx_wy = hn::Mul(wx[dx], wy[dy]);
+      r.grad[0] = hn::Add(r.grad[0], hn::Mul(t, hn::Mul(sx_wy, wz[dz])));
+      r.grad[1] = hn::Add(r.grad[1], hn::Mul(t, hn::Mul(wx_sy, wz[dz])));
+      r.grad[2] = hn::Add(r.grad[2], hn::Mul(t, dz ? wx_wy : hn::Neg(wx_wy)));
+    }
+  }
+  r.ok = hn::RebindMask(d, ok);
+  return r;
+}
+
+void RefineHits(const MarchGrid& g, const MarchLanes& l, bool want_colour, RefinedLanes& o) {
+  const hn::ScalableTag<float> d;
+  const hn::RebindToSigned<decltype(d)> di;
+  const int N = int(hn::Lanes(d));
+  if (MarchLanes::kLanes % N != 0) return refineHitsScalar(g, l, want_colour, o);
+  const auto zero = hn::Zero(d), one = hn::Set(d, 1.0f), half = hn::Set(d, 0.5f);
+  const auto origin_x = hn::Set(d, g.origin[0]), origin_y = hn::Set(d, g.origin[1]), origin_z = hn::Set(d, g.origin[2]);
+  for (int k = 0; k < MarchLanes::kLanes; k += N) {
+    const auto hit_i = hn::Eq(hn::Load(di, l.state + k), hn::Set(di, kHit));
+    if (hn::AllFalse(di, hit_i)) {
+      hn::Store(hn::Zero(di), di, o.done + k);
+      continue;
+    }
+    const auto hit = hn::RebindMask(d, hit_i);
+    const auto dir_x = hn::Load(d, l.dir_x + k), dir_y = hn::Load(d, l.dir_y + k), dir_z = hn::Load(d, l.dir_z + k);
+    const auto prev_z = hn::Load(d, l.prev_z + k), prev_sdf = hn::Load(d, l.prev_sdf + k);
+    const auto denominator = hn::IfThenElse(hit, hn::Sub(prev_sdf, hn::Load(d, l.sdf + k)), one);
+    auto zs = hn::Add(prev_z, hn::Div(hn::Mul(hn::Sub(hn::Load(d, l.z + k), prev_z), prev_sdf), denominator));
+    const auto at = [&](hn::Vec<decltype(d)> zz, hn::Vec<decltype(d)> p[3]) {
+      p[0] = hn::Add(origin_x, hn::Mul(dir_x, zz));
+      p[1] = hn::Add(origin_y, hn::Mul(dir_y, zz));
+      p[2] = hn::Add(origin_z, hn::Mul(dir_z, zz));
+    };
+    hn::Vec<decltype(d)> p[3];
+    at(zs, p);
+    const auto first = TrilinearAt(d, g, hit, p[0], p[1], p[2], want_colour, true);
+    const auto dot = [&](const hn::Vec<decltype(d)> v[3]) {  // Eigen's order for a 3-vector: a0 + (a1 + a2)
+      return hn::Add(hn::Mul(v[0], dir_x), hn::Add(hn::Mul(v[1], dir_y), hn::Mul(v[2], dir_z)));
+    };
+    const auto slope = hn::IfThenElse(first.ok, dot(first.grad), hn::Set(d, -1.0f));
+    const auto dz = hn::Div(first.s, slope);
+    const auto voxel_dz = hn::Load(d, l.voxel_dz + k);
+    const auto newton = hn::And(first.ok, hn::And(hn::Lt(slope, zero), hn::Le(hn::Abs(dz), voxel_dz)));
+    zs = hn::Sub(zs, dz);
+    const auto again = hn::And(newton, hn::Gt(hn::Abs(dz), hn::Mul(half, voxel_dz)));
+    if (!hn::AllFalse(d, again)) {
+      at(zs, p);
+      const auto second = TrilinearAt(d, g, again, p[0], p[1], p[2], false, true);
+      const auto slope2 = hn::IfThenElse(second.ok, dot(second.grad), hn::Set(d, -1.0f));
+      const auto dz2 = hn::Div(second.s, slope2);
+      const auto apply = hn::And(second.ok, hn::And(hn::Lt(slope2, zero), hn::Le(hn::Abs(dz2), voxel_dz)));
+      zs = hn::IfThenElse(apply, hn::Sub(zs, dz2), zs);
+    }
+    hn::Store(zs, d, o.zs + k);
+    hn::Store(first.c[0], d, o.r + k);
+    hn::Store(first.c[1], d, o.g + k);
+    hn::Store(first.c[2], d, o.b + k);
+    hn::Store(hn::IfThenElseZero(hn::RebindMask(di, newton), hn::Set(di, 1)), di, o.done + k);
+  }
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace rgbdslam::raycast_kernels
 HWY_AFTER_NAMESPACE();
@@ -104,10 +223,16 @@ HWY_AFTER_NAMESPACE();
 namespace rgbdslam::raycast_kernels {
 HWY_EXPORT(TargetName);
 HWY_EXPORT(MarchStep);
+HWY_EXPORT(RefineHits);
 
 void marchStep(const MarchGrid& g, MarchLanes& l) {
   if (simd::scalar()) return marchStepScalar(g, l);
   HWY_DYNAMIC_DISPATCH(MarchStep)(g, l);
+}
+
+void refineHits(const MarchGrid& g, const MarchLanes& l, bool want_colour, RefinedLanes& o) {
+  if (simd::scalar()) return refineHitsScalar(g, l, want_colour, o);
+  HWY_DYNAMIC_DISPATCH(RefineHits)(g, l, want_colour, o);
 }
 
 std::string target() { return simd::scalar() ? "scalar" : HWY_DYNAMIC_DISPATCH(TargetName)(); }
