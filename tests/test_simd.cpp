@@ -2,6 +2,7 @@
 // instruction set this CPU has (RGBDSLAM_SIMD's paths, forced in-process with simd::setPath).
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cstring>
 #include <functional>
 #include <limits>
@@ -556,7 +557,7 @@ TEST(Simd, TsdfAllocationSamplesAreBitIdenticalOnEveryPath) {
   RestoreAuto restore;
   std::mt19937 rng(23);
   std::uniform_real_distribution<float> unit(0.0f, 1.0f);
-  int compared = 0;
+  int compared = 0, fresh_bits = 0, repeats = 0;
   for (const int w : {640, 641, 33, 7, 1}) {
     for (const int stride : {1, 2, 3}) {
       // A row of depths around 0.5-3.5 m with holes, NaNs and out-of-range values.
@@ -568,7 +569,8 @@ TEST(Simd, TsdfAllocationSamplesAreBitIdenticalOnEveryPath) {
       for (int trial = 0; trial < 20; ++trial) {
         integrate_kernels::AllocationRow a;
         a.depth = depth.data();
-        a.w = w, a.v = int(rng() % 480), a.stride = stride, a.band_samples = 1 + trial % 5;
+        a.w = w, a.v = int(rng() % 480), a.stride = stride;
+        a.band_samples = trial % 7 == 6 ? 40 : 1 + trial % 5;  // 40: more than `fresh` has bits
         a.fx = 517.3f, a.fy = 516.5f, a.cx = 318.6f, a.cy = 255.3f;
         a.min_depth = 0.1f, a.max_depth = 4.0f;
         const Eigen::Matrix3f R = Eigen::Quaternionf::UnitRandom().toRotationMatrix();
@@ -583,6 +585,7 @@ TEST(Simd, TsdfAllocationSamplesAreBitIdenticalOnEveryPath) {
         integrate_kernels::AllocationSamples want;
         want.resize(rays, rays, a.band_samples);
         for (int j = 0; j < rays; ++j) integrate_kernels::allocationRayScalar(a, j, want);
+        integrate_kernels::freshSamplesScalar(a.band_samples, want);
         // The scalar twin against the plain Eigen form of the same ray (tsdf_volume.cpp before the kernel).
         for (int j = 0; j < rays; ++j) {
           const int u = j * stride;
@@ -619,12 +622,21 @@ TEST(Simd, TsdfAllocationSamplesAreBitIdenticalOnEveryPath) {
               ++compared;
             }
           }
+          for (int j = 0; j < rays; ++j) {
+            ASSERT_EQ(got.fresh[j], want.fresh[j]) << simd::pathName(path) << " w " << w << " ray " << j;
+            fresh_bits += std::popcount(want.fresh[j] == integrate_kernels::kAlwaysFresh ? 0u : want.fresh[j]);
+            repeats += want.valid[j] && want.fresh[j] != integrate_kernels::kAlwaysFresh &&
+                       std::popcount(want.fresh[j]) < a.band_samples;
+          }
         }
         simd::setPath(simd::Path::Auto);
       }
     }
   }
   EXPECT_GT(compared, 20000);
+  // Both kinds of sample occur: in a block the previous ray's same sample lies in, and in another.
+  EXPECT_GT(fresh_bits, 100);
+  EXPECT_GT(repeats, 100);
 }
 
 TEST(Simd, NormalMapIsBitIdenticalToThePlainLoopOnEveryPath) {

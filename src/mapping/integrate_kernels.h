@@ -93,12 +93,39 @@ struct AllocationSamples {
   int rays = 0, padded = 0;
   std::vector<std::uint8_t> valid;
   std::vector<std::int32_t> x, y, z;
+  /// Per ray, bit k (k < 32; later samples always count as new): sample k may lie in a block the row has not
+  /// listed yet, i.e. the ray is valid and the previous ray is not, or its sample k lies in another block.
+  /// Neighbouring rays mostly cross the same blocks (a block spans ~10 rays), so most bits are clear.
+  std::vector<std::uint32_t> fresh;
   void resize(int n_rays, int n_padded, int band_samples) {
     rays = n_rays, padded = n_padded;
     valid.resize(std::size_t(padded));
+    fresh.resize(std::size_t(padded));
     for (auto* c : {&x, &y, &z}) c->resize(std::size_t(padded) * std::size_t(band_samples));
   }
 };
+
+inline constexpr std::uint32_t kAlwaysFresh = ~std::uint32_t(0);
+
+/// `fresh` of rays [first, last) (last < 0: all) from their samples, scalar: the reference of the vector kernel's.
+inline void freshSamplesScalar(int band_samples, AllocationSamples& s, int first = 0, int last = -1) {
+  for (int j = first; j < (last < 0 ? s.rays : last); ++j) {
+    if (!s.valid[j]) {
+      s.fresh[j] = 0;
+      continue;
+    }
+    if (j == 0 || !s.valid[j - 1]) {
+      s.fresh[j] = kAlwaysFresh;
+      continue;
+    }
+    std::uint32_t bits = band_samples > 32 ? kAlwaysFresh : 0;
+    for (int k = 0; k < std::min(band_samples, 32); ++k) {
+      const std::size_t at = std::size_t(k) * s.padded + j;
+      if (s.x[at] != s.x[at - 1] || s.y[at] != s.y[at - 1] || s.z[at] != s.z[at - 1]) bits |= std::uint32_t(1) << k;
+    }
+    s.fresh[j] = bits;
+  }
+}
 
 /// Ray j of the row, scalar: the reference of the vector kernel, same operations in the same order.
 inline void allocationRayScalar(const AllocationRow& a, int j, AllocationSamples& out) {
@@ -122,7 +149,8 @@ inline void allocationRayScalar(const AllocationRow& a, int j, AllocationSamples
   }
 }
 
-/// Every ray of the row (dispatched; scalar under RGBDSLAM_SIMD=scalar). Bit-identical to allocationRayScalar.
+/// Every ray of the row and `fresh` (dispatched; scalar under RGBDSLAM_SIMD=scalar). Bit-identical to
+/// allocationRayScalar and freshSamplesScalar.
 void allocationSamples(const AllocationRow& a, AllocationSamples& out);
 
 std::string target();

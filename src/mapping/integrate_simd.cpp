@@ -158,6 +158,27 @@ void AllocationSamples(const AllocationRow& a, AllocationSamples& out) {
       }
     }
   }
+  // fresh: each vector against the one a ray before it (the first vector's first ray has none: scalar).
+  const hn::RebindToUnsigned<decltype(d)> du;
+  const hn::Rebind<std::uint8_t, decltype(di)> d8;
+  const int layers = std::min(a.band_samples, 32);
+  const auto always = hn::Set(du, kAlwaysFresh);
+  for (int j0 = N; j0 < rays; j0 += N) {
+    const auto valid = hn::Ne(hn::PromoteTo(di, hn::LoadU(d8, out.valid.data() + j0)), hn::Zero(di));
+    const auto prev_valid = hn::Ne(hn::PromoteTo(di, hn::LoadU(d8, out.valid.data() + j0 - 1)), hn::Zero(di));
+    auto bits = a.band_samples > 32 ? always : hn::Zero(du);
+    for (int k = 0; k < layers; ++k) {
+      const std::size_t at = std::size_t(k) * out.padded + std::size_t(j0);
+      auto differs = hn::Zero(di);
+      for (int c = 0; c < 3; ++c)
+        differs = hn::Or(differs, hn::Xor(hn::LoadU(di, block[c] + at), hn::LoadU(di, block[c] + at - 1)));
+      bits = hn::Or(bits, hn::IfThenElseZero(hn::RebindMask(du, hn::Ne(differs, hn::Zero(di))),
+                                             hn::Set(du, std::uint32_t(1) << k)));
+    }
+    bits = hn::IfThenElse(hn::RebindMask(du, prev_valid), bits, always);
+    hn::StoreU(hn::IfThenElseZero(hn::RebindMask(du, valid), bits), du, out.fresh.data() + j0);
+  }
+  freshSamplesScalar(a.band_samples, out, 0, std::min(N, rays));  // ray 0 has no predecessor
 }
 
 }  // namespace HWY_NAMESPACE
@@ -180,6 +201,7 @@ void allocationSamples(const AllocationRow& a, AllocationSamples& out) {
   if (simd::scalar()) {
     out.resize(rays, rays, a.band_samples);
     for (int j = 0; j < rays; ++j) allocationRayScalar(a, j, out);
+    freshSamplesScalar(a.band_samples, out);
     return;
   }
   HWY_DYNAMIC_DISPATCH(AllocationSamples)(a, out);  // sizes `out` for its vector length

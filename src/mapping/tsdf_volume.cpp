@@ -345,15 +345,19 @@ void TsdfVolume::integrate(const DepthImage& depth, const ColourImage& colour, c
     row.v = r * stride;
     row.depth = depth.row(row.v);
     integrate_kernels::allocationSamples(row, samples);
-    // A row's rays share most of their blocks (~30 distinct of ~1000 samples): a small direct-mapped set of
-    // recent blocks drops most repeats, and the rest are looked up here, in parallel, so that the serial pass
-    // below sees each block about once per row instead of once per sample.
+    // A row's rays share most of their blocks (~30 distinct of ~1000 samples): the samples in the block of the
+    // previous ray's same sample are passed over (samples.fresh, found by the kernel), a small direct-mapped set
+    // of recent blocks drops most other repeats, and the rest are looked up here, in parallel, so that the
+    // serial pass below sees each block about once per row instead of once per sample. Only repeats are
+    // dropped, so the blocks' first occurrences, and the allocation order, do not depend on these filters.
     std::array<BlockCoord, 64> recent;
     recent.fill(BlockCoord::Constant(std::numeric_limits<int>::min()));
     for (int j = 0; j < samples.rays; ++j) {
-      if (!samples.valid[j]) continue;
+      const std::uint32_t fresh = samples.fresh[j];  // 0 for an invalid ray
+      if (fresh == 0) continue;
       BlockCoord last(std::numeric_limits<int>::min(), 0, 0);
       for (int k = 0; k < band_samples; ++k) {
+        if (k < 32 && !((fresh >> k) & 1u)) continue;
         const std::size_t at = std::size_t(k) * samples.padded + j;
         const BlockCoord b(samples.x[at], samples.y[at], samples.z[at]);
         if (b == last) continue;
