@@ -4,6 +4,8 @@
 
 #if defined(__GLIBC__)
 #include <malloc.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/resource.h>
 #include <unistd.h>
 #endif
@@ -123,8 +125,8 @@ void evaluateRun(const Trajectory& ground_truth, RunSummary& summary, const RunO
 /// due are dropped, as a live camera would.
 ///
 /// With `yield_to_tracking` (recorded sources outside real-time mode, where frames must come as a camera's would)
-/// the thread runs at the lowest priority (nice 19): on a machine with as many busy threads as cores, decoding then
-/// takes the cores' idle moments instead of a share of every stage. On 2 cores (fr1/rpy) the tracking thread's
+/// the thread runs at the lowest priority (nice 19, and SCHED_IDLE while the queue is nearly full): on a machine
+/// with as many busy threads as cores, decoding then takes the cores' idle moments instead of a share of every stage. On 2 cores (fr1/rpy) the tracking thread's
 /// stages were ~25 % slower while the reader decoded beside them (mapping.md, sixth round). The queue keeps frames
 /// ready while the cores have room for both; when they have not, the loop waits (run.json timing.reader_wait_s).
 class FrameReader {
@@ -151,8 +153,27 @@ class FrameReader {
     // Per thread on Linux; lowering one's own priority needs no privilege. A failure only costs speed.
     if (yield_ && setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), 19) != 0)
       spdlog::debug("the frame reader keeps its priority: {}", std::strerror(errno));
+    bool idle = false;  // SCHED_IDLE now (else nice 19)
 #endif
     for (std::size_t i = 0; n_ == 0 || i < n_; ++i) {
+#if defined(__linux__) && defined(__GLIBC__)
+      // While the queue is nearly full, tracking has frames for a while: the reader then decodes only on a core
+      // nothing else wants (SCHED_IDLE), not beside the stages. Even at nice 19 a running reader holds its core
+      // until the scheduler preempts it, which made the undistortion and preprocessing of ~half the frames on 2
+      // cores take one core's time (0.7 -> 1.2 and 1.65 -> 2.2 ms on tum_fr1_rpy_100). Otherwise it decodes at
+      // nice 19, so that tracking does not wait for it: idle whenever a frame is queued cost ~3 % of the
+      // wall-clock rate, frames decoded while the tracker waited (docs/mapping.md).
+      if (yield_) {
+        const bool want_idle = queue_.size() + 1 >= queue_.capacity();
+        if (want_idle != idle) {
+          sched_param none{};
+          if (pthread_setschedparam(pthread_self(), want_idle ? SCHED_IDLE : SCHED_OTHER, &none) == 0) {
+            idle = want_idle;
+            if (!idle) setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), 19);  // in case the change reset it
+          }
+        }
+      }
+#endif
       Item item;
       item.index = i;
       Timer t;
