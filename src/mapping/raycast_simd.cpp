@@ -15,6 +15,39 @@ namespace hn = hwy::HWY_NAMESPACE;
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
+// fastFloor: truncation, minus one where that rounded up (negative non-integers).
+template <class D>
+hn::Vec<hn::RebindToSigned<D>> FloorToInt(D d, hn::Vec<D> x) {
+  const hn::RebindToSigned<D> di;
+  const auto i = hn::ConvertTo(di, x);
+  return hn::Add(i, hn::VecFromMask(di, hn::RebindMask(di, hn::Lt(x, hn::ConvertTo(d, i)))));  // + -1
+}
+
+// blockId() for the lanes of `look`: -1 for the others and where the grid has no block. Lanes not looking read
+// cell 0 (it exists) and ignore it.
+template <class DI, class MI>
+hn::Vec<DI> BlockIds(DI di, const MarchGrid& g, MI look, hn::Vec<DI> x, hn::Vec<DI> y, hn::Vec<DI> z) {
+  const hn::RebindToUnsigned<DI> du;
+  const auto bx = hn::BitCast(du, hn::Sub(hn::ShiftRight<3>(x), hn::Set(di, g.ox)));
+  const auto by = hn::BitCast(du, hn::Sub(hn::ShiftRight<3>(y), hn::Set(di, g.oy)));
+  const auto bz = hn::BitCast(du, hn::Sub(hn::ShiftRight<3>(z), hn::Set(di, g.oz)));
+  const auto nx = hn::Set(du, g.nx), ny = hn::Set(du, g.ny);
+  const auto in_grid = hn::And(hn::And(hn::Lt(bx, nx), hn::Lt(by, ny)), hn::Lt(bz, hn::Set(du, g.nz)));
+  const auto looking = hn::And(look, hn::RebindMask(di, in_grid));
+  const auto cell = hn::BitCast(di, hn::Add(hn::Mul(hn::Add(hn::Mul(bz, ny), by), nx), bx));
+  const auto none = hn::Set(di, -1);
+  return hn::IfThenElse(looking, hn::GatherIndex(di, g.ids, hn::IfThenElseZero(looking, cell)), none);
+}
+
+// The index of voxel (x, y, z)'s first word in block `id` (0 where `have` is false: word 0 exists).
+template <class DI, class MI>
+hn::Vec<DI> VoxelWord(DI di, MI have, hn::Vec<DI> id, hn::Vec<DI> x, hn::Vec<DI> y, hn::Vec<DI> z) {
+  const auto seven = hn::Set(di, 7);
+  const auto voxel = hn::Add(hn::ShiftLeft<3>(hn::Add(hn::ShiftLeft<3>(hn::And(z, seven)), hn::And(y, seven))),
+                             hn::And(x, seven));
+  return hn::IfThenElseZero(have, hn::Add(hn::Mul(id, hn::Set(di, kWordsPerBlock)), hn::ShiftLeft<1>(voxel)));
+}
+
 void MarchStep(const MarchGrid& g, MarchLanes& l) {
   const hn::ScalableTag<float> d;
   const hn::RebindToSigned<decltype(d)> di;
@@ -23,18 +56,10 @@ void MarchStep(const MarchGrid& g, MarchLanes& l) {
   if (MarchLanes::kLanes % N != 0) return marchStepScalar(g, l);
   const auto on = hn::Set(di, kOn), hit = hn::Set(di, kHit), miss = hn::Set(di, kMiss), behind = hn::Set(di, kBehind);
   const auto zero = hn::Zero(d), half = hn::Set(d, 0.5f), minus_one = hn::Set(d, -1.0f);
-  const auto ox = hn::Set(di, g.ox), oy = hn::Set(di, g.oy), oz = hn::Set(di, g.oz);
-  const auto nx = hn::Set(du, g.nx), ny = hn::Set(du, g.ny), nz = hn::Set(du, g.nz);
-  const auto seven = hn::Set(di, 7), one_i = hn::Set(di, 1), none = hn::Set(di, -1);
+  const auto one_i = hn::Set(di, 1), none = hn::Set(di, -1);
   const auto origin_x = hn::Set(d, g.origin[0]), origin_y = hn::Set(d, g.origin[1]), origin_z = hn::Set(d, g.origin[2]);
   const auto max_steps = hn::Set(di, kMaxSteps);
-  const auto words_per_block = hn::Set(di, kWordsPerBlock);
   const auto byte = hn::Set(du, 0xFFu);
-  // fastFloor: truncation, minus one where that rounded up (negative non-integers).
-  const auto floor_i = [&](hn::Vec<decltype(d)> x) {
-    const auto i = hn::ConvertTo(di, x);
-    return hn::Add(i, hn::VecFromMask(di, hn::RebindMask(di, hn::Lt(x, hn::ConvertTo(d, i)))));  // + -1
-  };
   for (int k = 0; k < MarchLanes::kLanes; k += N) {
     const auto state = hn::Load(di, l.state + k);
     auto active = hn::Eq(state, on);
@@ -48,20 +73,11 @@ void MarchStep(const MarchGrid& g, MarchLanes& l) {
     const auto gx = hn::Add(origin_x, hn::Mul(hn::Load(d, l.dir_x + k), z));
     const auto gy = hn::Add(origin_y, hn::Mul(hn::Load(d, l.dir_y + k), z));
     const auto gz = hn::Add(origin_z, hn::Mul(hn::Load(d, l.dir_z + k), z));
-    const auto x = floor_i(hn::Add(gx, half)), y = floor_i(hn::Add(gy, half)), zi = floor_i(hn::Add(gz, half));
-    const auto bx = hn::BitCast(du, hn::Sub(hn::ShiftRight<3>(x), ox));
-    const auto by = hn::BitCast(du, hn::Sub(hn::ShiftRight<3>(y), oy));
-    const auto bz = hn::BitCast(du, hn::Sub(hn::ShiftRight<3>(zi), oz));
-    const auto in_grid = hn::RebindMask(di, hn::And(hn::And(hn::Lt(bx, nx), hn::Lt(by, ny)), hn::Lt(bz, nz)));
-    const auto cell = hn::BitCast(di, hn::Add(hn::Mul(hn::Add(hn::Mul(bz, ny), by), nx), bx));
-    const auto look = hn::And(active, in_grid);
-    // Lanes not looking read cell 0 and word 0 (both exist) and ignore them.
-    const auto id = hn::IfThenElse(look, hn::GatherIndex(di, g.ids, hn::IfThenElseZero(look, cell)), none);
-    const auto allocated = hn::And(look, hn::Gt(id, none));
-    const auto voxel = hn::Add(hn::ShiftLeft<3>(hn::Add(hn::ShiftLeft<3>(hn::And(zi, seven)), hn::And(y, seven))),
-                               hn::And(x, seven));
-    const auto word = hn::Add(hn::Mul(id, words_per_block), hn::ShiftLeft<1>(voxel));
-    const auto safe_word = hn::IfThenElseZero(allocated, word);
+    const auto x = FloorToInt(d, hn::Add(gx, half)), y = FloorToInt(d, hn::Add(gy, half));
+    const auto zi = FloorToInt(d, hn::Add(gz, half));
+    const auto id = BlockIds(di, g, active, x, y, zi);
+    const auto allocated = hn::Gt(id, none);
+    const auto safe_word = VoxelWord(di, allocated, id, x, y, zi);
     const auto* words_i = reinterpret_cast<const std::int32_t*>(g.words);
     const auto meta = hn::BitCast(du, hn::IfThenElseZero(allocated, hn::GatherIndex(di, words_i + 1, safe_word)));
     const auto observed = hn::And(allocated, hn::RebindMask(di, hn::Ne(hn::And(meta, byte), hn::Zero(du))));
@@ -109,19 +125,13 @@ Trilinear<D, M> TrilinearAt(D d, const MarchGrid& g, M active, hn::Vec<D> px, hn
                             bool colour, bool gradient) {
   const hn::RebindToSigned<D> di;
   const hn::RebindToUnsigned<D> du;
-  const auto one_i = hn::Set(di, 1), seven = hn::Set(di, 7), none = hn::Set(di, -1);
-  const auto floor_i = [&](hn::Vec<D> x) {
-    const auto i = hn::ConvertTo(di, x);
-    return hn::Add(i, hn::VecFromMask(di, hn::RebindMask(di, hn::Lt(x, hn::ConvertTo(d, i)))));
-  };
-  const auto x0 = floor_i(px), y0 = floor_i(py), z0 = floor_i(pz);
+  const auto one_i = hn::Set(di, 1), none = hn::Set(di, -1);
+  const auto x0 = FloorToInt(d, px), y0 = FloorToInt(d, py), z0 = FloorToInt(d, pz);
   const auto ax = hn::Sub(px, hn::ConvertTo(d, x0)), ay = hn::Sub(py, hn::ConvertTo(d, y0)),
              az = hn::Sub(pz, hn::ConvertTo(d, z0));
   const auto one = hn::Set(d, 1.0f);
   const hn::Vec<D> wx[2] = {hn::Sub(one, ax), ax}, wy[2] = {hn::Sub(one, ay), ay}, wz[2] = {hn::Sub(one, az), az};
   const auto* words = reinterpret_cast<const std::int32_t*>(g.words);
-  const auto ox = hn::Set(di, g.ox), oy = hn::Set(di, g.oy), oz = hn::Set(di, g.oz);
-  const auto nx = hn::Set(du, g.nx), ny = hn::Set(du, g.ny), nz = hn::Set(du, g.nz);
   const auto byte = hn::Set(du, 0xFFu);
   Trilinear<D, M> r;
   r.s = hn::Zero(d);
@@ -131,16 +141,9 @@ Trilinear<D, M> TrilinearAt(D d, const MarchGrid& g, M active, hn::Vec<D> px, hn
   for (int i = 0; i < 8; ++i) {
     const int dx = i & 1, dy = (i >> 1) & 1, dz = (i >> 2) & 1;
     const auto x = dx ? hn::Add(x0, one_i) : x0, y = dy ? hn::Add(y0, one_i) : y0, z = dz ? hn::Add(z0, one_i) : z0;
-    const auto bx = hn::BitCast(du, hn::Sub(hn::ShiftRight<3>(x), ox));
-    const auto by = hn::BitCast(du, hn::Sub(hn::ShiftRight<3>(y), oy));
-    const auto bz = hn::BitCast(du, hn::Sub(hn::ShiftRight<3>(z), oz));
-    const auto look = hn::And(ok, hn::RebindMask(di, hn::And(hn::And(hn::Lt(bx, nx), hn::Lt(by, ny)), hn::Lt(bz, nz))));
-    const auto cell = hn::BitCast(di, hn::Add(hn::Mul(hn::Add(hn::Mul(bz, ny), by), nx), bx));
-    const auto id = hn::IfThenElse(look, hn::GatherIndex(di, g.ids, hn::IfThenElseZero(look, cell)), none);
-    const auto have = hn::And(look, hn::Gt(id, none));
-    const auto voxel = hn::Add(hn::ShiftLeft<3>(hn::Add(hn::ShiftLeft<3>(hn::And(z, seven)), hn::And(y, seven))),
-                               hn::And(x, seven));
-    const auto word = hn::IfThenElseZero(have, hn::Add(hn::Mul(id, hn::Set(di, kWordsPerBlock)), hn::ShiftLeft<1>(voxel)));
+    const auto id = BlockIds(di, g, ok, x, y, z);
+    const auto have = hn::Gt(id, none);
+    const auto word = VoxelWord(di, have, id, x, y, z);
     const auto meta = hn::BitCast(du, hn::GatherIndex(di, words + 1, word));
     ok = hn::And(have, hn::RebindMask(di, hn::Ne(hn::And(meta, byte), hn::Zero(du))));
     const auto t = hn::BitCast(d, hn::GatherIndex(di, words, word));
