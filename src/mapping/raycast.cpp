@@ -184,16 +184,17 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
     Eigen::Vector3f dir = Eigen::Vector3f::Zero(), dir_g = Eigen::Vector3f::Zero();
   };
   enum class March { On, Hit, Miss };
+  // Ray r's point at depth zz, in voxel units of the volume.
+  const auto pointAt = [&](const Ray& r, float zz) -> Eigen::Vector3f { return origin_g + r.dir_g * zz; };
   const auto cast = [&](const auto& lookup) {
     using Reader = BasicVoxelReader<std::decay_t<decltype(lookup)>>;
     // A block-sized stride landed behind the surface (at r.z, distance sdf), inside its band: walk back to the
     // front side. True (and the bracket set) when a sample in front is found.
     const auto walkBack = [&](Ray& r, Reader& reader, float sdf) -> bool {
-      const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + r.dir_g * zz; };
       float zb = r.z, z_behind = r.z, sdf_behind = sdf;
       for (int back = 0; back < max_back_steps; ++back) {
         zb -= r.voxel_dz;
-        const Eigen::Vector3f gb = at(zb);
+        const Eigen::Vector3f gb = pointAt(r, zb);
         const Voxel* vb = reader.voxel(fastFloor(gb.x() + 0.5f), fastFloor(gb.y() + 0.5f), fastFloor(gb.z() + 0.5f));
         if (!vb || vb->weight == 0) break;
         if (vb->tsdf >= 0.0f) {
@@ -208,10 +209,9 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
     };
     // One step of the march (Sect. 3.4: step by the stored distance in free space, stop at the +/- crossing).
     const auto advance = [&](Ray& r, Reader& reader) -> March {
-      if (!(r.step < 2048 && r.z <= r.z_end)) return March::Miss;
+      if (!(r.step < raycast_kernels::kMaxSteps && r.z <= r.z_end)) return March::Miss;
       ++r.step;
-      const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + r.dir_g * zz; };
-      const Eigen::Vector3f g = at(r.z);
+      const Eigen::Vector3f g = pointAt(r, r.z);
       const Voxel* vox = reader.voxel(fastFloor(g.x() + 0.5f), fastFloor(g.y() + 0.5f), fastFloor(g.z() + 0.5f));
       if (!vox) {  // unallocated block: nothing within it
         r.prev_valid = false;
@@ -221,8 +221,8 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
         // without the other lanes' steps and branches between them, and each stride reads one bit
         // (DenseBlockLookup::allocated). Two thirds of the steps of a cast without a depth hint are such strides
         // (docs/mapping.md).
-        while (r.step < 2048 && r.z <= r.z_end) {
-          const Eigen::Vector3f gn = at(r.z);
+        while (r.step < raycast_kernels::kMaxSteps && r.z <= r.z_end) {
+          const Eigen::Vector3f gn = pointAt(r, r.z);
           if (reader.allocated(fastFloor(gn.x() + 0.5f), fastFloor(gn.y() + 0.5f), fastFloor(gn.z() + 0.5f))) break;
           ++r.step;
           r.z += r.block_dz;
@@ -261,15 +261,14 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
     // The crossing where the Newton refinement does not apply (finish() below; a lane of the vector march whose
     // raycast_kernels::refineHits did not refine it).
     const auto bracket = [&](const Ray& r, Reader& reader, int v) {
-      const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + r.dir_g * zz; };
       // Bracket [a, b] with trilinear values sa > 0 > sb (nearest-voxel signs and trilinear ones can differ by
       // up to a voxel), then false position.
       float a = r.prev_z, b = r.z, sa = 0.0f, sb = 0.0f;
       int tries = 0;
-      while (!(reader.trilinear(at(b), sb) && sb < 0.0f) && ++tries < 4) b += r.voxel_dz;
+      while (!(reader.trilinear(pointAt(r, b), sb) && sb < 0.0f) && ++tries < 4) b += r.voxel_dz;
       if (tries == 4) return;
       tries = 0;
-      while (!(reader.trilinear(at(a), sa) && sa > 0.0f) && ++tries < 4) a -= r.voxel_dz;
+      while (!(reader.trilinear(pointAt(r, a), sa) && sa > 0.0f) && ++tries < 4) a -= r.voxel_dz;
       if (tries == 4) return;
       // One false-position step on the bracket (it spans at most a few voxels, where the field is near linear).
       // The colour comes from that evaluation too: the second estimate moves by a small fraction of a voxel,
@@ -278,17 +277,16 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       float ss = 0.0f;
       Eigen::Vector3f c = Eigen::Vector3f::Zero();
       bool have_colour = false;
-      if (reader.trilinear(at(zs), ss, want_colour ? &c : nullptr)) {
+      if (reader.trilinear(pointAt(r, zs), ss, want_colour ? &c : nullptr)) {
         have_colour = true;
         if (ss > 0.0f) a = zs, sa = ss;
         else b = zs, sb = ss;
         zs = a + (b - a) * sa / (sa - sb);
       }
-      if (want_colour && !have_colour && !reader.trilinear(at(zs), ss, &c)) c.setZero();
+      if (want_colour && !have_colour && !reader.trilinear(pointAt(r, zs), ss, &c)) c.setZero();
       write(r, v, zs, c);
     };
     const auto finish = [&](const Ray& r, Reader& reader, int v) {
-      const auto at = [&](float zz) -> Eigen::Vector3f { return origin_g + r.dir_g * zz; };
       {
         // One trilinear read: false position on the march's own nearest-voxel samples (within ~half a voxel of
         // the crossing), then one Newton step on the trilinear field, whose gradient comes from the same eight
@@ -297,7 +295,7 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
         float zs = r.prev_z + (r.z - r.prev_z) * r.prev_sdf / (r.prev_sdf - r.sdf);
         float ss = 0.0f;
         Eigen::Vector3f c = Eigen::Vector3f::Zero(), gradient;
-        if (reader.trilinear(at(zs), ss, want_colour ? &c : nullptr, &gradient)) {
+        if (reader.trilinear(pointAt(r, zs), ss, want_colour ? &c : nullptr, &gradient)) {
           const float slope = gradient.dot(r.dir_g);  // d(sdf)/dz along the ray
           const float dz = ss / slope;
           // A step of at most a voxel towards a field that falls along the ray; otherwise (grazing rays, a
@@ -307,7 +305,7 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
             // A step of over half a voxel may have left the cell whose field it extrapolated: one more Newton
             // step from there (a second read).
             Eigen::Vector3f g2;
-            if (std::abs(dz) > 0.5f * r.voxel_dz && reader.trilinear(at(zs), ss, nullptr, &g2)) {
+            if (std::abs(dz) > 0.5f * r.voxel_dz && reader.trilinear(pointAt(r, zs), ss, nullptr, &g2)) {
               const float slope2 = g2.dot(r.dir_g), dz2 = ss / slope2;
               if (slope2 < 0.0f && std::abs(dz2) <= r.voxel_dz) zs -= dz2;
             }
