@@ -747,6 +747,22 @@ TEST(Simd, ProjectiveIcpRowSumsMatchTheScalarLoopOnEveryPath) {
           for (int i = 0; i < 6; ++i) ASSERT_TRUE(close(got.Jtr[i], want.Jtr[i])) << where << " Jtr " << i << ": " << got.Jtr[i] << " vs " << want.Jtr[i];
           ASSERT_TRUE(close(got.r2, want.r2)) << where;
           ASSERT_TRUE(close(got.e2, want.e2)) << where;
+          // The source as planes (LevelView::packed): the same values in the same lanes, so the same bits.
+          icp_kernels::LevelView planar = src;
+          const int rows = v / stride + 1;
+          std::vector<float> planes(std::size_t(rows) * 6 * std::size_t(icp_kernels::packedPitch(src.w, stride)));
+          icp_kernels::packSourceRows(src, stride, 0, rows, planes.data());
+          planar.packed = planes.data();
+          planar.packed_pitch = icp_kernels::packedPitch(src.w, stride), planar.packed_stride = stride;
+          icp_kernels::RowSums from_planes;
+          int n_planes = 0;
+          icp_kernels::accumulateRow(planar, dst, g, v, stride, from_planes, got_pairs.data(), &n_planes);
+          ASSERT_EQ(n_planes, n_got) << where;
+          ASSERT_EQ(from_planes.valid, got.valid) << where;
+          ASSERT_EQ(0, std::memcmp(from_planes.JtJ, got.JtJ, sizeof(got.JtJ))) << where;
+          ASSERT_EQ(0, std::memcmp(from_planes.Jtr, got.Jtr, sizeof(got.Jtr))) << where;
+          ASSERT_EQ(from_planes.r2, got.r2) << where;
+          ASSERT_EQ(from_planes.e2, got.e2) << where;
         }
         simd::setPath(simd::Path::Auto);
       }

@@ -16,7 +16,31 @@ struct LevelView {
   const float* normals = nullptr;
   int w = 0, h = 0;
   float fx = 0, fy = 0, cx = 0, cy = 0;
+  /// Optional, on a source level (packSourceRows): its pixels on every packed_stride-th row and column as six
+  /// planes per such row (x, y, z, nx, ny, nz), packed_pitch floats each, zero past the row. The vector row kernel
+  /// then loads a vector of source pixels per plane instead of gathering them from the packed xyz maps (half of
+  /// its gathers; the values, and so the sums, are the same).
+  const float* packed = nullptr;
+  int packed_pitch = 0, packed_stride = 0;
 };
+
+/// The pitch of packSourceRows' planes for a level w pixels wide at `stride`: whole vectors of any x86 target.
+inline int packedPitch(int w, int stride) { return ((w + stride - 1) / stride + 15) / 16 * 16; }
+
+/// Source rows [row_begin, row_end) of the stride-th rows (v = row * stride) into `out` (packed_pitch floats per
+/// plane, six planes per row, from row_begin's), as LevelView::packed lays them out.
+inline void packSourceRows(const LevelView& src, int stride, int row_begin, int row_end, float* out) {
+  const int pitch = packedPitch(src.w, stride), lanes = (src.w + stride - 1) / stride;
+  for (int row = row_begin; row < row_end; ++row) {
+    const std::size_t at = std::size_t(row) * stride * src.w * 3;
+    float* planes = out + std::size_t(row - row_begin) * 6 * pitch;
+    for (int k = 0; k < pitch; ++k)
+      for (int c = 0; c < 6; ++c) {
+        const float* map = c < 3 ? src.vertices : src.normals;
+        planes[std::size_t(c) * pitch + k] = k < lanes ? map[at + std::size_t(k) * stride * 3 + c % 3] : 0.0f;
+      }
+  }
+}
 
 struct PairGates {
   float R[9] = {}, t[3] = {};  ///< T_target_source, R row-major

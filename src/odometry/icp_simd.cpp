@@ -50,12 +50,25 @@ void AccumulateRow(const LevelView& src, const LevelView& dst, const PairGates& 
   const auto lane = hn::Iota(di, 0);
   const auto dst_w = hn::Set(di, dst.w);
   HWY_ALIGN float qbuf[3][HWY_MAX_BYTES / sizeof(float)];
+  // The source's planes (LevelView::packed) when they are for this stride and hold whole vectors.
+  const int pitch = src.packed_pitch;
+  const float* planes = src.packed && src.packed_stride == stride && v % stride == 0 && pitch % N == 0 &&
+                                pitch >= lanes_total
+                            ? src.packed + std::size_t(v / stride) * 6 * std::size_t(pitch)
+                            : nullptr;
   for (int k0 = 0; k0 < lanes_total; k0 += N) {
     const auto in_row = hn::RebindMask(d, hn::Lt(hn::Add(lane, hn::Set(di, k0)), hn::Set(di, lanes_total)));
     // Source pixel u = (k0 + lane) * stride: its floats start at 3 u (lanes past the row read pixel 0).
-    const auto idx = hn::IfThenElseZero(hn::RebindMask(di, in_row), hn::Mul(hn::Add(lane, hn::Set(di, k0)), hn::Set(di, 3 * stride)));
-    const V px = hn::GatherIndex(d, vrow, idx), py = hn::GatherIndex(d, vrow + 1, idx), pz = hn::GatherIndex(d, vrow + 2, idx);
-    const V nx = hn::GatherIndex(d, nrow, idx), ny = hn::GatherIndex(d, nrow + 1, idx), nz = hn::GatherIndex(d, nrow + 2, idx);
+    V px, py, pz, nx, ny, nz;
+    if (planes) {  // zero past the row, like the pixel-0 values gathered below they fail in_row
+      px = hn::LoadU(d, planes + k0), py = hn::LoadU(d, planes + pitch + k0), pz = hn::LoadU(d, planes + 2 * pitch + k0);
+      nx = hn::LoadU(d, planes + 3 * pitch + k0), ny = hn::LoadU(d, planes + 4 * pitch + k0);
+      nz = hn::LoadU(d, planes + 5 * pitch + k0);
+    } else {
+      const auto idx = hn::IfThenElseZero(hn::RebindMask(di, in_row), hn::Mul(hn::Add(lane, hn::Set(di, k0)), hn::Set(di, 3 * stride)));
+      px = hn::GatherIndex(d, vrow, idx), py = hn::GatherIndex(d, vrow + 1, idx), pz = hn::GatherIndex(d, vrow + 2, idx);
+      nx = hn::GatherIndex(d, nrow, idx), ny = hn::GatherIndex(d, nrow + 1, idx), nz = hn::GatherIndex(d, nrow + 2, idx);
+    }
     auto ok = hn::And(in_row, hn::And(hn::Gt(pz, zero), hn::Gt(hn::MulAdd(nx, nx, hn::MulAdd(ny, ny, hn::Mul(nz, nz))), threshold)));
     valid += int(hn::CountTrue(d, ok));
     if (hn::AllFalse(d, ok)) continue;

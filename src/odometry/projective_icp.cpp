@@ -69,8 +69,9 @@ icp_kernels::IntensityView intensityView(const PyramidLevel& level) {
   return view;
 }
 
-NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, const Eigen::Isometry3d& T_dst_src,
-                           const ProjectiveIcpOptions& options, int level, int stride, int* valid_source) {
+NormalEquations accumulate(const PyramidLevel& src, const icp_kernels::LevelView& src_view, const PyramidLevel& dst,
+                           const Eigen::Isometry3d& T_dst_src, const ProjectiveIcpOptions& options, int level, int stride,
+                           int* valid_source) {
   icp_kernels::PairGates gates;
   const Eigen::Matrix3f R = T_dst_src.linear().cast<float>();
   const Eigen::Vector3f t = T_dst_src.translation().cast<float>();
@@ -86,7 +87,7 @@ NormalEquations accumulate(const PyramidLevel& src, const PyramidLevel& dst, con
   gates.min_cos = std::cos(options.max_normal_angle_deg * float(M_PI) / 180.0f);
   gates.huber = options.huber_delta;
   gates.depth_power = options.depth_weight_power;
-  const icp_kernels::LevelView src_view = levelView(src), dst_view = levelView(dst);
+  const icp_kernels::LevelView dst_view = levelView(dst);
   const int rows = (src.vertices.height() + stride - 1) / stride;
   const bool photometric = options.photometric_weight > 0.0f && !src.intensity.empty() && !dst.intensity.empty() &&
                            level < options.photometric_levels;
@@ -159,10 +160,24 @@ IcpResult alignProjectivePointToPlane(const FramePyramid& source, const FramePyr
   bool any_level_ok = false, degenerate_coarse_level = false;
   for (int level = levels - 1; level >= 0; --level) {
     const int stride = icpLevelStride(options, level);
+    // The source level's strided pixels as planes, once for the level's iterations (icp_kernels::LevelView::
+    // packed), in the calling thread's buffer, kept from call to call.
+    const PyramidLevel& src = source.levels[level];
+    icp_kernels::LevelView src_view = levelView(src);
+    static thread_local std::vector<float> packed;
+    if (src_view.vertices && src_view.normals && options.iterations[level] > 0) {
+      const int rows = (src_view.h + stride - 1) / stride, pitch = icp_kernels::packedPitch(src_view.w, stride);
+      packed.resize(std::size_t(rows) * 6 * std::size_t(pitch));
+      float* planes = packed.data();  // the tasks below run on other threads: not their thread_local
+      parallelFor(0, rows, [&](int row) {
+        icp_kernels::packSourceRows(src_view, stride, row, row + 1, planes + std::size_t(row) * 6 * pitch);
+      }, 8);
+      src_view.packed = planes, src_view.packed_pitch = pitch, src_view.packed_stride = stride;
+    }
     for (int it = 0; it < options.iterations[level]; ++it) {
       int valid_source = 0;
       const NormalEquations eq =
-          accumulate(source.levels[level], target.levels[level], T, options, level, stride, &valid_source);
+          accumulate(src, src_view, target.levels[level], T, options, level, stride, &valid_source);
       result.inliers = eq.count;
       result.inlier_ratio = valid_source > 0 ? double(eq.count) / valid_source : 0.0;
       if (eq.count < options.min_inliers) {
