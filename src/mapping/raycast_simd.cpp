@@ -60,6 +60,38 @@ void MarchStep(const MarchGrid& g, MarchLanes& l) {
   const auto origin_x = hn::Set(d, g.origin[0]), origin_y = hn::Set(d, g.origin[1]), origin_z = hn::Set(d, g.origin[2]);
   const auto max_steps = hn::Set(di, kMaxSteps);
   const auto byte = hn::Set(du, 0xFFu);
+  // Three passes over the lanes' vectors, so that the gathers of different vectors are issued back to back and
+  // wait together: each vector's block ids, then its voxel words, then its step (a step is a chain of two
+  // dependent gathers; in one pass per vector the next vector's gathers wait behind this one's arithmetic).
+  constexpr int kMax = MarchLanes::kLanes;
+  HWY_ALIGN std::int32_t ids[kMax], xs[kMax], ys[kMax], zs[kMax], metas[kMax], tsdfs[kMax];
+  const auto* words_i = reinterpret_cast<const std::int32_t*>(g.words);
+  const auto lanePosition = [&](int k, hn::Vec<decltype(di)>& x, hn::Vec<decltype(di)>& y, hn::Vec<decltype(di)>& zi,
+                                hn::Mask<decltype(di)>& active) {
+    const auto state = hn::Load(di, l.state + k);
+    const auto z = hn::Load(d, l.z + k);
+    const auto step = hn::Load(di, l.step + k);
+    const auto in_range = hn::And(hn::RebindMask(di, hn::Le(z, hn::Load(d, l.z_end + k))), hn::Lt(step, max_steps));
+    active = hn::And(hn::Eq(state, on), in_range);
+    const auto gx = hn::Add(origin_x, hn::Mul(hn::Load(d, l.dir_x + k), z));
+    const auto gy = hn::Add(origin_y, hn::Mul(hn::Load(d, l.dir_y + k), z));
+    const auto gz = hn::Add(origin_z, hn::Mul(hn::Load(d, l.dir_z + k), z));
+    x = FloorToInt(d, hn::Add(gx, half)), y = FloorToInt(d, hn::Add(gy, half));
+    zi = FloorToInt(d, hn::Add(gz, half));
+  };
+  for (int k = 0; k < kMax; k += N) {
+    hn::Vec<decltype(di)> x, y, zi;
+    hn::Mask<decltype(di)> active;
+    lanePosition(k, x, y, zi, active);
+    hn::Store(BlockIds(di, g, active, x, y, zi), di, ids + k);
+    hn::Store(x, di, xs + k), hn::Store(y, di, ys + k), hn::Store(zi, di, zs + k);
+  }
+  for (int k = 0; k < kMax; k += N) {
+    const auto id = hn::Load(di, ids + k);
+    const auto safe_word = VoxelWord(di, hn::Gt(id, none), id, hn::Load(di, xs + k), hn::Load(di, ys + k), hn::Load(di, zs + k));
+    hn::Store(hn::GatherIndex(di, words_i + 1, safe_word), di, metas + k);
+    hn::Store(hn::GatherIndex(di, words_i, safe_word), di, tsdfs + k);
+  }
   for (int k = 0; k < MarchLanes::kLanes; k += N) {
     const auto state = hn::Load(di, l.state + k);
     auto active = hn::Eq(state, on);
@@ -70,18 +102,11 @@ void MarchStep(const MarchGrid& g, MarchLanes& l) {
     auto new_state = hn::IfThenElse(hn::AndNot(in_range, active), miss, state);
     active = hn::And(active, in_range);
     step = hn::Sub(step, hn::VecFromMask(di, active));  // + 1
-    const auto gx = hn::Add(origin_x, hn::Mul(hn::Load(d, l.dir_x + k), z));
-    const auto gy = hn::Add(origin_y, hn::Mul(hn::Load(d, l.dir_y + k), z));
-    const auto gz = hn::Add(origin_z, hn::Mul(hn::Load(d, l.dir_z + k), z));
-    const auto x = FloorToInt(d, hn::Add(gx, half)), y = FloorToInt(d, hn::Add(gy, half));
-    const auto zi = FloorToInt(d, hn::Add(gz, half));
-    const auto id = BlockIds(di, g, active, x, y, zi);
+    const auto id = hn::Load(di, ids + k);
     const auto allocated = hn::Gt(id, none);
-    const auto safe_word = VoxelWord(di, allocated, id, x, y, zi);
-    const auto* words_i = reinterpret_cast<const std::int32_t*>(g.words);
-    const auto meta = hn::BitCast(du, hn::IfThenElseZero(allocated, hn::GatherIndex(di, words_i + 1, safe_word)));
+    const auto meta = hn::BitCast(du, hn::IfThenElseZero(allocated, hn::Load(di, metas + k)));
     const auto observed = hn::And(allocated, hn::RebindMask(di, hn::Ne(hn::And(meta, byte), hn::Zero(du))));
-    const auto sdf = hn::BitCast(d, hn::IfThenElseZero(observed, hn::GatherIndex(di, words_i, safe_word)));
+    const auto sdf = hn::BitCast(d, hn::IfThenElseZero(observed, hn::Load(di, tsdfs + k)));
     const auto observed_f = hn::RebindMask(d, observed);
     const auto negative = hn::And(observed_f, hn::Lt(sdf, zero));
     const auto prev_valid = hn::Ne(hn::Load(di, l.prev_valid + k), hn::Zero(di));
@@ -137,16 +162,34 @@ Trilinear<D, M> TrilinearAt(D d, const MarchGrid& g, M active, hn::Vec<D> px, hn
   r.s = hn::Zero(d);
   for (auto& v : r.c) v = hn::Zero(d);
   for (auto& v : r.grad) v = hn::Zero(d);
-  auto ok = hn::RebindMask(di, active);
+  // Every corner is read for every active lane, its block ids first, then its words, so that the gathers of the
+  // eight corners are independent and wait together; `ok` gathers the outcome (a lane with a missing block or an
+  // unobserved corner reads words it ignores: word 0 of block 0, which exists).
+  const auto look = hn::RebindMask(di, active);
+  hn::Vec<decltype(di)> word[8];
   for (int i = 0; i < 8; ++i) {
     const int dx = i & 1, dy = (i >> 1) & 1, dz = (i >> 2) & 1;
-    const auto x = dx ? hn::Add(x0, one_i) : x0, y = dy ? hn::Add(y0, one_i) : y0, z = dz ? hn::Add(z0, one_i) : z0;
-    const auto id = BlockIds(di, g, ok, x, y, z);
-    const auto have = hn::Gt(id, none);
-    const auto word = VoxelWord(di, have, id, x, y, z);
-    const auto meta = hn::BitCast(du, hn::GatherIndex(di, words + 1, word));
-    ok = hn::And(have, hn::RebindMask(di, hn::Ne(hn::And(meta, byte), hn::Zero(du))));
-    const auto t = hn::BitCast(d, hn::GatherIndex(di, words, word));
+    word[i] = BlockIds(di, g, look, dx ? hn::Add(x0, one_i) : x0, dy ? hn::Add(y0, one_i) : y0, dz ? hn::Add(z0, one_i) : z0);
+  }
+  auto ok = look;
+  for (int i = 0; i < 8; ++i) {
+    const int dx = i & 1, dy = (i >> 1) & 1, dz = (i >> 2) & 1;
+    const auto have = hn::Gt(word[i], none);
+    ok = hn::And(ok, have);
+    word[i] = VoxelWord(di, have, word[i], dx ? hn::Add(x0, one_i) : x0, dy ? hn::Add(y0, one_i) : y0,
+                        dz ? hn::Add(z0, one_i) : z0);
+  }
+  hn::Vec<decltype(du)> metas[8];
+  hn::Vec<D> tsdfs[8];
+  for (int i = 0; i < 8; ++i) {
+    metas[i] = hn::BitCast(du, hn::GatherIndex(di, words + 1, word[i]));
+    tsdfs[i] = hn::BitCast(d, hn::GatherIndex(di, words, word[i]));
+  }
+  for (int i = 0; i < 8; ++i) {
+    const int dx = i & 1, dy = (i >> 1) & 1, dz = (i >> 2) & 1;
+    const auto meta = metas[i];
+    ok = hn::And(ok, hn::RebindMask(di, hn::Ne(hn::And(meta, byte), hn::Zero(du))));
+    const auto t = tsdfs[i];
     const auto w = hn::Mul(hn::Mul(wx[dx], wy[dy]), wz[dz]);
     r.s = hn::Add(r.s, hn::Mul(w, t));
     if (colour)
