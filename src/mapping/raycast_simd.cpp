@@ -48,6 +48,28 @@ hn::Vec<DI> VoxelWord(DI di, MI have, hn::Vec<DI> id, hn::Vec<DI> x, hn::Vec<DI>
   return hn::IfThenElseZero(have, hn::Add(hn::Mul(id, hn::Set(di, kWordsPerBlock)), hn::ShiftLeft<1>(voxel)));
 }
 
+// Both words of each lane's voxel (VoxelWord's index): the TSDF's bits and the weight | colour word, read as one
+// 64-bit element per voxel: half the elements of two 32-bit gathers, and a gather costs per element.
+template <class DI>
+HWY_INLINE void GatherVoxelWords(DI di, const std::uint32_t* HWY_RESTRICT words, hn::Vec<DI> word,
+                                 hn::Vec<hn::RebindToUnsigned<DI>>& tsdf_bits, hn::Vec<hn::RebindToUnsigned<DI>>& meta) {
+  const hn::RebindToUnsigned<DI> du;
+#if HWY_TARGET == HWY_SCALAR
+  const auto* w = reinterpret_cast<const std::int32_t*>(words);
+  tsdf_bits = hn::BitCast(du, hn::GatherIndex(di, w, word)), meta = hn::BitCast(du, hn::GatherIndex(di, w + 1, word));
+#else
+  const hn::Repartition<std::int64_t, DI> dl;
+  const hn::Repartition<std::uint64_t, DI> dq;
+  const hn::Half<DI> dh;
+  const auto voxel = hn::ShiftRight<1>(word);  // the words' index is even: 2 x the voxel's
+  const auto* pairs = reinterpret_cast<const std::uint64_t*>(words);
+  const auto lo = hn::BitCast(du, hn::GatherIndex(dq, pairs, hn::PromoteTo(dl, hn::LowerHalf(dh, voxel))));
+  const auto hi = hn::BitCast(du, hn::GatherIndex(dq, pairs, hn::PromoteTo(dl, hn::UpperHalf(dh, voxel))));
+  tsdf_bits = hn::ConcatEven(du, hi, lo);  // little-endian: the low word of each pair is the first
+  meta = hn::ConcatOdd(du, hi, lo);
+#endif
+}
+
 void MarchStep(const MarchGrid& g, MarchLanes& l) {
   const hn::ScalableTag<float> d;
   const hn::RebindToSigned<decltype(d)> di;
@@ -65,7 +87,6 @@ void MarchStep(const MarchGrid& g, MarchLanes& l) {
   // dependent gathers; in one pass per vector the next vector's gathers wait behind this one's arithmetic).
   constexpr int kMax = MarchLanes::kLanes;
   HWY_ALIGN std::int32_t ids[kMax], xs[kMax], ys[kMax], zs[kMax], metas[kMax], tsdfs[kMax];
-  const auto* words_i = reinterpret_cast<const std::int32_t*>(g.words);
   const auto lanePosition = [&](int k, hn::Vec<decltype(di)>& x, hn::Vec<decltype(di)>& y, hn::Vec<decltype(di)>& zi,
                                 hn::Mask<decltype(di)>& active) {
     const auto state = hn::Load(di, l.state + k);
@@ -89,8 +110,10 @@ void MarchStep(const MarchGrid& g, MarchLanes& l) {
   for (int k = 0; k < kMax; k += N) {
     const auto id = hn::Load(di, ids + k);
     const auto safe_word = VoxelWord(di, hn::Gt(id, none), id, hn::Load(di, xs + k), hn::Load(di, ys + k), hn::Load(di, zs + k));
-    hn::Store(hn::GatherIndex(di, words_i + 1, safe_word), di, metas + k);
-    hn::Store(hn::GatherIndex(di, words_i, safe_word), di, tsdfs + k);
+    hn::Vec<decltype(du)> tsdf_bits, meta;
+    GatherVoxelWords(di, g.words, safe_word, tsdf_bits, meta);
+    hn::Store(hn::BitCast(di, meta), di, metas + k);
+    hn::Store(hn::BitCast(di, tsdf_bits), di, tsdfs + k);
   }
   for (int k = 0; k < MarchLanes::kLanes; k += N) {
     const auto state = hn::Load(di, l.state + k);
@@ -156,7 +179,6 @@ Trilinear<D, M> TrilinearAt(D d, const MarchGrid& g, M active, hn::Vec<D> px, hn
              az = hn::Sub(pz, hn::ConvertTo(d, z0));
   const auto one = hn::Set(d, 1.0f);
   const hn::Vec<D> wx[2] = {hn::Sub(one, ax), ax}, wy[2] = {hn::Sub(one, ay), ay}, wz[2] = {hn::Sub(one, az), az};
-  const auto* words = reinterpret_cast<const std::int32_t*>(g.words);
   const auto byte = hn::Set(du, 0xFFu);
   Trilinear<D, M> r;
   r.s = hn::Zero(d);
@@ -182,8 +204,9 @@ Trilinear<D, M> TrilinearAt(D d, const MarchGrid& g, M active, hn::Vec<D> px, hn
   hn::Vec<decltype(du)> metas[8];
   hn::Vec<D> tsdfs[8];
   for (int i = 0; i < 8; ++i) {
-    metas[i] = hn::BitCast(du, hn::GatherIndex(di, words + 1, word[i]));
-    tsdfs[i] = hn::BitCast(d, hn::GatherIndex(di, words, word[i]));
+    hn::Vec<decltype(du)> tsdf_bits;
+    GatherVoxelWords(di, g.words, word[i], tsdf_bits, metas[i]);
+    tsdfs[i] = hn::BitCast(d, tsdf_bits);
   }
   for (int i = 0; i < 8; ++i) {
     const int dx = i & 1, dy = (i >> 1) & 1, dz = (i >> 2) & 1;
