@@ -26,6 +26,28 @@ HWY_INLINE void addRows(V* HWY_RESTRICT acc, const V J[6], V r, V w) {
   }
 }
 
+/// The xyz of pixel `pixel` of a packed xyz map (vertices or normals): x and y as one 64-bit element per pixel,
+/// z on its own, two thirds of the elements of three 32-bit gathers (a gather costs per element).
+template <class D>
+HWY_INLINE void GatherXyz(D d, const float* HWY_RESTRICT map, hn::Vec<hn::RebindToSigned<D>> pixel, hn::Vec<D>& x,
+                          hn::Vec<D>& y, hn::Vec<D>& z) {
+  const hn::RebindToSigned<D> di;
+  const auto index = hn::Mul(pixel, hn::Set(di, 3));
+  z = hn::GatherIndex(d, map + 2, index);
+#if HWY_TARGET == HWY_SCALAR
+  x = hn::GatherIndex(d, map, index), y = hn::GatherIndex(d, map + 1, index);
+#else
+  const hn::Repartition<std::int64_t, D> dl;
+  const hn::Repartition<std::uint64_t, D> dq;
+  const hn::Half<decltype(di)> dh;
+  const auto bytes = hn::Mul(pixel, hn::Set(di, 12));
+  const auto* pairs = reinterpret_cast<const std::uint64_t*>(map);
+  const auto lo = hn::BitCast(d, hn::GatherOffset(dq, pairs, hn::PromoteTo(dl, hn::LowerHalf(dh, bytes))));
+  const auto hi = hn::BitCast(d, hn::GatherOffset(dq, pairs, hn::PromoteTo(dl, hn::UpperHalf(dh, bytes))));
+  x = hn::ConcatEven(d, hi, lo), y = hn::ConcatOdd(d, hi, lo);
+#endif
+}
+
 void AccumulateRow(const LevelView& src, const LevelView& dst, const PairGates& g, int v, int stride, RowSums& sums,
                    Pair* HWY_RESTRICT pairs, int* n_pairs) {
   const hn::ScalableTag<float> d;
@@ -84,11 +106,9 @@ void AccumulateRow(const LevelView& src, const LevelView& dst, const PairGates& 
     const auto ok_i = hn::RebindMask(di, ok);
     const auto tpix = hn::IfThenElseZero(ok_i, hn::Add(hn::Mul(hn::ConvertTo(di, hn::IfThenElseZero(ok, fv)), dst_w),
                                                        hn::ConvertTo(di, hn::IfThenElseZero(ok, fu))));
-    const auto tidx = hn::Mul(tpix, hn::Set(di, 3));
-    const V mx = hn::GatherIndex(d, dst.vertices, tidx), my = hn::GatherIndex(d, dst.vertices + 1, tidx);
-    const V mz = hn::GatherIndex(d, dst.vertices + 2, tidx);
-    const V mnx = hn::GatherIndex(d, dst.normals, tidx), mny = hn::GatherIndex(d, dst.normals + 1, tidx);
-    const V mnz = hn::GatherIndex(d, dst.normals + 2, tidx);
+    V mx, my, mz, mnx, mny, mnz;
+    GatherXyz(d, dst.vertices, tpix, mx, my, mz);
+    GatherXyz(d, dst.normals, tpix, mnx, mny, mnz);
     ok = hn::And(ok, hn::And(hn::Gt(mz, zero), hn::Gt(hn::MulAdd(mnx, mnx, hn::MulAdd(mny, mny, hn::Mul(mnz, mnz))), threshold)));
     const V dx = hn::Sub(qx, mx), dy = hn::Sub(qy, my), dz = hn::Sub(qz, mz);
     ok = hn::And(ok, hn::Not(hn::Gt(hn::MulAdd(dx, dx, hn::MulAdd(dy, dy, hn::Mul(dz, dz))), max_d2)));
