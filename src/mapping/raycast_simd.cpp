@@ -5,6 +5,8 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 
+#include "core/gather-inl.h"
+
 #include "mapping/raycast_kernels.h"
 #include "rgbdslam/core/simd.h"
 
@@ -48,26 +50,12 @@ hn::Vec<DI> VoxelWord(DI di, MI have, hn::Vec<DI> id, hn::Vec<DI> x, hn::Vec<DI>
   return hn::IfThenElseZero(have, hn::Add(hn::Mul(id, hn::Set(di, kWordsPerBlock)), hn::ShiftLeft<1>(voxel)));
 }
 
-// Both words of each lane's voxel (VoxelWord's index): the TSDF's bits and the weight | colour word, read as one
-// 64-bit element per voxel: half the elements of two 32-bit gathers, and a gather costs per element.
+// Both words of each lane's voxel (VoxelWord's index): the TSDF's bits and the weight | colour word, as one
+// 64-bit element per voxel (core/gather-inl.h).
 template <class DI>
-HWY_INLINE void GatherVoxelWords(DI di, const std::uint32_t* HWY_RESTRICT words, hn::Vec<DI> word,
+HWY_INLINE void GatherVoxelWords(DI, const std::uint32_t* HWY_RESTRICT words, hn::Vec<DI> word,
                                  hn::Vec<hn::RebindToUnsigned<DI>>& tsdf_bits, hn::Vec<hn::RebindToUnsigned<DI>>& meta) {
-  const hn::RebindToUnsigned<DI> du;
-#if HWY_TARGET == HWY_SCALAR
-  const auto* w = reinterpret_cast<const std::int32_t*>(words);
-  tsdf_bits = hn::BitCast(du, hn::GatherIndex(di, w, word)), meta = hn::BitCast(du, hn::GatherIndex(di, w + 1, word));
-#else
-  const hn::Repartition<std::int64_t, DI> dl;
-  const hn::Repartition<std::uint64_t, DI> dq;
-  const hn::Half<DI> dh;
-  const auto voxel = hn::ShiftRight<1>(word);  // the words' index is even: 2 x the voxel's
-  const auto* pairs = reinterpret_cast<const std::uint64_t*>(words);
-  const auto lo = hn::BitCast(du, hn::GatherIndex(dq, pairs, hn::PromoteTo(dl, hn::LowerHalf(dh, voxel))));
-  const auto hi = hn::BitCast(du, hn::GatherIndex(dq, pairs, hn::PromoteTo(dl, hn::UpperHalf(dh, voxel))));
-  tsdf_bits = hn::ConcatEven(du, hi, lo);  // little-endian: the low word of each pair is the first
-  meta = hn::ConcatOdd(du, hi, lo);
-#endif
+  simd_gather::HWY_NAMESPACE::GatherAdjacent(hn::RebindToUnsigned<DI>(), words, word, tsdf_bits, meta);
 }
 
 void MarchStep(const MarchGrid& g, MarchLanes& l) {

@@ -5,6 +5,8 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 
+#include "core/gather-inl.h"
+
 #include "odometry/icp_kernels.h"
 #include "rgbdslam/core/simd.h"
 
@@ -26,26 +28,14 @@ HWY_INLINE void addRows(V* HWY_RESTRICT acc, const V J[6], V r, V w) {
   }
 }
 
-/// The xyz of pixel `pixel` of a packed xyz map (vertices or normals): x and y as one 64-bit element per pixel,
-/// z on its own, two thirds of the elements of three 32-bit gathers (a gather costs per element).
+/// The xyz of pixel `pixel` of a packed xyz map (vertices or normals): x and y as one 64-bit element per pixel
+/// (core/gather-inl.h), z on its own: two thirds of the elements of three 32-bit gathers.
 template <class D>
 HWY_INLINE void GatherXyz(D d, const float* HWY_RESTRICT map, hn::Vec<hn::RebindToSigned<D>> pixel, hn::Vec<D>& x,
                           hn::Vec<D>& y, hn::Vec<D>& z) {
-  const hn::RebindToSigned<D> di;
-  const auto index = hn::Mul(pixel, hn::Set(di, 3));
+  const auto index = hn::Mul(pixel, hn::Set(hn::RebindToSigned<D>(), 3));
   z = hn::GatherIndex(d, map + 2, index);
-#if HWY_TARGET == HWY_SCALAR
-  x = hn::GatherIndex(d, map, index), y = hn::GatherIndex(d, map + 1, index);
-#else
-  const hn::Repartition<std::int64_t, D> dl;
-  const hn::Repartition<std::uint64_t, D> dq;
-  const hn::Half<decltype(di)> dh;
-  const auto bytes = hn::Mul(pixel, hn::Set(di, 12));
-  const auto* pairs = reinterpret_cast<const std::uint64_t*>(map);
-  const auto lo = hn::BitCast(d, hn::GatherOffset(dq, pairs, hn::PromoteTo(dl, hn::LowerHalf(dh, bytes))));
-  const auto hi = hn::BitCast(d, hn::GatherOffset(dq, pairs, hn::PromoteTo(dl, hn::UpperHalf(dh, bytes))));
-  x = hn::ConcatEven(d, hi, lo), y = hn::ConcatOdd(d, hi, lo);
-#endif
+  simd_gather::HWY_NAMESPACE::GatherAdjacent(d, map, index, x, y);
 }
 
 void AccumulateRow(const LevelView& src, const LevelView& dst, const PairGates& g, int v, int stride, RowSums& sums,
@@ -168,14 +158,23 @@ void PhotometricRow(const IntensityView& t, const float* HWY_RESTRICT src_row, c
   const auto u_max = hn::Set(d, float(t.w - 1)), v_max = hn::Set(d, float(t.h - 1));
   const auto lam = hn::Set(d, lambda), hub = hn::Set(d, huber_c);
   const auto lane = hn::Iota(di, 0);
-  const auto w_i = hn::Set(di, t.w), w1_i = hn::Set(di, t.w + 1), one_i = hn::Set(di, 1);
+  const auto w_i = hn::Set(di, t.w);
   V acc[27];  // J^T W J (21), J^T W r (6)
   for (V& a : acc) a = zero;
   for (int k0 = 0; k0 < n; k0 += N) {
     const auto in_i = hn::Lt(hn::Add(lane, hn::Set(di, k0)), hn::Set(di, n));
     const auto pidx = hn::IfThenElseZero(in_i, hn::ShiftLeft<2>(hn::Add(lane, hn::Set(di, k0))));
-    const V qx = hn::GatherIndex(d, pf + 1, pidx), qy = hn::GatherIndex(d, pf + 2, pidx), qz = hn::GatherIndex(d, pf + 3, pidx);
-    const auto u_src = hn::GatherIndex(di, pu, pidx);
+    // The pairs are (u, q) structs: whole vectors of them de-interleaved from a contiguous load, the tail gathered.
+    V qx, qy, qz;
+    hn::Vec<decltype(di)> u_src;
+    if (k0 + N <= n) {
+      V u_bits;
+      hn::LoadInterleaved4(d, pf + 4 * std::size_t(k0), u_bits, qx, qy, qz);
+      u_src = hn::BitCast(di, u_bits);
+    } else {
+      qx = hn::GatherIndex(d, pf + 1, pidx), qy = hn::GatherIndex(d, pf + 2, pidx), qz = hn::GatherIndex(d, pf + 3, pidx);
+      u_src = hn::GatherIndex(di, pu, pidx);
+    }
     auto ok = hn::And(hn::RebindMask(d, in_i), hn::Gt(qz, zero));
     const V inv_z = hn::Div(one, hn::IfThenElse(ok, qz, one));
     const V u = hn::Add(hn::Mul(hn::Mul(fx, qx), inv_z), cx), v = hn::Add(hn::Mul(hn::Mul(fy, qy), inv_z), cy);
@@ -185,12 +184,17 @@ void PhotometricRow(const IntensityView& t, const float* HWY_RESTRICT src_row, c
     const auto u0 = hn::ConvertTo(di, hn::IfThenElseZero(ok, u)), v0 = hn::ConvertTo(di, hn::IfThenElseZero(ok, v));
     const V a = hn::Sub(u, hn::ConvertTo(d, u0)), b = hn::Sub(v, hn::ConvertTo(d, v0));
     const auto i00 = hn::IfThenElseZero(ok_i, hn::Add(hn::Mul(v0, w_i), u0));
-    const auto i10 = hn::Add(i00, one_i), i01 = hn::Add(i00, w_i), i11 = hn::Add(i00, w1_i);
-    ok = hn::And(ok, hn::And(hn::And(hn::Gt(hn::GatherIndex(d, t.depth, i00), zero), hn::Gt(hn::GatherIndex(d, t.depth, i10), zero)),
-                             hn::And(hn::Gt(hn::GatherIndex(d, t.depth, i01), zero), hn::Gt(hn::GatherIndex(d, t.depth, i11), zero))));
+    const auto i01 = hn::Add(i00, w_i);  // the cell's lower row; each row's right pixel is its left + 1
+    // Each row of the cell is a left-right pair: one 64-bit element per lane (core/gather-inl.h).
+    using simd_gather::HWY_NAMESPACE::GatherAdjacent;
+    V d00, d10, d01, d11;
+    GatherAdjacent(d, t.depth, i00, d00, d10);
+    GatherAdjacent(d, t.depth, i01, d01, d11);
+    ok = hn::And(ok, hn::And(hn::And(hn::Gt(d00, zero), hn::Gt(d10, zero)), hn::And(hn::Gt(d01, zero), hn::Gt(d11, zero))));
     if (hn::AllFalse(d, ok)) continue;
-    const V I00 = hn::GatherIndex(d, t.intensity, i00), I10 = hn::GatherIndex(d, t.intensity, i10);
-    const V I01 = hn::GatherIndex(d, t.intensity, i01), I11 = hn::GatherIndex(d, t.intensity, i11);
+    V I00, I10, I01, I11;
+    GatherAdjacent(d, t.intensity, i00, I00, I10);
+    GatherAdjacent(d, t.intensity, i01, I01, I11);
     const V src = hn::GatherIndex(d, src_row, hn::IfThenElseZero(hn::RebindMask(di, ok), u_src));
     const V na = hn::Sub(one, a), nb = hn::Sub(one, b);
     const V top = hn::Add(hn::Mul(na, I00), hn::Mul(a, I10)), bottom = hn::Add(hn::Mul(na, I01), hn::Mul(a, I11));
