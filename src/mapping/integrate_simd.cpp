@@ -5,6 +5,8 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 
+#include <limits>
+
 #include "mapping/integrate_kernels.h"
 #include "rgbdslam/core/simd.h"
 
@@ -40,6 +42,13 @@ void IntegrateBlock(Voxel* HWY_RESTRICT voxels, const BlockInCamera& b, const Fr
   auto* words = reinterpret_cast<std::uint32_t*>(voxels);
   auto* twin_words = reinterpret_cast<std::uint32_t*>(twin);
   const auto lane = hn::Iota(di, 0);
+  const auto nan = hn::Set(d, std::numeric_limits<float>::quiet_NaN());
+  // Two passes over the block's vectors: every voxel's projection and depth read, then every update. The depth
+  // gathers of all the block's vectors are then independent of each other and wait together, instead of each
+  // behind the previous vector's update (the same values, so the same bits; as the ray cast's march step).
+  HWY_ALIGN std::int32_t pixels[kBlockVoxels];
+  HWY_ALIGN float depths[kBlockVoxels], zs[kBlockVoxels];
+  HWY_ALIGN std::int32_t insides[kBlockVoxels / 4];  // 1 where a vector has a lane inside the image (N >= 4)
   for (int i0 = 0; i0 < kBlockVoxels; i0 += N) {
     const auto index = hn::Add(lane, hn::Set(di, i0));
     const auto xf = hn::ConvertTo(d, hn::And(index, hn::Set(di, 7)));
@@ -56,14 +65,23 @@ void IntegrateBlock(Voxel* HWY_RESTRICT voxels, const BlockInCamera& b, const Fr
     const auto fu = hn::Add(hn::Add(hn::Mul(hn::Mul(fx, X), inv_z), cx), half);
     const auto fv = hn::Add(hn::Add(hn::Mul(hn::Mul(fy, Y), inv_z), cy), half);
     auto inside = hn::And(in_front, hn::And(hn::And(hn::Ge(fu, zero), hn::Ge(fv, zero)), hn::And(hn::Lt(fu, wf), hn::Lt(fv, hf))));
-    if (hn::AllFalse(d, inside)) continue;
+    insides[i0 / N] = hn::AllFalse(d, inside) ? 0 : 1;
     const auto inside_i = hn::RebindMask(di, inside);
     const auto pixel = hn::IfThenElseZero(
         inside_i, hn::Add(hn::Mul(hn::ConvertTo(di, hn::IfThenElseZero(inside, fv)), wi),
                           hn::ConvertTo(di, hn::IfThenElseZero(inside, fu))));
-    const auto depth = hn::GatherIndex(d, f.depth, pixel);
+    // Lanes outside read pixel 0 and keep NaN as their depth, which fails every test below.
+    hn::Store(pixel, di, pixels + i0);
+    hn::Store(hn::IfThenElse(inside, hn::GatherIndex(d, f.depth, pixel), nan), d, depths + i0);
+    hn::Store(Z, d, zs + i0);
+  }
+  for (int i0 = 0; i0 < kBlockVoxels; i0 += N) {
+    if (!insides[i0 / N]) continue;
+    const auto pixel = hn::Load(di, pixels + i0);
+    const auto depth = hn::Load(d, depths + i0);
+    const auto Z = hn::Load(d, zs + i0);
     const auto eta = hn::Sub(depth, Z);
-    const auto update = hn::And(inside, hn::And(hn::And(hn::Ge(depth, min_d), hn::Le(depth, max_d)), hn::Ge(eta, neg_mu)));
+    const auto update = hn::And(hn::And(hn::Ge(depth, min_d), hn::Le(depth, max_d)), hn::Ge(eta, neg_mu));
     if (hn::AllFalse(d, update)) continue;
     const auto sdf = hn::Min(one, hn::Mul(eta, inv_mu));
     const auto update_i = hn::RebindMask(di, update);
