@@ -24,6 +24,7 @@ void Bilateral3Row(const float* HWY_RESTRICT raw, int w, int h, int v, const Bil
   const auto limit = hn::Set(d, k.range_limit), bpm = hn::Set(d, k.bins_per_metre), half = hn::Set(d, 0.5f);
   auto clip = [&](hn::Vec<decltype(d)> x) { return hn::IfThenElseZero(hn::And(hn::Ge(x, lo), hn::Le(x, hi)), x); };
   const float* rows[3] = {raw + std::size_t(v - 1) * w, raw + std::size_t(v) * w, raw + std::size_t(v + 1) * w};
+  const auto centre_weight = hn::Set(d, k.range_weight[0]);
   out[0] = bilateral3Pixel(raw, w, h, 0, v, k);
   auto body = [&](int u) {
     const auto d0 = clip(hn::LoadU(d, rows[1] + u));
@@ -34,8 +35,9 @@ void Bilateral3Row(const float* HWY_RESTRICT raw, int w, int h, int v, const Bil
         const auto diff = hn::Abs(hn::Sub(dd, d0));
         const auto use = hn::And(hn::Gt(dd, zero), hn::Lt(diff, limit));
         // Bins of unused taps are clamped to 0 so the gather stays inside the table.
+        // The centre tap's difference is 0, so its bin is 0: no gather (a gather costs per element).
         const auto bin = hn::ConvertTo(di, hn::IfThenElseZero(use, hn::Add(hn::Mul(diff, bpm), half)));
-        const auto rw = hn::GatherIndex(d, k.range_weight, bin);
+        const auto rw = dy == 1 && dx == 0 ? centre_weight : hn::GatherIndex(d, k.range_weight, bin);
         const auto wgt = hn::IfThenElseZero(use, hn::Mul(hn::Set(d, k.spatial[dy * 3 + dx + 1]), rw));
         sum = hn::Add(sum, hn::Mul(wgt, dd));
         weight = hn::Add(weight, wgt);
