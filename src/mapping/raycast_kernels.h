@@ -37,7 +37,7 @@ enum LaneState : std::int32_t { kIdle = 0, kOn = 1, kHit = 2, kMiss = 3, kBehind
 
 /// The rays of the march, a lane each (structure of arrays; kLanes is a multiple of every vector length).
 struct MarchLanes {
-  static constexpr int kLanes = 32;
+  static constexpr int kLanes = 64;
   alignas(64) float z[kLanes], z_end[kLanes], block_dz[kLanes], mu_dz[kLanes], voxel_dz[kLanes];
   alignas(64) float prev_z[kLanes], prev_sdf[kLanes], sdf[kLanes];
   alignas(64) float dir_x[kLanes], dir_y[kLanes], dir_z[kLanes];  ///< direction in voxel units per unit z
