@@ -672,6 +672,47 @@ TEST(Simd, NormalMapIsBitIdenticalToThePlainLoopOnEveryPath) {
   }
 }
 
+TEST(Simd, DepthDownsamplingAndLumaRowsAreBitIdenticalOnEveryPath) {
+  // Blocks of every kind: all valid, holes (0, NaN, -1), a depth step beyond the jump, +inf; odd widths leave a
+  // scalar tail. The luma of random pixels (every byte value reaches each channel).
+  RestoreAuto restore;
+  for (const int w_out : {320, 37, 5, 1}) {
+    std::mt19937 rng{unsigned(w_out)};
+    std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+    std::vector<float> r0(2 * std::size_t(w_out)), r1(r0.size());
+    const auto pick = [&] {
+      const float r = unit(rng);
+      if (r < 0.08f) return 0.0f;
+      if (r < 0.10f) return std::numeric_limits<float>::quiet_NaN();
+      if (r < 0.11f) return -1.0f;
+      if (r < 0.12f) return std::numeric_limits<float>::infinity();
+      return 1.0f + 0.01f * unit(rng) + (r > 0.9f ? 0.5f : 0.0f);
+    };
+    for (std::size_t i = 0; i < r0.size(); ++i) r0[i] = pick(), r1[i] = pick();
+    std::vector<float> want(static_cast<std::size_t>(w_out)), got(want.size());
+    preprocess_kernels::downsampleRowScalar(r0.data(), r1.data(), w_out, 0.05f, want.data());
+    std::vector<std::uint8_t> rgb(3 * std::size_t(w_out) * 2);
+    for (auto& b : rgb) b = std::uint8_t(rng());
+    std::vector<float> grey_want(2 * std::size_t(w_out)), grey_got(grey_want.size());
+    preprocess_kernels::greyRowScalar(rgb.data(), 2 * w_out, grey_want.data());
+    for (int u = 0; u < 2 * w_out; ++u) {  // the twin is greyValue
+      const std::uint8_t* c = rgb.data() + 3 * u;
+      ASSERT_EQ(grey_want[u], greyValue(Rgb8{c[0], c[1], c[2]}));
+    }
+    std::vector<simd::Path> paths = vectorPaths();
+    paths.push_back(simd::Path::Scalar);
+    for (simd::Path p : paths) {
+      simd::setPath(p);
+      std::fill(got.begin(), got.end(), -7.0f);
+      preprocess_kernels::downsampleRow(r0.data(), r1.data(), w_out, 0.05f, got.data());
+      ASSERT_EQ(std::memcmp(got.data(), want.data(), got.size() * sizeof(float)), 0) << simd::pathName(p) << " w " << w_out;
+      preprocess_kernels::greyRow(rgb.data(), 2 * w_out, grey_got.data());
+      ASSERT_EQ(std::memcmp(grey_got.data(), grey_want.data(), grey_got.size() * sizeof(float)), 0)
+          << simd::pathName(p) << " w " << w_out;
+    }
+  }
+}
+
 namespace {
 
 /// Frames 0 and 2 of the synthetic room as pyramids (with their luma), and T_target_source a little off the truth.

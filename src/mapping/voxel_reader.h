@@ -43,11 +43,15 @@ class DenseBlockLookup {
   bool build(const TsdfVolume::Pool& pool, std::size_t max_cells, bool with_ids = false) {
     const int slots = int(pool.capacity());
     BlockCoord lo = BlockCoord::Constant(INT_MAX), hi = BlockCoord::Constant(INT_MIN);
-    bool any = false;
+    std::uintptr_t lowest = UINTPTR_MAX, highest = 0;  // the active blocks' addresses, for the ids
+    bool any = false, aligned = true;
     for (int s = 0; s < slots; ++s)
       if (pool.tier[s] == TsdfVolume::Pool::kActive) {
         lo = lo.cwiseMin(pool.coord[s]);
         hi = hi.cwiseMax(pool.coord[s]);
+        const std::uintptr_t at = std::uintptr_t(&pool.block(s));
+        lowest = std::min(lowest, at), highest = std::max(highest, at);
+        aligned = aligned && at % sizeof(VoxelBlock) == 0;
         any = true;
       }
     if (!any) lo = hi = BlockCoord::Zero();
@@ -58,6 +62,13 @@ class DenseBlockLookup {
     const std::size_t cells = std::size_t(nx_) * ny_ * nz_;
     cells_.assign(cells, nullptr);
     allocated_.assign((cells + 63) / 64, 0);
+    // Block ids relative to the lowest block's address: blocks are 4 KiB apart within 2 MiB regions, so ids are
+    // exact; none (the per-ray march is used) when the blocks span more than 2^21 blocks (8 GiB) of addresses or
+    // a block is not 4 KiB-aligned.
+    static_assert(sizeof(VoxelBlock) == 4096 && raycast_kernels::kWordsPerBlock * 4 == sizeof(VoxelBlock));
+    has_ids_ = with_ids && any && aligned && (highest - lowest) / sizeof(VoxelBlock) < (std::uintptr_t(1) << 21);
+    if (has_ids_) ids_.assign(cells, -1);
+    base_ = has_ids_ ? reinterpret_cast<const VoxelBlock*>(lowest) : nullptr;
     if (any)
       for (int s = 0; s < slots; ++s)
         if (pool.tier[s] == TsdfVolume::Pool::kActive) {
@@ -65,8 +76,8 @@ class DenseBlockLookup {
           const std::size_t i = (std::size_t(c.z()) * ny_ + unsigned(c.y())) * nx_ + unsigned(c.x());
           cells_[i] = &pool.block(s);
           allocated_[i / 64] |= std::uint64_t(1) << (i % 64);
+          if (has_ids_) ids_[i] = std::int32_t((std::uintptr_t(cells_[i]) - lowest) / sizeof(VoxelBlock));
         }
-    has_ids_ = with_ids && any && buildIds();
     return true;
   }
   /// The grid for raycast_kernels::marchStep (origin in voxel units left to the caller); needs hasIds().
@@ -97,27 +108,6 @@ class DenseBlockLookup {
     const unsigned x = unsigned(b.x() - origin_.x()), y = unsigned(b.y() - origin_.y()), z = unsigned(b.z() - origin_.z());
     if (x >= nx_ || y >= ny_ || z >= nz_) return kOutside;
     return (std::size_t(z) * ny_ + y) * nx_ + x;
-  }
-  /// Block ids relative to the lowest block's address: blocks are 4 KiB apart within 2 MiB regions, so ids are
-  /// exact; false (the scalar march is used) when the blocks span more than 2^21 blocks (8 GiB) of addresses.
-  bool buildIds() {
-    static_assert(sizeof(VoxelBlock) == 4096 && raycast_kernels::kWordsPerBlock * 4 == sizeof(VoxelBlock));
-    std::uintptr_t lo = UINTPTR_MAX, hi = 0;
-    for (const VoxelBlock* b : cells_)
-      if (b) lo = std::min(lo, std::uintptr_t(b)), hi = std::max(hi, std::uintptr_t(b));
-    if (lo > hi || (hi - lo) / sizeof(VoxelBlock) >= (std::uintptr_t(1) << 21)) return false;
-    ids_.resize(cells_.size());
-    for (std::size_t i = 0; i < cells_.size(); ++i) {
-      if (!cells_[i]) {
-        ids_[i] = -1;
-        continue;
-      }
-      const std::uintptr_t offset = std::uintptr_t(cells_[i]) - lo;
-      if (offset % sizeof(VoxelBlock) != 0) return false;  // blocks are 4 KiB-aligned; any other layout: no ids
-      ids_[i] = std::int32_t(offset / sizeof(VoxelBlock));
-    }
-    base_ = reinterpret_cast<const VoxelBlock*>(lo);
-    return true;
   }
   BlockCoord origin_ = BlockCoord::Zero();
   unsigned nx_ = 0, ny_ = 0, nz_ = 0;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <vector>
 
+#include "preprocess/preprocess_kernels.h"
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/parallel.h"
 
@@ -31,9 +32,9 @@ GreyImage greyImage(const ColourImage& colour) {
 void greyImageInto(const ColourImage& colour, GreyImage& grey) {
   grey.ensureSize(colour.width(), colour.height());
   parallelFor(0, colour.height(), [&](int v) {
-    const Rgb8* in = colour.row(v);
-    float* out = grey.row(v);
-    for (int u = 0; u < colour.width(); ++u) out[u] = greyValue(in[u]);
+    static_assert(sizeof(Rgb8) == 3, "packed RGB");
+    // greyValue per pixel, vectorised (preprocess_kernels::greyRow, bit-identical).
+    preprocess_kernels::greyRow(reinterpret_cast<const std::uint8_t*>(colour.row(v)), colour.width(), grey.row(v));
   });
 }
 

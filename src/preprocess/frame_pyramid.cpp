@@ -108,20 +108,9 @@ void downsampleDepthInto(const DepthImage& depth, float max_relative_jump, Depth
   if (&depth == &out) fail("downsampleDepthInto: the output must not be the input");
   const int w = depth.width() / 2, h = depth.height() / 2;
   out.ensureSize(w, h);
+  // Each 2x2 block's valid depths near its first valid one, averaged (preprocess_kernels::downsampleRow).
   parallelFor(0, h, [&](int v) {
-    for (int u = 0; u < w; ++u) {
-      float ref = 0.0f, sum = 0.0f;
-      int count = 0;
-      for (int k = 0; k < 4; ++k) {
-        const float d = depth(2 * u + (k & 1), 2 * v + (k >> 1));
-        if (!validDepth(d)) continue;
-        if (count == 0) ref = d;
-        if (std::abs(d - ref) > max_relative_jump * ref) continue;
-        sum += d;
-        ++count;
-      }
-      out(u, v) = count > 0 ? sum / count : 0.0f;
-    }
+    preprocess_kernels::downsampleRow(depth.row(2 * v), depth.row(2 * v + 1), w, max_relative_jump, out.row(v));
   });
 }
 

@@ -90,6 +90,40 @@ inline void normalRowScalar(const float* vertices, int w, int v, float max_relat
 /// The same, vectorised over u (dispatched). Bit-identical.
 void normalRow(const float* vertices, int w, int v, float max_relative_jump, float* out);
 
+/// One output row of downsampleDepth: pixel u averages the valid ones of its 2x2 block (top row r0, bottom r1,
+/// in the order top-left, top-right, bottom-left, bottom-right) within max_relative_jump x the first valid one's
+/// depth; 0 where none is valid. Scalar.
+inline void downsampleRowScalar(const float* r0, const float* r1, int w_out, float max_relative_jump, float* out,
+                                int begin = 0) {
+  for (int u = begin; u < w_out; ++u) {
+    const float taps[4] = {r0[2 * u], r0[2 * u + 1], r1[2 * u], r1[2 * u + 1]};
+    float ref = 0.0f, sum = 0.0f;
+    int count = 0;
+    for (const float d : taps) {
+      if (!(d > 0.0f)) continue;  // validDepth
+      if (count == 0) ref = d;
+      if (std::abs(d - ref) > max_relative_jump * ref) continue;
+      sum += d;
+      ++count;
+    }
+    out[u] = count > 0 ? sum / float(count) : 0.0f;
+  }
+}
+
+/// The same, vectorised over u (dispatched). Bit-identical.
+void downsampleRow(const float* r0, const float* r1, int w_out, float max_relative_jump, float* out);
+
+/// Luma of n packed RGB pixels (greyValue's formula and order), scalar.
+inline void greyRowScalar(const std::uint8_t* rgb, int n, float* out, int begin = 0) {
+  for (int u = begin; u < n; ++u) {
+    const std::uint8_t* c = rgb + 3 * std::size_t(u);
+    out[u] = (0.299f * float(c[0]) + 0.587f * float(c[1]) + 0.114f * float(c[2])) * (1.0f / 255.0f);
+  }
+}
+
+/// The same, vectorised over u (dispatched). Bit-identical.
+void greyRow(const std::uint8_t* rgb, int n, float* out);
+
 }  // namespace rgbdslam::preprocess_kernels
 
 namespace rgbdslam {

@@ -90,6 +90,50 @@ void NormalRow(const float* HWY_RESTRICT vertices, int w, int v, float max_relat
   if (u < w - 1) body(w - 1 - N);  // overlapping last vector: same values again
 }
 
+// Lanes are output pixels; each tap's use is a mask and unused taps add 0 (exact), so the sums are the scalar's.
+void DownsampleRow(const float* HWY_RESTRICT r0, const float* HWY_RESTRICT r1, int w_out, float max_relative_jump,
+                   float* HWY_RESTRICT out) {
+  const hn::ScalableTag<float> d;
+  const int N = int(hn::Lanes(d));
+  const auto zero = hn::Zero(d), one = hn::Set(d, 1.0f), jump = hn::Set(d, max_relative_jump);
+  int u = 0;
+  for (; u + N <= w_out; u += N) {
+    hn::Vec<decltype(d)> t[4];
+    hn::LoadInterleaved2(d, r0 + 2 * u, t[0], t[1]);
+    hn::LoadInterleaved2(d, r1 + 2 * u, t[2], t[3]);
+    auto ref = zero, sum = zero, count = zero;
+    auto have_ref = hn::Lt(one, zero);  // all false
+    for (const auto& tap : t) {
+      const auto valid = hn::Gt(tap, zero);
+      ref = hn::IfThenElse(hn::AndNot(have_ref, valid), tap, ref);
+      have_ref = hn::Or(have_ref, valid);
+      const auto use = hn::And(valid, hn::Not(hn::Gt(hn::Abs(hn::Sub(tap, ref)), hn::Mul(jump, ref))));
+      sum = hn::Add(sum, hn::IfThenElseZero(use, tap));
+      count = hn::Add(count, hn::IfThenElseZero(use, one));
+    }
+    hn::StoreU(hn::IfThenElseZero(hn::Gt(count, zero), hn::Div(sum, hn::IfThenElse(hn::Gt(count, zero), count, one))),
+               d, out + u);
+  }
+  downsampleRowScalar(r0, r1, w_out, max_relative_jump, out, u);
+}
+
+// Lanes are pixels: their bytes de-interleaved, widened to floats, weighted in greyValue's order.
+void GreyRow(const std::uint8_t* HWY_RESTRICT rgb, int n, float* HWY_RESTRICT out) {
+  const hn::ScalableTag<float> d;
+  const hn::Rebind<std::uint8_t, decltype(d)> d8;
+  const hn::RebindToSigned<decltype(d)> di;
+  const int N = int(hn::Lanes(d));
+  const auto wr = hn::Set(d, 0.299f), wg = hn::Set(d, 0.587f), wb = hn::Set(d, 0.114f), scale = hn::Set(d, 1.0f / 255.0f);
+  int u = 0;
+  for (; u + N <= n; u += N) {
+    hn::Vec<decltype(d8)> r, g, b;
+    hn::LoadInterleaved3(d8, rgb + 3 * std::size_t(u), r, g, b);
+    const auto f = [&](hn::Vec<decltype(d8)> c) { return hn::ConvertTo(d, hn::PromoteTo(di, c)); };
+    hn::StoreU(hn::Mul(hn::Add(hn::Add(hn::Mul(wr, f(r)), hn::Mul(wg, f(g))), hn::Mul(wb, f(b))), scale), d, out + u);
+  }
+  greyRowScalar(rgb, n, out, u);
+}
+
 }  // namespace HWY_NAMESPACE
 }  // namespace rgbdslam::preprocess_kernels
 HWY_AFTER_NAMESPACE();
@@ -99,10 +143,22 @@ namespace rgbdslam::preprocess_kernels {
 HWY_EXPORT(TargetName);
 HWY_EXPORT(Bilateral3Row);
 HWY_EXPORT(NormalRow);
+HWY_EXPORT(DownsampleRow);
+HWY_EXPORT(GreyRow);
 
 void normalRow(const float* vertices, int w, int v, float max_relative_jump, float* out) {
   if (simd::scalar()) return normalRowScalar(vertices, w, v, max_relative_jump, out);
   HWY_DYNAMIC_DISPATCH(NormalRow)(vertices, w, v, max_relative_jump, out);
+}
+
+void downsampleRow(const float* r0, const float* r1, int w_out, float max_relative_jump, float* out) {
+  if (simd::scalar()) return downsampleRowScalar(r0, r1, w_out, max_relative_jump, out);
+  HWY_DYNAMIC_DISPATCH(DownsampleRow)(r0, r1, w_out, max_relative_jump, out);
+}
+
+void greyRow(const std::uint8_t* rgb, int n, float* out) {
+  if (simd::scalar()) return greyRowScalar(rgb, n, out);
+  HWY_DYNAMIC_DISPATCH(GreyRow)(rgb, n, out);
 }
 
 void bilateral3Row(const float* raw, int w, int h, int v, const Bilateral3& k, float* out) {
