@@ -672,6 +672,46 @@ TEST(Simd, NormalMapIsBitIdenticalToThePlainLoopOnEveryPath) {
   }
 }
 
+TEST(Simd, StridedVertexAndNormalRowsAreBitIdenticalOnEveryPath) {
+  // A bumpy slanted surface with holes (0, NaN) and depth steps; every row (the border ones take the scalar loop),
+  // strides 1-3, widths with and without a scalar tail.
+  RestoreAuto restore;
+  for (const auto& [w, h] : std::vector<std::pair<int, int>>{{640, 12}, {37, 9}, {5, 4}}) {
+    std::mt19937 rng{unsigned(w * 7 + h)};
+    std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+    std::vector<float> depth(std::size_t(w) * h);
+    for (int i = 0; i < w * h; ++i) {
+      const float r = unit(rng);
+      depth[std::size_t(i)] = r < 0.05f   ? 0.0f
+                              : r < 0.07f ? std::numeric_limits<float>::quiet_NaN()
+                                          : 1.0f + 0.002f * float(i % w) + 0.01f * unit(rng) + (r > 0.95f ? 0.3f : 0.0f);
+    }
+    const preprocess_kernels::BackProjection p{1.0f / 500.0f, 1.0f / 510.0f, w / 2.0f, h / 2.0f};
+    for (const int stride : {1, 2, 3}) {
+      std::vector<float> want_v(3 * std::size_t(w), -5.0f), want_n(want_v), got_v(want_v), got_n(want_v);
+      std::size_t normals = 0;
+      std::vector<simd::Path> paths = vectorPaths();
+      paths.push_back(simd::Path::Scalar);
+      for (int v = 0; v < h; ++v) {
+        std::fill(want_v.begin(), want_v.end(), -5.0f), std::fill(want_n.begin(), want_n.end(), -5.0f);
+        preprocess_kernels::stridedVertexNormalRowScalar(depth.data(), w, h, v, stride, p, 0.04f, want_v.data(),
+                                                         want_n.data());
+        for (int u = 0; u < w; u += stride) normals += want_n[3 * std::size_t(u) + 2] != 0.0f;
+        for (simd::Path path : paths) {
+          simd::setPath(path);
+          std::fill(got_v.begin(), got_v.end(), -5.0f), std::fill(got_n.begin(), got_n.end(), -5.0f);
+          preprocess_kernels::stridedVertexNormalRow(depth.data(), w, h, v, stride, p, 0.04f, got_v.data(), got_n.data());
+          const std::string where = std::string(simd::pathName(path)) + " " + std::to_string(w) + "x" +
+                                    std::to_string(h) + " stride " + std::to_string(stride) + " row " + std::to_string(v);
+          ASSERT_EQ(std::memcmp(got_v.data(), want_v.data(), got_v.size() * sizeof(float)), 0) << where;
+          ASSERT_EQ(std::memcmp(got_n.data(), want_n.data(), got_n.size() * sizeof(float)), 0) << where;
+        }
+      }
+      if (w > 100) EXPECT_GT(normals, std::size_t(w) * h / stride / stride / 3) << "stride " << stride;
+    }
+  }
+}
+
 TEST(Simd, DepthDownsamplingAndLumaRowsAreBitIdenticalOnEveryPath) {
   // Blocks of every kind: all valid, holes (0, NaN, -1), a depth step beyond the jump, +inf; odd widths leave a
   // scalar tail. The luma of random pixels (every byte value reaches each channel).

@@ -115,18 +115,11 @@ void downsampleDepthInto(const DepthImage& depth, float max_relative_jump, Depth
 }
 
 namespace {
-/// Pixel (u, v) of `depth` in the camera frame (zero without a valid depth): the one formula of the full and the
-/// strided vertex maps, so both give the same bits.
-struct BackProjection {
-  explicit BackProjection(const PinholeCamera& camera)
-      : fx_inv(1.0f / float(camera.fx)), fy_inv(1.0f / float(camera.fy)), cx(float(camera.cx)), cy(float(camera.cy)) {}
-  Eigen::Vector3f operator()(const DepthImage& depth, int u, int v) const {
-    const float z = depth(u, v);
-    if (!validDepth(z)) return Eigen::Vector3f::Zero();
-    return {(u - cx) * fx_inv * z, (v - cy) * fy_inv * z, z};
-  }
-  float fx_inv, fy_inv, cx, cy;
-};
+/// Pixel (u, v) of a depth image in the camera frame (zero without a valid depth): the one formula of the full and
+/// the strided vertex maps (preprocess_kernels::BackProjection), so both give the same bits.
+preprocess_kernels::BackProjection backProjection(const PinholeCamera& camera) {
+  return {1.0f / float(camera.fx), 1.0f / float(camera.fy), float(camera.cx), float(camera.cy)};
+}
 }  // namespace
 
 VertexMap computeVertexMap(const DepthImage& depth, const PinholeCamera& camera) {
@@ -137,9 +130,9 @@ VertexMap computeVertexMap(const DepthImage& depth, const PinholeCamera& camera)
 
 void computeVertexMapInto(const DepthImage& depth, const PinholeCamera& camera, VertexMap& vertices) {
   vertices.ensureSize(depth.width(), depth.height(), Eigen::Vector3f::Zero());
-  const BackProjection vertexAt(camera);
+  const preprocess_kernels::BackProjection project = backProjection(camera);
   parallelFor(0, depth.height(), [&](int v) {
-    for (int u = 0; u < depth.width(); ++u) vertices(u, v) = vertexAt(depth, u, v);
+    for (int u = 0; u < depth.width(); ++u) project.at(depth.data(), depth.width(), u, v, vertices(u, v).data());
   });
 }
 
@@ -205,22 +198,11 @@ void stridedVertexNormalMaps(const DepthImage& depth, const PinholeCamera& camer
     normals = NormalMap(w, h, Eigen::Vector3f::Zero());
     level.map_stride = stride;
   }
-  const BackProjection project(camera);
-  const auto vertexAt = [&](int u, int v) { return project(depth, u, v); };
+  const preprocess_kernels::BackProjection project = backProjection(camera);
   parallelFor(0, (h + stride - 1) / stride, [&](int row) {
     const int v = row * stride;
-    for (int u = 0; u < w; u += stride) {
-      const Eigen::Vector3f c = vertexAt(u, v);
-      vertices(u, v) = c;
-      if (u < 1 || v < 1 || u > w - 2 || v > h - 2 || !(c.z() > 0.0f)) {  // the row kernel's interior
-        normals(u, v).setZero();
-        continue;
-      }
-      const Eigen::Vector3f l = vertexAt(u - 1, v), r = vertexAt(u + 1, v), t = vertexAt(u, v - 1),
-                            b = vertexAt(u, v + 1);
-      preprocess_kernels::normalAt(c.data(), l.data(), r.data(), t.data(), b.data(), max_relative_jump,
-                                   normals(u, v).data());
-    }
+    preprocess_kernels::stridedVertexNormalRow(depth.data(), w, h, v, stride, project, max_relative_jump,
+                                               vertices.row(v)->data(), normals.row(v)->data());
   });
 }
 

@@ -90,6 +90,42 @@ inline void normalRowScalar(const float* vertices, int w, int v, float max_relat
 /// The same, vectorised over u (dispatched). Bit-identical.
 void normalRow(const float* vertices, int w, int v, float max_relative_jump, float* out);
 
+/// Row v of the strided vertex and normal maps (frame_pyramid.cpp): at every stride-th pixel u of the row, the
+/// back-projected vertex ((u - cx) fx_inv z, (v - cy) fy_inv z, z), zero without a valid depth, and normalAt() of
+/// its four neighbours' vertices (zero on the image border); packed xyz rows `vertices` and `normals` (w pixels
+/// each, only the strided ones written). Scalar.
+struct BackProjection {
+  float fx_inv, fy_inv, cx, cy;
+  void at(const float* depth, int w, int u, int v, float out[3]) const {
+    const float z = depth[std::size_t(v) * w + u];
+    if (!(z > 0.0f)) {  // validDepth
+      out[0] = out[1] = out[2] = 0.0f;
+      return;
+    }
+    out[0] = (float(u) - cx) * fx_inv * z, out[1] = (float(v) - cy) * fy_inv * z, out[2] = z;
+  }
+};
+inline void stridedVertexNormalRowScalar(const float* depth, int w, int h, int v, int stride, const BackProjection& p,
+                                         float max_relative_jump, float* vertices, float* normals, int u_begin = 0) {
+  for (int u = u_begin; u < w; u += stride) {
+    float c[3], l[3], r[3], t[3], b[3];
+    p.at(depth, w, u, v, c);
+    float* vo = vertices + 3 * std::size_t(u);
+    float* no = normals + 3 * std::size_t(u);
+    vo[0] = c[0], vo[1] = c[1], vo[2] = c[2];
+    if (u < 1 || v < 1 || u > w - 2 || v > h - 2 || !(c[2] > 0.0f)) {  // the normal row kernel's interior
+      no[0] = no[1] = no[2] = 0.0f;
+      continue;
+    }
+    p.at(depth, w, u - 1, v, l), p.at(depth, w, u + 1, v, r), p.at(depth, w, u, v - 1, t), p.at(depth, w, u, v + 1, b);
+    normalAt(c, l, r, t, b, max_relative_jump, no);
+  }
+}
+
+/// The same, vectorised over the row's strided pixels (dispatched). Bit-identical.
+void stridedVertexNormalRow(const float* depth, int w, int h, int v, int stride, const BackProjection& p,
+                            float max_relative_jump, float* vertices, float* normals);
+
 /// One output row of downsampleDepth: pixel u averages the valid ones of its 2x2 block (top row r0, bottom r1,
 /// in the order top-left, top-right, bottom-left, bottom-right) within max_relative_jump x the first valid one's
 /// depth; 0 where none is valid. Scalar.

@@ -90,6 +90,70 @@ void NormalRow(const float* HWY_RESTRICT vertices, int w, int v, float max_relat
   if (u < w - 1) body(w - 1 - N);  // overlapping last vector: same values again
 }
 
+// Lanes are the row's strided pixels: the five depths gathered (neighbours outside the image read the centre and
+// are masked), the vertices and normalAt() in its order, stored through a buffer at the strided positions.
+void StridedVertexNormalRow(const float* HWY_RESTRICT depth, int w, int h, int v, int stride, const BackProjection& p,
+                            float max_relative_jump, float* HWY_RESTRICT vertices, float* HWY_RESTRICT normals) {
+  const hn::ScalableTag<float> d;
+  const hn::RebindToSigned<decltype(d)> di;
+  using V = hn::Vec<decltype(d)>;
+  const int N = int(hn::Lanes(d));
+  const int lanes_total = (w + stride - 1) / stride;
+  if (N < 4 || v < 1 || v > h - 2) return stridedVertexNormalRowScalar(depth, w, h, v, stride, p, max_relative_jump, vertices, normals);
+  const auto zero = hn::Zero(d), jump_rel = hn::Set(d, max_relative_jump);
+  const auto fx_inv = hn::Set(d, p.fx_inv), fy_inv = hn::Set(d, p.fy_inv), cx = hn::Set(d, p.cx), cy = hn::Set(d, p.cy);
+  const float* row = depth + std::size_t(v) * w;
+  const auto lane = hn::Iota(di, 0);
+  const auto vy = hn::Set(d, float(v)), vy_up = hn::Set(d, float(v - 1)), vy_down = hn::Set(d, float(v + 1));
+  HWY_ALIGN float out[6][HWY_MAX_BYTES / sizeof(float)];
+  int k0 = 0;
+  // Whole vectors whose pixels all lie in the row (lanes_total * stride <= w + stride - 1).
+  for (; k0 + N <= lanes_total; k0 += N) {
+    const auto u = hn::Mul(hn::Add(lane, hn::Set(di, k0)), hn::Set(di, stride));
+    const auto interior = hn::RebindMask(d, hn::And(hn::Gt(u, hn::Zero(di)), hn::Lt(u, hn::Set(di, w - 1))));
+    const auto left = hn::IfThenElse(hn::RebindMask(di, interior), hn::Sub(u, hn::Set(di, 1)), u);
+    const auto right = hn::IfThenElse(hn::RebindMask(di, interior), hn::Add(u, hn::Set(di, 1)), u);
+    const V uf = hn::ConvertTo(d, u);
+    const auto vertex = [&](V z, V x_pixel, V y_pixel, V xyz[3]) {  // BackProjection::at
+      const auto valid = hn::Gt(z, zero);
+      xyz[0] = hn::IfThenElseZero(valid, hn::Mul(hn::Mul(hn::Sub(x_pixel, cx), fx_inv), z));
+      xyz[1] = hn::IfThenElseZero(valid, hn::Mul(hn::Mul(hn::Sub(y_pixel, cy), fy_inv), z));
+      xyz[2] = hn::IfThenElseZero(valid, z);
+    };
+    V c[3], l[3], r[3], t[3], b[3];
+    vertex(hn::GatherIndex(d, row, u), uf, vy, c);
+    vertex(hn::GatherIndex(d, row, left), hn::ConvertTo(d, left), vy, l);
+    vertex(hn::GatherIndex(d, row, right), hn::ConvertTo(d, right), vy, r);
+    vertex(hn::GatherIndex(d, row - w, u), uf, vy_up, t);
+    vertex(hn::GatherIndex(d, row + w, u), uf, vy_down, b);
+    // normalAt: every depth valid, within the jump of the centre's, a non-zero cross product.
+    auto ok = hn::And(interior, hn::And(hn::Gt(c[2], zero), hn::And(hn::Gt(l[2], zero), hn::Gt(r[2], zero))));
+    ok = hn::And(ok, hn::And(hn::Gt(t[2], zero), hn::Gt(b[2], zero)));
+    const V jump = hn::Mul(jump_rel, c[2]);
+    const auto near = [&](V z) { return hn::Not(hn::Gt(hn::Abs(hn::Sub(z, c[2])), jump)); };
+    ok = hn::And(ok, hn::And(hn::And(near(l[2]), near(r[2])), hn::And(near(t[2]), near(b[2]))));
+    const V ax = hn::Sub(r[0], l[0]), ay = hn::Sub(r[1], l[1]), az = hn::Sub(r[2], l[2]);
+    const V bx = hn::Sub(b[0], t[0]), by = hn::Sub(b[1], t[1]), bz = hn::Sub(b[2], t[2]);
+    V nx = hn::Sub(hn::Mul(ay, bz), hn::Mul(az, by)), ny = hn::Sub(hn::Mul(az, bx), hn::Mul(ax, bz));
+    V nz = hn::Sub(hn::Mul(ax, by), hn::Mul(ay, bx));
+    const V norm = hn::Sqrt(hn::Add(hn::Mul(nx, nx), hn::Add(hn::Mul(ny, ny), hn::Mul(nz, nz))));
+    ok = hn::And(ok, hn::Gt(norm, zero));
+    const V safe = hn::IfThenElse(ok, norm, hn::Set(d, 1.0f));
+    nx = hn::Div(nx, safe), ny = hn::Div(ny, safe), nz = hn::Div(nz, safe);
+    const auto away = hn::Gt(hn::Add(hn::Mul(nx, c[0]), hn::Add(hn::Mul(ny, c[1]), hn::Mul(nz, c[2]))), zero);
+    nx = hn::IfThenElse(away, hn::Neg(nx), nx), ny = hn::IfThenElse(away, hn::Neg(ny), ny);
+    nz = hn::IfThenElse(away, hn::Neg(nz), nz);
+    hn::Store(c[0], d, out[0]), hn::Store(c[1], d, out[1]), hn::Store(c[2], d, out[2]);
+    hn::Store(hn::IfThenElseZero(ok, nx), d, out[3]), hn::Store(hn::IfThenElseZero(ok, ny), d, out[4]);
+    hn::Store(hn::IfThenElseZero(ok, nz), d, out[5]);
+    for (int k = 0; k < N; ++k) {
+      const std::size_t at = 3 * std::size_t(k0 + k) * stride;
+      for (int a = 0; a < 3; ++a) vertices[at + a] = out[a][k], normals[at + a] = out[3 + a][k];
+    }
+  }
+  stridedVertexNormalRowScalar(depth, w, h, v, stride, p, max_relative_jump, vertices, normals, k0 * stride);
+}
+
 // Lanes are output pixels; each tap's use is a mask and unused taps add 0 (exact), so the sums are the scalar's.
 void DownsampleRow(const float* HWY_RESTRICT r0, const float* HWY_RESTRICT r1, int w_out, float max_relative_jump,
                    float* HWY_RESTRICT out) {
@@ -144,11 +208,18 @@ HWY_EXPORT(TargetName);
 HWY_EXPORT(Bilateral3Row);
 HWY_EXPORT(NormalRow);
 HWY_EXPORT(DownsampleRow);
+HWY_EXPORT(StridedVertexNormalRow);
 HWY_EXPORT(GreyRow);
 
 void normalRow(const float* vertices, int w, int v, float max_relative_jump, float* out) {
   if (simd::scalar()) return normalRowScalar(vertices, w, v, max_relative_jump, out);
   HWY_DYNAMIC_DISPATCH(NormalRow)(vertices, w, v, max_relative_jump, out);
+}
+
+void stridedVertexNormalRow(const float* depth, int w, int h, int v, int stride, const BackProjection& p,
+                            float max_relative_jump, float* vertices, float* normals) {
+  if (simd::scalar()) return stridedVertexNormalRowScalar(depth, w, h, v, stride, p, max_relative_jump, vertices, normals);
+  HWY_DYNAMIC_DISPATCH(StridedVertexNormalRow)(depth, w, h, v, stride, p, max_relative_jump, vertices, normals);
 }
 
 void downsampleRow(const float* r0, const float* r1, int w_out, float max_relative_jump, float* out) {
