@@ -111,6 +111,13 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       }
   }
 
+  // Each column's range tile (the hint's tiles are the same), so that no pixel divides by the tile size; in the
+  // calling thread's buffer, kept from cast to cast (the tasks below reach it through this reference).
+  static thread_local std::vector<int> tile_column_buffer;
+  std::vector<int>& tile_column = tile_column_buffer;
+  tile_column.resize(std::size_t(W));
+  for (int u = 0; u < W; ++u) tile_column[std::size_t(u)] = u / range.tile;
+
   const Eigen::Vector3f origin_g = T_vc.translation() / vs;  // camera centre in voxel units
   const Eigen::Matrix3f R_g = T_vc.linear() / vs;
   const bool want_colour = options.colour;
@@ -163,12 +170,12 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
           }
         }
         for (int u = 0; u < W; ++u)
-          if (row[u] > 0.0f) tile_hint[u / tile] = std::min(tile_hint[u / tile], row[u]);
+          if (row[u] > 0.0f) tile_hint[tile_column[u]] = std::min(tile_hint[tile_column[u]], row[u]);
       }
       for (int v = v_begin; v < v_end; ++v) {
         float* row = ray_hint.data() + std::size_t(v) * W;
         for (int u = 0; u < W; ++u)
-          if (row[u] == 0.0f && std::isfinite(tile_hint[u / tile])) row[u] = tile_hint[u / tile];
+          if (row[u] == 0.0f && std::isfinite(tile_hint[tile_column[u]])) row[u] = tile_hint[tile_column[u]];
       }
     });
   }
@@ -322,13 +329,33 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
     std::vector<float>& ray_x = ray_x_buffer;
     ray_x.resize(std::size_t(W));
     for (int u = 0; u < W; ++u) ray_x[std::size_t(u)] = (float(u) - cx) / fx;
+    // 1 / |direction| of every pixel's ray, which depends on the intrinsics only: kept from cast to cast for the
+    // same camera (in the calling thread's buffer), instead of a square root and a division per ray.
+    struct InverseRayLengths {
+      int w = 0, h = 0;
+      float fx = 0, fy = 0, cx = 0, cy = 0;
+      std::vector<float> values;
+    };
+    static thread_local InverseRayLengths inverse_lengths_buffer;
+    InverseRayLengths& inverse_lengths = inverse_lengths_buffer;
+    if (inverse_lengths.w != W || inverse_lengths.h != H || inverse_lengths.fx != fx || inverse_lengths.fy != fy ||
+        inverse_lengths.cx != cx || inverse_lengths.cy != cy) {
+      inverse_lengths = InverseRayLengths{W, H, fx, fy, cx, cy, std::vector<float>(std::size_t(W) * H)};
+      for (int v = 0; v < H; ++v) {
+        const float ray_y = (float(v) - cy) / fy;
+        for (int u = 0; u < W; ++u)
+          inverse_lengths.values[std::size_t(v) * W + u] = 1.0f / Eigen::Vector3f(ray_x[std::size_t(u)], ray_y, 1.0f).norm();
+      }
+    }
     // The ray of pixel (u, v), or false where it is not cast (out of the range tile's span, or no hint near it).
-    const auto makeRay = [&](Ray& r, int v, int u, const float* hint_row, float ray_y) -> bool {
+    // `tile_row`: the first range tile of row v's tile row (v / tile * tiles_x); `ray_y`: (v - cy) / fy.
+    const auto makeRay = [&](Ray& r, std::size_t tile_row, int u, const float* hint_row, float ray_y,
+                             const float* inverse_length_row) -> bool {
       r = Ray{};
       r.u = u;
       r.z = options.min_depth, r.z_end = options.max_depth;
       if (use_range) {
-        const std::size_t t = std::size_t(v / range.tile) * range.tiles_x + u / range.tile;
+        const std::size_t t = tile_row + std::size_t(tile_column[std::size_t(u)]);
         r.z = std::max(r.z, range.near[t]);
         r.z_end = std::min(r.z_end, range.far[t]);
         if (!(r.z <= r.z_end)) return false;
@@ -336,7 +363,7 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       // The frame shows nothing near this ray (see RaycastOptions::depth_hint).
       if (hint_row && hint_row[u] == 0.0f) return false;
       r.dir = Eigen::Vector3f(ray_x[std::size_t(u)], ray_y, 1.0f);
-      const float inv_len = 1.0f / r.dir.norm();
+      const float inv_len = inverse_length_row[u];  // 1 / r.dir.norm()
       // Steps are given along the ray in metres; convert them to increments of z.
       r.block_dz = bs * inv_len, r.mu_dz = mu * inv_len, r.voxel_dz = vs * inv_len;
       if (hint_row) r.z = std::max(r.z, hint_row[u] - hint_margin * r.mu_dz);
@@ -383,16 +410,27 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
           Ray rays[MarchLanes::kLanes];
           int ray_v[MarchLanes::kLanes];
           int next_v = v_begin, next_u = 0;
+          // Row next_v's ray y, first range tile and hint row, computed when the row starts.
+          float row_y = 0.0f;
+          std::size_t row_tile = 0;
+          const float *row_hint = nullptr, *row_lengths = nullptr;
+          const auto rowStart = [&](int v) {
+            row_y = (float(v) - cy) / fy;
+            row_tile = std::size_t(v / range.tile) * range.tiles_x;
+            row_hint = hint ? ray_hint.data() + std::size_t(v) * W : nullptr;
+            row_lengths = inverse_lengths.values.data() + std::size_t(v) * W;
+          };
+          rowStart(v_begin);
           const auto take = [&](int k) {
             while (next_v < v_end) {
               if (next_u == W) {
                 ++next_v, next_u = 0;
+                if (next_v < v_end) rowStart(next_v);
                 continue;
               }
               const int v = next_v, u = next_u++;
-              const float* hint_row = hint ? ray_hint.data() + std::size_t(v) * W : nullptr;
               Ray& r = rays[k];
-              if (!makeRay(r, v, u, hint_row, (float(v) - cy) / fy)) continue;
+              if (!makeRay(r, row_tile, u, row_hint, row_y, row_lengths)) continue;
               ray_v[k] = v;
               lanes.z[k] = r.z, lanes.z_end[k] = r.z_end;
               lanes.block_dz[k] = r.block_dz, lanes.mu_dz[k] = r.mu_dz, lanes.voxel_dz[k] = r.voxel_dz;
@@ -453,11 +491,12 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       const float* hint_row = hint ? ray_hint.data() + std::size_t(v) * W : nullptr;
       clearRow(v);
       const float ray_y = (float(v) - cy) / fy;
+      const std::size_t tile_row = std::size_t(v / range.tile) * range.tiles_x;
       // The row's rays, made as the lanes take them (pixels without a range or a hint are passed over).
       int next_u = 0;
       const auto start = [&](Ray& r) -> bool {
         while (next_u < W)
-          if (makeRay(r, v, next_u++, hint_row, ray_y)) return true;
+          if (makeRay(r, tile_row, next_u++, hint_row, ray_y, inverse_lengths.values.data() + std::size_t(v) * W)) return true;
         return false;
       };
       constexpr int kLanes = 4;
