@@ -176,18 +176,15 @@ Trilinear<D, M> TrilinearAt(D d, const MarchGrid& g, M active, hn::Vec<D> px, hn
   // eight corners are independent and wait together; `ok` gathers the outcome (a lane with a missing block or an
   // unobserved corner reads words it ignores: word 0 of block 0, which exists).
   const auto look = hn::RebindMask(di, active);
+  const hn::Vec<decltype(di)> xs[2] = {x0, hn::Add(x0, one_i)}, ys[2] = {y0, hn::Add(y0, one_i)},
+                              zs[2] = {z0, hn::Add(z0, one_i)};
   hn::Vec<decltype(di)> word[8];
-  for (int i = 0; i < 8; ++i) {
-    const int dx = i & 1, dy = (i >> 1) & 1, dz = (i >> 2) & 1;
-    word[i] = BlockIds(di, g, look, dx ? hn::Add(x0, one_i) : x0, dy ? hn::Add(y0, one_i) : y0, dz ? hn::Add(z0, one_i) : z0);
-  }
+  for (int i = 0; i < 8; ++i) word[i] = BlockIds(di, g, look, xs[i & 1], ys[(i >> 1) & 1], zs[(i >> 2) & 1]);
   auto ok = look;
   for (int i = 0; i < 8; ++i) {
-    const int dx = i & 1, dy = (i >> 1) & 1, dz = (i >> 2) & 1;
     const auto have = hn::Gt(word[i], none);
     ok = hn::And(ok, have);
-    word[i] = VoxelWord(di, have, word[i], dx ? hn::Add(x0, one_i) : x0, dy ? hn::Add(y0, one_i) : y0,
-                        dz ? hn::Add(z0, one_i) : z0);
+    word[i] = VoxelWord(di, have, word[i], xs[i & 1], ys[(i >> 1) & 1], zs[(i >> 2) & 1]);
   }
   hn::Vec<decltype(du)> metas[8];
   hn::Vec<D> tsdfs[8];

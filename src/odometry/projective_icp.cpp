@@ -158,13 +158,23 @@ IcpResult alignProjectivePointToPlane(const FramePyramid& source, const FramePyr
   }
   Eigen::Isometry3d T = T_target_source_init;
   bool any_level_ok = false, degenerate_coarse_level = false;
+  // The source levels' strided pixels as planes (icp_kernels::LevelView::packed), in the calling thread's buffer,
+  // kept from call to call; a call nested on the same thread (a task it ran while waiting for its own) has its own.
+  static thread_local std::vector<float> packed_buffer;
+  static thread_local bool packed_busy = false;
+  std::vector<float> nested_buffer;
+  std::vector<float>& packed = packed_busy ? nested_buffer : packed_buffer;
+  struct Busy {
+    bool& flag;
+    const bool was;
+    explicit Busy(bool& f) : flag(f), was(f) { flag = true; }
+    ~Busy() { flag = was; }
+  } busy(packed_busy);
   for (int level = levels - 1; level >= 0; --level) {
     const int stride = icpLevelStride(options, level);
-    // The source level's strided pixels as planes, once for the level's iterations (icp_kernels::LevelView::
-    // packed), in the calling thread's buffer, kept from call to call.
+    // Packed once for the level's iterations.
     const PyramidLevel& src = source.levels[level];
     icp_kernels::LevelView src_view = levelView(src);
-    static thread_local std::vector<float> packed;
     if (src_view.vertices && src_view.normals && options.iterations[level] > 0) {
       const int rows = (src_view.h + stride - 1) / stride, pitch = icp_kernels::packedPitch(src_view.w, stride);
       packed.resize(std::size_t(rows) * 6 * std::size_t(pitch));
