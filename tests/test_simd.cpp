@@ -707,7 +707,9 @@ TEST(Simd, StridedVertexAndNormalRowsAreBitIdenticalOnEveryPath) {
           ASSERT_EQ(std::memcmp(got_n.data(), want_n.data(), got_n.size() * sizeof(float)), 0) << where;
         }
       }
-      if (w > 100) EXPECT_GT(normals, std::size_t(w) * h / stride / stride / 3) << "stride " << stride;
+      if (w > 100) {
+        EXPECT_GT(normals, std::size_t(w) * h / stride / stride / 3) << "stride " << stride;
+      }
     }
   }
 }

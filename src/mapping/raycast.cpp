@@ -455,14 +455,11 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
           for (int k = 0; k < MarchLanes::kLanes; ++k) take(k);
           for (bool any = true; any;) {
             raycast_kernels::marchStep(grid, lanes);
-            any = false;
-            for (int k = 0; k < MarchLanes::kLanes; ++k) {
+            any = lanes.marching != 0;
+            // Only the lanes whose march ended this step (the kernel's bit mask).
+            for (std::uint64_t ended = lanes.finished; ended != 0; ended &= ended - 1) {
+              const int k = __builtin_ctzll(ended);
               const std::int32_t state = lanes.state[k];
-              if (state == raycast_kernels::kOn) {
-                any = true;
-                continue;
-              }
-              if (state == raycast_kernels::kIdle) continue;
               Ray& r = rays[k];
               if (state == raycast_kernels::kBehind) {
                 r.z = lanes.z[k];

@@ -42,7 +42,21 @@ struct MarchLanes {
   alignas(64) float prev_z[kLanes], prev_sdf[kLanes], sdf[kLanes];
   alignas(64) float dir_x[kLanes], dir_y[kLanes], dir_z[kLanes];  ///< direction in voxel units per unit z
   alignas(64) std::int32_t step[kLanes], prev_valid[kLanes], state[kLanes];
+  /// Set by every march step: bit k where lane k's step ended its march (Hit, Miss or Behind), so that the caller
+  /// visits only those lanes; `marching`: 1 while a lane is still On.
+  std::uint64_t finished = 0;
+  std::int32_t marching = 0;
 };
+static_assert(MarchLanes::kLanes <= 64, "MarchLanes::finished has a bit per lane");
+
+/// finished and marching from the lanes' states after a step (the scalar step's; the vector one computes the same).
+inline void summariseLanes(MarchLanes& l) {
+  l.finished = 0, l.marching = 0;
+  for (int k = 0; k < MarchLanes::kLanes; ++k) {
+    if (l.state[k] == kOn) l.marching = 1;
+    else if (l.state[k] != kIdle) l.finished |= std::uint64_t(1) << k;
+  }
+}
 
 /// The block id holding global voxel (x, y, z), -1 when there is none (C++20: >> is an arithmetic shift).
 inline std::int32_t blockId(const MarchGrid& g, int x, int y, int z) {
@@ -99,6 +113,7 @@ inline void marchStepLane(const MarchGrid& g, MarchLanes& l, int k) {
 /// One step of every On lane, scalar: the reference of the vector kernel.
 inline void marchStepScalar(const MarchGrid& g, MarchLanes& l) {
   for (int k = 0; k < MarchLanes::kLanes; ++k) marchStepLane(g, l, k);
+  summariseLanes(l);
 }
 
 /// The same, vectorised over lanes (dispatched; the scalar one under RGBDSLAM_SIMD=scalar). Bit-identical.

@@ -146,6 +146,21 @@ void MarchStep(const MarchGrid& g, MarchLanes& l) {
     hn::Store(hn::IfThenElse(front, sdf, hn::Load(d, l.prev_sdf + k)), d, l.prev_sdf + k);
     hn::Store(hn::IfThenElse(hn::RebindMask(d, hn::Or(is_hit, is_behind)), sdf, hn::Load(d, l.sdf + k)), d, l.sdf + k);
   }
+  // summariseLanes(): the lanes whose march ended (neither On nor Idle), and whether any is still On.
+  std::uint64_t finished = 0;
+  bool marching = false;
+  for (int k = 0; k < MarchLanes::kLanes; k += N) {
+    const auto state = hn::Load(di, l.state + k);
+    marching = marching || !hn::AllFalse(di, hn::Eq(state, on));
+    const auto ended = hn::AndNot(hn::Eq(state, on), hn::Ne(state, hn::Set(di, kIdle)));
+    if (hn::AllFalse(di, ended)) continue;
+    std::uint8_t bits[8] = {};
+    hn::StoreMaskBits(di, ended, bits);
+    std::uint64_t mask = 0;
+    __builtin_memcpy(&mask, bits, sizeof(mask));  // little-endian: bit j is lane j of this vector
+    finished |= (N >= 64 ? mask : mask & ((std::uint64_t(1) << N) - 1)) << k;
+  }
+  l.finished = finished, l.marching = marching ? 1 : 0;
 }
 
 // The trilinear read of trilinearScalar for the lanes of `active` at p (voxel units): `ok` where every corner
