@@ -347,26 +347,36 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
           inverse_lengths.values[std::size_t(v) * W + u] = 1.0f / Eigen::Vector3f(ray_x[std::size_t(u)], ray_y, 1.0f).norm();
       }
     }
-    // The ray of pixel (u, v), or false where it is not cast (out of the range tile's span, or no hint near it).
-    // `tile_row`: the first range tile of row v's tile row (v / tile * tiles_x); `ray_y`: (v - cy) / fy.
-    const auto makeRay = [&](Ray& r, std::size_t tile_row, int u, const float* hint_row, float ray_y,
-                             const float* inverse_length_row) -> bool {
+    // What the rays of row v share: their direction's y, the first range tile of their tile row, their hint row
+    // (null without a hint) and their inverse lengths.
+    struct RowRays {
+      float ray_y = 0.0f;
+      std::size_t tile_row = 0;
+      const float *hint = nullptr, *inverse_lengths = nullptr;
+    };
+    const auto rowRays = [&](int v) {
+      return RowRays{(float(v) - cy) / fy, std::size_t(v / range.tile) * range.tiles_x,
+                     hint ? ray_hint.data() + std::size_t(v) * W : nullptr,
+                     inverse_lengths.values.data() + std::size_t(v) * W};
+    };
+    // The ray of pixel u of a row, or false where it is not cast (out of the range tile's span, or no hint near it).
+    const auto makeRay = [&](Ray& r, const RowRays& row, int u) -> bool {
       r = Ray{};
       r.u = u;
       r.z = options.min_depth, r.z_end = options.max_depth;
       if (use_range) {
-        const std::size_t t = tile_row + std::size_t(tile_column[std::size_t(u)]);
+        const std::size_t t = row.tile_row + std::size_t(tile_column[std::size_t(u)]);
         r.z = std::max(r.z, range.near[t]);
         r.z_end = std::min(r.z_end, range.far[t]);
         if (!(r.z <= r.z_end)) return false;
       }
       // The frame shows nothing near this ray (see RaycastOptions::depth_hint).
-      if (hint_row && hint_row[u] == 0.0f) return false;
-      r.dir = Eigen::Vector3f(ray_x[std::size_t(u)], ray_y, 1.0f);
-      const float inv_len = inverse_length_row[u];  // 1 / r.dir.norm()
+      if (row.hint && row.hint[u] == 0.0f) return false;
+      r.dir = Eigen::Vector3f(ray_x[std::size_t(u)], row.ray_y, 1.0f);
+      const float inv_len = row.inverse_lengths[u];  // 1 / r.dir.norm()
       // Steps are given along the ray in metres; convert them to increments of z.
       r.block_dz = bs * inv_len, r.mu_dz = mu * inv_len, r.voxel_dz = vs * inv_len;
-      if (hint_row) r.z = std::max(r.z, hint_row[u] - hint_margin * r.mu_dz);
+      if (row.hint) r.z = std::max(r.z, row.hint[u] - hint_margin * r.mu_dz);
       r.dir_g = R_g * r.dir;
       return true;
     };
@@ -410,27 +420,17 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
           Ray rays[MarchLanes::kLanes];
           int ray_v[MarchLanes::kLanes];
           int next_v = v_begin, next_u = 0;
-          // Row next_v's ray y, first range tile and hint row, computed when the row starts.
-          float row_y = 0.0f;
-          std::size_t row_tile = 0;
-          const float *row_hint = nullptr, *row_lengths = nullptr;
-          const auto rowStart = [&](int v) {
-            row_y = (float(v) - cy) / fy;
-            row_tile = std::size_t(v / range.tile) * range.tiles_x;
-            row_hint = hint ? ray_hint.data() + std::size_t(v) * W : nullptr;
-            row_lengths = inverse_lengths.values.data() + std::size_t(v) * W;
-          };
-          rowStart(v_begin);
+          RowRays row = rowRays(v_begin);  // next_v's, computed when the row starts
           const auto take = [&](int k) {
             while (next_v < v_end) {
               if (next_u == W) {
                 ++next_v, next_u = 0;
-                if (next_v < v_end) rowStart(next_v);
+                if (next_v < v_end) row = rowRays(next_v);
                 continue;
               }
               const int v = next_v, u = next_u++;
               Ray& r = rays[k];
-              if (!makeRay(r, row_tile, u, row_hint, row_y, row_lengths)) continue;
+              if (!makeRay(r, row, u)) continue;
               ray_v[k] = v;
               lanes.z[k] = r.z, lanes.z_end[k] = r.z_end;
               lanes.block_dz[k] = r.block_dz, lanes.mu_dz[k] = r.mu_dz, lanes.voxel_dz[k] = r.voxel_dz;
@@ -485,15 +485,13 @@ void TsdfVolume::raycastInto(const PinholeCamera& camera, const Eigen::Isometry3
       }
     }
     parallelFor(0, H, [&](int v) {
-      const float* hint_row = hint ? ray_hint.data() + std::size_t(v) * W : nullptr;
       clearRow(v);
-      const float ray_y = (float(v) - cy) / fy;
-      const std::size_t tile_row = std::size_t(v / range.tile) * range.tiles_x;
+      const RowRays row = rowRays(v);
       // The row's rays, made as the lanes take them (pixels without a range or a hint are passed over).
       int next_u = 0;
       const auto start = [&](Ray& r) -> bool {
         while (next_u < W)
-          if (makeRay(r, tile_row, next_u++, hint_row, ray_y, inverse_lengths.values.data() + std::size_t(v) * W)) return true;
+          if (makeRay(r, row, next_u++)) return true;
         return false;
       };
       constexpr int kLanes = 4;

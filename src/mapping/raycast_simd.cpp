@@ -50,13 +50,8 @@ hn::Vec<DI> VoxelWord(DI di, MI have, hn::Vec<DI> id, hn::Vec<DI> x, hn::Vec<DI>
   return hn::IfThenElseZero(have, hn::Add(hn::Mul(id, hn::Set(di, kWordsPerBlock)), hn::ShiftLeft<1>(voxel)));
 }
 
-// Both words of each lane's voxel (VoxelWord's index): the TSDF's bits and the weight | colour word, as one
-// 64-bit element per voxel (core/gather-inl.h).
-template <class DI>
-HWY_INLINE void GatherVoxelWords(DI, const std::uint32_t* HWY_RESTRICT words, hn::Vec<DI> word,
-                                 hn::Vec<hn::RebindToUnsigned<DI>>& tsdf_bits, hn::Vec<hn::RebindToUnsigned<DI>>& meta) {
-  simd_gather::HWY_NAMESPACE::GatherAdjacent(hn::RebindToUnsigned<DI>(), words, word, tsdf_bits, meta);
-}
+// A voxel's two words (VoxelWord's index: the TSDF's bits, then weight | colour) are read as one 64-bit element.
+using simd_gather::HWY_NAMESPACE::GatherAdjacent;
 
 void MarchStep(const MarchGrid& g, MarchLanes& l) {
   const hn::ScalableTag<float> d;
@@ -99,7 +94,7 @@ void MarchStep(const MarchGrid& g, MarchLanes& l) {
     const auto id = hn::Load(di, ids + k);
     const auto safe_word = VoxelWord(di, hn::Gt(id, none), id, hn::Load(di, xs + k), hn::Load(di, ys + k), hn::Load(di, zs + k));
     hn::Vec<decltype(du)> tsdf_bits, meta;
-    GatherVoxelWords(di, g.words, safe_word, tsdf_bits, meta);
+    GatherAdjacent(du, g.words, safe_word, tsdf_bits, meta);
     hn::Store(hn::BitCast(di, meta), di, metas + k);
     hn::Store(hn::BitCast(di, tsdf_bits), di, tsdfs + k);
   }
@@ -205,7 +200,7 @@ Trilinear<D, M> TrilinearAt(D d, const MarchGrid& g, M active, hn::Vec<D> px, hn
   hn::Vec<D> tsdfs[8];
   for (int i = 0; i < 8; ++i) {
     hn::Vec<decltype(du)> tsdf_bits;
-    GatherVoxelWords(di, g.words, word[i], tsdf_bits, metas[i]);
+    GatherAdjacent(du, g.words, word[i], tsdf_bits, metas[i]);
     tsdfs[i] = hn::BitCast(d, tsdf_bits);
   }
   for (int i = 0; i < 8; ++i) {
