@@ -72,6 +72,24 @@ TEST(HypothesisGrid, FindsAKnownMotionWithinOneGridStep) {
   EXPECT_GE(fine.likelihood, r.likelihood);
   EXPECT_LT(t_err, 0.02);
   EXPECT_LT(r_err, 1.0 * M_PI / 180);
+
+  // Refinement rounds of 3 values per axis (the recovery's grid): 3^6 hypotheses a round, each round halving the
+  // cell, so three of them reach about the resolution of two 3 x 7 rounds; the winner is as close to the truth,
+  // and a round never loses the previous winner (odd counts keep it in the next grid).
+  grid.refinement_steps = 3;
+  grid.refinements = 3;
+  const GridSearchResult cheap = searchHypothesisGrid(cur.features, ref.features, Eigen::Isometry3d::Identity(), grid);
+  ASSERT_TRUE(cheap.valid) << cheap.failure;
+  EXPECT_EQ(cheap.hypotheses, 9261 + 3 * 729);
+  const double t_cheap = (cheap.T_ref_cur.translation() - T_ref_cur.translation()).norm();
+  const double r_cheap = so3::angle(cheap.T_ref_cur.linear().transpose() * T_ref_cur.linear());
+  std::printf("refined by 3-step rounds: translation error %.4f m, rotation error %.3f deg, L = %.5f\n", t_cheap,
+              r_cheap * 180 / M_PI, cheap.likelihood);
+  EXPECT_GE(cheap.likelihood, r.likelihood);
+  EXPECT_LT(t_cheap, 0.02);
+  EXPECT_LT(r_cheap, 1.0 * M_PI / 180);
+  grid.refinement_steps = 1;
+  EXPECT_THROW(searchHypothesisGrid(cur.features, ref.features, Eigen::Isometry3d::Identity(), grid), Error);
 }
 
 TEST(HypothesisGrid, FastKernelAgreesWithTheScalarTwin) {

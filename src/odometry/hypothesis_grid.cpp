@@ -165,6 +165,8 @@ void validate(const GridOptions& o) {
       fail("grid: ranges must be >= 0 (rotation <= 90 deg) on axis {}", a);
   }
   if (o.refinements < 0 || o.refinements > 10) fail("grid: refinements must be in 0..10 (got {})", o.refinements);
+  if (o.refinement_steps != 0 && (o.refinement_steps < 2 || o.refinement_steps > 15))
+    fail("grid: refinement_steps must be 0 (the first round's) or in 2..15 (got {})", o.refinement_steps);
   if (!(o.alpha > 0)) fail("grid: alpha must be positive (got {})", o.alpha);
   if (!(o.max_distance > 0)) fail("grid: max_distance must be positive (got {})", o.max_distance);
   if (o.level < 0 || o.level > 5) fail("grid: level must be in 0..5 (got {})", o.level);
@@ -249,9 +251,7 @@ GridSearchResult searchHypothesisGrid(const GridFeatures& current, const GridFea
                                       current.total_length};
   std::array<double, 3> t_half = options.translation_range, r_half;
   for (int a = 0; a < 3; ++a) r_half[a] = options.rotation_range_deg[a] * M_PI / 180.0;
-  const auto& ts = options.translation_steps;
-  const auto& rs = options.rotation_steps;
-  const int n_rot = rs[0] * rs[1] * rs[2], n_trans = ts[0] * ts[1] * ts[2];
+  std::array<int, 3> ts = options.translation_steps, rs = options.rotation_steps;
   Eigen::Isometry3d centre = T_ref_cur_centre;
 
   struct Best {
@@ -259,6 +259,12 @@ GridSearchResult searchHypothesisGrid(const GridFeatures& current, const GridFea
     int translation = 0;
   };
   for (int round = 0; round <= options.refinements; ++round) {
+    if (round > 0 && options.refinement_steps > 0)
+      for (int a = 0; a < 3; ++a) {
+        if (ts[a] > 1) ts[a] = options.refinement_steps;
+        if (rs[a] > 1) rs[a] = options.refinement_steps;
+      }
+    const int n_rot = rs[0] * rs[1] * rs[2], n_trans = ts[0] * ts[1] * ts[2];
     const Eigen::Matrix3d Rc = centre.linear();
     std::vector<Eigen::Vector3d> phis(n_rot), offsets(n_trans), ts_local(n_trans);
     for (int r = 0; r < n_rot; ++r)

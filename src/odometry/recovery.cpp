@@ -91,6 +91,8 @@ GridRelocaliser::GridRelocaliser(const TrackerConfig& config, const PinholeCamer
     grid_.translation_range[a] *= widening;
     grid_.rotation_range_deg[a] *= widening;
   }
+  if (config.robust.recovery.grid_refinement_steps > 0)
+    grid_.refinement_steps = config.robust.recovery.grid_refinement_steps;
   validate(grid_);
 }
 

@@ -208,6 +208,7 @@ void bind(Keys& k, GridOptions& o) {
   k("translation_steps", o.translation_steps);
   k("rotation_steps", o.rotation_steps);
   k("refinements", o.refinements);
+  k("refinement_steps", o.refinement_steps);
   k("alpha", o.alpha);
   k("max_distance", o.max_distance);
   k("bresenham", o.bresenham);
@@ -255,6 +256,7 @@ void bind(Keys& k, RecoveryOptions& o) {
   k("doubt_motion_translation", o.doubt_motion_translation);
   k("confirm_translation", o.confirm_translation);
   k("confirm_rotation_deg", o.confirm_rotation_deg);
+  k("grid_refinement_steps", o.grid_refinement_steps);
 }
 
 void bind(Keys& k, KalmanOptions& o) {
@@ -546,6 +548,9 @@ void validateTracker(const TrackerConfig& t) {
         fmt::format("tracker.robust.recovery.widened_ratio must be in (0, 1] (got {})", rc.widened_ratio));
   check(finitePositive(rc.max_refinement_translation) && finitePositive(rc.max_refinement_rotation_deg),
         "tracker.robust.recovery.max_refinement_translation and _rotation_deg must be > 0");
+  check(rc.grid_refinement_steps == 0 || (rc.grid_refinement_steps >= 2 && rc.grid_refinement_steps <= 15),
+        fmt::format("tracker.robust.recovery.grid_refinement_steps must be 0 (tracker.grid's) or in 2..15 (got {})",
+                    rc.grid_refinement_steps));
   check(rc.max_failures_before_rekey >= 1,
         fmt::format("tracker.robust.recovery.max_failures_before_rekey must be >= 1 (got {})",
                     rc.max_failures_before_rekey));

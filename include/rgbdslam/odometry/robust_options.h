@@ -59,6 +59,11 @@ struct RecoveryOptions {
   /// directions on fr1/rpy). 0 = always run every relocaliser.
   double confirm_translation = 0.02;  ///< m
   double confirm_rotation_deg = 1.0;
+  /// The recovery grid's refinement rounds re-grid the winner's cell with this many values per axis instead of
+  /// tracker.grid's (GridOptions::refinement_steps; 0 = tracker.grid's own). Its winner only seeds ICP and the
+  /// verifying alignment, and a fine round near the optimum prunes little: with 5 x 7 steps the two refinements
+  /// cost 2-3x the coarse round (fr1/rpy at every 4th frame: 20 ms coarse, 40-80 ms refining).
+  int grid_refinement_steps = 3;
 };
 
 struct RobustTrackingOptions {
