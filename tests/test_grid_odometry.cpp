@@ -88,8 +88,10 @@ TEST(HypothesisGrid, FindsAKnownMotionWithinOneGridStep) {
   EXPECT_GE(cheap.likelihood, r.likelihood);
   EXPECT_LT(t_cheap, 0.02);
   EXPECT_LT(r_cheap, 1.0 * M_PI / 180);
-  grid.refinement_steps = 1;
-  EXPECT_THROW(searchHypothesisGrid(cur.features, ref.features, Eigen::Isometry3d::Identity(), grid), Error);
+  for (const int bad : {1, 4, 17}) {  // even counts would drop the last winner from the next grid
+    grid.refinement_steps = bad;
+    EXPECT_THROW(searchHypothesisGrid(cur.features, ref.features, Eigen::Isometry3d::Identity(), grid), Error) << bad;
+  }
 }
 
 TEST(HypothesisGrid, FastKernelAgreesWithTheScalarTwin) {

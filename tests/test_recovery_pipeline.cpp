@@ -13,13 +13,14 @@ using namespace rgbdslam;
 TEST(RecoveryPipeline, RobustKeysRoundTripThroughYaml) {
   RunOptions o;
   applyYamlConfig(
-      "tracker:\n  motion_model: kalman\n  robust:\n    recovery: {enabled: false, widening: 3}\n"
+      "tracker:\n  motion_model: kalman\n  robust:\n    recovery: {enabled: false, widening: 3, grid_refinement_steps: 5}\n"
       "    features: {detector: sift, min_inliers: 15}\n    health: {max_rmse: 0.02}\n"
       "    kalman: {acceleration_sigma: 2.5}\n",
       "test.yaml", o);
   EXPECT_EQ(o.tracker.motion_model, MotionModelKind::Kalman);
   EXPECT_FALSE(o.tracker.robust.recovery.enabled);
   EXPECT_EQ(o.tracker.robust.recovery.widening, 3.0);
+  EXPECT_EQ(o.tracker.robust.recovery.grid_refinement_steps, 5);
   EXPECT_EQ(o.tracker.robust.features.detector, "sift");
   EXPECT_EQ(o.tracker.robust.features.min_inliers, 15);
   EXPECT_EQ(o.tracker.robust.health.max_rmse, 0.02);
@@ -29,6 +30,11 @@ TEST(RecoveryPipeline, RobustKeysRoundTripThroughYaml) {
   EXPECT_EQ(configToJson(back), configToJson(o));
   EXPECT_NE(test::errorOf([&] { applyYamlConfig("tracker: {robust: {features: {detector: surf}}}", "x.yaml", o); })
                 .find("surf"),
+            std::string::npos);
+  RunOptions even;  // an even count would drop the last winner from the refinement's grid
+  EXPECT_NE(test::errorOf([&] {
+              applyYamlConfig("tracker: {robust: {recovery: {grid_refinement_steps: 4}}}", "x.yaml", even);
+            }).find("grid_refinement_steps must be 0"),
             std::string::npos);
   EXPECT_NE(test::errorOf([&] { applyYamlConfig("tracker: {robust: {recovery: {enable: true}}}", "x.yaml", o); })
                 .find("tracker.robust.recovery.enable"),

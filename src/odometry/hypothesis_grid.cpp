@@ -165,8 +165,9 @@ void validate(const GridOptions& o) {
       fail("grid: ranges must be >= 0 (rotation <= 90 deg) on axis {}", a);
   }
   if (o.refinements < 0 || o.refinements > 10) fail("grid: refinements must be in 0..10 (got {})", o.refinements);
-  if (o.refinement_steps != 0 && (o.refinement_steps < 2 || o.refinement_steps > 15))
-    fail("grid: refinement_steps must be 0 (the first round's) or in 2..15 (got {})", o.refinement_steps);
+  // Odd, so that the last winner is a value of the next grid and the likelihood never decreases.
+  if (o.refinement_steps != 0 && (o.refinement_steps < 3 || o.refinement_steps > 15 || o.refinement_steps % 2 == 0))
+    fail("grid: refinement_steps must be 0 (the first round's) or odd in 3..15 (got {})", o.refinement_steps);
   if (!(o.alpha > 0)) fail("grid: alpha must be positive (got {})", o.alpha);
   if (!(o.max_distance > 0)) fail("grid: max_distance must be positive (got {})", o.max_distance);
   if (o.level < 0 || o.level > 5) fail("grid: level must be in 0..5 (got {})", o.level);

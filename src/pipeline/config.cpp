@@ -548,8 +548,9 @@ void validateTracker(const TrackerConfig& t) {
         fmt::format("tracker.robust.recovery.widened_ratio must be in (0, 1] (got {})", rc.widened_ratio));
   check(finitePositive(rc.max_refinement_translation) && finitePositive(rc.max_refinement_rotation_deg),
         "tracker.robust.recovery.max_refinement_translation and _rotation_deg must be > 0");
-  check(rc.grid_refinement_steps == 0 || (rc.grid_refinement_steps >= 2 && rc.grid_refinement_steps <= 15),
-        fmt::format("tracker.robust.recovery.grid_refinement_steps must be 0 (tracker.grid's) or in 2..15 (got {})",
+  check(rc.grid_refinement_steps == 0 ||
+            (rc.grid_refinement_steps >= 3 && rc.grid_refinement_steps <= 15 && rc.grid_refinement_steps % 2 == 1),
+        fmt::format("tracker.robust.recovery.grid_refinement_steps must be 0 (tracker.grid's) or odd in 3..15 (got {})",
                     rc.grid_refinement_steps));
   check(rc.max_failures_before_rekey >= 1,
         fmt::format("tracker.robust.recovery.max_failures_before_rekey must be >= 1 (got {})",

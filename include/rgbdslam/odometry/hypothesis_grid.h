@@ -33,7 +33,8 @@ struct GridOptions {
   int refinements = 2;     ///< coarse-to-fine: re-grid this many times over the best cell (+-half a step)
   /// Grid values per (non-fixed) axis in the refinement rounds; 0: the first round's counts. A refinement round
   /// only has to find the best point of one cell of a smooth likelihood, where a few values per axis do (3: 729
-  /// hypotheses a round instead of 42875, each round halving the cell); odd keeps the winner in the next grid.
+  /// hypotheses a round instead of 42875, each round halving the cell); odd (3..15), so the last winner is in the
+  /// next grid.
   int refinement_steps = 0;
   double alpha = 1.0;      ///< Eq. (3)
   double max_distance = 0.3;  ///< pseudo-distances are capped here (m); also the cost of an unprojectable point
