@@ -10,6 +10,7 @@
 #include "rgbdslam/core/simd.h"
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/odometry/distance_map.h"
+#include "rgbdslam/odometry/features.h"
 #include "rgbdslam/odometry/projective_icp.h"
 #include "scene_fixture.h"
 
@@ -91,6 +92,55 @@ void BM_ProjectiveIcp(benchmark::State& state) {
   state.counters["gn_steps"] = benchmark::Counter(iterations, benchmark::Counter::kAvgIterations);
 }
 BENCHMARK(BM_ProjectiveIcp)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+
+/// ORB features of the pair as the recovery extracts them (2x the keypoints, the widened ratio test); empty
+/// without ../shared/data.
+const std::pair<FeatureFrame, FeatureFrame>& orbPair() {
+  static const std::pair<FeatureFrame, FeatureFrame> pair = [] {
+    std::pair<FeatureFrame, FeatureFrame> f;
+    const std::string folder = std::string(RGBDSLAM_DATA_DIR) + "/tum_fr1_xyz_pair";
+    if (!std::filesystem::exists(folder)) return f;
+    const TumDataset dataset(folder);
+    FeatureOptions o;
+    o.max_features = 2000;
+    f.first = extractFeatures(dataset.load(1), dataset.sensor().camera, o);
+    f.second = extractFeatures(dataset.load(0), dataset.sensor().camera, o);
+    return f;
+  }();
+  return pair;
+}
+
+/// ORB extraction of one frame as the recovery runs it (2000 keypoints, depth attached).
+void BM_ExtractOrbFeatures(benchmark::State& state) {
+  const std::string folder = std::string(RGBDSLAM_DATA_DIR) + "/tum_fr1_xyz_pair";
+  if (!std::filesystem::exists(folder)) {
+    state.SkipWithError("needs ../shared/data/tum_fr1_xyz_pair");
+    return;
+  }
+  const TumDataset dataset(folder);
+  const RgbdFrame frame = dataset.load(0);
+  FeatureOptions o;
+  o.max_features = 2000;
+  for (auto _ : state) benchmark::DoNotOptimize(extractFeatures(frame, dataset.sensor().camera, o));
+}
+BENCHMARK(BM_ExtractOrbFeatures)->Unit(benchmark::kMillisecond);
+
+/// Matching ORB descriptors (cross check, ratio 0.9) with the Hamming kernel (0) and with its twin, OpenCV's
+/// BFMatcher (1): the in-process baseline.
+void BM_MatchOrbFeatures(benchmark::State& state) {
+  const auto& [current, reference] = orbPair();
+  if (current.size() == 0) {
+    state.SkipWithError("needs ../shared/data/tum_fr1_xyz_pair");
+    return;
+  }
+  FeatureOptions o;
+  o.ratio = 0.9;
+  for (auto _ : state)
+    benchmark::DoNotOptimize(state.range(0) == 0 ? matchFeatures(current, reference, o)
+                                                 : matchFeaturesBruteForce(current, reference, o));
+  state.counters["descriptors"] = double(current.size() + reference.size());
+}
+BENCHMARK(BM_MatchOrbFeatures)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -97,6 +97,15 @@ bool matchable(const FeatureFrame& current, const FeatureFrame& reference) {
 [[gnu::target_clones("popcnt", "default")]]
 #endif
 void hammingRow(const std::uint64_t* query, const std::uint64_t* others, int count, int words, std::uint16_t* out) {
+  if (words == 4) {  // ORB's 256 bits: the query in registers, the loop unrolled
+    const std::uint64_t q0 = query[0], q1 = query[1], q2 = query[2], q3 = query[3];
+    for (int j = 0; j < count; ++j) {
+      const std::uint64_t* o = others + std::size_t(j) * 4;
+      out[j] = static_cast<std::uint16_t>(__builtin_popcountll(q0 ^ o[0]) + __builtin_popcountll(q1 ^ o[1]) +
+                                          __builtin_popcountll(q2 ^ o[2]) + __builtin_popcountll(q3 ^ o[3]));
+    }
+    return;
+  }
   for (int j = 0; j < count; ++j) {
     const std::uint64_t* other = others + std::size_t(j) * words;
     int d = 0;
@@ -114,60 +123,68 @@ std::vector<std::uint64_t> packedWords(const cv::Mat& descriptors, int words) {
   return packed;
 }
 
-/// Matching of binary descriptors: the whole current x reference Hamming matrix once (TBB over the rows), then
-/// per current descriptor its nearest two references and per reference its nearest current descriptor from
-/// that matrix. The same matches as matchFeaturesBruteForce (OpenCV's BFMatcher knnMatch + match), bit for bit:
-/// on equal distances the lower index comes first, as in OpenCV's batchDistance. One matrix serves both
-/// directions, and the popcount loop replaces a call per pair: ~30 -> a few ms for two sets of ~1700 ORB
-/// descriptors (issue 13: the cost of a recovered frame).
+/// Matching of binary descriptors: the current x reference Hamming distances a block of current rows at a time
+/// (TBB over the blocks), each row scanned while it is in cache for its nearest two references, and each
+/// block's least distance per reference merged into every reference's nearest current descriptor. The same
+/// matches as matchFeaturesBruteForce (OpenCV's BFMatcher knnMatch + match), bit for bit: on equal distances
+/// the lower index comes first, as in OpenCV's batchDistance (rows ascend within a block, blocks merge in
+/// order, a later one only on a strictly smaller distance). No whole matrix is kept (two sets of ~1700 ORB
+/// descriptors: 6 MB written and read twice), and the forward scan no longer runs on one thread after it:
+/// ~8-10 -> a few ms per recovered frame on an AMD EPYC, 2 cores (issue 13: the cost of a recovered frame).
 std::vector<FeatureMatch> matchBinaryFeatures(const FeatureFrame& current, const FeatureFrame& reference,
                                               const FeatureOptions& options) {
   const int nq = current.size(), nr = reference.size();
   const int words = (current.descriptors.cols + 7) / 8;
   const std::vector<std::uint64_t> q = packedWords(current.descriptors, words), r = packedWords(reference.descriptors, words);
-  std::vector<std::uint16_t> distance(std::size_t(nq) * nr);
-  constexpr int kRows = 16;
-  parallelFor(0, (nq + kRows - 1) / kRows, [&](int b) {
-    for (int i = b * kRows, end = std::min(nq, i + kRows); i < end; ++i)
-      hammingRow(q.data() + std::size_t(i) * words, r.data(), nr, words, distance.data() + std::size_t(i) * nr);
+  constexpr std::uint16_t kNone = std::numeric_limits<std::uint16_t>::max();  // above every distance (<= 2048)
+  struct Nearest {
+    int best = -1, first = std::numeric_limits<int>::max(), second = std::numeric_limits<int>::max();
+  };
+  std::vector<Nearest> forward(nq);
+  constexpr int kRows = 32;
+  const int blocks = (nq + kRows - 1) / kRows;
+  // Per block and reference j: the least distance from the block's rows and the lowest row with it.
+  std::vector<std::uint16_t> column_least(options.cross_check ? std::size_t(blocks) * nr : 0, kNone);
+  std::vector<int> column_row(column_least.size(), -1);
+  parallelFor(0, blocks, [&](int b) {
+    std::vector<std::uint16_t> row(nr);
+    std::uint16_t* least = options.cross_check ? column_least.data() + std::size_t(b) * nr : nullptr;
+    int* least_row = options.cross_check ? column_row.data() + std::size_t(b) * nr : nullptr;
+    for (int i = b * kRows, end = std::min(nq, i + kRows); i < end; ++i) {
+      hammingRow(q.data() + std::size_t(i) * words, r.data(), nr, words, row.data());
+      Nearest n;
+      for (int j = 0; j < nr; ++j) {
+        const int d = row[j];
+        if (d < n.first) {
+          n.second = n.first;
+          n.first = d;
+          n.best = j;
+        } else if (d < n.second) {
+          n.second = d;
+        }
+        if (least && row[j] < least[j]) least[j] = row[j], least_row[j] = i;
+      }
+      forward[std::size_t(i)] = n;
+    }
   });
   std::vector<int> backward_best;
   if (options.cross_check) {
-    // Per reference j, the lowest i with the least distance (columns in blocks, rows in order).
     backward_best.assign(nr, -1);
-    constexpr int kColumns = 64;
-    parallelFor(0, (nr + kColumns - 1) / kColumns, [&](int b) {
-      const int j0 = b * kColumns, j1 = std::min(nr, j0 + kColumns);
-      std::uint16_t least[kColumns];
-      std::fill(least, least + kColumns, std::numeric_limits<std::uint16_t>::max());
-      for (int i = 0; i < nq; ++i) {
-        const std::uint16_t* row = distance.data() + std::size_t(i) * nr;
-        for (int j = j0; j < j1; ++j)
-          if (row[j] < least[j - j0]) {  // distances are <= 2048, below the start value
-            least[j - j0] = row[j];
-            backward_best[j] = i;
-          }
-      }
-    });
+    std::vector<std::uint16_t> least(nr, kNone);
+    for (int b = 0; b < blocks; ++b) {
+      const std::uint16_t* block_least = column_least.data() + std::size_t(b) * nr;
+      const int* block_row = column_row.data() + std::size_t(b) * nr;
+      for (int j = 0; j < nr; ++j)
+        if (block_least[j] < least[j]) least[j] = block_least[j], backward_best[j] = block_row[j];
+    }
   }
   std::vector<FeatureMatch> matches;
   for (int i = 0; i < nq; ++i) {
-    const std::uint16_t* row = distance.data() + std::size_t(i) * nr;
-    int best = -1, first = std::numeric_limits<int>::max(), second = std::numeric_limits<int>::max();
-    for (int j = 0; j < nr; ++j) {
-      const int d = row[j];
-      if (d < first) {
-        second = first;
-        first = d;
-        best = j;
-      } else if (d < second) {
-        second = d;
-      }
-    }
-    if (best < 0) continue;
-    if (options.ratio < 1.0 && double(first) >= options.ratio * double(second)) continue;
-    if (options.cross_check && backward_best[best] != i) continue;
-    matches.push_back({i, best});
+    const Nearest& n = forward[std::size_t(i)];
+    if (n.best < 0) continue;
+    if (options.ratio < 1.0 && double(n.first) >= options.ratio * double(n.second)) continue;
+    if (options.cross_check && backward_best[n.best] != i) continue;
+    matches.push_back({i, n.best});
   }
   return matches;
 }
