@@ -546,5 +546,21 @@ TEST(Recovery, RelocalisersReuseAFramesPreparationOnlyForThatFrame) {
     const auto not_reused = other->relocalise(f12, impostor, T8, T8);
     ASSERT_TRUE(not_reused);
     EXPECT_TRUE(not_reused->matrix() == expected_impostor->matrix());
+
+    // Prepared ahead (RecoveringTracker runs it beside the verification of "no motion"): pending counts the
+    // images still to prepare, preparing again is a no-op, and the candidate is the one prepared in the call.
+    const auto ahead = make();
+    EXPECT_EQ(ahead->preparationsPending(f8, f4), 2);
+    ahead->prepare(f8, f4);
+    EXPECT_EQ(ahead->preparationsPending(f8, f4), 0);
+    ahead->prepare(f8, f4);
+    ASSERT_TRUE(ahead->relocalise(f8, f4, T4, T4));
+    EXPECT_EQ(ahead->preparationsPending(f12, f8), 1);  // f8 is kept as the keyframe's
+    EXPECT_EQ(ahead->preparationsPending(f12, impostor), 2);
+    ahead->prepare(f12, f8);
+    EXPECT_EQ(ahead->preparationsPending(f12, f8), 0);
+    const auto prepared = ahead->relocalise(f12, f8, T8, T8);
+    ASSERT_TRUE(prepared);
+    EXPECT_TRUE(prepared->matrix() == expected->matrix());
   }
 }

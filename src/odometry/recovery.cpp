@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include <tbb/parallel_invoke.h>
+#include <tbb/task_group.h>
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/timer.h"
@@ -16,6 +17,7 @@ std::pair<const Prepared&, const Prepared&> PreparedFrames<Prepared>::prepare(co
                                                                                const RgbdFrame& frame,
                                                                                Prepare&& prepare) {
   const Key k = keyOf(keyframe), f = keyOf(frame);
+  if (keyframe_ && keyframe_key_ == k && frame_ && frame_key_ == f) return {*keyframe_, *frame_};  // prepared ahead
   if (!(keyframe_ && keyframe_key_ == k) && frame_ && frame_key_ == k) {  // the last frame became the keyframe
     keyframe_ = std::move(frame_);
     keyframe_key_ = k;
@@ -31,6 +33,14 @@ std::pair<const Prepared&, const Prepared&> PreparedFrames<Prepared>::prepare(co
   return {*keyframe_, *frame_};
 }
 
+template <class Prepared>
+int PreparedFrames<Prepared>::pending(const RgbdFrame& keyframe, const RgbdFrame& frame) const {
+  const Key k = keyOf(keyframe), f = keyOf(frame);
+  const bool have_keyframe = (keyframe_ && keyframe_key_ == k) || (frame_ && frame_key_ == k);
+  const bool have_frame = frame_ && frame_key_ == f && keyframe_ && keyframe_key_ == k;
+  return int(!have_keyframe) + int(!have_frame);
+}
+
 FeatureRelocaliser::FeatureRelocaliser(const FeatureOptions& features, const RecoveryOptions& recovery,
                                        const PinholeCamera& camera)
     : options_(features), camera_(camera) {
@@ -41,6 +51,10 @@ FeatureRelocaliser::FeatureRelocaliser(const FeatureOptions& features, const Rec
   options_.inlier_threshold = features.inlier_threshold * w;
   options_.ratio = std::max(features.ratio, recovery.widened_ratio);
   validate(options_);
+}
+
+void FeatureRelocaliser::prepare(const RgbdFrame& frame, const RgbdFrame& keyframe) {
+  prepared_.prepare(keyframe, frame, [&](const RgbdFrame& f) { return extractFeatures(f, camera_, options_); });
 }
 
 std::optional<Eigen::Isometry3d> FeatureRelocaliser::relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
@@ -94,6 +108,11 @@ GridRelocaliser::GridRelocaliser(const TrackerConfig& config, const PinholeCamer
   if (config.robust.recovery.grid_refinement_steps > 0)
     grid_.refinement_steps = config.robust.recovery.grid_refinement_steps;
   validate(grid_);
+}
+
+void GridRelocaliser::prepare(const RgbdFrame& frame, const RgbdFrame& keyframe) {
+  prepared_.prepare(keyframe, frame,
+                    [&](const RgbdFrame& f) { return prepareGridFrame(f.depth, camera_, pyramid_, grid_); });
 }
 
 std::optional<Eigen::Isometry3d> GridRelocaliser::relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
@@ -256,11 +275,21 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
     attempts += (attempts.empty() ? "" : "; ") + name + ": " + outcome;
   };
   if (keyframe_) {
-    if (inner_->estimatesOnly()) {
-      std::string why;
-      std::optional<Verified> still = verify(frame, T_world_keyframe_, why, /*bounded=*/false);
-      consider("no-motion", std::move(still), why, /*independent=*/false);
-    }
+    // The first relocaliser's preparation (OpenCV's ORB: one thread per image, and on a run of recovered frames
+    // only the new frame's) runs side by side with the verification of "no motion" (the outcome is the same as in
+    // turn). Preparing the later ones (the grid's contours and distance maps) ahead as well was faster on
+    // fr1/rpy at every 3rd / 4th frame (10-15 % less recovery time) but slower on tum_fr3_cabinet_kf58 (+8 %),
+    // where the search mostly stops before the grid: the preparation then competed with the verification for
+    // the two cores (AMD EPYC, docs/recovery.md).
+    tbb::task_group preparing;
+    if (!relocalisers_.empty() && relocalisers_.front()->preparationsPending(frame, *keyframe_) > 0)
+      preparing.run([this, &frame] { relocalisers_.front()->prepare(frame, *keyframe_); });
+    std::string still_why;
+    std::optional<Verified> still;
+    preparing.run_and_wait([&] {  // waits for the preparations even when the verification throws
+      if (inner_->estimatesOnly()) still = verify(frame, T_world_keyframe_, still_why, /*bounded=*/false);
+    });
+    if (inner_->estimatesOnly()) consider("no-motion", std::move(still), still_why, /*independent=*/false);
     for (const auto& relocaliser : relocalisers_) {
       if (confirmed) {
         attempts += "; " + relocaliser->name() + ": not needed (two starts agree)";

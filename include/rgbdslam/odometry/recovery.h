@@ -34,6 +34,8 @@ class PreparedFrames {
   template <class Prepare>
   std::pair<const Prepared&, const Prepared&> prepare(const RgbdFrame& keyframe, const RgbdFrame& frame,
                                                       Prepare&& prepare);
+  /// How many of the two images prepare() would have to prepare now (0, 1 or 2).
+  int pending(const RgbdFrame& keyframe, const RgbdFrame& frame) const;
 
  private:
   struct Key {
@@ -57,6 +59,12 @@ class Relocaliser {
   virtual std::optional<Eigen::Isometry3d> relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
                                                       const Eigen::Isometry3d& T_world_keyframe,
                                                       const Eigen::Isometry3d& T_world_predicted) = 0;
+  /// What relocalise() needs from the two images (keypoints, contours), made ahead so that RecoveringTracker
+  /// can run it side by side with other work; relocalise() makes whatever is still missing itself. The
+  /// default prepares nothing.
+  virtual void prepare(const RgbdFrame& /*frame*/, const RgbdFrame& /*keyframe*/) {}
+  /// How many of the two images prepare() would still have to prepare (0 when it prepares nothing).
+  virtual int preparationsPending(const RgbdFrame& /*frame*/, const RgbdFrame& /*keyframe*/) const { return 0; }
 };
 
 /// Hypothesis-grid re-registration against the keyframe (seed 001): the grid of TrackerConfig::grid widened by
@@ -69,6 +77,10 @@ class GridRelocaliser final : public Relocaliser {
   std::optional<Eigen::Isometry3d> relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
                                               const Eigen::Isometry3d& T_world_keyframe,
                                               const Eigen::Isometry3d& T_world_predicted) override;
+  void prepare(const RgbdFrame& frame, const RgbdFrame& keyframe) override;
+  int preparationsPending(const RgbdFrame& frame, const RgbdFrame& keyframe) const override {
+    return prepared_.pending(keyframe, frame);
+  }
 
  private:
   PyramidOptions pyramid_;
@@ -88,6 +100,10 @@ class FeatureRelocaliser final : public Relocaliser {
   std::optional<Eigen::Isometry3d> relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
                                               const Eigen::Isometry3d& T_world_keyframe,
                                               const Eigen::Isometry3d& T_world_predicted) override;
+  void prepare(const RgbdFrame& frame, const RgbdFrame& keyframe) override;
+  int preparationsPending(const RgbdFrame& frame, const RgbdFrame& keyframe) const override {
+    return prepared_.pending(keyframe, frame);
+  }
   const FeatureOptions& options() const { return options_; }
   const FeatureRegistration& last() const { return last_; }  ///< the last registration, for diagnostics
 
