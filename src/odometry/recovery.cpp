@@ -53,15 +53,17 @@ FeatureRelocaliser::FeatureRelocaliser(const FeatureOptions& features, const Rec
   validate(options_);
 }
 
-void FeatureRelocaliser::prepare(const RgbdFrame& frame, const RgbdFrame& keyframe) {
-  prepared_.prepare(keyframe, frame, [&](const RgbdFrame& f) { return extractFeatures(f, camera_, options_); });
+std::pair<const FeatureFrame&, const FeatureFrame&> FeatureRelocaliser::prepared(const RgbdFrame& frame,
+                                                                                  const RgbdFrame& keyframe) {
+  return prepared_.prepare(keyframe, frame, [&](const RgbdFrame& f) { return extractFeatures(f, camera_, options_); });
 }
+
+void FeatureRelocaliser::prepare(const RgbdFrame& frame, const RgbdFrame& keyframe) { prepared(frame, keyframe); }
 
 std::optional<Eigen::Isometry3d> FeatureRelocaliser::relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
                                                                 const Eigen::Isometry3d& T_world_keyframe,
                                                                 const Eigen::Isometry3d& /*T_world_predicted*/) {
-  const auto [keyframe_features, current] =
-      prepared_.prepare(keyframe, frame, [&](const RgbdFrame& f) { return extractFeatures(f, camera_, options_); });
+  const auto [keyframe_features, current] = prepared(frame, keyframe);
   last_ = registerFeatures(current, keyframe_features, options_);
   if (!last_.valid) return std::nullopt;
   return T_world_keyframe * last_.T_ref_cur;
@@ -110,16 +112,18 @@ GridRelocaliser::GridRelocaliser(const TrackerConfig& config, const PinholeCamer
   validate(grid_);
 }
 
-void GridRelocaliser::prepare(const RgbdFrame& frame, const RgbdFrame& keyframe) {
-  prepared_.prepare(keyframe, frame,
-                    [&](const RgbdFrame& f) { return prepareGridFrame(f.depth, camera_, pyramid_, grid_); });
+std::pair<const GridFrame&, const GridFrame&> GridRelocaliser::prepared(const RgbdFrame& frame,
+                                                                        const RgbdFrame& keyframe) {
+  return prepared_.prepare(keyframe, frame,
+                           [&](const RgbdFrame& f) { return prepareGridFrame(f.depth, camera_, pyramid_, grid_); });
 }
+
+void GridRelocaliser::prepare(const RgbdFrame& frame, const RgbdFrame& keyframe) { prepared(frame, keyframe); }
 
 std::optional<Eigen::Isometry3d> GridRelocaliser::relocalise(const RgbdFrame& frame, const RgbdFrame& keyframe,
                                                              const Eigen::Isometry3d& T_world_keyframe,
                                                              const Eigen::Isometry3d& T_world_predicted) {
-  const auto [keyframe_grid, current] = prepared_.prepare(
-      keyframe, frame, [&](const RgbdFrame& f) { return prepareGridFrame(f.depth, camera_, pyramid_, grid_); });
+  const auto [keyframe_grid, current] = prepared(frame, keyframe);
   const GridRegistration g =
       registerGrid(current, keyframe_grid, T_world_keyframe.inverse() * T_world_predicted, grid_, &icp_);
   if (!g.valid || !g.T_ref_cur.matrix().allFinite()) return std::nullopt;

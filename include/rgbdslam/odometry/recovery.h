@@ -83,6 +83,9 @@ class GridRelocaliser final : public Relocaliser {
   }
 
  private:
+  /// The keyframe's and the frame's grid features, made where missing.
+  std::pair<const GridFrame&, const GridFrame&> prepared(const RgbdFrame& frame, const RgbdFrame& keyframe);
+
   PyramidOptions pyramid_;
   GridOptions grid_;
   ProjectiveIcpOptions icp_;
@@ -108,6 +111,9 @@ class FeatureRelocaliser final : public Relocaliser {
   const FeatureRegistration& last() const { return last_; }  ///< the last registration, for diagnostics
 
  private:
+  /// The keyframe's and the frame's features, extracted where missing.
+  std::pair<const FeatureFrame&, const FeatureFrame&> prepared(const RgbdFrame& frame, const RgbdFrame& keyframe);
+
   FeatureOptions options_;
   PinholeCamera camera_;
   PreparedFrames<FeatureFrame> prepared_;
