@@ -90,10 +90,8 @@ inline void normalRowScalar(const float* vertices, int w, int v, float max_relat
 /// The same, vectorised over u (dispatched). Bit-identical.
 void normalRow(const float* vertices, int w, int v, float max_relative_jump, float* out);
 
-/// Row v of the strided vertex and normal maps (frame_pyramid.cpp): at every stride-th pixel u of the row, the
-/// back-projected vertex ((u - cx) fx_inv z, (v - cy) fy_inv z, z), zero without a valid depth, and normalAt() of
-/// its four neighbours' vertices (zero on the image border); packed xyz rows `vertices` and `normals` (w pixels
-/// each, only the strided ones written). Scalar.
+/// Pixel (u, v) of a depth image (row pitch w) in the camera frame: ((u - cx) fx_inv z, (v - cy) fy_inv z, z), zero
+/// without a valid depth.
 struct BackProjection {
   float fx_inv, fy_inv, cx, cy;
   void at(const float* depth, int w, int u, int v, float out[3]) const {
@@ -105,6 +103,9 @@ struct BackProjection {
     out[0] = (float(u) - cx) * fx_inv * z, out[1] = (float(v) - cy) * fy_inv * z, out[2] = z;
   }
 };
+/// Row v of the strided vertex and normal maps (frame_pyramid.cpp): at every stride-th pixel u of the row, the
+/// back-projected vertex and normalAt() of its four neighbours' vertices (zero on the image border); packed xyz rows
+/// `vertices` and `normals` (w pixels each, only the strided ones written). Scalar.
 inline void stridedVertexNormalRowScalar(const float* depth, int w, int h, int v, int stride, const BackProjection& p,
                                          float max_relative_jump, float* vertices, float* normals, int u_begin = 0) {
   for (int u = u_begin; u < w; u += stride) {

@@ -50,6 +50,34 @@ void Bilateral3Row(const float* HWY_RESTRICT raw, int w, int h, int v, const Bil
   out[w - 1] = bilateral3Pixel(raw, w, h, w - 1, v, k);
 }
 
+/// normalAt() for the lanes, in its order of operations: the centre c's normal from its left, right, top and
+/// bottom neighbours' vertices (xyz each), facing the camera; zero where `ok` is false, a depth is invalid or
+/// further than max_relative_jump x the centre's from it, or the cross product vanishes.
+template <class D, class M>
+HWY_INLINE void NormalAtLanes(D d, const hn::Vec<D> c[3], const hn::Vec<D> l[3], const hn::Vec<D> r[3],
+                              const hn::Vec<D> t[3], const hn::Vec<D> b[3], hn::Vec<D> max_relative_jump, M ok,
+                              hn::Vec<D> n[3]) {
+  using V = hn::Vec<D>;
+  const auto zero = hn::Zero(d);
+  ok = hn::And(ok, hn::And(hn::And(hn::Gt(c[2], zero), hn::Gt(l[2], zero)),
+                           hn::And(hn::And(hn::Gt(r[2], zero), hn::Gt(t[2], zero)), hn::Gt(b[2], zero))));
+  const V jump = hn::Mul(max_relative_jump, c[2]);
+  const auto near = [&](V z) { return hn::Not(hn::Gt(hn::Abs(hn::Sub(z, c[2])), jump)); };
+  ok = hn::And(ok, hn::And(hn::And(near(l[2]), near(r[2])), hn::And(near(t[2]), near(b[2]))));
+  const V ax = hn::Sub(r[0], l[0]), ay = hn::Sub(r[1], l[1]), az = hn::Sub(r[2], l[2]);
+  const V bx = hn::Sub(b[0], t[0]), by = hn::Sub(b[1], t[1]), bz = hn::Sub(b[2], t[2]);
+  V nx = hn::Sub(hn::Mul(ay, bz), hn::Mul(az, by)), ny = hn::Sub(hn::Mul(az, bx), hn::Mul(ax, bz));
+  V nz = hn::Sub(hn::Mul(ax, by), hn::Mul(ay, bx));
+  const V norm = hn::Sqrt(hn::Add(hn::Mul(nx, nx), hn::Add(hn::Mul(ny, ny), hn::Mul(nz, nz))));
+  ok = hn::And(ok, hn::Gt(norm, zero));
+  const V safe = hn::IfThenElse(ok, norm, hn::Set(d, 1.0f));
+  nx = hn::Div(nx, safe), ny = hn::Div(ny, safe), nz = hn::Div(nz, safe);
+  const auto away = hn::Gt(hn::Add(hn::Mul(nx, c[0]), hn::Add(hn::Mul(ny, c[1]), hn::Mul(nz, c[2]))), zero);
+  n[0] = hn::IfThenElseZero(ok, hn::IfThenElse(away, hn::Neg(nx), nx));
+  n[1] = hn::IfThenElseZero(ok, hn::IfThenElse(away, hn::Neg(ny), ny));
+  n[2] = hn::IfThenElseZero(ok, hn::IfThenElse(away, hn::Neg(nz), nz));
+}
+
 void NormalRow(const float* HWY_RESTRICT vertices, int w, int v, float max_relative_jump, float* HWY_RESTRICT out) {
   const hn::ScalableTag<float> d;
   const int N = int(hn::Lanes(d));
@@ -57,33 +85,17 @@ void NormalRow(const float* HWY_RESTRICT vertices, int w, int v, float max_relat
   const float* row = vertices + std::size_t(v) * w * 3;
   const float* up = row - std::size_t(w) * 3;
   const float* down = row + std::size_t(w) * 3;
-  const auto zero = hn::Zero(d), rel = hn::Set(d, max_relative_jump);
+  const auto rel = hn::Set(d, max_relative_jump);
+  const auto all = hn::Eq(hn::Zero(d), hn::Zero(d));
   auto body = [&](int u) {
-    hn::Vec<decltype(d)> cx, cy, cz, lx, ly, lz, rx, ry, rz, tx, ty, tz, bx_, by_, bz_;
-    hn::LoadInterleaved3(d, row + 3 * u, cx, cy, cz);
-    hn::LoadInterleaved3(d, row + 3 * (u - 1), lx, ly, lz);
-    hn::LoadInterleaved3(d, row + 3 * (u + 1), rx, ry, rz);
-    hn::LoadInterleaved3(d, up + 3 * u, tx, ty, tz);
-    hn::LoadInterleaved3(d, down + 3 * u, bx_, by_, bz_);
-    auto ok = hn::And(hn::And(hn::Gt(cz, zero), hn::Gt(lz, zero)),
-                      hn::And(hn::And(hn::Gt(rz, zero), hn::Gt(tz, zero)), hn::Gt(bz_, zero)));
-    const auto jump = hn::Mul(rel, cz);
-    const auto near = [&](hn::Vec<decltype(d)> z) { return hn::Not(hn::Gt(hn::Abs(hn::Sub(z, cz)), jump)); };
-    ok = hn::And(ok, hn::And(hn::And(near(lz), near(rz)), hn::And(near(tz), near(bz_))));
-    const auto ax = hn::Sub(rx, lx), ay = hn::Sub(ry, ly), az = hn::Sub(rz, lz);
-    const auto bx = hn::Sub(bx_, tx), by = hn::Sub(by_, ty), bz = hn::Sub(bz_, tz);
-    auto nx = hn::Sub(hn::Mul(ay, bz), hn::Mul(az, by));
-    auto ny = hn::Sub(hn::Mul(az, bx), hn::Mul(ax, bz));
-    auto nz = hn::Sub(hn::Mul(ax, by), hn::Mul(ay, bx));
-    const auto norm = hn::Sqrt(hn::Add(hn::Mul(nx, nx), hn::Add(hn::Mul(ny, ny), hn::Mul(nz, nz))));
-    ok = hn::And(ok, hn::Gt(norm, zero));
-    const auto safe = hn::IfThenElse(ok, norm, hn::Set(d, 1.0f));
-    nx = hn::Div(nx, safe), ny = hn::Div(ny, safe), nz = hn::Div(nz, safe);
-    const auto flip = hn::Gt(hn::Add(hn::Mul(nx, cx), hn::Add(hn::Mul(ny, cy), hn::Mul(nz, cz))), zero);
-    nx = hn::IfThenElse(flip, hn::Neg(nx), nx), ny = hn::IfThenElse(flip, hn::Neg(ny), ny);
-    nz = hn::IfThenElse(flip, hn::Neg(nz), nz);
-    hn::StoreInterleaved3(hn::IfThenElseZero(ok, nx), hn::IfThenElseZero(ok, ny), hn::IfThenElseZero(ok, nz), d,
-                          out + 3 * u);
+    hn::Vec<decltype(d)> c[3], l[3], r[3], t[3], b[3], n[3];
+    hn::LoadInterleaved3(d, row + 3 * u, c[0], c[1], c[2]);
+    hn::LoadInterleaved3(d, row + 3 * (u - 1), l[0], l[1], l[2]);
+    hn::LoadInterleaved3(d, row + 3 * (u + 1), r[0], r[1], r[2]);
+    hn::LoadInterleaved3(d, up + 3 * u, t[0], t[1], t[2]);
+    hn::LoadInterleaved3(d, down + 3 * u, b[0], b[1], b[2]);
+    NormalAtLanes(d, c, l, r, t, b, rel, all, n);
+    hn::StoreInterleaved3(n[0], n[1], n[2], d, out + 3 * u);
   };
   int u = 1;
   for (; u + N <= w - 1; u += N) body(u);
@@ -126,26 +138,10 @@ void StridedVertexNormalRow(const float* HWY_RESTRICT depth, int w, int h, int v
     vertex(hn::GatherIndex(d, row, right), hn::ConvertTo(d, right), vy, r);
     vertex(hn::GatherIndex(d, row - w, u), uf, vy_up, t);
     vertex(hn::GatherIndex(d, row + w, u), uf, vy_down, b);
-    // normalAt: every depth valid, within the jump of the centre's, a non-zero cross product.
-    auto ok = hn::And(interior, hn::And(hn::Gt(c[2], zero), hn::And(hn::Gt(l[2], zero), hn::Gt(r[2], zero))));
-    ok = hn::And(ok, hn::And(hn::Gt(t[2], zero), hn::Gt(b[2], zero)));
-    const V jump = hn::Mul(jump_rel, c[2]);
-    const auto near = [&](V z) { return hn::Not(hn::Gt(hn::Abs(hn::Sub(z, c[2])), jump)); };
-    ok = hn::And(ok, hn::And(hn::And(near(l[2]), near(r[2])), hn::And(near(t[2]), near(b[2]))));
-    const V ax = hn::Sub(r[0], l[0]), ay = hn::Sub(r[1], l[1]), az = hn::Sub(r[2], l[2]);
-    const V bx = hn::Sub(b[0], t[0]), by = hn::Sub(b[1], t[1]), bz = hn::Sub(b[2], t[2]);
-    V nx = hn::Sub(hn::Mul(ay, bz), hn::Mul(az, by)), ny = hn::Sub(hn::Mul(az, bx), hn::Mul(ax, bz));
-    V nz = hn::Sub(hn::Mul(ax, by), hn::Mul(ay, bx));
-    const V norm = hn::Sqrt(hn::Add(hn::Mul(nx, nx), hn::Add(hn::Mul(ny, ny), hn::Mul(nz, nz))));
-    ok = hn::And(ok, hn::Gt(norm, zero));
-    const V safe = hn::IfThenElse(ok, norm, hn::Set(d, 1.0f));
-    nx = hn::Div(nx, safe), ny = hn::Div(ny, safe), nz = hn::Div(nz, safe);
-    const auto away = hn::Gt(hn::Add(hn::Mul(nx, c[0]), hn::Add(hn::Mul(ny, c[1]), hn::Mul(nz, c[2]))), zero);
-    nx = hn::IfThenElse(away, hn::Neg(nx), nx), ny = hn::IfThenElse(away, hn::Neg(ny), ny);
-    nz = hn::IfThenElse(away, hn::Neg(nz), nz);
+    V n[3];
+    NormalAtLanes(d, c, l, r, t, b, jump_rel, interior, n);
     hn::Store(c[0], d, out[0]), hn::Store(c[1], d, out[1]), hn::Store(c[2], d, out[2]);
-    hn::Store(hn::IfThenElseZero(ok, nx), d, out[3]), hn::Store(hn::IfThenElseZero(ok, ny), d, out[4]);
-    hn::Store(hn::IfThenElseZero(ok, nz), d, out[5]);
+    hn::Store(n[0], d, out[3]), hn::Store(n[1], d, out[4]), hn::Store(n[2], d, out[5]);
     for (int k = 0; k < N; ++k) {
       const std::size_t at = 3 * std::size_t(k0 + k) * stride;
       for (int a = 0; a < 3; ++a) vertices[at + a] = out[a][k], normals[at + a] = out[3 + a][k];
