@@ -9,6 +9,7 @@
 #include <random>
 #include <span>
 
+#include "gather_lanes.h"
 #include "odometry/grid_kernels.h"
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/camera.h"
@@ -138,6 +139,57 @@ TEST(Simd, ReportNamesTheCpuAndEveryGridKernel) {
   simd::setPath(simd::Path::Sse4);
   const std::string sse4 = simd::simdReport()["kernels"]["grid.hypothesis_scoring"];
   EXPECT_TRUE(sse4 == "SSE4" || sse4 == "SSSE3" || sse4 == "EMU128") << sse4;
+}
+
+// core/gather-inl.h: the gathers by scalar loads (the default on AMD CPUs) load what the gather instruction loads,
+// bit for bit (NaN payloads, -0, denormals), for negative indices, unaligned byte offsets, repeats, and the
+// array's first and last elements (the last pair and the last word end exactly at the array's end).
+TEST(Simd, GathersByLoadsEqualTheGatherInstructionOnEveryPath) {
+  RestoreAuto restore;
+  struct RestoreGathers {
+    simd::Gathers was = simd::gathers();
+    ~RestoreGathers() { simd::setGathers(was); }
+  } restore_gathers;
+  constexpr int kSize = 4096, kN = 64 * 16;
+  std::mt19937 rng(7);
+  std::vector<float> values(kSize);
+  std::vector<std::int32_t> words(kSize);
+  for (int i = 0; i < kSize; ++i) {
+    values[i] = std::bit_cast<float>(std::uint32_t(rng()));  // every bit pattern: NaNs, denormals, -0
+    words[i] = std::int32_t(rng());
+  }
+  values[3] = -0.0f, values[4] = std::numeric_limits<float>::denorm_min();
+  const float* base = values.data() + kSize / 2;
+  std::uniform_int_distribution<int> near(-kSize / 2, kSize / 2 - 2), byte(0, 4 * kSize - 4);
+  std::vector<std::int32_t> index(kN), offset(kN);
+  for (int i = 0; i < kN; ++i) index[i] = near(rng), offset[i] = byte(rng);
+  index[0] = -kSize / 2, index[1] = kSize / 2 - 2, index[2] = index[3] = 5;  // first, last pair, a repeat
+  offset[0] = 0, offset[1] = 4 * kSize - 4, offset[2] = 1, offset[3] = 4 * kSize - 7;
+  std::vector<float> want_gather(kN), want_first(kN), want_second(kN);
+  std::vector<std::int32_t> want_bytes(kN);
+  for (int i = 0; i < kN; ++i) {
+    want_gather[i] = want_first[i] = base[index[i]], want_second[i] = base[index[i] + 1];
+    std::memcpy(&want_bytes[i], reinterpret_cast<const std::uint8_t*>(words.data()) + offset[i], 4);
+  }
+  std::vector<std::string> ran;
+  for (simd::Path p : vectorPaths())
+    for (simd::Gathers g : {simd::Gathers::Instruction, simd::Gathers::Loads}) {
+      simd::setPath(p);
+      simd::setGathers(g);
+      const std::string target = test::gatherLanesTarget();
+      SCOPED_TRACE(target + (g == simd::Gathers::Loads ? ", loads" : ", instruction"));
+      std::vector<float> gather(kN, 1.0f), first(kN, 1.0f), second(kN, 1.0f);
+      std::vector<std::int32_t> bytes(kN, 1);
+      test::gatherLanes({base, index.data(), words.data(), offset.data(), kN},
+                        {gather.data(), first.data(), second.data(), bytes.data()});
+      EXPECT_EQ(std::memcmp(gather.data(), want_gather.data(), kN * 4), 0);
+      EXPECT_EQ(std::memcmp(first.data(), want_first.data(), kN * 4), 0);
+      EXPECT_EQ(std::memcmp(second.data(), want_second.data(), kN * 4), 0);
+      EXPECT_EQ(std::memcmp(bytes.data(), want_bytes.data(), kN * 4), 0);
+      ran.push_back(target);
+    }
+  EXPECT_FALSE(ran.empty());
+  RecordProperty("targets", ::testing::PrintToString(ran));
 }
 
 TEST(Simd, DistanceMapRowStepsEqualTheRasterScansOnEveryPath) {

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <map>
@@ -53,7 +54,25 @@ void readEnvironment() {
   });
 }
 
+bool initialGatherLoads() {
+  const char* env = std::getenv("RGBDSLAM_GATHER");
+  const std::string v = env ? env : "";
+  if (v == "instruction") return false;
+  if (v == "loads") return true;
+  if (!v.empty() && v != "auto")
+    std::fprintf(stderr, "RGBDSLAM_GATHER: unknown value '%s' (known: auto, instruction, loads); using auto\n", env);
+  __builtin_cpu_init();
+  return __builtin_cpu_is("amd");
+}
+
 }  // namespace
+
+namespace detail {
+bool gather_loads = initialGatherLoads();
+}
+
+Gathers gathers() { return detail::gather_loads ? Gathers::Loads : Gathers::Instruction; }
+void setGathers(Gathers g) { detail::gather_loads = g == Gathers::Loads; }
 
 Path parsePath(const std::string& name) {
   for (Path p : {Path::Auto, Path::Scalar, Path::Sse4, Path::Avx2, Path::Avx512})
@@ -117,7 +136,11 @@ nlohmann::json simdReport() {
     std::lock_guard lock(registryMutex());
     for (const auto& [name, target] : registry()) kernels[name] = target();
   }
-  return {{"cpu_model", cpuModel()}, {"requested", pathName(path())}, {"cpu_targets", cpu}, {"kernels", kernels}};
+  return {{"cpu_model", cpuModel()},
+          {"requested", pathName(path())},
+          {"cpu_targets", cpu},
+          {"gathers", gathers() == Gathers::Loads ? "loads" : "instruction"},
+          {"kernels", kernels}};
 }
 
 }  // namespace rgbdslam::simd

@@ -5,6 +5,8 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 
+#include "core/gather-inl.h"
+
 #include <algorithm>
 #include <cstring>
 
@@ -15,6 +17,8 @@ HWY_BEFORE_NAMESPACE();
 namespace rgbdslam::undistort_kernels {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
+using simd_gather::HWY_NAMESPACE::Gather;
+using simd_gather::HWY_NAMESPACE::GatherBytes;
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
@@ -62,7 +66,7 @@ void ResampleRow(const Row& r) {
       const auto su = round(x), sv = round(y);
       const auto inside = hn::And(hn::And(hn::Gt(su, none), hn::Gt(sv, none)), hn::And(hn::Lt(su, wi), hn::Lt(sv, hi)));
       const auto index = hn::IfThenElseZero(inside, hn::Add(hn::Mul(sv, wi), su));
-      const auto depth = hn::GatherIndex(d, r.depth, index);
+      const auto depth = Gather(d, r.depth, index);
       hn::StoreU(hn::IfThenElseZero(hn::RebindMask(d, inside), depth), d, r.depth_out + u);
     }
     if (r.colour) {
@@ -77,7 +81,7 @@ void ResampleRow(const Row& r) {
       // Lanes outside a cell read the image's first word (every offset of theirs, not only the corner's, is
       // zeroed: a cell below the last row would read past the image).
       const auto gather = [&](auto offset) {
-        return hn::BitCast(du, hn::GatherOffset(di, colour_words, hn::IfThenElseZero(inside, offset)));
+        return hn::BitCast(du, GatherBytes(di, colour_words, hn::IfThenElseZero(inside, offset)));
       };
       const auto w00 = gather(o00), w10 = gather(hn::Add(o00, three)), w01 = gather(o01);
       auto w11 = gather(o11);

@@ -5,6 +5,8 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 
+#include "core/gather-inl.h"
+
 #include <limits>
 
 #include "mapping/integrate_kernels.h"
@@ -14,6 +16,8 @@ HWY_BEFORE_NAMESPACE();
 namespace rgbdslam::integrate_kernels {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
+using simd_gather::HWY_NAMESPACE::Gather;
+using simd_gather::HWY_NAMESPACE::GatherBytes;
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
@@ -72,7 +76,7 @@ void IntegrateBlock(Voxel* HWY_RESTRICT voxels, const BlockInCamera& b, const Fr
                           hn::ConvertTo(di, hn::IfThenElseZero(inside, fu))));
     // Lanes outside read pixel 0 and keep NaN as their depth, which fails every test below.
     hn::Store(pixel, di, pixels + i0);
-    hn::Store(hn::IfThenElse(inside, hn::GatherIndex(d, f.depth, pixel), nan), d, depths + i0);
+    hn::Store(hn::IfThenElse(inside, Gather(d, f.depth, pixel), nan), d, depths + i0);
     hn::Store(Z, d, zs + i0);
   }
   for (int i0 = 0; i0 < kBlockVoxels; i0 += N) {
@@ -91,7 +95,7 @@ void IntegrateBlock(Voxel* HWY_RESTRICT voxels, const BlockInCamera& b, const Fr
       const auto at_last = hn::And(update_i, hn::Eq(pixel, last));
       const auto offset = hn::Sub(hn::Mul(hn::IfThenElseZero(update_i, pixel), hn::Set(di, 3)),
                                   hn::IfThenElseZero(at_last, hn::Set(di, 1)));
-      word = hn::BitCast(du, hn::GatherOffset(di, reinterpret_cast<const std::int32_t*>(colour_bytes), offset));
+      word = hn::BitCast(du, GatherBytes(di, reinterpret_cast<const std::int32_t*>(colour_bytes), offset));
       word = hn::IfThenElse(hn::RebindMask(du, at_last), hn::ShiftRight<8>(word), word);
     }
     // The measured colour's channels as floats, shared by both volumes' averages.
@@ -150,7 +154,7 @@ void AllocationSamples(const AllocationRow& a, AllocationSamples& out) {
     const auto j = hn::Add(lane, hn::Set(di, j0));
     const auto in_row = hn::Lt(j, hn::Set(di, rays));
     const auto u = hn::Min(hn::Mul(j, hn::Set(di, a.stride)), last_u);
-    const auto depth = hn::GatherIndex(d, a.depth, u);
+    const auto depth = Gather(d, a.depth, u);
     const auto valid = hn::And(hn::RebindMask(d, in_row), hn::And(hn::Ge(depth, min_d), hn::Le(depth, max_d)));
     const auto valid_i = hn::RebindMask(di, valid);
     // 0 / 1 per ray, narrowed to bytes lane by lane (rays is small: a row of pixels)

@@ -14,6 +14,7 @@ HWY_BEFORE_NAMESPACE();
 namespace rgbdslam::raycast_kernels {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
+using simd_gather::HWY_NAMESPACE::Gather;
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
@@ -38,7 +39,7 @@ hn::Vec<DI> BlockIds(DI di, const MarchGrid& g, MI look, hn::Vec<DI> x, hn::Vec<
   const auto looking = hn::And(look, hn::RebindMask(di, in_grid));
   const auto cell = hn::BitCast(di, hn::Add(hn::Mul(hn::Add(hn::Mul(bz, ny), by), nx), bx));
   const auto none = hn::Set(di, -1);
-  return hn::IfThenElse(looking, hn::GatherIndex(di, g.ids, hn::IfThenElseZero(looking, cell)), none);
+  return hn::IfThenElse(looking, Gather(di, g.ids, hn::IfThenElseZero(looking, cell)), none);
 }
 
 // The index of voxel (x, y, z)'s first word in block `id` (0 where `have` is false: word 0 exists).

@@ -5,6 +5,8 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 
+#include "core/gather-inl.h"
+
 #include "odometry/grid_kernels.h"
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/simd.h"
@@ -13,6 +15,7 @@ HWY_BEFORE_NAMESPACE();
 namespace rgbdslam::grid_kernels {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
+using simd_gather::HWY_NAMESPACE::Gather;
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
@@ -65,7 +68,7 @@ void NearestPointsRow(const NearestPointTable& t, int v, float* HWY_RESTRICT out
     nv = hn::IfThenElse(hn::Lt(nn, hn::Mul(hn::Add(nv, one), wi)), nv, hn::Add(nv, one));
     const auto nu = hn::Sub(nn, hn::Mul(nv, wi));
     const auto fhas = hn::RebindMask(d, has);
-    const auto z = hn::IfThenElseZero(fhas, hn::GatherIndex(d, t.depth, nn));
+    const auto z = hn::IfThenElseZero(fhas, Gather(d, t.depth, nn));
     const auto x = hn::IfThenElseZero(fhas, hn::Mul(hn::Div(hn::Sub(hn::ConvertTo(d, nu), cx), fx), z));
     const auto y = hn::IfThenElseZero(fhas, hn::Mul(hn::Div(hn::Sub(hn::ConvertTo(d, nv), cy), fy), z));
     hn::StoreInterleaved4(x, y, z, zero, d, out + 4 * std::size_t(u));
@@ -110,9 +113,9 @@ HWY_INLINE void GatherPoints(D d, const float* HWY_RESTRICT b, VI idx, hn::Vec<D
     return;
   }
 #endif
-  nx = hn::GatherIndex(d, b, idx);
-  ny = hn::GatherIndex(d, b + 1, idx);
-  nz = hn::GatherIndex(d, b + 2, idx);
+  nx = Gather(d, b, idx);
+  ny = Gather(d, b + 1, idx);
+  nz = Gather(d, b + 2, idx);
 }
 
 /// float -> int32 by truncation for values known to be in range (here: pixel coordinates clamped to the image),

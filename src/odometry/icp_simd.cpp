@@ -14,6 +14,7 @@ HWY_BEFORE_NAMESPACE();
 namespace rgbdslam::icp_kernels {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
+using simd_gather::HWY_NAMESPACE::Gather;
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
@@ -34,7 +35,7 @@ template <class D>
 HWY_INLINE void GatherXyz(D d, const float* HWY_RESTRICT map, hn::Vec<hn::RebindToSigned<D>> pixel, hn::Vec<D>& x,
                           hn::Vec<D>& y, hn::Vec<D>& z) {
   const auto index = hn::Mul(pixel, hn::Set(hn::RebindToSigned<D>(), 3));
-  z = hn::GatherIndex(d, map + 2, index);
+  z = Gather(d, map + 2, index);
   simd_gather::HWY_NAMESPACE::GatherAdjacent(d, map, index, x, y);
 }
 
@@ -78,8 +79,8 @@ void AccumulateRow(const LevelView& src, const LevelView& dst, const PairGates& 
       nz = hn::LoadU(d, planes + 5 * pitch + k0);
     } else {
       const auto idx = hn::IfThenElseZero(hn::RebindMask(di, in_row), hn::Mul(hn::Add(lane, hn::Set(di, k0)), hn::Set(di, 3 * stride)));
-      px = hn::GatherIndex(d, vrow, idx), py = hn::GatherIndex(d, vrow + 1, idx), pz = hn::GatherIndex(d, vrow + 2, idx);
-      nx = hn::GatherIndex(d, nrow, idx), ny = hn::GatherIndex(d, nrow + 1, idx), nz = hn::GatherIndex(d, nrow + 2, idx);
+      px = Gather(d, vrow, idx), py = Gather(d, vrow + 1, idx), pz = Gather(d, vrow + 2, idx);
+      nx = Gather(d, nrow, idx), ny = Gather(d, nrow + 1, idx), nz = Gather(d, nrow + 2, idx);
     }
     auto ok = hn::And(in_row, hn::And(hn::Gt(pz, zero), hn::Gt(hn::MulAdd(nx, nx, hn::MulAdd(ny, ny, hn::Mul(nz, nz))), threshold)));
     valid += int(hn::CountTrue(d, ok));
@@ -172,8 +173,8 @@ void PhotometricRow(const IntensityView& t, const float* HWY_RESTRICT src_row, c
       hn::LoadInterleaved4(d, pf + 4 * std::size_t(k0), u_bits, qx, qy, qz);
       u_src = hn::BitCast(di, u_bits);
     } else {
-      qx = hn::GatherIndex(d, pf + 1, pidx), qy = hn::GatherIndex(d, pf + 2, pidx), qz = hn::GatherIndex(d, pf + 3, pidx);
-      u_src = hn::GatherIndex(di, pu, pidx);
+      qx = Gather(d, pf + 1, pidx), qy = Gather(d, pf + 2, pidx), qz = Gather(d, pf + 3, pidx);
+      u_src = Gather(di, pu, pidx);
     }
     auto ok = hn::And(hn::RebindMask(d, in_i), hn::Gt(qz, zero));
     const V inv_z = hn::Div(one, hn::IfThenElse(ok, qz, one));
@@ -195,7 +196,7 @@ void PhotometricRow(const IntensityView& t, const float* HWY_RESTRICT src_row, c
     V I00, I10, I01, I11;
     GatherAdjacent(d, t.intensity, i00, I00, I10);
     GatherAdjacent(d, t.intensity, i01, I01, I11);
-    const V src = hn::GatherIndex(d, src_row, hn::IfThenElseZero(hn::RebindMask(di, ok), u_src));
+    const V src = Gather(d, src_row, hn::IfThenElseZero(hn::RebindMask(di, ok), u_src));
     const V na = hn::Sub(one, a), nb = hn::Sub(one, b);
     const V top = hn::Add(hn::Mul(na, I00), hn::Mul(a, I10)), bottom = hn::Add(hn::Mul(na, I01), hn::Mul(a, I11));
     const V r = hn::Sub(hn::Add(hn::Mul(nb, top), hn::Mul(b, bottom)), src);

@@ -5,6 +5,8 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 
+#include "core/gather-inl.h"
+
 #include "preprocess/preprocess_kernels.h"
 #include "rgbdslam/core/simd.h"
 
@@ -12,6 +14,7 @@ HWY_BEFORE_NAMESPACE();
 namespace rgbdslam::preprocess_kernels {
 namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
+using simd_gather::HWY_NAMESPACE::Gather;
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
@@ -37,7 +40,7 @@ void Bilateral3Row(const float* HWY_RESTRICT raw, int w, int h, int v, const Bil
         // Bins of unused taps are clamped to 0 so the gather stays inside the table.
         // The centre tap's difference is 0, so its bin is 0: no gather (a gather costs per element).
         const auto bin = hn::ConvertTo(di, hn::IfThenElseZero(use, hn::Add(hn::Mul(diff, bpm), half)));
-        const auto rw = dy == 1 && dx == 0 ? centre_weight : hn::GatherIndex(d, k.range_weight, bin);
+        const auto rw = dy == 1 && dx == 0 ? centre_weight : Gather(d, k.range_weight, bin);
         const auto wgt = hn::IfThenElseZero(use, hn::Mul(hn::Set(d, k.spatial[dy * 3 + dx + 1]), rw));
         sum = hn::Add(sum, hn::Mul(wgt, dd));
         weight = hn::Add(weight, wgt);
@@ -133,11 +136,11 @@ void StridedVertexNormalRow(const float* HWY_RESTRICT depth, int w, int h, int v
       xyz[2] = hn::IfThenElseZero(valid, z);
     };
     V c[3], l[3], r[3], t[3], b[3];
-    vertex(hn::GatherIndex(d, row, u), uf, vy, c);
-    vertex(hn::GatherIndex(d, row, left), hn::ConvertTo(d, left), vy, l);
-    vertex(hn::GatherIndex(d, row, right), hn::ConvertTo(d, right), vy, r);
-    vertex(hn::GatherIndex(d, row - w, u), uf, vy_up, t);
-    vertex(hn::GatherIndex(d, row + w, u), uf, vy_down, b);
+    vertex(Gather(d, row, u), uf, vy, c);
+    vertex(Gather(d, row, left), hn::ConvertTo(d, left), vy, l);
+    vertex(Gather(d, row, right), hn::ConvertTo(d, right), vy, r);
+    vertex(Gather(d, row - w, u), uf, vy_up, t);
+    vertex(Gather(d, row + w, u), uf, vy_down, b);
     V n[3];
     NormalAtLanes(d, c, l, r, t, b, jump_rel, interior, n);
     hn::Store(c[0], d, out[0]), hn::Store(c[1], d, out[1]), hn::Store(c[2], d, out[2]);

@@ -23,6 +23,19 @@ void setPath(Path p);
 const char* pathName(Path p);
 Path parsePath(const std::string& name);
 
+/// How the vector kernels gather (src/core/gather-inl.h): by the gather instruction, or by scalar loads inserted
+/// into the vector (AVX2 and AVX-512 targets). Loads are the default on AMD CPUs, whose gather instructions are
+/// slower than that (Zen 4: 0.56 against 0.43 ns per element for 8 lanes, 0.53 against 0.41 for 16; docs/mapping.md,
+/// Thirteenth round), the instruction elsewhere (Intel's gathers are about as fast as the loads or faster).
+/// RGBDSLAM_GATHER=auto|instruction|loads forces one (read once, at static initialisation). Both give the same
+/// values, so the same results bit for bit.
+enum class Gathers { Instruction, Loads };
+Gathers gathers();
+void setGathers(Gathers g);  ///< tests and benchmarks compare both this way
+namespace detail {
+extern bool gather_loads;  ///< read by the kernels' gathers (gathers() == Gathers::Loads)
+}
+
 /// A kernel's name and a function that returns the instruction set its dispatcher picks now ("AVX2",
 /// "AVX3" = AVX-512, "SSE4", "EMU128" = Highway's portable fallback; "scalar" when the scalar reference runs).
 /// Kernels register themselves from their translation units (a static KernelRegistration).
@@ -32,7 +45,7 @@ struct KernelRegistration {
 };
 
 /// {"cpu_model", "requested" (RGBDSLAM_SIMD or "auto"), "cpu_targets" (what the CPU supports, best first),
-///  "kernels": {name: instruction set}} for run.json. cpu_targets: the compiled targets the CPU runs, best first.
+///  "gathers": "instruction" | "loads", "kernels": {name: instruction set}} for run.json. cpu_targets: the compiled targets the CPU runs, best first.
 nlohmann::json simdReport();
 
 /// The CPU model line of /proc/cpuinfo ("unknown" when it cannot be read).
