@@ -406,8 +406,10 @@ TEST(Recovery, AgreeingStartsSkipTheLaterRelocalisers) {
   for (int k = 0; k < 6; ++k) frames.push_back(gen.render(k));
   auto run = [&](double confirm_translation, double confirm_rotation_deg) {
     TrackerConfig config;  // tsdf
-    config.robust.recovery.doubt_rotation_deg = 1e-9;
+    config.robust.recovery.doubt_rotation_deg = 1e-9;  // every frame doubted: with a prior, by its distance,
     config.robust.recovery.doubt_translation = 1e-12;
+    config.robust.recovery.doubt_motion_rotation_deg = 1e-9;  // and the second frame (no prior) by its motion
+    config.robust.recovery.doubt_motion_translation = 1e-12;
     config.robust.recovery.confirm_translation = confirm_translation;
     config.robust.recovery.confirm_rotation_deg = confirm_rotation_deg;
     RecoveringTracker tracker(makeTracker(config, gen.sensor().camera), config, gen.sensor().camera);
@@ -427,6 +429,59 @@ TEST(Recovery, AgreeingStartsSkipTheLaterRelocalisers) {
   };
   EXPECT_EQ(run(0.02, 1.0), 0);
   EXPECT_EQ(run(0.0, 0.0), int(frames.size()) - 1);
+}
+
+// Before a motion has been measured the prior is the last pose, so an estimate's distance from it is the frame's own
+// motion: the second frame is doubted only beyond the fast-motion bounds (doubt_motion_*), the later ones by their
+// distance from the prediction (doubt_*).
+TEST(Recovery, TheSecondFrameIsDoubtedOnlyAsFastMotion) {
+  const synth::Generator gen = handheldGenerator(5);
+  std::vector<RgbdFrame> frames;
+  for (int k = 0; k < 5; ++k) frames.push_back(gen.render(k));
+  double step_t = 0, step_deg = 0;
+  se3::beyond(gen.groundTruth()[0].T_world_cam.inverse() * gen.groundTruth()[1].T_world_cam, 0, 0, &step_t, &step_deg);
+  ASSERT_GT(step_t, 1e-3);  // the camera moves between the first two frames
+  auto relocaliserCalls = [&](double doubt_motion_translation) {
+    TrackerConfig config;  // tsdf
+    config.robust.recovery.doubt_rotation_deg = 1e-9;  // any distance from a predicted motion is doubted
+    config.robust.recovery.doubt_translation = 1e-12;
+    config.robust.recovery.doubt_motion_translation = doubt_motion_translation;
+    config.robust.recovery.doubt_motion_rotation_deg = 0.0;  // not by rotation
+    config.robust.recovery.confirm_translation = 0.0;        // every relocaliser runs on a doubted frame
+    config.robust.recovery.confirm_rotation_deg = 0.0;
+    RecoveringTracker tracker(makeTracker(config, gen.sensor().camera), config, gen.sensor().camera);
+    auto probe = std::make_unique<FixedRelocaliser>("probe", Eigen::Isometry3d::Identity());
+    FixedRelocaliser* probe_ptr = probe.get();
+    tracker.addRelocaliser(std::move(probe));
+    std::vector<int> calls;
+    for (const RgbdFrame& frame : frames) {
+      EXPECT_TRUE(trackAndCommit(tracker, frame).tracked);
+      calls.push_back(probe_ptr->calls);
+    }
+    return calls;
+  };
+  // The first frame's motion within the fast-motion bound: not doubted; every later frame is.
+  EXPECT_EQ(relocaliserCalls(2.0 * step_t), (std::vector<int>{0, 0, 1, 2, 3}));
+  // Beyond it: doubted too.
+  EXPECT_EQ(relocaliserCalls(0.5 * step_t), (std::vector<int>{0, 1, 2, 3, 4}));
+}
+
+TEST(MotionModel, PredictsMotionOnceTwoPosesAreKnown) {
+  const Eigen::Isometry3d a = startPose(), b = startPose() * se3::exp((Vector6d() << 0.01, 0, 0, 0, 0.02, 0).finished());
+  MotionModel model(MotionModelKind::ConstantVelocity), none(MotionModelKind::None), kalman(MotionModelKind::Kalman);
+  for (MotionModel* m : {&model, &none, &kalman}) {
+    EXPECT_FALSE(m->predictsMotion());
+    m->update(0.0, a);
+    EXPECT_FALSE(m->predictsMotion());
+    m->update(1.0 / 30, b);
+  }
+  EXPECT_TRUE(model.predictsMotion());
+  EXPECT_TRUE(kalman.predictsMotion());
+  EXPECT_FALSE(none.predictsMotion());  // its prediction is always the last pose
+  MotionModel fresh;
+  fresh.update(0.0, a);
+  fresh.relocalise(1.0 / 30, b);  // re-anchored with no motion to keep
+  EXPECT_FALSE(fresh.predictsMotion());
 }
 
 TEST(MotionModel, CorrectReplacesTheLastSampleAndMeasuresTheVelocityFromIt) {

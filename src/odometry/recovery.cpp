@@ -202,8 +202,18 @@ std::string RecoveringTracker::doubtAbout(const TrackingResult& r, const Eigen::
                          ro.doubt_inlier_fraction, reference);
   }
   double t = 0, deg = 0;
-  if (se3::beyond(T_world_predicted.inverse() * r.T_world_cam, ro.doubt_translation, ro.doubt_rotation_deg, &t, &deg))
+  // How far the estimate is from the prior says the prior was wrong only when the prior predicted a motion. With
+  // no measured motion yet (the second frame, --motion none) the prior is the last pose, so the distance is the
+  // frame's own motion: doubted, like a predicted one, only beyond the fast-motion bounds.
+  if (!motion_.predictsMotion()) {
+    if (se3::beyond(T_world_predicted.inverse() * r.T_world_cam, ro.doubt_motion_translation,
+                    ro.doubt_motion_rotation_deg, &t, &deg))
+      return fmt::format("fast motion: the estimate moves {:.3f} m, {:.2f} deg from the last accepted frame, "
+                         "with no motion measured before it", t, deg);
+  } else if (se3::beyond(T_world_predicted.inverse() * r.T_world_cam, ro.doubt_translation, ro.doubt_rotation_deg,
+                         &t, &deg)) {
     return fmt::format("the estimate is {:.3f} m, {:.2f} deg from the motion prior", t, deg);
+  }
   if (keyframe_ && se3::beyond(T_world_keyframe_.inverse() * T_world_predicted, ro.doubt_motion_translation,
                                ro.doubt_motion_rotation_deg, &t, &deg))
     return fmt::format("fast motion: the prior predicts {:.3f} m, {:.2f} deg since the last accepted frame", t, deg);

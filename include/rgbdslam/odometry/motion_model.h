@@ -24,6 +24,9 @@ class MotionModel {
   /// Pose predicted for `timestamp` (the last pose when there is no history or the kind is None).
   Eigen::Isometry3d predict(double timestamp) const;
   bool empty() const { return !last_; }
+  /// Whether predict() extrapolates a measured motion; false before the second pose, after a re-anchoring that
+  /// had none to keep, and for the None kind: the prediction is then the last pose, a guess of "no motion".
+  bool predictsMotion() const { return kind_ != MotionModelKind::None && last_ && previous_; }
   /// Re-anchors the model at a recovered pose for `timestamp`: a sample already recorded at that stamp (the
   /// failed frame's) is dropped, the velocity from before it is kept and continues from the new pose.
   void relocalise(double timestamp, const Eigen::Isometry3d& T_world_cam);
