@@ -6,6 +6,7 @@
 #include <cstring>
 #include <limits>
 #include <map>
+#include <set>
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/simd.h"
@@ -441,6 +442,17 @@ TEST(TsdfVolume, SwapOutAndInRoundTripsVoxelsBitForBit) {
   EXPECT_EQ(volume.stats().host_blocks, 0u);
   EXPECT_EQ(volume.stats().disk_blocks, before.size());
   EXPECT_EQ(volume.tierOf(before.begin()->first), BlockTier::Disk);
+  // The swap file seen in place (mapped) gives every swapped block, bit for bit, once each.
+  {
+    const TsdfVolume::SwappedBlocks swapped = volume.swappedBlocks();
+    ASSERT_EQ(swapped.blocks.size(), before.size());
+    std::set<BlockCoord, BlockCoordLess> seen;
+    for (const auto& [coord, block] : swapped.blocks) {
+      ASSERT_TRUE(before.count(coord));
+      EXPECT_TRUE(seen.insert(coord).second);
+      ASSERT_EQ(std::memcmp(block, &before.at(coord), sizeof(VoxelBlock)), 0);
+    }
+  }
   // Meshing reads the swapped-out blocks too.
   const TriangleMesh mesh_disk = volume.extractMesh();
   EXPECT_EQ(mesh_disk.vertices, mesh_before.vertices);
@@ -458,6 +470,11 @@ TEST(TsdfVolume, SwapOutAndInRoundTripsVoxelsBitForBit) {
     }
   }
   EXPECT_EQ(volume.stats().blocks_read_from_disk, (before.size() + 1) / 2);
+  // Half of them came back to RAM: the rest are still listed, with the bits they had.
+  const TsdfVolume::SwappedBlocks rest = volume.swappedBlocks();
+  EXPECT_EQ(rest.blocks.size(), before.size() / 2);
+  for (const auto& [coord, block] : rest.blocks) ASSERT_EQ(std::memcmp(block, &before.at(coord), sizeof(VoxelBlock)), 0);
+  EXPECT_TRUE(TsdfVolume(o).swappedBlocks().blocks.empty());  // no swap file at all
 }
 
 namespace {

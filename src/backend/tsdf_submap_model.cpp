@@ -109,23 +109,23 @@ std::size_t fuseVolumeInto(const TsdfVolume& sub, const Eigen::Isometry3d& T_wor
   if (std::abs(vs - global.options().voxel_size) > 1e-7f || std::abs(sub.options().truncation - global.options().truncation) > 1e-7f)
     fail("fuseVolumeInto: voxel size / truncation differ ({} / {} vs {} / {})", vs, sub.options().truncation,
          global.options().voxel_size, global.options().truncation);
-  // The sub-map's blocks, read once from whichever tier holds them, in one array (one allocation, returned whole
-  // when done, rather than a heap node per block) with an index by coordinate.
-  std::vector<VoxelBlock> local_blocks;
-  std::unordered_map<BlockCoord, std::size_t, CoordHash> local;
+  // The sub-map's blocks in place, not copied (the sub-map does not change meanwhile): in RAM, or in its swap
+  // file mapped read-only (a closed sub-map was swapped out whole).
+  std::unordered_map<BlockCoord, const VoxelBlock*, CoordHash> local;
+  const TsdfVolume::SwappedBlocks on_disk = sub.swappedBlocks();
   {
     const std::vector<BlockCoord> coords = sub.blockCoords();
-    local_blocks.reserve(coords.size());
     local.reserve(coords.size());
+    for (const auto& [c, b] : on_disk.blocks) local.emplace(c, b);
     for (const BlockCoord& c : coords)
-      if (auto b = sub.readBlock(c)) local.emplace(c, local_blocks.size()), local_blocks.push_back(*b);
+      if (const VoxelBlock* b = sub.findBlockInRam(c)) local.emplace(c, b);
   }
   if (local.empty()) return 0;
   // The global blocks the mapped sub-map blocks overlap (each block's 8 corners, bounding box).
   const Eigen::Isometry3f T_ws = T_world_sub.cast<float>(), T_sw = T_world_sub.inverse().cast<float>();
   const float bs = vs * kBlockSide;
   std::set<BlockCoord, BlockCoordLess> targets;
-  for (const auto& [c, index] : local) {
+  for (const auto& [c, block] : local) {
     Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = -lo;
     for (int k = 0; k < 8; ++k) {
       const Eigen::Vector3f corner = (c.cast<float>() + Eigen::Vector3f(k & 1, (k >> 1) & 1, (k >> 2) & 1)) * bs;
@@ -145,6 +145,7 @@ std::size_t fuseVolumeInto(const TsdfVolume& sub, const Eigen::Isometry3d& T_wor
   constexpr std::size_t kBatch = 1024;
   std::vector<VoxelBlock> samples(std::min(kBatch, order.size()));
   std::vector<char> any(samples.size(), 0);
+  std::vector<VoxelBlock*> targets_of_batch(samples.size(), nullptr);
   const int max_weight = global.options().max_weight;
   std::size_t updated = 0;
   for (std::size_t first = 0; first < order.size(); first += kBatch) {
@@ -159,7 +160,7 @@ std::size_t fuseVolumeInto(const TsdfVolume& sub, const Eigen::Isometry3d& T_wor
         const BlockCoord bc(floorDiv(x, kBlockSide), floorDiv(y, kBlockSide), floorDiv(z, kBlockSide));
         if (bc != cached_coord) {
           const auto it = local.find(bc);
-          cached = it == local.end() ? nullptr : &local_blocks[it->second];
+          cached = it == local.end() ? nullptr : it->second;
           cached_coord = bc;
         }
         if (!cached) return nullptr;
@@ -197,14 +198,19 @@ std::size_t fuseVolumeInto(const TsdfVolume& sub, const Eigen::Isometry3d& T_wor
             any[i] = 1;
           }
     });
-    for (std::size_t i = 0; i < count; ++i) {
-      if (!any[i]) continue;
-      VoxelBlock& target = global.activateBlock(order[first + i]);
+    // The targets activated in order (the volume's tables), then merged in parallel: distinct blocks, whose
+    // addresses stay put (the pool grows by whole chunks; only host-tier blocks are spilled to make room).
+    for (std::size_t i = 0; i < count; ++i) targets_of_batch[i] = any[i] ? &global.activateBlock(order[first + i]) : nullptr;
+    std::vector<std::size_t> updated_in(count, 0);
+    parallelFor(0, int(count), [&](int i) {
+      if (!targets_of_batch[i]) return;
+      VoxelBlock& target = *targets_of_batch[i];
+      std::size_t& block_updates = updated_in[i];
       for (int k = 0; k < kBlockVoxels; ++k) {
         const Voxel& s = samples[i].voxels[k];
         if (s.weight == 0) continue;
         Voxel& t = target.voxels[k];
-        ++updated;
+        ++block_updates;
         if (t.weight == 0) {
           t = s;
           t.weight = std::uint8_t(std::min<int>(s.weight, max_weight));
@@ -217,7 +223,8 @@ std::size_t fuseVolumeInto(const TsdfVolume& sub, const Eigen::Isometry3d& T_wor
                     std::uint8_t((wt * t.colour.b + ws * s.colour.b) * inv + 0.5f)};
         t.weight = std::uint8_t(std::min<int>(int(wt + ws), max_weight));
       }
-    }
+    }, 16);
+    for (const std::size_t n : updated_in) updated += n;
   }
   return updated;
 }

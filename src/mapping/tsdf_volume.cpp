@@ -1,6 +1,7 @@
 #include "rgbdslam/mapping/tsdf_volume.h"
 
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/uio.h>
 #include <unistd.h>
 
@@ -9,6 +10,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <utility>
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/parallel.h"
@@ -257,6 +259,46 @@ const VoxelBlock* TsdfVolume::findBlockAnyTier(const BlockCoord& coord, VoxelBlo
   if (record == BlockHashTable::kNotFound) return nullptr;
   swap_->read(record, scratch);
   return &scratch;
+}
+
+const VoxelBlock* TsdfVolume::findBlockInRam(const BlockCoord& coord) const {
+  std::int32_t slot = active_.find(coord);
+  if (slot == BlockHashTable::kNotFound) slot = host_.find(coord);
+  return slot == BlockHashTable::kNotFound ? nullptr : &pool_->block(slot);
+}
+
+TsdfVolume::SwappedBlocks::SwappedBlocks(SwappedBlocks&& other) noexcept
+    : blocks(std::move(other.blocks)), map_(std::exchange(other.map_, nullptr)),
+      map_bytes_(std::exchange(other.map_bytes_, 0)), copies_(std::move(other.copies_)) {}
+
+TsdfVolume::SwappedBlocks::~SwappedBlocks() {
+  if (map_) ::munmap(map_, map_bytes_);
+}
+
+TsdfVolume::SwappedBlocks TsdfVolume::swappedBlocks() const {
+  SwappedBlocks out;
+  if (!swap_ || disk_.size() == 0) return out;
+  std::vector<std::pair<std::int32_t, BlockCoord>> records;
+  records.reserve(disk_.size());
+  disk_.forEach([&](const BlockCoord& c, std::int32_t record) { records.emplace_back(record, c); });
+  out.blocks.reserve(records.size());
+  // The file mapped with MAP_POPULATE: the blocks were written moments ago, so their pages are in the page cache
+  // and are mapped in one system call. Copying them instead (a pread per block into fresh memory) took ~0.5 s at
+  // the end of 7scenes_500 (44 k blocks, most of it page faults at ~10 us per 4 KiB on this project's machines).
+  const std::size_t bytes = std::size_t(swap_->records) * sizeof(VoxelBlock);
+  void* map = ::mmap(nullptr, bytes, PROT_READ, MAP_SHARED | MAP_POPULATE, swap_->fd, 0);
+  if (map != MAP_FAILED) {
+    out.map_ = map, out.map_bytes_ = bytes;
+    const auto* base = static_cast<const VoxelBlock*>(map);
+    for (const auto& [record, c] : records) out.blocks.emplace_back(c, base + record);
+    return out;
+  }
+  out.copies_.resize(records.size());  // where the file cannot be mapped: copies
+  for (std::size_t k = 0; k < records.size(); ++k) {
+    swap_->read(records[k].first, out.copies_[k]);
+    out.blocks.emplace_back(records[k].second, &out.copies_[k]);
+  }
+  return out;
 }
 
 std::optional<VoxelBlock> TsdfVolume::readBlock(const BlockCoord& coord) const {

@@ -148,6 +148,26 @@ class TsdfVolume {
   VoxelBlock& activateBlock(const BlockCoord& coord);
   /// A copy of the block from whichever tier holds it.
   std::optional<VoxelBlock> readBlock(const BlockCoord& coord) const;
+  /// The block at `coord` where it lies in RAM (the active or host tier), not copied; nullptr when it is in the
+  /// swap file or not allocated. Valid until the volume next changes.
+  const VoxelBlock* findBlockInRam(const BlockCoord& coord) const;
+  /// Every block in the swap file, seen in place (the file mapped read-only) or, where it cannot be mapped, as
+  /// copies. Valid while it lives and the volume does not change.
+  class SwappedBlocks {
+   public:
+    SwappedBlocks() = default;
+    SwappedBlocks(SwappedBlocks&& other) noexcept;
+    SwappedBlocks& operator=(SwappedBlocks&&) = delete;
+    ~SwappedBlocks();
+    std::vector<std::pair<BlockCoord, const VoxelBlock*>> blocks;
+
+   private:
+    friend class TsdfVolume;
+    void* map_ = nullptr;
+    std::size_t map_bytes_ = 0;
+    std::vector<VoxelBlock> copies_;
+  };
+  SwappedBlocks swappedBlocks() const;
   BlockTier tierOf(const BlockCoord& coord) const;
   /// Every block coordinate in every tier.
   std::vector<BlockCoord> blockCoords() const;
