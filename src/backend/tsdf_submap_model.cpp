@@ -167,6 +167,24 @@ std::size_t fuseVolumeInto(const TsdfVolume& sub, const Eigen::Isometry3d& T_wor
         return &cached->voxels[VoxelBlock::index(x - bc.x() * kBlockSide, y - bc.y() * kBlockSide,
                                                  z - bc.z() * kBlockSide)];
       };
+      // Half the targets (the rotated bounding boxes) overlap no sub-map block at all: their samples' corners,
+      // within a voxel of the transformed block corners' box, fall in no block the sub-map has. Those are skipped
+      // whole (their voxels would all come out unobserved).
+      {
+        Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = -lo;
+        for (int k = 0; k < 8; ++k) {
+          const Eigen::Vector3i corner = gc * kBlockSide + Eigen::Vector3i(k & 1, (k >> 1) & 1, k >> 2) * (kBlockSide - 1);
+          const Eigen::Vector3f g = (T_sw * (corner.cast<float>() * vs)) / vs;
+          lo = lo.cwiseMin(g), hi = hi.cwiseMax(g);
+        }
+        const Eigen::Vector3i a = lo.array().floor().cast<int>() - 1, b = hi.array().floor().cast<int>() + 2;
+        bool overlaps = false;
+        for (int bz = floorDiv(a.z(), kBlockSide); bz <= floorDiv(b.z(), kBlockSide) && !overlaps; ++bz)
+          for (int by = floorDiv(a.y(), kBlockSide); by <= floorDiv(b.y(), kBlockSide) && !overlaps; ++by)
+            for (int bx = floorDiv(a.x(), kBlockSide); bx <= floorDiv(b.x(), kBlockSide) && !overlaps; ++bx)
+              overlaps = local.count(BlockCoord(bx, by, bz)) > 0;
+        if (!overlaps) return;
+      }
       for (int z = 0; z < kBlockSide; ++z)
         for (int y = 0; y < kBlockSide; ++y)
           for (int x = 0; x < kBlockSide; ++x) {
