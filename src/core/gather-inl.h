@@ -7,11 +7,11 @@
 // - Where a kernel reads two adjacent values per lane (a voxel's two words, the x and y of a packed xyz point, the
 //   left and right pixels of a bilinear cell), one 64-bit element per lane loads both: half the elements of two
 //   32-bit gathers, for the same values (so the same results, bit for bit).
-// - On the AVX2 target the gathers are eight scalar loads inserted into the vector (Gather, GatherBytes, and
-//   GatherAdjacent's eight 64-bit loads): 0.43 against 0.56 ns per element on that CPU, and AMD's Zen 2 / Zen 3
-//   (AVX2 only) gather instructions are slower still, while on Intel's AVX2 cores the two are about even. The
-//   values, and so the results, are the same as the gather instruction's. AVX-512 keeps the instruction (as fast
-//   as scalar loads there).
+// - On AMD CPUs the AVX2 and AVX-512 targets gather by scalar loads inserted into the vector (Gather, GatherBytes,
+//   and GatherAdjacent's 64-bit loads; simd::gathers(), RGBDSLAM_GATHER): on Zen 4, 0.43 against 0.56 ns per
+//   element for 8 lanes and 0.41 against 0.53 for 16 (a throw-away benchmark of independent gathers within
+//   12 KiB), and Zen 2 / Zen 3's (AVX2 only) gather instructions are slower still; on Intel cores the instruction
+//   is about as fast as the loads or faster, so it stays there. The values, and so the results, are the same.
 #if defined(RGBDSLAM_CORE_GATHER_INL_H_) == defined(HWY_TARGET_TOGGLE)
 #ifdef RGBDSLAM_CORE_GATHER_INL_H_
 #undef RGBDSLAM_CORE_GATHER_INL_H_
@@ -23,6 +23,7 @@
 
 #include <cstdint>
 #include <cstring>
+#include <type_traits>
 
 #include "rgbdslam/core/simd.h"
 
@@ -32,91 +33,107 @@ namespace HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
 #if HWY_TARGET == HWY_AVX2 || HWY_TARGET == HWY_AVX3
+// The gathers by scalar loads, four lanes (128 bits) at a time; a full vector is split into and joined from its
+// 128-bit quarters (two on AVX2, four on AVX-512).
 namespace detail {
-template <class T>
-HWY_INLINE std::int32_t Load32(const T* HWY_RESTRICT p) {
-  std::int32_t v;
-  std::memcpy(&v, p, 4);
+template <std::size_t kBytes, class T>
+HWY_INLINE auto LoadBits(const T* HWY_RESTRICT p) {
+  std::conditional_t<kBytes == 4, std::int32_t, std::int64_t> v;
+  std::memcpy(&v, p, kBytes);
   return v;
-}
-template <class T>
-HWY_INLINE std::int64_t Load64(const T* HWY_RESTRICT p) {
-  std::int64_t v;
-  std::memcpy(&v, p, 8);
-  return v;
-}
-/// The eight 32-bit lanes of `v` as four 64-bit halves (lane 2k in the low half of q[k]).
-HWY_INLINE void Quads(__m256i v, std::int64_t q[4]) {
-  const __m128i lo = _mm256_castsi256_si128(v), hi = _mm256_extracti128_si256(v, 1);
-  q[0] = _mm_cvtsi128_si64(lo), q[1] = _mm_extract_epi64(lo, 1);
-  q[2] = _mm_cvtsi128_si64(hi), q[3] = _mm_extract_epi64(hi, 1);
 }
 HWY_INLINE std::int32_t Lo(std::int64_t q) { return std::int32_t(q); }
 HWY_INLINE std::int32_t Hi(std::int64_t q) { return std::int32_t(q >> 32); }
-#if HWY_TARGET == HWY_AVX2
-/// The 32-bit values at base + step * offset[i] (bytes), as a vector.
+/// The 32-bit values at byte offset kStep * offset[i] from base, i < 4.
 template <int kStep, class T>
-HWY_INLINE __m256i Loads(const T* HWY_RESTRICT base, __m256i offsets) {
+HWY_INLINE __m128i Loads4(const T* HWY_RESTRICT base, __m128i offset) {
   const auto* b = reinterpret_cast<const std::uint8_t*>(base);
-  std::int64_t q[4];
-  Quads(offsets, q);
-  const auto at = [&](std::int32_t i) { return Load32(b + std::ptrdiff_t(i) * kStep); };
-  __m128i x = _mm_cvtsi32_si128(at(Lo(q[0])));
-  x = _mm_insert_epi32(x, at(Hi(q[0])), 1);
-  x = _mm_insert_epi32(x, at(Lo(q[1])), 2);
-  x = _mm_insert_epi32(x, at(Hi(q[1])), 3);
-  __m128i y = _mm_cvtsi32_si128(at(Lo(q[2])));
-  y = _mm_insert_epi32(y, at(Hi(q[2])), 1);
-  y = _mm_insert_epi32(y, at(Lo(q[3])), 2);
-  y = _mm_insert_epi32(y, at(Hi(q[3])), 3);
-  return _mm256_inserti128_si256(_mm256_castsi128_si256(x), y, 1);
-}
-#endif
-/// The four 32-bit values at base + step * offset[i], i < 4, as a 128-bit vector.
-template <int kStep, class T>
-HWY_INLINE __m128i Loads4(const T* HWY_RESTRICT base, __m128i offsets) {
-  const auto* b = reinterpret_cast<const std::uint8_t*>(base);
-  const std::int64_t q0 = _mm_cvtsi128_si64(offsets), q1 = _mm_extract_epi64(offsets, 1);
-  const auto at = [&](std::int32_t i) { return Load32(b + std::ptrdiff_t(i) * kStep); };
+  const std::int64_t q0 = _mm_cvtsi128_si64(offset), q1 = _mm_extract_epi64(offset, 1);
+  const auto at = [&](std::int32_t i) { return LoadBits<4>(b + std::ptrdiff_t(i) * kStep); };
   __m128i x = _mm_cvtsi32_si128(at(Lo(q0)));
   x = _mm_insert_epi32(x, at(Hi(q0)), 1);
   x = _mm_insert_epi32(x, at(Lo(q1)), 2);
   return _mm_insert_epi32(x, at(Hi(q1)), 3);
 }
-/// A full vector of 32-bit lanes (8 on AVX2, 16 on AVX-512).
-template <class D>
-constexpr bool kEmulated = sizeof(hn::TFromD<D>) == 4 && hn::MaxLanes(D()) == HWY_LANES(std::int32_t);
-#if HWY_TARGET == HWY_AVX3
-template <int kStep, class T>
-HWY_INLINE __m512i Loads(const T* HWY_RESTRICT base, __m512i offsets) {
-  __m512i r = _mm512_castsi128_si512(Loads4<kStep>(base, _mm512_castsi512_si128(offsets)));
-  r = _mm512_inserti32x4(r, Loads4<kStep>(base, _mm512_extracti32x4_epi32(offsets, 1)), 1);
-  r = _mm512_inserti32x4(r, Loads4<kStep>(base, _mm512_extracti32x4_epi32(offsets, 2)), 2);
-  return _mm512_inserti32x4(r, Loads4<kStep>(base, _mm512_extracti32x4_epi32(offsets, 3)), 3);
+/// base[index[i]] and base[index[i] + 1], i < 4, each pair as one 64-bit load.
+template <class T>
+HWY_INLINE void Pairs4(const T* HWY_RESTRICT base, __m128i index, __m128& first, __m128& second) {
+  const auto two = [&](std::int64_t q) {
+    return _mm_castsi128_ps(_mm_insert_epi64(_mm_cvtsi64_si128(LoadBits<8>(base + Lo(q))), LoadBits<8>(base + Hi(q)), 1));
+  };
+  const __m128 p01 = two(_mm_cvtsi128_si64(index)), p23 = two(_mm_extract_epi64(index, 1));  // f0 s0 f1 s1 | f2 s2 f3 s3
+  first = _mm_shuffle_ps(p01, p23, _MM_SHUFFLE(2, 0, 2, 0));
+  second = _mm_shuffle_ps(p01, p23, _MM_SHUFFLE(3, 1, 3, 1));
+}
+#if HWY_TARGET == HWY_AVX2
+constexpr int kQuarters = 2;
+using RawI = __m256i;
+using RawF = __m256;
+HWY_INLINE __m128i Quarter(__m256i v, int k) { return k == 0 ? _mm256_castsi256_si128(v) : _mm256_extracti128_si256(v, 1); }
+HWY_INLINE __m256i Join(const __m128i* q) { return _mm256_inserti128_si256(_mm256_castsi128_si256(q[0]), q[1], 1); }
+HWY_INLINE __m256 Join(const __m128* q) { return _mm256_insertf128_ps(_mm256_castps128_ps256(q[0]), q[1], 1); }
+#else
+constexpr int kQuarters = 4;
+using RawI = __m512i;
+using RawF = __m512;
+HWY_INLINE __m128i Quarter(__m512i v, int k) {
+  switch (k) {
+    case 0: return _mm512_castsi512_si128(v);
+    case 1: return _mm512_extracti32x4_epi32(v, 1);
+    case 2: return _mm512_extracti32x4_epi32(v, 2);
+    default: return _mm512_extracti32x4_epi32(v, 3);
+  }
+}
+HWY_INLINE __m512i Join(const __m128i* q) {
+  __m512i r = _mm512_castsi128_si512(q[0]);
+  r = _mm512_inserti32x4(r, q[1], 1);
+  r = _mm512_inserti32x4(r, q[2], 2);
+  return _mm512_inserti32x4(r, q[3], 3);
+}
+HWY_INLINE __m512 Join(const __m128* q) {
+  __m512 r = _mm512_castps128_ps512(q[0]);
+  r = _mm512_insertf32x4(r, q[1], 1);
+  r = _mm512_insertf32x4(r, q[2], 2);
+  return _mm512_insertf32x4(r, q[3], 3);
 }
 #endif
+template <int kStep, class T>
+HWY_INLINE RawI Loads(const T* HWY_RESTRICT base, RawI offset) {
+  __m128i q[kQuarters];
+  for (int k = 0; k < kQuarters; ++k) q[k] = Loads4<kStep>(base, Quarter(offset, k));
+  return Join(q);
+}
+/// Whether the loads are asked for (simd::gathers(); default: on AMD CPUs).
+HWY_INLINE bool ByLoads() { return ::rgbdslam::simd::detail::gather_loads; }
+/// A full vector of 32-bit lanes (what the loads fill).
+template <class D>
+constexpr bool kFull32 = sizeof(hn::TFromD<D>) == 4 && hn::MaxLanes(D()) == HWY_LANES(std::int32_t);
 }  // namespace detail
 #endif
 
-/// base[index] for each lane (32-bit lanes): hn::GatherIndex, on AVX2 as scalar loads (see the top).
+/// base[index] for each lane (32-bit lanes): hn::GatherIndex, or scalar loads (see the top).
 template <class D>
 HWY_INLINE hn::Vec<D> Gather(D d, const hn::TFromD<D>* HWY_RESTRICT base, hn::Vec<hn::RebindToSigned<D>> index) {
 #if HWY_TARGET == HWY_AVX2 || HWY_TARGET == HWY_AVX3
-  if constexpr (detail::kEmulated<D>) if (::rgbdslam::simd::detail::gather_loads) {
-    const hn::RebindToSigned<D> di;
-    return hn::BitCast(d, hn::Vec<decltype(di)>{detail::Loads<sizeof(hn::TFromD<D>)>(base, index.raw)});
+  if constexpr (detail::kFull32<D>) {
+    if (detail::ByLoads()) {
+      const hn::RebindToSigned<D> di;
+      return hn::BitCast(d, hn::Vec<decltype(di)>{detail::Loads<sizeof(hn::TFromD<D>)>(base, index.raw)});
+    }
   }
 #endif
   return hn::GatherIndex(d, base, index);
 }
 
-/// The 32-bit value at byte offset offset[i] from base, for each lane: hn::GatherOffset, on AVX2 as scalar loads.
+/// The 32-bit value at byte offset offset[i] from base, for each lane: hn::GatherOffset, or scalar loads.
 template <class D>
 HWY_INLINE hn::Vec<D> GatherBytes(D d, const hn::TFromD<D>* HWY_RESTRICT base, hn::Vec<hn::RebindToSigned<D>> offset) {
 #if HWY_TARGET == HWY_AVX2 || HWY_TARGET == HWY_AVX3
-  if constexpr (detail::kEmulated<D>) if (::rgbdslam::simd::detail::gather_loads) {
-    const hn::RebindToSigned<D> di;
-    return hn::BitCast(d, hn::Vec<decltype(di)>{detail::Loads<1>(base, offset.raw)});
+  if constexpr (detail::kFull32<D>) {
+    if (detail::ByLoads()) {
+      const hn::RebindToSigned<D> di;
+      return hn::BitCast(d, hn::Vec<decltype(di)>{detail::Loads<1>(base, offset.raw)});
+    }
   }
 #endif
   return hn::GatherOffset(d, base, offset);
@@ -130,50 +147,16 @@ HWY_INLINE void GatherAdjacent(D d, const hn::TFromD<D>* HWY_RESTRICT base, hn::
 #if HWY_TARGET == HWY_SCALAR
   first = hn::GatherIndex(d, base, index), second = hn::GatherIndex(d, base + 1, index);
 #else
-#if HWY_TARGET == HWY_AVX2
-  if constexpr (detail::kEmulated<D>) if (::rgbdslam::simd::detail::gather_loads) {
-    // Each lane's pair as one 64-bit load, two lanes per 128 bits; then the pairs' first and second values.
-    std::int64_t q[4];
-    detail::Quads(index.raw, q);
-    const auto pair = [&](std::int32_t i) { return detail::Load64(base + i); };
-    const auto two = [&](std::int32_t a, std::int32_t b) {
-      return _mm_castsi128_ps(_mm_insert_epi64(_mm_cvtsi64_si128(pair(a)), pair(b), 1));
-    };
-    const __m128 p01 = two(detail::Lo(q[0]), detail::Hi(q[0])), p23 = two(detail::Lo(q[1]), detail::Hi(q[1]));
-    const __m128 p45 = two(detail::Lo(q[2]), detail::Hi(q[2])), p67 = two(detail::Lo(q[3]), detail::Hi(q[3]));
-    const __m256 lo = _mm256_insertf128_ps(_mm256_castps128_ps256(p01), p45, 1);  // lanes 0 1 | 4 5
-    const __m256 hi = _mm256_insertf128_ps(_mm256_castps128_ps256(p23), p67, 1);  // lanes 2 3 | 6 7
-    const hn::Repartition<float, D> df;
-    first = hn::BitCast(d, hn::Vec<decltype(df)>{_mm256_shuffle_ps(lo, hi, _MM_SHUFFLE(2, 0, 2, 0))});
-    second = hn::BitCast(d, hn::Vec<decltype(df)>{_mm256_shuffle_ps(lo, hi, _MM_SHUFFLE(3, 1, 3, 1))});
-    return;
-  }
-#endif
-#if HWY_TARGET == HWY_AVX3
-  if constexpr (detail::kEmulated<D>) if (::rgbdslam::simd::detail::gather_loads) {
-    const auto pair = [&](std::int32_t i) { return detail::Load64(base + i); };
-    const auto two = [&](std::int64_t q) {
-      return _mm_castsi128_ps(_mm_insert_epi64(_mm_cvtsi64_si128(pair(detail::Lo(q))), pair(detail::Hi(q)), 1));
-    };
-    const __m512i ix = index.raw;
-    __m512 lo = _mm512_setzero_ps(), hi = _mm512_setzero_ps();
-    const __m128i quarters[4] = {_mm512_castsi512_si128(ix), _mm512_extracti32x4_epi32(ix, 1),
-                                 _mm512_extracti32x4_epi32(ix, 2), _mm512_extracti32x4_epi32(ix, 3)};
-    __m128 l[4], h[4];
-    for (int k = 0; k < 4; ++k) {
-      l[k] = two(_mm_cvtsi128_si64(quarters[k]));
-      h[k] = two(_mm_extract_epi64(quarters[k], 1));
+#if HWY_TARGET == HWY_AVX2 || HWY_TARGET == HWY_AVX3
+  if constexpr (detail::kFull32<D>) {
+    if (detail::ByLoads()) {
+      __m128 f[detail::kQuarters], s[detail::kQuarters];
+      for (int k = 0; k < detail::kQuarters; ++k) detail::Pairs4(base, detail::Quarter(index.raw, k), f[k], s[k]);
+      const hn::Repartition<float, D> df;
+      first = hn::BitCast(d, hn::Vec<decltype(df)>{detail::Join(f)});
+      second = hn::BitCast(d, hn::Vec<decltype(df)>{detail::Join(s)});
+      return;
     }
-    lo = _mm512_insertf32x4(_mm512_castps128_ps512(l[0]), l[1], 1);
-    lo = _mm512_insertf32x4(lo, l[2], 2);
-    lo = _mm512_insertf32x4(lo, l[3], 3);
-    hi = _mm512_insertf32x4(_mm512_castps128_ps512(h[0]), h[1], 1);
-    hi = _mm512_insertf32x4(hi, h[2], 2);
-    hi = _mm512_insertf32x4(hi, h[3], 3);
-    const hn::Repartition<float, D> df;
-    first = hn::BitCast(d, hn::Vec<decltype(df)>{_mm512_shuffle_ps(lo, hi, _MM_SHUFFLE(2, 0, 2, 0))});
-    second = hn::BitCast(d, hn::Vec<decltype(df)>{_mm512_shuffle_ps(lo, hi, _MM_SHUFFLE(3, 1, 3, 1))});
-    return;
   }
 #endif
   const hn::RebindToSigned<D> di;
