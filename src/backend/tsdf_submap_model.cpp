@@ -125,7 +125,8 @@ std::size_t fuseVolumeInto(const TsdfVolume& sub, const Eigen::Isometry3d& T_wor
   const Eigen::Isometry3f T_ws = T_world_sub.cast<float>(), T_sw = T_world_sub.inverse().cast<float>();
   const float bs = vs * kBlockSide;
   std::set<BlockCoord, BlockCoordLess> targets;
-  for (const auto& [c, block] : local) {
+  for (const auto& entry : local) {
+    const BlockCoord& c = entry.first;
     Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = -lo;
     for (int k = 0; k < 8; ++k) {
       const Eigen::Vector3f corner = (c.cast<float>() + Eigen::Vector3f(k & 1, (k >> 1) & 1, (k >> 2) & 1)) * bs;
@@ -173,7 +174,8 @@ std::size_t fuseVolumeInto(const TsdfVolume& sub, const Eigen::Isometry3d& T_wor
       {
         Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e30f), hi = -lo;
         for (int k = 0; k < 8; ++k) {
-          const Eigen::Vector3i corner = gc * kBlockSide + Eigen::Vector3i(k & 1, (k >> 1) & 1, k >> 2) * (kBlockSide - 1);
+          const Eigen::Vector3i corner =
+              gc * kBlockSide + Eigen::Vector3i(k & 1, (k >> 1) & 1, k >> 2) * (kBlockSide - 1);
           const Eigen::Vector3f g = (T_sw * (corner.cast<float>() * vs)) / vs;
           lo = lo.cwiseMin(g), hi = hi.cwiseMax(g);
         }
@@ -218,7 +220,8 @@ std::size_t fuseVolumeInto(const TsdfVolume& sub, const Eigen::Isometry3d& T_wor
     });
     // The targets activated in order (the volume's tables), then merged in parallel: distinct blocks, whose
     // addresses stay put (the pool grows by whole chunks; only host-tier blocks are spilled to make room).
-    for (std::size_t i = 0; i < count; ++i) targets_of_batch[i] = any[i] ? &global.activateBlock(order[first + i]) : nullptr;
+    for (std::size_t i = 0; i < count; ++i)
+      targets_of_batch[i] = any[i] ? &global.activateBlock(order[first + i]) : nullptr;
     std::vector<std::size_t> updated_in(count, 0);
     parallelFor(0, int(count), [&](int i) {
       if (!targets_of_batch[i]) return;

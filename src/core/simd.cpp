@@ -61,8 +61,12 @@ bool initialGatherLoads() {
   if (v == "loads") return true;
   if (!v.empty() && v != "auto")
     std::fprintf(stderr, "RGBDSLAM_GATHER: unknown value '%s' (known: auto, instruction, loads); using auto\n", env);
+#if defined(__x86_64__) || defined(__i386__)
   __builtin_cpu_init();
   return __builtin_cpu_is("amd");
+#else
+  return false;  // the loads exist on the x86 targets only
+#endif
 }
 
 }  // namespace

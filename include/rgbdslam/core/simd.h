@@ -45,7 +45,8 @@ struct KernelRegistration {
 };
 
 /// {"cpu_model", "requested" (RGBDSLAM_SIMD or "auto"), "cpu_targets" (what the CPU supports, best first),
-///  "gathers": "instruction" | "loads", "kernels": {name: instruction set}} for run.json. cpu_targets: the compiled targets the CPU runs, best first.
+///  "gathers": "instruction" | "loads", "kernels": {name: instruction set}} for run.json. cpu_targets: the
+///  compiled targets the CPU runs, best first.
 nlohmann::json simdReport();
 
 /// The CPU model line of /proc/cpuinfo ("unknown" when it cannot be read).
