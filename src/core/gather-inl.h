@@ -111,32 +111,33 @@ constexpr bool kFull32 = sizeof(hn::TFromD<D>) == 4 && hn::MaxLanes(D()) == HWY_
 }  // namespace detail
 #endif
 
-/// base[index] for each lane (32-bit lanes): hn::GatherIndex, or scalar loads (see the top).
-template <class D>
-HWY_INLINE hn::Vec<D> Gather(D d, const hn::TFromD<D>* HWY_RESTRICT base, hn::Vec<hn::RebindToSigned<D>> index) {
+/// The 32-bit values at byte offset kStep * offset[i] from base: with kStep the element size hn::GatherIndex,
+/// with 1 hn::GatherOffset, or scalar loads (see the top).
+template <int kStep, class D>
+HWY_INLINE hn::Vec<D> GatherStep(D d, const hn::TFromD<D>* HWY_RESTRICT base, hn::Vec<hn::RebindToSigned<D>> offset) {
+  static_assert(kStep == 1 || kStep == int(sizeof(hn::TFromD<D>)), "element indices or byte offsets");
 #if HWY_TARGET == HWY_AVX2 || HWY_TARGET == HWY_AVX3
   if constexpr (detail::kFull32<D>) {
     if (detail::ByLoads()) {
       const hn::RebindToSigned<D> di;
-      return hn::BitCast(d, hn::Vec<decltype(di)>{detail::Loads<sizeof(hn::TFromD<D>)>(base, index.raw)});
+      return hn::BitCast(d, hn::Vec<decltype(di)>{detail::Loads<kStep>(base, offset.raw)});
     }
   }
 #endif
-  return hn::GatherIndex(d, base, index);
+  if constexpr (kStep == 1) return hn::GatherOffset(d, base, offset);
+  else return hn::GatherIndex(d, base, offset);
 }
 
-/// The 32-bit value at byte offset offset[i] from base, for each lane: hn::GatherOffset, or scalar loads.
+/// base[index] for each lane (32-bit lanes).
+template <class D>
+HWY_INLINE hn::Vec<D> Gather(D d, const hn::TFromD<D>* HWY_RESTRICT base, hn::Vec<hn::RebindToSigned<D>> index) {
+  return GatherStep<int(sizeof(hn::TFromD<D>))>(d, base, index);
+}
+
+/// The 32-bit value at byte offset offset[i] from base, for each lane.
 template <class D>
 HWY_INLINE hn::Vec<D> GatherBytes(D d, const hn::TFromD<D>* HWY_RESTRICT base, hn::Vec<hn::RebindToSigned<D>> offset) {
-#if HWY_TARGET == HWY_AVX2 || HWY_TARGET == HWY_AVX3
-  if constexpr (detail::kFull32<D>) {
-    if (detail::ByLoads()) {
-      const hn::RebindToSigned<D> di;
-      return hn::BitCast(d, hn::Vec<decltype(di)>{detail::Loads<1>(base, offset.raw)});
-    }
-  }
-#endif
-  return hn::GatherOffset(d, base, offset);
+  return GatherStep<1>(d, base, offset);
 }
 
 /// first = base[index], second = base[index + 1] for each lane (32-bit lanes; `base` needs only its own alignment).

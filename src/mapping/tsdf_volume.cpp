@@ -252,9 +252,7 @@ BlockTier TsdfVolume::tierOf(const BlockCoord& coord) const {
 }
 
 const VoxelBlock* TsdfVolume::findBlockAnyTier(const BlockCoord& coord, VoxelBlock& scratch) const {
-  std::int32_t slot = active_.find(coord);
-  if (slot == BlockHashTable::kNotFound) slot = host_.find(coord);
-  if (slot != BlockHashTable::kNotFound) return &pool_->block(slot);
+  if (const VoxelBlock* in_ram = findBlockInRam(coord)) return in_ram;
   const std::int32_t record = disk_.find(coord);
   if (record == BlockHashTable::kNotFound) return nullptr;
   swap_->read(record, scratch);
