@@ -27,3 +27,9 @@ if(NOT TARGET PkgConfig::RGBDSLAM_DEFLATE)
   find_package(PkgConfig REQUIRED)
   pkg_check_modules(RGBDSLAM_DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 endif()
+# ISA-L (libisal-dev, x86-64 and arm64): its inflate decodes the PNG reader's streams ~1.6x faster than libdeflate's
+# (docs/mapping.md, fourteenth round). Optional: without it libdeflate inflates (RGBDSLAM_HAVE_ISAL unset).
+if(NOT TARGET PkgConfig::RGBDSLAM_ISAL)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(RGBDSLAM_ISAL QUIET IMPORTED_TARGET libisal)
+endif()

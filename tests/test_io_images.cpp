@@ -222,13 +222,18 @@ TEST(ImageIo, FastPngReaderEqualsOpenCvOnEveryFilterAndLayout) {
       for (const std::vector<int>& filters : std::vector<std::vector<int>>{{0}, {1}, {2}, {3}, {4}, {4, 3, 2, 1, 0}}) {
         const std::string file = handMadePng(w, h, bit_depth, colour_type, pixels, filters);
         const std::string where = fmt::format("{}-bit type {} {}x{} filters {}", bit_depth, colour_type, w, h, filters[0]);
-        const auto fast = png::decode(file, 1u << 30);
-        ASSERT_TRUE(fast) << where;
-        filters_seen |= fast->filters_seen;
-        ASSERT_EQ(fast->width, w);
-        ASSERT_EQ(fast->height, h);
-        ASSERT_EQ(fast->channels, channels);
-        ASSERT_EQ(fast->bytes, pixels) << where;
+        for (const png::Inflater inflater : png::inflaters()) {
+          const auto fast = png::decode(file, 1u << 30, inflater);
+          ASSERT_TRUE(fast) << where << " " << png::inflaterName(inflater);
+          filters_seen |= fast->filters_seen;
+          ASSERT_EQ(fast->width, w);
+          ASSERT_EQ(fast->height, h);
+          ASSERT_EQ(fast->channels, channels);
+          ASSERT_EQ(fast->row_bytes, bytes / h);
+          for (int v = 0; v < h; ++v)
+            ASSERT_TRUE(std::equal(fast->row(v), fast->row(v) + fast->row_bytes, pixels.begin() + v * (bytes / h)))
+                << where << " row " << v << " " << png::inflaterName(inflater);
+        }
         // libpng agrees (OpenCV hands back BGR(A) and 16-bit samples in host order).
         const cv::Mat ref = cv::imdecode(cv::Mat(1, int(file.size()), CV_8UC1, const_cast<char*>(file.data())), cv::IMREAD_UNCHANGED);
         ASSERT_EQ(ref.cols, w) << where;
@@ -273,9 +278,32 @@ TEST(ImageIo, FastPngReaderLeavesEveryDamagedOrUncommonFileToTheGeneralDecoder) 
     for (int k = 0; k < 4; ++k) s[29 + k] = char(crc >> (24 - 8 * k));
     return s;
   }());
-  for (const auto& [name, file] : bad) EXPECT_FALSE(png::decode(file, 1u << 30)) << name;
-  // Over the pixel limit.
-  EXPECT_FALSE(png::decode(good, 32 * 8 - 1));
+  // An IHDR height changed to `h`, with its CRC made right again.
+  const auto withHeight = [](std::string s, int h) {
+    s[16 + 7] = char(h);
+    const std::string body = s.substr(12, 17);
+    const std::uint32_t crc = libdeflate_crc32(0, body.data(), body.size());
+    for (int k = 0; k < 4; ++k) s[29 + k] = char(crc >> (24 - 8 * k));
+    return s;
+  };
+  bad.emplace_back("long stream", withHeight(handMadePng(32, 9, 16, 0, std::vector<std::uint8_t>(32 * 9 * 2, 7), {1}), 8));
+  bad.emplace_back("wrong Adler-32", [&] {
+    // The stream's last byte (of its Adler-32, just before the last IDAT's CRC), with the chunk's CRC made right.
+    std::string s = good;
+    const std::size_t iend = s.size() - 12, crc_at = iend - 4, last = crc_at - 1;
+    s[last] = char(s[last] ^ 0x01);
+    const std::size_t idat = s.rfind("IDAT", last);
+    const std::uint32_t crc = libdeflate_crc32(0, s.data() + idat, crc_at - idat);
+    for (int k = 0; k < 4; ++k) s[crc_at + k] = char(crc >> (24 - 8 * k));
+    return s;
+  }());
+  for (const png::Inflater inflater : png::inflaters()) {
+    ASSERT_TRUE(png::decode(good, 1u << 30, inflater)) << png::inflaterName(inflater);
+    for (const auto& [name, file] : bad)
+      EXPECT_FALSE(png::decode(file, 1u << 30, inflater)) << name << " " << png::inflaterName(inflater);
+    // Over the pixel limit.
+    EXPECT_FALSE(png::decode(good, 32 * 8 - 1, inflater));
+  }
   // Through readDepth the general decoder decides, as before there was a fast path: an error naming the file,
   // or (libpng only warns about a damaged ancillary chunk) OpenCV's pixels.
   const auto dir = test::tempDir();
@@ -294,7 +322,8 @@ TEST(ImageIo, FastPngReaderLeavesEveryDamagedOrUncommonFileToTheGeneralDecoder) 
       ++errors;
     }
   }
-  EXPECT_GE(errors, int(bad.size()) - 2);  // all but the flips inside the tEXt chunk
+  // All but the flips inside the tEXt chunk and the long stream (libpng only warns about the extra image data).
+  EXPECT_GE(errors, int(bad.size()) - 3);
   writeBytes(dir / "good.png", good);
   const DepthImage depth = readDepth((dir / "good.png").string(), DepthEncoding{});
   EXPECT_FLOAT_EQ(depth(1, 0), float(pixels[2] << 8 | pixels[3]) / 5000.0f);

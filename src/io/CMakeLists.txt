@@ -3,6 +3,10 @@ rgbdslam_add_module(io
           frame_source.cpp
   DEPS rgbdslam_core opencv_core opencv_imgcodecs opencv_imgproc yaml-cpp nlohmann_json::nlohmann_json
        PkgConfig::RGBDSLAM_DEFLATE)
+if(TARGET PkgConfig::RGBDSLAM_ISAL)
+  target_link_libraries(rgbdslam_io PRIVATE PkgConfig::RGBDSLAM_ISAL)
+  target_compile_definitions(rgbdslam_io PRIVATE RGBDSLAM_HAVE_ISAL=1)
+endif()
 
 # Sources beyond folders (bags, live sensors): each part is compiled only when its packages were found
 # (cmake/Robot.cmake); source_factory.cpp and `rgbdslam convert` test the RGBDSLAM_HAVE_* definitions.

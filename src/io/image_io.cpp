@@ -122,17 +122,21 @@ DepthImage readDepth(const std::string& path, const DepthEncoding& encoding) {
   checkEncoded(path, bytes);
   if (const auto png = png::decode(bytes, kMaxImagePixels); png && png->bit_depth == 16 && png->channels == 1) {
     DepthImage depth(png->width, png->height);
-    const std::uint8_t* src = png->bytes.data();
-    float* dst = depth.data();
-    if (std::all_of(encoding.invalid.begin(), encoding.invalid.end(), [](std::uint16_t v) { return v == 0; })) {
-      // No invalid value but 0, which scales to 0 anyway: one multiply per pixel (vectorised).
-      for (std::size_t i = 0; i < depth.size(); ++i)
-        dst[i] = float(std::uint16_t(src[2 * i] << 8 | src[2 * i + 1])) * to_metres;  // PNG samples are big-endian
-      return depth;
-    }
-    for (std::size_t i = 0; i < depth.size(); ++i, src += 2) {
-      const auto raw = static_cast<std::uint16_t>(src[0] << 8 | src[1]);
-      dst[i] = encoding.isInvalid(raw) ? 0.0f : raw * to_metres;
+    const bool only_zero_invalid =
+        std::all_of(encoding.invalid.begin(), encoding.invalid.end(), [](std::uint16_t v) { return v == 0; });
+    for (int v = 0; v < depth.height(); ++v) {
+      const std::uint8_t* src = png->row(v);
+      float* dst = depth.row(v);
+      if (only_zero_invalid) {
+        // No invalid value but 0, which scales to 0 anyway: one multiply per pixel (vectorised).
+        for (int u = 0; u < depth.width(); ++u)
+          dst[u] = float(std::uint16_t(src[2 * u] << 8 | src[2 * u + 1])) * to_metres;  // PNG samples are big-endian
+        continue;
+      }
+      for (int u = 0; u < depth.width(); ++u, src += 2) {
+        const auto raw = static_cast<std::uint16_t>(src[0] << 8 | src[1]);
+        dst[u] = encoding.isInvalid(raw) ? 0.0f : raw * to_metres;
+      }
     }
     return depth;
   }
@@ -148,20 +152,25 @@ DepthImage readDepth(const std::string& path, const DepthEncoding& encoding) {
   return depth;
 }
 
+const char* pngInflater() { return png::inflaterName(png::Inflater::kFastest); }
+
 ColourImage readColour(const std::string& path) {
   const std::string bytes = readFileBytes(path, kMaxImageFileBytes);
   checkEncoded(path, bytes);
   if (const auto png = png::decode(bytes, kMaxImagePixels); png && png->bit_depth == 8) {
     ColourImage colour(png->width, png->height);
-    const std::uint8_t* src = png->bytes.data();
     const int channels = png->channels;
     static_assert(sizeof(Rgb8) == 3, "Rgb8 is three packed bytes");
-    if (channels == 3) {  // RGB in the file, as stored
-      std::memcpy(static_cast<void*>(colour.data()), src, colour.size() * 3);
-      return colour;
+    for (int v = 0; v < colour.height(); ++v) {
+      const std::uint8_t* src = png->row(v);
+      Rgb8* dst = colour.row(v);
+      if (channels == 3) {  // RGB in the file, as stored
+        std::memcpy(static_cast<void*>(dst), src, png->row_bytes);
+        continue;
+      }
+      for (int u = 0; u < colour.width(); ++u, src += channels)
+        dst[u] = channels == 1 ? Rgb8{src[0], src[0], src[0]} : Rgb8{src[0], src[1], src[2]};  // grey or RGBA
     }
-    for (std::size_t i = 0; i < colour.size(); ++i, src += channels)
-      colour[i] = channels == 1 ? Rgb8{src[0], src[0], src[0]} : Rgb8{src[0], src[1], src[2]};  // grey or RGBA
     return colour;
   }
   const cv::Mat image = decode(path, bytes);

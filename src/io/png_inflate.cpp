@@ -1,6 +1,9 @@
 #include "png_inflate.h"
 
 #include <libdeflate.h>
+#if defined(RGBDSLAM_HAVE_ISAL)
+#include <isa-l/igzip_lib.h>
+#endif
 
 #include <cstdlib>
 #include <cstring>
@@ -21,6 +24,31 @@ struct DecompressorDeleter {
 libdeflate_decompressor* threadDecompressor() {
   static thread_local std::unique_ptr<libdeflate_decompressor, DecompressorDeleter> d(libdeflate_alloc_decompressor());
   return d.get();
+}
+
+/// The zlib stream `in` inflated into exactly `size` bytes at `out`; false for anything else (a damaged stream or
+/// Adler-32, a stream that ends early or late, a preset dictionary).
+bool inflateZlib(Inflater inflater, const std::vector<std::uint8_t>& in, std::uint8_t* out, std::size_t size) {
+#if defined(RGBDSLAM_HAVE_ISAL)
+  if (inflater != Inflater::kLibdeflate) {
+    // The state holds ISA-L's decoding tables (~20 KiB): one per thread, reinitialised per stream.
+    static thread_local std::unique_ptr<inflate_state> state = std::make_unique<inflate_state>();
+    if (in.size() > UINT32_MAX || size > UINT32_MAX) return false;  // avail_in / avail_out are 32-bit
+    isal_inflate_init(state.get());
+    state->next_in = const_cast<std::uint8_t*>(in.data());
+    state->avail_in = std::uint32_t(in.size());
+    state->next_out = out;
+    state->avail_out = std::uint32_t(size);
+    state->crc_flag = ISAL_ZLIB;  // the zlib header is parsed and the Adler-32 checked
+    return isal_inflate_stateless(state.get()) == ISAL_DECOMP_OK && state->total_out == size;
+  }
+#else
+  (void)inflater;
+#endif
+  std::size_t got = 0;
+  return libdeflate_zlib_decompress(threadDecompressor(), in.data(), in.size(), out, size, &got) ==
+             LIBDEFLATE_SUCCESS &&
+         got == size;
 }
 
 int paeth(int a, int b, int c) {
@@ -84,14 +112,40 @@ bool unfilterRow(int type, std::uint8_t* row, const std::uint8_t* prev, std::siz
 
 }  // namespace
 
-std::optional<Pixels> decode(std::string_view file, std::uint64_t max_pixels) {
+std::vector<Inflater> inflaters() {
+#if defined(RGBDSLAM_HAVE_ISAL)
+  return {Inflater::kLibdeflate, Inflater::kIsal};
+#else
+  return {Inflater::kLibdeflate};
+#endif
+}
+
+const char* inflaterName(Inflater inflater) {
+  switch (inflater) {
+    case Inflater::kLibdeflate: return "libdeflate";
+    case Inflater::kIsal: return "isa-l";
+    case Inflater::kFastest: break;
+  }
+#if defined(RGBDSLAM_HAVE_ISAL)
+  return "isa-l";
+#else
+  return "libdeflate";
+#endif
+}
+
+std::optional<Pixels> decode(std::string_view file, std::uint64_t max_pixels, Inflater inflater) {
+#if !defined(RGBDSLAM_HAVE_ISAL)
+  if (inflater == Inflater::kIsal) return std::nullopt;  // not in this build
+#endif
   static constexpr std::string_view kSignature("\x89PNG\r\n\x1a\n", 8);
   if (file.size() < 8 + 25 || file.substr(0, 8) != kSignature) return std::nullopt;
   const auto* b = reinterpret_cast<const unsigned char*>(file.data());
   const std::size_t size = file.size();
   Pixels out;
   int colour_type = -1;
-  std::vector<std::uint8_t> idat;
+  // The thread's buffers (see Pixels::data): their capacity stays, so a sequence's images reuse the same pages.
+  static thread_local std::vector<std::uint8_t> idat, filtered;
+  idat.clear();
   bool ended = false, idat_ended = false;
   for (std::size_t i = 8; i < size;) {
     if (size - i < 12) return std::nullopt;
@@ -131,13 +185,12 @@ std::optional<Pixels> decode(std::string_view file, std::uint64_t max_pixels) {
   if (!ended || idat.empty()) return std::nullopt;
   const std::size_t bpp = std::size_t(out.channels) * out.bit_depth / 8;
   const std::size_t row_bytes = std::size_t(out.width) * bpp;
-  std::vector<std::uint8_t> filtered((row_bytes + 1) * std::size_t(out.height));
-  std::size_t got = 0;
-  if (libdeflate_zlib_decompress(threadDecompressor(), idat.data(), idat.size(), filtered.data(), filtered.size(),
-                                 &got) != LIBDEFLATE_SUCCESS ||
-      got != filtered.size())
-    return std::nullopt;
-  // Rows are unfiltered in place (each after its filter byte), then packed to the front of the same buffer.
+  out.row_bytes = row_bytes;
+  const std::size_t filtered_bytes = (row_bytes + 1) * std::size_t(out.height);
+  if (filtered.size() < filtered_bytes) filtered.resize(filtered_bytes);  // zero-filled only where it grows
+  if (!inflateZlib(inflater, idat, filtered.data(), filtered_bytes)) return std::nullopt;  // writes every byte
+  out.data = filtered.data();
+  // Rows are unfiltered in place, each after its filter byte.
   const std::vector<std::uint8_t> zeros(row_bytes, 0);
   for (int v = 0; v < out.height; ++v) {
     std::uint8_t* src = filtered.data() + std::size_t(v) * (row_bytes + 1);
@@ -145,11 +198,6 @@ std::optional<Pixels> decode(std::string_view file, std::uint64_t max_pixels) {
     if (!unfilterRow(src[0], src + 1, prev, row_bytes, bpp)) return std::nullopt;
     out.filters_seen |= 1u << src[0];
   }
-  for (int v = 0; v < out.height; ++v)
-    std::memmove(filtered.data() + std::size_t(v) * row_bytes, filtered.data() + std::size_t(v) * (row_bytes + 1) + 1,
-                 row_bytes);
-  filtered.resize(row_bytes * std::size_t(out.height));
-  out.bytes = std::move(filtered);
   return out;
 }
 

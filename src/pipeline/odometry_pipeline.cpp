@@ -29,6 +29,7 @@
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/io/file_io.h"
 #include "rgbdslam/io/frame_source.h"
+#include "rgbdslam/io/image_io.h"
 #include "rgbdslam/mapping/voxel_memory.h"
 #include "rgbdslam/backend/bounded_queue.h"
 #include "rgbdslam/odometry/frame_to_model.h"
@@ -81,6 +82,7 @@ nlohmann::json versions() {
           {"compiler", __VERSION__},
           {"eigen", fmt::format("{}.{}.{}", EIGEN_WORLD_VERSION, EIGEN_MAJOR_VERSION, EIGEN_MINOR_VERSION)},
           {"opencv", CV_VERSION},
+          {"png_inflate", pngInflater()},
           {"tbb", fmt::format("{}.{}", TBB_VERSION_MAJOR, TBB_VERSION_MINOR)}};
 }
 

@@ -20,6 +20,8 @@ inline constexpr std::uint64_t kMaxImageFileBytes = std::uint64_t(512) << 20;
 DepthImage readDepth(const std::string& path, const DepthEncoding& encoding);
 /// Reads an 8-bit colour image (PNG/JPEG; grey is expanded to RGB, alpha dropped). Errors as above.
 ColourImage readColour(const std::string& path);
+/// The zlib inflater of the PNG readers' fast path in this build: "isa-l" or "libdeflate" (run.json versions).
+const char* pngInflater();
 /// Writes depth as 16-bit PNG: round(metres * scale), 0 for invalid or out-of-range.
 void writeDepth(const std::string& path, const DepthImage& depth, double scale);
 void writeColour(const std::string& path, const ColourImage& colour);
