@@ -25,7 +25,7 @@ target_compile_definitions(bench_mapping PRIVATE RGBDSLAM_DATA_DIR="${PROJECT_SO
 rgbdslam_set_warnings(bench_mapping)
 
 add_executable(bench_io bench_io.cpp)
-target_link_libraries(bench_io PRIVATE rgbdslam_io benchmark::benchmark)
+target_link_libraries(bench_io PRIVATE rgbdslam_io fmt::fmt benchmark::benchmark)
 target_include_directories(bench_io PRIVATE ${PROJECT_SOURCE_DIR}/src)  # the fast PNG reader (io/png_inflate.h)
 target_compile_definitions(bench_io PRIVATE RGBDSLAM_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 rgbdslam_set_warnings(bench_io)

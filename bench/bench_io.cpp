@@ -1,11 +1,14 @@
 // Benchmarks of reading a frame's images (the reader thread's work, issue 13): the PNG decoder with each zlib
 // inflater this build has (libdeflate, the in-process baseline, and ISA-L), and the whole readColour / readDepth
-// (file read, checks, decode, conversion) of one TUM fr1/rpy frame.
+// (file read, checks, decode, conversion) of the first frame of TUM fr1/rpy (PNG colour and depth, every row
+// Sub-filtered) and of 7-Scenes (JPEG colour, PNG depth mostly Paeth-filtered).
 // Run with --benchmark_repetitions=5 --benchmark_report_aggregates_only=true for medians.
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
 #include <string>
+
+#include <fmt/format.h>
 
 #include "io/png_inflate.h"
 #include "rgbdslam/io/file_io.h"
@@ -15,11 +18,12 @@ using namespace rgbdslam;
 
 namespace {
 
-const std::string kFolder = std::string(RGBDSLAM_DATA_DIR) + "/tum_fr1_rpy_100";
+const char* const kSequences[] = {"tum_fr1_rpy_100", "7scenes_500"};
 
-/// The first frame's colour (kind 0) or depth (kind 1) PNG, empty without the data.
-std::string framePath(int kind) {
-  const std::filesystem::path dir = std::filesystem::path(kFolder) / (kind == 0 ? "rgb" : "depth");
+/// The first frame's colour (kind 0) or depth (kind 1) image of sequence `seq`, empty without the data.
+std::string framePath(int kind, int seq = 0) {
+  const std::filesystem::path dir =
+      std::filesystem::path(RGBDSLAM_DATA_DIR) / kSequences[seq] / (kind == 0 ? "rgb" : "depth");
   if (!std::filesystem::exists(dir)) return {};
   std::string first;
   for (const auto& entry : std::filesystem::directory_iterator(dir))
@@ -47,20 +51,23 @@ BENCHMARK(BM_PngDecode)
     ->Unit(benchmark::kMillisecond);
 
 void BM_ReadColour(benchmark::State& state) {
-  const std::string path = framePath(0);
-  if (path.empty()) return state.SkipWithError("no ../shared/data/tum_fr1_rpy_100");
+  const std::string path = framePath(0, int(state.range(0)));
+  if (path.empty()) return state.SkipWithError("no such sequence in ../shared/data");
   for (auto _ : state) benchmark::DoNotOptimize(readColour(path).data());
-  state.SetLabel(png::inflaterName(png::Inflater::kFastest));
+  state.SetLabel(fmt::format("{} {}", kSequences[state.range(0)], png::inflaterName(png::Inflater::kFastest)));
 }
-BENCHMARK(BM_ReadColour)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ReadColour)->DenseRange(0, 1)->Unit(benchmark::kMillisecond);
 
 void BM_ReadDepth(benchmark::State& state) {
-  const std::string path = framePath(1);
-  if (path.empty()) return state.SkipWithError("no ../shared/data/tum_fr1_rpy_100");
-  for (auto _ : state) benchmark::DoNotOptimize(readDepth(path, DepthEncoding{}).data());
-  state.SetLabel(png::inflaterName(png::Inflater::kFastest));
+  const std::string path = framePath(1, int(state.range(0)));
+  if (path.empty()) return state.SkipWithError("no such sequence in ../shared/data");
+  // The sequences' encodings (their camera.yaml): TUM 5000 units per metre, invalid 0; 7-Scenes mm, 0 and 65535.
+  DepthEncoding encoding;
+  if (state.range(0) == 1) encoding.scale = 1000.0, encoding.invalid = {0, 65535};
+  for (auto _ : state) benchmark::DoNotOptimize(readDepth(path, encoding).data());
+  state.SetLabel(fmt::format("{} {}", kSequences[state.range(0)], png::inflaterName(png::Inflater::kFastest)));
 }
-BENCHMARK(BM_ReadDepth)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ReadDepth)->DenseRange(0, 1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

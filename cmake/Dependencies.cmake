@@ -27,6 +27,11 @@ if(NOT TARGET PkgConfig::RGBDSLAM_DEFLATE)
   find_package(PkgConfig REQUIRED)
   pkg_check_modules(RGBDSLAM_DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 endif()
+# libjpeg-turbo's TurboJPEG API (libturbojpeg0-dev): JPEG colour decoded straight to RGB (src/io/jpeg_turbo.h).
+if(NOT TARGET PkgConfig::RGBDSLAM_TURBOJPEG)
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(RGBDSLAM_TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
+endif()
 # ISA-L (libisal-dev, x86-64 and arm64): its inflate decodes the PNG reader's streams ~1.6x faster than libdeflate's
 # (docs/mapping.md, fourteenth round). Optional: without it libdeflate inflates (RGBDSLAM_HAVE_ISAL unset).
 if(NOT TARGET PkgConfig::RGBDSLAM_ISAL)

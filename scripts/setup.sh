@@ -7,7 +7,7 @@ PACKAGES=(
   build-essential cmake ninja-build pkg-config git ccache
   libeigen3-dev libceres-dev libopencv-dev libtbb-dev libnanoflann-dev
   libyaml-cpp-dev libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
-  libgtest-dev libgmock-dev libbenchmark-dev libhwy-dev libdeflate-dev libisal-dev
+  libgtest-dev libgmock-dev libbenchmark-dev libhwy-dev libdeflate-dev libisal-dev libturbojpeg0-dev
   nodejs chromium
   python3-dev python3-pybind11 pybind11-dev python3-numpy python3-pytest
   clang-16 libclang-rt-16-dev

@@ -4,11 +4,13 @@
 #include <filesystem>
 #include <fstream>
 #include <libdeflate.h>
+#include <turbojpeg.h>
 
 #include <opencv2/imgcodecs.hpp>
 #include <random>
 
 #include "rgbdslam/core/error.h"
+#include "io/jpeg_turbo.h"
 #include "io/png_inflate.h"
 #include "rgbdslam/io/image_io.h"
 #include "test_util.h"
@@ -327,4 +329,103 @@ TEST(ImageIo, FastPngReaderLeavesEveryDamagedOrUncommonFileToTheGeneralDecoder) 
   writeBytes(dir / "good.png", good);
   const DepthImage depth = readDepth((dir / "good.png").string(), DepthEncoding{});
   EXPECT_FLOAT_EQ(depth(1, 0), float(pixels[2] << 8 | pixels[3]) / 5000.0f);
+}
+
+namespace {
+
+/// readColour's pixels against OpenCV's decoding of the same file (BGR), every pixel; the file is written to `dir`.
+void expectColourEqualsOpenCv(const fs::path& dir, const std::string& name, const std::string& bytes) {
+  const fs::path p = dir / name;
+  writeBytes(p, bytes);
+  const cv::Mat ref = cv::imread(p.string(), cv::IMREAD_COLOR);
+  ASSERT_FALSE(ref.empty()) << name;
+  const ColourImage colour = readColour(p.string());
+  ASSERT_EQ(colour.width(), ref.cols) << name;
+  ASSERT_EQ(colour.height(), ref.rows) << name;
+  int differing = 0;
+  for (int v = 0; v < ref.rows; ++v)
+    for (int u = 0; u < ref.cols; ++u) {
+      const cv::Vec3b bgr = ref.at<cv::Vec3b>(v, u);
+      differing += !(colour(u, v) == Rgb8{bgr[2], bgr[1], bgr[0]});
+    }
+  EXPECT_EQ(differing, 0) << name;
+}
+
+/// The TurboJPEG path itself takes the file and gives OpenCV's pixels (readColour would fall back otherwise).
+void expectFastJpegPath(const std::string& name, const std::string& bytes) {
+  const auto header = jpeg::readHeader(bytes, std::uint64_t(1) << 30);
+  ASSERT_TRUE(header) << name;
+  std::vector<std::uint8_t> rgb(std::size_t(header->width) * header->height * 3);
+  ASSERT_TRUE(jpeg::decodeRgb(bytes, *header, rgb.data())) << name;
+  const cv::Mat ref = cv::imdecode(cv::Mat(1, int(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data())), cv::IMREAD_COLOR);
+  ASSERT_EQ(ref.cols, header->width) << name;
+  ASSERT_EQ(ref.rows, header->height) << name;
+  for (int v = 0; v < ref.rows; ++v)
+    for (int u = 0; u < ref.cols; ++u)
+      for (int c = 0; c < 3; ++c)
+        ASSERT_EQ(rgb[(std::size_t(v) * ref.cols + u) * 3 + c], ref.at<cv::Vec3b>(v, u)[2 - c]) << name << " " << u << "," << v;
+  EXPECT_FALSE(jpeg::readHeader(bytes, std::uint64_t(header->width) * header->height - 1)) << name;
+}
+
+std::string encodeJpeg(const cv::Mat& image, std::vector<int> params) {
+  std::vector<uchar> buffer;
+  EXPECT_TRUE(cv::imencode(".jpg", image, buffer, params));
+  return std::string(buffer.begin(), buffer.end());
+}
+
+}  // namespace
+
+// The TurboJPEG path (jpeg_turbo.h) gives OpenCV's pixels: colour with and without chroma subsampling, odd sizes,
+// grey; a file with damaged entropy-coded data (libjpeg warns) goes to OpenCV, which decides as before.
+TEST(ImageIo, JpegColourEqualsOpenCvOnEveryPixel) {
+  const auto dir = test::tempDir();
+  std::mt19937 rng(3);
+  cv::Mat colour(61, 97, CV_8UC3);
+  for (int v = 0; v < colour.rows; ++v)
+    for (int u = 0; u < colour.cols; ++u)
+      colour.at<cv::Vec3b>(v, u) = cv::Vec3b(std::uint8_t(2 * u + rng() % 16), std::uint8_t(3 * v + rng() % 16),
+                                              std::uint8_t((u * v) % 256));
+  cv::Mat grey;
+  cv::extractChannel(colour, grey, 1);
+  expectColourEqualsOpenCv(dir, "q90.jpg", encodeJpeg(colour, {cv::IMWRITE_JPEG_QUALITY, 90}));
+  expectFastJpegPath("q90.jpg", encodeJpeg(colour, {cv::IMWRITE_JPEG_QUALITY, 90}));
+  expectFastJpegPath("progressive.jpg", encodeJpeg(colour, {cv::IMWRITE_JPEG_PROGRESSIVE, 1}));
+  expectFastJpegPath("grey.jpg", encodeJpeg(grey, {}));
+  // Other chroma subsamplings than OpenCV 4.6 writes (4:2:0), by TurboJPEG's encoder.
+  for (const auto& [sampling, name] : std::vector<std::pair<int, std::string>>{{TJSAMP_444, "444.jpg"}, {TJSAMP_422, "422.jpg"}}) {
+    tjhandle encoder = tjInitCompress();
+    unsigned char* jpeg = nullptr;
+    unsigned long size = 0;
+    ASSERT_EQ(tjCompress2(encoder, colour.data, colour.cols, int(colour.step), colour.rows, TJPF_BGR, &jpeg, &size,
+                          sampling, 75, 0), 0) << name;
+    expectColourEqualsOpenCv(dir, name, std::string(reinterpret_cast<const char*>(jpeg), size));
+    expectFastJpegPath(name, std::string(reinterpret_cast<const char*>(jpeg), size));
+    tjFree(jpeg);
+    tjDestroy(encoder);
+  }
+  expectColourEqualsOpenCv(dir, "progressive.jpg", encodeJpeg(colour, {cv::IMWRITE_JPEG_PROGRESSIVE, 1}));
+  expectColourEqualsOpenCv(dir, "grey.jpg", encodeJpeg(grey, {}));
+  std::string damaged = encodeJpeg(colour, {cv::IMWRITE_JPEG_QUALITY, 90});
+  const std::size_t sos = damaged.rfind("\xff\xda");
+  ASSERT_NE(sos, std::string::npos);
+  for (std::size_t i = sos + 40; i < sos + 60; ++i) damaged[i] = char(0x5a);  // inside the scan, end marker kept
+  const fs::path p = dir / "damaged.jpg";
+  writeBytes(p, damaged);
+  const cv::Mat ref = cv::imread(p.string(), cv::IMREAD_COLOR);
+  if (ref.empty()) {
+    EXPECT_NE(errorOf([&] { readColour(p.string()); }).find("damaged.jpg"), std::string::npos);
+  } else {
+    expectColourEqualsOpenCv(dir, "damaged.jpg", damaged);
+  }
+}
+
+TEST(ImageIo, Real7ScenesJpegFramesEqualOpenCv) {
+  RGBDSLAM_REQUIRE_DATA(seven, "7scenes_500");
+  const auto dir = test::tempDir();
+  for (const char* name : {"frame-000000.color.jpg", "frame-000250.color.jpg", "frame-000499.color.jpg"}) {
+    const fs::path p = fs::path(seven) / "rgb" / name;
+    if (!fs::exists(p)) continue;
+    expectColourEqualsOpenCv(dir, name, readFileBytes(p.string()));
+    expectFastJpegPath(name, readFileBytes(p.string()));
+  }
 }

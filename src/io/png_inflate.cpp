@@ -5,6 +5,7 @@
 #include <isa-l/igzip_lib.h>
 #endif
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <memory>
@@ -51,9 +52,13 @@ bool inflateZlib(Inflater inflater, const std::vector<std::uint8_t>& in, std::ui
          got == size;
 }
 
+/// PNG spec. Sect. 9.4 with p = a + b - c: pa = |b - c|, pb = |a - c|, pc = |a + b - 2c|; the nearest of a, b, c
+/// with ties to a, then b. Written as selects on min(pb, pc), which compile to conditional moves: the row's
+/// chain through `a` then waits on no mispredicted branch (7-Scenes depth rows are mostly Paeth).
 int paeth(int a, int b, int c) {
-  const int p = a + b - c, pa = std::abs(p - a), pb = std::abs(p - b), pc = std::abs(p - c);
-  return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+  const int pa = std::abs(b - c), pb = std::abs(a - c), pc = std::abs(a + b - 2 * c);
+  const int b_or_c = pb <= pc ? b : c;
+  return pa <= std::min(pb, pc) ? a : b_or_c;
 }
 
 /// Sub, Average and Paeth (PNG spec. Sect. 9.2) for a pixel of kBpp bytes: each byte depends on the one a pixel

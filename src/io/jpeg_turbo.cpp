@@ -1,0 +1,49 @@
+#include "jpeg_turbo.h"
+
+#include <turbojpeg.h>
+
+#include <memory>
+
+namespace rgbdslam::jpeg {
+namespace {
+
+struct HandleDeleter {
+  void operator()(void* handle) const { tjDestroy(handle); }
+};
+
+/// One decompressor per thread (TurboJPEG handles are not shared between threads), made on first use.
+tjhandle threadHandle() {
+  static thread_local std::unique_ptr<void, HandleDeleter> handle(tjInitDecompress());
+  return handle.get();
+}
+
+// TurboJPEG takes an unsigned long size and a non-const buffer (it does not write to it).
+bool fits(std::string_view file) { return !file.empty() && file.size() <= std::size_t(~0ul); }
+unsigned char* bytes(std::string_view file) {
+  return const_cast<unsigned char*>(reinterpret_cast<const unsigned char*>(file.data()));
+}
+
+}  // namespace
+
+std::optional<Header> readHeader(std::string_view file, std::uint64_t max_pixels) {
+  tjhandle handle = threadHandle();
+  if (!handle || !fits(file)) return std::nullopt;
+  int width = 0, height = 0, subsampling = 0, colour_space = 0;
+  if (tjDecompressHeader3(handle, bytes(file), static_cast<unsigned long>(file.size()), &width, &height, &subsampling,
+                          &colour_space) != 0)
+    return std::nullopt;
+  if (width <= 0 || height <= 0 || std::uint64_t(width) * std::uint64_t(height) > max_pixels) return std::nullopt;
+  if (colour_space == TJCS_CMYK || colour_space == TJCS_YCCK) return std::nullopt;  // no RGB output for these
+  return Header{width, height};
+}
+
+bool decodeRgb(std::string_view file, const Header& header, std::uint8_t* rgb) {
+  tjhandle handle = threadHandle();
+  if (!handle || !fits(file)) return false;
+  // The library's defaults, as OpenCV's decoder leaves them (accurate integer IDCT, smooth upsampling); a warning
+  // (e.g. a corrupt or truncated segment) ends the decoding as an error, for the general decoder to judge.
+  return tjDecompress2(handle, bytes(file), static_cast<unsigned long>(file.size()), rgb, header.width,
+                       header.width * 3, header.height, TJPF_RGB, TJFLAG_STOPONWARNING) == 0;
+}
+
+}  // namespace rgbdslam::jpeg

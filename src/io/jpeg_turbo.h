@@ -1,0 +1,25 @@
+#pragma once
+// JPEG colour by libjpeg-turbo's TurboJPEG API, decoded straight into packed RGB rows (issue 13: the reader thread's
+// decoding competes with tracking for the cores). Through OpenCV a 640x480 7-Scenes frame was decoded to BGR in a
+// new image, then converted to RGB by another pass: 4.8 ms (bench_io) against ~2 here, with the same library doing
+// the decompression, so the same pixels. Any file this path declines (a warning or error of libjpeg, a CMYK
+// image, over the pixel limit) goes to the general decoder (OpenCV), which also gives the error messages.
+#include <cstdint>
+#include <optional>
+#include <string_view>
+
+namespace rgbdslam::jpeg {
+
+struct Header {
+  int width = 0, height = 0;
+};
+
+/// The size of the JPEG image `file`, or nothing when libjpeg-turbo cannot read its header or it has more than
+/// max_pixels pixels.
+std::optional<Header> readHeader(std::string_view file, std::uint64_t max_pixels);
+
+/// Decodes `file` (whose header gave `header`) into `rgb`: header.height rows of header.width * 3 bytes, R, G, B.
+/// False on any error or warning (libjpeg-turbo stops at the first; `rgb` is then partly written).
+bool decodeRgb(std::string_view file, const Header& header, std::uint8_t* rgb);
+
+}  // namespace rgbdslam::jpeg
