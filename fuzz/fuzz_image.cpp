@@ -1,4 +1,5 @@
-// Images as the dataset loader reads them (16-bit depth PNG, 8-bit colour PNG/JPEG).
+// Images as the dataset loader reads them (16-bit depth PNG, 8-bit colour PNG/JPEG; seeds of each kind in
+// fuzz/corpus/image, so that the fast paths, png_inflate.h and jpeg_turbo.h, are reached as well as OpenCV).
 #include "fuzz_common.h"
 #include "rgbdslam/io/image_io.h"
 

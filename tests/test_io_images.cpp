@@ -353,8 +353,8 @@ void expectColourEqualsOpenCv(const fs::path& dir, const std::string& name, cons
 
 /// The TurboJPEG path itself takes the file and gives OpenCV's pixels (readColour would fall back otherwise).
 void expectFastJpegPath(const std::string& name, const std::string& bytes) {
-  const auto header = jpeg::readHeader(bytes, std::uint64_t(1) << 30);
-  ASSERT_TRUE(header) << name;
+  const auto header = jpeg::readHeader(bytes);
+  ASSERT_TRUE(header && header->clean) << name;
   std::vector<std::uint8_t> rgb(std::size_t(header->width) * header->height * 3);
   ASSERT_TRUE(jpeg::decodeRgb(bytes, *header, rgb.data())) << name;
   const cv::Mat ref = cv::imdecode(cv::Mat(1, int(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data())), cv::IMREAD_COLOR);
@@ -364,7 +364,6 @@ void expectFastJpegPath(const std::string& name, const std::string& bytes) {
     for (int u = 0; u < ref.cols; ++u)
       for (int c = 0; c < 3; ++c)
         ASSERT_EQ(rgb[(std::size_t(v) * ref.cols + u) * 3 + c], ref.at<cv::Vec3b>(v, u)[2 - c]) << name << " " << u << "," << v;
-  EXPECT_FALSE(jpeg::readHeader(bytes, std::uint64_t(header->width) * header->height - 1)) << name;
 }
 
 std::string encodeJpeg(const cv::Mat& image, std::vector<int> params) {
@@ -428,4 +427,31 @@ TEST(ImageIo, Real7ScenesJpegFramesEqualOpenCv) {
     expectColourEqualsOpenCv(dir, name, readFileBytes(p.string()));
     expectFastJpegPath(name, readFileBytes(p.string()));
   }
+}
+
+// A fuzzed JPEG (fuzz_image): stray bytes before a marker, which libjpeg skips, hid its frame header from the
+// hand-made header parser, so OpenCV allocated the 37888 x 23304 image it claimed (2.6 GB). The size is now read
+// by libjpeg's own marker reader and refused before any decoding.
+TEST(ImageIo, JpegClaimingAHugeSizeBehindStrayBytesIsRefusedByName) {
+  const auto dir = test::tempDir();
+  std::string jpeg = encodeJpeg(cv::Mat(16, 24, CV_8UC3, cv::Scalar(10, 200, 30)), {});
+  const std::size_t sof = jpeg.find("\xff\xc0");
+  ASSERT_NE(sof, std::string::npos);
+  const auto put16 = [&](std::size_t at, int v) { jpeg[at] = char(v >> 8), jpeg[at + 1] = char(v & 0xff); };
+  put16(sof + 5, 23304);  // height
+  put16(sof + 7, 37888);  // width
+  jpeg.insert(sof, std::string(23, '\x07'));  // stray bytes before the frame header
+  const fs::path p = dir / "huge.jpg";
+  writeBytes(p, jpeg);
+  const std::string message = errorOf([&] { readColour(p.string()); });
+  EXPECT_NE(message.find("huge.jpg"), std::string::npos) << message;
+  EXPECT_NE(message.find("37888x23304"), std::string::npos) << message;
+  // Within the limits, the same stray bytes are only a warning: the general decoder reads the image.
+  std::string small = encodeJpeg(cv::Mat(16, 24, CV_8UC3, cv::Scalar(10, 200, 30)), {});
+  small.insert(small.find("\xff\xc0"), std::string(23, '\x07'));
+  const auto header = jpeg::readHeader(small);
+  ASSERT_TRUE(header);
+  EXPECT_FALSE(header->clean);
+  EXPECT_EQ(header->width, 24);
+  expectColourEqualsOpenCv(dir, "stray.jpg", small);
 }

@@ -54,24 +54,16 @@ std::uint32_t bigEndian(const std::string& b, std::size_t at, int bytes) {
   return v;
 }
 
-/// Width and height from a PNG IHDR or a JPEG start-of-frame, read before decoding so that a header claiming
-/// a huge image is refused instead of allocated. 0 x 0 when the header does not say (other formats).
+/// Width and height from a PNG IHDR or a JPEG frame header, read before decoding so that a header claiming a
+/// huge image is refused instead of allocated. 0 x 0 when the header does not say (other formats). A JPEG's is
+/// read by libjpeg's own marker reader (jpeg_turbo.h), as the decoder will: a hand-made parser stopped at stray
+/// bytes between markers, which libjpeg skips, and OpenCV then allocated the 37888 x 23304 image a fuzzed
+/// header claimed (2.6 GB).
 std::pair<std::uint32_t, std::uint32_t> headerSize(const std::string& bytes) {
   if (startsWith(bytes, kPngSignature) && bytes.size() >= 24 && bytes.compare(12, 4, "IHDR") == 0)
     return {bigEndian(bytes, 16, 4), bigEndian(bytes, 20, 4)};
-  if (startsWith(bytes, "\xff\xd8")) {
-    std::size_t i = 2;
-    while (i + 9 < bytes.size()) {
-      if (static_cast<unsigned char>(bytes[i]) != 0xff) return {0, 0};
-      const unsigned marker = static_cast<unsigned char>(bytes[i + 1]);
-      if (marker == 0xff) { ++i; continue; }
-      const std::uint32_t length = bigEndian(bytes, i + 2, 2);
-      const bool sof = marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 && marker != 0xcc;
-      if (sof) return {bigEndian(bytes, i + 7, 2), bigEndian(bytes, i + 5, 2)};
-      if (marker == 0xda || length < 2) return {0, 0};
-      i += 2 + length;
-    }
-  }
+  if (startsWith(bytes, "\xff\xd8"))
+    if (const auto header = jpeg::readHeader(bytes)) return {std::uint32_t(header->width), std::uint32_t(header->height)};
   return {0, 0};
 }
 
@@ -175,7 +167,7 @@ ColourImage readColour(const std::string& path) {
     return colour;
   }
   if (startsWith(bytes, "\xff\xd8")) {
-    if (const auto header = jpeg::readHeader(bytes, kMaxImagePixels)) {
+    if (const auto header = jpeg::readHeader(bytes); header && header->clean) {  // its size passed checkEncoded
       ColourImage colour(header->width, header->height);
       if (jpeg::decodeRgb(bytes, *header, reinterpret_cast<std::uint8_t*>(colour.data()))) return colour;
     }

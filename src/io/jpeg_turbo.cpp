@@ -25,16 +25,17 @@ unsigned char* bytes(std::string_view file) {
 
 }  // namespace
 
-std::optional<Header> readHeader(std::string_view file, std::uint64_t max_pixels) {
+std::optional<Header> readHeader(std::string_view file) {
   tjhandle handle = threadHandle();
   if (!handle || !fits(file)) return std::nullopt;
-  int width = 0, height = 0, subsampling = 0, colour_space = 0;
-  if (tjDecompressHeader3(handle, bytes(file), static_cast<unsigned long>(file.size()), &width, &height, &subsampling,
-                          &colour_space) != 0)
-    return std::nullopt;
-  if (width <= 0 || height <= 0 || std::uint64_t(width) * std::uint64_t(height) > max_pixels) return std::nullopt;
-  if (colour_space == TJCS_CMYK || colour_space == TJCS_YCCK) return std::nullopt;  // no RGB output for these
-  return Header{width, height};
+  int width = 0, height = 0, subsampling = 0, colour_space = -1;
+  const bool ok = tjDecompressHeader3(handle, bytes(file), static_cast<unsigned long>(file.size()), &width, &height,
+                                      &subsampling, &colour_space) == 0;
+  // A warning (stray bytes between markers) fails the call after the header was read: the size stands.
+  if (!ok && tjGetErrorCode(handle) != TJERR_WARNING) return std::nullopt;
+  if (width <= 0 || height <= 0) return std::nullopt;
+  const bool rgb = colour_space != TJCS_CMYK && colour_space != TJCS_YCCK;  // no RGB output for these
+  return Header{width, height, ok && rgb};
 }
 
 bool decodeRgb(std::string_view file, const Header& header, std::uint8_t* rgb) {

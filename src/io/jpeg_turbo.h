@@ -12,13 +12,16 @@ namespace rgbdslam::jpeg {
 
 struct Header {
   int width = 0, height = 0;
+  /// libjpeg read the header without a warning (e.g. of stray bytes before a marker, which it skips) and can
+  /// decode the image to RGB (not CMYK): decodeRgb may be tried.
+  bool clean = false;
 };
 
-/// The size of the JPEG image `file`, or nothing when libjpeg-turbo cannot read its header or it has more than
-/// max_pixels pixels.
-std::optional<Header> readHeader(std::string_view file, std::uint64_t max_pixels);
+/// The size of the JPEG image `file` as libjpeg (the library OpenCV's decoder uses too) reads its header, or
+/// nothing when it finds no frame header. The size comes with a warning too: it is what a decoder would allocate.
+std::optional<Header> readHeader(std::string_view file);
 
-/// Decodes `file` (whose header gave `header`) into `rgb`: header.height rows of header.width * 3 bytes, R, G, B.
+/// Decodes `file` (whose clean header gave `header`) into `rgb`: header.height rows of header.width * 3 bytes, R, G, B.
 /// False on any error or warning (libjpeg-turbo stops at the first; `rgb` is then partly written).
 bool decodeRgb(std::string_view file, const Header& header, std::uint8_t* rgb);
 
