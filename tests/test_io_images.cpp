@@ -443,6 +443,11 @@ TEST(ImageIo, JpegClaimingAHugeSizeBehindStrayBytesIsRefusedByName) {
   jpeg.insert(sof, std::string(23, '\x07'));  // stray bytes before the frame header
   const fs::path p = dir / "huge.jpg";
   writeBytes(p, jpeg);
+  // First a file whose header read fails (a scan before any frame header; fuzz_image found it): the decoder's
+  // state must not carry over into the next file's header read, which with a TurboJPEG handle kept per thread
+  // failed too, so the size check was skipped.
+  writeBytes(dir / "no_frame.jpg", std::string("\xff\xd8\x24\xff\xda\xff\xd9", 7));
+  EXPECT_NE(errorOf([&] { readColour((dir / "no_frame.jpg").string()); }).find("no_frame.jpg"), std::string::npos);
   const std::string message = errorOf([&] { readColour(p.string()); });
   EXPECT_NE(message.find("huge.jpg"), std::string::npos) << message;
   EXPECT_NE(message.find("37888x23304"), std::string::npos) << message;

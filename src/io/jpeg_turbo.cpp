@@ -11,11 +11,11 @@ struct HandleDeleter {
   void operator()(void* handle) const { tjDestroy(handle); }
 };
 
-/// One decompressor per thread (TurboJPEG handles are not shared between threads), made on first use.
-tjhandle threadHandle() {
-  static thread_local std::unique_ptr<void, HandleDeleter> handle(tjInitDecompress());
-  return handle.get();
-}
+/// A fresh decompressor for each call (~10 us against ~1 ms of decoding): a handle kept from image to image
+/// carried a failed image's state into the next header read, which then found no size (fuzz_image, a run of
+/// damaged files), so the size check before decoding was skipped.
+using Handle = std::unique_ptr<void, HandleDeleter>;
+Handle newHandle() { return Handle(tjInitDecompress()); }
 
 // TurboJPEG takes an unsigned long size and a non-const buffer (it does not write to it).
 bool fits(std::string_view file) { return !file.empty() && file.size() <= std::size_t(~0ul); }
@@ -26,7 +26,8 @@ unsigned char* bytes(std::string_view file) {
 }  // namespace
 
 std::optional<Header> readHeader(std::string_view file) {
-  tjhandle handle = threadHandle();
+  const Handle owner = newHandle();
+  tjhandle handle = owner.get();
   if (!handle || !fits(file)) return std::nullopt;
   int width = 0, height = 0, subsampling = 0, colour_space = -1;
   const bool ok = tjDecompressHeader3(handle, bytes(file), static_cast<unsigned long>(file.size()), &width, &height,
@@ -39,7 +40,8 @@ std::optional<Header> readHeader(std::string_view file) {
 }
 
 bool decodeRgb(std::string_view file, const Header& header, std::uint8_t* rgb) {
-  tjhandle handle = threadHandle();
+  const Handle owner = newHandle();
+  tjhandle handle = owner.get();
   if (!handle || !fits(file)) return false;
   // The library's defaults, as OpenCV's decoder leaves them (accurate integer IDCT, smooth upsampling); a warning
   // (e.g. a corrupt or truncated segment) ends the decoding as an error, for the general decoder to judge.
