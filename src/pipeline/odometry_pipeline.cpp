@@ -294,6 +294,13 @@ RunSummary runOdometry(const RunOptions& options) {
   const std::string trajectory_path = (fs::path(options.out) / "trajectory.txt").string();
   const std::string header = fmt::format("rgbdslam {} tracker {} on {}", RGBDSLAM_VERSION_STRING, slam.trackerName(),
                                          folder);
+  // A recorded sequence's reader starts here, before the memory below is faulted in (~0.2 s on one core of this
+  // project's machines): the first frames are decoded by the time the loop starts instead of while it waits for
+  // them (frame 0 waited ~5 ms on tum_fr1_rpy_100). A live sensor's (and --realtime's) starts with the loop, so
+  // that its first frames are not stale.
+  const bool recorded = !options.realtime && dataset.knownSize().has_value();
+  std::optional<FrameReader> reader;
+  if (recorded) reader.emplace(dataset, n, 4, /*yield_to_tracking=*/true);
   // Issue 13 (real time): the frame loop's working memory is faulted in before the first frame.
   const std::size_t prefault_bytes = frameHeapPrefaultBytes(options, sensor.camera.width, sensor.camera.height);
   const double prefault_ms = prefaultFrameHeap(prefault_bytes);
@@ -310,11 +317,10 @@ RunSummary runOdometry(const RunOptions& options) {
   std::string error;
   try {
     // A live sensor (no known size) is read at the normal priority, so that its frames are taken as they come.
-    FrameReader reader(dataset, n, options.realtime ? 2 : 4,
-                       /*yield_to_tracking=*/!options.realtime && dataset.knownSize().has_value());
+    if (!reader) reader.emplace(dataset, n, options.realtime ? 2 : 4, /*yield_to_tracking=*/recorded);
     for (;;) {
       Timer wait;
-      std::optional<FrameReader::Item> item = reader.next();
+      std::optional<FrameReader::Item> item = reader->next();
       reporter.waited(wait.elapsedMs());
       if (!item) break;
       if (interruptRequested()) break;  // issue 15
@@ -350,6 +356,7 @@ RunSummary runOdometry(const RunOptions& options) {
     error = e.what();
   }
   const double loop_s = wall.elapsedMs() / 1000.0;
+  reader.reset();  // stops reading ahead (a loop that ended early) before the outputs are built
   reporter.endOfFrames(mapper ? mapper->volume().stats().ram_bytes / 1048576.0 : -1.0);
   const double peak_rss_frames_mb = peakRssMb();  // before the back-end's finish and the map outputs
   releaseFreedMemory(true);
