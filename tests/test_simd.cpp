@@ -966,7 +966,10 @@ TEST(Simd, BilateralFilterWithFoldedClippingIsBitIdenticalOnEveryPath) {
   RestoreAuto restore;
   PyramidOptions po;
   po.levels = 1;
-  for (const auto& [w, h] : std::vector<std::pair<int, int>>{{640, 480}, {37, 11}, {3, 3}, {1, 5}}) {
+  // Sizes around the vector paths' limits (w < N + 2 is scalar; 16, 8 and 4 lanes) and the filter's bands of 16
+  // rows (a band's first row weighs its pairs with the row above itself).
+  for (const auto& [w, h] : std::vector<std::pair<int, int>>{
+           {640, 480}, {37, 11}, {3, 3}, {1, 5}, {18, 17}, {19, 33}, {10, 16}, {6, 2}, {64, 1}, {33, 49}}) {
     const DepthImage raw = randomDepth(w, h, unsigned(w + h));
     DepthImage clipped = raw;
     for (float& d : clipped.data() ? std::span<float>(clipped.data(), clipped.size()) : std::span<float>())

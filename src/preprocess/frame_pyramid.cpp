@@ -42,7 +42,11 @@ void bilateral3ClippedInto(const DepthImage& raw, const BilateralOptions& option
   k.min_depth = min_depth, k.max_depth = max_depth;
   const int w = raw.width(), h = raw.height();
   out.ensureSize(w, h);
-  parallelFor(0, h, [&](int v) { preprocess_kernels::bilateral3Row(raw.data(), w, h, v, k, out.row(v)); }, 8);
+  // Bands of rows: within one, the pairs with the row above come from the previous row (bilateral3Rows).
+  constexpr int kBand = 16;
+  parallelFor(0, (h + kBand - 1) / kBand, [&](int band) {
+    preprocess_kernels::bilateral3Rows(raw.data(), w, h, band * kBand, std::min(h, (band + 1) * kBand), k, out.data());
+  });
 }
 
 DepthImage bilateral3Clipped(const DepthImage& raw, const BilateralOptions& options, float min_depth, float max_depth) {

@@ -5,6 +5,10 @@
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 
+#include <algorithm>
+#include <utility>
+#include <vector>
+
 #include "core/gather-inl.h"
 
 #include "preprocess/preprocess_kernels.h"
@@ -51,6 +55,87 @@ void Bilateral3Row(const float* HWY_RESTRICT raw, int w, int h, int v, const Bil
   for (; u + N <= w - 1; u += N) body(u);
   if (u < w - 1) body(w - 1 - N);  // overlapping last vector: same values again
   out[w - 1] = bilateral3Pixel(raw, w, h, w - 1, v, k);
+}
+
+/// Rows [v_begin, v_end) of the filtered image (out: the whole image, w per row). A tap's range weight depends on
+/// its pair of pixels only (|d - d0| is the same either way round; a pair with an invalid depth gets no weight,
+/// and a pixel whose own depth is invalid is 0 whatever its sums), so each of the four pairs a pixel opens
+/// (right, down-left, down, down-right) is weighed once, into a row buffer, and its other end reads the weight
+/// back: 4 gathers per pixel instead of 8 (a band's first row weighs its pairs with the row above too). The taps
+/// are summed in Bilateral3Row's order with the same values, so the output is the same to the bit.
+void Bilateral3Rows(const float* HWY_RESTRICT raw, int w, int h, int v_begin, int v_end, const Bilateral3& k,
+                    float* HWY_RESTRICT out) {
+  const hn::ScalableTag<float> d;
+  const hn::RebindToSigned<decltype(d)> di;
+  const int N = int(hn::Lanes(d));
+  const int interior_begin = std::max(v_begin, 1), interior_end = std::min(v_end, h - 1);
+  if (w < N + 2 || interior_begin >= interior_end) {
+    for (int v = v_begin; v < v_end; ++v) bilateral3RowScalar(raw, w, h, v, k, out + std::size_t(v) * w);
+    return;
+  }
+  for (int v = v_begin; v < interior_begin; ++v) bilateral3RowScalar(raw, w, h, v, k, out + std::size_t(v) * w);
+  const auto lo = hn::Set(d, k.min_depth), hi = hn::Set(d, k.max_depth), zero = hn::Zero(d);
+  const auto limit = hn::Set(d, k.range_limit), bpm = hn::Set(d, k.bins_per_metre), half = hn::Set(d, 0.5f);
+  auto clip = [&](hn::Vec<decltype(d)> x) { return hn::IfThenElseZero(hn::And(hn::Ge(x, lo), hn::Le(x, hi)), x); };
+  // The range weight of the pairs (p[x], q[x]) of N pixels, stored at pairs[x].
+  const auto weigh = [&](const float* p, const float* q, float* pairs) {
+    const auto dp = clip(hn::LoadU(d, p)), dq = clip(hn::LoadU(d, q));
+    const auto diff = hn::Abs(hn::Sub(dq, dp));
+    const auto use = hn::And(hn::And(hn::Gt(dp, zero), hn::Gt(dq, zero)), hn::Lt(diff, limit));
+    const auto bin = hn::ConvertTo(di, hn::IfThenElseZero(use, hn::Add(hn::Mul(diff, bpm), half)));
+    hn::StoreU(hn::IfThenElseZero(use, Gather(d, k.range_weight, bin)), d, pairs);
+  };
+  // Over x in [begin, end) (at least N long), the last vector overlapping: the same values again.
+  const auto sweep = [&](int begin, int end, auto&& body) {
+    int x = begin;
+    for (; x + N <= end; x += N) body(x);
+    if (x < end) body(end - N);
+  };
+  // Per row: right pairs (x, x+1); with the row below: down (x), down-right (x, x+1), down-left (x, x-1) pairs,
+  // for the row above (`up`, from the previous row's `down`) and this row (`down`).
+  static thread_local std::vector<float> buffer;
+  buffer.resize(std::size_t(7) * w);
+  float* right = buffer.data();
+  float* up[3] = {right + w, right + 2 * w, right + 3 * w};    // down, down-right, down-left pairs of row v - 1
+  float* down[3] = {right + 4 * w, right + 5 * w, right + 6 * w};  // the same of row v
+  const auto weighDown = [&](int v, float* pairs[3]) {
+    const float* row = raw + std::size_t(v) * w;
+    const float* below = row + w;
+    sweep(0, w, [&](int x) { weigh(row + x, below + x, pairs[0] + x); });
+    sweep(0, w - 1, [&](int x) { weigh(row + x, below + x + 1, pairs[1] + x); });
+    sweep(1, w, [&](int x) { weigh(row + x, below + x - 1, pairs[2] + x); });
+  };
+  weighDown(interior_begin - 1, up);
+  const auto centre_weight = hn::Set(d, k.spatial[4] * k.range_weight[0]);
+  for (int v = interior_begin; v < interior_end; ++v) {
+    const float* rows[3] = {raw + std::size_t(v - 1) * w, raw + std::size_t(v) * w, raw + std::size_t(v + 1) * w};
+    float* out_row = out + std::size_t(v) * w;
+    sweep(0, w - 1, [&](int x) { weigh(rows[1] + x, rows[1] + x + 1, right + x); });
+    weighDown(v, down);
+    out_row[0] = bilateral3Pixel(raw, w, h, 0, v, k);
+    // Each tap's pair weight, in Bilateral3Row's order (dy, then dx): up-left is the down-right pair of (u-1, v-1),
+    // up-right the down-left pair of (u+1, v-1), left the right pair of u-1.
+    const float* pair_of[9] = {up[1] - 1, up[0], up[2] + 1, right - 1, nullptr, right, down[2], down[0], down[1]};
+    sweep(1, w - 1, [&](int u) {
+      const auto d0 = clip(hn::LoadU(d, rows[1] + u));
+      auto sum = zero, weight = zero;
+      for (int dy = 0; dy < 3; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int tap = dy * 3 + dx + 1;
+          const auto dd = clip(hn::LoadU(d, rows[dy] + u + dx));
+          // The centre's pair is itself: weighed where its depth is valid (its difference is 0, its bin 0).
+          const auto wgt = tap == 4 ? hn::IfThenElseZero(hn::Gt(d0, zero), centre_weight)
+                                    : hn::Mul(hn::Set(d, k.spatial[tap]), hn::LoadU(d, pair_of[tap] + u));
+          sum = hn::Add(sum, hn::Mul(wgt, dd));
+          weight = hn::Add(weight, wgt);
+        }
+      hn::StoreU(hn::IfThenElseZero(hn::Gt(d0, zero), hn::Div(sum, weight)), d, out_row + u);
+    });
+    out_row[w - 1] = bilateral3Pixel(raw, w, h, w - 1, v, k);
+    std::swap(up, down);
+  }
+  for (int v = std::max(interior_end, v_begin); v < v_end; ++v)
+    bilateral3RowScalar(raw, w, h, v, k, out + std::size_t(v) * w);
 }
 
 /// normalAt() for the lanes, in its order of operations: the centre c's normal from its left, right, top and
@@ -205,6 +290,7 @@ HWY_AFTER_NAMESPACE();
 namespace rgbdslam::preprocess_kernels {
 HWY_EXPORT(TargetName);
 HWY_EXPORT(Bilateral3Row);
+HWY_EXPORT(Bilateral3Rows);
 HWY_EXPORT(NormalRow);
 HWY_EXPORT(DownsampleRow);
 HWY_EXPORT(StridedVertexNormalRow);
@@ -234,6 +320,14 @@ void greyRow(const std::uint8_t* rgb, int n, float* out) {
 void bilateral3Row(const float* raw, int w, int h, int v, const Bilateral3& k, float* out) {
   if (simd::scalar()) return bilateral3RowScalar(raw, w, h, v, k, out);
   HWY_DYNAMIC_DISPATCH(Bilateral3Row)(raw, w, h, v, k, out);
+}
+
+void bilateral3Rows(const float* raw, int w, int h, int v_begin, int v_end, const Bilateral3& k, float* out) {
+  if (simd::scalar()) {
+    for (int v = v_begin; v < v_end; ++v) bilateral3RowScalar(raw, w, h, v, k, out + std::size_t(v) * w);
+    return;
+  }
+  HWY_DYNAMIC_DISPATCH(Bilateral3Rows)(raw, w, h, v_begin, v_end, k, out);
 }
 
 std::string target() { return simd::scalar() ? "scalar" : HWY_DYNAMIC_DISPATCH(TargetName)(); }
