@@ -150,6 +150,7 @@ std::optional<Pixels> decode(std::string_view file, std::uint64_t max_pixels, In
   int colour_type = -1;
   // The thread's buffers (see Pixels::data): their capacity stays, so a sequence's images reuse the same pages.
   static thread_local std::vector<std::uint8_t> idat, filtered;
+  if (idat.capacity() > 4 * file.size() + (std::size_t(16) << 20)) std::vector<std::uint8_t>().swap(idat);
   idat.clear();
   bool ended = false, idat_ended = false;
   for (std::size_t i = 8; i < size;) {
@@ -192,6 +193,8 @@ std::optional<Pixels> decode(std::string_view file, std::uint64_t max_pixels, In
   const std::size_t row_bytes = std::size_t(out.width) * bpp;
   out.row_bytes = row_bytes;
   const std::size_t filtered_bytes = (row_bytes + 1) * std::size_t(out.height);
+  // A buffer kept from a much larger image is given back first (one huge image must not pin its memory).
+  if (filtered.capacity() > 4 * filtered_bytes + (std::size_t(16) << 20)) std::vector<std::uint8_t>().swap(filtered);
   if (filtered.size() < filtered_bytes) filtered.resize(filtered_bytes);  // zero-filled only where it grows
   if (!inflateZlib(inflater, idat, filtered.data(), filtered_bytes)) return std::nullopt;  // writes every byte
   out.data = filtered.data();
