@@ -17,6 +17,7 @@
 #include "mapping/integrate_kernels.h"
 #include "mapping/raycast_kernels.h"
 #include "odometry/icp_kernels.h"
+#include "io/png_filters.h"
 #include "preprocess/preprocess_kernels.h"
 #include "rgbdslam/preprocess/colour.h"
 #include "rgbdslam/preprocess/frame_pyramid.h"
@@ -128,7 +129,7 @@ TEST(Simd, ReportNamesTheCpuAndEveryGridKernel) {
   ASSERT_TRUE(auto_report["kernels"].contains("grid.distance_map"));
   // Every dispatched per-frame kernel this binary has is named (run.json simd.kernels, issue 13).
   for (const char* kernel : {"grid.hypothesis_scoring", "mapping.integrate", "odometry.projective_icp",
-                             "preprocess.bilateral_depth", "preprocess.normals", "core.undistort"})
+                             "preprocess.bilateral_depth", "preprocess.normals", "core.undistort", "io.png_unfilter"})
     EXPECT_TRUE(auto_report["kernels"].contains(kernel)) << kernel;
   // Auto picks the best target the CPU supports.
   EXPECT_EQ(auto_report["kernels"]["grid.distance_map"], auto_report["cpu_targets"][0]);
@@ -1097,4 +1098,27 @@ TEST(Simd, NearestPointTableRowsAreBitIdenticalOnEveryPath) {
       }
     }
   }
+}
+
+// The PNG reader's Sub filter (io/png_filters.h) against its scalar twin: every pixel size, lengths around the
+// 16-byte vectors, random bytes (the adds wrap).
+TEST(Simd, PngSubFilterEqualsTheScalarLoopOnEveryPath) {
+  RestoreAuto restore;
+  std::mt19937 rng(11);
+  std::vector<simd::Path> paths = vectorPaths();
+  paths.push_back(simd::Path::Scalar);
+  for (std::size_t bpp = 1; bpp <= 4; ++bpp)
+    for (std::size_t pixels : {0, 1, 2, 5, 6, 7, 8, 11, 16, 17, 31, 33, 100, 640}) {
+      const std::size_t n = pixels * bpp;
+      std::vector<std::uint8_t> filtered(n);
+      for (auto& b : filtered) b = std::uint8_t(rng());
+      std::vector<std::uint8_t> want = filtered;
+      png_filters::unfilterSubScalar(want.data(), n, bpp);
+      for (simd::Path p : paths) {
+        simd::setPath(p);
+        std::vector<std::uint8_t> got = filtered;
+        png_filters::unfilterSub(got.data(), n, bpp);
+        ASSERT_EQ(got, want) << simd::pathName(p) << " bpp " << bpp << " pixels " << pixels;
+      }
+    }
 }

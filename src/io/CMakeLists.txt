@@ -1,8 +1,11 @@
 rgbdslam_add_module(io
-  SOURCES file_io.cpp output_folder.cpp trajectory.cpp ply.cpp image_io.cpp png_inflate.cpp jpeg_turbo.cpp dataset.cpp camera_yaml.cpp
+  SOURCES file_io.cpp output_folder.cpp trajectory.cpp ply.cpp image_io.cpp png_inflate.cpp png_filters_simd.cpp jpeg_turbo.cpp dataset.cpp camera_yaml.cpp
           frame_source.cpp
   DEPS rgbdslam_core opencv_core opencv_imgcodecs opencv_imgproc yaml-cpp nlohmann_json::nlohmann_json
        PkgConfig::RGBDSLAM_DEFLATE PkgConfig::RGBDSLAM_TURBOJPEG)
+# The PNG row filters' Highway kernel (png_filters_simd.cpp) includes itself by a path below src/.
+target_link_libraries(rgbdslam_io PRIVATE hwy::hwy)
+target_include_directories(rgbdslam_io PRIVATE ${PROJECT_SOURCE_DIR}/src)
 if(TARGET PkgConfig::RGBDSLAM_ISAL)
   target_link_libraries(rgbdslam_io PRIVATE PkgConfig::RGBDSLAM_ISAL)
   target_compile_definitions(rgbdslam_io PRIVATE RGBDSLAM_HAVE_ISAL=1)

@@ -1,4 +1,5 @@
 #include "png_inflate.h"
+#include "png_filters.h"
 
 #include <libdeflate.h>
 #if defined(RGBDSLAM_HAVE_ISAL)
@@ -61,9 +62,10 @@ int paeth(int a, int b, int c) {
   return pa <= std::min(pb, pc) ? a : b_or_c;
 }
 
-/// Sub, Average and Paeth (PNG spec. Sect. 9.2) for a pixel of kBpp bytes: each byte depends on the one a pixel
+/// Average and Paeth (PNG spec. Sect. 9.2) for a pixel of kBpp bytes: each byte depends on the one a pixel
 /// before it, which the loop keeps in registers (a, and c for Paeth) instead of reading it back from the row it
-/// just stored, so its chains run at an add per byte and channel. n is a whole number of pixels.
+/// just stored, so its chains run at an add per byte and channel. n is a whole number of pixels. (Sub, a prefix
+/// sum per channel, is png_filters.h's vector kernel.)
 template <int kType, std::size_t kBpp>
 void unfilterPixels(std::uint8_t* row, const std::uint8_t* prev, std::size_t n) {
   int a[kBpp], c[kBpp];
@@ -78,8 +80,7 @@ void unfilterPixels(std::uint8_t* row, const std::uint8_t* prev, std::size_t n) 
     for (std::size_t k = 0; k < kBpp; ++k) {
       const int b = prev[i + k];
       int predicted;
-      if constexpr (kType == 1) predicted = a[k];
-      else if constexpr (kType == 3) predicted = (a[k] + b) >> 1;
+      if constexpr (kType == 3) predicted = (a[k] + b) >> 1;
       else predicted = paeth(a[k], b, c[k]);
       const std::uint8_t x = std::uint8_t(row[i + k] + predicted);
       row[i + k] = x;
@@ -108,7 +109,10 @@ bool unfilterRow(int type, std::uint8_t* row, const std::uint8_t* prev, std::siz
     case 2:
       for (std::size_t i = 0; i < n; ++i) row[i] = std::uint8_t(row[i] + prev[i]);
       return true;
-    case 1: return unfilterPixels<1>(row, prev, n, bpp);
+    case 1:  // every row of TUM's colour and depth PNGs
+      if (n % bpp != 0 || bpp > 4) return false;
+      png_filters::unfilterSub(row, n, bpp);
+      return true;
     case 3: return unfilterPixels<3>(row, prev, n, bpp);
     case 4: return unfilterPixels<4>(row, prev, n, bpp);
     default: return false;
