@@ -1,6 +1,6 @@
 rgbdslam_add_module(io
-  SOURCES file_io.cpp output_folder.cpp trajectory.cpp ply.cpp image_io.cpp png_inflate.cpp png_filters_simd.cpp jpeg_turbo.cpp dataset.cpp camera_yaml.cpp
-          frame_source.cpp
+  SOURCES file_io.cpp output_folder.cpp trajectory.cpp ply.cpp image_io.cpp png_inflate.cpp png_filters_simd.cpp
+          jpeg_turbo.cpp dataset.cpp camera_yaml.cpp frame_source.cpp
   DEPS rgbdslam_core opencv_core opencv_imgcodecs opencv_imgproc yaml-cpp nlohmann_json::nlohmann_json
        PkgConfig::RGBDSLAM_DEFLATE PkgConfig::RGBDSLAM_TURBOJPEG)
 # The PNG row filters' Highway kernel (png_filters_simd.cpp) includes itself by a path below src/.

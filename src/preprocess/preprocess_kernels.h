@@ -49,10 +49,9 @@ inline void bilateral3RowScalar(const float* raw, int w, int h, int v, const Bil
   for (int u = 0; u < w; ++u) out[u] = bilateral3Pixel(raw, w, h, u, v, k);
 }
 
-/// The same, vectorised over u (dispatched; the scalar one under RGBDSLAM_SIMD=scalar). Bit-identical.
-void bilateral3Row(const float* raw, int w, int h, int v, const Bilateral3& k, float* out);
-/// Rows [v_begin, v_end) into out (the whole image, w floats per row), each pair's range weight computed once for
-/// both its pixels (dispatched; rows of bilateral3RowScalar under RGBDSLAM_SIMD=scalar). Bit-identical.
+/// Rows [v_begin, v_end) into out (the whole image, w floats per row), vectorised over u, each pair's range weight
+/// computed once for both its pixels (dispatched; rows of bilateral3RowScalar under RGBDSLAM_SIMD=scalar).
+/// Bit-identical.
 void bilateral3Rows(const float* raw, int w, int h, int v_begin, int v_end, const Bilateral3& k, float* out);
 
 std::string target();

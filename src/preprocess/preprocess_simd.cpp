@@ -22,47 +22,12 @@ using simd_gather::HWY_NAMESPACE::Gather;
 
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
-void Bilateral3Row(const float* HWY_RESTRICT raw, int w, int h, int v, const Bilateral3& k, float* HWY_RESTRICT out) {
-  const hn::ScalableTag<float> d;
-  const hn::RebindToSigned<decltype(d)> di;
-  const int N = int(hn::Lanes(d));
-  if (v == 0 || v + 1 >= h || w < N + 2) return bilateral3RowScalar(raw, w, h, v, k, out);
-  const auto lo = hn::Set(d, k.min_depth), hi = hn::Set(d, k.max_depth), zero = hn::Zero(d);
-  const auto limit = hn::Set(d, k.range_limit), bpm = hn::Set(d, k.bins_per_metre), half = hn::Set(d, 0.5f);
-  auto clip = [&](hn::Vec<decltype(d)> x) { return hn::IfThenElseZero(hn::And(hn::Ge(x, lo), hn::Le(x, hi)), x); };
-  const float* rows[3] = {raw + std::size_t(v - 1) * w, raw + std::size_t(v) * w, raw + std::size_t(v + 1) * w};
-  const auto centre_weight = hn::Set(d, k.range_weight[0]);
-  out[0] = bilateral3Pixel(raw, w, h, 0, v, k);
-  auto body = [&](int u) {
-    const auto d0 = clip(hn::LoadU(d, rows[1] + u));
-    auto sum = zero, weight = zero;
-    for (int dy = 0; dy < 3; ++dy)
-      for (int dx = -1; dx <= 1; ++dx) {
-        const auto dd = clip(hn::LoadU(d, rows[dy] + u + dx));
-        const auto diff = hn::Abs(hn::Sub(dd, d0));
-        const auto use = hn::And(hn::Gt(dd, zero), hn::Lt(diff, limit));
-        // Bins of unused taps are clamped to 0 so the gather stays inside the table.
-        // The centre tap's difference is 0, so its bin is 0: no gather (a gather costs per element).
-        const auto bin = hn::ConvertTo(di, hn::IfThenElseZero(use, hn::Add(hn::Mul(diff, bpm), half)));
-        const auto rw = dy == 1 && dx == 0 ? centre_weight : Gather(d, k.range_weight, bin);
-        const auto wgt = hn::IfThenElseZero(use, hn::Mul(hn::Set(d, k.spatial[dy * 3 + dx + 1]), rw));
-        sum = hn::Add(sum, hn::Mul(wgt, dd));
-        weight = hn::Add(weight, wgt);
-      }
-    hn::StoreU(hn::IfThenElseZero(hn::Gt(d0, zero), hn::Div(sum, weight)), d, out + u);
-  };
-  int u = 1;
-  for (; u + N <= w - 1; u += N) body(u);
-  if (u < w - 1) body(w - 1 - N);  // overlapping last vector: same values again
-  out[w - 1] = bilateral3Pixel(raw, w, h, w - 1, v, k);
-}
-
 /// Rows [v_begin, v_end) of the filtered image (out: the whole image, w per row). A tap's range weight depends on
 /// its pair of pixels only (|d - d0| is the same either way round; a pair with an invalid depth gets no weight,
 /// and a pixel whose own depth is invalid is 0 whatever its sums), so each of the four pairs a pixel opens
 /// (right, down-left, down, down-right) is weighed once, into a row buffer, and its other end reads the weight
 /// back: 4 gathers per pixel instead of 8 (a band's first row weighs its pairs with the row above too). The taps
-/// are summed in Bilateral3Row's order with the same values, so the output is the same to the bit.
+/// are summed in bilateral3Pixel's order (dy, then dx) with the same values, so the output is the same to the bit.
 void Bilateral3Rows(const float* HWY_RESTRICT raw, int w, int h, int v_begin, int v_end, const Bilateral3& k,
                     float* HWY_RESTRICT out) {
   const hn::ScalableTag<float> d;
@@ -113,7 +78,7 @@ void Bilateral3Rows(const float* HWY_RESTRICT raw, int w, int h, int v_begin, in
     sweep(0, w - 1, [&](int x) { weigh(rows[1] + x, rows[1] + x + 1, right + x); });
     weighDown(v, down);
     out_row[0] = bilateral3Pixel(raw, w, h, 0, v, k);
-    // Each tap's pair weight, in Bilateral3Row's order (dy, then dx): up-left is the down-right pair of (u-1, v-1),
+    // Each tap's pair weight, in bilateral3Pixel's order (dy, then dx): up-left is the down-right pair of (u-1, v-1),
     // up-right the down-left pair of (u+1, v-1), left the right pair of u-1.
     const float* pair_of[9] = {up[1] - 1, up[0], up[2] + 1, right - 1, nullptr, right, down[2], down[0], down[1]};
     sweep(1, w - 1, [&](int u) {
@@ -289,7 +254,6 @@ HWY_AFTER_NAMESPACE();
 #if HWY_ONCE
 namespace rgbdslam::preprocess_kernels {
 HWY_EXPORT(TargetName);
-HWY_EXPORT(Bilateral3Row);
 HWY_EXPORT(Bilateral3Rows);
 HWY_EXPORT(NormalRow);
 HWY_EXPORT(DownsampleRow);
@@ -315,11 +279,6 @@ void downsampleRow(const float* r0, const float* r1, int w_out, float max_relati
 void greyRow(const std::uint8_t* rgb, int n, float* out) {
   if (simd::scalar()) return greyRowScalar(rgb, n, out);
   HWY_DYNAMIC_DISPATCH(GreyRow)(rgb, n, out);
-}
-
-void bilateral3Row(const float* raw, int w, int h, int v, const Bilateral3& k, float* out) {
-  if (simd::scalar()) return bilateral3RowScalar(raw, w, h, v, k, out);
-  HWY_DYNAMIC_DISPATCH(Bilateral3Row)(raw, w, h, v, k, out);
 }
 
 void bilateral3Rows(const float* raw, int w, int h, int v_begin, int v_end, const Bilateral3& k, float* out) {
