@@ -92,8 +92,10 @@ bool matchable(const FeatureFrame& current, const FeatureFrame& reference) {
 
 /// Hamming distances of one binary descriptor (`words` 64-bit words) to `count` packed others. Built twice
 /// (GCC / clang function multi-versioning): with the popcnt instruction where the CPU has it (every x86-64 CPU
-/// since ~2008) and with the portable bit count elsewhere; the loader picks one (ifunc).
-#if defined(__x86_64__) && defined(__GNUC__) && defined(__linux__)
+/// since ~2008) and with the portable bit count elsewhere; the loader picks one (ifunc). Not under
+/// ThreadSanitizer: its resolver runs while the loader relocates, before TSan's runtime is up, and crashed every
+/// test binary that links the features at start-up (the `tsan` preset, which defines RGBDSLAM_TSAN).
+#if defined(__x86_64__) && defined(__GNUC__) && defined(__linux__) && !defined(RGBDSLAM_TSAN)
 [[gnu::target_clones("popcnt", "default")]]
 #endif
 void hammingRow(const std::uint64_t* query, const std::uint64_t* others, int count, int words, std::uint16_t* out) {
