@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <optional>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -54,27 +55,36 @@ std::uint32_t bigEndian(const std::string& b, std::size_t at, int bytes) {
   return v;
 }
 
-/// Width and height from a PNG IHDR or a JPEG frame header, read before decoding so that a header claiming a
-/// huge image is refused instead of allocated. 0 x 0 when the header does not say (other formats). A JPEG's is
-/// read by libjpeg's own marker reader (jpeg_turbo.h), as the decoder will: a hand-made parser stopped at stray
-/// bytes between markers, which libjpeg skips, and OpenCV then allocated the 37888 x 23304 image a fuzzed
-/// header claimed (2.6 GB).
-std::pair<std::uint32_t, std::uint32_t> headerSize(const std::string& bytes) {
-  if (startsWith(bytes, kPngSignature) && bytes.size() >= 24 && bytes.compare(12, 4, "IHDR") == 0)
-    return {bigEndian(bytes, 16, 4), bigEndian(bytes, 20, 4)};
-  if (startsWith(bytes, "\xff\xd8"))
-    if (const auto header = jpeg::readHeader(bytes)) return {std::uint32_t(header->width), std::uint32_t(header->height)};
-  return {0, 0};
+/// What the header says before decoding, so that a header claiming a huge image is refused instead of allocated:
+/// a PNG's IHDR size, or a JPEG's header as libjpeg's own marker reader (jpeg_turbo.h) reads it, as the decoder
+/// will (a hand-made parser stopped at stray bytes between markers, which libjpeg skips, and OpenCV then
+/// allocated the 37888 x 23304 image a fuzzed header claimed: 2.6 GB). 0 x 0 when the header does not say.
+struct EncodedHeader {
+  std::uint32_t width = 0, height = 0;
+  std::optional<jpeg::Header> jpeg;  ///< a JPEG's, for the fast path
+};
+
+EncodedHeader readEncodedHeader(const std::string& bytes) {
+  EncodedHeader out;
+  if (startsWith(bytes, kPngSignature) && bytes.size() >= 24 && bytes.compare(12, 4, "IHDR") == 0) {
+    out.width = bigEndian(bytes, 16, 4), out.height = bigEndian(bytes, 20, 4);
+  } else if (startsWith(bytes, "\xff\xd8")) {
+    out.jpeg = jpeg::readHeader(bytes);
+    if (out.jpeg) out.width = std::uint32_t(out.jpeg->width), out.height = std::uint32_t(out.jpeg->height);
+  }
+  return out;
 }
 
-/// What every decoder may assume: bytes, a size within the limits, an end marker.
-void checkEncoded(const std::string& path, const std::string& bytes) {
+/// What every decoder may assume: bytes, a size within the limits, an end marker. Returns the header it read.
+EncodedHeader checkEncoded(const std::string& path, const std::string& bytes) {
   if (bytes.empty()) fail("image '{}' is empty (0 bytes)", path);
-  const auto [w, h] = headerSize(bytes);
+  EncodedHeader header = readEncodedHeader(bytes);
+  const std::uint32_t w = header.width, h = header.height;
   if (w > kMaxImageSide || h > kMaxImageSide || std::uint64_t(w) * h > kMaxImagePixels)
     fail("image '{}' claims to be {}x{} pixels; at most {}x{} and {} Mpixel are read", path, w, h, kMaxImageSide,
          kMaxImageSide, kMaxImagePixels >> 20);
   if (!looksComplete(bytes)) fail("image '{}' is truncated (no end marker)", path);
+  return header;
 }
 
 /// The general decoder (any format OpenCV reads), after checkEncoded.
@@ -149,7 +159,7 @@ const char* pngInflater() { return png::inflaterName(png::Inflater::kFastest); }
 
 ColourImage readColour(const std::string& path) {
   const std::string bytes = readFileBytes(path, kMaxImageFileBytes);
-  checkEncoded(path, bytes);
+  const EncodedHeader header = checkEncoded(path, bytes);
   if (const auto png = png::decode(bytes, kMaxImagePixels); png && png->bit_depth == 8) {
     ColourImage colour(png->width, png->height);
     const int channels = png->channels;
@@ -166,11 +176,9 @@ ColourImage readColour(const std::string& path) {
     }
     return colour;
   }
-  if (startsWith(bytes, "\xff\xd8")) {
-    if (const auto header = jpeg::readHeader(bytes); header && header->clean) {  // its size passed checkEncoded
-      ColourImage colour(header->width, header->height);
-      if (jpeg::decodeRgb(bytes, *header, reinterpret_cast<std::uint8_t*>(colour.data()))) return colour;
-    }
+  if (header.jpeg && header.jpeg->clean) {  // its size passed checkEncoded
+    ColourImage colour(header.jpeg->width, header.jpeg->height);
+    if (jpeg::decodeRgb(bytes, *header.jpeg, reinterpret_cast<std::uint8_t*>(colour.data()))) return colour;
   }
   const cv::Mat image = decode(path, bytes);
   if (image.depth() != CV_8U || (image.channels() != 1 && image.channels() != 3 && image.channels() != 4))

@@ -202,8 +202,9 @@ std::optional<Pixels> decode(std::string_view file, std::uint64_t max_pixels, In
   if (filtered.size() < filtered_bytes) filtered.resize(filtered_bytes);  // zero-filled only where it grows
   if (!inflateZlib(inflater, idat, filtered.data(), filtered_bytes)) return std::nullopt;  // writes every byte
   out.data = filtered.data();
-  // Rows are unfiltered in place, each after its filter byte.
-  const std::vector<std::uint8_t> zeros(row_bytes, 0);
+  // Rows are unfiltered in place, each after its filter byte; the first against a row of zeros (kept too).
+  static thread_local std::vector<std::uint8_t> zeros;
+  if (zeros.size() < row_bytes || zeros.size() > 4 * row_bytes + (std::size_t(1) << 20)) zeros.assign(row_bytes, 0);
   for (int v = 0; v < out.height; ++v) {
     std::uint8_t* src = filtered.data() + std::size_t(v) * (row_bytes + 1);
     const std::uint8_t* prev = v > 0 ? src - row_bytes : zeros.data();

@@ -316,8 +316,9 @@ RunSummary runOdometry(const RunOptions& options) {
   std::optional<double> first_stamp;  ///< real-time mode: the sequence clock starts at the first frame
   std::string error;
   try {
-    // A live sensor (no known size) is read at the normal priority, so that its frames are taken as they come.
-    if (!reader) reader.emplace(dataset, n, options.realtime ? 2 : 4, /*yield_to_tracking=*/recorded);
+    // A live sensor (no known size) or --realtime is read at the normal priority, so that its frames are taken as
+    // they come (a recorded sequence's reader started above).
+    if (!reader) reader.emplace(dataset, n, options.realtime ? 2 : 4, /*yield_to_tracking=*/false);
     for (;;) {
       Timer wait;
       std::optional<FrameReader::Item> item = reader->next();
