@@ -116,3 +116,25 @@ TEST(BackendReal, PalindromeEdgesAreHonestAndLoopsOnlyHelp) {
   EXPECT_LE(*s.ate_rmse, 1.02 * odo);
   EXPECT_LE(*s.ate_rmse, 1.02 * be.at("chain_ate_rmse").get<double>());
 }
+
+// Wide-baseline keyframes around a cabinet (tum_fr3_cabinet_kf58, ~0.7 s apart, so nearly every frame goes through
+// recovery, which verifies against the model): no loop is used, and the back-end must give the odometry back (never
+// worse, 2 %). Registering every hand-over frame to frame (backend.sequential_registration: always, seed 002's
+// rule) made it 4 % worse (0.0237 against 0.0228 m, docs/backend.md).
+TEST(BackendReal, WideBaselineKeyframesWithoutLoopsKeepTheOdometry) {
+  RGBDSLAM_REQUIRE_DATA(src, "tum_fr3_cabinet_kf58");
+  const fs::path dir = test::tempDir();
+  RunOptions o;
+  o.dataset = src;
+  o.out = (dir / "out").string();
+  o.quiet = true;
+  o.backend.sync = true;
+  o.tracker.mapping.write_mesh = false;
+  const RunSummary s = runOdometry(o);
+  ASSERT_TRUE(s.ate_rmse.has_value());
+  const nlohmann::json& be = s.report.at("backend");
+  EXPECT_EQ(be.at("sequential_registrations").get<int>(), 0) << "no frame was rejected, so no hand-over is registered";
+  const double odo = be.at("odometry_ate").at("rmse").get<double>();
+  std::cout << "ATE " << *s.ate_rmse << " m, odometry " << odo << " m, chain " << be.at("chain_ate_rmse") << " m\n";
+  EXPECT_LE(*s.ate_rmse, 1.02 * odo);
+}

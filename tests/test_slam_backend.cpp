@@ -4,6 +4,7 @@
 // rejected, and the threaded mode gives the synchronous result (same sub-maps, loops and ATE).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdlib>
 
 #include "rgbdslam/backend/slam_backend.h"
@@ -242,7 +243,7 @@ TEST(SlamBackend, LoopClosureLowersTheAteAndSyncIsBitIdentical) {
   // Issue 17: the two loops 130 mm off that verification used to accept (and the optimisation deactivated) are
   // now rejected by the view test; the three good ones remain (one only confirms the graph).
   EXPECT_GE(acceptedLoops(a), 3u);
-  // Measured 0.0226 vs 0.0299 m (-24 %; -31 % before issue 17): the good loop 1->12 only confirms the graph and is
+  // Measured 0.0220 vs 0.0299 m (-26 %; -31 % before issue 17): the good loop 1->12 only confirms the graph and is
   // not used (innovation gate), and the bound of exact loops is -32 %.
   EXPECT_LE(ate_backend, 0.78 * ate_odometry);
   expectCalibratedEdges(a, s.truth);
@@ -299,6 +300,52 @@ TEST(SlamBackend, LoopClosureHalvesTheAteOfARotationalDrift) {
   EXPECT_LE(ate_backend, 0.5 * ate_odometry);
   expectCalibratedEdges(a, s.truth);
   expectThreadedMatchesSync(o, s, a);
+}
+
+// The hand-over between two sub-maps is registered only where the front-end lost track between them
+// (backend.sequential_registration: after-loss); elsewhere the edge is the front-end's motion, so without loops the
+// graph is the odometry. `always` (seed 002 Sect. III-2) registers every hand-over.
+TEST(SlamBackend, HandOversAreRegisteredOnlyAfterALoss) {
+  const Sequence& s = alongTrackDrift();
+  BackendOptions o;
+  o.sync = true;
+  o.loop_max_candidates = 0;
+  const BackendResult a = runBackend(o, s);
+  ASSERT_GE(a.submaps, 4u);
+  EXPECT_EQ(a.report.at("sequential_registration").get<std::string>(), "after-loss");
+  EXPECT_EQ(a.report.at("sequential_registrations").get<std::size_t>(), 0u);
+  ASSERT_EQ(a.trajectory.size(), s.odometry.size());
+  for (std::size_t i = 0; i < s.odometry.size(); ++i)
+    ASSERT_TRUE(a.trajectory[i].T_world_cam.isApprox(s.odometry[i].T_world_cam, 1e-9)) << "frame " << i;
+
+  BackendOptions always = o;
+  always.sequential_registration = SequentialRegistration::Always;
+  const BackendResult b = runBackend(always, s);
+  EXPECT_EQ(b.submaps, a.submaps);
+  EXPECT_EQ(b.report.at("sequential_registrations").get<std::size_t>(), a.submaps - 1);
+  double moved = 0;  // the registrations move the chain off the odometry
+  for (std::size_t i = 0; i < s.odometry.size(); ++i)
+    moved = std::max(moved, (b.trajectory[i].T_world_cam.translation() - s.odometry[i].T_world_cam.translation()).norm());
+  EXPECT_GT(moved, 1e-4);
+
+  // A frame rejected just before the third sub-map's first frame: that hand-over, and only it, is registered.
+  const std::size_t first = a.submap_first_frame.at(2);
+  ASSERT_GE(first, a.submap_first_frame.at(1) + 2);
+  const synth::Generator gen(loopSequence());
+  SlamBackend backend(o, gen.sensor().camera);
+  for (std::size_t i = 0; i < s.frames.size(); ++i) {
+    if (i + 1 == first)
+      backend.addRejectedFrame(s.frames[i].index, s.frames[i].timestamp, s.odometry[i].T_world_cam, 1.0);
+    else
+      backend.addFrame(s.frames[i], s.odometry[i].T_world_cam, 1.0);
+  }
+  const BackendResult c = backend.finish();
+  EXPECT_EQ(c.submap_first_frame, a.submap_first_frame);
+  EXPECT_EQ(c.report.at("sequential_registrations").get<std::size_t>(), 1u);
+
+  EXPECT_EQ(parseSequentialRegistration("never"), SequentialRegistration::Never);
+  EXPECT_EQ(toString(parseSequentialRegistration(toString(SequentialRegistration::AfterLoss))), "after-loss");
+  EXPECT_THROW(parseSequentialRegistration("sometimes"), Error);
 }
 
 TEST(SlamBackend, BadInputIsAnError) {

@@ -189,6 +189,22 @@ PyramidOptions BackendOptions::defaultPyramid() {
   return p;
 }
 
+std::string toString(SequentialRegistration mode) {
+  switch (mode) {
+    case SequentialRegistration::Always: return "always";
+    case SequentialRegistration::AfterLoss: return "after-loss";
+    case SequentialRegistration::Never: return "never";
+  }
+  return "?";
+}
+
+SequentialRegistration parseSequentialRegistration(const std::string& name) {
+  if (name == "always") return SequentialRegistration::Always;
+  if (name == "after-loss") return SequentialRegistration::AfterLoss;
+  if (name == "never") return SequentialRegistration::Never;
+  fail("backend.sequential_registration must be always, after-loss or never (got '{}')", name);
+}
+
 void validate(const BackendOptions& o) {
   if (!(o.submap_translation > 0)) fail("backend.submap_translation must be > 0 (got {})", o.submap_translation);
   if (!(o.submap_rotation_deg > 0)) fail("backend.submap_rotation_deg must be > 0 (got {})", o.submap_rotation_deg);
@@ -430,6 +446,8 @@ void SlamBackend::addFrame(std::shared_ptr<const RgbdFrame> shared, const Eigen:
   const Timer timer;
   const OpenSubmap open = openSubmapFor(frame, T_world_cam);
   Submap& s = *current_;
+  if (s.frame_indices.empty()) s.lost_before = rejected_since_accepted_;
+  rejected_since_accepted_ = false;
   const Eigen::Isometry3d T_submap_cam = open.T_world_submap.inverse() * T_world_cam;
   if (!s.T_submap_cam.empty()) {
     const Eigen::Isometry3d step = s.T_submap_cam.back().inverse() * T_submap_cam;
@@ -464,6 +482,7 @@ void SlamBackend::addRejectedFrame(int index, double timestamp, const Eigen::Iso
   if (!current_) fail("backend: the first frame (frame {}) cannot be a rejected one", index);
   const Timer timer;
   Submap& s = *current_;
+  rejected_since_accepted_ = true;
   s.frame_indices.push_back(index);
   s.timestamps.push_back(timestamp);
   s.T_submap_cam.push_back(s.T_world_submap_odometry.inverse() * T_world_cam);
@@ -499,48 +518,58 @@ SlamBackend::RegisteredSubmap SlamBackend::registrationStep(std::shared_ptr<Subm
   out.first_view =
       std::make_shared<const CompactView>(makeCompactView(submap->first.frame, camera_, options_.view_factor));
   const bool single_frame = submap->frame_indices.size() == 1;
-  auto last_cloud = single_frame
-                        ? out.first_cloud
-                        : std::make_shared<const RegistrationCloud>(makeBackendCloud(submap->last.frame, camera_, options_));
   if (previous_) {
-    // Sect. III-2/3: T_{i,i+1} = T_i1 (first -> last frame of sub-map i, from the front-end) * T_i2 (registration
-    // of the last frame of i and the first frame of i+1), with the covariance of T_i2 plus the drift model of T_i1.
+    // Sect. III-2/3: T_{i,i+1} = T_i1 (first -> last frame of sub-map i, from the front-end) * T_i2 (the motion from
+    // the last frame of i to the first frame of i+1), with the covariance of T_i2 plus the drift model of T_i1.
+    // T_i2 is the front-end's motion, fused with a registration of the two frames where that is asked for.
     const Eigen::Isometry3d& T_prev_last = previous_->last.T_submap_cam;
     const Eigen::Isometry3d T_last_first_odometry =
         (previous_->T_world_submap_odometry * T_prev_last).inverse() * submap->T_world_submap_odometry;
-    const RegistrationResult r =
-        registerClouds(*out.first_cloud, *previous_last_cloud_, T_last_first_odometry, options_.registration);
-    out.registration_valid = r.valid && r.inlier_ratio >= options_.min_inlier_ratio && finitePose(r.T_target_source);
-    PoseGraphEdge edge;
-    edge.from = previous_->id;
-    edge.to = submap->id;
-    edge.kind = EdgeKind::Sequential;
-    // Fuse the registration with the odometry's frame-to-frame motion (a Gaussian product in the left tangent space
-    // at the odometry): d = (I_odo + I_reg)^-1 I_reg log(T_reg T_odo^-1), T = exp(d) T_odo, information I_odo + I_reg.
+    const SequentialRegistration mode = options_.sequential_registration;
+    const bool register_handover = mode == SequentialRegistration::Always ||
+                                   (mode == SequentialRegistration::AfterLoss && submap->lost_before);
+    // The information of the odometry's frame-to-frame motion: the whole edge's without a registration.
     const Matrix6d I_odo = symmetricInverse(floorCovariance(options_.frame_sigma_translation,
                                                             options_.frame_sigma_rotation_deg));
     Eigen::Isometry3d T_last_first = T_last_first_odometry;
     Matrix6d I_last_first = I_odo;
-    if (out.registration_valid) {
-      const Vector6d d_reg = se3::log(r.T_target_source * T_last_first_odometry.inverse());
-      const Matrix6d I_reg = registrationInformation(r.information);
-      I_last_first = I_odo + I_reg;
-      T_last_first = se3::exp(I_last_first.ldlt().solve(I_reg * d_reg)) * T_last_first_odometry;
+    if (register_handover) {
+      if (!previous_last_cloud_)
+        previous_last_cloud_ =
+            std::make_shared<const RegistrationCloud>(makeBackendCloud(previous_last_frame_, camera_, options_));
+      const RegistrationResult r =
+          registerClouds(*out.first_cloud, *previous_last_cloud_, T_last_first_odometry, options_.registration);
+      ++sequential_registrations_;
+      out.registration_valid = r.valid && r.inlier_ratio >= options_.min_inlier_ratio && finitePose(r.T_target_source);
+      // Fuse the registration with the odometry's frame-to-frame motion (a Gaussian product in the left tangent
+      // space at the odometry): d = (I_odo + I_reg)^-1 I_reg log(T_reg T_odo^-1), T = exp(d) T_odo, information
+      // I_odo + I_reg.
+      if (out.registration_valid) {
+        const Vector6d d_reg = se3::log(r.T_target_source * T_last_first_odometry.inverse());
+        const Matrix6d I_reg = registrationInformation(r.information);
+        I_last_first = I_odo + I_reg;
+        T_last_first = se3::exp(I_last_first.ldlt().solve(I_reg * d_reg)) * T_last_first_odometry;
+      } else {
+        ++registration_failures_;
+        spdlog::debug("backend: sub-map {} -> {} registration failed ({}); using odometry", previous_->id, submap->id,
+                      r.valid ? "low inlier ratio" : r.failure);
+      }
     }
+    PoseGraphEdge edge;
+    edge.from = previous_->id;
+    edge.to = submap->id;
+    edge.kind = EdgeKind::Sequential;
     edge.T_from_to = T_prev_last * T_last_first;
     Matrix6d cov = driftCovariance(*previous_) + rightCovariance(T_prev_last, edge.T_from_to, I_last_first);
-    if (!out.registration_valid) {
-      ++registration_failures_;
-      spdlog::debug("backend: sub-map {} -> {} registration failed ({}); using odometry", edge.from, edge.to,
-                    r.valid ? "low inlier ratio" : r.failure);
-    }
     edge.information = symmetricInverse(cov);
     if (!edge.information.allFinite()) fail("backend: non-finite information for edge {} -> {}", edge.from, edge.to);
     out.edge = edge;
   }
-  // The previous sub-map's frames are no longer needed by this handler; the images stay with the sub-map.
+  // The previous sub-map's frames are no longer needed by this handler; the images stay with the sub-map, but for
+  // the last frame, which the next hand-over may register (its cloud is made then, if it is).
   previous_ = submap;
-  previous_last_cloud_ = last_cloud;
+  previous_last_cloud_ = single_frame ? out.first_cloud : nullptr;
+  previous_last_frame_ = single_frame ? RgbdFrame{} : std::move(submap->last.frame);
   out.submap = std::move(submap);
   registration_ms_.add(timer.elapsedMs());
   return out;
@@ -866,6 +895,8 @@ BackendResult SlamBackend::finish() {
       {"submaps", submaps_.size()},
       {"graph", {{"nodes", graph_.T_world_node.size()}, {"edges", graph_.edges.size()},
                  {"loop_edges_active", accepted}}},
+      {"sequential_registration", toString(options_.sequential_registration)},
+      {"sequential_registrations", sequential_registrations_},
       {"sequential_registration_failures", registration_failures_},
       {"loops", {{"candidates", loops_.size()}, {"accepted", accepted}, {"rejected_by_verification", rejected},
                  {"rejected_by_optimisation", deactivated},

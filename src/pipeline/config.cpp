@@ -327,6 +327,9 @@ void bind(Keys& k, BackendOptions& o) {
   k("max_distance", o.registration.max_distance);
   k("landmarks", o.landmarks.count);
   k("min_inlier_ratio", o.min_inlier_ratio);
+  const auto [handover_to, handover_from] =
+      enumKey<SequentialRegistration>(&toString, &parseSequentialRegistration);
+  k.convert("sequential_registration", o.sequential_registration, handover_to, handover_from);
   k("registration_sigma_floor_translation", o.registration_sigma_floor_translation);
   k("registration_sigma_floor_rotation_deg", o.registration_sigma_floor_rotation_deg);
   k("frame_sigma_translation", o.frame_sigma_translation);

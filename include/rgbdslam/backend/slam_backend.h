@@ -47,6 +47,12 @@ namespace rgbdslam {
 
 class TsdfVolume;  // mapping/tsdf_volume.h
 
+/// Which hand-overs between consecutive sub-maps are registered (backend.sequential_registration).
+enum class SequentialRegistration { Always, AfterLoss, Never };
+std::string toString(SequentialRegistration mode);
+/// "always" | "after-loss" | "never"; throws Error naming the key otherwise.
+SequentialRegistration parseSequentialRegistration(const std::string& name);
+
 struct BackendOptions {
   bool enabled = true;   ///< `rgbdslam run` runs the back-end (--no-backend turns it off)
   bool sync = false;     ///< all three handlers on the caller's thread (deterministic)
@@ -59,6 +65,13 @@ struct BackendOptions {
   LandmarkOptions landmarks = defaultLandmarks();
   PyramidOptions pyramid = defaultPyramid();  ///< only level 0 is built (normals, curvature)
   double min_inlier_ratio = 0.3;  ///< a sequential registration below this falls back to odometry
+  /// Which hand-overs (the last frame of a sub-map, the first of the next) are registered and fused with the
+  /// front-end's motion: `always` (Sect. III-2/3: the paper's tracker restarts in every sub-map, so nothing else
+  /// links them), `after-loss` (only where the front-end lost track between the two: frames were rejected since the
+  /// last accepted one) or `never`. Elsewhere the motion of a front-end that tracks against its model (recovered
+  /// frames included: recovery verifies against the model) is the better measurement; the registration of two
+  /// frames only adds its error (docs/backend.md).
+  SequentialRegistration sequential_registration = SequentialRegistration::AfterLoss;
   /// Uncertainty of the front-end's motion between two consecutive frames: the prior the sequential registration
   /// is fused with (information-weighted), so that directions a registration cannot see (a camera sliding along a
   /// flat wall) keep the odometry instead of the registration's arbitrary slide.
@@ -306,12 +319,16 @@ class SlamBackend {
   std::size_t max_pending_ = 0;
   TimingStats tracking_ms_, fusion_ms_, frontend_ms_, seed_ms_;
   bool finished_ = false;
+  bool rejected_since_accepted_ = false;  ///< frames were rejected since the last accepted one
 
   // Registration handler state.
   std::shared_ptr<Submap> previous_;
+  // The previous sub-map's last frame, whose cloud is made only for a hand-over that is registered (or the cloud
+  // itself, when that frame was also the sub-map's first).
+  RgbdFrame previous_last_frame_;
   std::shared_ptr<const RegistrationCloud> previous_last_cloud_;
   TimingStats registration_ms_;
-  std::size_t registration_failures_ = 0;
+  std::size_t sequential_registrations_ = 0, registration_failures_ = 0;
 
   // Graph handler state.
   PoseGraph graph_;

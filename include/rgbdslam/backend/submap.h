@@ -113,6 +113,7 @@ struct Submap {
   std::vector<Eigen::Isometry3d> T_submap_cam;    ///< in-sub-map pose of each frame
   double path_length = 0.0;    ///< metres travelled inside the sub-map (odometry)
   double path_rotation = 0.0;  ///< radians turned inside the sub-map
+  bool lost_before = false;    ///< frames were rejected between the previous sub-map's last frame and the first
   std::unique_ptr<SubmapModel> model;
   double closed_at_ms = 0.0;   ///< back-end clock when the front-end closed it (latency)
 };
