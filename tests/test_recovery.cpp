@@ -466,6 +466,35 @@ TEST(Recovery, TheSecondFrameIsDoubtedOnlyAsFastMotion) {
   EXPECT_EQ(relocaliserCalls(0.5 * step_t), (std::vector<int>{0, 1, 2, 3, 4}));
 }
 
+// The choice between verified results: the most inliers, unless the other is a much tighter alignment with nearly
+// as many inliers (the numbers of fr1/rpy at every 6th frame, third frame: a wrong basin 0.532 / 24.6 mm against
+// the features' right pose 0.528 / 3.5 mm).
+TEST(Recovery, AMuchTighterAlignmentWinsOverSlightlyMoreInliers) {
+  RecoveryOptions o;
+  auto result = [](double inliers, double rmse) {
+    TrackingResult r;
+    r.inlier_ratio = inliers;
+    r.rmse = rmse;
+    return r;
+  };
+  const TrackingResult wrong_basin = result(0.532, 0.0246), right = result(0.528, 0.0035);
+  EXPECT_TRUE(betterRecoveryResult(right, wrong_basin, o));
+  EXPECT_FALSE(betterRecoveryResult(wrong_basin, right, o));
+  // Otherwise the inliers decide: similar fits, or a tighter one with too few inliers.
+  EXPECT_TRUE(betterRecoveryResult(result(0.73, 0.0160), result(0.72, 0.0158), o));
+  EXPECT_FALSE(betterRecoveryResult(result(0.72, 0.0158), result(0.73, 0.0160), o));
+  EXPECT_FALSE(betterRecoveryResult(result(0.40, 0.0030), result(0.60, 0.0200), o));
+  EXPECT_TRUE(betterRecoveryResult(result(0.60, 0.0200), result(0.40, 0.0030), o));
+  // The bounds themselves: rmse exactly half, inliers exactly 0.9 of the other's.
+  EXPECT_TRUE(betterRecoveryResult(result(0.45, 0.010), result(0.50, 0.020), o));
+  EXPECT_FALSE(betterRecoveryResult(result(0.44, 0.010), result(0.50, 0.020), o));
+  EXPECT_FALSE(betterRecoveryResult(result(0.49, 0.0101), result(0.50, 0.020), o));
+  // Off: inliers alone.
+  o.tighter_rmse_factor = 0.0;
+  EXPECT_FALSE(betterRecoveryResult(right, wrong_basin, o));
+  EXPECT_TRUE(betterRecoveryResult(wrong_basin, right, o));
+}
+
 TEST(MotionModel, PredictsMotionOnceTwoPosesAreKnown) {
   const Eigen::Isometry3d a = startPose(), b = startPose() * se3::exp((Vector6d() << 0.01, 0, 0, 0, 0.02, 0).finished());
   MotionModel model(MotionModelKind::ConstantVelocity), none(MotionModelKind::None), kalman(MotionModelKind::Kalman);

@@ -324,6 +324,23 @@ TEST(SlamFacade, SurvivesFastMotionOnRealData) {
   EXPECT_LT(ate.error.rmse, 0.03);
 }
 
+TEST(SlamFacade, SurvivesFasterMotionOnRealData) {
+  // TUM fr1/rpy at every 6th frame (5 Hz, 8-19 deg between frames). On the third frame the motion prior (the
+  // recovered second frame's, no velocity yet) led ICP into a wrong basin 12 deg off, with as many inliers as the
+  // features' right pose but a 7x larger rmse; chosen by inliers alone it stood, and the run ended at ATE 0.76 m
+  // with 8 frames lost. With the tighter alignment preferred (recovery.tighter_rmse_factor): 0.013 m.
+  const std::string folder = test::dataPath("tum_fr1_rpy_100");
+  if (folder.empty()) GTEST_SKIP() << "../shared/data/tum_fr1_rpy_100 is absent";
+  TumFrameSource source(folder);
+  ASSERT_TRUE(source.groundTruth().has_value());
+  Slam slam(source.sensor(), odometryOnly());
+  for (std::size_t i = 0; i < source.size(); i += 6) slam.process(source.load(i));
+  const SlamResult& result = slam.finish();
+  const AteResult ate = computeAte(*source.groundTruth(), result.trajectory);
+  std::cout << "every 6th frame: ATE " << ate.error.rmse << " m over " << ate.pairs << " frames\n";
+  EXPECT_LT(ate.error.rmse, 0.03);
+}
+
 namespace {
 
 /// Runs the synthetic room through the facade with the back-end (sync) and returns the final trajectory's ATE.

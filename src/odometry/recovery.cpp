@@ -89,6 +89,10 @@ RecoveringTracker::RecoveringTracker(std::unique_ptr<Tracker> inner, const Track
                          {"confirm_translation", ro.confirm_translation},
                          {"confirm_rotation_deg", ro.confirm_rotation_deg}})
     if (!(v >= 0.0) || !std::isfinite(v)) fail("recovery.{} must be finite and >= 0 (got {})", key, v);
+  if (!(ro.tighter_rmse_factor == 0.0 || (ro.tighter_rmse_factor >= 1.0 && std::isfinite(ro.tighter_rmse_factor))))
+    fail("recovery.tighter_rmse_factor must be 0 (off) or a finite value >= 1 (got {})", ro.tighter_rmse_factor);
+  if (!(ro.tighter_inlier_fraction >= 0.0 && ro.tighter_inlier_fraction <= 1.0))
+    fail("recovery.tighter_inlier_fraction must be in [0, 1] (got {})", ro.tighter_inlier_fraction);
   if (ro.doubt_window < 1) fail("recovery.doubt_window must be >= 1 (got {})", ro.doubt_window);
   if (ro.max_failures_before_rekey < 1)
     fail("recovery.max_failures_before_rekey must be >= 1 (got {})", ro.max_failures_before_rekey);
@@ -191,6 +195,18 @@ std::optional<RecoveringTracker::Verified> RecoveringTracker::verify(const RgbdF
   return Verified{std::move(check)};
 }
 
+bool betterRecoveryResult(const TrackingResult& b, const TrackingResult& a, const RecoveryOptions& options) {
+  // x is much tighter than y: nearly as many pairs within the gate, much closer (MSAC's point, seed 003 Sect.
+  // VI-A: a hypothesis is judged by how well its inliers fit, not only by how many there are).
+  const auto tighter = [&](const TrackingResult& x, const TrackingResult& y) {
+    return options.tighter_rmse_factor > 0.0 && x.inlier_ratio >= options.tighter_inlier_fraction * y.inlier_ratio &&
+           x.rmse * options.tighter_rmse_factor <= y.rmse;
+  };
+  if (tighter(b, a)) return true;
+  if (tighter(a, b)) return false;
+  return b.inlier_ratio > a.inlier_ratio;
+}
+
 std::string RecoveringTracker::doubtAbout(const TrackingResult& r, const Eigen::Isometry3d& T_world_predicted) const {
   const RecoveryOptions& ro = config_.robust.recovery;
   if (ro.doubt_inlier_fraction > 0.0 && int(recent_inliers_.size()) >= std::min(3, ro.doubt_window)) {
@@ -281,7 +297,7 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
           confirmed = confirmed || (t <= ro.confirm_translation && deg <= ro.confirm_rotation_deg);
         }
       verified_poses.push_back(T);
-      if (!best || verified->result.inlier_ratio > best->result.inlier_ratio) {
+      if (!best || betterRecoveryResult(verified->result, best->result, ro)) {
         best = std::move(verified);
         by = name;
       }

@@ -257,6 +257,8 @@ void bind(Keys& k, RecoveryOptions& o) {
   k("confirm_translation", o.confirm_translation);
   k("confirm_rotation_deg", o.confirm_rotation_deg);
   k("grid_refinement_steps", o.grid_refinement_steps);
+  k("tighter_rmse_factor", o.tighter_rmse_factor);
+  k("tighter_inlier_fraction", o.tighter_inlier_fraction);
 }
 
 void bind(Keys& k, KalmanOptions& o) {

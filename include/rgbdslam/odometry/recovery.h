@@ -178,6 +178,9 @@ class RecoveringTracker final : public Tracker {
   double pending_inlier_ratio_ = 0;
 };
 
+/// Recovery's choice between two verified results (RecoveryOptions::tighter_*): does `b` beat `a`?
+bool betterRecoveryResult(const TrackingResult& b, const TrackingResult& a, const RecoveryOptions& options);
+
 /// `inner` wrapped in a RecoveringTracker when config.robust.recovery.enabled, else `inner` itself.
 std::unique_ptr<Tracker> withRecovery(std::unique_ptr<Tracker> inner, const TrackerConfig& config,
                                       const PinholeCamera& camera);

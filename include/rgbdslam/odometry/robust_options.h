@@ -64,6 +64,15 @@ struct RecoveryOptions {
   /// verifying alignment, and a fine round near the optimum prunes little: with 5 x 7 steps the two refinements
   /// cost 2-3x the coarse round (fr1/rpy at every 4th frame: 20 ms coarse, 40-80 ms refining).
   int grid_refinement_steps = 3;
+  /// Which verified result wins (the doubted estimate, no motion, each relocaliser's): the one with the most
+  /// inliers, unless another one is a much tighter alignment -- its rmse at most 1 / tighter_rmse_factor of the
+  /// other's -- with nearly as many inliers (at least tighter_inlier_fraction of the other's). A wrong basin near
+  /// a wrong prior can gather as many pairs within the ICP gate as the right pose, but not as close: on fr1/rpy at
+  /// every 6th frame (~15 deg a frame) the doubted estimate of the third frame had inliers 0.532 / rmse 24.6 mm, the
+  /// features' candidate 0.528 / 3.5 mm; by inliers alone the wrong one stood and the run ended 0.76 m off.
+  /// 0 = by inliers alone.
+  double tighter_rmse_factor = 2.0;
+  double tighter_inlier_fraction = 0.9;
 };
 
 struct RobustTrackingOptions {
