@@ -191,6 +191,49 @@ TEST(TsdfSubmap, ASubmapOnTheWorldGridIsTheWorldVolumesTwinAndMapsToTheWorld) {
   EXPECT_THROW(own.setVolumePose(Eigen::Isometry3d::Identity()), Error);
 }
 
+// The map's fusion at the end (fuseVolumeInto): a sub-map whose grid coincides with the target's -- on the world
+// grid and not moved by the graph, or moved by whole voxels -- is copied voxel for voxel. Before, every sample
+// needed all 8 trilinear corners observed, those of zero weight included, so the band's outer voxels were lost
+// (the fused mesh of tum_fr1_rpy_100 had 16 % fewer vertices than the tracker's volume over the same frames).
+TEST(TsdfSubmap, ASubmapOnTheTargetGridIsCopiedVoxelForVoxel) {
+  const auto floorDiv = [](int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); };
+  TsdfVolume sub(modelOptions().volume);
+  for (int k = 0; k < 4; ++k) {
+    const RgbdFrame f = renderFrame(k);
+    sub.integrate(f.depth, f.colour, test::testCamera().ideal(), cameraPose(k));
+  }
+  const std::vector<BlockCoord> coords = sub.blockCoords();
+  ASSERT_GT(coords.size(), 100u);
+  for (const Eigen::Vector3i shift : {Eigen::Vector3i(0, 0, 0), Eigen::Vector3i(3, -2, 1)}) {
+    TsdfVolume global(modelOptions().volume);
+    const float vs = modelOptions().volume.voxel_size;
+    const Eigen::Isometry3d T_global_sub(Eigen::Translation3d(shift.cast<double>() * vs));
+    fuseVolumeInto(sub, T_global_sub, global);
+    std::size_t observed = 0, copied = 0;
+    for (const BlockCoord& c : coords) {
+      const auto block = sub.readBlock(c);
+      ASSERT_TRUE(block);
+      for (int z = 0; z < kBlockSide; ++z)
+        for (int y = 0; y < kBlockSide; ++y)
+          for (int x = 0; x < kBlockSide; ++x) {
+            const Voxel& v = block->voxels[VoxelBlock::index(x, y, z)];
+            if (v.weight == 0) continue;
+            ++observed;
+            const Eigen::Vector3i g = c * kBlockSide + Eigen::Vector3i(x, y, z) + shift;
+            const BlockCoord gc(floorDiv(g.x(), kBlockSide), floorDiv(g.y(), kBlockSide), floorDiv(g.z(), kBlockSide));
+            const auto target = global.readBlock(gc);
+            if (!target) continue;
+            const Eigen::Vector3i l = g - gc * kBlockSide;
+            const Voxel& t = target->voxels[VoxelBlock::index(l.x(), l.y(), l.z())];
+            copied += t.weight == v.weight && t.tsdf == v.tsdf && t.colour.r == v.colour.r &&
+                      t.colour.g == v.colour.g && t.colour.b == v.colour.b;
+          }
+    }
+    EXPECT_EQ(copied, observed) << "shift " << shift.transpose();
+    EXPECT_EQ(sub.extractMesh().vertices.size(), global.extractMesh().vertices.size()) << "shift " << shift.transpose();
+  }
+}
+
 TEST(TsdfSubmap, TwoSubmapsInTheirOwnFramesAgreeWithOneWorldVolume) {
   Eigen::Isometry3d T_world_a, T_world_b;
   const auto a = buildSubmap(0, 6, T_world_a);

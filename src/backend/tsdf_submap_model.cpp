@@ -1,6 +1,7 @@
 #include "rgbdslam/backend/tsdf_submap_model.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <set>
 #include <unordered_map>
@@ -102,6 +103,9 @@ struct CoordHash {
 
 inline int floorDiv(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
+/// Within this fraction of a voxel of a grid plane a resampling position is taken to lie on it (10 um at 1 cm).
+constexpr float kOnGrid = 1e-3f;
+
 }  // namespace
 
 std::size_t fuseVolumeInto(const TsdfVolume& sub, const Eigen::Isometry3d& T_world_sub, TsdfVolume& global) {
@@ -194,13 +198,25 @@ std::size_t fuseVolumeInto(const TsdfVolume& sub, const Eigen::Isometry3d& T_wor
             o = Voxel{};
             const Eigen::Vector3f p_world = (gc * kBlockSide + Eigen::Vector3i(x, y, z)).cast<float>() * vs;
             const Eigen::Vector3f g = (T_sw * p_world) / vs;
-            const Eigen::Vector3i i0 = g.array().floor().cast<int>();
-            const Eigen::Vector3f f = g - i0.cast<float>();
+            Eigen::Vector3i i0 = g.array().floor().cast<int>();
+            Eigen::Vector3f f = g - i0.cast<float>();
+            // A sample on a sub-map voxel (to float rounding: a sub-map laid on the world grid whose pose the graph
+            // did not move) is that voxel: the corners of zero weight need not be observed, or the band's edge
+            // voxels, whose outer neighbours are unobserved, would be lost.
+            std::array<int, 3> corners{2, 2, 2};  // per axis: 1 = the sample is on a grid plane
+            for (int a = 0; a < 3; ++a) {
+              if (f[a] < kOnGrid) {
+                f[a] = 0, corners[a] = 1;
+              } else if (f[a] > 1.0f - kOnGrid) {
+                f[a] = 0, ++i0[a], corners[a] = 1;
+              }
+            }
             float d = 0, r = 0, gg = 0, b = 0;
             int w = 255;
             bool ok = true;
             for (int k = 0; k < 8 && ok; ++k) {
               const int dx = k & 1, dy = (k >> 1) & 1, dz = (k >> 2) & 1;
+              if (dx >= corners[0] || dy >= corners[1] || dz >= corners[2]) continue;
               const Voxel* v = voxelAt(i0.x() + dx, i0.y() + dy, i0.z() + dz);
               if (!v || v->weight == 0) {
                 ok = false;
