@@ -83,19 +83,24 @@ void makePalindrome(const fs::path& src, const fs::path& dst, int stride, std::s
     if (fs::exists(src / name)) writeList(dst / name, mirror(readList(src / name)));
 }
 
+/// `rgbdslam run` on a folder with the synchronous back-end (deterministic), no mesh written.
+RunSummary runWithSyncBackend(const std::string& dataset, const fs::path& out) {
+  RunOptions o;
+  o.dataset = dataset;
+  o.out = out.string();
+  o.quiet = true;
+  o.backend.sync = true;
+  o.tracker.mapping.write_mesh = false;
+  return runOdometry(o);
+}
+
 }  // namespace
 
 TEST(BackendReal, PalindromeEdgesAreHonestAndLoopsOnlyHelp) {
   RGBDSLAM_REQUIRE_DATA(src, "7scenes_500");
   const fs::path dir = test::tempDir();
   makePalindrome(src, dir / "data", 4, 200);  // frames 0, 4, ..., 196 and back: 99 frames, ~0.8 m out and back
-  RunOptions o;
-  o.dataset = (dir / "data").string();
-  o.out = (dir / "out").string();
-  o.quiet = true;
-  o.backend.sync = true;
-  o.tracker.mapping.write_mesh = false;
-  const RunSummary s = runOdometry(o);
+  const RunSummary s = runWithSyncBackend((dir / "data").string(), dir / "out");
   ASSERT_TRUE(s.ate_rmse.has_value());
   const nlohmann::json& be = s.report.at("backend");
   ASSERT_TRUE(be.contains("edges")) << "no ground-truth diagnostics";
@@ -123,14 +128,7 @@ TEST(BackendReal, PalindromeEdgesAreHonestAndLoopsOnlyHelp) {
 // rule) made it 4 % worse (0.0237 against 0.0228 m, docs/backend.md).
 TEST(BackendReal, WideBaselineKeyframesWithoutLoopsKeepTheOdometry) {
   RGBDSLAM_REQUIRE_DATA(src, "tum_fr3_cabinet_kf58");
-  const fs::path dir = test::tempDir();
-  RunOptions o;
-  o.dataset = src;
-  o.out = (dir / "out").string();
-  o.quiet = true;
-  o.backend.sync = true;
-  o.tracker.mapping.write_mesh = false;
-  const RunSummary s = runOdometry(o);
+  const RunSummary s = runWithSyncBackend(src, test::tempDir() / "out");
   ASSERT_TRUE(s.ate_rmse.has_value());
   const nlohmann::json& be = s.report.at("backend");
   EXPECT_EQ(be.at("sequential_registrations").get<int>(), 0) << "no frame was rejected, so no hand-over is registered";

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <iostream>
+#include <optional>
 #include <set>
 
 #include "rgbdslam/eval/metrics.h"
@@ -307,21 +308,36 @@ TEST(SlamFacade, MaskingRelocaliseKeepsTheMoverOut) {
   EXPECT_GT(masked_before, 0u) << "relocalise passed the unmasked frame through";
 }
 
+namespace {
+
+/// The default stack, odometry only, on every `stride`-th frame of tum_fr1_rpy_100: the ATE (m) and the frames not
+/// tracked; nullopt without the data.
+std::optional<double> rpyAteAtStride(std::size_t stride, std::size_t& failures) {
+  const std::string folder = test::dataPath("tum_fr1_rpy_100");
+  if (folder.empty()) return std::nullopt;
+  TumFrameSource source(folder);
+  EXPECT_TRUE(source.groundTruth().has_value());
+  Slam slam(source.sensor(), odometryOnly());
+  failures = 0;
+  for (std::size_t i = 0; i < source.size(); i += stride) failures += !slam.process(source.load(i)).tracked;
+  const SlamResult& result = slam.finish();
+  const AteResult ate = computeAte(*source.groundTruth(), result.trajectory);
+  std::cout << "every " << stride << "th frame: ATE " << ate.error.rmse << " m over " << ate.pairs << " frames, "
+            << failures << " not tracked\n";
+  return ate.error.rmse;
+}
+
+}  // namespace
+
 TEST(SlamFacade, SurvivesFastMotionOnRealData) {
   // TUM fr1/rpy at every 4th frame (~7.5 Hz, up to ~13 deg between frames, the camera reversing): the default
   // stack must find the motion before it commits. Before the judge doubted fast motion, the default ended at
   // ATE 0.54 m here (frames accepted in a wrong basin, then fused); now 0.018 m (full rate: 0.017 m).
-  const std::string folder = test::dataPath("tum_fr1_rpy_100");
-  if (folder.empty()) GTEST_SKIP() << "../shared/data/tum_fr1_rpy_100 is absent";
-  TumFrameSource source(folder);
-  ASSERT_TRUE(source.groundTruth().has_value());
-  Slam slam(source.sensor(), odometryOnly());
   std::size_t failures = 0;
-  for (std::size_t i = 0; i < source.size(); i += 4) failures += !slam.process(source.load(i)).tracked;
-  const SlamResult& result = slam.finish();
-  const AteResult ate = computeAte(*source.groundTruth(), result.trajectory);
+  const std::optional<double> ate = rpyAteAtStride(4, failures);
+  if (!ate) GTEST_SKIP() << "../shared/data/tum_fr1_rpy_100 is absent";
   EXPECT_EQ(failures, 0u);
-  EXPECT_LT(ate.error.rmse, 0.03);
+  EXPECT_LT(*ate, 0.03);
 }
 
 TEST(SlamFacade, SurvivesFasterMotionOnRealData) {
@@ -329,16 +345,10 @@ TEST(SlamFacade, SurvivesFasterMotionOnRealData) {
   // recovered second frame's, no velocity yet) led ICP into a wrong basin 12 deg off, with as many inliers as the
   // features' right pose but a 7x larger rmse; chosen by inliers alone it stood, and the run ended at ATE 0.76 m
   // with 8 frames lost. With the tighter alignment preferred (recovery.tighter_rmse_factor): 0.013 m.
-  const std::string folder = test::dataPath("tum_fr1_rpy_100");
-  if (folder.empty()) GTEST_SKIP() << "../shared/data/tum_fr1_rpy_100 is absent";
-  TumFrameSource source(folder);
-  ASSERT_TRUE(source.groundTruth().has_value());
-  Slam slam(source.sensor(), odometryOnly());
-  for (std::size_t i = 0; i < source.size(); i += 6) slam.process(source.load(i));
-  const SlamResult& result = slam.finish();
-  const AteResult ate = computeAte(*source.groundTruth(), result.trajectory);
-  std::cout << "every 6th frame: ATE " << ate.error.rmse << " m over " << ate.pairs << " frames\n";
-  EXPECT_LT(ate.error.rmse, 0.03);
+  std::size_t failures = 0;
+  const std::optional<double> ate = rpyAteAtStride(6, failures);
+  if (!ate) GTEST_SKIP() << "../shared/data/tum_fr1_rpy_100 is absent";
+  EXPECT_LT(*ate, 0.03);
 }
 
 namespace {
