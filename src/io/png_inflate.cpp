@@ -14,6 +14,12 @@
 namespace rgbdslam::png {
 namespace {
 
+/// A per-thread buffer kept from a much larger image than the one in hand (over 4x what it needs plus `slack`)
+/// is given back first: one huge image must not pin its memory for the rest of the sequence.
+void releaseIfOversized(std::vector<std::uint8_t>& buffer, std::size_t needed, std::size_t slack) {
+  if (buffer.capacity() > 4 * needed + slack) std::vector<std::uint8_t>().swap(buffer);
+}
+
 std::uint32_t be32(const unsigned char* p) {
   return std::uint32_t(p[0]) << 24 | std::uint32_t(p[1]) << 16 | std::uint32_t(p[2]) << 8 | std::uint32_t(p[3]);
 }
@@ -154,7 +160,7 @@ std::optional<Pixels> decode(std::string_view file, std::uint64_t max_pixels, In
   int colour_type = -1;
   // The thread's buffers (see Pixels::data): their capacity stays, so a sequence's images reuse the same pages.
   static thread_local std::vector<std::uint8_t> idat, filtered;
-  if (idat.capacity() > 4 * file.size() + (std::size_t(16) << 20)) std::vector<std::uint8_t>().swap(idat);
+  releaseIfOversized(idat, file.size(), std::size_t(16) << 20);
   idat.clear();
   bool ended = false, idat_ended = false;
   for (std::size_t i = 8; i < size;) {
@@ -197,14 +203,14 @@ std::optional<Pixels> decode(std::string_view file, std::uint64_t max_pixels, In
   const std::size_t row_bytes = std::size_t(out.width) * bpp;
   out.row_bytes = row_bytes;
   const std::size_t filtered_bytes = (row_bytes + 1) * std::size_t(out.height);
-  // A buffer kept from a much larger image is given back first (one huge image must not pin its memory).
-  if (filtered.capacity() > 4 * filtered_bytes + (std::size_t(16) << 20)) std::vector<std::uint8_t>().swap(filtered);
+  releaseIfOversized(filtered, filtered_bytes, std::size_t(16) << 20);
   if (filtered.size() < filtered_bytes) filtered.resize(filtered_bytes);  // zero-filled only where it grows
   if (!inflateZlib(inflater, idat, filtered.data(), filtered_bytes)) return std::nullopt;  // writes every byte
   out.data = filtered.data();
   // Rows are unfiltered in place, each after its filter byte; the first against a row of zeros (kept too).
   static thread_local std::vector<std::uint8_t> zeros;
-  if (zeros.size() < row_bytes || zeros.size() > 4 * row_bytes + (std::size_t(1) << 20)) zeros.assign(row_bytes, 0);
+  releaseIfOversized(zeros, row_bytes, std::size_t(1) << 20);
+  if (zeros.size() < row_bytes) zeros.assign(row_bytes, 0);
   for (int v = 0; v < out.height; ++v) {
     std::uint8_t* src = filtered.data() + std::size_t(v) * (row_bytes + 1);
     const std::uint8_t* prev = v > 0 ? src - row_bytes : zeros.data();
