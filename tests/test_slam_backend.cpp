@@ -348,6 +348,75 @@ TEST(SlamBackend, HandOversAreRegisteredOnlyAfterALoss) {
   EXPECT_THROW(parseSequentialRegistration("sometimes"), Error);
 }
 
+// Issue 17, "one bad edge": a wrong recovery early in the second lap (say the tracker re-locked onto the first lap's
+// surface 12 cm / 3 deg off) puts the whole error into one step of an otherwise exact odometry. The loops then see
+// it; the optimisation must take it out of that step, not spread it over the lap. The front-end reports the frame
+// as an unconfirmed recovery (its distance from the motion prior), which widens exactly that edge.
+TEST(SlamBackend, AnUnconfirmedRecoveryTakesTheLoopsCorrection) {
+  const Sequence exact = withDrift(Vector6d::Zero());
+  const std::size_t lap = exact.frames.size() * 3 / 4;  // renderedLoop(): a lap and a third
+  Eigen::Isometry3d jump = Eigen::Isometry3d::Identity();
+  jump.linear() = Eigen::AngleAxisd(3.0 * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  jump.translation() = Eigen::Vector3d(0.12, 0.0, 0.0);
+  // The odometry jumps at frame `glitch`, which is reported unconfirmed; so, with a tiny departure, is the frame
+  // before it when `before_too` (a recovery that was right).
+  const auto run = [&](std::size_t glitch, bool before_too, double scale, Sequence& s, bool forward = false) {
+    s = exact;
+    const Eigen::Isometry3d J = forward ? jump.inverse() : jump;
+    for (std::size_t i = glitch; i < s.odometry.size(); ++i)
+      s.odometry[i].T_world_cam = s.truth[glitch].T_world_cam * J * s.truth[glitch].T_world_cam.inverse() *
+                                  s.truth[i].T_world_cam;
+    BackendOptions o;
+    o.sync = true;
+    o.unconfirmed_sigma_scale = scale;
+    const synth::Generator gen(loopSequence());
+    SlamBackend backend(o, gen.sensor().camera);
+    for (std::size_t i = 0; i < s.frames.size(); ++i) {
+      UnconfirmedMotion u;
+      if (i == glitch) u = {0.12, 3.0 * M_PI / 180};
+      if (before_too && i + 1 == glitch) u = {0.003, 0.2 * M_PI / 180};
+      backend.addFrame(s.frames[i], s.odometry[i].T_world_cam, 1.0, false, u);
+    }
+    return backend.finish();
+  };
+  const auto worstError = [](const Sequence& s, const BackendResult& r) {
+    double worst = 0;
+    for (std::size_t i = 0; i < s.frames.size(); ++i)
+      worst = std::max(worst, (r.trajectory[i].T_world_cam.translation() - s.truth[i].T_world_cam.translation()).norm());
+    return worst;
+  };
+  Sequence s;
+  const std::size_t glitch = lap + 4;
+  const BackendResult drift_only = run(glitch, false, 0.0, s);
+  const BackendResult widened = run(glitch, false, BackendOptions{}.unconfirmed_sigma_scale, s);
+  const double ate_odometry = ate(s.truth, s.odometry), ate_widened = ate(s.truth, widened.trajectory),
+               ate_drift_only = ate(s.truth, drift_only.trajectory);
+  std::cout << "odometry ATE " << ate_odometry << " m; optimised: widened edge " << ate_widened
+            << " m, drift model only " << ate_drift_only << " m; loops used " << acceptedLoops(widened) << "\n";
+  if (std::getenv("RGBDSLAM_DEBUG_BACKEND")) printEdges(checkEdges(widened, s.truth));
+  ASSERT_GE(acceptedLoops(widened), 1u);
+  // Every frame ends near the truth: those before the glitch stay, and the glitch's own sub-map's frames from it on
+  // follow the next node (measured: at most 2.4 mm; the odometry is 12 cm off after the glitch).
+  EXPECT_LT(worstError(s, widened), 0.01);
+  // Measured 0.0009 m against 0.0438 (odometry) and 0.0363 (the drift model only spreads the error over the lap).
+  EXPECT_LT(ate_widened, 0.1 * ate_odometry);
+  EXPECT_LT(ate_widened, 0.25 * ate_drift_only);
+
+  // The glitch on a sub-map's first frame (a jump along the path, so that the sub-map still starts there), after a
+  // right recovery: the frames before it keep their own node (the odometry to the glitch's node is not continuous).
+  BackendOptions o;
+  o.sync = true;
+  const std::vector<std::size_t> boundaries = runBackend(o, exact).submap_first_frame;
+  const std::size_t first = *std::upper_bound(boundaries.begin(), boundaries.end(), lap);
+  const BackendResult on_first = run(first, true, BackendOptions{}.unconfirmed_sigma_scale, s, /*forward=*/true);
+  ASSERT_TRUE(std::count(on_first.submap_first_frame.begin(), on_first.submap_first_frame.end(), first));
+  const double worst_on_first = worstError(s, on_first);
+  std::cout << "glitch on a sub-map's first frame, " << first << ": ATE "
+            << ate(s.truth, on_first.trajectory) << " m, worst frame " << worst_on_first << " m\n";
+  EXPECT_LT(worst_on_first, 0.02);  // measured 10.5 mm; 120 mm when the frame before followed the glitch's node
+  EXPECT_THROW(run(glitch, false, -1.0, s), Error);
+}
+
 TEST(SlamBackend, BadInputIsAnError) {
   const synth::Generator gen(loopSequence());
   BackendOptions o;

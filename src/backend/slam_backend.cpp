@@ -224,7 +224,8 @@ void validate(const BackendOptions& o) {
                                 {"loop_max_sigma_translation", o.loop_max_sigma_translation},
                                 {"loop_max_sigma_rotation_deg", o.loop_max_sigma_rotation_deg},
                                 {"loop_max_rmse", o.loop_max_rmse},
-                                {"loop_max_correction", o.loop_max_correction}})
+                                {"loop_max_correction", o.loop_max_correction},
+                                {"unconfirmed_sigma_scale", o.unconfirmed_sigma_scale}})
     if (!(v >= 0) || !std::isfinite(v)) fail("backend.{} must be finite and >= 0 (got {})", name, v);
   for (const auto& [name, v] : {std::pair{"odometry_sigma_floor_translation", o.odometry_sigma_floor_translation},
                                 {"odometry_sigma_floor_rotation_deg", o.odometry_sigma_floor_rotation_deg},
@@ -435,18 +436,36 @@ SlamBackend::OpenSubmap SlamBackend::openSubmapFor(const RgbdFrame& frame, const
   return {current_->model.get(), current_->T_world_submap_odometry, started};
 }
 
-void SlamBackend::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms, bool fused) {
-  addFrame(std::make_shared<const RgbdFrame>(frame), T_world_cam, tracking_ms, fused);
+void SlamBackend::addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms, bool fused,
+                           UnconfirmedMotion unconfirmed) {
+  addFrame(std::make_shared<const RgbdFrame>(frame), T_world_cam, tracking_ms, fused, unconfirmed);
 }
 
 void SlamBackend::addFrame(std::shared_ptr<const RgbdFrame> shared, const Eigen::Isometry3d& T_world_cam,
-                           double tracking_ms, bool fused) {
+                           double tracking_ms, bool fused, UnconfirmedMotion unconfirmed) {
   if (!shared) fail("backend: addFrame of a null frame");
   const RgbdFrame& frame = *shared;
   const Timer timer;
   const OpenSubmap open = openSubmapFor(frame, T_world_cam);
   Submap& s = *current_;
-  if (s.frame_indices.empty()) s.lost_before = rejected_since_accepted_;
+  if (!(unconfirmed.translation >= 0.0 && std::isfinite(unconfirmed.translation) && unconfirmed.rotation >= 0.0 &&
+        std::isfinite(unconfirmed.rotation)))
+    fail("backend: frame {} has an invalid unconfirmed motion ({} m, {} rad)", frame.index, unconfirmed.translation,
+         unconfirmed.rotation);
+  if (options_.unconfirmed_sigma_scale == 0.0) unconfirmed = {};  // off: the drift model only
+  const bool is_unconfirmed = unconfirmed.translation > 0.0 || unconfirmed.rotation > 0.0;
+  // The edge into a sub-map spans the previous sub-map's frames after its first, and this sub-map's first frame.
+  unconfirmed_variance_.translation += unconfirmed.translation * unconfirmed.translation;
+  unconfirmed_variance_.rotation += unconfirmed.rotation * unconfirmed.rotation;
+  if (s.frame_indices.empty()) {
+    s.lost_before = rejected_since_accepted_;
+    s.unconfirmed_variance_translation = unconfirmed_variance_.translation;
+    s.unconfirmed_variance_rotation = unconfirmed_variance_.rotation;
+    s.first_unconfirmed = is_unconfirmed;
+    unconfirmed_variance_ = {};
+  } else if (is_unconfirmed) {
+    s.follows_next_from = s.frame_indices.size();
+  }
   rejected_since_accepted_ = false;
   const Eigen::Isometry3d T_submap_cam = open.T_world_submap.inverse() * T_world_cam;
   if (!s.T_submap_cam.empty()) {
@@ -561,6 +580,11 @@ SlamBackend::RegisteredSubmap SlamBackend::registrationStep(std::shared_ptr<Subm
     edge.kind = EdgeKind::Sequential;
     edge.T_from_to = T_prev_last * T_last_first;
     Matrix6d cov = driftCovariance(*previous_) + rightCovariance(T_prev_last, edge.T_from_to, I_last_first);
+    // Issue 17: a recovery that nothing confirmed (TrackingResult::unconfirmed_*) may be wrong by as much as it left
+    // the motion prior; a loop then corrects this edge instead of bending the whole chain.
+    const double k2 = options_.unconfirmed_sigma_scale * options_.unconfirmed_sigma_scale;
+    cov.diagonal().head<3>().array() += k2 * submap->unconfirmed_variance_translation;
+    cov.diagonal().tail<3>().array() += k2 * submap->unconfirmed_variance_rotation;
     edge.information = symmetricInverse(cov);
     if (!edge.information.allFinite()) fail("backend: non-finite information for edge {} -> {}", edge.from, edge.to);
     out.edge = edge;
@@ -818,8 +842,17 @@ BackendResult SlamBackend::finish() {
   for (std::size_t i = 0; i < submaps_.size(); ++i) {
     const Submap& s = *submaps_[i];
     result.submap_first_frame.push_back(result.trajectory.size());
+    // After an unconfirmed recovery inside the sub-map the odometry is continuous up to the next sub-map's first
+    // frame only: those frames are placed relative to that node (whose edge took the recovery's error).
+    const bool has_next = i + 1 < submaps_.size() && !submaps_[i + 1]->first_unconfirmed;
+    const Eigen::Isometry3d T_world_submap_via_next =
+        has_next ? graph_.T_world_node[i + 1] * submaps_[i + 1]->T_world_submap_odometry.inverse() *
+                       s.T_world_submap_odometry
+                 : graph_.T_world_node[i];
     for (std::size_t k = 0; k < s.T_submap_cam.size(); ++k)
-      result.trajectory.push_back({s.timestamps[k], graph_.T_world_node[i] * s.T_submap_cam[k]});
+      result.trajectory.push_back(
+          {s.timestamps[k],
+           (has_next && k >= s.follows_next_from ? T_world_submap_via_next : graph_.T_world_node[i]) * s.T_submap_cam[k]});
   }
   const Timer map_timer;
   PointCloud cloud;

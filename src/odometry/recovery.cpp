@@ -283,6 +283,11 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
   const RecoveryOptions& ro = config_.robust.recovery;
   std::vector<Eigen::Isometry3d> verified_poses;
   if (best) verified_poses.push_back(best->result.T_world_cam);
+  const auto samePose = [&ro](const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
+    double t = 0, deg = 0;
+    se3::beyond(a.inverse() * b, 0.0, 0.0, &t, &deg);
+    return t <= ro.confirm_translation && deg <= ro.confirm_rotation_deg;
+  };
   bool confirmed = false;
   auto consider = [&](const std::string& name, std::optional<Verified> verified, const std::string& why,
                       bool independent) {
@@ -291,11 +296,7 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
       outcome = fmt::format("inliers {:.3f}, rmse {:.4f} m", verified->result.inlier_ratio, verified->result.rmse);
       const Eigen::Isometry3d T = verified->result.T_world_cam;
       if (independent && (ro.confirm_translation > 0.0 || ro.confirm_rotation_deg > 0.0))
-        for (const Eigen::Isometry3d& other : verified_poses) {
-          double t = 0, deg = 0;
-          se3::beyond(other.inverse() * T, 0.0, 0.0, &t, &deg);
-          confirmed = confirmed || (t <= ro.confirm_translation && deg <= ro.confirm_rotation_deg);
-        }
+        for (const Eigen::Isometry3d& other : verified_poses) confirmed = confirmed || samePose(other, T);
       verified_poses.push_back(T);
       if (!best || betterRecoveryResult(verified->result, best->result, ro)) {
         best = std::move(verified);
@@ -339,6 +340,17 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
     r = std::move(best->result);
     r.tracked = true;
     r.recovered = true;
+    if (doubt.empty()) {
+      // The estimate failed the health check, so nothing but this recovery places the frame. Unless a second,
+      // verified start ends on the same pose, its distance from the motion prior is its uncertainty.
+      const auto agreeing = std::count_if(verified_poses.begin(), verified_poses.end(),
+                                          [&](const Eigen::Isometry3d& other) { return samePose(other, r.T_world_cam); });
+      if (agreeing < 2) {  // the winner itself is one of them
+        const Eigen::Isometry3d departure = T_world_predicted.inverse() * r.T_world_cam;
+        r.unconfirmed_translation = departure.translation().norm();
+        r.unconfirmed_rotation = so3::angle(departure.linear());
+      }
+    }
     r.message = fmt::format("recovered by {} against the keyframe at {:.6f} after: {} ({})", by, keyframe_->timestamp,
                             doubt.empty() ? last_health_.reason : doubt, attempts);
   } else if (best || doubted) {

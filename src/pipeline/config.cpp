@@ -336,6 +336,7 @@ void bind(Keys& k, BackendOptions& o) {
   k("registration_sigma_floor_rotation_deg", o.registration_sigma_floor_rotation_deg);
   k("frame_sigma_translation", o.frame_sigma_translation);
   k("frame_sigma_rotation_deg", o.frame_sigma_rotation_deg);
+  k("unconfirmed_sigma_scale", o.unconfirmed_sigma_scale);
   k("odometry_sigma_translation", o.odometry_sigma_translation);
   k("odometry_sigma_rotation_deg", o.odometry_sigma_rotation_deg);
   k("odometry_sigma_floor_translation", o.odometry_sigma_floor_translation);

@@ -102,8 +102,8 @@ SlamBackendRunner::SlamBackendRunner(const BackendOptions& backend, const Mappin
 SlamBackendRunner::~SlamBackendRunner() = default;
 
 void SlamBackendRunner::addFrame(std::shared_ptr<const RgbdFrame> frame, const Eigen::Isometry3d& T_world_cam,
-                                 double tracking_ms, bool fused) {
-  if (backend_) backend_->addFrame(std::move(frame), T_world_cam, tracking_ms, fused);
+                                 double tracking_ms, bool fused, UnconfirmedMotion unconfirmed) {
+  if (backend_) backend_->addFrame(std::move(frame), T_world_cam, tracking_ms, fused, unconfirmed);
 }
 
 std::optional<SlamBackendRunner::OpenTsdf> SlamBackendRunner::openTsdfSubmapFor(const RgbdFrame& frame,

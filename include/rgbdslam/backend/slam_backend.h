@@ -90,6 +90,10 @@ struct BackendOptions {
   double odometry_sigma_rotation_deg = 3.0;  ///< deg per sqrt(rad)
   double odometry_sigma_floor_translation = 0.002;  ///< m
   double odometry_sigma_floor_rotation_deg = 0.1;    ///< deg
+  /// A frame recovered after an unhealthy estimate that no second start confirmed (UnconfirmedMotion) breaks the
+  /// odometry's continuity: its edge gets sigma = this x its distance from the motion prior, a weak prior, so that a
+  /// loop that disagrees corrects that edge instead of bending the whole chain (0 = the drift model only).
+  double unconfirmed_sigma_scale = 10.0;
   // Loops (Sect. III-4).
   double loop_distance = 0.3;      ///< candidate when the node positions are closer than this (m) ...
   double loop_angle_deg = 90.0;    ///< ... and the orientations differ by less than this
@@ -240,6 +244,13 @@ RegistrationResult registerOverlap(const RegistrationCloud& source, const Regist
                                    const Eigen::Isometry3d& T_target_source, const PinholeCamera& camera,
                                    const RegistrationOptions& options, double margin);
 
+/// How uncertain an accepted frame's motion is beyond the drift model: a pose recovered after an unhealthy estimate
+/// (TrackingResult::unconfirmed_*), one sigma in metres and radians; zero for a tracked frame.
+struct UnconfirmedMotion {
+  double translation = 0.0;
+  double rotation = 0.0;
+};
+
 class SlamBackend {
  public:
   /// camera: the ideal pinhole of the frames. model_factory: the sub-map model (default: the point cloud of
@@ -254,11 +265,12 @@ class SlamBackend {
   /// tracking_ms: the tracker's time for the frame (reported with the fusion time as the front-end's time).
   /// Throws Error for a non-finite pose or for an error raised earlier by a back-end thread.
   /// fused: the caller already fused the frame into the open sub-map (openSubmapFor), so it is only recorded.
+  /// unconfirmed: widens the sequential edge whose span holds the frame (Submap::unconfirmed_variance_*).
   void addFrame(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms = 0.0,
-                bool fused = false);
+                bool fused = false, UnconfirmedMotion unconfirmed = {});
   /// The same for a shared frame: it is kept (as the sub-map's candidate last frame) without a copy.
   void addFrame(std::shared_ptr<const RgbdFrame> frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms = 0.0,
-                bool fused = false);
+                bool fused = false, UnconfirmedMotion unconfirmed = {});
   /// The open sub-map that an accepted frame at T_world_cam goes into: the current one, or a new one started on
   /// this frame when the motion limits are reached (the same decision addFrame takes, so addFrame on the same
   /// frame and pose then keeps it). For a tracker that tracks against the open sub-map and fuses into it itself
@@ -320,6 +332,7 @@ class SlamBackend {
   TimingStats tracking_ms_, fusion_ms_, frontend_ms_, seed_ms_;
   bool finished_ = false;
   bool rejected_since_accepted_ = false;  ///< frames were rejected since the last accepted one
+  UnconfirmedMotion unconfirmed_variance_;  ///< summed variances since the current sub-map's first frame
 
   // Registration handler state.
   std::shared_ptr<Submap> previous_;

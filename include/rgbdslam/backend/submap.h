@@ -9,6 +9,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 #include <unordered_map>
@@ -114,6 +115,15 @@ struct Submap {
   double path_length = 0.0;    ///< metres travelled inside the sub-map (odometry)
   double path_rotation = 0.0;  ///< radians turned inside the sub-map
   bool lost_before = false;    ///< frames were rejected between the previous sub-map's last frame and the first
+  /// Summed variances (m^2, rad^2) of the unconfirmed recoveries (TrackingResult::unconfirmed_*) since the previous
+  /// sub-map's first frame, this one's first included: they widen the edge from the previous sub-map.
+  double unconfirmed_variance_translation = 0.0;
+  double unconfirmed_variance_rotation = 0.0;
+  /// The frames from this index on (its last unconfirmed recovery after the first frame) are tied by continuous
+  /// odometry to the next sub-map's first frame, not to this one's: their optimised poses follow the next node,
+  /// unless that first frame is an unconfirmed recovery itself (first_unconfirmed).
+  std::size_t follows_next_from = std::numeric_limits<std::size_t>::max();
+  bool first_unconfirmed = false;  ///< the first frame is an unconfirmed recovery
   std::unique_ptr<SubmapModel> model;
   double closed_at_ms = 0.0;   ///< back-end clock when the front-end closed it (latency)
 };

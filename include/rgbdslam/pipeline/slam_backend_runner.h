@@ -25,7 +25,7 @@ class SlamBackendRunner {
   bool enabled() const { return backend_ != nullptr; }
   /// fused: the frame is already in the open sub-map (openTsdfSubmapFor); it is only recorded.
   void addFrame(std::shared_ptr<const RgbdFrame> frame, const Eigen::Isometry3d& T_world_cam, double tracking_ms,
-                bool fused = false);
+                bool fused = false, UnconfirmedMotion unconfirmed = {});
   /// Issue 12.2: the open TSDF sub-map that an accepted frame at T_world_cam goes into (SlamBackend::openSubmapFor),
   /// for the tracker to fuse it and ray-cast there; nullopt when the back-end is off or its sub-maps are not TSDFs.
   /// world_grid: a sub-map that starts here is laid on the world grid (TsdfSubmapModel::setVolumePose), for a
