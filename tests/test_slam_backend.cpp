@@ -436,6 +436,12 @@ TEST(SlamBackend, BadInputIsAnError) {
   nan_pose.translation().x() = std::nan("");
   RgbdFrame f;
   EXPECT_NE(test::errorOf([&] { b.addFrame(f, nan_pose); }).find("non-finite"), std::string::npos);
+  EXPECT_NE(test::errorOf([&] { b.addFrame(f, Eigen::Isometry3d::Identity(), 0.0, false, {std::nan(""), 0.0}); })
+                .find("invalid unconfirmed motion"),
+            std::string::npos);
+  EXPECT_NE(test::errorOf([&] { b.addFrame(f, Eigen::Isometry3d::Identity(), 0.0, false, {0.0, -1.0}); })
+                .find("invalid unconfirmed motion"),
+            std::string::npos);
   const BackendResult r = b.finish();  // no frames: empty but valid
   EXPECT_TRUE(r.trajectory.empty());
   EXPECT_THROW(b.finish(), Error);

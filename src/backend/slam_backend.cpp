@@ -445,13 +445,13 @@ void SlamBackend::addFrame(std::shared_ptr<const RgbdFrame> shared, const Eigen:
                            double tracking_ms, bool fused, UnconfirmedMotion unconfirmed) {
   if (!shared) fail("backend: addFrame of a null frame");
   const RgbdFrame& frame = *shared;
-  const Timer timer;
-  const OpenSubmap open = openSubmapFor(frame, T_world_cam);
-  Submap& s = *current_;
   if (!(unconfirmed.translation >= 0.0 && std::isfinite(unconfirmed.translation) && unconfirmed.rotation >= 0.0 &&
         std::isfinite(unconfirmed.rotation)))
     fail("backend: frame {} has an invalid unconfirmed motion ({} m, {} rad)", frame.index, unconfirmed.translation,
          unconfirmed.rotation);
+  const Timer timer;
+  const OpenSubmap open = openSubmapFor(frame, T_world_cam);
+  Submap& s = *current_;
   if (options_.unconfirmed_sigma_scale == 0.0) unconfirmed = {};  // off: the drift model only
   const bool is_unconfirmed = unconfirmed.translation > 0.0 || unconfirmed.rotation > 0.0;
   // The edge into a sub-map spans the previous sub-map's frames after its first, and this sub-map's first frame.
