@@ -2,6 +2,7 @@
 // (Sect. VI-A's proposed successor of constant velocity), against exact synthetic ground truth.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <map>
@@ -224,6 +225,7 @@ struct RunOutcome {
   Trajectory estimate, truth;
   int failures = 0, recovered = 0;
   std::vector<int> recovered_at;
+  std::vector<double> unconfirmed_translation, unconfirmed_rotation;  ///< per frame (TrackingResult::unconfirmed_*)
   bool all_finite = true;
 };
 
@@ -250,6 +252,8 @@ RunOutcome runInjected(Tracker& tracker, const synth::Generator& gen, const std:
       ++out.recovered;
       out.recovered_at.push_back(int(i));
     }
+    out.unconfirmed_translation.push_back(r.unconfirmed_translation);
+    out.unconfirmed_rotation.push_back(r.unconfirmed_rotation);
     out.estimate.push_back({shots[i].stamp, r.T_world_cam});
     out.truth.push_back({shots[i].stamp, gen.groundTruth()[shots[i].k].T_world_cam});
   }
@@ -345,19 +349,42 @@ TEST(Recovery, AddedRelocalisersAreVerifiedBeforeUse) {
   nudge << 0.01, -0.01, 0.005, 0.005, -0.005, 0.003;
   close = close * se3::exp(nudge);
 
-  TrackerConfig config;
-  RecoveringTracker tracker(makeTracker(config, gen.sensor().camera), config, gen.sensor().camera);
-  auto liar = std::make_unique<FixedRelocaliser>("liar", wrong);
-  auto oracle = std::make_unique<FixedRelocaliser>("oracle", close);
-  FixedRelocaliser* liar_ptr = liar.get();
-  tracker.addRelocaliser(std::move(liar));
-  tracker.addRelocaliser(std::move(oracle));
   const std::vector<Shot> head(shots.begin(), shots.begin() + jump_index + 1);
-  RunOutcome out = runInjected(tracker, gen, head);
-  EXPECT_GE(liar_ptr->calls, 1);
+  const auto run = [&](double confirm_translation, double confirm_rotation_deg) {
+    TrackerConfig config;
+    config.robust.recovery.confirm_translation = confirm_translation;
+    config.robust.recovery.confirm_rotation_deg = confirm_rotation_deg;
+    RecoveringTracker tracker(makeTracker(config, gen.sensor().camera), config, gen.sensor().camera);
+    auto liar = std::make_unique<FixedRelocaliser>("liar", wrong);
+    auto oracle = std::make_unique<FixedRelocaliser>("oracle", close);
+    FixedRelocaliser* liar_ptr = liar.get();
+    tracker.addRelocaliser(std::move(liar));
+    tracker.addRelocaliser(std::move(oracle));
+    RunOutcome out = runInjected(tracker, gen, head);
+    EXPECT_GE(liar_ptr->calls, 1);
+    return out;
+  };
+  const RunOutcome out = run(RecoveryOptions{}.confirm_translation, RecoveryOptions{}.confirm_rotation_deg);
   ASSERT_FALSE(out.recovered_at.empty());
   EXPECT_EQ(std::size_t(out.recovered_at.back()), jump_index);
   EXPECT_LT(transErr(truth, out.estimate.back().T_world_cam), 0.02);
+  // The estimate failed the health check ("velocity jump"); the grid's and the oracle's verified candidates agree,
+  // so the recovery is confirmed and reports nothing (nor does any frame only doubted, as the earlier ones).
+  for (std::size_t i = 0; i < head.size(); ++i) {
+    EXPECT_EQ(out.unconfirmed_translation[i], 0.0) << i;
+    EXPECT_EQ(out.unconfirmed_rotation[i], 0.0) << i;
+  }
+  // With the confirmation off nothing can confirm it: the same recovered pose, now reported unconfirmed with its
+  // distance from the motion prior (which predicted the rotation going on, not the jump).
+  const RunOutcome unconfirmed = run(0.0, 0.0);
+  ASSERT_FALSE(unconfirmed.recovered_at.empty());
+  EXPECT_EQ(std::size_t(unconfirmed.recovered_at.back()), jump_index);
+  EXPECT_LT(transErr(truth, unconfirmed.estimate.back().T_world_cam), 0.02);
+  std::printf("unconfirmed recovery: %.4f m, %.2f deg from the prior\n", unconfirmed.unconfirmed_translation.back(),
+              unconfirmed.unconfirmed_rotation.back() * 180 / M_PI);
+  EXPECT_GT(unconfirmed.unconfirmed_rotation.back(), 10.0 * M_PI / 180);  // measured 0.009 m, 34.6 deg
+  EXPECT_TRUE(std::isfinite(unconfirmed.unconfirmed_translation.back()));
+  for (std::size_t i = 0; i + 1 < head.size(); ++i) EXPECT_EQ(unconfirmed.unconfirmed_translation[i], 0.0) << i;
 }
 
 // A frame-to-frame tracker's doubted estimate is verified by the same alignment as every candidate; confirmed
@@ -422,6 +449,8 @@ TEST(Recovery, AgreeingStartsSkipTheLaterRelocalisers) {
     for (std::size_t k = 0; k < frames.size(); ++k) {
       const TrackingResult r = trackAndCommit(tracker, frames[k]);
       EXPECT_TRUE(r.tracked) << k;
+      EXPECT_EQ(r.unconfirmed_translation, 0.0) << k;  // doubted, not unhealthy: nothing to report
+      EXPECT_EQ(r.unconfirmed_rotation, 0.0) << k;
       worst = std::max(worst, transErr(T_cam0_world * gen.groundTruth()[k].T_world_cam, r.T_world_cam));
     }
     EXPECT_LT(worst, 0.01);
