@@ -193,8 +193,8 @@ class PySlam {
     d["inlier_ratio"] = last_.inlier_ratio;
     d["rmse"] = last_.rmse;
     d["message"] = last_.message;
-    d["unconfirmed_translation"] = last_.unconfirmed_translation;  // FrameResult: a recovery nothing confirmed
-    d["unconfirmed_rotation"] = last_.unconfirmed_rotation;
+    d["unconfirmed_translation"] = last_.unconfirmed.translation;  // FrameResult: a recovery nothing confirmed
+    d["unconfirmed_rotation"] = last_.unconfirmed.rotation;
     d["frame_ms"] = last_.frame_ms;
     py::dict stages;
     for (const auto& [k, v] : last_.stage_ms) stages[py::str(k)] = v;

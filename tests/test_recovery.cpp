@@ -225,7 +225,7 @@ struct RunOutcome {
   Trajectory estimate, truth;
   int failures = 0, recovered = 0;
   std::vector<int> recovered_at;
-  std::vector<double> unconfirmed_translation, unconfirmed_rotation;  ///< per frame (TrackingResult::unconfirmed_*)
+  std::vector<double> unconfirmed_translation, unconfirmed_rotation;  ///< per frame (TrackingResult::unconfirmed)
   bool all_finite = true;
 };
 
@@ -252,8 +252,8 @@ RunOutcome runInjected(Tracker& tracker, const synth::Generator& gen, const std:
       ++out.recovered;
       out.recovered_at.push_back(int(i));
     }
-    out.unconfirmed_translation.push_back(r.unconfirmed_translation);
-    out.unconfirmed_rotation.push_back(r.unconfirmed_rotation);
+    out.unconfirmed_translation.push_back(r.unconfirmed.translation);
+    out.unconfirmed_rotation.push_back(r.unconfirmed.rotation);
     out.estimate.push_back({shots[i].stamp, r.T_world_cam});
     out.truth.push_back({shots[i].stamp, gen.groundTruth()[shots[i].k].T_world_cam});
   }
@@ -449,8 +449,8 @@ TEST(Recovery, AgreeingStartsSkipTheLaterRelocalisers) {
     for (std::size_t k = 0; k < frames.size(); ++k) {
       const TrackingResult r = trackAndCommit(tracker, frames[k]);
       EXPECT_TRUE(r.tracked) << k;
-      EXPECT_EQ(r.unconfirmed_translation, 0.0) << k;  // doubted, not unhealthy: nothing to report
-      EXPECT_EQ(r.unconfirmed_rotation, 0.0) << k;
+      EXPECT_EQ(r.unconfirmed.translation, 0.0) << k;  // doubted, not unhealthy: nothing to report
+      EXPECT_EQ(r.unconfirmed.rotation, 0.0) << k;
       worst = std::max(worst, transErr(T_cam0_world * gen.groundTruth()[k].T_world_cam, r.T_world_cam));
     }
     EXPECT_LT(worst, 0.01);

@@ -453,7 +453,6 @@ void SlamBackend::addFrame(std::shared_ptr<const RgbdFrame> shared, const Eigen:
   const OpenSubmap open = openSubmapFor(frame, T_world_cam);
   Submap& s = *current_;
   if (options_.unconfirmed_sigma_scale == 0.0) unconfirmed = {};  // off: the drift model only
-  const bool is_unconfirmed = unconfirmed.translation > 0.0 || unconfirmed.rotation > 0.0;
   // The edge into a sub-map spans the previous sub-map's frames after its first, and this sub-map's first frame.
   unconfirmed_variance_.translation += unconfirmed.translation * unconfirmed.translation;
   unconfirmed_variance_.rotation += unconfirmed.rotation * unconfirmed.rotation;
@@ -461,9 +460,9 @@ void SlamBackend::addFrame(std::shared_ptr<const RgbdFrame> shared, const Eigen:
     s.lost_before = rejected_since_accepted_;
     s.unconfirmed_variance_translation = unconfirmed_variance_.translation;
     s.unconfirmed_variance_rotation = unconfirmed_variance_.rotation;
-    s.first_unconfirmed = is_unconfirmed;
+    s.first_unconfirmed = unconfirmed.any();
     unconfirmed_variance_ = {};
-  } else if (is_unconfirmed) {
+  } else if (unconfirmed.any()) {
     s.follows_next_from = s.frame_indices.size();
   }
   rejected_since_accepted_ = false;
@@ -580,7 +579,7 @@ SlamBackend::RegisteredSubmap SlamBackend::registrationStep(std::shared_ptr<Subm
     edge.kind = EdgeKind::Sequential;
     edge.T_from_to = T_prev_last * T_last_first;
     Matrix6d cov = driftCovariance(*previous_) + rightCovariance(T_prev_last, edge.T_from_to, I_last_first);
-    // Issue 17: a recovery that nothing confirmed (TrackingResult::unconfirmed_*) may be wrong by as much as it left
+    // Issue 17: a recovery that nothing confirmed (TrackingResult::unconfirmed) may be wrong by as much as it left
     // the motion prior; a loop then corrects this edge instead of bending the whole chain.
     const double k2 = options_.unconfirmed_sigma_scale * options_.unconfirmed_sigma_scale;
     cov.diagonal().head<3>().array() += k2 * submap->unconfirmed_variance_translation;
@@ -844,15 +843,16 @@ BackendResult SlamBackend::finish() {
     result.submap_first_frame.push_back(result.trajectory.size());
     // After an unconfirmed recovery inside the sub-map the odometry is continuous up to the next sub-map's first
     // frame only: those frames are placed relative to that node (whose edge took the recovery's error).
-    const bool has_next = i + 1 < submaps_.size() && !submaps_[i + 1]->first_unconfirmed;
-    const Eigen::Isometry3d T_world_submap_via_next =
-        has_next ? graph_.T_world_node[i + 1] * submaps_[i + 1]->T_world_submap_odometry.inverse() *
-                       s.T_world_submap_odometry
-                 : graph_.T_world_node[i];
-    for (std::size_t k = 0; k < s.T_submap_cam.size(); ++k)
-      result.trajectory.push_back(
-          {s.timestamps[k],
-           (has_next && k >= s.follows_next_from ? T_world_submap_via_next : graph_.T_world_node[i]) * s.T_submap_cam[k]});
+    const std::size_t follow_from = i + 1 < submaps_.size() && !submaps_[i + 1]->first_unconfirmed
+                                        ? s.follows_next_from
+                                        : s.T_submap_cam.size();
+    Eigen::Isometry3d T_world_submap = graph_.T_world_node[i];
+    for (std::size_t k = 0; k < s.T_submap_cam.size(); ++k) {
+      if (k == follow_from)
+        T_world_submap =
+            graph_.T_world_node[i + 1] * submaps_[i + 1]->T_world_submap_odometry.inverse() * s.T_world_submap_odometry;
+      result.trajectory.push_back({s.timestamps[k], T_world_submap * s.T_submap_cam[k]});
+    }
   }
   const Timer map_timer;
   PointCloud cloud;

@@ -347,8 +347,7 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
                                           [&](const Eigen::Isometry3d& other) { return samePose(other, r.T_world_cam); });
       if (agreeing < 2) {  // the winner itself is one of them
         const Eigen::Isometry3d departure = T_world_predicted.inverse() * r.T_world_cam;
-        r.unconfirmed_translation = departure.translation().norm();
-        r.unconfirmed_rotation = so3::angle(departure.linear());
+        r.unconfirmed = {departure.translation().norm(), so3::angle(departure.linear())};
       }
     }
     r.message = fmt::format("recovered by {} against the keyframe at {:.6f} after: {} ({})", by, keyframe_->timestamp,

@@ -77,9 +77,9 @@ void RunReporter::frame(const FrameResult& r, double map_ram_mb) {
   status_.push_back(!r.tracked ? "rejected" : r.recovered ? "recovered" : "tracked");
   if (r.recovered) {
     recovered_.push_back({{"index", r.index}, {"timestamp", r.timestamp}, {"reason", r.message}});
-    if (r.unconfirmed_translation > 0.0 || r.unconfirmed_rotation > 0.0)
-      recovered_.back()["unconfirmed"] = {{"translation", r.unconfirmed_translation},
-                                          {"rotation_deg", r.unconfirmed_rotation * 180.0 / M_PI}};
+    if (r.unconfirmed.any())
+      recovered_.back()["unconfirmed"] = {{"translation", r.unconfirmed.translation},
+                                          {"rotation_deg", r.unconfirmed.rotation * 180.0 / M_PI}};
     spdlog::warn("frame {} ({:.6f}): {}", r.index, r.timestamp, r.message);
   }
   if (!r.tracked) {

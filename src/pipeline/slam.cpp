@@ -137,8 +137,7 @@ FrameResult Slam::process(RgbdFrame frame) {
   out.inlier_ratio = r.inlier_ratio;
   out.rmse = r.rmse;
   out.message = std::move(r.message);
-  out.unconfirmed_translation = r.unconfirmed_translation;
-  out.unconfirmed_rotation = r.unconfirmed_rotation;
+  out.unconfirmed = r.unconfirmed;
   const double tracking_ms = frame_timer.elapsedMs();
   odometry_.push_back({out.timestamp, out.T_world_cam});
   // The back-end gets the accepted frames to fuse into its sub-maps, and the rejected ones as poses only. What
@@ -149,7 +148,7 @@ FrameResult Slam::process(RgbdFrame frame) {
   Timer backend_timer;
   if (out.committed)
     backend_->addFrame(shared, out.T_world_cam, tracking_ms, /*fused=*/tracks_submap_ || fuses_twin_,
-                       {out.unconfirmed_translation, out.unconfirmed_rotation});
+                       out.unconfirmed);
   else backend_->addRejectedFrame(*shared, out.T_world_cam, tracking_ms);
   if (backend_->enabled()) out.stage_ms.emplace_back("submap_fusion", backend_timer.elapsedMs());
   out.frame_ms = frame_timer.elapsedMs();

@@ -36,6 +36,7 @@
 #include "rgbdslam/backend/submap.h"
 #include "rgbdslam/core/camera.h"
 #include "rgbdslam/core/timer.h"
+#include "rgbdslam/core/unconfirmed_motion.h"
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/io/ply.h"
 #include "rgbdslam/io/trajectory.h"
@@ -244,13 +245,6 @@ RegistrationResult registerOverlap(const RegistrationCloud& source, const Regist
                                    const Eigen::Isometry3d& T_target_source, const PinholeCamera& camera,
                                    const RegistrationOptions& options, double margin);
 
-/// How uncertain an accepted frame's motion is beyond the drift model: a pose recovered after an unhealthy estimate
-/// (TrackingResult::unconfirmed_*), one sigma in metres and radians; zero for a tracked frame.
-struct UnconfirmedMotion {
-  double translation = 0.0;
-  double rotation = 0.0;
-};
-
 class SlamBackend {
  public:
   /// camera: the ideal pinhole of the frames. model_factory: the sub-map model (default: the point cloud of
@@ -332,7 +326,7 @@ class SlamBackend {
   TimingStats tracking_ms_, fusion_ms_, frontend_ms_, seed_ms_;
   bool finished_ = false;
   bool rejected_since_accepted_ = false;  ///< frames were rejected since the last accepted one
-  UnconfirmedMotion unconfirmed_variance_;  ///< summed variances since the current sub-map's first frame
+  UnconfirmedMotion unconfirmed_variance_;  ///< summed squares (m^2, rad^2) since the current sub-map's first frame
 
   // Registration handler state.
   std::shared_ptr<Submap> previous_;

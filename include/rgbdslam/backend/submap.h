@@ -115,7 +115,7 @@ struct Submap {
   double path_length = 0.0;    ///< metres travelled inside the sub-map (odometry)
   double path_rotation = 0.0;  ///< radians turned inside the sub-map
   bool lost_before = false;    ///< frames were rejected between the previous sub-map's last frame and the first
-  /// Summed variances (m^2, rad^2) of the unconfirmed recoveries (TrackingResult::unconfirmed_*) since the previous
+  /// Summed variances (m^2, rad^2) of the unconfirmed recoveries (TrackingResult::unconfirmed) since the previous
   /// sub-map's first frame, this one's first included: they widen the edge from the previous sub-map.
   double unconfirmed_variance_translation = 0.0;
   double unconfirmed_variance_rotation = 0.0;

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "rgbdslam/core/camera.h"
+#include "rgbdslam/core/unconfirmed_motion.h"
 #include "rgbdslam/core/se3.h"
 #include "rgbdslam/io/dataset.h"
 #include "rgbdslam/odometry/hypothesis_grid.h"
@@ -95,11 +96,7 @@ struct TrackingResult {
   Matrix6d information = Matrix6d::Zero();  ///< of the frame-to-reference motion, twist order (rho, phi)
   std::string message;                      ///< why tracking failed, if it did
   bool recovered = false;  ///< tracking failed and the pose was recovered by re-registration (recovery.h)
-  /// A pose recovered after an unhealthy estimate (not one only doubted): its distance from the motion prior
-  /// (metres, radians). Nothing ties such a pose to the frames before it by continuity, so the back-end takes that
-  /// distance as one sigma of the frame's motion (issue 17: one wrong recovery must not bend a whole loop).
-  double unconfirmed_translation = 0.0;
-  double unconfirmed_rotation = 0.0;
+  UnconfirmedMotion unconfirmed;  ///< set on a recovery after an unhealthy estimate that nothing confirmed
   std::vector<std::pair<std::string, double>> stage_ms;  ///< per-stage time for this frame
 };
 

@@ -50,9 +50,7 @@ struct FrameResult {
   bool committed = false;  ///< fused into the map (and handed to the back-end)
   double inlier_ratio = 0, rmse = 0;
   std::string message;     ///< why tracking failed or how it was recovered
-  /// A recovery after an unhealthy estimate that no second start confirmed: its distance from the motion prior (m,
-  /// rad; TrackingResult::unconfirmed_*), which widens the back-end's edge over this frame. 0 otherwise.
-  double unconfirmed_translation = 0, unconfirmed_rotation = 0;
+  UnconfirmedMotion unconfirmed;  ///< TrackingResult::unconfirmed: widens the back-end's edge over this frame
   double frame_ms = 0;     ///< wall time of process() (undistortion, tracking, recovery, fusion, hand-over)
   std::vector<std::pair<std::string, double>> stage_ms;  ///< undistort, preprocess, track, recovery, integrate, ...
 };
