@@ -9,6 +9,7 @@
 
 #include "rgbdslam/core/simd.h"
 #include "rgbdslam/io/dataset.h"
+#include "rgbdslam/odometry/depth_contours.h"
 #include "rgbdslam/odometry/distance_map.h"
 #include "rgbdslam/odometry/features.h"
 #include "rgbdslam/odometry/projective_icp.h"
@@ -76,6 +77,16 @@ void BM_DistanceMapPath(benchmark::State& state) {
   simd::setPath(simd::Path::Auto);
 }
 BENCHMARK(BM_DistanceMapPath)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
+
+/// The grid's depth contours of the frame (Sobel step, linking, samples; seed 001 Sect. 3.2), on each path (the
+/// Sobel step is the vector kernel; path 0, scalar, is its plain per-pixel body).
+void BM_DepthContoursPath(benchmark::State& state) {
+  const Pair& p = framePair();
+  simd::setPath(kPaths[state.range(0)]);
+  for (auto _ : state) benchmark::DoNotOptimize(extractDepthContours(p.depth0, p.camera, {}));
+  simd::setPath(simd::Path::Auto);
+}
+BENCHMARK(BM_DepthContoursPath)->DenseRange(0, 3)->Unit(benchmark::kMillisecond);
 
 void BM_ProjectiveIcp(benchmark::State& state) {
   const Pair& p = framePair();

@@ -17,6 +17,7 @@
 #include "mapping/integrate_kernels.h"
 #include "mapping/raycast_kernels.h"
 #include "odometry/icp_kernels.h"
+#include "odometry/contour_kernels.h"
 #include "io/png_filters.h"
 #include "preprocess/preprocess_kernels.h"
 #include "rgbdslam/preprocess/colour.h"
@@ -129,7 +130,8 @@ TEST(Simd, ReportNamesTheCpuAndEveryGridKernel) {
   ASSERT_TRUE(auto_report["kernels"].contains("grid.distance_map"));
   // Every dispatched per-frame kernel this binary has is named (run.json simd.kernels, issue 13).
   for (const char* kernel : {"grid.hypothesis_scoring", "mapping.integrate", "odometry.projective_icp",
-                             "preprocess.bilateral_depth", "preprocess.normals", "core.undistort", "io.png_unfilter"})
+                             "preprocess.bilateral_depth", "preprocess.normals", "core.undistort", "io.png_unfilter",
+                             "grid.contour_gradient"})
     EXPECT_TRUE(auto_report["kernels"].contains(kernel)) << kernel;
   // Auto picks the best target the CPU supports.
   EXPECT_EQ(auto_report["kernels"]["grid.distance_map"], auto_report["cpu_targets"][0]);
@@ -1121,4 +1123,55 @@ TEST(Simd, PngSubFilterEqualsTheScalarLoopOnEveryPath) {
         ASSERT_EQ(got, want) << simd::pathName(p) << " bpp " << bpp << " pixels " << pixels;
       }
     }
+}
+
+// The depth contours' Sobel step (odometry/contour_kernels.h) against its scalar body, bit for bit: the
+// synthetic room's depth with holes punched into it (zeros, NaNs, negative values: the pixels beside them take
+// the scalar march), and widths around the vector lengths (borders, tails).
+TEST(Simd, ContourGradientRowsAreBitIdenticalToTheScalarBodyOnEveryPath) {
+  RestoreAuto restore;
+  synth::SynthOptions so;
+  so.frames = 1;
+  const synth::Generator gen(so);
+  const DepthImage room = gen.renderAt(gen.groundTruth()[0].T_world_cam).depth;
+  std::mt19937 rng(5);
+  std::vector<simd::Path> paths = vectorPaths();
+  paths.push_back(simd::Path::Scalar);
+  std::size_t edges = 0, beside_holes = 0;
+  for (const int W : {room.width(), 37, 18, 17, 9, 3}) {
+    const int H = W == room.width() ? room.height() : 24;
+    std::vector<float> depth(std::size_t(W) * H);
+    for (int v = 0; v < H; ++v)
+      for (int u = 0; u < W; ++u) depth[std::size_t(v) * W + u] = room(u * room.width() / W, v * room.height() / H);
+    std::uniform_int_distribution<std::size_t> at(0, depth.size() - 1);
+    for (int hole = 0; hole < int(depth.size() / 50); ++hole) {
+      const float bad[3] = {0.0f, std::numeric_limits<float>::quiet_NaN(), -1.0f};
+      depth[at(rng)] = bad[hole % 3];
+    }
+    const contour_kernels::GradientImage g{depth.data(), W, H, 0.04f};
+    std::vector<std::uint8_t> want(W), got(W);
+    std::vector<float> want_t(2 * std::size_t(W)), got_t(want_t.size());
+    for (int v = 0; v < H; ++v) {
+      contour_kernels::edgeRowScalar(g, v, want.data(), want_t.data());
+      for (int u = 1; u + 1 < W && v >= 1 && v + 1 < H; ++u) {
+        edges += want[u];
+        bool hole = false;
+        for (int dv = -1; dv <= 1; ++dv)
+          for (int du = -1; du <= 1; ++du) hole = hole || !(depth[std::size_t(v + dv) * W + u + du] > 0.0f);
+        beside_holes += hole && want[u];
+      }
+      for (simd::Path p : paths) {
+        simd::setPath(p);
+        std::fill(got.begin(), got.end(), std::uint8_t(7));
+        std::fill(got_t.begin(), got_t.end(), -3.0f);
+        contour_kernels::edgeRow(g, v, got.data(), got_t.data());
+        ASSERT_EQ(got, want) << simd::pathName(p) << " width " << W << " row " << v;
+        ASSERT_EQ(std::memcmp(got_t.data(), want_t.data(), got_t.size() * sizeof(float)), 0)
+            << simd::pathName(p) << " width " << W << " row " << v;
+      }
+    }
+  }
+  // Not vacuous: the room has depth steps, and some of them border a hole (the scalar march inside the vector row).
+  EXPECT_GT(edges, 2000u);
+  EXPECT_GT(beside_holes, 20u);
 }

@@ -6,6 +6,7 @@
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/parallel.h"
+#include "odometry/contour_kernels.h"
 
 namespace rgbdslam {
 
@@ -23,33 +24,6 @@ double DepthContours::totalArcLength() const {
 
 namespace {
 
-/// Sobel gradient (gx, gy) in metres per pixel. An invalid neighbour takes the first valid depth found by
-/// marching on in its direction across the hole (up to kHoleMarch pixels), else the centre's depth: an object
-/// bordering a sensor shadow then still shows its step to the background behind the shadow, while a hole alone
-/// makes no edge. Returns false for an invalid centre or a border pixel.
-constexpr int kHoleMarch = 12;
-bool sobel(const DepthImage& depth, int u, int v, float& gx, float& gy, float& window_mean) {
-  const float centre = depth(u, v);
-  if (!validDepth(centre) || u < 1 || v < 1 || u >= depth.width() - 1 || v >= depth.height() - 1) return false;
-  std::array<float, 9> w;
-  float sum = 0.0f;
-  for (int dv = -1, k = 0; dv <= 1; ++dv)
-    for (int du = -1; du <= 1; ++du, ++k) {
-      float d = depth(u + du, v + dv);
-      for (int step = 2; !validDepth(d) && step <= kHoleMarch; ++step) {
-        const int mu = u + step * du, mv = v + step * dv;
-        if (!depth.inside(mu, mv)) break;
-        d = depth(mu, mv);
-      }
-      w[k] = validDepth(d) ? d : centre;
-      sum += w[k];
-    }
-  window_mean = sum / 9.0f;
-  gx = ((w[2] + 2 * w[5] + w[8]) - (w[0] + 2 * w[3] + w[6])) / 8.0f;
-  gy = ((w[6] + 2 * w[7] + w[8]) - (w[0] + 2 * w[1] + w[2])) / 8.0f;
-  return true;
-}
-
 constexpr int kDu[8] = {1, 1, 0, -1, -1, -1, 0, 1};
 constexpr int kDv[8] = {0, 1, 1, 1, 0, -1, -1, -1};
 
@@ -57,10 +31,11 @@ constexpr int kDv[8] = {0, 1, 1, 1, 0, -1, -1, -1};
 
 Image<float> depthGradientNorm(const DepthImage& depth) {
   Image<float> out(depth.width(), depth.height(), 0.0f);
+  const contour_kernels::GradientImage g{depth.data(), depth.width(), depth.height(), 0.0f};
   parallelFor(0, depth.height(), [&](int v) {
     for (int u = 0; u < depth.width(); ++u) {
       float gx, gy, mean;
-      if (sobel(depth, u, v, gx, gy, mean)) out(u, v) = std::sqrt(gx * gx + gy * gy);
+      if (contour_kernels::sobelAt(g, u, v, gx, gy, mean)) out(u, v) = std::sqrt(gx * gx + gy * gy);
     }
   });
   return out;
@@ -72,20 +47,13 @@ DepthContours extractDepthContours(const DepthImage& depth, const PinholeCamera&
          camera.height);
   if (options.sample_spacing < 1) fail("contours: sample_spacing must be >= 1 (got {})", options.sample_spacing);
   const int W = depth.width(), H = depth.height();
-  // 1. Thresholded gradient norm, near side of the step only (Sect. 3.2).
+  // 1. Thresholded gradient norm, near side of the step only (Sect. 3.2), vectorised (contour_kernels.h).
   Image<std::uint8_t> candidate(W, H, 0);
   Image<Eigen::Vector2f> tangent(W, H, Eigen::Vector2f::Zero());
+  static_assert(sizeof(Eigen::Vector2f) == 2 * sizeof(float));
+  const contour_kernels::GradientImage g{depth.data(), W, H, options.relative_gradient_threshold};
   parallelFor(0, H, [&](int v) {
-    for (int u = 0; u < W; ++u) {
-      float gx, gy, mean;
-      if (!sobel(depth, u, v, gx, gy, mean)) continue;
-      const float norm = std::sqrt(gx * gx + gy * gy);
-      const float d = depth(u, v);
-      if (norm > options.relative_gradient_threshold * d && d < mean) {
-        candidate(u, v) = 1;
-        tangent(u, v) = Eigen::Vector2f(-gy, gx) / norm;  // edges run along the normal of the gradient
-      }
-    }
+    contour_kernels::edgeRow(g, v, candidate.row(v), reinterpret_cast<float*>(tangent.row(v)));
   });
 
   // 2. Edge linking: follow unvisited 8-neighbours, preferring the one that best continues the current direction
