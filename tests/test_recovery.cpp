@@ -495,6 +495,63 @@ TEST(Recovery, TheSecondFrameIsDoubtedOnlyAsFastMotion) {
   EXPECT_EQ(relocaliserCalls(0.5 * step_t), (std::vector<int>{0, 1, 2, 3, 4}));
 }
 
+namespace {
+
+/// A relocaliser with a preparation step (as the features' and the grid's), counting when it is prepared ahead.
+class PreparingRelocaliser final : public Relocaliser {
+ public:
+  std::string name() const override { return "preparing"; }
+  std::optional<Eigen::Isometry3d> relocalise(const RgbdFrame&, const RgbdFrame&, const Eigen::Isometry3d&,
+                                              const Eigen::Isometry3d&) override {
+    ++calls;
+    return std::nullopt;
+  }
+  void prepare(const RgbdFrame& frame, const RgbdFrame&) override { prepared_stamps.push_back(frame.timestamp); }
+  int preparationsPending(const RgbdFrame&, const RgbdFrame&) const override { return 1; }
+  int calls = 0;
+  std::vector<double> prepared_stamps;
+};
+
+}  // namespace
+
+// A relocaliser after the first is prepared ahead of the search (beside the verification of "no motion") only
+// when the last frame's search ran it: on a run of frames that need it, not on the first searched frame after
+// accepted ones, and not when agreeing starts made it "not needed" (the grid on tum_fr3_cabinet_kf58).
+TEST(Recovery, LaterRelocalisersArePreparedAheadOnlyAfterASearchThatRanThem) {
+  const synth::Generator gen = handheldGenerator(5);
+  std::vector<RgbdFrame> frames;
+  for (int k = 0; k < 5; ++k) frames.push_back(gen.render(k));
+  double step_t = 0, step_deg = 0;
+  se3::beyond(gen.groundTruth()[0].T_world_cam.inverse() * gen.groundTruth()[1].T_world_cam, 0, 0, &step_t, &step_deg);
+  auto run = [&](double confirm_translation, double confirm_rotation_deg) {
+    TrackerConfig config;  // tsdf
+    config.robust.recovery.doubt_rotation_deg = 1e-9;  // frames 2.. doubted (a predicted motion)
+    config.robust.recovery.doubt_translation = 1e-12;
+    config.robust.recovery.doubt_motion_translation = 2.0 * step_t;  // the second frame not: it is not searched
+    config.robust.recovery.doubt_motion_rotation_deg = 0.0;
+    config.robust.recovery.confirm_translation = confirm_translation;
+    config.robust.recovery.confirm_rotation_deg = confirm_rotation_deg;
+    RecoveringTracker tracker(makeTracker(config, gen.sensor().camera), config, gen.sensor().camera);
+    auto probe = std::make_unique<PreparingRelocaliser>();
+    PreparingRelocaliser* probe_ptr = probe.get();
+    tracker.addRelocaliser(std::move(probe));
+    std::vector<int> searched;
+    for (const RgbdFrame& frame : frames) {
+      EXPECT_TRUE(trackAndCommit(tracker, frame).tracked);
+      searched.push_back(probe_ptr->calls);
+    }
+    return std::pair{searched, probe_ptr->prepared_stamps};
+  };
+  // Every relocaliser runs: searched on frames 2, 3, 4; prepared ahead on 3 and 4.
+  const auto [searched, prepared] = run(0.0, 0.0);
+  EXPECT_EQ(searched, (std::vector<int>{0, 0, 1, 2, 3}));
+  EXPECT_EQ(prepared, (std::vector<double>{frames[3].timestamp, frames[4].timestamp}));
+  // Agreeing starts before it: never run, never prepared ahead.
+  const auto [searched_confirmed, prepared_confirmed] = run(0.02, 1.0);
+  EXPECT_EQ(searched_confirmed, (std::vector<int>{0, 0, 0, 0, 0}));
+  EXPECT_TRUE(prepared_confirmed.empty());
+}
+
 // The choice between verified results: the most inliers, unless the other is a much tighter alignment with nearly
 // as many inliers (the numbers of fr1/rpy at every 6th frame, third frame: a wrong basin 0.532 / 24.6 mm against
 // the features' right pose 0.528 / 3.5 mm).

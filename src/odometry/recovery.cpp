@@ -240,6 +240,8 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
   const Eigen::Isometry3d T_world_predicted = motion_.predict(frame.timestamp);
   const double dt = frame.timestamp - last_stamp_;
   current_pyramid_.reset();
+  ran_last_ = std::move(ran_now_);
+  ran_now_.clear();
   TrackingResult r = inner_->track(frame);
   pending_inlier_ratio_ = r.inlier_ratio;
   if (first_) return r;  // the first frame defines the world: nothing to judge
@@ -308,24 +310,31 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
   if (keyframe_) {
     // The first relocaliser's preparation (OpenCV's ORB: one thread per image, and on a run of recovered frames
     // only the new frame's) runs side by side with the verification of "no motion" (the outcome is the same as in
-    // turn). Preparing the later ones (the grid's contours and distance maps) ahead as well was faster on
-    // fr1/rpy at every 3rd / 4th frame (10-15 % less recovery time) but slower on tum_fr3_cabinet_kf58 (+8 %),
-    // where the search mostly stops before the grid: the preparation then competed with the verification for
-    // the two cores (AMD EPYC, docs/recovery.md).
+    // turn). The later ones (the grid's contours and distance maps) are prepared ahead as well only when the last
+    // frame's search ran them too: always preparing them was faster on fr1/rpy at every 3rd / 4th frame (10-15 %
+    // less recovery time) but slower on tum_fr3_cabinet_kf58 (+8 %), where the search mostly stops before the
+    // grid and the preparation then competed with the verification for the two cores (AMD EPYC,
+    // docs/recovery.md); on a run of frames that need the grid, the last frame predicts this one.
     tbb::task_group preparing;
-    if (!relocalisers_.empty() && relocalisers_.front()->preparationsPending(frame, *keyframe_) > 0)
-      preparing.run([this, &frame] { relocalisers_.front()->prepare(frame, *keyframe_); });
+    for (std::size_t i = 0; i < relocalisers_.size(); ++i) {
+      const bool ahead = i == 0 || (i < ran_last_.size() && ran_last_[i]);
+      if (ahead && relocalisers_[i]->preparationsPending(frame, *keyframe_) > 0)
+        preparing.run([this, &frame, i] { relocalisers_[i]->prepare(frame, *keyframe_); });
+    }
     std::string still_why;
     std::optional<Verified> still;
     preparing.run_and_wait([&] {  // waits for the preparations even when the verification throws
       if (inner_->estimatesOnly()) still = verify(frame, T_world_keyframe_, still_why, /*bounded=*/false);
     });
     if (inner_->estimatesOnly()) consider("no-motion", std::move(still), still_why, /*independent=*/false);
-    for (const auto& relocaliser : relocalisers_) {
+    ran_now_.assign(relocalisers_.size(), 0);
+    for (std::size_t i = 0; i < relocalisers_.size(); ++i) {
+      const auto& relocaliser = relocalisers_[i];
       if (confirmed) {
         attempts += "; " + relocaliser->name() + ": not needed (two starts agree)";
         continue;
       }
+      ran_now_[i] = 1;
       const auto candidate = relocaliser->relocalise(frame, *keyframe_, T_world_keyframe_, T_world_predicted);
       std::string why = "no candidate";
       std::optional<Verified> verified;
