@@ -460,15 +460,30 @@ TEST(Recovery, AgreeingStartsSkipTheLaterRelocalisers) {
   EXPECT_EQ(run(0.0, 0.0), int(frames.size()) - 1);
 }
 
+namespace {
+
+/// The hand-held walk's first five frames and how far the camera moves between the first two (m).
+struct FiveFrames {
+  synth::Generator gen = handheldGenerator(5);
+  std::vector<RgbdFrame> frames;
+  double step_t = 0;
+  FiveFrames() {
+    for (int k = 0; k < 5; ++k) frames.push_back(gen.render(k));
+    double step_deg = 0;
+    se3::beyond(gen.groundTruth()[0].T_world_cam.inverse() * gen.groundTruth()[1].T_world_cam, 0, 0, &step_t, &step_deg);
+  }
+};
+
+}  // namespace
+
 // Before a motion has been measured the prior is the last pose, so an estimate's distance from it is the frame's own
 // motion: the second frame is doubted only beyond the fast-motion bounds (doubt_motion_*), the later ones by their
 // distance from the prediction (doubt_*).
 TEST(Recovery, TheSecondFrameIsDoubtedOnlyAsFastMotion) {
-  const synth::Generator gen = handheldGenerator(5);
-  std::vector<RgbdFrame> frames;
-  for (int k = 0; k < 5; ++k) frames.push_back(gen.render(k));
-  double step_t = 0, step_deg = 0;
-  se3::beyond(gen.groundTruth()[0].T_world_cam.inverse() * gen.groundTruth()[1].T_world_cam, 0, 0, &step_t, &step_deg);
+  const FiveFrames five;
+  const synth::Generator& gen = five.gen;
+  const std::vector<RgbdFrame>& frames = five.frames;
+  const double step_t = five.step_t;
   ASSERT_GT(step_t, 1e-3);  // the camera moves between the first two frames
   auto relocaliserCalls = [&](double doubt_motion_translation) {
     TrackerConfig config;  // tsdf
@@ -518,11 +533,10 @@ class PreparingRelocaliser final : public Relocaliser {
 // when the last frame's search ran it: on a run of frames that need it, not on the first searched frame after
 // accepted ones, and not when agreeing starts made it "not needed" (the grid on tum_fr3_cabinet_kf58).
 TEST(Recovery, LaterRelocalisersArePreparedAheadOnlyAfterASearchThatRanThem) {
-  const synth::Generator gen = handheldGenerator(5);
-  std::vector<RgbdFrame> frames;
-  for (int k = 0; k < 5; ++k) frames.push_back(gen.render(k));
-  double step_t = 0, step_deg = 0;
-  se3::beyond(gen.groundTruth()[0].T_world_cam.inverse() * gen.groundTruth()[1].T_world_cam, 0, 0, &step_t, &step_deg);
+  const FiveFrames five;
+  const synth::Generator& gen = five.gen;
+  const std::vector<RgbdFrame>& frames = five.frames;
+  const double step_t = five.step_t;
   auto run = [&](double confirm_translation, double confirm_rotation_deg) {
     TrackerConfig config;  // tsdf
     config.robust.recovery.doubt_rotation_deg = 1e-9;  // frames 2.. doubted (a predicted motion)
