@@ -345,10 +345,16 @@ TEST(SlamFacade, SurvivesFasterMotionOnRealData) {
   // recovered second frame's, no velocity yet) led ICP into a wrong basin 12 deg off, with as many inliers as the
   // features' right pose but a 7x larger rmse; chosen by inliers alone it stood, and the run ended at ATE 0.76 m
   // with 8 frames lost. With the tighter alignment preferred (recovery.tighter_rmse_factor): 0.013 m.
-  std::size_t failures = 0;
-  const std::optional<double> ate = rpyAteAtStride(6, failures);
-  if (!ate) GTEST_SKIP() << "../shared/data/tum_fr1_rpy_100 is absent";
-  EXPECT_LT(*ate, 0.03);
+  // Every 7th frame (4.3 Hz, 15-20 deg): the relocalisers' candidates are ~5 cm off in translation there, and the
+  // verification's 5 cm bound (recovery.max_refinement_translation) rejected the right ones: 7 frames lost, ATE
+  // 0.31 m; with 10 cm none (at every 6th frame the 2 lost frames go too).
+  for (const std::size_t stride : {6, 7}) {
+    std::size_t failures = 0;
+    const std::optional<double> ate = rpyAteAtStride(stride, failures);
+    if (!ate) GTEST_SKIP() << "../shared/data/tum_fr1_rpy_100 is absent";
+    EXPECT_EQ(failures, 0u) << "every " << stride << "th frame";
+    EXPECT_LT(*ate, 0.03) << "every " << stride << "th frame";
+  }
 }
 
 namespace {

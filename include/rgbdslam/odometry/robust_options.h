@@ -28,8 +28,10 @@ struct RecoveryOptions {
   double widening = 2.0;
   double widened_ratio = 0.9;
   /// The verifying ICP may move the candidate by at most this much (seed 003 Sect. VI-A: odometry is
-  /// re-established once an ICP alignment "with an extremely small transformation" succeeds).
-  double max_refinement_translation = 0.05;  ///< m
+  /// re-established once an ICP alignment "with an extremely small transformation" succeeds). A candidate
+  /// across 15-20 deg of rotation since the keyframe (fr1/rpy at every 7th frame) is itself ~5 cm off in
+  /// translation, so 5 cm rejected right candidates and lost track there; 10 cm (docs/recovery.md, 2026-12-25).
+  double max_refinement_translation = 0.10;  ///< m
   double max_refinement_rotation_deg = 3.0;  ///< degrees
   /// After this many consecutive unrecovered failures the scene is taken to have changed: the current frame
   /// (at its predicted pose) becomes the keyframe.
