@@ -566,6 +566,29 @@ TEST(Recovery, LaterRelocalisersArePreparedAheadOnlyAfterASearchThatRanThem) {
   EXPECT_TRUE(prepared_confirmed.empty());
 }
 
+// "No motion since the keyframe" is bounded like every candidate: on the fast-rotation path at every 3rd frame
+// (5-9 deg between frames, all doubted) its alignment must move it beyond max_refinement_rotation_deg, and is then
+// turned down, never the winner (left free it slid into wrong basins on fr1/rpy at every 8th frame).
+TEST(Recovery, NoMotionIsBoundedLikeTheOtherCandidates) {
+  const synth::Generator gen = injectedGenerator();
+  TrackerConfig config;  // tsdf
+  config.robust.recovery.doubt_rotation_deg = 1e-9;  // every frame searched
+  config.robust.recovery.doubt_translation = 1e-12;
+  config.robust.recovery.doubt_motion_rotation_deg = 1e-9;
+  config.robust.recovery.doubt_motion_translation = 1e-12;
+  config.robust.recovery.confirm_translation = 0.0;  // every candidate verified
+  config.robust.recovery.confirm_rotation_deg = 0.0;
+  RecoveringTracker tracker(makeTracker(config, gen.sensor().camera), config, gen.sensor().camera);
+  int bounded = 0;
+  for (int k = 0; k <= 12; k += 3) {
+    const TrackingResult r = trackAndCommit(tracker, cachedRender(gen, k));
+    EXPECT_TRUE(r.tracked) << k;
+    EXPECT_EQ(r.message.find("recovered by no-motion"), std::string::npos) << k << ": " << r.message;
+    bounded += r.message.find("no-motion: verifying alignment moved the candidate by") != std::string::npos;
+  }
+  EXPECT_GE(bounded, 2);
+}
+
 // The choice between verified results: the most inliers, unless the other is a much tighter alignment with nearly
 // as many inliers (the numbers of fr1/rpy at every 6th frame, third frame: a wrong basin 0.532 / 24.6 mm against
 // the features' right pose 0.528 / 3.5 mm).

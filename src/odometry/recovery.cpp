@@ -323,8 +323,11 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
     }
     std::string still_why;
     std::optional<Verified> still;
+    // "No motion" is a candidate like the others, bounded like them: left free, its alignment from the keyframe's
+    // pose slid 26-34 cm (5-18 deg) into wrong basins with more pairs in the gate than the relocalisers' right poses
+    // (fr1/rpy at every 8th frame, frames 9-12; docs/recovery.md), and a camera that really stopped moves it little.
     preparing.run_and_wait([&] {  // waits for the preparations even when the verification throws
-      if (inner_->estimatesOnly()) still = verify(frame, T_world_keyframe_, still_why, /*bounded=*/false);
+      if (inner_->estimatesOnly()) still = verify(frame, T_world_keyframe_, still_why, /*bounded=*/true);
     });
     if (inner_->estimatesOnly()) consider("no-motion", std::move(still), still_why, /*independent=*/false);
     ran_now_.assign(relocalisers_.size(), 0);
