@@ -612,6 +612,12 @@ TEST(Recovery, AMuchTighterAlignmentWinsOverSlightlyMoreInliers) {
   EXPECT_TRUE(betterRecoveryResult(result(0.45, 0.010), result(0.50, 0.020), o));
   EXPECT_FALSE(betterRecoveryResult(result(0.44, 0.010), result(0.50, 0.020), o));
   EXPECT_FALSE(betterRecoveryResult(result(0.49, 0.0101), result(0.50, 0.020), o));
+  // A still tighter fit needs fewer of the other's inliers: 0.9 at 2x, 0.8 at 4x (log scale). fr1/rpy at every
+  // 8th frame, third frame: the features' right pose 0.455 / 4.7 mm against a wrong basin's 0.534 / 24.5 mm (5.2x:
+  // 0.76 needed, 0.85 there); with a flat 0.9 the wrong basin stood and the run ended at ATE 0.18 m.
+  EXPECT_TRUE(betterRecoveryResult(result(0.455, 0.0047), result(0.534, 0.0245), o));
+  EXPECT_TRUE(betterRecoveryResult(result(0.40, 0.005), result(0.50, 0.020), o));
+  EXPECT_FALSE(betterRecoveryResult(result(0.39, 0.005), result(0.50, 0.020), o));
   // Off: inliers alone.
   o.tighter_rmse_factor = 0.0;
   EXPECT_FALSE(betterRecoveryResult(right, wrong_basin, o));

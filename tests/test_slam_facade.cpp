@@ -347,8 +347,9 @@ TEST(SlamFacade, SurvivesFasterMotionOnRealData) {
   // with 8 frames lost. With the tighter alignment preferred (recovery.tighter_rmse_factor): 0.013 m.
   // Every 7th frame (4.3 Hz, 15-20 deg): the relocalisers' candidates are ~5 cm off in translation there, and the
   // verification's 5 cm bound (recovery.max_refinement_translation) rejected the right ones: 7 frames lost, ATE
-  // 0.31 m; with 10 cm none (at every 6th frame the 2 lost frames go too).
-  for (const std::size_t stride : {6, 7}) {
+  // 0.31 m; with 10 cm none (at every 6th frame the 2 lost frames go too). Every 8th frame (12-23 deg): no lost
+  // frame but 0.25 m, until "no motion" was bounded too and a 5x tighter fit could win with 0.85 of the inliers.
+  for (const std::size_t stride : {6, 7, 8}) {
     std::size_t failures = 0;
     const std::optional<double> ate = rpyAteAtStride(stride, failures);
     if (!ate) GTEST_SKIP() << "../shared/data/tum_fr1_rpy_100 is absent";

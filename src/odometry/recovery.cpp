@@ -198,9 +198,15 @@ std::optional<RecoveringTracker::Verified> RecoveringTracker::verify(const RgbdF
 bool betterRecoveryResult(const TrackingResult& b, const TrackingResult& a, const RecoveryOptions& options) {
   // x is much tighter than y: nearly as many pairs within the gate, much closer (MSAC's point, seed 003 Sect.
   // VI-A: a hypothesis is judged by how well its inliers fit, not only by how many there are).
+  // The share of y's inliers x needs falls with how much tighter x is: tighter_inlier_fraction at
+  // tighter_rmse_factor, and by as much again per further factor (log scale).
   const auto tighter = [&](const TrackingResult& x, const TrackingResult& y) {
-    return options.tighter_rmse_factor > 0.0 && x.inlier_ratio >= options.tighter_inlier_fraction * y.inlier_ratio &&
-           x.rmse * options.tighter_rmse_factor <= y.rmse;
+    const double factor = options.tighter_rmse_factor;
+    if (!(factor > 0.0) || !(x.rmse * factor <= y.rmse)) return false;
+    double fraction = options.tighter_inlier_fraction;
+    if (factor > 1.0 && x.rmse > 0.0)
+      fraction = 1.0 - (1.0 - fraction) * std::log(y.rmse / x.rmse) / std::log(factor);
+    return x.inlier_ratio >= fraction * y.inlier_ratio;
   };
   if (tighter(b, a)) return true;
   if (tighter(a, b)) return false;

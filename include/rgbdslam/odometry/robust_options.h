@@ -72,6 +72,8 @@ struct RecoveryOptions {
   /// a wrong prior can gather as many pairs within the ICP gate as the right pose, but not as close: on fr1/rpy at
   /// every 6th frame (~15 deg a frame) the doubted estimate of the third frame had inliers 0.532 / rmse 24.6 mm, the
   /// features' candidate 0.528 / 3.5 mm; by inliers alone the wrong one stood and the run ended 0.76 m off.
+  /// A still tighter fit needs fewer of the other's inliers, by as much again per further factor (log scale:
+  /// 0.8 at 4x): at every 8th frame a wrong basin's 0.534 / 24.5 mm beat the right 0.455 / 4.7 mm under a flat 0.9.
   /// 0 = by inliers alone.
   double tighter_rmse_factor = 2.0;
   double tighter_inlier_fraction = 0.9;
