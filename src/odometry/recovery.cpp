@@ -147,7 +147,7 @@ void RecoveringTracker::setKeyframe(const std::shared_ptr<const RgbdFrame>& fram
 
 std::optional<RecoveringTracker::Verified> RecoveringTracker::verify(const RgbdFrame& frame,
                                                                      const Eigen::Isometry3d& T_world_candidate,
-                                                                     std::string& why, bool bounded) {
+                                                                     std::string& why) {
   if (!T_world_candidate.matrix().allFinite()) {
     why = "non-finite candidate";
     return std::nullopt;
@@ -188,7 +188,7 @@ std::optional<RecoveringTracker::Verified> RecoveringTracker::verify(const RgbdF
   const Eigen::Isometry3d refinement = T_world_candidate.inverse() * check.T_world_cam;
   const double dt = refinement.translation().norm(), dr = so3::angle(refinement.linear()) * 180.0 / M_PI;
   const RecoveryOptions& ro = config_.robust.recovery;
-  if (bounded && (dt > ro.max_refinement_translation || dr > ro.max_refinement_rotation_deg)) {
+  if (dt > ro.max_refinement_translation || dr > ro.max_refinement_rotation_deg) {
     why = fmt::format("verifying alignment moved the candidate by {:.3f} m, {:.2f} deg", dt, dr);
     return std::nullopt;
   }
@@ -278,7 +278,7 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
       best = Verified{r};
     } else if (keyframe_) {
       std::string why;
-      if (verify(frame, r.T_world_cam, why, /*bounded=*/true)) {
+      if (verify(frame, r.T_world_cam, why)) {
         r.stage_ms.emplace_back("recovery", timer.elapsedMs());
         return r;
       }
@@ -333,7 +333,7 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
     // pose slid 26-34 cm (5-18 deg) into wrong basins with more pairs in the gate than the relocalisers' right poses
     // (fr1/rpy at every 8th frame, frames 9-12; docs/recovery.md), and a camera that really stopped moves it little.
     preparing.run_and_wait([&] {  // waits for the preparations even when the verification throws
-      if (inner_->estimatesOnly()) still = verify(frame, T_world_keyframe_, still_why, /*bounded=*/true);
+      if (inner_->estimatesOnly()) still = verify(frame, T_world_keyframe_, still_why);
     });
     if (inner_->estimatesOnly()) consider("no-motion", std::move(still), still_why, /*independent=*/false);
     ran_now_.assign(relocalisers_.size(), 0);
@@ -347,7 +347,7 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
       const auto candidate = relocaliser->relocalise(frame, *keyframe_, T_world_keyframe_, T_world_predicted);
       std::string why = "no candidate";
       std::optional<Verified> verified;
-      if (candidate) verified = verify(frame, *candidate, why, /*bounded=*/true);
+      if (candidate) verified = verify(frame, *candidate, why);
       consider(relocaliser->name(), std::move(verified), why, /*independent=*/true);
     }
   }

@@ -153,9 +153,9 @@ class RecoveringTracker final : public Tracker {
   struct Verified {
     TrackingResult result;
   };
-  /// bounded: the alignment may move the candidate only by recovery.max_refinement_* (a relocaliser's candidate).
-  std::optional<Verified> verify(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_candidate, std::string& why,
-                                 bool bounded);
+  /// The candidate refined by the tracker's alignment (or ICP against the keyframe), if that is healthy and moved
+  /// it by at most recovery.max_refinement_* (every candidate: the doubted estimate, no motion, the relocalisers').
+  std::optional<Verified> verify(const RgbdFrame& frame, const Eigen::Isometry3d& T_world_candidate, std::string& why);
   void rememberInliers();
   /// Why a healthy estimate is still doubted (recovery.doubt_*), or "" when it is not.
   std::string doubtAbout(const TrackingResult& r, const Eigen::Isometry3d& T_world_predicted) const;
