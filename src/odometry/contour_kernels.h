@@ -7,6 +7,8 @@
 #include <cmath>
 #include <cstdint>
 
+#include "rgbdslam/core/image.h"
+
 namespace rgbdslam::contour_kernels {
 
 /// One depth image (metres, row-major, <= 0 or NaN invalid) and where a row's result goes.
@@ -21,26 +23,24 @@ struct GradientImage {
 /// the background behind the shadow, while a hole alone makes no edge.
 constexpr int kHoleMarch = 12;
 
-inline bool validDepthValue(float d) { return d > 0.0f; }
-
 /// Sobel gradient (gx, gy) in metres per pixel and the 3x3 window's mean at pixel (u, v). False for an invalid
 /// centre or a border pixel.
 inline bool sobelAt(const GradientImage& g, int u, int v, float& gx, float& gy, float& window_mean) {
   const int W = g.width, H = g.height;
   if (u < 1 || v < 1 || u >= W - 1 || v >= H - 1) return false;
   const float centre = g.depth[std::size_t(v) * W + u];
-  if (!validDepthValue(centre)) return false;
+  if (!validDepth(centre)) return false;
   std::array<float, 9> w;
   float sum = 0.0f;
   for (int dv = -1, k = 0; dv <= 1; ++dv)
     for (int du = -1; du <= 1; ++du, ++k) {
       float d = g.depth[std::size_t(v + dv) * W + (u + du)];
-      for (int step = 2; !validDepthValue(d) && step <= kHoleMarch; ++step) {
+      for (int step = 2; !validDepth(d) && step <= kHoleMarch; ++step) {
         const int mu = u + step * du, mv = v + step * dv;
         if (mu < 0 || mv < 0 || mu >= W || mv >= H) break;
         d = g.depth[std::size_t(mv) * W + mu];
       }
-      w[k] = validDepthValue(d) ? d : centre;
+      w[k] = validDepth(d) ? d : centre;
       sum += w[k];
     }
   window_mean = sum / 9.0f;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include <tbb/parallel_invoke.h>
 #include <tbb/task_group.h>
@@ -246,8 +247,7 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
   const Eigen::Isometry3d T_world_predicted = motion_.predict(frame.timestamp);
   const double dt = frame.timestamp - last_stamp_;
   current_pyramid_.reset();
-  ran_last_ = std::move(ran_now_);
-  ran_now_.clear();
+  const std::vector<char> ran_last = std::exchange(ran_, {});  // empty again unless this frame is searched
   TrackingResult r = inner_->track(frame);
   pending_inlier_ratio_ = r.inlier_ratio;
   if (first_) return r;  // the first frame defines the world: nothing to judge
@@ -323,7 +323,7 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
     // docs/recovery.md); on a run of frames that need the grid, the last frame predicts this one.
     tbb::task_group preparing;
     for (std::size_t i = 0; i < relocalisers_.size(); ++i) {
-      const bool ahead = i == 0 || (i < ran_last_.size() && ran_last_[i]);
+      const bool ahead = i == 0 || (i < ran_last.size() && ran_last[i]);
       if (ahead && relocalisers_[i]->preparationsPending(frame, *keyframe_) > 0)
         preparing.run([this, &frame, i] { relocalisers_[i]->prepare(frame, *keyframe_); });
     }
@@ -336,14 +336,14 @@ TrackingResult RecoveringTracker::track(const RgbdFrame& frame) {
       if (inner_->estimatesOnly()) still = verify(frame, T_world_keyframe_, still_why);
     });
     if (inner_->estimatesOnly()) consider("no-motion", std::move(still), still_why, /*independent=*/false);
-    ran_now_.assign(relocalisers_.size(), 0);
+    ran_.assign(relocalisers_.size(), 0);
     for (std::size_t i = 0; i < relocalisers_.size(); ++i) {
       const auto& relocaliser = relocalisers_[i];
       if (confirmed) {
         attempts += "; " + relocaliser->name() + ": not needed (two starts agree)";
         continue;
       }
-      ran_now_[i] = 1;
+      ran_[i] = 1;
       const auto candidate = relocaliser->relocalise(frame, *keyframe_, T_world_keyframe_, T_world_predicted);
       std::string why = "no candidate";
       std::optional<Verified> verified;

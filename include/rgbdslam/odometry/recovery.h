@@ -177,8 +177,8 @@ class RecoveringTracker final : public Tracker {
   std::deque<double> recent_inliers_;  ///< inlier ratios of the last accepted frames (the doubt check)
   double pending_inlier_ratio_ = 0;
   /// Which relocalisers the last frame's search ran (not skipped as "not needed"); empty when the last frame was
-  /// not searched. On a run of searched frames the ones after the first are prepared ahead too (below).
-  std::vector<char> ran_last_, ran_now_;
+  /// not searched. On a run of searched frames the ones after the first are prepared ahead too (track()).
+  std::vector<char> ran_;
 };
 
 /// Recovery's choice between two verified results (RecoveryOptions::tighter_*): does `b` beat `a`?
