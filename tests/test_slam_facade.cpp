@@ -349,12 +349,16 @@ TEST(SlamFacade, SurvivesFasterMotionOnRealData) {
   // verification's 5 cm bound (recovery.max_refinement_translation) rejected the right ones: 7 frames lost, ATE
   // 0.31 m; with 10 cm none (at every 6th frame the 2 lost frames go too). Every 8th frame (12-23 deg): no lost
   // frame but 0.25 m, until "no motion" was bounded too and a 5x tighter fit could win with 0.85 of the inliers.
-  for (const std::size_t stride : {6, 7, 8}) {
+  // Every 9th and 10th frame (3-3.3 Hz, up to 27 deg between frames; the bar for every 4th frame, 0.05 m):
+  // there the candidates are also 2-3.5 deg off in rotation, and the verification's 3 deg bound
+  // (recovery.max_refinement_rotation_deg) rejected the features' right pose on the 9th frame of every 10th, so a
+  // wrong basin 0.44 m off stood: ATE 0.148 m (AVX-512 and scalar paths); with 4 deg 0.030-0.032 m.
+  for (const auto& [stride, bound] : {std::pair<std::size_t, double>{6, 0.03}, {7, 0.03}, {8, 0.03}, {9, 0.05}, {10, 0.05}}) {
     std::size_t failures = 0;
     const std::optional<double> ate = rpyAteAtStride(stride, failures);
     if (!ate) GTEST_SKIP() << "../shared/data/tum_fr1_rpy_100 is absent";
     EXPECT_EQ(failures, 0u) << "every " << stride << "th frame";
-    EXPECT_LT(*ate, 0.03) << "every " << stride << "th frame";
+    EXPECT_LT(*ate, bound) << "every " << stride << "th frame";
   }
 }
 

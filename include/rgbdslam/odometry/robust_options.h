@@ -31,8 +31,9 @@ struct RecoveryOptions {
   /// re-established once an ICP alignment "with an extremely small transformation" succeeds). A candidate
   /// across 15-20 deg of rotation since the keyframe (fr1/rpy at every 7th frame) is itself ~5 cm off in
   /// translation, so 5 cm rejected right candidates and lost track there; 10 cm (docs/recovery.md, 2026-12-25).
+  /// Across 20-27 deg (every 10th frame) the candidates are also 2-3.5 deg off in rotation: 4 deg, not 3.
   double max_refinement_translation = 0.10;  ///< m
-  double max_refinement_rotation_deg = 3.0;  ///< degrees
+  double max_refinement_rotation_deg = 4.0;  ///< degrees
   /// After this many consecutive unrecovered failures the scene is taken to have changed: the current frame
   /// (at its predicted pose) becomes the keyframe.
   int max_failures_before_rekey = 10;
