@@ -29,8 +29,7 @@ nlohmann::json readJson(const fs::path& p) {
 // in parallel, so the folder is unique to the process.
 const std::string& smallSequence() {
   static const std::string dir = [] {
-    const fs::path d =
-        fs::temp_directory_path() / "rgbdslam_tests" / ("pipeline_sequence_" + std::to_string(::getpid()));
+    const fs::path d = test::processTempRoot() / "pipeline_sequence";
     fs::remove_all(d);
     synth::SynthOptions so;
     so.frames = 40;  // > 1 s, so the RPE over 1 s has pairs

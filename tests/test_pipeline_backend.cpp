@@ -21,8 +21,7 @@ namespace {
 
 const std::string& movingSequence() {
   static const std::string dir = [] {
-    const fs::path d =
-        fs::temp_directory_path() / "rgbdslam_tests" / ("backend_sequence_" + std::to_string(::getpid()));
+    const fs::path d = rgbdslam::test::processTempRoot() / "backend_sequence";
     fs::remove_all(d);
     synth::SynthOptions so;
     so.trajectory = "loop";

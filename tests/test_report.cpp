@@ -17,6 +17,7 @@
 #include "rgbdslam/io/ply.h"
 #include "rgbdslam/io/trajectory.h"
 #include "rgbdslam/report/report.h"
+#include "test_util.h"
 
 namespace fs = std::filesystem;
 using namespace rgbdslam;
@@ -65,7 +66,7 @@ std::pair<std::set<std::array<long, 3>>, std::size_t> bruteClusters(const Triang
 }
 
 fs::path tempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / fmt::format("rgbdslam_test_report_{}_{}", name, ::getpid());
+  const fs::path d = test::processTempRoot() / ("report_" + name);
   fs::remove_all(d);
   fs::create_directories(d);
   return d;
