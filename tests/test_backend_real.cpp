@@ -136,3 +136,26 @@ TEST(BackendReal, WideBaselineKeyframesWithoutLoopsKeepTheOdometry) {
   std::cout << "ATE " << *s.ate_rmse << " m, odometry " << odo << " m, chain " << be.at("chain_ate_rmse") << " m\n";
   EXPECT_LE(*s.ate_rmse, 1.02 * odo);
 }
+
+// The same keyframes played forward and back: every place is revisited, and the loops found between the two passes
+// (wide-baseline sub-maps of 2-3 keyframes) are 1-9 cm / 0.6-5.7 deg off the truth, all claiming the 1 cm / 0.5 deg
+// floor. With most frames recovered the sequential edges are loose, so a wrong loop strained none of them and the
+// gate applied it: ATE 0.0253 m here against the odometry's 0.0200 (+26 %; 0.0310 with 5 loops the truth calls bad
+// on derive_sequence.py's palindrome). The loops that confirmed the graph (kept inactive) are now witnesses the gate
+// holds the result to, and a rejected optimisation rejects the loops it could not take instead of leaving their
+// pull in the poses: 0.0191 m. Not yet "never worse" on every path: AVX2 0.0213 against 0.0198 (3 loops 1.6-4.2 cm
+// off still pass; 0.0225 before), scalar 0.0199 against 0.0193 (0.0278 before), hence the 10 % bound here.
+TEST(BackendReal, WideBaselinePalindromeLoopsDoNotHurt) {
+  RGBDSLAM_REQUIRE_DATA(src, "tum_fr3_cabinet_kf58");
+  const fs::path dir = test::tempDir();
+  makePalindrome(src, dir / "data", 1, 1000);
+  const RunSummary s = runWithSyncBackend((dir / "data").string(), dir / "out");
+  ASSERT_TRUE(s.ate_rmse.has_value());
+  const nlohmann::json& be = s.report.at("backend");
+  const double odo = be.at("odometry_ate").at("rmse").get<double>();
+  std::cout << "ATE " << *s.ate_rmse << " m, odometry " << odo << " m; loops " << be.at("loops").at("truth_confusion")
+            << "\n";
+  EXPECT_GT(be.at("loops").at("candidates").get<int>(), 10) << "the revisit must offer loops";
+  EXPECT_LE(*s.ate_rmse, 1.10 * odo);
+  EXPECT_LE(be.at("loops").at("truth_confusion").at("bad_accepted").get<int>(), 3);
+}

@@ -244,3 +244,68 @@ TEST(PoseGraph, ConsistencyGateRejectsAnOptimisationThatWouldRaiseTheError) {
   EXPECT_TRUE(optimizePoseGraphConsistent(off.graph, plain, disabled).applied);
   EXPECT_GT(test::meanPositionError(off.graph, ring.T_world_true), chain_error + 0.1);
 }
+
+namespace {
+
+/// A 40-node ring with little drift, its loops removed, and the sequential edges 12 -> 28 claimed loose (20 cm /
+/// 11 deg: the widened edges of unconfirmed recoveries): a loop between 12 and 28 can then bend the chain without
+/// straining any sequential edge beyond its covariance.
+test::RingGraph looseRing() {
+  test::RingGraph ring = test::makeRing(40, 0.002, 0.001, 21);
+  ring.graph.edges.resize(39);  // the sequential edges only
+  for (int i = 12; i < 28; ++i) {
+    Matrix6d loose = Matrix6d::Zero();
+    loose.diagonal() << Eigen::Vector3d::Constant(1 / (0.2 * 0.2)), Eigen::Vector3d::Constant(1 / (0.2 * 0.2));
+    ring.graph.edges[i].information = loose;
+  }
+  return ring;
+}
+
+PoseGraphEdge loopEdge(const test::RingGraph& ring, int from, int to, double offset_x) {
+  PoseGraphEdge e;
+  e.from = from;
+  e.to = to;
+  e.kind = EdgeKind::Loop;
+  e.T_from_to = ring.T_world_true[from].inverse() * ring.T_world_true[to];
+  e.T_from_to.translation().x() += offset_x;
+  e.information.diagonal() << Eigen::Vector3d::Constant(1 / (0.01 * 0.01)),
+      Eigen::Vector3d::Constant(1 / std::pow(0.5 * M_PI / 180, 2));
+  return e;
+}
+
+}  // namespace
+
+// Issue 17 on kf58 played forward and back: with loose sequential edges (most frames recovered) a wrong loop strains
+// no odometry edge, and the gate applied it. A loop that confirmed the graph when it was found (kept inactive, so
+// that its noise is not added) is a witness: a result that contradicts it beyond the sequential bound is not
+// consistent, so the wrong loop is dropped and the chain stays.
+TEST(PoseGraph, AConfirmingLoopWitnessesAgainstAWrongOne) {
+  PoseGraphOptimizerOptions plain;
+  plain.loop_loss = "none";
+  plain.outlier_chi2 = 0;
+  test::RingGraph ring = looseRing();
+  PoseGraphEdge witness = loopEdge(ring, 10, 30, 0.0);  // the truth: it confirms the chain
+  witness.active = false;
+  witness.witness = true;
+  ring.graph.edges.push_back(witness);
+  EXPECT_LT(edgeChi2(ring.graph, witness), 12.59);
+  ring.graph.edges.push_back(loopEdge(ring, 12, 28, 0.2));  // 20 cm off the truth
+  const std::size_t wrong = ring.graph.edges.size() - 1;
+  const std::vector<Eigen::Isometry3d> chain = ring.graph.T_world_node;  // the odometry
+  const double chain_error = test::meanPositionError(ring.graph, ring.T_world_true);
+
+  test::RingGraph without = ring;  // the same graph, the witness not marked: the gate applies the wrong loop
+  without.graph.edges[wrong - 1].witness = false;
+  const ConsistentOptimisationReport r0 = optimizePoseGraphConsistent(without.graph, plain);
+  EXPECT_TRUE(r0.applied);
+  EXPECT_TRUE(r0.gate_dropped.empty());
+  EXPECT_GT(test::meanPositionError(without.graph, ring.T_world_true), chain_error + 0.02);
+
+  const ConsistentOptimisationReport r = optimizePoseGraphConsistent(ring.graph, plain);
+  ASSERT_EQ(r.gate_dropped.size(), 1u);
+  EXPECT_EQ(r.gate_dropped[0], wrong);
+  EXPECT_NE(r.reason.find("confirming loop 10 -> 30"), std::string::npos) << r.reason;
+  EXPECT_FALSE(ring.graph.edges[wrong].active);
+  for (std::size_t i = 0; i < chain.size(); ++i)
+    EXPECT_LT((ring.graph.T_world_node[i].translation() - chain[i].translation()).norm(), 1e-9) << i;
+}

@@ -217,10 +217,18 @@ ConsistentOptimisationReport optimizePoseGraphConsistent(PoseGraph& graph, const
     out.optimisation.deactivated.insert(out.optimisation.deactivated.end(), rep.deactivated.begin(),
                                         rep.deactivated.end());
     out.rounds = round + 1;
-    double loop_before = 0, loop_after = 0, seq_max = 0, worst_chi2 = -1;
-    std::size_t worst = graph.edges.size(), active_loops = 0;
+    double loop_before = 0, loop_after = 0, seq_max = 0, worst_chi2 = -1, witness_max = 0;
+    std::size_t worst = graph.edges.size(), active_loops = 0, broken_witness = graph.edges.size();
     for (std::size_t k = 0; k < graph.edges.size(); ++k) {
       const PoseGraphEdge& e = graph.edges[k];
+      if (!e.active && e.witness) {
+        // A loop that confirmed the graph: the result must not contradict it beyond the odometry's bound.
+        const double chi2 = edgeChi2(graph, e);
+        witness_max = std::max(witness_max, chi2);
+        if (broken_witness == graph.edges.size() &&
+            chi2 > std::max(edgeChi2(at_before, e), gate.sequential_chi2_max))
+          broken_witness = k;
+      }
       if (!e.active) continue;
       const double chi2 = edgeChi2(graph, e);
       if (e.kind == EdgeKind::Sequential) {
@@ -233,6 +241,7 @@ ConsistentOptimisationReport optimizePoseGraphConsistent(PoseGraph& graph, const
       }
     }
     out.loop_chi2_before = loop_before, out.loop_chi2_after = loop_after, out.max_sequential_chi2 = seq_max;
+    out.max_witness_chi2 = witness_max;
     const bool finite = std::all_of(graph.T_world_node.begin(), graph.T_world_node.end(),
                                     [](const Eigen::Isometry3d& T) { return T.matrix().allFinite(); });
     std::string why;
@@ -241,6 +250,10 @@ ConsistentOptimisationReport optimizePoseGraphConsistent(PoseGraph& graph, const
       why = fmt::format("a sequential edge's chi2 {:.1f} > {:.1f}", seq_max, gate.sequential_chi2_max);
     else if (loop_after > loop_before + gate.loop_chi2_tolerance)
       why = fmt::format("the loops' chi2 rose from {:.2f} to {:.2f}", loop_before, loop_after);
+    else if (broken_witness < graph.edges.size())
+      why = fmt::format("a confirming loop {} -> {} is contradicted (chi2 {:.1f} > {:.1f})", graph.edges[broken_witness].from,
+                        graph.edges[broken_witness].to, edgeChi2(graph, graph.edges[broken_witness]),
+                        std::max(edgeChi2(at_before, graph.edges[broken_witness]), gate.sequential_chi2_max));
     if (!gate.enabled || why.empty()) {
       out.applied = true;
       return out;
@@ -250,7 +263,11 @@ ConsistentOptimisationReport optimizePoseGraphConsistent(PoseGraph& graph, const
     graph.edges[worst].active = false;  // the loop fighting the odometry most
     out.gate_dropped.push_back(worst);
   }
+  // Nothing consistent: the call changes nothing. The poses stay those of before, and so do the loops they were
+  // optimised with (a loop dropped here but kept in the poses would leave its pull in a graph that reports it
+  // inactive); gate_dropped still lists what was tried.
   graph.T_world_node = before;
+  for (const std::size_t k : out.gate_dropped) graph.edges[k].active = true;
   out.applied = false;
   return out;
 }

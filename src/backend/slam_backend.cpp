@@ -624,6 +624,7 @@ void SlamBackend::graphStep(RegisteredSubmap item) {
       if (e.from >= int(graph_.T_world_node.size()) || e.to >= int(graph_.T_world_node.size())) continue;
       PoseGraphEdge edge = e;
       edge.kind = EdgeKind::Loop;
+      unapplied_loops_.push_back(graph_.edges.size());
       graph_.edges.push_back(edge);
       LoopRecord rec;
       rec.from = e.from;
@@ -745,10 +746,12 @@ void SlamBackend::graphStep(RegisteredSubmap item) {
       rec.innovation_chi2 = edgeChi2(graph_, edge);
       if (rec.innovation_chi2 < options_.loop_min_innovation_chi2) {
         edge.active = false;
+        edge.witness = options_.gate.witnesses;
         rec.confirming = true;
         rec.reason = fmt::format("confirms the graph: innovation chi2 {:.2f} < {:.2f} (not used)",
                                  rec.innovation_chi2, options_.loop_min_innovation_chi2);
       }
+      if (edge.active) unapplied_loops_.push_back(graph_.edges.size());
       graph_.edges.push_back(edge);
       loops_.push_back(rec);
       loop_record_of_edge_.push_back(loops_.size() - 1);
@@ -777,10 +780,19 @@ void SlamBackend::optimise(const char* when) {
   for (std::size_t k : rep.optimisation.deactivated)
     if (loop_record_of_edge_[k] != kNoRecord) loops_[loop_record_of_edge_[k]].deactivated = true;
   for (std::size_t k : rep.gate_dropped)
-    if (loop_record_of_edge_[k] != kNoRecord) {
+    if (rep.applied && loop_record_of_edge_[k] != kNoRecord) {  // a rejected call left every loop as it was
       loops_[loop_record_of_edge_[k]].deactivated = true;
       loops_[loop_record_of_edge_[k]].reason = "dropped by the consistency gate: " + rep.reason;
     }
+  // A rejected optimisation left the graph as it was: the loops added since the last applied one are what it could
+  // not take, so they are rejected, and the poses keep the loops they were optimised with.
+  for (std::size_t k : unapplied_loops_)
+    if (!rep.applied && graph_.edges[k].active && loop_record_of_edge_[k] != kNoRecord) {
+      graph_.edges[k].active = false;
+      loops_[loop_record_of_edge_[k]].deactivated = true;
+      loops_[loop_record_of_edge_[k]].reason = "rejected by the consistency gate: " + rep.reason;
+    }
+  unapplied_loops_.clear();
   rep.reason = rep.applied && rep.gate_dropped.empty() ? "" : rep.reason;
   rep.optimisation.ms = rep.optimisation.ms;
   optimisations_.push_back(rep.optimisation);
@@ -919,7 +931,7 @@ BackendResult SlamBackend::finish() {
                         {"deactivated_edges", r.deactivated}, {"applied", g.applied},
                         {"gate_dropped_edges", g.gate_dropped}, {"gate_rounds", g.rounds},
                         {"loop_chi2_before", g.loop_chi2_before}, {"loop_chi2_after", g.loop_chi2_after},
-                        {"max_sequential_chi2", g.max_sequential_chi2}};
+                        {"max_sequential_chi2", g.max_sequential_chi2}, {"max_witness_chi2", g.max_witness_chi2}};
     if (!g.reason.empty()) o["reason"] = g.reason;
     opt.push_back(o);
   }

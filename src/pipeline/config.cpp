@@ -378,6 +378,7 @@ void bind(Keys& k, BackendOptions& o) {
   k("loop_min_innovation_chi2", o.loop_min_innovation_chi2);
   k("consistency_gate", o.gate.enabled);
   k("gate_sequential_chi2_max", o.gate.sequential_chi2_max);
+  k("gate_witnesses", o.gate.witnesses);
   k("fuse_submaps", o.fuse_submaps);
   k("track_submap", o.track_submap);
   k("fuse_with_tracker", o.fuse_with_tracker);

@@ -25,6 +25,9 @@ struct PoseGraphEdge {
   Matrix6d information = Matrix6d::Identity();               ///< of e (above), symmetric positive definite
   EdgeKind kind = EdgeKind::Sequential;
   bool active = true;  ///< false: rejected as an outlier, left out of the optimisation
+  /// Inactive, but evidence the gate keeps (optimizePoseGraphConsistent): a loop that confirmed the graph when it
+  /// was found. It adds no correction (and so none of its noise), but a result that breaks it is inconsistent.
+  bool witness = false;
 };
 
 struct PoseGraph {
@@ -75,11 +78,15 @@ PoseGraphReport optimizePoseGraph(PoseGraph& graph, const PoseGraphOptimizerOpti
 /// chi2(6)) and the accepted loops' summed chi2 does not rise (it drops when a new loop is closed). When it is not,
 /// the loop edge that disagrees most with the optimised graph is deactivated and the graph re-optimised from the
 /// poses it had before (so a bad edge's pull is undone, not optimised away from), up to max_rounds; a graph that
-/// stays inconsistent keeps its poses from before the call.
+/// stays inconsistent keeps its poses, and its loops' active flags, from before the call. Witness edges (inactive confirming loops) are held to
+/// the same bound as the sequential ones: an optimisation may not push one beyond max(its chi2 before,
+/// sequential_chi2_max).
 struct ConsistencyGateOptions {
   bool enabled = true;
   double sequential_chi2_max = 22.458;
   double loop_chi2_tolerance = 0.5;  ///< absolute slack on "the loops' chi2 does not rise"
+  /// The back-end keeps its confirming loops as witness edges (above); false: it does not (the gate before).
+  bool witnesses = true;
   int max_rounds = 10;
 };
 
@@ -87,9 +94,10 @@ struct ConsistentOptimisationReport {
   PoseGraphReport optimisation;          ///< summed over the rounds; deactivated = the outlier rounds' drops
   bool applied = false;                  ///< false: the poses are the ones from before the call
   std::string reason;                    ///< why a round (or the result) was rejected
-  std::vector<std::size_t> gate_dropped;  ///< loop edges deactivated by the gate
+  std::vector<std::size_t> gate_dropped;  ///< loop edges deactivated by the gate (tried only, when not applied)
   double loop_chi2_before = 0, loop_chi2_after = 0;  ///< active loops (final set), before / after
   double max_sequential_chi2 = 0;        ///< after, over active sequential edges
+  double max_witness_chi2 = 0;           ///< after, over witness edges (confirming loops)
   int rounds = 0;
 };
 

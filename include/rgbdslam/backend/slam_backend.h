@@ -346,6 +346,7 @@ class SlamBackend {
   void optimise(const char* when);
   std::vector<LoopRecord> loops_;
   std::vector<std::size_t> loop_record_of_edge_;  ///< edge index -> loops_ index (npos for sequential/injected)
+  std::vector<std::size_t> unapplied_loops_;  ///< active loop edges added since the last applied optimisation
   TimingStats loop_search_ms_, optimisation_ms_, latency_ms_;
   std::vector<PoseGraphReport> optimisations_;
   std::mutex inject_mutex_;
