@@ -353,7 +353,8 @@ TEST(SlamFacade, SurvivesFasterMotionOnRealData) {
   // there the candidates are also 2-3.5 deg off in rotation, and the verification's 3 deg bound
   // (recovery.max_refinement_rotation_deg) rejected the features' right pose on the 9th frame of every 10th, so a
   // wrong basin 0.44 m off stood: ATE 0.148 m (AVX-512 and scalar paths); with 4 deg 0.030-0.032 m.
-  for (const auto& [stride, bound] : {std::pair<std::size_t, double>{6, 0.03}, {7, 0.03}, {8, 0.03}, {9, 0.05}, {10, 0.05}}) {
+  const std::pair<std::size_t, double> strides[] = {{6, 0.03}, {7, 0.03}, {8, 0.03}, {9, 0.05}, {10, 0.05}};
+  for (const auto& [stride, bound] : strides) {
     std::size_t failures = 0;
     const std::optional<double> ate = rpyAteAtStride(stride, failures);
     if (!ate) GTEST_SKIP() << "../shared/data/tum_fr1_rpy_100 is absent";

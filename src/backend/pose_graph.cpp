@@ -250,10 +250,11 @@ ConsistentOptimisationReport optimizePoseGraphConsistent(PoseGraph& graph, const
       why = fmt::format("a sequential edge's chi2 {:.1f} > {:.1f}", seq_max, gate.sequential_chi2_max);
     else if (loop_after > loop_before + gate.loop_chi2_tolerance)
       why = fmt::format("the loops' chi2 rose from {:.2f} to {:.2f}", loop_before, loop_after);
-    else if (broken_witness < graph.edges.size())
-      why = fmt::format("a confirming loop {} -> {} is contradicted (chi2 {:.1f} > {:.1f})", graph.edges[broken_witness].from,
-                        graph.edges[broken_witness].to, edgeChi2(graph, graph.edges[broken_witness]),
-                        std::max(edgeChi2(at_before, graph.edges[broken_witness]), gate.sequential_chi2_max));
+    else if (broken_witness < graph.edges.size()) {
+      const PoseGraphEdge& w = graph.edges[broken_witness];
+      why = fmt::format("a confirming loop {} -> {} is contradicted (chi2 {:.1f} > {:.1f})", w.from, w.to,
+                        edgeChi2(graph, w), std::max(edgeChi2(at_before, w), gate.sequential_chi2_max));
+    }
     if (!gate.enabled || why.empty()) {
       out.applied = true;
       return out;
@@ -268,6 +269,7 @@ ConsistentOptimisationReport optimizePoseGraphConsistent(PoseGraph& graph, const
   // inactive); gate_dropped still lists what was tried.
   graph.T_world_node = before;
   for (const std::size_t k : out.gate_dropped) graph.edges[k].active = true;
+  for (const std::size_t k : out.optimisation.deactivated) graph.edges[k].active = true;
   out.applied = false;
   return out;
 }

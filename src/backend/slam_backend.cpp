@@ -778,7 +778,7 @@ void SlamBackend::optimise(const char* when) {
   }
   optimisation_ms_.add(rep.optimisation.ms);
   for (std::size_t k : rep.optimisation.deactivated)
-    if (loop_record_of_edge_[k] != kNoRecord) loops_[loop_record_of_edge_[k]].deactivated = true;
+    if (rep.applied && loop_record_of_edge_[k] != kNoRecord) loops_[loop_record_of_edge_[k]].deactivated = true;
   for (std::size_t k : rep.gate_dropped)
     if (rep.applied && loop_record_of_edge_[k] != kNoRecord) {  // a rejected call left every loop as it was
       loops_[loop_record_of_edge_[k]].deactivated = true;

@@ -78,9 +78,9 @@ PoseGraphReport optimizePoseGraph(PoseGraph& graph, const PoseGraphOptimizerOpti
 /// chi2(6)) and the accepted loops' summed chi2 does not rise (it drops when a new loop is closed). When it is not,
 /// the loop edge that disagrees most with the optimised graph is deactivated and the graph re-optimised from the
 /// poses it had before (so a bad edge's pull is undone, not optimised away from), up to max_rounds; a graph that
-/// stays inconsistent keeps its poses, and its loops' active flags, from before the call. Witness edges (inactive confirming loops) are held to
-/// the same bound as the sequential ones: an optimisation may not push one beyond max(its chi2 before,
-/// sequential_chi2_max).
+/// stays inconsistent keeps its poses, and its loops' active flags, from before the call. Witness edges (inactive
+/// confirming loops) are held to the same bound as the sequential ones: an optimisation may not push one beyond
+/// max(its chi2 before, sequential_chi2_max).
 struct ConsistencyGateOptions {
   bool enabled = true;
   double sequential_chi2_max = 22.458;
@@ -91,7 +91,8 @@ struct ConsistencyGateOptions {
 };
 
 struct ConsistentOptimisationReport {
-  PoseGraphReport optimisation;          ///< summed over the rounds; deactivated = the outlier rounds' drops
+  /// Summed over the rounds; deactivated = the outlier rounds' drops (undone, like gate_dropped, when not applied).
+  PoseGraphReport optimisation;
   bool applied = false;                  ///< false: the poses are the ones from before the call
   std::string reason;                    ///< why a round (or the result) was rejected
   std::vector<std::size_t> gate_dropped;  ///< loop edges deactivated by the gate (tried only, when not applied)
