@@ -269,7 +269,7 @@ TEST(SlamBackend, LoopClosureLowersTheAteAndSyncIsBitIdentical) {
   const BackendResult c = runBackend(o, s, {wrong});
   bool found = false;
   for (const auto& l : c.loops)
-    if (l.reason == "injected") {
+    if (l.reason.rfind("injected", 0) == 0) {
       found = true;
       EXPECT_TRUE(l.deactivated) << "the false loop should be rejected by the optimisation";
     }

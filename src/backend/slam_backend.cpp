@@ -778,7 +778,12 @@ void SlamBackend::optimise(const char* when) {
   }
   optimisation_ms_.add(rep.optimisation.ms);
   for (std::size_t k : rep.optimisation.deactivated)
-    if (rep.applied && loop_record_of_edge_[k] != kNoRecord) loops_[loop_record_of_edge_[k]].deactivated = true;
+    if (rep.applied && loop_record_of_edge_[k] != kNoRecord) {
+      loops_[loop_record_of_edge_[k]].deactivated = true;
+      std::string& reason = loops_[loop_record_of_edge_[k]].reason;  // "injected" stays in front
+      reason += fmt::format("{}an outlier of the optimisation: chi2 > {:.1f} after it", reason.empty() ? "" : "; ",
+                            options_.optimizer.outlier_chi2);
+    }
   for (std::size_t k : rep.gate_dropped)
     if (rep.applied && loop_record_of_edge_[k] != kNoRecord) {  // a rejected call left every loop as it was
       loops_[loop_record_of_edge_[k]].deactivated = true;
