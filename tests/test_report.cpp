@@ -65,13 +65,6 @@ std::pair<std::set<std::array<long, 3>>, std::size_t> bruteClusters(const Triang
   return {used_cells, tris.size()};
 }
 
-fs::path tempDir(const std::string& name) {
-  const fs::path d = test::processTempRoot() / ("report_" + name);
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
 void writeText(const fs::path& p, const std::string& s) {
   fs::create_directories(p.parent_path());
   std::ofstream(p) << s;
@@ -172,7 +165,7 @@ TEST(ReportDecimate, BudgetAndShape) {
 }
 
 TEST(Report, PageFromRunFolder) {
-  const fs::path root = tempDir("page");
+  const fs::path root = test::tempDir("_page");
   const fs::path three = fakeThree(root);
   const fs::path run = fakeRun(root, /*per_frame=*/true);
   ReportOptions o;
@@ -223,7 +216,7 @@ TEST(Report, PageFromRunFolder) {
 }
 
 TEST(Report, ComparisonAndMissingPieces) {
-  const fs::path root = tempDir("compare");
+  const fs::path root = test::tempDir("_compare");
   const fs::path three = fakeThree(root);
   const fs::path a = fakeRun(root / "a", false);
   const fs::path b = root / "b";
@@ -249,7 +242,7 @@ TEST(Report, ComparisonAndMissingPieces) {
 }
 
 TEST(Report, Errors) {
-  const fs::path root = tempDir("errors");
+  const fs::path root = test::tempDir("_errors");
   const fs::path three = fakeThree(root);
   ReportOptions o;
   o.out = (root / "x.html").string();

@@ -217,7 +217,7 @@ ConsistentOptimisationReport optimizePoseGraphConsistent(PoseGraph& graph, const
     out.optimisation.deactivated.insert(out.optimisation.deactivated.end(), rep.deactivated.begin(),
                                         rep.deactivated.end());
     out.rounds = round + 1;
-    double loop_before = 0, loop_after = 0, seq_max = 0, worst_chi2 = -1, witness_max = 0;
+    double loop_before = 0, loop_after = 0, seq_max = 0, worst_chi2 = -1, witness_max = 0, witness_bound = 0;
     std::size_t worst = graph.edges.size(), active_loops = 0, broken_witness = graph.edges.size();
     for (std::size_t k = 0; k < graph.edges.size(); ++k) {
       const PoseGraphEdge& e = graph.edges[k];
@@ -225,9 +225,10 @@ ConsistentOptimisationReport optimizePoseGraphConsistent(PoseGraph& graph, const
         // A loop that confirmed the graph: the result must not contradict it beyond the odometry's bound.
         const double chi2 = edgeChi2(graph, e);
         witness_max = std::max(witness_max, chi2);
-        if (broken_witness == graph.edges.size() &&
-            chi2 > std::max(edgeChi2(at_before, e), gate.sequential_chi2_max))
-          broken_witness = k;
+        if (broken_witness == graph.edges.size()) {
+          const double bound = std::max(edgeChi2(at_before, e), gate.sequential_chi2_max);
+          if (chi2 > bound) broken_witness = k, witness_bound = bound;
+        }
       }
       if (!e.active) continue;
       const double chi2 = edgeChi2(graph, e);
@@ -253,7 +254,7 @@ ConsistentOptimisationReport optimizePoseGraphConsistent(PoseGraph& graph, const
     else if (broken_witness < graph.edges.size()) {
       const PoseGraphEdge& w = graph.edges[broken_witness];
       why = fmt::format("a confirming loop {} -> {} is contradicted (chi2 {:.1f} > {:.1f})", w.from, w.to,
-                        edgeChi2(graph, w), std::max(edgeChi2(at_before, w), gate.sequential_chi2_max));
+                        edgeChi2(graph, w), witness_bound);
     }
     if (!gate.enabled || why.empty()) {
       out.applied = true;

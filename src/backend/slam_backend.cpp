@@ -777,29 +777,33 @@ void SlamBackend::optimise(const char* when) {
     rep.applied = true;
   }
   optimisation_ms_.add(rep.optimisation.ms);
-  for (std::size_t k : rep.optimisation.deactivated)
-    if (rep.applied && loop_record_of_edge_[k] != kNoRecord) {
-      loops_[loop_record_of_edge_[k]].deactivated = true;
-      std::string& reason = loops_[loop_record_of_edge_[k]].reason;  // "injected" stays in front
-      reason += fmt::format("{}an outlier of the optimisation: chi2 > {:.1f} after it", reason.empty() ? "" : "; ",
-                            options_.optimizer.outlier_chi2);
-    }
-  for (std::size_t k : rep.gate_dropped)
-    if (rep.applied && loop_record_of_edge_[k] != kNoRecord) {  // a rejected call left every loop as it was
-      loops_[loop_record_of_edge_[k]].deactivated = true;
-      loops_[loop_record_of_edge_[k]].reason = "dropped by the consistency gate: " + rep.reason;
-    }
-  // A rejected optimisation left the graph as it was: the loops added since the last applied one are what it could
-  // not take, so they are rejected, and the poses keep the loops they were optimised with.
-  for (std::size_t k : unapplied_loops_)
-    if (!rep.applied && graph_.edges[k].active && loop_record_of_edge_[k] != kNoRecord) {
-      graph_.edges[k].active = false;
-      loops_[loop_record_of_edge_[k]].deactivated = true;
-      loops_[loop_record_of_edge_[k]].reason = "rejected by the consistency gate: " + rep.reason;
-    }
+  const auto loopOf = [&](std::size_t k) {
+    return loop_record_of_edge_[k] == kNoRecord ? nullptr : &loops_[loop_record_of_edge_[k]];
+  };
+  if (rep.applied) {
+    for (std::size_t k : rep.optimisation.deactivated)
+      if (LoopRecord* l = loopOf(k)) {
+        l->deactivated = true;
+        l->reason += fmt::format("{}an outlier of the optimisation: chi2 > {:.1f} after it",  // after "injected"
+                                 l->reason.empty() ? "" : "; ", options_.optimizer.outlier_chi2);
+      }
+    for (std::size_t k : rep.gate_dropped)
+      if (LoopRecord* l = loopOf(k)) {
+        l->deactivated = true;
+        l->reason = "dropped by the consistency gate: " + rep.reason;
+      }
+  } else {
+    // A rejected optimisation left the graph as it was: the loops added since the last applied one are what it
+    // could not take, so they are rejected, and the poses keep the loops they were optimised with.
+    for (std::size_t k : unapplied_loops_)
+      if (LoopRecord* l = loopOf(k); l && graph_.edges[k].active) {
+        graph_.edges[k].active = false;
+        l->deactivated = true;
+        l->reason = "rejected by the consistency gate: " + rep.reason;
+      }
+  }
   unapplied_loops_.clear();
   rep.reason = rep.applied && rep.gate_dropped.empty() ? "" : rep.reason;
-  rep.optimisation.ms = rep.optimisation.ms;
   optimisations_.push_back(rep.optimisation);
   gate_reports_.push_back(rep);
   (void)when;
