@@ -1,6 +1,9 @@
 // `rgbdslam run --dataset synthetic:...`: frames rendered on the fly give the run that the sequence written to
 // OUT/dataset and read back gives (synthetic_write), without writing any image.
 #include <gtest/gtest.h>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 #include <filesystem>
 #include <fstream>
@@ -69,6 +72,12 @@ TEST(PipelineSynthetic, OnTheFlyEqualsTheWrittenSequence) {
   const nlohmann::json& timing = report.at("timing");
   EXPECT_GE(timing.at("reader_wait_s").get<double>(), 0.0);
   EXPECT_LE(timing.at("reader_wait_s").get<double>(), timing.at("wall_s").get<double>());
+  // ... and where: per processed frame, summing to at most the whole (the wait for the end of the list is not a
+  // frame's).
+  double waited_ms = 0.0;
+  for (const auto& ms : timing.at("per_frame").at("reader_wait")) waited_ms += ms.get<double>();
+  EXPECT_EQ(timing.at("per_frame").at("reader_wait").size(), 6u);
+  EXPECT_LE(waited_ms, timing.at("reader_wait_s").get<double>() * 1000.0 + 0.01);
   // The memory report: whole-process peak RSS at the end and after the frames, and a final sample.
   const nlohmann::json& mem = report.at("memory");
   EXPECT_GT(mem.at("peak_rss_mb_frames").get<double>(), 0.0);
@@ -80,11 +89,21 @@ TEST(PipelineSynthetic, OnTheFlyEqualsTheWrittenSequence) {
               1e-9);
 }
 
+TEST(PipelineSynthetic, ReadAheadIsBoundedByTheDecodedBytes) {
+  // 32 MiB of decoded frames (7 B/px), at least 4 and at most 12 of them.
+  EXPECT_EQ(readAheadFrames(640, 480), 12u);
+  EXPECT_EQ(readAheadFrames(1280, 720), 5u);
+  EXPECT_EQ(readAheadFrames(1920, 1080), 4u);
+  EXPECT_EQ(readAheadFrames(160, 120), 12u);
+  EXPECT_EQ(readAheadFrames(0, 0), 12u);
+}
+
 TEST(PipelineSynthetic, PrefaultedHeapStaysResidentAndIsReused) {
 #if defined(__GLIBC__)
   // The frame loop's first frames must find their pages resident (issue 13): after the call, and after its own
   // free, the process holds the bytes (not unmapped, not trimmed), and a second call reuses them.
   constexpr std::size_t kBytes = std::size_t(64) << 20;
+  malloc_trim(0);  // what earlier tests of this process freed would be reused, not faulted in
   const double before = rssMb();
   prefaultFrameHeap(kBytes);
   const double after = rssMb();

@@ -67,6 +67,16 @@ void releaseFreedMemory(bool end_of_frames) {
 /// tum_fr1_rpy_100): 256 B/px gives 75 MB.
 constexpr std::size_t kPrefaultBytesPerPixel = 256;
 
+/// How far a recorded sequence's reader may decode ahead of tracking. A decoded frame holds 7 B/px (float depth,
+/// RGB8 colour): 2.1 MB for VGA, for which the budget below allows the most, 12 frames. With 4, the loop waited
+/// for the reader 14-127 ms of its ~1 s on tum_fr1_rpy_100 (2 cores, AMD EPYC; median 0.058 s over 10 runs),
+/// mostly in frames 8-31, where frames are cheap and decoding gets little of the cores; with 12 the queue filled
+/// in the more costly frames keeps them fed, 0.1 ms in 7 of 10 runs (wall_fps / (1000 / median) 0.795 -> 0.834,
+/// medians alternating; docs/mapping.md "Fifteenth round").
+constexpr std::size_t kDecodedBytesPerPixel = sizeof(float) + 3;
+constexpr std::size_t kReadAheadBytes = std::size_t(32) << 20;
+constexpr std::size_t kMaxReadAheadFrames = 12;
+
 /// One malloc arena for the whole run (glibc only). The reader thread decodes each frame into buffers that the
 /// frame loop frees: with glibc's default per-thread arenas the freed blocks pile up in the reader's and the
 /// back-end's arenas, ~30 MB more resident on a 789-frame run (issue 13, bounded memory). The frame loop's hot
@@ -207,6 +217,11 @@ std::size_t frameHeapPrefaultBytes(const RunOptions& options, int width, int hei
   return kPrefaultBytesPerPixel * std::size_t(std::max(0, width)) * std::size_t(std::max(0, height));
 }
 
+std::size_t readAheadFrames(int width, int height) {
+  const std::size_t frame_bytes = std::size_t(std::max(1, width)) * std::size_t(std::max(1, height)) * kDecodedBytesPerPixel;
+  return std::clamp<std::size_t>(kReadAheadBytes / frame_bytes, 4, kMaxReadAheadFrames);
+}
+
 std::size_t voxelPrefaultBytes(const RunOptions& options) {
   if (options.prefault_voxel_mb >= 0) return std::size_t(options.prefault_voxel_mb) << 20;
   const double budget_mb = options.tracker.mapping.volume.memory_budget_mb;
@@ -300,7 +315,7 @@ RunSummary runOdometry(const RunOptions& options) {
   // that its first frames are not stale.
   const bool recorded = !options.realtime && dataset.knownSize().has_value();
   std::optional<FrameReader> reader;
-  if (recorded) reader.emplace(dataset, n, 4, /*yield_to_tracking=*/true);
+  if (recorded) reader.emplace(dataset, n, readAheadFrames(sensor.camera.width, sensor.camera.height), /*yield_to_tracking=*/true);
   // Issue 13 (real time): the frame loop's working memory is faulted in before the first frame.
   const std::size_t prefault_bytes = frameHeapPrefaultBytes(options, sensor.camera.width, sensor.camera.height);
   const double prefault_ms = prefaultFrameHeap(prefault_bytes);

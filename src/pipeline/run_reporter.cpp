@@ -66,6 +66,8 @@ void RunReporter::frame(const FrameResult& r, double map_ram_mb) {
   }
   if (mapping_stages == 3) track_integrate_raycast_ms_.push_back(mapping_ms);
   this_frame["frame"] = r.frame_ms;
+  // Where in the run the loop waited for the reader (a skipped frame's wait goes to the next processed one).
+  this_frame["reader_wait"] = std::exchange(frame_wait_ms_, 0.0);
   for (const auto& [stage, ms] : this_frame) {
     std::vector<double>& v = per_frame_[stage];
     v.resize(processed_, 0.0);  // a stage first seen now did not run on the earlier frames
@@ -133,7 +135,7 @@ void RunReporter::write(nlohmann::json& report, std::size_t frames, double loop_
                "with --sync, else the hand-over to its fusion thread, whose own times are backend.timing.fusion); "
                "wall_fps: processed frames per second of the frame loop's wall time; reader_wait_s: of that wall time, how long "
                "the loop waited for the reader's next frame (decoding is the bound when it is large); per_frame: ms of each stage "
-               "(0 where it did not run) and of the whole frame, in processing order"},
+               "(0 where it did not run) and of the whole frame, in processing order, and reader_wait: how long the loop waited for that frame (outside the frame's own time)"},
       {"stages", stages},
       {"per_frame", per_frame}};
   // The dense-mapping budget (docs/mapping.md) is the median of each frame's sum, not the sum of the medians.

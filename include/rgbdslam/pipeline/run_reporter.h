@@ -22,7 +22,7 @@ class RunReporter {
 
   void io(double ms) { stage_ms_["io"].push_back(ms); }
   /// Time the frame loop spent waiting for the reader's next frame.
-  void waited(double ms) { reader_wait_ms_ += ms; }
+  void waited(double ms) { reader_wait_ms_ += ms, frame_wait_ms_ += ms; }
   void skipped(std::size_t index, const std::string& reason);
   /// A frame the real-time mode dropped because the tracker was `late_s` behind the sequence clock.
   void dropped(std::size_t index, double timestamp, double late_s);
@@ -48,6 +48,7 @@ class RunReporter {
   std::vector<std::string> status_;           ///< per processed frame: tracked | recovered | rejected
   std::size_t processed_ = 0;
   double reader_wait_ms_ = 0;
+  double frame_wait_ms_ = 0;  ///< waited since the last processed frame (per_frame "reader_wait")
 };
 
 }  // namespace rgbdslam
