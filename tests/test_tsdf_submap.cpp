@@ -10,6 +10,7 @@
 #include <numeric>
 
 #include "rgbdslam/backend/slam_backend.h"
+#include "rgbdslam/backend/submap.h"
 #include "rgbdslam/backend/tsdf_submap_model.h"
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/se3.h"
@@ -271,6 +272,47 @@ TEST(TsdfSubmap, TwoSubmapsInTheirOwnFramesAgreeWithOneWorldVolume) {
   EXPECT_GT(off.mean, 0.005) << off.mean;
   std::printf("sub-maps vs world volume: |TSDF| mean %.2f / %.2f mm (p99 %.2f / %.2f mm); 3 cm off: %.2f mm\n",
               in_world.mean * 1e3, in_submaps.mean * 1e3, in_world.p99 * 1e3, in_submaps.p99 * 1e3, off.mean * 1e3);
+}
+
+TEST(TsdfSubmap, MeshCloudExtractedBySlabsIsTheDownsampledVertexCloud) {
+  // The back-end's map cloud (BackendResult::cloud) is extracted slab by slab: the same cells as voxelDownsample
+  // of the whole mesh's vertex cloud, with the same means, colours and normals (the sums only in another order),
+  // from blocks in RAM and then from the swap file.
+  Eigen::Isometry3d T_world_submap;
+  const auto model = buildSubmap(0, 12, T_world_submap);
+  for (const double cell : {0.015, 0.02, 0.05}) {
+    const PointCloud reference = voxelDownsample(model->volume().extractPointCloud(), cell);
+    const PointCloud streamed = model->volume().extractMeshCloud(cell);
+    ASSERT_GT(reference.points.size(), 1000u);
+    ASSERT_EQ(streamed.points.size(), reference.points.size()) << cell;
+    ASSERT_EQ(streamed.colours.size(), streamed.points.size());
+    ASSERT_EQ(streamed.normals.size(), streamed.points.size());
+    const auto byPosition = [](const PointCloud& c) {
+      std::vector<std::size_t> order(c.points.size());
+      std::iota(order.begin(), order.end(), std::size_t(0));
+      std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+        const Eigen::Vector3f &p = c.points[a], &q = c.points[b];
+        return std::make_tuple(p.z(), p.y(), p.x()) < std::make_tuple(q.z(), q.y(), q.x());
+      });
+      return order;
+    };
+    const auto ra = byPosition(reference), sa = byPosition(streamed);
+    std::size_t moved = 0, recoloured = 0, turned = 0;
+    for (std::size_t k = 0; k < ra.size(); ++k) {
+      const std::size_t i = ra[k], j = sa[k];
+      moved += (reference.points[i] - streamed.points[j]).norm() > 1e-6f;
+      recoloured += !(reference.colours[i] == streamed.colours[j]);
+      turned += (reference.normals[i] - streamed.normals[j]).norm() > 1e-4f;
+    }
+    EXPECT_EQ(moved, 0u) << cell;
+    EXPECT_EQ(recoloured, 0u) << cell;
+    EXPECT_EQ(turned, 0u) << cell;
+  }
+  model->onClosed();  // every block on disk: the same cloud read from the swap file
+  EXPECT_EQ(model->volume().extractMeshCloud(0.02).points.size(),
+            voxelDownsample(model->volume().extractPointCloud(), 0.02).points.size());
+  EXPECT_THROW(model->volume().extractMeshCloud(0.0), Error);
+  EXPECT_THROW(model->volume().extractMeshCloud(-1.0), Error);
 }
 
 TEST(TsdfSubmap, ClosedSubmapIsOnDiskAndGivesTheIdenticalMesh) {

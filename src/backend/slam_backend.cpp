@@ -876,7 +876,6 @@ BackendResult SlamBackend::finish() {
     }
   }
   const Timer map_timer;
-  PointCloud cloud;
   std::size_t model_bytes = 0;
   // Issue 17: the map follows the graph. TSDF sub-maps are resampled at their optimised poses into one volume
   // (overlaps averaged into one surface) and meshed once; other models are overlaid.
@@ -896,18 +895,20 @@ BackendResult SlamBackend::finish() {
       // views are then ray-cast in this volume, which sees the active table only.
       if (!options_.track_submap && i + 1 < submaps_.size()) global->swapOutAll(BlockTier::Host);
     }
-    // The mesh is only a step to the cloud here; mesh.ply is streamed from the volume (writeOutputs).
-    cloud = meshVertexCloud(global->extractMesh());
+    // The cloud is the mesh's vertices down-sampled, extracted slab by slab: neither the whole mesh nor the full
+    // cloud is in memory (issue 13, bounded memory: extracting the whole mesh for it was the run's peak RSS, 298
+    // against 252 MB in the frame loop on tum_fr1_rpy_100). mesh.ply is streamed from the volume in writeOutputs.
+    result.cloud = global->extractMeshCloud(options_.cloud.voxel_size);
     result.fused_volume = std::move(global);
   } else {
+    PointCloud cloud;
     for (std::size_t i = 0; i < submaps_.size(); ++i) {
       submaps_[i]->model->appendCloud(graph_.T_world_node[i], cloud);
       submaps_[i]->model->appendMesh(graph_.T_world_node[i], result.mesh);
       model_bytes += submaps_[i]->model->memoryBytes();
     }
+    result.cloud = cloud.points.empty() ? std::move(cloud) : voxelDownsample(cloud, options_.cloud.voxel_size);
   }
-  result.cloud = cloud.points.empty() ? cloud : voxelDownsample(cloud, options_.cloud.voxel_size);
-  cloud = PointCloud{};  // the full-resolution cloud is not needed any more
   TimingStats map_ms;
   map_ms.add(map_timer.elapsedMs());
 

@@ -6,21 +6,9 @@
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/se3.h"
+#include "rgbdslam/core/voxel_key.h"
 
 namespace rgbdslam {
-namespace {
-
-/// 21 bits per axis, offset so that +-10 km at 1 cm fit.
-std::uint64_t voxelKey(const Eigen::Vector3d& p, double inv_voxel) {
-  constexpr std::int64_t kOffset = std::int64_t(1) << 20;
-  constexpr std::uint64_t kMask = (std::uint64_t(1) << 21) - 1;
-  const auto axis = [&](double x) {
-    return std::uint64_t(std::int64_t(std::floor(x * inv_voxel)) + kOffset) & kMask;
-  };
-  return axis(p.x()) | (axis(p.y()) << 21) | (axis(p.z()) << 42);
-}
-
-}  // namespace
 
 VoxelGridCloud::VoxelGridCloud(double voxel_size) : voxel_(voxel_size) {
   if (!(voxel_size > 0) || !std::isfinite(voxel_size)) fail("voxel size must be > 0 (got {})", voxel_size);

@@ -7,9 +7,12 @@
 #include <tuple>
 #include <unordered_map>
 #include <cmath>
+#include <limits>
 #include <vector>
 
+#include "rgbdslam/core/error.h"
 #include "rgbdslam/core/parallel.h"
+#include "rgbdslam/core/voxel_key.h"
 #include "rgbdslam/io/ply.h"
 #include "rgbdslam/mapping/tsdf_volume.h"
 #include "volume_storage.h"
@@ -233,43 +236,144 @@ TriangleMesh TsdfVolume::extractMesh() const {
   return out;
 }
 
-std::pair<std::size_t, std::size_t> TsdfVolume::writeMeshPly(const std::string& path) const {
-  std::vector<BlockCoord> coords = blockCoords();
+namespace {
+
+/// Marching cubes in z-slabs of blocks, each slab's blocks in parallel and merged in (z, y, x) order, so that
+/// only the vertices the next slab can still share are kept (writeMeshPly, extractMeshCloud). A block's cubes
+/// reach the first voxel layer of the next block, so a vertex whose edge starts at voxel z is used by the blocks
+/// of slabs floor((z - 1) / 8) and floor(z / 8) only: after slab k the vertices below z = 8 (k + 1) are done.
+/// `make(const EdgeVertex&)` gives the Payload kept for an edge key (the first block to make it wins: either side
+/// gives the same vertex), `triangle(a, b, c)` gets the payloads of each non-degenerate triangle,
+/// `retire(Payload&)` each done vertex, in the order the vertices were made, and `slabDone(z)` follows the
+/// retirements of the vertices below voxel z.
+template <class Payload, class Find, class Make, class Triangle, class Retire, class SlabDone>
+void streamMeshSlabs(std::vector<BlockCoord> coords, float vs, Find&& find, Make&& make, Triangle&& triangle,
+                     Retire&& retire, SlabDone&& slab_done) {
   std::sort(coords.begin(), coords.end(), [](const BlockCoord& a, const BlockCoord& b) {
     return std::make_tuple(a.z(), a.y(), a.x()) < std::make_tuple(b.z(), b.y(), b.x());
   });
-  const float vs = options_.voxel_size;
-  const auto find = [this](const BlockCoord& c, VoxelBlock& scratch) { return findBlockAnyTier(c, scratch); };
-  PlyMeshWriter writer(path);
-  // Edge key -> vertex index. A block's cubes reach the first voxel layer of the next block, so a vertex whose
-  // edge starts at voxel z is used by the blocks of slabs floor((z - 1) / 8) and floor(z / 8) only: after slab k
-  // the vertices below z = 8 (k + 1) are done and leave the table.
-  std::unordered_map<std::uint64_t, std::int32_t> index;
+  struct Entry {
+    std::uint64_t order;  ///< when the vertex was made
+    Payload payload;
+  };
+  std::unordered_map<std::uint64_t, Entry> live;
   // The key's z (20 bits, signed).
   const auto keyZ = [](std::uint64_t key) { return std::int32_t(std::uint32_t(key >> 2) << 12) >> 12; };
+  std::uint64_t made = 0;
   std::vector<BlockMesh> meshes;
+  std::vector<std::pair<std::uint64_t, std::uint64_t>> done;  // (order, key)
+  const auto retireBelow = [&](std::int32_t z, bool all) {
+    done.clear();
+    for (const auto& [key, entry] : live)
+      if (all || keyZ(key) < z) done.emplace_back(entry.order, key);
+    std::sort(done.begin(), done.end());
+    for (const auto& [order, key] : done) {
+      const auto it = live.find(key);
+      retire(it->second.payload);
+      live.erase(it);
+    }
+  };
   for (std::size_t first = 0; first < coords.size();) {
     std::size_t last = first;
     while (last < coords.size() && coords[last].z() == coords[first].z()) ++last;
     meshes.assign(last - first, BlockMesh{});
     parallelFor(0, int(last - first), [&](int i) { meshBlock(coords[first + i], vs, find, meshes[i]); });
     for (BlockMesh& m : meshes) {
-      for (const EdgeVertex& v : m.vertices)  // the same edge from either side gives the same vertex: first wins
-        if (index.find(v.key) == index.end()) index.emplace(v.key, writer.addVertex(v.position, v.colour));
+      for (const EdgeVertex& v : m.vertices)
+        if (live.find(v.key) == live.end()) live.emplace(v.key, Entry{made++, make(v)});
       for (std::size_t t = 0; t + 2 < m.corners.size(); t += 3) {
-        const std::int32_t a = index.at(m.corners[t]), b = index.at(m.corners[t + 1]), c = index.at(m.corners[t + 2]);
+        const std::uint64_t a = m.corners[t], b = m.corners[t + 1], c = m.corners[t + 2];
         if (a == b || b == c || a == c) continue;  // a corner exactly on the surface (as extractMesh)
-        writer.addTriangle(a, b, c);
+        triangle(live.at(a).payload, live.at(b).payload, live.at(c).payload);
       }
       m = BlockMesh{};
     }
     const std::int32_t done_below = (coords[first].z() + 1) * kBlockSide;
-    for (auto it = index.begin(); it != index.end();)
-      it = keyZ(it->first) < done_below ? index.erase(it) : std::next(it);
+    retireBelow(done_below, false);
+    slab_done(done_below);
     first = last;
   }
+  retireBelow(0, true);
+  slab_done(std::numeric_limits<std::int32_t>::max());
+}
+
+}  // namespace
+
+std::pair<std::size_t, std::size_t> TsdfVolume::writeMeshPly(const std::string& path) const {
+  const auto find = [this](const BlockCoord& c, VoxelBlock& scratch) { return findBlockAnyTier(c, scratch); };
+  PlyMeshWriter writer(path);
+  streamMeshSlabs<std::int32_t>(
+      blockCoords(), options_.voxel_size, find, [&](const EdgeVertex& v) { return writer.addVertex(v.position, v.colour); },
+      [&](std::int32_t a, std::int32_t b, std::int32_t c) { writer.addTriangle(a, b, c); }, [](std::int32_t) {},
+      [](std::int32_t) {});
   writer.finish();
   return {writer.vertices(), writer.triangles()};
+}
+
+PointCloud TsdfVolume::extractMeshCloud(double cell_size) const {
+  if (!(cell_size > 0.0) || !std::isfinite(cell_size)) fail("mesh cloud: cell size must be > 0 (got {})", cell_size);
+  const auto find = [this](const BlockCoord& c, VoxelBlock& scratch) { return findBlockAnyTier(c, scratch); };
+  struct Vertex {
+    Eigen::Vector3f position;
+    Rgb8 colour;
+    Eigen::Vector3f normal = Eigen::Vector3f::Zero();  ///< area-weighted sum of its triangles' normals
+  };
+  // voxelDownsample's cells: sums in double in the order the vertices come, colour rounded, normal renormalised.
+  struct Cell {
+    Eigen::Vector3d position = Eigen::Vector3d::Zero(), colour = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::Zero();
+    std::uint32_t count = 0;
+    std::int64_t z = 0;       ///< the cell's z index
+    std::uint64_t first = 0;  ///< the order of its first vertex
+  };
+  const double inv = 1.0 / cell_size;
+  std::unordered_map<std::uint64_t, Cell> open;
+  std::uint64_t retired = 0;
+  PointCloud out;
+  std::vector<std::pair<std::uint64_t, std::uint64_t>> closing;  // (first, cell key)
+  streamMeshSlabs<Vertex>(
+      blockCoords(), options_.voxel_size, find, [](const EdgeVertex& v) { return Vertex{v.position, v.colour}; },
+      [](Vertex& a, Vertex& b, Vertex& c) {
+        // Unnormalised cross product: each triangle counts in proportion to its area (meshVertexCloud).
+        const Eigen::Vector3f n = (b.position - a.position).cross(c.position - a.position);
+        a.normal += n, b.normal += n, c.normal += n;
+      },
+      [&](Vertex& v) {
+        const Eigen::Vector3d p = v.position.cast<double>();
+        if (!p.allFinite()) return;
+        if (v.normal.squaredNorm() > 0.0f) v.normal.normalize();
+        const std::int64_t cz = std::int64_t(std::floor(p.z() * inv));
+        const auto [it, fresh] = open.try_emplace(voxelKey(p, inv));
+        Cell& cell = it->second;
+        if (fresh) cell.z = cz, cell.first = retired;
+        ++retired;
+        cell.position += p;
+        cell.colour += Eigen::Vector3d(v.colour.r, v.colour.g, v.colour.b);
+        cell.normal += v.normal.cast<double>();
+        ++cell.count;
+      },
+      [&](std::int32_t done_below) {
+        // Every later vertex lies at or above voxel z = done_below: the cells below it (one cell of margin) are
+        // complete, and leave in the order of their first vertex.
+        const bool all = done_below == std::numeric_limits<std::int32_t>::max();
+        const std::int64_t below = all ? std::numeric_limits<std::int64_t>::max()
+                                       : std::int64_t(std::floor(double(done_below) * options_.voxel_size * inv)) - 1;
+        closing.clear();
+        for (const auto& [key, cell] : open)
+          if (cell.z < below) closing.emplace_back(cell.first, key);
+        std::sort(closing.begin(), closing.end());
+        for (const auto& [first, key] : closing) {
+          const auto it = open.find(key);
+          const Cell& c = it->second;
+          out.points.push_back((c.position / double(c.count)).cast<float>());
+          const Eigen::Vector3d m = c.colour / double(c.count);
+          out.colours.push_back({std::uint8_t(std::lround(m.x())), std::uint8_t(std::lround(m.y())),
+                                 std::uint8_t(std::lround(m.z()))});
+          const double len = c.normal.norm();
+          out.normals.push_back(len > 0 ? Eigen::Vector3f((c.normal / len).cast<float>()) : Eigen::Vector3f::Zero());
+          open.erase(it);
+        }
+      });
+  return out;
 }
 
 PointCloud TsdfVolume::extractPointCloud() const { return meshVertexCloud(extractMesh()); }

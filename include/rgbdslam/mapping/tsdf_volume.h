@@ -143,6 +143,10 @@ class TsdfVolume {
   std::pair<std::size_t, std::size_t> writeMeshPly(const std::string& path) const;
   /// The mesh's vertices with colours and area-weighted normals.
   PointCloud extractPointCloud() const;
+  /// The same cloud reduced to the mean of each cell of edge cell_size (what voxelDownsample gives, up to the
+  /// order of points and of the sums), extracted in writeMeshPly's slabs: the whole mesh and the full cloud are
+  /// never in memory, only the vertices and cells the next slab can still reach. Throws Error for a cell <= 0.
+  PointCloud extractMeshCloud(double cell_size) const;
 
   /// The block at `coord`, allocated (fresh voxels) or swapped in if needed, in the active tier.
   VoxelBlock& activateBlock(const BlockCoord& coord);
