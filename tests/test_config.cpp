@@ -151,6 +151,7 @@ TEST(Config, ImpossibleValuesAreRefused) {  // classes 1-3
             std::string::npos);
   EXPECT_NE(errorOf("tracker: {grid: {translation_steps: [5, 5]}}\n").find("3 values"), std::string::npos);
   EXPECT_NE(errorOf("backend: {queue_capacity: 0}\n").find("queue_capacity"), std::string::npos);
+  EXPECT_NE(errorOf("backend: {thread_nice: 20}\n").find("thread_nice"), std::string::npos);
   EXPECT_NE(errorOf("tracker: {registration: {search_overlap: -1}}\n").find("search_overlap"), std::string::npos);
   EXPECT_NE(errorOf("tracker: {robust: {features: {max_features: 1}}}\n").find("max_features"), std::string::npos);
   EXPECT_NE(errorOf("tracker: {mask: {reference_gaps: []}}\n").find("reference_gaps"), std::string::npos);

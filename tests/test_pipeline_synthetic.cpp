@@ -90,12 +90,12 @@ TEST(PipelineSynthetic, OnTheFlyEqualsTheWrittenSequence) {
 }
 
 TEST(PipelineSynthetic, ReadAheadIsBoundedByTheDecodedBytes) {
-  // 32 MiB of decoded frames (7 B/px), at least 4 and at most 12 of them.
-  EXPECT_EQ(readAheadFrames(640, 480), 12u);
+  // 32 MiB of decoded frames (7 B/px), at least 4 and at most 8 of them.
+  EXPECT_EQ(readAheadFrames(640, 480), 8u);
   EXPECT_EQ(readAheadFrames(1280, 720), 5u);
   EXPECT_EQ(readAheadFrames(1920, 1080), 4u);
-  EXPECT_EQ(readAheadFrames(160, 120), 12u);
-  EXPECT_EQ(readAheadFrames(0, 0), 12u);
+  EXPECT_EQ(readAheadFrames(160, 120), 8u);
+  EXPECT_EQ(readAheadFrames(0, 0), 8u);
 }
 
 TEST(PipelineSynthetic, PrefaultedHeapStaysResidentAndIsReused) {

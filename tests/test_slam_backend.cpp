@@ -5,7 +5,17 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#if defined(__linux__)
+#include <sys/resource.h>
+#include <unistd.h>
+#endif
 
 #include "rgbdslam/backend/slam_backend.h"
 #include "rgbdslam/core/error.h"
@@ -417,6 +427,45 @@ TEST(SlamBackend, AnUnconfirmedRecoveryTakesTheLoopsCorrection) {
   EXPECT_THROW(run(glitch, false, -1.0, s), Error);
 }
 
+#if defined(__linux__)
+namespace {
+/// How many of this process's threads run at the given nice value (/proc/self/task/*/stat, field 19).
+int threadsAtNice(int nice) {
+  int count = 0;
+  for (const auto& task : std::filesystem::directory_iterator("/proc/self/task")) {
+    std::ifstream in(task.path() / "stat");
+    std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::size_t close = stat.rfind(')');  // the name may hold spaces
+    if (close == std::string::npos) continue;
+    std::istringstream fields(stat.substr(close + 2));
+    std::string field;
+    for (int k = 3; k <= 19 && fields >> field; ++k)
+      if (k == 19 && std::atoi(field.c_str()) == nice) ++count;
+  }
+  return count;
+}
+}  // namespace
+
+TEST(SlamBackend, HandlerThreadsRunBelowTheFrameLoop) {
+  const synth::Generator gen(loopSequence());
+  const int own = getpriority(PRIO_PROCESS, static_cast<id_t>(gettid()));  // a niced test run starts higher
+  if (own > 10) GTEST_SKIP() << "this test runs at nice " << own << ": its threads cannot go back to 10";
+  for (const int nice : {10, 0}) {
+    const int expected = nice > 0 ? nice : own;  // 0: the handlers keep the priority they inherit
+    const int before = threadsAtNice(expected);
+    BackendOptions o;
+    o.thread_nice = nice;
+    SlamBackend backend(o, gen.sensor().camera);
+    // The three handlers lower their own priority first thing: wait for them to have started.
+    const Timer waited;
+    while (threadsAtNice(expected) < before + 3 && waited.elapsedMs() < 5000.0)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    EXPECT_EQ(threadsAtNice(expected), before + 3) << "thread_nice " << nice;
+    backend.finish();
+  }
+}
+#endif
+
 TEST(SlamBackend, BadInputIsAnError) {
   const synth::Generator gen(loopSequence());
   BackendOptions o;
@@ -429,6 +478,11 @@ TEST(SlamBackend, BadInputIsAnError) {
   o = {};
   o.loop_alpha = 2.0f;
   EXPECT_NE(test::errorOf([&] { SlamBackend b(o, gen.sensor().camera); }).find("loop_alpha"), std::string::npos);
+  o = {};
+  o.thread_nice = 20;
+  EXPECT_NE(test::errorOf([&] { SlamBackend b(o, gen.sensor().camera); }).find("thread_nice"), std::string::npos);
+  o.thread_nice = -1;
+  EXPECT_NE(test::errorOf([&] { SlamBackend b(o, gen.sensor().camera); }).find("thread_nice"), std::string::npos);
   o = {};
   o.sync = true;
   SlamBackend b(o, gen.sensor().camera);

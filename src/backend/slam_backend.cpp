@@ -7,7 +7,14 @@
 
 #include <Eigen/Eigenvalues>
 
+#if defined(__linux__)
+#include <sys/resource.h>
+#include <unistd.h>
+#endif
+
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <cmath>
 #include <limits>
 
@@ -209,6 +216,7 @@ void validate(const BackendOptions& o) {
   if (!(o.submap_translation > 0)) fail("backend.submap_translation must be > 0 (got {})", o.submap_translation);
   if (!(o.submap_rotation_deg > 0)) fail("backend.submap_rotation_deg must be > 0 (got {})", o.submap_rotation_deg);
   if (o.queue_capacity < 1) fail("backend.queue_capacity must be >= 1 (got {})", o.queue_capacity);
+  if (o.thread_nice < 0 || o.thread_nice > 19) fail("backend.thread_nice must be in [0, 19] (got {})", o.thread_nice);
   if (o.submap_seed_frames < 0 || o.submap_seed_frames > 100)
     fail("backend.submap_seed_frames must be in [0, 100] (got {})", o.submap_seed_frames);
   if (!(o.registration_sigma_floor_translation > 0) || !(o.registration_sigma_floor_rotation_deg > 0))
@@ -297,9 +305,19 @@ SlamBackend::SlamBackend(const BackendOptions& options, const PinholeCamera& cam
   validate(options_);
   if (!camera_.valid()) fail("backend: invalid camera {}x{}", camera_.width, camera_.height);
   if (!options_.sync) {
-    fusion_thread_ = std::thread([this] { fusionLoop(); });
-    registration_thread_ = std::thread([this] { registrationLoop(); });
-    graph_thread_ = std::thread([this] { graphLoop(); });
+    // Below the frame loop (issue 13, real time): on 2 cores loop search (~0.6 s of CPU per sub-map on a
+    // 789-frame fr1/rpy revisit) took its share of every frame's parallel stages; the handlers only add latency.
+    const auto behind = [nice = options_.thread_nice] {
+#if defined(__linux__) && defined(__GLIBC__)
+      if (nice > 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), nice) != 0)
+        spdlog::debug("a back-end thread keeps its priority: {}", std::strerror(errno));
+#else
+      (void)nice;
+#endif
+    };
+    fusion_thread_ = std::thread([this, behind] { behind(); fusionLoop(); });
+    registration_thread_ = std::thread([this, behind] { behind(); registrationLoop(); });
+    graph_thread_ = std::thread([this, behind] { behind(); graphLoop(); });
   }
 }
 

@@ -323,6 +323,7 @@ void bind(Keys& k, BackendOptions& o) {
   k("submap_translation", o.submap_translation);
   k("submap_rotation_deg", o.submap_rotation_deg);
   k("queue_capacity", o.queue_capacity);
+  k("thread_nice", o.thread_nice);
   const auto [metric_to, metric_from] = enumKey<RegistrationMetric>(&toString, &parseRegistrationMetric);
   k.convert("metric", o.registration.metric, metric_to, metric_from);
   k("alpha", o.registration.alpha);

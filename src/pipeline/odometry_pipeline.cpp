@@ -18,6 +18,7 @@
 #include <cstring>
 #include <filesystem>
 #include <chrono>
+#include <mutex>
 #include <thread>
 #include <opencv2/core/version.hpp>
 
@@ -68,14 +69,14 @@ void releaseFreedMemory(bool end_of_frames) {
 constexpr std::size_t kPrefaultBytesPerPixel = 256;
 
 /// How far a recorded sequence's reader may decode ahead of tracking. A decoded frame holds 7 B/px (float depth,
-/// RGB8 colour): 2.1 MB for VGA, for which the budget below allows the most, 12 frames. With 4, the loop waited
-/// for the reader 14-127 ms of its ~1 s on tum_fr1_rpy_100 (2 cores, AMD EPYC; median 0.058 s over 10 runs),
-/// mostly in frames 8-31, where frames are cheap and decoding gets little of the cores; with 12 the queue filled
-/// in the more costly frames keeps them fed, 0.1 ms in 7 of 10 runs (wall_fps / (1000 / median) 0.795 -> 0.834,
-/// medians alternating; docs/mapping.md "Fifteenth round").
+/// RGB8 colour): 2.1 MB for VGA, for which the budget below allows the most, 8 frames. With 4, the loop waited
+/// for the reader 7-132 ms of its ~1 s on tum_fr1_rpy_100 (2 cores, AMD EPYC), mostly in frames 8-31, where
+/// frames are cheap and decoding gets little of the cores; the queue filled in the costlier frames now carries
+/// them (wait median 15 -> 0.2 ms over 7 runs, 12 frames no better than 8 for 8 MB more; docs/mapping.md
+/// "Fifteenth round").
 constexpr std::size_t kDecodedBytesPerPixel = sizeof(float) + 3;
 constexpr std::size_t kReadAheadBytes = std::size_t(32) << 20;
-constexpr std::size_t kMaxReadAheadFrames = 12;
+constexpr std::size_t kMaxReadAheadFrames = 8;
 
 /// One malloc arena for the whole run (glibc only). The reader thread decodes each frame into buffers that the
 /// frame loop frees: with glibc's default per-thread arenas the freed blocks pile up in the reader's and the
@@ -157,35 +158,51 @@ class FrameReader {
     queue_.close();
     thread_.join();
   }
-  std::optional<Item> next() { return queue_.pop(); }
+  std::optional<Item> next() {
+    std::optional<Item> item = queue_.pop();
+    // The reader switches itself to SCHED_IDLE while the queue is nearly full, and back only between frames: a
+    // reader that went idle and is then starved in the middle of a frame (both cores busy with the loop and the
+    // back-end) would let the queue drain and the loop wait for it (20-100 ms at a time, 1.75 s over a 789-frame
+    // run). So the loop hands it its nice-19 priority back as soon as the queue runs low.
+    if (yield_ && queue_.size() + 2 <= queue_.capacity()) setIdle(false);
+    return item;
+  }
 
  private:
+  /// The reader's scheduling: SCHED_IDLE, or SCHED_OTHER at nice 19 (Linux, per thread; lowering one's own
+  /// priority, or a SCHED_IDLE thread's return to SCHED_OTHER at nice 19, needs no privilege). Called by both
+  /// threads; a failure only costs speed.
+  void setIdle(bool idle) {
+#if defined(__linux__) && defined(__GLIBC__)
+    const std::lock_guard lock(priority_mutex_);
+    if (idle == idle_ || reader_tid_ == 0) return;
+    sched_param none{};
+    if (pthread_setschedparam(reader_thread_, idle ? SCHED_IDLE : SCHED_OTHER, &none) != 0) return;
+    idle_ = idle;
+    if (!idle) setpriority(PRIO_PROCESS, static_cast<id_t>(reader_tid_), 19);  // the change reset it to 0
+#else
+    (void)idle;
+#endif
+  }
+
   void run() {
 #if defined(__linux__) && defined(__GLIBC__)
-    // Per thread on Linux; lowering one's own priority needs no privilege. A failure only costs speed.
-    if (yield_ && setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), 19) != 0)
-      spdlog::debug("the frame reader keeps its priority: {}", std::strerror(errno));
-    bool idle = false;  // SCHED_IDLE now (else nice 19)
+    if (yield_) {
+      const std::lock_guard lock(priority_mutex_);
+      reader_tid_ = gettid();
+      reader_thread_ = pthread_self();
+      if (setpriority(PRIO_PROCESS, static_cast<id_t>(reader_tid_), 19) != 0)
+        spdlog::debug("the frame reader keeps its priority: {}", std::strerror(errno));
+    }
 #endif
     for (std::size_t i = 0; n_ == 0 || i < n_; ++i) {
-#if defined(__linux__) && defined(__GLIBC__)
       // While the queue is nearly full, tracking has frames for a while: the reader then decodes only on a core
       // nothing else wants (SCHED_IDLE), not beside the stages. Even at nice 19 a running reader holds its core
       // until the scheduler preempts it, which made the undistortion and preprocessing of ~half the frames on 2
       // cores take one core's time (0.7 -> 1.2 and 1.65 -> 2.2 ms on tum_fr1_rpy_100). Otherwise it decodes at
       // nice 19, so that tracking does not wait for it: idle whenever a frame is queued cost ~3 % of the
       // wall-clock rate, frames decoded while the tracker waited (docs/mapping.md).
-      if (yield_) {
-        const bool want_idle = queue_.size() + 1 >= queue_.capacity();
-        if (want_idle != idle) {
-          sched_param none{};
-          if (pthread_setschedparam(pthread_self(), want_idle ? SCHED_IDLE : SCHED_OTHER, &none) == 0) {
-            idle = want_idle;
-            if (!idle) setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), 19);  // in case the change reset it
-          }
-        }
-      }
-#endif
+      if (yield_) setIdle(queue_.size() + 1 >= queue_.capacity());
       Item item;
       item.index = i;
       Timer t;
@@ -207,7 +224,13 @@ class FrameReader {
   std::size_t n_;
   bool yield_;
   BoundedQueue<Item> queue_;
-  std::thread thread_;
+  std::mutex priority_mutex_;
+#if defined(__linux__) && defined(__GLIBC__)
+  pid_t reader_tid_ = 0;       ///< set by the reader thread itself (guarded by priority_mutex_), as is
+  pthread_t reader_thread_{};  ///< its handle (thread_'s may not be stored yet when the thread starts)
+  bool idle_ = false;          ///< SCHED_IDLE now (guarded by priority_mutex_)
+#endif
+  std::thread thread_;    ///< last: started once the members above exist
 };
 
 }  // namespace

@@ -61,6 +61,9 @@ struct BackendOptions {
   double submap_translation = 0.3;    ///< metres moved since the sub-map began that start a new one
   double submap_rotation_deg = 90.0;  ///< degrees turned since the sub-map began that start a new one
   int queue_capacity = 4;             ///< of both queues
+  /// Nice value of the three handler threads (Linux; 0 = the frame loop's priority, up to 19): loop search and
+  /// registration wait for the cores the frame loop leaves instead of slowing its frames.
+  int thread_nice = 10;
   // Registration of frames (Sect. III-2): NICP by default, as in the paper.
   RegistrationOptions registration = defaultRegistration();
   LandmarkOptions landmarks = defaultLandmarks();

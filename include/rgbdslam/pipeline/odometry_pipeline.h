@@ -66,7 +66,7 @@ double prefaultFrameHeap(std::size_t bytes);
 /// 256 bytes per pixel (75 MB for VGA).
 std::size_t frameHeapPrefaultBytes(const RunOptions& options, int width, int height);
 /// How many decoded frames a recorded sequence's reader keeps ready ahead of tracking for frames of width x
-/// height: as many as 32 MiB of decoded images hold, 4 to 12 (12 for VGA).
+/// height: as many as 32 MiB of decoded images hold, 4 to 8 (8 for VGA).
 std::size_t readAheadFrames(int width, int height);
 /// How much voxel memory to fault in before the first frame: options.prefault_voxel_mb, or with -1 three times
 /// tracker.mapping.volume.memory_budget_mb (64 MB when it is 0, no budget).
