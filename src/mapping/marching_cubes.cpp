@@ -252,26 +252,23 @@ void streamMeshSlabs(std::vector<BlockCoord> coords, float vs, Find&& find, Make
   std::sort(coords.begin(), coords.end(), [](const BlockCoord& a, const BlockCoord& b) {
     return std::make_tuple(a.z(), a.y(), a.x()) < std::make_tuple(b.z(), b.y(), b.x());
   });
-  struct Entry {
-    std::uint64_t order;  ///< when the vertex was made
-    Payload payload;
-  };
-  std::unordered_map<std::uint64_t, Entry> live;
+  std::unordered_map<std::uint64_t, Payload> live;
+  std::vector<std::uint64_t> made;  // the live keys in the order their vertices were made
   // The key's z (20 bits, signed).
   const auto keyZ = [](std::uint64_t key) { return std::int32_t(std::uint32_t(key >> 2) << 12) >> 12; };
-  std::uint64_t made = 0;
   std::vector<BlockMesh> meshes;
-  std::vector<std::pair<std::uint64_t, std::uint64_t>> done;  // (order, key)
   const auto retireBelow = [&](std::int32_t z, bool all) {
-    done.clear();
-    for (const auto& [key, entry] : live)
-      if (all || keyZ(key) < z) done.emplace_back(entry.order, key);
-    std::sort(done.begin(), done.end());
-    for (const auto& [order, key] : done) {
+    std::size_t kept = 0;
+    for (const std::uint64_t key : made) {
+      if (!all && keyZ(key) >= z) {
+        made[kept++] = key;
+        continue;
+      }
       const auto it = live.find(key);
-      retire(it->second.payload);
+      retire(it->second);
       live.erase(it);
     }
+    made.resize(kept);
   };
   for (std::size_t first = 0; first < coords.size();) {
     std::size_t last = first;
@@ -280,11 +277,11 @@ void streamMeshSlabs(std::vector<BlockCoord> coords, float vs, Find&& find, Make
     parallelFor(0, int(last - first), [&](int i) { meshBlock(coords[first + i], vs, find, meshes[i]); });
     for (BlockMesh& m : meshes) {
       for (const EdgeVertex& v : m.vertices)
-        if (live.find(v.key) == live.end()) live.emplace(v.key, Entry{made++, make(v)});
+        if (live.find(v.key) == live.end()) live.emplace(v.key, make(v)), made.push_back(v.key);
       for (std::size_t t = 0; t + 2 < m.corners.size(); t += 3) {
         const std::uint64_t a = m.corners[t], b = m.corners[t + 1], c = m.corners[t + 2];
         if (a == b || b == c || a == c) continue;  // a corner exactly on the surface (as extractMesh)
-        triangle(live.at(a).payload, live.at(b).payload, live.at(c).payload);
+        triangle(live.at(a), live.at(b), live.at(c));
       }
       m = BlockMesh{};
     }
