@@ -292,6 +292,42 @@ TEST(SlamBackend, LoopClosureLowersTheAteAndSyncIsBitIdentical) {
 }
 
 // A rotational drift (12 deg per lap) is what loops observe: the -50 % target holds, in both modes.
+TEST(SlamBackend, ATightLoopRegistrationSkipsTheTurnedStartsWithTheSameResult) {
+  // The turned starts are for a seed in the wrong basin: after a first registration that pairs >= 99 % of the
+  // landmarks they are skipped. The same candidates pass and fail verification and the trajectory is as good;
+  // here one loop (2-13) then keeps the first start's fit (rmse 21 mm, confirming the graph, not used) where a
+  // turned start found a tighter one at the same inlier ratio (18 mm, used), with the same ATE.
+  const Sequence& s = alongTrackDrift();
+  BackendOptions o;
+  o.sync = true;
+  o.odometry_sigma_translation = 0.02;
+  o.odometry_sigma_rotation_deg = 1.0;
+  const BackendResult skipping = runBackend(o, s);
+  o.loop_seed_skip_inlier_ratio = 2.0;  // always every start
+  const BackendResult all = runBackend(o, s);
+  const int every = 1 + 2 * o.loop_seed_turns;
+  ASSERT_EQ(skipping.loops.size(), all.loops.size());
+  int skipped = 0;
+  for (std::size_t k = 0; k < all.loops.size(); ++k) {
+    const LoopRecord &a = all.loops[k], &b = skipping.loops[k];
+    EXPECT_EQ(a.starts, every);
+    if (b.starts == 1) {
+      ++skipped;
+      EXPECT_GE(b.inlier_ratio, 0.99);
+    } else {
+      EXPECT_EQ(b.starts, every);
+      // All starts tried: the same result (up to the reductions' reassociation).
+      EXPECT_TRUE(b.T_from_to.matrix().isApprox(a.T_from_to.matrix(), 1e-6)) << a.from << "-" << a.to;
+    }
+    EXPECT_EQ(a.from, b.from);
+    EXPECT_EQ(a.to, b.to);
+    EXPECT_EQ(a.accepted, b.accepted) << a.from << "-" << a.to;  // verified either way
+  }
+  EXPECT_GT(skipped, 0) << "no candidate registered tightly: the test shows nothing";
+  ASSERT_EQ(skipping.trajectory.size(), all.trajectory.size());
+  EXPECT_NEAR(ate(s.truth, skipping.trajectory), ate(s.truth, all.trajectory), 1e-4);
+}
+
 TEST(SlamBackend, LoopClosureHalvesTheAteOfARotationalDrift) {
   const Sequence& s = rotationalDrift();
   BackendOptions o;

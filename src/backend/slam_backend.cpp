@@ -246,6 +246,8 @@ void validate(const BackendOptions& o) {
     fail("backend.loop_min_inlier_ratio must be in [0, 1] (got {})", o.loop_min_inlier_ratio);
   if (!(o.loop_alpha >= 0 && o.loop_alpha <= 1)) fail("backend.loop_alpha must be in [0, 1] (got {})", o.loop_alpha);
   if (o.loop_seed_turns < 0) fail("backend.loop_seed_turns must be >= 0 (got {})", o.loop_seed_turns);
+  if (!(o.loop_seed_skip_inlier_ratio >= 0.0) || !std::isfinite(o.loop_seed_skip_inlier_ratio))
+    fail("backend.loop_seed_skip_inlier_ratio must be >= 0 (got {})", o.loop_seed_skip_inlier_ratio);
   if (!(o.loop_seed_turn_deg > 0) || !std::isfinite(o.loop_seed_turn_deg))
     fail("backend.loop_seed_turn_deg must be > 0 (got {})", o.loop_seed_turn_deg);
   if (!std::isfinite(o.loop_overlap_margin))
@@ -688,8 +690,15 @@ void SlamBackend::graphStep(RegisteredSubmap item) {
                  : registerClouds(*item.first_cloud, *first_clouds_[j], T_init, loop_registration);
     };
     RegistrationResult r = registerLoop(T_j_new_init);
-    for (int k = 1; k <= options_.loop_seed_turns; ++k)
+    int starts = 1;
+    // Most candidates of a revisit are registered tightly from the estimate already (on the palindromes of
+    // docs/backend.md, a turned start won 0 of 54 times over a first result pairing >= 99 % of the landmarks, 3 of
+    // 21 times by < 0.1 % more pairs on a 789-frame revisit, none changing a loop): the four more registrations
+    // (~60 ms each) are then skipped.
+    const bool tight = r.valid && finitePose(r.T_target_source) && r.inlier_ratio >= options_.loop_seed_skip_inlier_ratio;
+    for (int k = 1; k <= (tight ? 0 : options_.loop_seed_turns); ++k)
       for (const double sign : {-1.0, 1.0}) {
+        ++starts;
         Vector6d turn = Vector6d::Zero();
         turn[4] = sign * k * options_.loop_seed_turn_deg * kDeg;
         const RegistrationResult alt = registerLoop(T_j_new_init * se3::exp(turn));
@@ -701,6 +710,7 @@ void SlamBackend::graphStep(RegisteredSubmap item) {
     LoopRecord rec;
     rec.from = j;
     rec.to = id;
+    rec.starts = starts;
     rec.inlier_ratio = r.inlier_ratio;
     rec.rmse = r.rmse;
     rec.T_from_to = r.T_target_source;
@@ -939,7 +949,7 @@ BackendResult SlamBackend::finish() {
     confirming += l.accepted && l.confirming;
     nlohmann::json j = {{"from", l.from}, {"to", l.to}, {"accepted", l.accepted && !l.deactivated && !l.confirming},
                         {"verified", l.accepted}, {"confirming", l.confirming}, {"innovation_chi2", l.innovation_chi2},
-                        {"inlier_ratio", l.inlier_ratio}, {"rmse", l.rmse}};
+                        {"inlier_ratio", l.inlier_ratio}, {"rmse", l.rmse}, {"starts", l.starts}};
     if (std::isfinite(l.sigma_translation)) j["sigma_translation"] = l.sigma_translation;
     if (std::isfinite(l.sigma_rotation_deg)) j["sigma_rotation_deg"] = l.sigma_rotation_deg;
     if (!l.reason.empty()) j["reason"] = l.reason;

@@ -357,6 +357,7 @@ void bind(Keys& k, BackendOptions& o) {
   k("loop_overlap_margin", o.loop_overlap_margin);
   k("loop_seed_turns", o.loop_seed_turns);
   k("loop_seed_turn_deg", o.loop_seed_turn_deg);
+  k("loop_seed_skip_inlier_ratio", o.loop_seed_skip_inlier_ratio);
   k("loop_loss", o.optimizer.loop_loss);
   k("loop_loss_scale", o.optimizer.loop_loss_scale);
   k("outlier_chi2", o.optimizer.outlier_chi2);

@@ -115,6 +115,9 @@ struct BackendOptions {
   float loop_alpha = 0.6f;
   int loop_seed_turns = 2;  ///< extra seeds per side: the estimate turned by k * loop_seed_turn_deg about camera y
   double loop_seed_turn_deg = 5.0;
+  /// The turned starts are skipped when the registration from the estimate already pairs this share of the
+  /// landmarks (a turned start can then gain less than the rest, not a basin); above 1: always tried.
+  double loop_seed_skip_inlier_ratio = 0.99;
   double loop_max_correction = 0.2;          ///< ... and the registration moved the pose less than this (m) from
                                              ///< the graph's estimate (a slide along a flat wall moves it far)
   double loop_sigma_floor_translation = 0.01;  ///< added to a loop's covariance (registration is overconfident)
@@ -213,6 +216,7 @@ struct LoopRecord {
   bool deactivated = false;  ///< accepted by verification, later rejected by the optimisation as an outlier
   std::string reason;        ///< why it was rejected
   double inlier_ratio = 0, rmse = 0, sigma_translation = 0, sigma_rotation_deg = 0;
+  int starts = 0;  ///< registrations tried: the estimate, and the turned starts unless the first was tight
   Eigen::Isometry3d T_from_to = Eigen::Isometry3d::Identity();
 };
 
