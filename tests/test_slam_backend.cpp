@@ -229,6 +229,16 @@ void debugReport(const BackendOptions& o, const Sequence& s, const BackendResult
             << ate(s.truth, runBackend(no_loops, s, exact).trajectory) << " m\n";
 }
 
+/// The back-end options for alongTrackDrift(): the synthetic odometry's drift (a fixed per-frame bias) is modelled
+/// by the drift sigmas of before issue 17; the defaults are calibrated on real data (docs/backend.md).
+BackendOptions alongTrackDriftOptions() {
+  BackendOptions o;
+  o.sync = true;
+  o.odometry_sigma_translation = 0.02;
+  o.odometry_sigma_rotation_deg = 1.0;
+  return o;
+}
+
 }  // namespace
 
 // The drift of alongTrackDrift() is mostly a scale error of the orbit that loops cannot observe: exact loops for
@@ -236,12 +246,7 @@ void debugReport(const BackendOptions& o, const Sequence& s, const BackendResult
 // the back-end's loops come close to exact ones (measured 0.0207 m, -31 %), asserted with a margin.
 TEST(SlamBackend, LoopClosureLowersTheAteAndSyncIsBitIdentical) {
   const Sequence& s = alongTrackDrift();
-  BackendOptions o;
-  o.sync = true;
-  // The synthetic odometry's drift (a fixed per-frame bias) is modelled by the drift sigmas of before issue 17;
-  // the defaults are calibrated on real data (docs/backend.md).
-  o.odometry_sigma_translation = 0.02;
-  o.odometry_sigma_rotation_deg = 1.0;
+  const BackendOptions o = alongTrackDriftOptions();
   const BackendResult a = runBackend(o, s);
   const double ate_odometry = ate(s.truth, s.odometry);
   const double ate_backend = ate(s.truth, a.trajectory);
@@ -291,17 +296,13 @@ TEST(SlamBackend, LoopClosureLowersTheAteAndSyncIsBitIdentical) {
   expectThreadedMatchesSync(o, s, a);
 }
 
-// A rotational drift (12 deg per lap) is what loops observe: the -50 % target holds, in both modes.
 TEST(SlamBackend, ATightLoopRegistrationSkipsTheTurnedStartsWithTheSameResult) {
   // The turned starts are for a seed in the wrong basin: after a first registration that pairs >= 99 % of the
   // landmarks they are skipped. The same candidates pass and fail verification and the trajectory is as good;
   // here one loop (2-13) then keeps the first start's fit (rmse 21 mm, confirming the graph, not used) where a
   // turned start found a tighter one at the same inlier ratio (18 mm, used), with the same ATE.
   const Sequence& s = alongTrackDrift();
-  BackendOptions o;
-  o.sync = true;
-  o.odometry_sigma_translation = 0.02;
-  o.odometry_sigma_rotation_deg = 1.0;
+  BackendOptions o = alongTrackDriftOptions();
   const BackendResult skipping = runBackend(o, s);
   o.loop_seed_skip_inlier_ratio = 2.0;  // always every start
   const BackendResult all = runBackend(o, s);
@@ -328,6 +329,7 @@ TEST(SlamBackend, ATightLoopRegistrationSkipsTheTurnedStartsWithTheSameResult) {
   EXPECT_NEAR(ate(s.truth, skipping.trajectory), ate(s.truth, all.trajectory), 1e-4);
 }
 
+// A rotational drift (12 deg per lap) is what loops observe: the -50 % target holds, in both modes.
 TEST(SlamBackend, LoopClosureHalvesTheAteOfARotationalDrift) {
   const Sequence& s = rotationalDrift();
   BackendOptions o;
