@@ -7,11 +7,6 @@
 
 #include <Eigen/Eigenvalues>
 
-#if defined(__linux__)
-#include <sys/resource.h>
-#include <unistd.h>
-#endif
-
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
@@ -20,6 +15,7 @@
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/se3.h"
+#include "rgbdslam/core/thread_priority.h"
 
 namespace rgbdslam {
 namespace {
@@ -310,12 +306,7 @@ SlamBackend::SlamBackend(const BackendOptions& options, const PinholeCamera& cam
     // Below the frame loop (issue 13, real time): on 2 cores loop search (~0.6 s of CPU per sub-map on a
     // 789-frame fr1/rpy revisit) took its share of every frame's parallel stages; the handlers only add latency.
     const auto behind = [nice = options_.thread_nice] {
-#if defined(__linux__) && defined(__GLIBC__)
-      if (nice > 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(gettid()), nice) != 0)
-        spdlog::debug("a back-end thread keeps its priority: {}", std::strerror(errno));
-#else
-      (void)nice;
-#endif
+      if (nice > 0 && !niceThisThread(nice)) spdlog::debug("a back-end thread keeps its priority: {}", std::strerror(errno));
     };
     fusion_thread_ = std::thread([this, behind] { behind(); fusionLoop(); });
     registration_thread_ = std::thread([this, behind] { behind(); registrationLoop(); });

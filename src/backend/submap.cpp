@@ -80,24 +80,13 @@ PointCloud voxelDownsample(const PointCloud& cloud, double voxel_size) {
   if (colour) out.colours.reserve(runs.size());
   if (normals) out.normals.reserve(runs.size());
   for (const std::uint32_t r : order) {
-    Eigen::Vector3d p = Eigen::Vector3d::Zero(), c = Eigen::Vector3d::Zero(), n = Eigen::Vector3d::Zero();
-    const std::uint32_t count = run_end[r] - runs[r].second;
+    VoxelCellSum cell;
     for (std::uint32_t e = runs[r].second; e < run_end[r]; ++e) {
       const std::uint32_t i = entries[e].point;
-      p += cloud.points[i].cast<double>();
-      if (colour) c += Eigen::Vector3d(cloud.colours[i].r, cloud.colours[i].g, cloud.colours[i].b);
-      if (normals) n += cloud.normals[i].cast<double>();
+      cell.add(cloud.points[i].cast<double>(), colour ? &cloud.colours[i] : nullptr,
+               normals ? &cloud.normals[i] : nullptr);
     }
-    out.points.push_back((p / count).cast<float>());
-    if (colour) {
-      const Eigen::Vector3d m = c / count;
-      out.colours.push_back({std::uint8_t(std::lround(m.x())), std::uint8_t(std::lround(m.y())),
-                             std::uint8_t(std::lround(m.z()))});
-    }
-    if (normals) {
-      const double len = n.norm();
-      out.normals.push_back(len > 0 ? Eigen::Vector3f((n / len).cast<float>()) : Eigen::Vector3f::Zero());
-    }
+    cell.appendTo(out.points, colour ? &out.colours : nullptr, normals ? &out.normals : nullptr);
   }
   return out;
 }

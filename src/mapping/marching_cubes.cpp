@@ -315,12 +315,11 @@ PointCloud TsdfVolume::extractMeshCloud(double cell_size) const {
     Rgb8 colour;
     Eigen::Vector3f normal = Eigen::Vector3f::Zero();  ///< area-weighted sum of its triangles' normals
   };
-  // voxelDownsample's cells: sums in double in the order the vertices come, colour rounded, normal renormalised.
+  // voxelDownsample's cells, with the z index of the cell and the order of its first vertex.
   struct Cell {
-    Eigen::Vector3d position = Eigen::Vector3d::Zero(), colour = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::Zero();
-    std::uint32_t count = 0;
-    std::int64_t z = 0;       ///< the cell's z index
-    std::uint64_t first = 0;  ///< the order of its first vertex
+    VoxelCellSum sum;
+    std::int64_t z = 0;
+    std::uint64_t first = 0;
   };
   const double inv = 1.0 / cell_size;
   std::unordered_map<std::uint64_t, Cell> open;
@@ -343,10 +342,7 @@ PointCloud TsdfVolume::extractMeshCloud(double cell_size) const {
         Cell& cell = it->second;
         if (fresh) cell.z = cz, cell.first = retired;
         ++retired;
-        cell.position += p;
-        cell.colour += Eigen::Vector3d(v.colour.r, v.colour.g, v.colour.b);
-        cell.normal += v.normal.cast<double>();
-        ++cell.count;
+        cell.sum.add(p, &v.colour, &v.normal);
       },
       [&](std::int32_t done_below) {
         // Every later vertex lies at or above voxel z = done_below: the cells below it (one cell of margin) are
@@ -360,13 +356,7 @@ PointCloud TsdfVolume::extractMeshCloud(double cell_size) const {
         std::sort(closing.begin(), closing.end());
         for (const auto& [first, key] : closing) {
           const auto it = open.find(key);
-          const Cell& c = it->second;
-          out.points.push_back((c.position / double(c.count)).cast<float>());
-          const Eigen::Vector3d m = c.colour / double(c.count);
-          out.colours.push_back({std::uint8_t(std::lround(m.x())), std::uint8_t(std::lround(m.y())),
-                                 std::uint8_t(std::lround(m.z()))});
-          const double len = c.normal.norm();
-          out.normals.push_back(len > 0 ? Eigen::Vector3f((c.normal / len).cast<float>()) : Eigen::Vector3f::Zero());
+          it->second.sum.appendTo(out.points, &out.colours, &out.normals);
           open.erase(it);
         }
       });

@@ -24,6 +24,7 @@
 
 #include "rgbdslam/core/error.h"
 #include "rgbdslam/core/simd.h"
+#include "rgbdslam/core/thread_priority.h"
 #include "rgbdslam/eval/tum_tools.h"
 #include "rgbdslam/core/timer.h"
 #include "rgbdslam/eval/metrics.h"
@@ -191,8 +192,7 @@ class FrameReader {
       const std::lock_guard lock(priority_mutex_);
       reader_tid_ = gettid();
       reader_thread_ = pthread_self();
-      if (setpriority(PRIO_PROCESS, static_cast<id_t>(reader_tid_), 19) != 0)
-        spdlog::debug("the frame reader keeps its priority: {}", std::strerror(errno));
+      if (!niceThisThread(19)) spdlog::debug("the frame reader keeps its priority: {}", std::strerror(errno));
     }
 #endif
     for (std::size_t i = 0; n_ == 0 || i < n_; ++i) {

@@ -3,6 +3,9 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <cstdint>
+#include <vector>
+
+#include "rgbdslam/core/image.h"
 
 namespace rgbdslam {
 
@@ -16,5 +19,33 @@ inline std::uint64_t voxelKey(const Eigen::Vector3d& p, double inv_cell) {
   };
   return axis(p.x()) | (axis(p.y()) << 21) | (axis(p.z()) << 42);
 }
+
+/// One cell of voxel-grid down-sampling: its points summed in double in the order they come, then its mean point,
+/// rounded mean colour and renormalised normal sum (zero where the normals cancel).
+struct VoxelCellSum {
+  Eigen::Vector3d position = Eigen::Vector3d::Zero(), colour = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::Zero();
+  std::uint32_t count = 0;
+
+  void add(const Eigen::Vector3d& p, const Rgb8* c, const Eigen::Vector3f* n) {
+    position += p;
+    if (c) colour += Eigen::Vector3d(c->r, c->g, c->b);
+    if (n) normal += n->cast<double>();
+    ++count;
+  }
+  /// The mean into points, and the colour / normal into colours / normals where given.
+  void appendTo(std::vector<Eigen::Vector3f>& points, std::vector<Rgb8>* colours,
+                std::vector<Eigen::Vector3f>* normals) const {
+    points.push_back((position / double(count)).cast<float>());
+    if (colours) {
+      const Eigen::Vector3d m = colour / double(count);
+      colours->push_back({std::uint8_t(std::lround(m.x())), std::uint8_t(std::lround(m.y())),
+                          std::uint8_t(std::lround(m.z()))});
+    }
+    if (normals) {
+      const double len = normal.norm();
+      normals->push_back(len > 0 ? Eigen::Vector3f((normal / len).cast<float>()) : Eigen::Vector3f::Zero());
+    }
+  }
+};
 
 }  // namespace rgbdslam
